@@ -1,0 +1,417 @@
+//! The configuration of a game: toys, locations, learner, what Kaspar says, the protocol's options, the simulated
+//! children and the pacing estimates. Read from commented RON (`assets/config.ron` is the default, built in).
+
+use std::path::Path;
+
+use anyhow::{Context, bail};
+use serde::{Deserialize, Serialize};
+
+use crate::learner::{LearnerParams, MAX_ACTIONS};
+
+/// The default configuration, as shipped and documented.
+pub const DEFAULT_CONFIG_RON: &str = include_str!("../assets/config.ron");
+
+/// Learner presets: the study's parameters and the fast and slow learners the paper names as future work.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+pub enum Preset {
+    Study,
+    Fast,
+    Slow,
+}
+
+impl Preset {
+    pub fn params(self) -> LearnerParams {
+        match self {
+            Preset::Study => LearnerParams::study(),
+            Preset::Fast => LearnerParams::fast(),
+            Preset::Slow => LearnerParams::slow(),
+        }
+    }
+}
+
+/// One level of spoken uncertainty: spoken when the entropy is at least `min_entropy_bits` (and below the
+/// level above).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UncertaintyLevel {
+    /// The phrase key: names the audio clip (`<key>.wav`) and the level in the timeline.
+    pub key: String,
+    pub min_entropy_bits: f64,
+    pub text: String,
+}
+
+/// A sentence piece: a phrase key (the audio clip) and its text.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Utterance {
+    pub key: String,
+    pub text: String,
+}
+
+impl Utterance {
+    pub fn new(key: impl Into<String>, text: impl Into<String>) -> Self {
+        Self {
+            key: key.into(),
+            text: text.into(),
+        }
+    }
+}
+
+/// What Kaspar says.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SpeechConfig {
+    /// Say the uncertainty phrase before each guess (the paper's condition); off gives only the question.
+    pub express_uncertainty: bool,
+    /// Levels from the most uncertain down; the first whose threshold the entropy reaches is spoken.
+    pub levels: Vec<UncertaintyLevel>,
+    /// The guess; `{toy}` is replaced by the toy's name.
+    pub question: String,
+    /// After a problem is solved (followed by the toy's animal sound).
+    pub solved: String,
+    /// After a green that does not yet solve the problem (empty: say nothing).
+    pub green_reaction: String,
+    /// After a red.
+    pub red_reaction: String,
+    /// When a problem reaches the trial cap unsolved.
+    pub give_up: String,
+    pub greeting: String,
+    pub swap_request: String,
+    pub farewell: String,
+    /// Asked in the pointing-teaching step, for each location.
+    pub teach_pointing: String,
+    /// Said when a pointing pose has been stored.
+    pub pointing_logged: String,
+}
+
+impl Default for SpeechConfig {
+    fn default() -> Self {
+        Self {
+            express_uncertainty: true,
+            levels: vec![
+                UncertaintyLevel {
+                    key: "no_idea".into(),
+                    min_entropy_bits: 2.0,
+                    text: "I have no idea.".into(),
+                },
+                UncertaintyLevel {
+                    key: "not_sure".into(),
+                    min_entropy_bits: 0.5,
+                    text: "I am not entirely sure.".into(),
+                },
+                UncertaintyLevel {
+                    key: "think_i_know".into(),
+                    min_entropy_bits: 0.0,
+                    text: "I think I know the answer.".into(),
+                },
+            ],
+            question: "Is that the {toy}?".into(),
+            solved: "Yes! I got it right.".into(),
+            green_reaction: "Good! Let me make sure.".into(),
+            red_reaction: "Oh no. Let me try again.".into(),
+            give_up: "This one is too hard for me. Let us try another one.".into(),
+            greeting: "Hello, I am Kaspar. Can you teach me the names of the animals?".into(),
+            swap_request: "Now please swap the toys around.".into(),
+            farewell: "Thank you for teaching me. Goodbye!".into(),
+            teach_pointing: "Please show me where to point.".into(),
+            pointing_logged: "Thank you, I know where that is.".into(),
+        }
+    }
+}
+
+impl SpeechConfig {
+    /// The index of the level spoken at this entropy.
+    pub fn level_index(&self, entropy_bits: f64) -> usize {
+        self.levels
+            .iter()
+            .position(|l| entropy_bits >= l.min_entropy_bits)
+            .unwrap_or(self.levels.len().saturating_sub(1))
+    }
+
+    /// The question for one toy.
+    pub fn question_for(&self, toy: &str) -> Utterance {
+        Utterance::new(
+            format!("question_{toy}"),
+            self.question.replace("{toy}", toy),
+        )
+    }
+
+    /// The whole sentence before a guess: the uncertainty phrase (if expressed) and the question.
+    pub fn guess_sentence(&self, entropy_bits: f64, toy: &str) -> Vec<Utterance> {
+        let mut out = Vec::with_capacity(2);
+        if self.express_uncertainty
+            && let Some(level) = self.levels.get(self.level_index(entropy_bits))
+        {
+            out.push(Utterance::new(level.key.clone(), level.text.clone()));
+        }
+        out.push(self.question_for(toy));
+        out
+    }
+
+    fn validate(&self) -> anyhow::Result<()> {
+        if self.levels.is_empty() {
+            bail!("speech.levels must name at least one level");
+        }
+        for pair in self.levels.windows(2) {
+            if pair[0].min_entropy_bits <= pair[1].min_entropy_bits {
+                bail!(
+                    "speech.levels must go from the highest threshold down: {} ({}) before {} ({})",
+                    pair[0].key,
+                    pair[0].min_entropy_bits,
+                    pair[1].key,
+                    pair[1].min_entropy_bits
+                );
+            }
+        }
+        if !self.question.contains("{toy}") {
+            bail!("speech.question must contain {{toy}}");
+        }
+        Ok(())
+    }
+}
+
+/// The game protocol's options (the paper's section 2).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ProtocolConfig {
+    /// After a green, ask the same location once more; solved when two consecutive trials named the same toy
+    /// and both got green. Off: solved at the first green.
+    pub confirmation_trial: bool,
+    /// Trials after which a problem is recorded as unsolved and the game moves on.
+    pub max_trials_per_problem: u32,
+    /// Steps 5-6: when every toy is named, ask the children to swap the toys and learn again (this many extra
+    /// rounds).
+    pub swap_rounds: u32,
+    /// Step 2: teach Kaspar where to point before the guessing starts.
+    pub teach_pointing: bool,
+    /// Exclude names already confirmed at other locations in this round (the paper did not; future work).
+    pub deduction: bool,
+    /// Greet the children at the start and say goodbye at the end.
+    pub greet: bool,
+}
+
+impl Default for ProtocolConfig {
+    fn default() -> Self {
+        Self {
+            confirmation_trial: true,
+            max_trials_per_problem: 30,
+            swap_rounds: 0,
+            teach_pointing: false,
+            deduction: false,
+            greet: true,
+        }
+    }
+}
+
+/// The simulated children of `simulate` and `headless`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ChildrenConfig {
+    /// Probability of pressing green after a wrong guess (the paper: 5 false positives).
+    pub false_positive: f64,
+    /// Probability of pressing red after a right guess (the paper: 1 false negative).
+    pub false_negative: f64,
+    /// Think time before a press, drawn uniformly in this range (seconds).
+    pub think_time_s: (f64, f64),
+}
+
+impl Default for ChildrenConfig {
+    fn default() -> Self {
+        Self {
+            false_positive: 0.03,
+            false_negative: 0.007,
+            think_time_s: (1.0, 3.0),
+        }
+    }
+}
+
+/// How long things take when no hardware says so (the simulated Kaspar and the silent voice).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PacingConfig {
+    /// Time to move to a pointing pose.
+    pub point_s: f64,
+    /// Speech time per character of text, and a fixed lead per sentence.
+    pub speech_s_per_char: f64,
+    pub speech_lead_s: f64,
+    /// The animal sound.
+    pub sound_s: f64,
+}
+
+impl Default for PacingConfig {
+    fn default() -> Self {
+        Self {
+            point_s: 1.2,
+            speech_s_per_char: 0.06,
+            speech_lead_s: 0.2,
+            sound_s: 1.5,
+        }
+    }
+}
+
+/// Everything that defines a game.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Config {
+    /// The toy names Kaspar knows (the actions).
+    pub toys: Vec<String>,
+    /// How many marked locations (the states).
+    pub locations: usize,
+    pub learner: LearnerParams,
+    pub speech: SpeechConfig,
+    pub protocol: ProtocolConfig,
+    pub children: ChildrenConfig,
+    pub pacing: PacingConfig,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Self {
+            toys: ["monkey", "tiger", "cat", "elephant", "pig", "dog"]
+                .map(String::from)
+                .to_vec(),
+            locations: 3,
+            learner: LearnerParams::study(),
+            speech: SpeechConfig::default(),
+            protocol: ProtocolConfig::default(),
+            children: ChildrenConfig::default(),
+            pacing: PacingConfig::default(),
+        }
+    }
+}
+
+impl Config {
+    /// The built-in default (the shipped `assets/config.ron`).
+    pub fn builtin() -> anyhow::Result<Self> {
+        Self::from_ron(DEFAULT_CONFIG_RON).context("the built-in assets/config.ron")
+    }
+
+    pub fn from_ron(text: &str) -> anyhow::Result<Self> {
+        let cfg: Config = ron::Options::default()
+            .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME)
+            .from_str(text)
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    pub fn load(path: &Path) -> anyhow::Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("reading configuration {}", path.display()))?;
+        Self::from_ron(&text).with_context(|| format!("in configuration {}", path.display()))
+    }
+
+    pub fn validate(&self) -> anyhow::Result<()> {
+        if self.toys.is_empty() || self.toys.len() > MAX_ACTIONS {
+            bail!(
+                "toys must name 1 to {MAX_ACTIONS} toys, got {}",
+                self.toys.len()
+            );
+        }
+        let mut names = self.toys.clone();
+        names.sort();
+        names.dedup();
+        if names.len() != self.toys.len() {
+            bail!("toy names must be distinct");
+        }
+        if self
+            .toys
+            .iter()
+            .any(|t| t.is_empty() || !t.chars().all(|c| c.is_alphanumeric() || c == '_'))
+        {
+            bail!("toy names must be non-empty words (letters, digits, _)");
+        }
+        if self.locations == 0 || self.locations > self.toys.len() {
+            bail!(
+                "locations must be between 1 and the number of toys ({}), got {}",
+                self.toys.len(),
+                self.locations
+            );
+        }
+        self.learner.validate().map_err(anyhow::Error::msg)?;
+        self.speech.validate()?;
+        if self.protocol.max_trials_per_problem < 1 {
+            bail!("protocol.max_trials_per_problem must be at least 1");
+        }
+        for (name, p) in [
+            ("false_positive", self.children.false_positive),
+            ("false_negative", self.children.false_negative),
+        ] {
+            if !(0.0..=1.0).contains(&p) {
+                bail!("children.{name} must be a probability, got {p}");
+            }
+        }
+        let (lo, hi) = self.children.think_time_s;
+        if !(lo >= 0.0 && hi >= lo && hi.is_finite()) {
+            bail!("children.think_time_s must be (min, max) with 0 <= min <= max");
+        }
+        Ok(())
+    }
+
+    /// The index of a toy by name.
+    pub fn toy_index(&self, name: &str) -> Option<usize> {
+        self.toys.iter().position(|t| t == name)
+    }
+
+    /// The expected duration of a spoken sentence when no audio says otherwise.
+    pub fn speech_duration_s(&self, sentence: &[Utterance]) -> f64 {
+        let chars: usize = sentence.iter().map(|u| u.text.chars().count()).sum();
+        if chars == 0 {
+            return 0.0;
+        }
+        self.pacing.speech_lead_s + chars as f64 * self.pacing.speech_s_per_char
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shipped_config_is_the_default() {
+        let cfg = Config::builtin().unwrap();
+        assert_eq!(cfg, Config::default());
+    }
+
+    #[test]
+    fn paper_levels() {
+        let s = SpeechConfig::default();
+        assert_eq!(s.levels[s.level_index(2.585)].text, "I have no idea.");
+        assert_eq!(s.levels[s.level_index(2.0)].text, "I have no idea.");
+        assert_eq!(
+            s.levels[s.level_index(1.99)].text,
+            "I am not entirely sure."
+        );
+        assert_eq!(s.levels[s.level_index(0.5)].text, "I am not entirely sure.");
+        assert_eq!(
+            s.levels[s.level_index(0.49)].text,
+            "I think I know the answer."
+        );
+        let sentence = s.guess_sentence(0.1, "cat");
+        assert_eq!(sentence[1].text, "Is that the cat?");
+        assert_eq!(sentence[1].key, "question_cat");
+    }
+
+    #[test]
+    fn uncertainty_can_be_switched_off() {
+        let s = SpeechConfig {
+            express_uncertainty: false,
+            ..SpeechConfig::default()
+        };
+        assert_eq!(s.guess_sentence(2.5, "pig").len(), 1);
+    }
+
+    #[test]
+    fn bad_configs_are_refused_with_a_reason() {
+        let e = Config::from_ron("(locations: 9)").unwrap_err();
+        assert!(e.to_string().contains("locations"), "{e}");
+        let e = Config::from_ron("(toys: [\"cat\", \"cat\"], locations: 1)").unwrap_err();
+        assert!(e.to_string().contains("distinct"), "{e}");
+        let e = Config::from_ron("(learner: (beta: -1.0))").unwrap_err();
+        assert!(e.to_string().contains("beta"), "{e}");
+        let e = Config::from_ron("(colour: 3)").unwrap_err();
+        assert!(e.to_string().contains("colour"), "{e}");
+        let ok = Config::from_ron("(learner: (alpha: 0.3))").unwrap();
+        assert_eq!(ok.learner.alpha, 0.3);
+        assert_eq!(ok.learner.beta, 8.0);
+    }
+}

@@ -1,0 +1,150 @@
+//! A whole session without a window: the real session code (game, learner, recorder) with simulated children
+//! or a script, paced like a live session or as fast as possible.
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, SystemTime};
+
+use anyhow::Context;
+
+use crate::config::Config;
+use crate::session::Session;
+use crate::session::driver::{
+    self, Agent, Clock, RealClock, Script, ScriptAgent, SimulatedChildren, VirtualClock,
+};
+use crate::session::parts::{SilentVoice, TimedBody};
+use crate::timeline::{
+    EventKind, FORMAT_NAME, FORMAT_VERSION, Header, Recorder, SessionMeta, TimelineWriter,
+};
+
+/// What `headless` runs.
+#[derive(Debug, Clone)]
+pub struct HeadlessOptions {
+    pub config: Config,
+    pub seed: u64,
+    pub script: Option<Script>,
+    /// The timeline file; by default a new file under `sessions/`.
+    pub out: Option<PathBuf>,
+    /// No waiting at all: time jumps from event to event.
+    pub fast: bool,
+    /// Real-time speed factor for paced runs (1 = live pace).
+    pub speed: f64,
+    pub meta: SessionMeta,
+    /// Print what Kaspar says and what the children press.
+    pub narrate: bool,
+}
+
+/// A session id from the wall-clock start and the seed, e.g. `20261214T093012Z-s3`.
+pub fn session_id(start: SystemTime, seed: u64) -> String {
+    let stamp = humantime::format_rfc3339_seconds(start).to_string();
+    let compact: String = stamp.chars().filter(|c| *c != '-' && *c != ':').collect();
+    format!("{compact}-s{seed}")
+}
+
+/// A path under `dir` that does not exist yet.
+pub fn fresh_path(dir: &Path, id: &str) -> PathBuf {
+    let mut path = dir.join(format!("{id}.ron"));
+    let mut n = 2;
+    while path.exists() {
+        path = dir.join(format!("{id}-{n}.ron"));
+        n += 1;
+    }
+    path
+}
+
+/// Prints the spoken sentences and the presses as they are recorded.
+struct Narrator<R> {
+    inner: R,
+}
+
+impl<R: Recorder> Recorder for Narrator<R> {
+    fn record(&mut self, t: Duration, kind: EventKind) -> std::io::Result<()> {
+        let secs = t.as_secs_f64();
+        match &kind {
+            EventKind::Act(crate::timeline::Act::Say { sentence, .. }) => {
+                let text: Vec<&str> = sentence.iter().map(|u| u.text.as_str()).collect();
+                eprintln!("{secs:8.1}s  Kaspar: {}", text.join(" "));
+            }
+            EventKind::Feedback {
+                value,
+                accepted,
+                reason,
+                ..
+            } => {
+                if *accepted {
+                    eprintln!("{secs:8.1}s  children press {value:?}");
+                } else {
+                    eprintln!("{secs:8.1}s  press {value:?} ignored: {reason}");
+                }
+            }
+            EventKind::ProblemEnded(p) => eprintln!(
+                "{secs:8.1}s  problem {} at location {} {} after {} trials",
+                p.problem,
+                p.location,
+                if p.solved { "solved" } else { "unsolved" },
+                p.trials
+            ),
+            _ => {}
+        }
+        self.inner.record(t, kind)
+    }
+}
+
+/// Runs one session and returns the timeline's path.
+pub fn run(opts: HeadlessOptions) -> anyhow::Result<PathBuf> {
+    let start = SystemTime::now();
+    let id = session_id(start, opts.seed);
+    let path = match &opts.out {
+        Some(p) => p.clone(),
+        None => fresh_path(Path::new("sessions"), &id),
+    };
+    let mut meta = opts.meta.clone();
+    if meta.mode.is_empty() {
+        meta.mode = if opts.script.is_some() {
+            "script"
+        } else {
+            "headless"
+        }
+        .into();
+    }
+    let header = Header {
+        format: FORMAT_NAME.into(),
+        version: FORMAT_VERSION,
+        session_id: path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or(id),
+        started_wall: humantime::format_rfc3339_micros(start).to_string(),
+        seed: opts.seed,
+        software: format!("kaspar-teach {}", env!("CARGO_PKG_VERSION")),
+        meta,
+        config: opts.config.clone(),
+    };
+    let writer = TimelineWriter::create(&path, &header)
+        .with_context(|| format!("creating the timeline {}", path.display()))?;
+    let recorder: Box<dyn Recorder + Send> = if opts.narrate {
+        Box::new(Narrator { inner: writer })
+    } else {
+        Box::new(writer)
+    };
+    let mut agent: Box<dyn Agent> = match &opts.script {
+        Some(script) => Box::new(ScriptAgent::new(&opts.config, script)?),
+        None => Box::new(SimulatedChildren::new(&opts.config, opts.seed, 0)),
+    };
+    let trial_limit = opts.script.as_ref().map(|s| s.trials.len() as u32);
+    let mut session = Session::new(
+        opts.config.clone(),
+        opts.seed,
+        trial_limit,
+        recorder,
+        Box::new(TimedBody::new(&opts.config)),
+        Box::new(SilentVoice::new(&opts.config)),
+    );
+    let mut clock: Box<dyn Clock> = if opts.fast {
+        Box::new(VirtualClock::default())
+    } else {
+        Box::new(RealClock::new(opts.speed))
+    };
+    driver::run(&mut session, clock.as_mut(), agent.as_mut())
+        .with_context(|| format!("recording to {}", path.display()))?;
+    Ok(path)
+}

@@ -1,0 +1,14 @@
+//! kaspar-teach: the operator console for the humanoid robot Kaspar in the "children teach the robot" game.
+//!
+//! The learner, the game protocol and the session logic are plain Rust with no window, no hardware and no
+//! wall clock: time and randomness are passed in. Hardware sits behind the narrow traits of
+//! [`session::parts`].
+
+pub mod config;
+pub mod game;
+pub mod headless;
+pub mod learner;
+pub mod rng;
+pub mod session;
+pub mod simulate;
+pub mod timeline;

@@ -1,0 +1,409 @@
+//! The command line: parses arguments and starts the chosen mode.
+
+use std::io::{IsTerminal, Write};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use anyhow::{Context, bail};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+use kaspar_teach::config::{Config, Preset};
+use kaspar_teach::headless::{self, HeadlessOptions};
+use kaspar_teach::session::driver::Script;
+use kaspar_teach::simulate;
+use kaspar_teach::timeline::stats::Summary;
+use kaspar_teach::timeline::{SessionMeta, export, read_timeline, timeline_files};
+
+#[derive(Parser)]
+#[command(
+    name = "kaspar-teach",
+    version,
+    about = "Operator console for Kaspar in the children-teach-the-robot game"
+)]
+struct Cli {
+    /// Game configuration (RON); the built-in default is assets/config.ron.
+    #[arg(long, global = true, value_name = "FILE")]
+    config: Option<PathBuf>,
+    #[command(subcommand)]
+    command: Option<Cmd>,
+}
+
+#[derive(Args, Clone, Default)]
+struct LearnerArgs {
+    /// Learner preset (study: alpha 0.6, beta 8); --alpha/--beta/--gamma override it.
+    #[arg(long, value_enum)]
+    preset: Option<Preset>,
+    /// Learning rate.
+    #[arg(long)]
+    alpha: Option<f64>,
+    /// Inverse temperature of the softmax.
+    #[arg(long)]
+    beta: Option<f64>,
+    /// Discount factor.
+    #[arg(long)]
+    gamma: Option<f64>,
+    /// Probability that the children press green after a wrong guess.
+    #[arg(long, value_name = "P")]
+    false_positive: Option<f64>,
+    /// Probability that the children press red after a right guess.
+    #[arg(long, value_name = "P")]
+    false_negative: Option<f64>,
+    /// Exclude names already confirmed at other locations.
+    #[arg(long)]
+    deduction: bool,
+}
+
+impl LearnerArgs {
+    fn apply(&self, cfg: &mut Config) -> anyhow::Result<()> {
+        if let Some(p) = self.preset {
+            cfg.learner = p.params();
+        }
+        if let Some(a) = self.alpha {
+            cfg.learner.alpha = a;
+        }
+        if let Some(b) = self.beta {
+            cfg.learner.beta = b;
+        }
+        if let Some(g) = self.gamma {
+            cfg.learner.gamma = g;
+        }
+        if let Some(p) = self.false_positive {
+            cfg.children.false_positive = p;
+        }
+        if let Some(p) = self.false_negative {
+            cfg.children.false_negative = p;
+        }
+        if self.deduction {
+            cfg.protocol.deduction = true;
+        }
+        cfg.validate()
+    }
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Monte Carlo of many group sessions of the study's game with simulated children.
+    Simulate {
+        /// How many group sessions (3 problems each).
+        #[arg(long)]
+        groups: u64,
+        /// Seed (default: from the clock, and reported).
+        #[arg(long)]
+        seed: Option<u64>,
+        #[command(flatten)]
+        learner: LearnerArgs,
+        /// Worker threads (default: every core).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// One whole session through the real session code, with simulated children or a script.
+    Headless {
+        /// A RON script of trials (see the README).
+        #[arg(long, value_name = "FILE")]
+        script: Option<PathBuf>,
+        /// Seed (default: from the clock, and recorded).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// The timeline to write (default: a new file under sessions/).
+        #[arg(long, value_name = "FILE")]
+        out: Option<PathBuf>,
+        /// Remove every wait: time jumps from event to event.
+        #[arg(long)]
+        fast: bool,
+        /// Speed factor of a paced run (2 runs twice as fast as live).
+        #[arg(long, default_value_t = 1.0)]
+        speed: f64,
+        /// The group's pseudonymous id.
+        #[arg(long, default_value = "")]
+        group_id: String,
+        /// The condition, e.g. TD or ASD.
+        #[arg(long, default_value = "")]
+        condition: String,
+        /// Print what Kaspar says and what the children press (default on a terminal for paced runs).
+        #[arg(long)]
+        narrate: bool,
+        #[command(flatten)]
+        learner: LearnerArgs,
+    },
+    /// The paper's statistics of recorded sessions (files or folders).
+    Stats {
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Export recorded sessions.
+    Export {
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        #[arg(long, value_enum)]
+        format: ExportFormat,
+        /// Output file (default: standard output).
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum ExportFormat {
+    /// One row per trial.
+    TrialsCsv,
+}
+
+fn clock_seed() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_micros() as u64)
+        .unwrap_or(0)
+        % 1_000_000_000
+}
+
+fn main() -> std::process::ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    match run(Cli::parse()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("kaspar-teach: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    let mut config = match &cli.config {
+        Some(path) => Config::load(path)?,
+        None => Config::builtin()?,
+    };
+    let command = cli.command.unwrap_or(Cmd::Headless {
+        script: None,
+        seed: None,
+        out: None,
+        fast: false,
+        speed: 1.0,
+        group_id: String::new(),
+        condition: String::new(),
+        narrate: true,
+        learner: LearnerArgs::default(),
+    });
+    match command {
+        Cmd::Simulate {
+            groups,
+            seed,
+            learner,
+            threads,
+            json,
+        } => {
+            learner.apply(&mut config)?;
+            run_simulate(
+                &config,
+                groups,
+                seed.unwrap_or_else(clock_seed),
+                threads,
+                json,
+            )
+        }
+        Cmd::Headless {
+            script,
+            seed,
+            out,
+            fast,
+            speed,
+            group_id,
+            condition,
+            narrate,
+            learner,
+        } => {
+            learner.apply(&mut config)?;
+            let script = match script {
+                Some(path) => {
+                    let text = std::fs::read_to_string(&path)
+                        .with_context(|| format!("reading the script {}", path.display()))?;
+                    Some(
+                        Script::from_ron(&text)
+                            .with_context(|| format!("in the script {}", path.display()))?,
+                    )
+                }
+                None => None,
+            };
+            if !(speed > 0.0 && speed.is_finite()) {
+                bail!("--speed must be a positive number");
+            }
+            let path = headless::run(HeadlessOptions {
+                config,
+                seed: seed.unwrap_or_else(clock_seed),
+                script,
+                out,
+                fast,
+                speed,
+                meta: SessionMeta {
+                    group_id,
+                    condition,
+                    notes: String::new(),
+                    mode: String::new(),
+                },
+                narrate: narrate || (!fast && std::io::stderr().is_terminal()),
+            })?;
+            println!("{}", path.display());
+            Ok(())
+        }
+        Cmd::Stats { files, json } => run_stats(&files, json),
+        Cmd::Export {
+            files,
+            format: ExportFormat::TrialsCsv,
+            output,
+        } => {
+            let recordings = read_all(&files)?;
+            match output {
+                Some(path) => {
+                    let file = std::fs::File::create(&path)
+                        .with_context(|| format!("creating {}", path.display()))?;
+                    export::write_trials_csv(std::io::BufWriter::new(file), &recordings)
+                }
+                None => export::write_trials_csv(std::io::stdout().lock(), &recordings),
+            }
+        }
+    }
+}
+
+fn read_all(paths: &[PathBuf]) -> anyhow::Result<Vec<kaspar_teach::timeline::Recording>> {
+    let mut out = Vec::new();
+    for p in paths {
+        for file in timeline_files(p)? {
+            let rec = read_timeline(&file)?;
+            for w in &rec.warnings {
+                eprintln!("warning: {}: {w}", file.display());
+            }
+            if !rec.is_complete() {
+                eprintln!(
+                    "warning: {}: the session did not end normally; reading what it holds",
+                    file.display()
+                );
+            }
+            out.push(rec);
+        }
+    }
+    if out.is_empty() {
+        bail!("no timeline found");
+    }
+    Ok(out)
+}
+
+fn run_stats(files: &[PathBuf], json: bool) -> anyhow::Result<()> {
+    let recordings = read_all(files)?;
+    let mut summary = Summary::new();
+    for r in &recordings {
+        summary.add_recording(r);
+    }
+    let report = summary.report();
+    if json {
+        let mut value = serde_json::to_value(&report)?;
+        if let Some(obj) = value.as_object_mut() {
+            obj.insert("sessions".into(), recordings.len().into());
+            obj.insert(
+                "incomplete_sessions".into(),
+                recordings
+                    .iter()
+                    .filter(|r| !r.is_complete())
+                    .count()
+                    .into(),
+            );
+        }
+        println!("{value}");
+    } else {
+        println!("sessions            {}", recordings.len());
+        print!("{}", report.to_text());
+    }
+    Ok(())
+}
+
+fn run_simulate(
+    config: &Config,
+    groups: u64,
+    seed: u64,
+    threads: Option<usize>,
+    json: bool,
+) -> anyhow::Result<()> {
+    let threads = threads
+        .or_else(|| std::thread::available_parallelism().ok().map(|n| n.get()))
+        .unwrap_or(1);
+    let progress = AtomicU64::new(0);
+    let bar = indicatif::ProgressBar::new(groups);
+    if !std::io::stderr().is_terminal() {
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} groups {elapsed_precise}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let started = Instant::now();
+    let (done_tx, done_rx) = std::sync::mpsc::channel();
+    let summary = std::thread::scope(|scope| {
+        let progress = &progress;
+        scope.spawn(move || {
+            // the receiver lives until this scope ends, so the send cannot fail
+            let _ = done_tx.send(simulate::simulate(config, groups, seed, threads, progress));
+        });
+        loop {
+            match done_rx.recv_timeout(Duration::from_millis(50)) {
+                Ok(summary) => return Ok(summary),
+                Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
+                    bar.set_position(progress.load(Ordering::Relaxed))
+                }
+                Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
+                    return Err(anyhow::anyhow!("a simulation thread failed"));
+                }
+            }
+        }
+    })?;
+    bar.finish_and_clear();
+    let elapsed = started.elapsed().as_secs_f64();
+    let report = summary.report();
+    let rate = report.trials as f64 / elapsed.max(1e-9);
+    if json {
+        let mut value = serde_json::to_value(&report)?;
+        if let Some(obj) = value.as_object_mut() {
+            obj.insert("groups".into(), groups.into());
+            obj.insert("seed".into(), seed.into());
+            obj.insert("alpha".into(), config.learner.alpha.into());
+            obj.insert("beta".into(), config.learner.beta.into());
+            obj.insert("gamma".into(), config.learner.gamma.into());
+            obj.insert(
+                "false_positive".into(),
+                config.children.false_positive.into(),
+            );
+            obj.insert(
+                "false_negative".into(),
+                config.children.false_negative.into(),
+            );
+            obj.insert("threads".into(), threads.into());
+            obj.insert("elapsed_s".into(), elapsed.into());
+            obj.insert("trials_per_second".into(), rate.into());
+        }
+        println!("{value}");
+    } else {
+        let mut out = std::io::stdout().lock();
+        writeln!(
+            out,
+            "groups              {groups} (seed {seed}, alpha {}, beta {}, gamma {})",
+            config.learner.alpha, config.learner.beta, config.learner.gamma
+        )?;
+        write!(out, "{}", report.to_text())?;
+        writeln!(
+            out,
+            "speed               {:.1} million trials/s on {threads} threads ({elapsed:.2} s)",
+            rate / 1e6
+        )?;
+    }
+    Ok(())
+}

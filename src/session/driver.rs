@@ -1,0 +1,327 @@
+//! Runs a session without a window: a queue of timed inputs, a clock that either waits for real (scaled by a
+//! speed factor) or jumps (`--fast`), and agents that answer Kaspar the way children and a scripted operator
+//! would. Fast runs are discrete-event simulations: their timestamps are the ones a paced run would have had.
+
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+use std::time::{Duration, Instant};
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::Config;
+use crate::game::{Feedback, FeedbackSource, Input};
+use crate::rng::{SessionRng, Stream, choose_distinct, stream, uniform_f64};
+use crate::session::{Command, Notice, RecordError, Session, children_answer};
+
+/// Where time comes from.
+pub trait Clock {
+    /// Time since the session started.
+    fn now(&self) -> Duration;
+    /// Returns when `t` has come (at once for a virtual clock).
+    fn wait_until(&mut self, t: Duration);
+}
+
+/// Real time, optionally sped up (`speed` 10 makes a 5 s motion take 0.5 s).
+pub struct RealClock {
+    start: Instant,
+    speed: f64,
+}
+
+impl RealClock {
+    pub fn new(speed: f64) -> Self {
+        Self {
+            start: Instant::now(),
+            speed: if speed > 0.0 { speed } else { 1.0 },
+        }
+    }
+}
+
+impl Clock for RealClock {
+    fn now(&self) -> Duration {
+        self.start.elapsed().mul_f64(self.speed)
+    }
+
+    fn wait_until(&mut self, t: Duration) {
+        let now = self.now();
+        if t > now {
+            std::thread::sleep((t - now).div_f64(self.speed));
+        }
+    }
+}
+
+/// Time that jumps to the next event: no waiting at all.
+#[derive(Debug, Default)]
+pub struct VirtualClock {
+    now: Duration,
+}
+
+impl Clock for VirtualClock {
+    fn now(&self) -> Duration {
+        self.now
+    }
+
+    fn wait_until(&mut self, t: Duration) {
+        self.now = self.now.max(t);
+    }
+}
+
+/// Someone who answers Kaspar: simulated children, a script.
+pub trait Agent {
+    /// Commands to give before the game starts.
+    fn begin(&mut self) -> Vec<Command>;
+    /// Answers to what the session says, each after a delay.
+    fn on_notice(&mut self, notice: &Notice) -> Vec<(Duration, Command)>;
+}
+
+/// Runs the session until it finishes or the agent and the session have nothing left to do.
+pub fn run(
+    session: &mut Session,
+    clock: &mut dyn Clock,
+    agent: &mut dyn Agent,
+) -> Result<(), RecordError> {
+    let mut queue: BinaryHeap<Reverse<(Duration, u64, usize)>> = BinaryHeap::new();
+    let mut pending: Vec<Option<Command>> = Vec::new();
+    let mut seq = 0u64;
+    let mut push = |queue: &mut BinaryHeap<_>, pending: &mut Vec<Option<Command>>, at, cmd| {
+        pending.push(Some(cmd));
+        queue.push(Reverse((at, seq, pending.len() - 1)));
+        seq += 1;
+    };
+    // what the agent knows before the game starts (the placement, a first override) comes first
+    let mut notices = Vec::new();
+    for cmd in agent.begin() {
+        notices.extend(session.command(clock.now(), cmd)?);
+    }
+    notices.extend(session.start(clock.now())?);
+    loop {
+        let now = clock.now();
+        for notice in notices.drain(..) {
+            if let Notice::After { delay, input } = &notice {
+                push(
+                    &mut queue,
+                    &mut pending,
+                    now + *delay,
+                    Command::Game(input.clone()),
+                );
+            }
+            for (delay, cmd) in agent.on_notice(&notice) {
+                push(&mut queue, &mut pending, now + delay, cmd);
+            }
+        }
+        if session.is_finished() {
+            return Ok(());
+        }
+        let Some(Reverse((at, _, slot))) = queue.pop() else {
+            return Ok(());
+        };
+        clock.wait_until(at);
+        let Some(cmd) = pending[slot].take() else {
+            continue;
+        };
+        notices = session.command(clock.now(), cmd)?;
+    }
+}
+
+/// Children who place the toys at random and press the right button, but for their configured mistakes.
+pub struct SimulatedChildren {
+    config: Config,
+    placement: Vec<usize>,
+    placement_rng: SessionRng,
+    answer_rng: SessionRng,
+    pacing_rng: SessionRng,
+}
+
+impl SimulatedChildren {
+    /// Group `group` of `seed`: the same streams the Monte Carlo uses for that group.
+    pub fn new(config: &Config, seed: u64, group: u64) -> Self {
+        let mut placement_rng = stream(seed, group, Stream::Placement);
+        let placement = choose_distinct(&mut placement_rng, config.toys.len(), config.locations);
+        Self {
+            config: config.clone(),
+            placement,
+            placement_rng,
+            answer_rng: stream(seed, group, Stream::Children),
+            pacing_rng: stream(seed, group, Stream::Pacing),
+        }
+    }
+
+    pub fn placement(&self) -> &[usize] {
+        &self.placement
+    }
+
+    fn think_time(&mut self) -> Duration {
+        let (lo, hi) = self.config.children.think_time_s;
+        Duration::from_secs_f64(lo + (hi - lo) * uniform_f64(&mut self.pacing_rng))
+    }
+}
+
+impl Agent for SimulatedChildren {
+    fn begin(&mut self) -> Vec<Command> {
+        vec![Command::SetPlacement(self.placement.clone())]
+    }
+
+    fn on_notice(&mut self, notice: &Notice) -> Vec<(Duration, Command)> {
+        match notice {
+            Notice::AwaitingFeedback { location, guess } => {
+                let right = self.placement.get(*location) == Some(guess);
+                let c = &self.config.children;
+                let value = children_answer(
+                    right,
+                    c.false_positive,
+                    c.false_negative,
+                    &mut self.answer_rng,
+                );
+                let delay = self.think_time();
+                vec![(
+                    delay,
+                    Command::Game(Input::Feedback {
+                        value,
+                        source: FeedbackSource::Simulated,
+                    }),
+                )]
+            }
+            Notice::AwaitingSwap => {
+                // the children move the same toys to other places
+                let order = choose_distinct(
+                    &mut self.placement_rng,
+                    self.placement.len(),
+                    self.placement.len(),
+                );
+                self.placement = order.iter().map(|&i| self.placement[i]).collect();
+                let delay = self.think_time() * 3;
+                vec![
+                    (delay, Command::SetPlacement(self.placement.clone())),
+                    (delay, Command::Game(Input::ToysSwapped)),
+                ]
+            }
+            Notice::AwaitingPointTeaching { location } => {
+                let delay = self.think_time() * 2;
+                vec![(
+                    delay,
+                    Command::Game(Input::PointTaught {
+                        location: *location,
+                    }),
+                )]
+            }
+            Notice::After { .. } | Notice::Finished { .. } => Vec::new(),
+        }
+    }
+}
+
+/// A scripted feedback: a fixed button, or the truth about the guess.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ScriptFeedback {
+    Green,
+    Red,
+    /// The child answers truthfully: green when the guess is the toy at the location.
+    Truth,
+}
+
+/// One scripted trial.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScriptTrial {
+    /// The operator overrides the guess with this toy; `None` lets the learner choose.
+    #[serde(default)]
+    pub guess: Option<String>,
+    pub feedback: ScriptFeedback,
+}
+
+/// A `headless --script` file.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Script {
+    /// The true toy at each location, in order.
+    pub toys: Vec<String>,
+    pub trials: Vec<ScriptTrial>,
+}
+
+impl Script {
+    pub fn from_ron(text: &str) -> anyhow::Result<Self> {
+        ron::from_str(text).map_err(|e| anyhow::anyhow!("{e}"))
+    }
+
+    /// Checks the script against the configuration; returns the placement as toy indices.
+    pub fn placement(&self, config: &Config) -> anyhow::Result<Vec<usize>> {
+        if self.toys.len() != config.locations {
+            anyhow::bail!(
+                "the script places {} toys but the game has {} locations",
+                self.toys.len(),
+                config.locations
+            );
+        }
+        let idx = |name: &str| {
+            config
+                .toy_index(name)
+                .ok_or_else(|| anyhow::anyhow!("the script names an unknown toy {name:?}"))
+        };
+        for t in &self.trials {
+            if let Some(g) = &t.guess {
+                idx(g)?;
+            }
+        }
+        self.toys.iter().map(|t| idx(t)).collect()
+    }
+}
+
+/// Plays a script: overrides and presses in order, then lets the session end.
+pub struct ScriptAgent {
+    config: Config,
+    placement: Vec<usize>,
+    trials: Vec<ScriptTrial>,
+    next: usize,
+    think: Duration,
+}
+
+impl ScriptAgent {
+    pub fn new(config: &Config, script: &Script) -> anyhow::Result<Self> {
+        Ok(Self {
+            placement: script.placement(config)?,
+            config: config.clone(),
+            trials: script.trials.clone(),
+            next: 0,
+            think: Duration::from_secs_f64(config.children.think_time_s.0),
+        })
+    }
+
+    fn override_for(&self, i: usize) -> Option<(Duration, Command)> {
+        let guess = self.trials.get(i)?.guess.as_ref()?;
+        let toy = self.config.toy_index(guess)?;
+        Some((self.think, Command::Override(toy)))
+    }
+}
+
+impl Agent for ScriptAgent {
+    fn begin(&mut self) -> Vec<Command> {
+        let mut out = vec![Command::SetPlacement(self.placement.clone())];
+        out.extend(self.override_for(0).map(|(_, cmd)| cmd));
+        out
+    }
+
+    fn on_notice(&mut self, notice: &Notice) -> Vec<(Duration, Command)> {
+        let Notice::AwaitingFeedback { location, guess } = notice else {
+            return Vec::new();
+        };
+        let Some(trial) = self.trials.get(self.next) else {
+            return Vec::new();
+        };
+        let value = match trial.feedback {
+            ScriptFeedback::Green => Feedback::Green,
+            ScriptFeedback::Red => Feedback::Red,
+            ScriptFeedback::Truth if self.placement.get(*location) == Some(guess) => {
+                Feedback::Green
+            }
+            ScriptFeedback::Truth => Feedback::Red,
+        };
+        self.next += 1;
+        let mut out = vec![(
+            self.think,
+            Command::Game(Input::Feedback {
+                value,
+                source: FeedbackSource::Script,
+            }),
+        )];
+        out.extend(self.override_for(self.next));
+        out
+    }
+}

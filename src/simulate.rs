@@ -1,0 +1,246 @@
+//! The Monte Carlo of `simulate`: many group sessions of the study's game (one round, the toys at random),
+//! with simulated children, on every core. It runs the same learner, the same problem rule and the same
+//! children's answer as a recorded session, drawing from the same streams: group 0 of a seed plays exactly the
+//! trials that `headless --seed` records (a test pins this). It skips only what costs time and changes nothing:
+//! the speech, the motions and the recording.
+
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+
+use crate::config::Config;
+use crate::game::{Outcome, ProblemTracker};
+use crate::learner::Learner;
+use crate::rng::{Stream, choose_distinct_into, stream};
+use crate::session::children_answer;
+use crate::timeline::stats::Summary;
+
+/// Groups per unit of work. Results are merged in chunk order, so they do not depend on the thread count.
+pub const CHUNK_GROUPS: u64 = 2048;
+
+/// One trial as the kernel plays it (for checks against recorded sessions).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimTrial {
+    pub location: usize,
+    pub guess: usize,
+    pub true_toy: usize,
+    pub green: bool,
+    pub entropy_bits: f64,
+}
+
+/// Reused buffers of one worker.
+pub struct Worker {
+    learner: Learner,
+    placement: Vec<usize>,
+}
+
+impl Worker {
+    pub fn new(config: &Config) -> Self {
+        Self {
+            learner: Learner::new(config.learner, config.locations, config.toys.len()),
+            placement: Vec::with_capacity(config.toys.len()),
+        }
+    }
+
+    /// Plays group `group` of `seed` into `summary`; `trace` receives every trial when given.
+    #[inline]
+    pub fn group(
+        &mut self,
+        config: &Config,
+        seed: u64,
+        group: u64,
+        summary: &mut Summary,
+        mut trace: Option<&mut Vec<SimTrial>>,
+    ) {
+        let mut placement_rng = stream(seed, group, Stream::Placement);
+        let mut choice_rng = stream(seed, group, Stream::Choice);
+        let mut children_rng = stream(seed, group, Stream::Children);
+        let n_locations = config.locations;
+        choose_distinct_into(
+            &mut placement_rng,
+            config.toys.len(),
+            n_locations,
+            &mut self.placement,
+        );
+        let learner = &mut self.learner;
+        learner.reset();
+        let protocol = &config.protocol;
+        let (fp, fneg) = (
+            config.children.false_positive,
+            config.children.false_negative,
+        );
+        let all = learner.all_actions();
+        let mut confirmed: Vec<Option<usize>> = if protocol.deduction {
+            vec![None; n_locations]
+        } else {
+            Vec::new()
+        };
+        for location in 0..n_locations {
+            let truth = self.placement[location];
+            let excluded = if protocol.deduction {
+                confirmed
+                    .iter()
+                    .enumerate()
+                    .filter(|(l, _)| *l != location)
+                    .filter_map(|(_, t)| *t)
+                    .fold(0u64, |m, t| m | (1 << t))
+            } else {
+                0
+            };
+            let allowed = all & !excluded;
+            summary.begin_problem();
+            let mut tracker = ProblemTracker::new();
+            loop {
+                let c = learner.choose(location, allowed, &mut choice_rng);
+                let feedback = children_answer(c.action == truth, fp, fneg, &mut children_rng);
+                let outcome = tracker.record(
+                    c.action,
+                    feedback,
+                    protocol.confirmation_trial,
+                    protocol.max_trials_per_problem,
+                );
+                let next = match outcome {
+                    Outcome::Continue => Some(location),
+                    _ if location + 1 < n_locations => Some(location + 1),
+                    _ => None,
+                };
+                learner.update(location, c.action, feedback.reward(), next);
+                summary.trial(c.action, Some(truth), feedback, c.entropy_bits);
+                if let Some(t) = trace.as_deref_mut() {
+                    t.push(SimTrial {
+                        location,
+                        guess: c.action,
+                        true_toy: truth,
+                        green: feedback == crate::game::Feedback::Green,
+                        entropy_bits: c.entropy_bits,
+                    });
+                }
+                if outcome != Outcome::Continue {
+                    let solved = outcome == Outcome::Solved;
+                    summary.end_problem(solved, learner.q_row(location));
+                    if solved && protocol.deduction {
+                        confirmed[location] = Some(c.action);
+                    }
+                    break;
+                }
+            }
+        }
+    }
+}
+
+/// Simulates `groups` groups on `threads` threads; `progress` counts finished groups as it goes.
+pub fn simulate(
+    config: &Config,
+    groups: u64,
+    seed: u64,
+    threads: usize,
+    progress: &AtomicU64,
+) -> Summary {
+    let chunks = groups.div_ceil(CHUNK_GROUPS) as usize;
+    let next = AtomicUsize::new(0);
+    let threads = threads.clamp(1, chunks.max(1));
+    let mut results: Vec<(usize, Summary)> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..threads)
+            .map(|_| {
+                scope.spawn(|| {
+                    let mut worker = Worker::new(config);
+                    let mut done = Vec::new();
+                    loop {
+                        let chunk = next.fetch_add(1, Ordering::Relaxed);
+                        if chunk >= chunks {
+                            break;
+                        }
+                        let start = chunk as u64 * CHUNK_GROUPS;
+                        let end = (start + CHUNK_GROUPS).min(groups);
+                        let mut summary = Summary::new();
+                        for g in start..end {
+                            worker.group(config, seed, g, &mut summary, None);
+                        }
+                        progress.fetch_add(end - start, Ordering::Relaxed);
+                        done.push((chunk, summary));
+                    }
+                    done
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().unwrap_or_default())
+            .collect()
+    });
+    results.sort_by_key(|(chunk, _)| *chunk);
+    let mut total = Summary::new();
+    for (_, s) in &results {
+        total.merge(s);
+    }
+    total
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn thread_count_does_not_change_the_result() {
+        let cfg = Config::default();
+        let p = AtomicU64::new(0);
+        let a = simulate(&cfg, 5000, 11, 1, &p).report();
+        let b = simulate(&cfg, 5000, 11, 2, &p).report();
+        let c = simulate(&cfg, 5000, 11, 7, &p).report();
+        assert_eq!(a, b);
+        assert_eq!(a, c);
+        assert_eq!(p.load(Ordering::Relaxed), 15000);
+        assert_eq!(a.problems, 15000);
+    }
+
+    #[test]
+    fn study_parameters_behave_like_the_paper() {
+        let cfg = Config::default();
+        let r = simulate(&cfg, 20000, 1, 2, &AtomicU64::new(0)).report();
+        let mean = r.trials_per_problem.mean.unwrap();
+        assert!((4.3..5.1).contains(&mean), "mean {mean}");
+        assert!(r.trials_per_problem.min >= 2);
+        assert!(r.trials_per_problem.max <= 30);
+        let lucky = r.lucky_first_guesses as f64 / r.problems as f64;
+        assert!((lucky - 1.0 / 6.0).abs() < 0.01, "lucky {lucky}");
+        assert!((r.initial_entropy.unwrap() - 6f64.log2()).abs() < 1e-9);
+        // rare perseverations and win-shifts, as in the paper (2 + 2 in 314 trials)
+        assert!((r.perseverative_errors as f64 / r.trials as f64) < 0.02);
+        assert!((r.win_shifts as f64 / r.trials as f64) < 0.02);
+    }
+
+    #[test]
+    fn deduction_shortens_later_problems() {
+        let plain = Config::default();
+        let mut ded = Config::default();
+        ded.protocol.deduction = true;
+        assert!(ded.validate().is_ok());
+        let a = simulate(&plain, 20000, 4, 2, &AtomicU64::new(0)).report();
+        let b = simulate(&ded, 20000, 4, 2, &AtomicU64::new(0)).report();
+        assert!(
+            b.trials_per_problem.mean.unwrap() < a.trials_per_problem.mean.unwrap() - 0.2,
+            "{:?} vs {:?}",
+            b.trials_per_problem,
+            a.trials_per_problem
+        );
+    }
+
+    #[test]
+    fn presets_order_the_learning_speed() {
+        let mean = |p: crate::config::Preset| {
+            let cfg = Config {
+                learner: p.params(),
+                ..Config::default()
+            };
+            simulate(&cfg, 20000, 2, 2, &AtomicU64::new(0))
+                .report()
+                .trials_per_problem
+                .mean
+                .unwrap()
+        };
+        use crate::config::Preset::*;
+        let (fast, study, slow) = (mean(Fast), mean(Study), mean(Slow));
+        assert!(
+            fast <= study + 0.05 && study < slow,
+            "{fast} {study} {slow}"
+        );
+    }
+}

@@ -1,0 +1,299 @@
+//! Recorded sessions: the versioned event schema, the append-only writer that loses nothing when the program
+//! dies, the tolerant reader, the statistics and the exports.
+
+pub mod export;
+pub mod schema;
+pub mod stats;
+
+use std::fs::{File, OpenOptions};
+use std::io::{self, BufRead, BufReader, Write};
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use anyhow::{Context, bail};
+pub use schema::*;
+
+/// Where a session's events go.
+pub trait Recorder {
+    fn record(&mut self, t: Duration, kind: EventKind) -> io::Result<()>;
+}
+
+/// Keeps events in memory (tests, and the simulator's checks).
+#[derive(Debug, Default, Clone)]
+pub struct MemoryRecorder {
+    pub events: Vec<Event>,
+}
+
+impl Recorder for MemoryRecorder {
+    fn record(&mut self, t: Duration, kind: EventKind) -> io::Result<()> {
+        self.events.push(Event {
+            t_us: t.as_micros() as u64,
+            kind,
+        });
+        Ok(())
+    }
+}
+
+/// Appends one RON line per event to a file and hands it to the operating system at once: a process killed at
+/// any point leaves every event written before the kill. `sync` also asks the disk to keep it (power loss).
+pub struct TimelineWriter {
+    file: File,
+    path: PathBuf,
+    line: String,
+    events: u64,
+}
+
+fn to_line<T: serde::Serialize>(value: &T) -> io::Result<String> {
+    ron::to_string(value).map_err(|e| io::Error::other(e.to_string()))
+}
+
+impl TimelineWriter {
+    /// Creates the file (and its folder) and writes the header line. Refuses to overwrite an existing file.
+    pub fn create(path: &Path, header: &Header) -> io::Result<Self> {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)?;
+        }
+        let file = OpenOptions::new().write(true).create_new(true).open(path)?;
+        let mut writer = Self {
+            file,
+            path: path.to_path_buf(),
+            line: String::new(),
+            events: 0,
+        };
+        let line = to_line(header)?;
+        writer.write_line(&line)?;
+        writer.file.sync_data()?;
+        Ok(writer)
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    pub fn events_written(&self) -> u64 {
+        self.events
+    }
+
+    fn write_line(&mut self, line: &str) -> io::Result<()> {
+        self.line.clear();
+        self.line.push_str(line);
+        self.line.push('\n');
+        // one write call per line, no user-space buffer: what returns Ok is in the kernel's hands
+        self.file.write_all(self.line.as_bytes())
+    }
+
+    /// Asks the disk to keep everything written so far.
+    pub fn sync(&mut self) -> io::Result<()> {
+        self.file.sync_data()
+    }
+}
+
+impl Recorder for TimelineWriter {
+    fn record(&mut self, t: Duration, kind: EventKind) -> io::Result<()> {
+        let line = to_line(&Event {
+            t_us: t.as_micros() as u64,
+            kind,
+        })?;
+        self.write_line(&line)?;
+        self.events += 1;
+        Ok(())
+    }
+}
+
+impl Drop for TimelineWriter {
+    fn drop(&mut self) {
+        let _ = self.file.sync_data();
+    }
+}
+
+/// A session read back from its file.
+#[derive(Debug, Clone)]
+pub struct Recording {
+    pub path: PathBuf,
+    pub header: Header,
+    pub events: Vec<Event>,
+    /// Lines that could not be read (a torn last line after a crash, or damage), with their line numbers.
+    pub warnings: Vec<String>,
+}
+
+impl Recording {
+    /// Whether the session ended normally (it has an `Ended` event).
+    pub fn is_complete(&self) -> bool {
+        self.events
+            .iter()
+            .any(|e| matches!(e.kind, EventKind::Ended { .. }))
+    }
+
+    pub fn trials(&self) -> impl Iterator<Item = &TrialRecord> {
+        self.events.iter().filter_map(|e| match &e.kind {
+            EventKind::Trial(t) => Some(t),
+            _ => None,
+        })
+    }
+
+    /// The session's name for tables: its id.
+    pub fn session_id(&self) -> &str {
+        &self.header.session_id
+    }
+}
+
+/// Reads a timeline. A last line cut short (the program died while writing it) is dropped with a warning;
+/// an unreadable line elsewhere is skipped with a warning naming it. A missing or foreign header is an error.
+pub fn read_timeline(path: &Path) -> anyhow::Result<Recording> {
+    let file = File::open(path).with_context(|| format!("opening {}", path.display()))?;
+    let reader = BufReader::new(file);
+    let mut lines = Vec::new();
+    for line in reader.split(b'\n') {
+        lines.push(line.with_context(|| format!("reading {}", path.display()))?);
+    }
+    // a file ends with '\n' after every complete line; split leaves no empty tail for it
+    let Some(first) = lines.first() else {
+        bail!("{} is empty: not a timeline", path.display());
+    };
+    let first = String::from_utf8_lossy(first);
+    let header: Header = ron::from_str(&first)
+        .map_err(|e| anyhow::anyhow!("{}: line 1 is not a timeline header: {e}", path.display()))?;
+    if header.format != FORMAT_NAME {
+        bail!("{}: not a kaspar-teach timeline", path.display());
+    }
+    if header.version > FORMAT_VERSION {
+        bail!(
+            "{}: timeline format version {} is newer than this program reads ({FORMAT_VERSION})",
+            path.display(),
+            header.version
+        );
+    }
+    let mut events = Vec::with_capacity(lines.len());
+    let mut warnings = Vec::new();
+    let n = lines.len();
+    for (i, raw) in lines.iter().enumerate().skip(1) {
+        let text = String::from_utf8_lossy(raw);
+        if text.trim().is_empty() {
+            continue;
+        }
+        match ron::from_str::<Event>(&text) {
+            Ok(e) => events.push(e),
+            Err(e) if i + 1 == n => warnings.push(format!(
+                "line {}: the last line is incomplete (the session was cut off while writing it); dropped ({e})",
+                i + 1
+            )),
+            Err(e) => warnings.push(format!("line {}: unreadable, skipped ({e})", i + 1)),
+        }
+    }
+    Ok(Recording {
+        path: path.to_path_buf(),
+        header,
+        events,
+        warnings,
+    })
+}
+
+/// The timeline files in a folder (sorted), or the file itself.
+pub fn timeline_files(path: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    if path.is_dir() {
+        let mut files: Vec<PathBuf> = std::fs::read_dir(path)
+            .with_context(|| format!("listing {}", path.display()))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|x| x == "ron"))
+            .collect();
+        files.sort();
+        Ok(files)
+    } else {
+        Ok(vec![path.to_path_buf()])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+
+    fn header() -> Header {
+        Header {
+            format: FORMAT_NAME.into(),
+            version: FORMAT_VERSION,
+            session_id: "test".into(),
+            started_wall: "2026-01-01T00:00:00Z".into(),
+            seed: 1,
+            software: "test".into(),
+            meta: SessionMeta::default(),
+            config: Config::default(),
+        }
+    }
+
+    #[test]
+    fn round_trip_and_torn_last_line() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("s.ron");
+        {
+            let mut w = TimelineWriter::create(&path, &header()).unwrap();
+            w.record(Duration::from_millis(1), EventKind::Started)
+                .unwrap();
+            w.record(
+                Duration::from_millis(2),
+                EventKind::Note {
+                    text: "a \"quoted\"\nnote".into(),
+                },
+            )
+            .unwrap();
+            assert!(
+                TimelineWriter::create(&path, &header()).is_err(),
+                "never overwrites"
+            );
+        }
+        let r = read_timeline(&path).unwrap();
+        assert_eq!(r.events.len(), 2);
+        assert!(r.warnings.is_empty());
+        assert_eq!(r.header, header());
+        assert_eq!(
+            r.events[1].kind,
+            EventKind::Note {
+                text: "a \"quoted\"\nnote".into()
+            }
+        );
+
+        // cut the file in the middle of the last line
+        let bytes = std::fs::read(&path).unwrap();
+        std::fs::write(&path, &bytes[..bytes.len() - 7]).unwrap();
+        let r = read_timeline(&path).unwrap();
+        assert_eq!(r.events.len(), 1);
+        assert_eq!(r.warnings.len(), 1);
+        assert!(r.warnings[0].contains("incomplete"), "{:?}", r.warnings);
+        assert!(!r.is_complete());
+    }
+
+    #[test]
+    fn damaged_middle_line_is_skipped_with_its_number() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("s.ron");
+        {
+            let mut w = TimelineWriter::create(&path, &header()).unwrap();
+            w.record(Duration::ZERO, EventKind::Started).unwrap();
+        }
+        let mut text = std::fs::read_to_string(&path).unwrap();
+        text.push_str("garbage(\n");
+        text.push_str(
+            &ron::to_string(&Event {
+                t_us: 5,
+                kind: EventKind::Paused,
+            })
+            .unwrap(),
+        );
+        text.push('\n');
+        std::fs::write(&path, text).unwrap();
+        let r = read_timeline(&path).unwrap();
+        assert_eq!(r.events.len(), 2);
+        assert_eq!(r.warnings.len(), 1);
+        assert!(r.warnings[0].starts_with("line 3"), "{:?}", r.warnings);
+    }
+
+    #[test]
+    fn foreign_files_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("x.ron");
+        std::fs::write(&path, "(a: 1)\n").unwrap();
+        assert!(read_timeline(&path).is_err());
+        std::fs::write(&path, "").unwrap();
+        assert!(read_timeline(&path).is_err());
+    }
+}

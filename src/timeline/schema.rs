@@ -1,0 +1,186 @@
+//! The recorded session format, version 1: a header line, then one event per line, all RON.
+//!
+//! Numbers a researcher reads (round, problem, location, trial) are 1-based here; toys are named.
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::{Config, Utterance};
+use crate::game::{Feedback, FeedbackSource};
+
+pub const FORMAT_NAME: &str = "kaspar-teach timeline";
+pub const FORMAT_VERSION: u32 = 1;
+
+/// Who played and under which condition. Pseudonymous: there is deliberately no field for a child's name.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct SessionMeta {
+    /// The group's pseudonymous id (e.g. "G07").
+    pub group_id: String,
+    /// The condition, e.g. "TD" or "ASD".
+    pub condition: String,
+    /// Free notes by the researcher.
+    pub notes: String,
+    /// How the session ran: "live", "headless" or "script".
+    pub mode: String,
+}
+
+/// The first line of a timeline.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Header {
+    pub format: String,
+    pub version: u32,
+    pub session_id: String,
+    /// Wall-clock start, RFC 3339 UTC. Event times are monotonic offsets from this start.
+    pub started_wall: String,
+    pub seed: u64,
+    pub software: String,
+    pub meta: SessionMeta,
+    pub config: Config,
+}
+
+/// One event: its monotonic time since the session started, and what happened.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Event {
+    pub t_us: u64,
+    pub kind: EventKind,
+}
+
+/// A decision before a guess: the learner's state that led to it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DecisionRecord {
+    pub round: u32,
+    pub problem: u32,
+    pub location: u32,
+    pub trial: u32,
+    /// The location's Q values before the guess, in the configured toy order.
+    pub q: Vec<f64>,
+    /// The choice probabilities before the guess.
+    pub p: Vec<f64>,
+    pub entropy_bits: f64,
+    /// The uncertainty level that will be said (its key), empty when not expressed.
+    pub phrase_key: String,
+    pub proposed: String,
+    pub guess: String,
+    pub overridden: bool,
+    /// Toys the deduction option excluded.
+    pub excluded: Vec<String>,
+}
+
+/// A completed trial: guess, feedback and the learner's update.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrialRecord {
+    pub round: u32,
+    pub problem: u32,
+    pub location: u32,
+    pub trial: u32,
+    /// The toy really at the location, when known (simulated children, a script or the researcher's entry).
+    pub true_toy: Option<String>,
+    pub guess: String,
+    pub overridden: bool,
+    /// +1 green, -1 red.
+    pub feedback: i8,
+    pub source: FeedbackSource,
+    pub entropy_bits: f64,
+    pub p_guess: f64,
+    /// The uncertainty sentence said before the guess (empty when not expressed).
+    pub phrase: String,
+    /// The location's Q values after the update.
+    pub q_after: Vec<f64>,
+    pub outcome: String,
+}
+
+/// The end of a problem.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ProblemRecord {
+    pub round: u32,
+    pub problem: u32,
+    pub location: u32,
+    pub trials: u32,
+    pub solved: bool,
+    pub toy: Option<String>,
+}
+
+/// Something sent to Kaspar's body or voice.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Act {
+    Point { id: u64, location: u32 },
+    Say { id: u64, sentence: Vec<Utterance> },
+    Sound { id: u64, key: String },
+    Beep,
+}
+
+/// Something the researcher did.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum OperatorAction {
+    Pause,
+    Resume,
+    /// The next guess will be this toy.
+    Override {
+        toy: String,
+    },
+    Undo,
+    Stop,
+    End,
+    ToysSwapped,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum EventKind {
+    Started,
+    /// The true toys at the locations of a round (1-based round), when known.
+    Placement {
+        round: u32,
+        toys: Vec<String>,
+    },
+    RoundStarted {
+        round: u32,
+    },
+    ProblemStarted {
+        round: u32,
+        problem: u32,
+        location: u32,
+    },
+    Decision(DecisionRecord),
+    Act(Act),
+    ActDone {
+        id: u64,
+    },
+    AwaitFeedback {
+        location: u32,
+        guess: String,
+    },
+    /// A press: accepted (applied to the waiting trial) or ignored, with the reason.
+    Feedback {
+        value: Feedback,
+        source: FeedbackSource,
+        accepted: bool,
+        reason: String,
+    },
+    Trial(TrialRecord),
+    ProblemEnded(ProblemRecord),
+    Operator(OperatorAction),
+    /// A departure from the normal course (an undone press, a correction).
+    Deviation {
+        what: String,
+    },
+    Paused,
+    Resumed,
+    AwaitSwap,
+    AwaitPointTeaching {
+        location: u32,
+    },
+    Note {
+        text: String,
+    },
+    Bookmark {
+        label: String,
+    },
+    /// A part (robot, audio, buttons, recorder) reported a problem.
+    Warning {
+        part: String,
+        message: String,
+    },
+    Ended {
+        reason: String,
+    },
+}
