@@ -641,3 +641,275 @@ impl Game {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Plays the game with a fixed guesser and answerer, finishing every action at once.
+    struct Play {
+        game: Game,
+        log: Vec<Effect>,
+    }
+
+    impl Play {
+        fn new(config: &Config) -> Self {
+            Self {
+                game: Game::new(config),
+                log: Vec::new(),
+            }
+        }
+
+        /// Feeds an input and answers decisions and completions until the game waits for something else.
+        fn feed(&mut self, input: Input, guess: &mut dyn FnMut(usize, u32) -> usize) {
+            let mut queue = vec![input];
+            while let Some(input) = queue.pop() {
+                for e in self.game.handle(input) {
+                    match &e {
+                        Effect::Decide {
+                            location, trial, ..
+                        } => {
+                            let toy = guess(*location, *trial);
+                            queue.push(Input::Decided(Decision {
+                                toy,
+                                proposed: toy,
+                                overridden: false,
+                                entropy_bits: 2.5,
+                                p_guess: 0.2,
+                            }))
+                        }
+                        Effect::Point { id, .. }
+                        | Effect::Say { id, .. }
+                        | Effect::PlaySound { id, .. } => queue.push(Input::ActionDone { id: *id }),
+                        _ => {}
+                    }
+                    self.log.push(e);
+                }
+            }
+        }
+
+        fn press(&mut self, f: Feedback, guess: &mut dyn FnMut(usize, u32) -> usize) {
+            self.feed(
+                Input::Feedback {
+                    value: f,
+                    source: FeedbackSource::Window,
+                },
+                guess,
+            );
+        }
+
+        fn count(&self, pred: impl Fn(&Effect) -> bool) -> usize {
+            self.log.iter().filter(|e| pred(e)).count()
+        }
+    }
+
+    fn truthful(play: &mut Play, truth: &[usize], guess: &mut dyn FnMut(usize, u32) -> usize) {
+        for _ in 0..200 {
+            let Some(d) = play.game.pending_decision() else {
+                return;
+            };
+            let f = if truth[play.game.location()] == d.toy {
+                Feedback::Green
+            } else {
+                Feedback::Red
+            };
+            play.press(f, guess);
+        }
+    }
+
+    #[test]
+    fn the_study_game_points_says_and_waits_in_order() {
+        let cfg = Config::default();
+        let mut play = Play::new(&cfg);
+        // guess toy = trial - 1: wrong, wrong, right at trial 3, confirmed at trial 4
+        let mut guess = |_loc: usize, trial: u32| (trial as usize - 1).min(2);
+        play.feed(Input::Start, &mut guess);
+        assert!(play.game.is_awaiting_feedback());
+        let kinds: Vec<&str> = play
+            .log
+            .iter()
+            .map(|e| match e {
+                Effect::Say { .. } => "say",
+                Effect::Decide { .. } => "decide",
+                Effect::Point { .. } => "point",
+                Effect::AwaitFeedback { .. } => "await",
+                Effect::RoundStarted { .. } => "round",
+                Effect::ProblemStarted { .. } => "problem",
+                _ => "other",
+            })
+            .collect();
+        assert_eq!(
+            kinds,
+            ["say", "round", "problem", "decide", "point", "say", "await"]
+        );
+        truthful(&mut play, &[2, 2, 2], &mut guess);
+        assert!(play.game.is_finished());
+        let ended: Vec<(u32, bool)> = play
+            .log
+            .iter()
+            .filter_map(|e| match e {
+                Effect::ProblemEnded { trials, solved, .. } => Some((*trials, *solved)),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(ended, vec![(4, true), (4, true), (4, true)]);
+        // every accepted press beeps; a solved problem plays the toy's sound
+        assert_eq!(play.count(|e| matches!(e, Effect::Beep)), 12);
+        assert_eq!(
+            play.count(|e| matches!(e, Effect::PlaySound { key, .. } if key == "sound_cat")),
+            3
+        );
+        assert!(matches!(play.log.last(), Some(Effect::Finished { .. })));
+    }
+
+    #[test]
+    fn feedback_with_no_guess_waiting_is_ignored() {
+        let cfg = Config::default();
+        let mut play = Play::new(&cfg);
+        let mut guess = |_: usize, _: u32| 0;
+        play.press(Feedback::Green, &mut guess); // before the start
+        assert!(matches!(play.log[0], Effect::FeedbackIgnored { .. }));
+        // during the greeting: hold the completion back
+        let effects = play.game.handle(Input::Start);
+        let Effect::Say { id, .. } = effects[0] else {
+            panic!("greeting first")
+        };
+        let ignored = play.game.handle(Input::Feedback {
+            value: Feedback::Red,
+            source: FeedbackSource::ButtonBox,
+        });
+        assert!(matches!(ignored[0], Effect::FeedbackIgnored { .. }));
+        assert!(!ignored.iter().any(|e| matches!(e, Effect::Learn(_))));
+        play.feed(Input::ActionDone { id }, &mut guess);
+        assert!(play.game.is_awaiting_feedback());
+        // a stale completion changes nothing
+        assert!(play.game.handle(Input::ActionDone { id }).is_empty());
+        assert!(play.game.is_awaiting_feedback());
+    }
+
+    #[test]
+    fn the_cap_ends_a_problem_unsolved() {
+        let mut cfg = Config::default();
+        cfg.protocol.max_trials_per_problem = 3;
+        let mut play = Play::new(&cfg);
+        let mut guess = |_: usize, _: u32| 0;
+        play.feed(Input::Start, &mut guess);
+        for _ in 0..3 {
+            play.press(Feedback::Red, &mut guess);
+        }
+        assert!(play.log.iter().any(|e| matches!(
+            e,
+            Effect::ProblemEnded {
+                solved: false,
+                trials: 3,
+                location: 0,
+                ..
+            }
+        )));
+        assert_eq!(play.game.location(), 1);
+        assert!(play.game.is_awaiting_feedback());
+    }
+
+    #[test]
+    fn pause_holds_the_next_decision_until_resume() {
+        let cfg = Config::default();
+        let mut play = Play::new(&cfg);
+        let mut guess = |_: usize, _: u32| 0;
+        play.feed(Input::Start, &mut guess);
+        play.feed(Input::Pause, &mut guess);
+        let decisions = play.count(|e| matches!(e, Effect::Decide { .. }));
+        play.press(Feedback::Red, &mut guess); // the waiting trial still takes its press
+        assert_eq!(
+            play.count(|e| matches!(e, Effect::Decide { .. })),
+            decisions
+        );
+        assert_eq!(play.game.state_name(), "paused");
+        play.feed(Input::Resume, &mut guess);
+        assert_eq!(
+            play.count(|e| matches!(e, Effect::Decide { .. })),
+            decisions + 1
+        );
+        assert!(play.game.is_awaiting_feedback());
+    }
+
+    #[test]
+    fn swap_rounds_relearn_after_the_toys_move() {
+        let mut cfg = Config::default();
+        cfg.protocol.swap_rounds = 1;
+        let mut play = Play::new(&cfg);
+        let mut guess = |loc: usize, _: u32| loc;
+        play.feed(Input::Start, &mut guess);
+        truthful(&mut play, &[0, 1, 2], &mut guess);
+        assert_eq!(play.game.state_name(), "awaiting swap");
+        assert!(play.log.iter().any(|e| matches!(e, Effect::AwaitSwap)));
+        play.feed(Input::ToysSwapped, &mut guess);
+        assert_eq!(play.game.round(), 1);
+        truthful(&mut play, &[0, 1, 2], &mut guess);
+        assert!(play.game.is_finished());
+        assert_eq!(
+            play.count(|e| matches!(e, Effect::ProblemEnded { solved: true, .. })),
+            6
+        );
+    }
+
+    #[test]
+    fn teaching_pointing_comes_first_when_configured() {
+        let mut cfg = Config::default();
+        cfg.protocol.teach_pointing = true;
+        let mut play = Play::new(&cfg);
+        let mut guess = |_: usize, _: u32| 0;
+        play.feed(Input::Start, &mut guess);
+        for loc in 0..3 {
+            assert_eq!(play.game.state_name(), "teaching pointing");
+            play.feed(Input::PointTaught { location: loc }, &mut guess);
+        }
+        assert_eq!(
+            play.count(|e| matches!(e, Effect::AwaitPointTeaching { .. })),
+            3
+        );
+        assert!(play.game.is_awaiting_feedback());
+    }
+
+    #[test]
+    fn deduction_excludes_toys_confirmed_elsewhere() {
+        let mut cfg = Config::default();
+        cfg.protocol.deduction = true;
+        let mut play = Play::new(&cfg);
+        let mut guess = |loc: usize, _: u32| loc + 3;
+        play.feed(Input::Start, &mut guess);
+        truthful(&mut play, &[3, 4, 5], &mut guess);
+        let excluded: Vec<u64> = play
+            .log
+            .iter()
+            .filter_map(|e| match e {
+                Effect::Decide {
+                    location: 2,
+                    excluded,
+                    ..
+                } => Some(*excluded),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(excluded[0], (1 << 3) | (1 << 4));
+    }
+
+    #[test]
+    fn a_trial_limit_ends_with_the_farewell() {
+        let cfg = Config::default();
+        let mut play = Play {
+            game: Game::new(&cfg).with_trial_limit(Some(2)),
+            log: Vec::new(),
+        };
+        let mut guess = |_: usize, _: u32| 0;
+        play.feed(Input::Start, &mut guess);
+        play.press(Feedback::Red, &mut guess);
+        play.press(Feedback::Red, &mut guess);
+        assert!(play.game.is_finished());
+        assert_eq!(play.game.total_trials(), 2);
+        assert!(
+            play.log.iter().any(
+                |e| matches!(e, Effect::Say { sentence, .. } if sentence[0].key == "farewell")
+            )
+        );
+    }
+}

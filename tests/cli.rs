@@ -1,0 +1,282 @@
+//! The command line as scripts and researchers call it: `simulate`, `headless`, `stats`, `export`.
+
+mod common;
+
+use common::*;
+use std::time::{Duration, Instant};
+
+#[test]
+fn table_1_replayed_through_a_script() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = data("table1.ron");
+    let out = run(
+        &[
+            "headless",
+            "--script",
+            script.to_str().unwrap(),
+            "--fast",
+            "--seed",
+            "1",
+            "--out",
+            "t1.ron",
+        ],
+        dir.path(),
+    );
+    assert_eq!(stdout(&out).trim(), "t1.ron");
+    let csv = stdout(&run(
+        &["export", "t1.ron", "--format", "trials-csv"],
+        dir.path(),
+    ));
+    let (header, rows) = csv_rows(&csv);
+    assert_eq!(
+        header,
+        [
+            "session",
+            "round",
+            "problem",
+            "location",
+            "trial",
+            "true_toy",
+            "guess",
+            "overridden",
+            "feedback",
+            "entropy_bits",
+            "p_guess",
+            "phrase",
+            "q_monkey",
+            "q_tiger",
+            "q_cat",
+            "q_elephant",
+            "q_pig",
+            "q_dog"
+        ]
+    );
+    assert_eq!(rows.len(), 7, "{csv}");
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let guesses: Vec<&str> = rows.iter().map(|r| r[col("guess")].as_str()).collect();
+    assert_eq!(
+        guesses,
+        ["pig", "tiger", "tiger", "elephant", "dog", "cat", "cat"]
+    );
+    let feedback: Vec<&str> = rows.iter().map(|r| r[col("feedback")].as_str()).collect();
+    assert_eq!(feedback, ["-1", "1", "-1", "-1", "-1", "1", "1"]);
+    let trial: Vec<&str> = rows.iter().map(|r| r[col("trial")].as_str()).collect();
+    assert_eq!(trial, ["1", "2", "3", "4", "5", "6", "7"]);
+    assert!(rows.iter().all(|r| r[col("true_toy")] == "cat"));
+    assert_eq!(rows[2][col("phrase")], "I think I know the answer.");
+    assert_eq!(rows[3][col("phrase")], "I have no idea.");
+    assert_eq!(rows[5][col("phrase")], "I am not entirely sure.");
+    assert_eq!(rows[0][col("entropy_bits")], "2.584963");
+    // Eq. 1 with alpha 0.6 from zero: red gives -0.6; the false green then red leaves tiger at -0.36
+    assert_eq!(rows[0][col("q_pig")], "-0.600000");
+    assert_eq!(rows[2][col("q_tiger")], "-0.360000");
+    assert_eq!(rows[6][col("q_cat")], "0.840000");
+
+    // the problem is solved at trial 7
+    let stats = json(&run(&["stats", "t1.ron", "--json"], dir.path()));
+    assert_eq!(stats["problems"], 1);
+    assert_eq!(stats["solved"], 1);
+    assert_eq!(stats["trials"], 7);
+    assert_eq!(stats["trials_per_problem"]["max"], 7);
+    assert_eq!(stats["incorrect_feedback"]["false_positives"], 1);
+    let timeline = std::fs::read_to_string(dir.path().join("t1.ron")).unwrap();
+    assert!(timeline.contains(
+        "ProblemEnded((round:1,problem:1,location:1,trials:7,solved:true,toy:Some(\"cat\")))"
+    ));
+}
+
+#[test]
+fn simulate_reproduces_the_study_figures() {
+    let dir = tempfile::tempdir().unwrap();
+    let started = Instant::now();
+    let v = json(&run(
+        &["simulate", "--groups", "20000", "--seed", "1", "--json"],
+        dir.path(),
+    ));
+    let took = started.elapsed();
+    for key in [
+        "problems",
+        "trials",
+        "trials_per_problem",
+        "perseverative_errors",
+        "win_shifts",
+        "lucky_first_guesses",
+        "final_entropy",
+        "final_q_entropy",
+        "initial_entropy",
+    ] {
+        assert!(v.get(key).is_some(), "missing key {key}: {v}");
+    }
+    for key in ["mean", "sd", "min", "max"] {
+        assert!(
+            v["trials_per_problem"][key].is_number(),
+            "trials_per_problem.{key}"
+        );
+    }
+    for key in ["mean", "sd"] {
+        assert!(v["final_entropy"][key].is_number());
+        assert!(v["final_q_entropy"][key].is_number());
+    }
+    let problems = v["problems"].as_f64().unwrap();
+    assert_eq!(problems, 60000.0);
+    let mean = v["trials_per_problem"]["mean"].as_f64().unwrap();
+    assert!(
+        (4.55..4.9).contains(&mean),
+        "mean trials per problem {mean}"
+    );
+    assert!(v["trials_per_problem"]["min"].as_u64().unwrap() >= 2);
+    assert!(v["trials_per_problem"]["max"].as_u64().unwrap() <= 30);
+    let lucky = v["lucky_first_guesses"].as_f64().unwrap() / problems;
+    assert!(
+        (lucky - 1.0 / 6.0).abs() < 0.01,
+        "lucky first guesses per problem {lucky}"
+    );
+    let h0 = v["initial_entropy"].as_f64().unwrap();
+    assert!((h0 - 2.585).abs() < 1e-3);
+    // the same seed gives the same numbers
+    let again = json(&run(
+        &["simulate", "--groups", "20000", "--seed", "1", "--json"],
+        dir.path(),
+    ));
+    assert_eq!(v["trials"], again["trials"]);
+    assert_eq!(v["final_q_entropy"], again["final_q_entropy"]);
+    // "a few seconds", even for an unoptimised test build
+    assert!(took < Duration::from_secs(60), "{took:?}");
+}
+
+#[test]
+fn simulate_takes_the_learner_and_children_options() {
+    let dir = tempfile::tempdir().unwrap();
+    let v = json(&run(
+        &[
+            "simulate",
+            "--groups",
+            "2000",
+            "--seed",
+            "2",
+            "--alpha",
+            "0.3",
+            "--beta",
+            "4",
+            "--gamma",
+            "0.5",
+            "--false-positive",
+            "0",
+            "--false-negative",
+            "0",
+            "--json",
+        ],
+        dir.path(),
+    ));
+    assert_eq!(v["alpha"], 0.3);
+    assert_eq!(v["beta"], 4.0);
+    assert_eq!(v["gamma"], 0.5);
+    assert_eq!(v["incorrect_feedback"]["false_positives"], 0);
+    assert_eq!(v["incorrect_feedback"]["false_negatives"], 0);
+    let bad = bin()
+        .args(["simulate", "--groups", "10", "--alpha", "2"])
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("alpha"));
+}
+
+#[test]
+fn headless_session_is_read_by_stats_and_export() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = stdout(&run(&["headless", "--seed", "3", "--fast"], dir.path()));
+    let path = path.trim();
+    assert!(path.starts_with("sessions/"), "{path}");
+    assert!(dir.path().join(path).exists());
+    let stats = json(&run(&["stats", path, "--json"], dir.path()));
+    assert_eq!(stats["problems"], 3);
+    assert_eq!(stats["solved"], 3);
+    assert_eq!(stats["sessions"], 1);
+    assert_eq!(stats["incomplete_sessions"], 0);
+    let trials = stats["trials"].as_u64().unwrap();
+    let csv = stdout(&run(
+        &["export", path, "--format", "trials-csv", "-o", "out.csv"],
+        dir.path(),
+    ));
+    assert!(csv.is_empty());
+    let (_, rows) = csv_rows(&std::fs::read_to_string(dir.path().join("out.csv")).unwrap());
+    assert_eq!(rows.len() as u64, trials);
+    // a folder reads as all its sessions
+    let stats = json(&run(&["stats", "sessions", "--json"], dir.path()));
+    assert_eq!(stats["sessions"], 1);
+
+    // the same seed gives the same session, event for event
+    run(
+        &["headless", "--seed", "3", "--fast", "--out", "again.ron"],
+        dir.path(),
+    );
+    let events = |p: &str| -> Vec<String> {
+        std::fs::read_to_string(dir.path().join(p))
+            .unwrap()
+            .lines()
+            .skip(1)
+            .map(String::from)
+            .collect()
+    };
+    assert_eq!(events(path), events("again.ron"));
+}
+
+#[test]
+fn a_killed_session_keeps_every_trial_before_the_kill() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("killed.ron");
+    // a paced run, sped up 25 times: about 2 s for a whole session
+    let mut child = bin()
+        .args(["headless", "--seed", "7", "--speed", "25", "--out"])
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let count_trials = || {
+        std::fs::read_to_string(&out)
+            .map(|t| t.lines().filter(|l| l.contains("kind:Trial(")).count())
+            .unwrap_or(0)
+    };
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while count_trials() < 4 && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child.kill().unwrap(); // SIGKILL on Unix
+    child.wait().unwrap();
+    let written = count_trials(); // a trial may have landed between the count and the kill
+    assert!(written >= 4, "the run did not get going");
+    let text = std::fs::read_to_string(&out).unwrap();
+    assert!(!text.contains("kind:Ended("), "killed before the end");
+
+    let stats = run(&["stats", out.to_str().unwrap(), "--json"], dir.path());
+    let v = json(&stats);
+    assert_eq!(v["trials"].as_u64().unwrap() as usize, written);
+    assert_eq!(v["incomplete_sessions"], 1);
+    assert!(String::from_utf8_lossy(&stats.stderr).contains("did not end normally"));
+
+    // a torn last line, as a kill in the middle of a write leaves it, is dropped with a warning
+    let cut = text.trim_end().len() - 5;
+    std::fs::write(&out, &text[..cut]).unwrap();
+    let torn = run(&["stats", out.to_str().unwrap(), "--json"], dir.path());
+    assert!(String::from_utf8_lossy(&torn.stderr).contains("incomplete"));
+    let v = json(&torn);
+    assert!(v["trials"].as_u64().unwrap() as usize >= written - 1);
+}
+
+#[test]
+fn a_script_with_an_unknown_toy_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("bad.ron"),
+        "Script(toys: [\"cat\", \"pig\", \"dog\"], trials: [(guess: Some(\"unicorn\"), feedback: Red)])",
+    )
+    .unwrap();
+    let out = bin()
+        .args(["headless", "--script", "bad.ron", "--fast"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unicorn"));
+}
