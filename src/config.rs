@@ -187,6 +187,9 @@ pub struct ProtocolConfig {
     pub deduction: bool,
     /// Greet the children at the start and say goodbye at the end.
     pub greet: bool,
+    /// The body's gesture right after a green and after a red (empty: none).
+    pub green_gesture: String,
+    pub red_gesture: String,
 }
 
 impl Default for ProtocolConfig {
@@ -198,6 +201,8 @@ impl Default for ProtocolConfig {
             teach_pointing: false,
             deduction: false,
             greet: true,
+            green_gesture: "happy".into(),
+            red_gesture: "sad".into(),
         }
     }
 }

@@ -9,6 +9,7 @@ pub mod game;
 pub mod headless;
 pub mod learner;
 pub mod rng;
+pub mod robot;
 pub mod session;
 pub mod simulate;
 pub mod timeline;

@@ -114,6 +114,10 @@ pub enum Effect {
     },
     /// A press was accepted: confirm it with the beep.
     Beep,
+    /// Kaspar's body reacts at once (not waited for): the configured gesture for green or red.
+    Gesture {
+        name: String,
+    },
     /// Apply the trial's reward to the learner and record the trial.
     Learn(TrialOutcome),
     /// A press that arrived when no guess was waiting: recorded, never applied.
@@ -262,6 +266,14 @@ impl Game {
 
     pub fn is_paused(&self) -> bool {
         self.paused
+    }
+
+    /// The location whose pointing pose is being taught (step 2), if any.
+    pub fn teaching_location(&self) -> Option<usize> {
+        match self.state {
+            State::TeachingPointing { location } => Some(location),
+            _ => None,
+        }
     }
 
     pub fn is_awaiting_feedback(&self) -> bool {
@@ -559,6 +571,15 @@ impl Game {
             return;
         };
         out.push(Effect::Beep);
+        let gesture = match value {
+            Feedback::Green => &self.protocol.green_gesture,
+            Feedback::Red => &self.protocol.red_gesture,
+        };
+        if !gesture.is_empty() {
+            out.push(Effect::Gesture {
+                name: gesture.clone(),
+            });
+        }
         let outcome = self.tracker.record(
             decision.toy,
             value,

@@ -19,7 +19,15 @@ pub trait Clock {
     fn now(&self) -> Duration;
     /// Returns when `t` has come (at once for a virtual clock).
     fn wait_until(&mut self, t: Duration);
+    /// Waits before retrying a lost part: real time passes even on a virtual clock, since the part comes back
+    /// in real time.
+    fn wait_retry(&mut self, t: Duration) {
+        self.wait_until(t);
+    }
 }
+
+/// How often a lost part is retried.
+pub const RETRY_EVERY: Duration = Duration::from_millis(250);
 
 /// Real time, optionally sped up (`speed` 10 makes a 5 s motion take 0.5 s).
 pub struct RealClock {
@@ -63,6 +71,11 @@ impl Clock for VirtualClock {
     fn wait_until(&mut self, t: Duration) {
         self.now = self.now.max(t);
     }
+
+    fn wait_retry(&mut self, t: Duration) {
+        std::thread::sleep(RETRY_EVERY);
+        self.wait_until(t);
+    }
 }
 
 /// Someone who answers Kaspar: simulated children, a script.
@@ -82,6 +95,7 @@ pub fn run(
     let mut queue: BinaryHeap<Reverse<(Duration, u64, usize)>> = BinaryHeap::new();
     let mut pending: Vec<Option<Command>> = Vec::new();
     let mut seq = 0u64;
+    let mut retry_pending = false;
     let mut push = |queue: &mut BinaryHeap<_>, pending: &mut Vec<Option<Command>>, at, cmd| {
         pending.push(Some(cmd));
         queue.push(Reverse((at, seq, pending.len() - 1)));
@@ -96,13 +110,22 @@ pub fn run(
     loop {
         let now = clock.now();
         for notice in notices.drain(..) {
-            if let Notice::After { delay, input } = &notice {
-                push(
-                    &mut queue,
-                    &mut pending,
-                    now + *delay,
-                    Command::Game(input.clone()),
-                );
+            match &notice {
+                Notice::After { delay, command } => {
+                    push(&mut queue, &mut pending, now + *delay, command.clone())
+                }
+                Notice::PartLost { .. } => {
+                    if !retry_pending {
+                        retry_pending = true;
+                        push(
+                            &mut queue,
+                            &mut pending,
+                            now + RETRY_EVERY,
+                            Command::RetryParts,
+                        );
+                    }
+                }
+                _ => {}
             }
             for (delay, cmd) in agent.on_notice(&notice) {
                 push(&mut queue, &mut pending, now + delay, cmd);
@@ -114,10 +137,15 @@ pub fn run(
         let Some(Reverse((at, _, slot))) = queue.pop() else {
             return Ok(());
         };
-        clock.wait_until(at);
         let Some(cmd) = pending[slot].take() else {
             continue;
         };
+        if cmd == Command::RetryParts {
+            retry_pending = false;
+            clock.wait_retry(at);
+        } else {
+            clock.wait_until(at);
+        }
         notices = session.command(clock.now(), cmd)?;
     }
 }
@@ -203,7 +231,7 @@ impl Agent for SimulatedChildren {
                     }),
                 )]
             }
-            Notice::After { .. } | Notice::Finished { .. } => Vec::new(),
+            Notice::After { .. } | Notice::Finished { .. } | Notice::PartLost { .. } => Vec::new(),
         }
     }
 }

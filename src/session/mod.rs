@@ -30,15 +30,26 @@ pub enum Command {
     Bookmark(String),
     /// Stop the robot at once and pause the game.
     Stop,
+    /// Try to bring lost parts back (the driver repeats it while one is lost).
+    RetryParts,
+    /// Move to a named pose (a gesture's later step, or by hand).
+    Pose(String),
+    /// Play a gesture by hand.
+    Gesture(String),
 }
 
 /// What a session tells its driver after each command.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Notice {
-    /// Feed this input back after this delay (an action's duration).
+    /// Give this command back after this delay (an action's completion, a gesture's next step).
     After {
         delay: Duration,
-        input: Input,
+        command: Command,
+    },
+    /// A part is lost: Kaspar waits; the driver should send [`Command::RetryParts`] from time to time.
+    PartLost {
+        part: String,
+        reason: String,
     },
     /// Kaspar waits for the children's press on this guess.
     AwaitingFeedback {
@@ -71,6 +82,13 @@ pub struct Session {
     placement: Option<Vec<usize>>,
     pending_override: Option<usize>,
     finished: bool,
+    /// A pointing motion that failed because the body was lost: redone when it is back.
+    stalled: Option<(u64, usize)>,
+    body_lost: bool,
+    /// A real monotonic clock for the reaction latency (the session's own time may be virtual).
+    stopwatch: Box<dyn Fn() -> Duration + Send>,
+    press_started: Option<Duration>,
+    reaction_latency: Option<Duration>,
 }
 
 impl Session {
@@ -96,7 +114,30 @@ impl Session {
             placement: None,
             pending_override: None,
             finished: false,
+            stalled: None,
+            body_lost: false,
+            stopwatch: {
+                let start = std::time::Instant::now();
+                Box::new(move || start.elapsed())
+            },
+            press_started: None,
+            reaction_latency: None,
         }
+    }
+
+    /// Replaces the real clock that measures the reaction latency (tests).
+    pub fn with_stopwatch(mut self, stopwatch: Box<dyn Fn() -> Duration + Send>) -> Self {
+        self.stopwatch = stopwatch;
+        self
+    }
+
+    /// What the body says of itself (its buses' status).
+    pub fn body_status(&self) -> String {
+        self.body.describe()
+    }
+
+    pub fn is_body_lost(&self) -> bool {
+        self.body_lost
     }
 
     pub fn config(&self) -> &Config {
@@ -136,9 +177,17 @@ impl Session {
     pub fn command(&mut self, now: Duration, command: Command) -> Result<Vec<Notice>, RecordError> {
         let mut notices = Vec::new();
         match command {
+            Command::Game(Input::Feedback {
+                value: Feedback::Green,
+                source,
+            }) if self.game.teaching_location().is_some() => {
+                self.teach_pointing(now, source, &mut notices)?;
+            }
             Command::Game(input) => {
                 match &input {
                     Input::Feedback { value, source } if self.game.is_awaiting_feedback() => {
+                        self.press_started = Some((self.stopwatch)());
+                        self.reaction_latency = None;
                         self.record(
                             now,
                             EventKind::Feedback {
@@ -187,12 +236,191 @@ impl Session {
             Command::Stop => {
                 self.record(now, EventKind::Operator(OperatorAction::Stop))?;
                 if let Err(e) = self.body.stop() {
-                    self.warn(now, &e)?;
+                    self.body_failed(now, &e, &mut notices)?;
                 }
                 self.feed(now, Input::Pause, &mut notices)?;
             }
+            Command::RetryParts => self.retry_parts(now, &mut notices)?,
+            Command::Pose(name) => {
+                let result = self.body.pose(&name);
+                self.record(now, EventKind::Act(Act::Pose { name }))?;
+                if let Err(e) = result {
+                    self.body_failed(now, &e, &mut notices)?;
+                }
+                self.body_warnings(now)?;
+            }
+            Command::Gesture(name) => self.gesture(now, name, &mut notices)?,
         }
         Ok(notices)
+    }
+
+    /// A green press while a pointing pose is being taught stores the arm's present position for the location.
+    fn teach_pointing(
+        &mut self,
+        now: Duration,
+        source: crate::game::FeedbackSource,
+        notices: &mut Vec<Notice>,
+    ) -> Result<(), RecordError> {
+        let Some(location) = self.game.teaching_location() else {
+            return Ok(());
+        };
+        self.record(
+            now,
+            EventKind::Feedback {
+                value: Feedback::Green,
+                source,
+                accepted: true,
+                reason: "stores the pointing pose".into(),
+            },
+        )?;
+        match self.body.read_pointing_arm() {
+            Ok(joints) => {
+                self.body.store_pointing_pose(location, &joints);
+                self.record(
+                    now,
+                    EventKind::PoseTaught {
+                        location: location as u32 + 1,
+                        joints,
+                    },
+                )?;
+                if location + 1 >= self.config.locations
+                    && let Err(e) = self.body.release_pointing_arm(false)
+                {
+                    self.body_failed(now, &e, notices)?;
+                }
+                self.feed(now, Input::PointTaught { location }, notices)
+            }
+            Err(e) => self.body_failed(now, &e, notices),
+        }
+    }
+
+    fn gesture(
+        &mut self,
+        now: Duration,
+        name: String,
+        notices: &mut Vec<Notice>,
+    ) -> Result<(), RecordError> {
+        let result = self.body.gesture(&name);
+        if let Some(start) = self.press_started.take() {
+            self.reaction_latency = Some((self.stopwatch)().saturating_sub(start));
+        }
+        self.record(now, EventKind::Act(Act::Gesture { name }))?;
+        match result {
+            Ok(steps) => {
+                for (delay, pose) in steps {
+                    notices.push(Notice::After {
+                        delay,
+                        command: Command::Pose(pose),
+                    });
+                }
+            }
+            Err(e) => self.body_failed(now, &e, notices)?,
+        }
+        self.body_warnings(now)
+    }
+
+    /// Records the body's warnings (clamped targets and the like).
+    fn body_warnings(&mut self, now: Duration) -> Result<(), RecordError> {
+        for message in self.body.take_warnings() {
+            tracing::warn!("robot: {message}");
+            self.record(
+                now,
+                EventKind::Warning {
+                    part: "robot".into(),
+                    message,
+                },
+            )?;
+        }
+        Ok(())
+    }
+
+    /// The body failed: record it once, tell the driver, and wait for it to come back.
+    fn body_failed(
+        &mut self,
+        now: Duration,
+        e: &PartError,
+        notices: &mut Vec<Notice>,
+    ) -> Result<(), RecordError> {
+        tracing::warn!("{e}");
+        if !self.body_lost {
+            self.body_lost = true;
+            self.record(
+                now,
+                EventKind::PartStatus {
+                    part: e.part.clone(),
+                    connected: false,
+                    detail: e.message.clone(),
+                },
+            )?;
+        }
+        notices.push(Notice::PartLost {
+            part: e.part.clone(),
+            reason: e.message.clone(),
+        });
+        Ok(())
+    }
+
+    fn retry_parts(&mut self, now: Duration, notices: &mut Vec<Notice>) -> Result<(), RecordError> {
+        if !self.body_lost {
+            return Ok(());
+        }
+        match self.body.reconnect() {
+            Ok(true) => {
+                self.body_lost = false;
+                self.record(
+                    now,
+                    EventKind::PartStatus {
+                        part: "robot".into(),
+                        connected: true,
+                        detail: self.body.describe(),
+                    },
+                )?;
+                self.body_warnings(now)?;
+                if let Some((id, location)) = self.stalled.take() {
+                    self.point(now, id, location, notices)?;
+                }
+            }
+            Ok(false) => notices.push(Notice::PartLost {
+                part: "robot".into(),
+                reason: self.body.describe(),
+            }),
+            Err(e) => self.body_failed(now, &e, notices)?,
+        }
+        Ok(())
+    }
+
+    /// Points (or, when the body is lost, keeps the motion until it is back).
+    fn point(
+        &mut self,
+        now: Duration,
+        id: u64,
+        location: usize,
+        notices: &mut Vec<Notice>,
+    ) -> Result<(), RecordError> {
+        self.record(
+            now,
+            EventKind::Act(Act::Point {
+                id,
+                location: location as u32 + 1,
+            }),
+        )?;
+        let result = if self.body_lost {
+            Err(PartError::new("robot", "lost"))
+        } else {
+            self.body.point(location)
+        };
+        self.body_warnings(now)?;
+        match result {
+            Ok(delay) => notices.push(Notice::After {
+                delay,
+                command: Command::Game(Input::ActionDone { id }),
+            }),
+            Err(e) => {
+                self.stalled = Some((id, location));
+                self.body_failed(now, &e, notices)?;
+            }
+        }
+        Ok(())
     }
 
     fn warn(&mut self, now: Duration, e: &PartError) -> Result<(), RecordError> {
@@ -236,25 +464,11 @@ impl Session {
                 trial,
                 excluded,
             } => return self.decide(now, location, trial, excluded).map(Some),
-            Effect::Point { id, location } => {
-                self.record(
-                    now,
-                    EventKind::Act(Act::Point {
-                        id,
-                        location: location as u32 + 1,
-                    }),
-                )?;
-                let delay = match self.body.point(location) {
-                    Ok(d) => d,
-                    Err(e) => {
-                        self.warn(now, &e)?;
-                        Duration::ZERO
-                    }
-                };
-                notices.push(Notice::After {
-                    delay,
-                    input: Input::ActionDone { id },
-                });
+            Effect::Point { id, location } => self.point(now, id, location, notices)?,
+            Effect::Gesture { name } => {
+                if !self.body_lost {
+                    self.gesture(now, name, notices)?;
+                }
             }
             Effect::Say { id, sentence } => {
                 let result = self.voice.say(&sentence);
@@ -268,7 +482,7 @@ impl Session {
                 };
                 notices.push(Notice::After {
                     delay,
-                    input: Input::ActionDone { id },
+                    command: Command::Game(Input::ActionDone { id }),
                 });
             }
             Effect::PlaySound { id, key } => {
@@ -283,7 +497,7 @@ impl Session {
                 };
                 notices.push(Notice::After {
                     delay,
-                    input: Input::ActionDone { id },
+                    command: Command::Game(Input::ActionDone { id }),
                 });
             }
             Effect::AwaitFeedback { location, guess } => {
@@ -360,6 +574,11 @@ impl Session {
                 notices.push(Notice::AwaitingSwap);
             }
             Effect::AwaitPointTeaching { location } => {
+                if location == 0
+                    && let Err(e) = self.body.release_pointing_arm(true)
+                {
+                    self.body_failed(now, &e, notices)?;
+                }
                 self.record(
                     now,
                     EventKind::AwaitPointTeaching {
@@ -470,7 +689,9 @@ impl Session {
             phrase,
             q_after: self.learner.q_row(location).to_vec(),
             outcome: format!("{outcome:?}"),
+            reaction_latency_us: self.reaction_latency.take().map(|d| d.as_micros() as u64),
         };
+        self.press_started = None;
         self.record(now, EventKind::Trial(record))
     }
 }

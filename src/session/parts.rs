@@ -26,8 +26,34 @@ impl PartError {
 pub trait Body: Send {
     /// Point at a location (0-based).
     fn point(&mut self, location: usize) -> Result<Duration, PartError>;
+    /// Starts a gesture; returns its later steps (poses) with their delays from now.
+    fn gesture(&mut self, _name: &str) -> Result<Vec<(Duration, String)>, PartError> {
+        Ok(Vec::new())
+    }
+    /// Moves to a named pose (a gesture's later step, or a pose triggered by hand).
+    fn pose(&mut self, _name: &str) -> Result<Duration, PartError> {
+        Ok(Duration::ZERO)
+    }
     /// Stop at once (torque off or hold the rest pose, as the body configures).
     fn stop(&mut self) -> Result<(), PartError>;
+    /// Tries to bring lost buses back; true when everything is connected.
+    fn reconnect(&mut self) -> Result<bool, PartError> {
+        Ok(true)
+    }
+    /// Warnings since the last call (clamped targets, silent servos).
+    fn take_warnings(&mut self) -> Vec<String> {
+        Vec::new()
+    }
+    /// Torque off (release) or on for the arm the children move in the pointing-teaching step.
+    fn release_pointing_arm(&mut self, _release: bool) -> Result<(), PartError> {
+        Ok(())
+    }
+    /// The pointing arm's present joint positions (degrees).
+    fn read_pointing_arm(&mut self) -> Result<Vec<(String, f64)>, PartError> {
+        Ok(Vec::new())
+    }
+    /// Keeps a taught pointing pose for a location.
+    fn store_pointing_pose(&mut self, _location: usize, _pose: &[(String, f64)]) {}
     /// A short description for the status line.
     fn describe(&self) -> String;
 }

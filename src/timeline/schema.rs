@@ -87,6 +87,10 @@ pub struct TrialRecord {
     /// The location's Q values after the update.
     pub q_after: Vec<f64>,
     pub outcome: String,
+    /// From the press reaching the session to the last byte of Kaspar's reaction handed to the serial port
+    /// (microseconds), when the body reacted.
+    #[serde(default)]
+    pub reaction_latency_us: Option<u64>,
 }
 
 /// The end of a problem.
@@ -107,6 +111,8 @@ pub enum Act {
     Say { id: u64, sentence: Vec<Utterance> },
     Sound { id: u64, key: String },
     Beep,
+    Gesture { name: String },
+    Pose { name: String },
 }
 
 /// Something the researcher did.
@@ -179,6 +185,17 @@ pub enum EventKind {
     Warning {
         part: String,
         message: String,
+    },
+    /// A part was lost or came back. While the robot is lost, Kaspar waits.
+    PartStatus {
+        part: String,
+        connected: bool,
+        detail: String,
+    },
+    /// A pointing pose taught by the children (step 2): joint name and degrees.
+    PoseTaught {
+        location: u32,
+        joints: Vec<(String, f64)>,
     },
     Ended {
         reason: String,

@@ -1,0 +1,404 @@
+//! A body as configuration: its buses, its joints (servo id, model, safe range, rest position, speed limit),
+//! its named poses and its gestures. Nothing about one Kaspar is hard-coded: later versions are new files.
+//!
+//! Joint positions are degrees from the servo's centre; speeds are degrees per second. Each servo model's
+//! table below turns them into the bus's raw units.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use anyhow::{Context, bail};
+use serde::{Deserialize, Serialize};
+
+/// A serial bus protocol.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Protocol {
+    /// Dynamixel Protocol 1.0 (AX-12, MX in v1 mode).
+    Dynamixel1,
+    /// Dynamixel Protocol 2.0 (X series).
+    Dynamixel2,
+    /// Dongbu HerkuleX DRS-0101/0201.
+    Herkulex,
+    /// Pololu Maestro compact protocol (RC servos).
+    Maestro,
+}
+
+/// A servo model: how degrees map to the bus's units, and (for Dynamixel) where its registers are.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ServoModel {
+    /// Dynamixel AX-12(A/+/W): 1024 steps over 300 degrees, Protocol 1.0.
+    #[serde(rename = "AX12")]
+    Ax12,
+    /// Dynamixel MX-28 in Protocol 1.0: 4096 steps over 360 degrees.
+    #[serde(rename = "MX28")]
+    Mx28,
+    /// Dynamixel X series (XL430, XM430) in Protocol 2.0: 4096 steps over 360 degrees.
+    #[serde(rename = "XM430")]
+    Xm430,
+    /// HerkuleX DRS-0101/0201: 1024 steps of 0.325 degrees.
+    #[serde(rename = "DRS0101")]
+    Drs0101,
+    /// A hobby RC servo on a Maestro (e.g. Hitec HS-82MG): quarter-microseconds, 1500 us at the centre.
+    #[serde(rename = "RC")]
+    Rc,
+}
+
+/// Where a Dynamixel model keeps what we use: (address, length in bytes).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DxlRegisters {
+    pub torque_enable: (u8, u8),
+    pub goal_position: (u8, u8),
+    pub moving_speed: (u8, u8),
+    pub present_position: (u8, u8),
+}
+
+impl ServoModel {
+    /// Raw units per degree.
+    pub fn steps_per_degree(self) -> f64 {
+        match self {
+            ServoModel::Ax12 => 1023.0 / 300.0,
+            ServoModel::Mx28 | ServoModel::Xm430 => 4096.0 / 360.0,
+            ServoModel::Drs0101 => 1.0 / 0.325,
+            // 10 us per degree, in quarter-microseconds
+            ServoModel::Rc => 40.0,
+        }
+    }
+
+    /// The raw value of 0 degrees.
+    pub fn centre_raw(self) -> i32 {
+        match self {
+            ServoModel::Ax12 | ServoModel::Drs0101 => 512,
+            ServoModel::Mx28 | ServoModel::Xm430 => 2048,
+            ServoModel::Rc => 6000,
+        }
+    }
+
+    /// The raw range the servo accepts.
+    pub fn raw_limits(self) -> (i32, i32) {
+        match self {
+            ServoModel::Ax12 | ServoModel::Drs0101 => (0, 1023),
+            ServoModel::Mx28 | ServoModel::Xm430 => (0, 4095),
+            // 500..2500 us
+            ServoModel::Rc => (2000, 10000),
+        }
+    }
+
+    /// Degrees per second of one raw speed unit, and the largest raw speed.
+    pub fn speed_unit(self) -> (f64, u32) {
+        match self {
+            // 0.111 rpm
+            ServoModel::Ax12 => (0.111 * 6.0, 1023),
+            // 0.114 rpm
+            ServoModel::Mx28 => (0.114 * 6.0, 1023),
+            // profile velocity, 0.229 rpm
+            ServoModel::Xm430 => (0.229 * 6.0, 32767),
+            // HerkuleX moves by play time, not speed: the bus converts
+            ServoModel::Drs0101 => (1.0, u32::MAX),
+            // Maestro speed: 0.25 us per 10 ms = 2.5 degrees per second at 10 us per degree
+            ServoModel::Rc => (2.5, 3000),
+        }
+    }
+
+    pub fn protocol_ok(self, p: Protocol) -> bool {
+        matches!(
+            (self, p),
+            (ServoModel::Ax12 | ServoModel::Mx28, Protocol::Dynamixel1)
+                | (ServoModel::Xm430, Protocol::Dynamixel2)
+                | (ServoModel::Drs0101, Protocol::Herkulex)
+                | (ServoModel::Rc, Protocol::Maestro)
+        )
+    }
+
+    /// The Dynamixel control table entries (None for other families).
+    pub fn dxl_registers(self) -> Option<DxlRegisters> {
+        match self {
+            ServoModel::Ax12 | ServoModel::Mx28 => Some(DxlRegisters {
+                torque_enable: (24, 1),
+                goal_position: (30, 2),
+                moving_speed: (32, 2),
+                present_position: (36, 2),
+            }),
+            ServoModel::Xm430 => Some(DxlRegisters {
+                torque_enable: (64, 1),
+                goal_position: (116, 4),
+                moving_speed: (112, 4),
+                present_position: (132, 4),
+            }),
+            _ => None,
+        }
+    }
+
+    pub fn degrees_to_raw(self, degrees: f64) -> i32 {
+        let (lo, hi) = self.raw_limits();
+        ((self.centre_raw() as f64 + degrees * self.steps_per_degree()).round() as i32)
+            .clamp(lo, hi)
+    }
+
+    pub fn raw_to_degrees(self, raw: i32) -> f64 {
+        (raw - self.centre_raw()) as f64 / self.steps_per_degree()
+    }
+
+    /// The raw speed for a speed in degrees per second (at least 1: 0 means "as fast as possible" on
+    /// Dynamixel and Maestro, which a speed limit must never ask for).
+    pub fn speed_to_raw(self, deg_per_s: f64) -> u32 {
+        let (unit, max) = self.speed_unit();
+        ((deg_per_s / unit).floor() as u32).clamp(1, max)
+    }
+}
+
+/// One serial bus of the body.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BusConfig {
+    /// A short name ("body", "eyes"); joints name their bus by it.
+    pub name: String,
+    pub protocol: Protocol,
+    /// The serial port, e.g. /dev/ttyUSB0 (the command line may override it).
+    pub port: String,
+    pub baud: u32,
+}
+
+/// One joint.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointConfig {
+    pub name: String,
+    /// The bus it is on (by name); the first bus when left out.
+    #[serde(default)]
+    pub bus: Option<String>,
+    pub id: u8,
+    pub model: ServoModel,
+    /// The safe range in degrees: no command ever leaves it.
+    pub min_deg: f64,
+    pub max_deg: f64,
+    pub rest_deg: f64,
+    /// The fastest this joint may move, degrees per second.
+    pub speed_limit_deg_s: f64,
+}
+
+/// A named pose: target degrees for some joints.
+pub type Pose = BTreeMap<String, f64>;
+
+/// One step of a gesture: a pose and how long to hold before the next step.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GestureStep {
+    pub pose: String,
+    pub hold_s: f64,
+}
+
+/// What the stop button does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum StopMode {
+    /// Torque off on every servo: the robot goes limp.
+    TorqueOff,
+    /// Go to the rest pose at each joint's speed limit and hold it.
+    HoldRest,
+}
+
+/// A body file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BodyConfig {
+    pub name: String,
+    pub buses: Vec<BusConfig>,
+    pub joints: Vec<JointConfig>,
+    pub poses: BTreeMap<String, Pose>,
+    #[serde(default)]
+    pub gestures: BTreeMap<String, Vec<GestureStep>>,
+    pub stop: StopMode,
+    /// The joints whose torque goes off while the children show Kaspar where to point (step 2).
+    #[serde(default)]
+    pub pointing_arm: Vec<String>,
+    /// The joint that opens the mouth (lip-sync).
+    #[serde(default)]
+    pub mouth: Option<String>,
+}
+
+pub const KASPAR_1C_RON: &str = include_str!("../../assets/robots/kaspar-1c.ron");
+pub const KASPAR_3_RON: &str = include_str!("../../assets/robots/kaspar-3.ron");
+
+impl BodyConfig {
+    pub fn from_ron(text: &str) -> anyhow::Result<Self> {
+        let body: BodyConfig = ron::Options::default()
+            .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME)
+            .from_str(text)
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        body.validate()?;
+        Ok(body)
+    }
+
+    pub fn load(path: &Path) -> anyhow::Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("reading body {}", path.display()))?;
+        Self::from_ron(&text).with_context(|| format!("in body {}", path.display()))
+    }
+
+    /// The shipped Kaspar 1C (17 Dynamixel AX-12 on Protocol 1.0).
+    pub fn kaspar_1c() -> anyhow::Result<Self> {
+        Self::from_ron(KASPAR_1C_RON).context("the built-in assets/robots/kaspar-1c.ron")
+    }
+
+    pub fn kaspar_3() -> anyhow::Result<Self> {
+        Self::from_ron(KASPAR_3_RON).context("the built-in assets/robots/kaspar-3.ron")
+    }
+
+    /// The index of a joint's bus.
+    pub fn bus_of(&self, joint: &JointConfig) -> usize {
+        joint
+            .bus
+            .as_ref()
+            .and_then(|b| self.buses.iter().position(|x| &x.name == b))
+            .unwrap_or(0)
+    }
+
+    pub fn joint_index(&self, name: &str) -> Option<usize> {
+        self.joints.iter().position(|j| j.name == name)
+    }
+
+    /// The pointing pose of a location (0-based): `point_<n>` with n from 1.
+    pub fn point_pose_name(location: usize) -> String {
+        format!("point_{}", location + 1)
+    }
+
+    pub fn validate(&self) -> anyhow::Result<()> {
+        if self.buses.is_empty() {
+            bail!("a body needs at least one bus");
+        }
+        for j in &self.joints {
+            if let Some(b) = &j.bus
+                && !self.buses.iter().any(|x| &x.name == b)
+            {
+                bail!("joint {} names an unknown bus {b}", j.name);
+            }
+            let bus = &self.buses[self.bus_of(j)];
+            if !j.model.protocol_ok(bus.protocol) {
+                bail!(
+                    "joint {}: a {:?} servo cannot be on a {:?} bus",
+                    j.name,
+                    j.model,
+                    bus.protocol
+                );
+            }
+            if !(j.min_deg < j.max_deg) {
+                bail!("joint {}: min_deg must be below max_deg", j.name);
+            }
+            if !(j.min_deg..=j.max_deg).contains(&j.rest_deg) {
+                bail!("joint {}: rest_deg is outside its range", j.name);
+            }
+            if !(j.speed_limit_deg_s > 0.0 && j.speed_limit_deg_s.is_finite()) {
+                bail!("joint {}: speed_limit_deg_s must be positive", j.name);
+            }
+            let (lo, hi) = j.model.raw_limits();
+            for deg in [j.min_deg, j.max_deg] {
+                let raw = j.model.centre_raw() as f64 + deg * j.model.steps_per_degree();
+                if raw < lo as f64 || raw > hi as f64 {
+                    bail!(
+                        "joint {}: {deg} degrees is beyond what the servo can reach",
+                        j.name
+                    );
+                }
+            }
+        }
+        for (i, a) in self.joints.iter().enumerate() {
+            for b in &self.joints[i + 1..] {
+                if a.name == b.name {
+                    bail!("joint name {} appears twice", a.name);
+                }
+                if a.id == b.id && self.bus_of(a) == self.bus_of(b) {
+                    bail!(
+                        "joints {} and {} share id {} on one bus",
+                        a.name,
+                        b.name,
+                        a.id
+                    );
+                }
+            }
+        }
+        for (name, pose) in &self.poses {
+            for joint in pose.keys() {
+                if self.joint_index(joint).is_none() {
+                    bail!("pose {name} names an unknown joint {joint}");
+                }
+            }
+        }
+        for (name, steps) in &self.gestures {
+            for s in steps {
+                if !self.poses.contains_key(&s.pose) {
+                    bail!("gesture {name} names an unknown pose {}", s.pose);
+                }
+            }
+        }
+        for j in self.pointing_arm.iter().chain(self.mouth.iter()) {
+            if self.joint_index(j).is_none() {
+                bail!("unknown joint {j}");
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shipped_bodies_load() {
+        let k1 = BodyConfig::kaspar_1c().unwrap();
+        assert_eq!(k1.joints.len(), 17);
+        assert!(k1.joints.iter().all(|j| j.model == ServoModel::Ax12));
+        assert_eq!(k1.buses[0].protocol, Protocol::Dynamixel1);
+        assert_eq!(k1.buses[0].baud, 115200);
+        assert_eq!(k1.joints[0].name, "EYES_LR");
+        assert_eq!(k1.joints[16].id, 17);
+        for l in 0..3 {
+            assert!(k1.poses.contains_key(&BodyConfig::point_pose_name(l)));
+        }
+        let k3 = BodyConfig::kaspar_3().unwrap();
+        assert_eq!(
+            k3.joints
+                .iter()
+                .filter(|j| j.model == ServoModel::Drs0101)
+                .count(),
+            16
+        );
+        assert_eq!(
+            k3.joints
+                .iter()
+                .filter(|j| j.model == ServoModel::Rc)
+                .count(),
+            6
+        );
+        assert_eq!(k3.buses.len(), 2);
+    }
+
+    #[test]
+    fn unit_conversions() {
+        assert_eq!(ServoModel::Ax12.degrees_to_raw(0.0), 512);
+        assert_eq!(ServoModel::Ax12.degrees_to_raw(150.0), 1023);
+        assert_eq!(ServoModel::Xm430.degrees_to_raw(90.0), 3072);
+        assert_eq!(ServoModel::Rc.degrees_to_raw(0.0), 6000);
+        assert_eq!(ServoModel::Drs0101.degrees_to_raw(10.0), 543);
+        assert!((ServoModel::Ax12.raw_to_degrees(512 + 341) - 100.0).abs() < 0.2);
+        assert_eq!(
+            ServoModel::Ax12.speed_to_raw(0.0),
+            1,
+            "never 0: that means full speed"
+        );
+        assert_eq!(ServoModel::Ax12.speed_to_raw(66.7), 100);
+    }
+
+    #[test]
+    fn bad_bodies_are_refused() {
+        let mut b = BodyConfig::kaspar_1c().unwrap();
+        b.joints[3].min_deg = 10.0;
+        b.joints[3].rest_deg = 0.0;
+        assert!(b.validate().unwrap_err().to_string().contains("rest_deg"));
+        let mut b = BodyConfig::kaspar_1c().unwrap();
+        b.joints[1].id = b.joints[0].id;
+        assert!(b.validate().unwrap_err().to_string().contains("share id"));
+        let mut b = BodyConfig::kaspar_1c().unwrap();
+        b.joints[0].max_deg = 400.0;
+        assert!(b.validate().unwrap_err().to_string().contains("beyond"));
+    }
+}

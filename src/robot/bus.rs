@@ -1,0 +1,98 @@
+//! The narrow servo-bus interface, in the bus's raw units, and opening a real port. Only [`crate::robot::Robot`]
+//! holds buses: every command reaches them through its one clamping function.
+
+use std::time::Duration;
+
+use crate::robot::body::{BodyConfig, BusConfig, Protocol};
+
+/// One servo's target in raw units.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RawGoal {
+    pub id: u8,
+    pub position: i32,
+    /// Raw speed (Dynamixel, Maestro) or play time in 11.2 ms units (HerkuleX).
+    pub speed: u32,
+}
+
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum BusError {
+    /// The port could not be opened or a read/write failed: the bus is lost.
+    #[error("port error: {0}")]
+    Io(String),
+    /// A servo did not answer (or answered garbage).
+    #[error("servo {0} did not answer: {1}")]
+    NoAnswer(u8, String),
+    #[error("servo {0} is not on this bus")]
+    UnknownServo(u8),
+}
+
+impl BusError {
+    /// Whether the bus itself is gone (rather than one servo).
+    pub fn is_lost(&self) -> bool {
+        matches!(self, BusError::Io(_))
+    }
+}
+
+pub trait ServoBus: Send {
+    fn ping(&mut self, id: u8) -> Result<bool, BusError>;
+    fn read_position(&mut self, id: u8) -> Result<i32, BusError>;
+    /// All goals at once (a sync write where the protocol has one).
+    fn write_goals(&mut self, goals: &[RawGoal]) -> Result<(), BusError>;
+    fn set_torque(&mut self, ids: &[u8], on: bool) -> Result<(), BusError>;
+    fn set_timeout(&mut self, timeout: Duration);
+}
+
+/// The read timeout of every bus: a servo answers within a millisecond or two.
+pub const READ_TIMEOUT: Duration = Duration::from_millis(30);
+
+/// Opens a real serial port with a read timeout.
+pub fn open_port(path: &str, baud: u32) -> Result<Box<dyn serialport::SerialPort>, BusError> {
+    advise_latency_timer(path);
+    serialport::new(path, baud)
+        .timeout(READ_TIMEOUT)
+        .open()
+        .map_err(|e| BusError::Io(format!("{path}: {e}")))
+}
+
+/// USB-serial adapters (FTDI) buffer for 16 ms by default, which delays every servo answer: on Linux, set the
+/// latency timer to 1 ms where permitted, and say how otherwise. Returns what was done, for the log.
+pub fn advise_latency_timer(path: &str) -> Option<String> {
+    let real = std::fs::canonicalize(path).ok()?;
+    let name = real.file_name()?.to_str()?.to_string();
+    let knob = format!("/sys/bus/usb-serial/devices/{name}/latency_timer");
+    let current: u32 = std::fs::read_to_string(&knob).ok()?.trim().parse().ok()?;
+    if current <= 1 {
+        return None;
+    }
+    let msg = match std::fs::write(&knob, "1") {
+        Ok(()) => format!("{name}: USB latency timer set from {current} ms to 1 ms"),
+        Err(e) => format!(
+            "{name}: the USB latency timer is {current} ms ({e}); for servo buses 1 ms is advised: \
+             echo 1 | sudo tee {knob}"
+        ),
+    };
+    tracing::warn!("{msg}");
+    Some(msg)
+}
+
+/// Opens one bus of a body on a port with the driver of its protocol.
+pub fn open_bus(
+    body: &BodyConfig,
+    bus_index: usize,
+    bus: &BusConfig,
+) -> Result<Box<dyn ServoBus>, BusError> {
+    let port = open_port(&bus.port, bus.baud)?;
+    let models: Vec<_> = body
+        .joints
+        .iter()
+        .filter(|j| body.bus_of(j) == bus_index)
+        .map(|j| (j.id, j.model))
+        .collect();
+    Ok(match bus.protocol {
+        Protocol::Dynamixel1 | Protocol::Dynamixel2 => Box::new(
+            crate::robot::dynamixel::DynamixelBus::new(port, bus.protocol, models),
+        ),
+        Protocol::Herkulex => Box::new(crate::robot::herkulex::HerkulexBus::new(port)),
+        Protocol::Maestro => Box::new(crate::robot::maestro::MaestroBus::new(port)),
+    })
+}

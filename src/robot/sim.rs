@@ -1,0 +1,627 @@
+//! The simulated Kaspar: for each bus of a body, a pseudo-terminal whose far end answers the bus's protocol
+//! like real servos (ping, read, write, sync write, torque, status packets with the right checksums), with
+//! each joint moving toward its goal at the commanded speed. The real drivers open the pseudo-terminal as a
+//! serial port, so what is tested is the real serial code path. Everything the servos were told is logged,
+//! with any goal outside a joint's safe range, for tests to check from the servos' side.
+
+use std::fs::File;
+use std::io::{Read, Write};
+use std::os::fd::{AsFd, OwnedFd};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use nix::poll::{PollFd, PollFlags, PollTimeout, poll};
+
+use crate::robot::body::{BodyConfig, JointConfig, Protocol, ServoModel};
+use crate::robot::{dynamixel, herkulex, maestro};
+
+/// What the simulated servos were told.
+#[derive(Debug, Default, Clone)]
+pub struct SimLog {
+    /// Every goal batch as it arrived: (bus, [(id, raw goal)]), with the time since the simulator started.
+    pub batches: Vec<(Duration, usize, Vec<(u8, i32)>)>,
+    /// Torque changes: (bus, id, on).
+    pub torque: Vec<(usize, u8, bool)>,
+    /// Goals outside a joint's safe range (should stay empty).
+    pub out_of_range: Vec<String>,
+    /// Packets that did not decode (bad checksum, garbage).
+    pub bad_packets: usize,
+    pub packets: usize,
+}
+
+#[derive(Debug, Clone)]
+struct SimServo {
+    joint: JointConfig,
+    pos_raw: f64,
+    goal_raw: f64,
+    /// Raw units per second.
+    speed_raw_s: f64,
+    torque: bool,
+    /// Dynamixel registers (the control table, as bytes).
+    regs: Vec<u8>,
+}
+
+impl SimServo {
+    fn new(joint: &JointConfig) -> Self {
+        let rest = joint.model.degrees_to_raw(joint.rest_deg) as f64;
+        let mut regs = vec![0u8; 160];
+        // model numbers: AX-12 12, MX-28 29, XM430-W350 1020
+        let model = match joint.model {
+            ServoModel::Ax12 => 12u16,
+            ServoModel::Mx28 => 29,
+            ServoModel::Xm430 => 1020,
+            _ => 0,
+        };
+        regs[0] = model as u8;
+        regs[1] = (model >> 8) as u8;
+        regs[3] = joint.id;
+        Self {
+            joint: joint.clone(),
+            pos_raw: rest,
+            goal_raw: rest,
+            speed_raw_s: 0.0,
+            torque: false,
+            regs,
+        }
+    }
+
+    fn advance(&mut self, dt: f64) {
+        if !self.torque {
+            return;
+        }
+        let step = self.speed_raw_s * dt;
+        let d = self.goal_raw - self.pos_raw;
+        if d.abs() <= step {
+            self.pos_raw = self.goal_raw;
+        } else {
+            self.pos_raw += step * d.signum();
+        }
+    }
+
+    fn raw_per_s(&self, deg_per_s: f64) -> f64 {
+        deg_per_s * self.joint.model.steps_per_degree()
+    }
+}
+
+/// One simulated bus: its servos and its byte stream.
+struct SimBus {
+    index: usize,
+    protocol: Protocol,
+    servos: Vec<SimServo>,
+    input: Vec<u8>,
+    last: Instant,
+    started: Instant,
+    log: Arc<Mutex<SimLog>>,
+}
+
+impl SimBus {
+    fn servo(&mut self, id: u8) -> Option<&mut SimServo> {
+        self.servos.iter_mut().find(|s| s.joint.id == id)
+    }
+
+    fn tick(&mut self) {
+        let now = Instant::now();
+        let dt = (now - self.last).as_secs_f64();
+        self.last = now;
+        for s in &mut self.servos {
+            s.advance(dt);
+        }
+    }
+
+    fn log(&self) -> std::sync::MutexGuard<'_, SimLog> {
+        self.log.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    fn set_goal(&mut self, id: u8, raw: i32, speed_raw_s: f64, batch: &mut Vec<(u8, i32)>) {
+        let range_msg = self.servo(id).and_then(|s| {
+            let deg = s.joint.model.raw_to_degrees(raw);
+            let tol = 1.0 / s.joint.model.steps_per_degree();
+            (deg < s.joint.min_deg - tol || deg > s.joint.max_deg + tol).then(|| {
+                format!(
+                    "{} (id {id}) got {deg:.2} deg, outside [{}, {}]",
+                    s.joint.name, s.joint.min_deg, s.joint.max_deg
+                )
+            })
+        });
+        if let Some(m) = range_msg {
+            self.log().out_of_range.push(m);
+        }
+        if let Some(s) = self.servo(id) {
+            s.goal_raw = raw as f64;
+            s.speed_raw_s = speed_raw_s;
+            batch.push((id, raw));
+        }
+    }
+
+    fn set_torque(&mut self, id: u8, on: bool) {
+        let index = self.index;
+        if let Some(s) = self.servo(id) {
+            s.torque = on;
+            if !on {
+                s.goal_raw = s.pos_raw;
+            }
+            self.log().torque.push((index, id, on));
+        }
+    }
+
+    fn finish_batch(&mut self, batch: Vec<(u8, i32)>) {
+        if !batch.is_empty() {
+            let t = self.started.elapsed();
+            let index = self.index;
+            self.log().batches.push((t, index, batch));
+        }
+    }
+
+    /// Consumes what arrived; returns the answers to send.
+    fn handle(&mut self, bytes: &[u8]) -> Vec<u8> {
+        self.tick();
+        self.input.extend_from_slice(bytes);
+        let mut out = Vec::new();
+        loop {
+            let done = match self.protocol {
+                Protocol::Dynamixel1 => self.step_dxl(false, &mut out),
+                Protocol::Dynamixel2 => self.step_dxl(true, &mut out),
+                Protocol::Herkulex => self.step_herkulex(&mut out),
+                Protocol::Maestro => self.step_maestro(&mut out),
+            };
+            if done {
+                break;
+            }
+        }
+        out
+    }
+
+    /// Handles one Dynamixel packet; returns true when more bytes are needed.
+    fn step_dxl(&mut self, v2: bool, out: &mut Vec<u8>) -> bool {
+        let decoded = if v2 {
+            dynamixel::decode_v2(&self.input)
+        } else {
+            dynamixel::decode_v1(&self.input)
+        };
+        let (p, used) = match decoded {
+            Ok(x) => x,
+            Err(dynamixel::Decode::Incomplete) => return true,
+            Err(dynamixel::Decode::Skip(n, _)) => {
+                self.input.drain(..n);
+                self.log().bad_packets += 1;
+                return false;
+            }
+        };
+        self.input.drain(..used);
+        self.log().packets += 1;
+        let status = |id: u8, params: &[u8]| -> Vec<u8> {
+            if v2 {
+                let mut body = vec![0u8];
+                body.extend_from_slice(params);
+                dynamixel::encode_v2(id, dynamixel::inst::STATUS_V2, &body)
+            } else {
+                dynamixel::encode_v1(id, 0, params)
+            }
+        };
+        let addr_len = |params: &[u8]| -> Option<(usize, usize, usize)> {
+            // (address, length or first data index, header size) for read/write
+            if v2 {
+                (params.len() >= 2).then(|| (params[0] as usize | (params[1] as usize) << 8, 2, 2))
+            } else {
+                (!params.is_empty()).then(|| (params[0] as usize, 1, 1))
+            }
+        };
+        let exists = self.servos.iter().any(|s| s.joint.id == p.id);
+        match p.inst {
+            dynamixel::inst::PING if exists => {
+                let mut params = Vec::new();
+                if v2 && let Some(s) = self.servo(p.id) {
+                    params = vec![s.regs[0], s.regs[1], 0x26];
+                }
+                out.extend(status(p.id, &params));
+            }
+            dynamixel::inst::READ if exists => {
+                let Some((addr, _, hdr)) = addr_len(&p.params) else {
+                    return false;
+                };
+                let len = if v2 {
+                    p.params.get(2).copied().unwrap_or(0) as usize
+                        | (p.params.get(3).copied().unwrap_or(0) as usize) << 8
+                } else {
+                    p.params.get(hdr).copied().unwrap_or(0) as usize
+                };
+                if let Some(s) = self.servo(p.id) {
+                    let regs = s.joint.model.dxl_registers();
+                    // keep the present position register current
+                    if let Some(r) = regs {
+                        let (pa, pl) = r.present_position;
+                        let v = s.pos_raw.round() as i64;
+                        for k in 0..pl as usize {
+                            s.regs[pa as usize + k] = (v >> (8 * k)) as u8;
+                        }
+                    }
+                    let end = (addr + len).min(s.regs.len());
+                    let data = s.regs[addr.min(end)..end].to_vec();
+                    out.extend(status(p.id, &data));
+                }
+            }
+            dynamixel::inst::WRITE if exists || p.id == dynamixel::BROADCAST => {
+                let Some((addr, _, hdr)) = addr_len(&p.params) else {
+                    return false;
+                };
+                let data = p.params[hdr..].to_vec();
+                let ids: Vec<u8> = if p.id == dynamixel::BROADCAST {
+                    self.servos.iter().map(|s| s.joint.id).collect()
+                } else {
+                    vec![p.id]
+                };
+                let mut batch = Vec::new();
+                for id in ids {
+                    self.write_regs(id, addr, &data, &mut batch);
+                }
+                self.finish_batch(batch);
+                if p.id != dynamixel::BROADCAST {
+                    out.extend(status(p.id, &[]));
+                }
+            }
+            dynamixel::inst::SYNC_WRITE => {
+                let (addr, len, rest) = if v2 {
+                    if p.params.len() < 4 {
+                        return false;
+                    }
+                    (
+                        p.params[0] as usize | (p.params[1] as usize) << 8,
+                        p.params[2] as usize | (p.params[3] as usize) << 8,
+                        &p.params[4..],
+                    )
+                } else {
+                    if p.params.len() < 2 {
+                        return false;
+                    }
+                    (p.params[0] as usize, p.params[1] as usize, &p.params[2..])
+                };
+                let rest = rest.to_vec();
+                let mut batch = Vec::new();
+                for chunk in rest.chunks(len + 1) {
+                    if chunk.len() == len + 1 {
+                        self.write_regs(chunk[0], addr, &chunk[1..], &mut batch);
+                    }
+                }
+                self.finish_batch(batch);
+            }
+            _ => {} // unknown instruction or absent servo: silence, as on a real bus
+        }
+        false
+    }
+
+    fn write_regs(&mut self, id: u8, addr: usize, data: &[u8], batch: &mut Vec<(u8, i32)>) {
+        let Some(s) = self.servo(id) else {
+            return;
+        };
+        let Some(r) = s.joint.model.dxl_registers() else {
+            return;
+        };
+        for (k, b) in data.iter().enumerate() {
+            if let Some(slot) = s.regs.get_mut(addr + k) {
+                *slot = *b;
+            }
+        }
+        let read = |regs: &[u8], (a, l): (u8, u8)| -> i64 {
+            (0..l as usize).fold(0i64, |v, k| v | (regs[a as usize + k] as i64) << (8 * k))
+        };
+        let end = addr + data.len();
+        let touches = |(a, l): (u8, u8)| (a as usize) < end && addr < a as usize + l as usize;
+        let torque_touched = touches(r.torque_enable);
+        let goal_touched = touches(r.goal_position);
+        let torque_on = read(&s.regs, r.torque_enable) != 0;
+        let goal = read(&s.regs, r.goal_position);
+        let speed_raw = read(&s.regs, r.moving_speed).max(1) as f64;
+        let (unit, _) = s.joint.model.speed_unit();
+        let speed = s.raw_per_s(speed_raw * unit);
+        if torque_touched {
+            self.set_torque(id, torque_on);
+        }
+        if goal_touched {
+            // a goal turns torque on, as on the real servo
+            if let Some(s) = self.servo(id) {
+                s.torque = true;
+            }
+            self.set_goal(id, goal as i32, speed, batch);
+        }
+    }
+
+    fn step_herkulex(&mut self, out: &mut Vec<u8>) -> bool {
+        let (p, used) = match herkulex::decode(&self.input) {
+            Ok(x) => x,
+            Err(None) => return true,
+            Err(Some(n)) => {
+                self.input.drain(..n);
+                self.log().bad_packets += 1;
+                return false;
+            }
+        };
+        self.input.drain(..used);
+        self.log().packets += 1;
+        let ids: Vec<u8> = if p.id == herkulex::BROADCAST {
+            self.servos.iter().map(|s| s.joint.id).collect()
+        } else {
+            self.servos
+                .iter()
+                .filter(|s| s.joint.id == p.id)
+                .map(|s| s.joint.id)
+                .collect()
+        };
+        match p.cmd {
+            herkulex::cmd::STAT => {
+                for id in ids {
+                    out.extend(herkulex::encode(
+                        id,
+                        herkulex::cmd::STAT | herkulex::cmd::ACK,
+                        &[0x00, 0x00],
+                    ));
+                }
+            }
+            herkulex::cmd::RAM_WRITE if p.data.len() >= 3 => {
+                if p.data[0] == herkulex::ram::TORQUE_CONTROL {
+                    for id in ids {
+                        self.set_torque(id, p.data[2] == herkulex::TORQUE_ON);
+                    }
+                }
+            }
+            herkulex::cmd::RAM_READ if p.data.len() >= 2 => {
+                if p.data[0] == herkulex::ram::CALIBRATED_POSITION && p.id != herkulex::BROADCAST {
+                    if let Some(s) = self.servo(p.id) {
+                        let v = s.pos_raw.round() as u16;
+                        out.extend(herkulex::encode(
+                            p.id,
+                            herkulex::cmd::RAM_READ | herkulex::cmd::ACK,
+                            &[p.data[0], 2, v as u8, (v >> 8) as u8, 0x00, 0x00],
+                        ));
+                    }
+                }
+            }
+            herkulex::cmd::I_JOG => {
+                let mut batch = Vec::new();
+                for c in p.data.chunks(5) {
+                    if c.len() < 5 {
+                        continue;
+                    }
+                    let raw = (c[0] as i32) | ((c[1] as i32) << 8);
+                    let id = c[3];
+                    let play_s = c[4].max(1) as f64 * herkulex::PLAY_TIME_UNIT.as_secs_f64();
+                    let from = self.servo(id).map(|s| s.pos_raw).unwrap_or(raw as f64);
+                    let speed = (raw as f64 - from).abs() / play_s;
+                    if let Some(s) = self.servo(id) {
+                        s.torque = true;
+                    }
+                    self.set_goal(id, raw, speed.max(1.0), &mut batch);
+                }
+                self.finish_batch(batch);
+            }
+            _ => {}
+        }
+        false
+    }
+
+    fn step_maestro(&mut self, out: &mut Vec<u8>) -> bool {
+        let (cmd, used) = match maestro::decode(&self.input) {
+            Ok(x) => x,
+            Err(None) => return true,
+            Err(Some(n)) => {
+                self.input.drain(..n);
+                self.log().bad_packets += 1;
+                return false;
+            }
+        };
+        self.input.drain(..used);
+        self.log().packets += 1;
+        match cmd {
+            maestro::Command::SetSpeed { channel, speed } => {
+                if let Some(s) = self.servo(channel) {
+                    // 0.25 us per 10 ms in quarter-microseconds per second
+                    s.speed_raw_s = if speed == 0 {
+                        1e6
+                    } else {
+                        speed as f64 * 100.0
+                    };
+                }
+            }
+            maestro::Command::SetTarget { channel, target } => {
+                if target == 0 {
+                    self.set_torque(channel, false);
+                } else {
+                    let speed = self.servo(channel).map(|s| s.speed_raw_s).unwrap_or(1e6);
+                    if let Some(s) = self.servo(channel) {
+                        s.torque = true;
+                    }
+                    let mut batch = Vec::new();
+                    self.set_goal(channel, target as i32, speed, &mut batch);
+                    self.finish_batch(batch);
+                }
+            }
+            maestro::Command::GetPosition { channel } => {
+                let v = self
+                    .servo(channel)
+                    .map(|s| s.pos_raw.round() as u16)
+                    .unwrap_or(0);
+                out.extend([v as u8, (v >> 8) as u8]);
+            }
+            maestro::Command::GetErrors => out.extend([0, 0]),
+        }
+        false
+    }
+}
+
+/// A running simulated Kaspar.
+pub struct SimKaspar {
+    /// The serial port path of each bus (the pseudo-terminal, or its link).
+    pub ports: Vec<PathBuf>,
+    links: Vec<PathBuf>,
+    stop: Arc<AtomicBool>,
+    threads: Vec<JoinHandle<()>>,
+    log: Arc<Mutex<SimLog>>,
+    body: BodyConfig,
+}
+
+/// Where bus `i`'s link goes when the first bus's link is `link`: `link` itself, then `link-<bus name>`.
+pub fn link_for(link: &Path, body: &BodyConfig, i: usize) -> PathBuf {
+    if i == 0 {
+        link.to_path_buf()
+    } else {
+        let mut s = link.as_os_str().to_owned();
+        s.push(format!("-{}", body.buses[i].name));
+        PathBuf::from(s)
+    }
+}
+
+fn open_pty() -> anyhow::Result<(File, OwnedFd, PathBuf)> {
+    let pty = nix::pty::openpty(None, None).context("opening a pseudo-terminal")?;
+    // raw on the servo side too, so nothing is echoed or translated before the driver sets its own modes
+    let mut t = nix::sys::termios::tcgetattr(&pty.slave).context("reading terminal modes")?;
+    nix::sys::termios::cfmakeraw(&mut t);
+    nix::sys::termios::tcsetattr(&pty.slave, nix::sys::termios::SetArg::TCSANOW, &t)
+        .context("setting raw mode")?;
+    let path = nix::unistd::ttyname(pty.slave.as_fd()).context("naming the pseudo-terminal")?;
+    Ok((File::from(pty.master), pty.slave, path))
+}
+
+impl SimKaspar {
+    /// Starts the simulator for a body: one pseudo-terminal per bus, each served by its own thread. With
+    /// `link`, bus paths are made symbolic links there (replacing an old link).
+    pub fn start(body: &BodyConfig, link: Option<&Path>) -> anyhow::Result<Self> {
+        let stop = Arc::new(AtomicBool::new(false));
+        let log = Arc::new(Mutex::new(SimLog::default()));
+        let started = Instant::now();
+        let mut ports = Vec::new();
+        let mut links = Vec::new();
+        let mut threads = Vec::new();
+        for (i, bus) in body.buses.iter().enumerate() {
+            let (mut master, slave, path) = open_pty()?;
+            let port = match link {
+                Some(l) => {
+                    let l = link_for(l, body, i);
+                    if std::fs::symlink_metadata(&l).is_ok() {
+                        std::fs::remove_file(&l)
+                            .with_context(|| format!("replacing {}", l.display()))?;
+                    }
+                    std::os::unix::fs::symlink(&path, &l)
+                        .with_context(|| format!("linking {}", l.display()))?;
+                    links.push(l.clone());
+                    l
+                }
+                None => path.clone(),
+            };
+            ports.push(port);
+            let servos = body
+                .joints
+                .iter()
+                .filter(|j| body.bus_of(j) == i)
+                .map(SimServo::new)
+                .collect();
+            let mut sim = SimBus {
+                index: i,
+                protocol: bus.protocol,
+                servos,
+                input: Vec::new(),
+                last: Instant::now(),
+                started,
+                log: log.clone(),
+            };
+            let stop = stop.clone();
+            threads.push(std::thread::spawn(move || {
+                // the servo side keeps the terminal's own end open, so a driver can close and reopen it
+                let _slave = slave;
+                let mut buf = [0u8; 512];
+                while !stop.load(Ordering::Relaxed) {
+                    let ready = {
+                        let mut fds = [PollFd::new(master.as_fd(), PollFlags::POLLIN)];
+                        poll(&mut fds, PollTimeout::from(50u16)).unwrap_or(0)
+                    };
+                    if ready == 0 {
+                        sim.tick();
+                        continue;
+                    }
+                    match master.read(&mut buf) {
+                        Ok(0) => std::thread::sleep(Duration::from_millis(5)),
+                        Ok(n) => {
+                            let answer = sim.handle(&buf[..n]);
+                            if !answer.is_empty() && master.write_all(&answer).is_err() {
+                                break;
+                            }
+                        }
+                        // EIO while no driver holds the port open: wait for one
+                        Err(_) => std::thread::sleep(Duration::from_millis(5)),
+                    }
+                }
+            }));
+        }
+        Ok(Self {
+            ports,
+            links,
+            stop,
+            threads,
+            log,
+            body: body.clone(),
+        })
+    }
+
+    /// A copy of everything the servos were told so far.
+    pub fn log(&self) -> SimLog {
+        self.log.lock().unwrap_or_else(|p| p.into_inner()).clone()
+    }
+
+    pub fn body(&self) -> &BodyConfig {
+        &self.body
+    }
+
+    /// The body with its bus ports pointing at this simulator.
+    pub fn body_on_ports(&self) -> BodyConfig {
+        let mut b = self.body.clone();
+        for (bus, port) in b.buses.iter_mut().zip(&self.ports) {
+            bus.port = port.to_string_lossy().into_owned();
+        }
+        b
+    }
+
+    /// Which named pose a goal batch matches exactly (the raw goals of every joint of the pose), if any.
+    pub fn pose_of(&self, bus: usize, batch: &[(u8, i32)]) -> Option<String> {
+        let b = &self.body;
+        b.poses.iter().find_map(|(name, pose)| {
+            let expect: Vec<(u8, i32)> = pose
+                .iter()
+                .filter_map(|(j, deg)| {
+                    let joint = &b.joints[b.joint_index(j)?];
+                    (b.bus_of(joint) == bus).then(|| {
+                        let deg = deg.clamp(joint.min_deg, joint.max_deg);
+                        (joint.id, joint.model.degrees_to_raw(deg))
+                    })
+                })
+                .collect();
+            let mut got = batch.to_vec();
+            let mut want = expect.clone();
+            got.sort();
+            want.sort();
+            (!want.is_empty() && got == want).then(|| name.clone())
+        })
+    }
+
+    /// Stops the threads and removes the links.
+    pub fn shutdown(mut self) {
+        self.stop_now();
+    }
+
+    fn stop_now(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
+        for l in self.links.drain(..) {
+            let _ = std::fs::remove_file(l);
+        }
+    }
+}
+
+impl Drop for SimKaspar {
+    fn drop(&mut self) {
+        self.stop_now();
+    }
+}
