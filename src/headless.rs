@@ -7,14 +7,100 @@ use std::time::{Duration, SystemTime};
 use anyhow::Context;
 
 use crate::config::Config;
+use crate::robot::body::{BodyConfig, Protocol};
+use crate::robot::sim::SimKaspar;
+use crate::robot::{Robot, RobotBody, serial_opener};
 use crate::session::Session;
 use crate::session::driver::{
     self, Agent, Clock, RealClock, Script, ScriptAgent, SimulatedChildren, VirtualClock,
 };
-use crate::session::parts::{SilentVoice, TimedBody};
+use crate::session::parts::{Body, SilentVoice, TimedBody};
 use crate::timeline::{
     EventKind, FORMAT_NAME, FORMAT_VERSION, Header, Recorder, SessionMeta, TimelineWriter,
 };
+
+/// Which body `headless` (and the window) drive.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum RobotChoice {
+    /// A simulated Kaspar started in-process on pseudo-terminals, driven through the real serial driver.
+    #[default]
+    Sim,
+    /// A Dynamixel Protocol 1.0 bus on --port.
+    Dynamixel1,
+    /// A Dynamixel Protocol 2.0 bus on --port.
+    Dynamixel2,
+    /// A HerkuleX bus on --port.
+    Herkulex,
+    /// No servos at all: motions only take time.
+    None,
+}
+
+/// The robot side of a run.
+#[derive(Debug, Clone, Default)]
+pub struct RobotOptions {
+    pub choice: RobotChoice,
+    /// The body file (default: the built-in Kaspar 1C).
+    pub body: Option<PathBuf>,
+    /// The first bus's port; further buses use `<port>-<bus name>`.
+    pub port: Option<String>,
+    pub baud: Option<u32>,
+}
+
+/// A body for a session, and the simulator behind it when there is one (kept alive as long as the body).
+pub struct BodyHandle {
+    pub body: Box<dyn Body>,
+    pub sim: Option<SimKaspar>,
+}
+
+/// Builds the body a run drives.
+pub fn build_body(config: &Config, opts: &RobotOptions) -> anyhow::Result<BodyHandle> {
+    if opts.choice == RobotChoice::None {
+        return Ok(BodyHandle {
+            body: Box::new(TimedBody::new(config)),
+            sim: None,
+        });
+    }
+    let mut body = match &opts.body {
+        Some(path) => BodyConfig::load(path)?,
+        None => BodyConfig::kaspar_1c()?,
+    };
+    let mut sim = None;
+    match opts.choice {
+        RobotChoice::Sim => {
+            let s = SimKaspar::start(&body, None)?;
+            body = s.body_on_ports();
+            sim = Some(s);
+        }
+        choice => {
+            let protocol = match choice {
+                RobotChoice::Dynamixel2 => Protocol::Dynamixel2,
+                RobotChoice::Herkulex => Protocol::Herkulex,
+                _ => Protocol::Dynamixel1,
+            };
+            body.buses[0].protocol = protocol;
+            if let Some(port) = &opts.port {
+                for i in 0..body.buses.len() {
+                    let p = crate::robot::sim::link_for(Path::new(port), &body, i);
+                    body.buses[i].port = p.to_string_lossy().into_owned();
+                }
+            }
+            if let Some(baud) = opts.baud {
+                body.buses[0].baud = baud;
+            }
+            body.validate()?;
+        }
+    }
+    let robot = Robot::connect(body, serial_opener());
+    for s in robot.status() {
+        if let Some(why) = &s.lost {
+            tracing::warn!("robot bus {} ({}) is not connected: {why}", s.name, s.port);
+        }
+    }
+    Ok(BodyHandle {
+        body: Box::new(RobotBody::new(robot)),
+        sim,
+    })
+}
 
 /// What `headless` runs.
 #[derive(Debug, Clone)]
@@ -31,6 +117,7 @@ pub struct HeadlessOptions {
     pub meta: SessionMeta,
     /// Print what Kaspar says and what the children press.
     pub narrate: bool,
+    pub robot: RobotOptions,
 }
 
 /// A session id from the wall-clock start and the seed, e.g. `20261214T093012Z-s3`.
@@ -75,6 +162,21 @@ impl<R: Recorder> Recorder for Narrator<R> {
                 } else {
                     eprintln!("{secs:8.1}s  press {value:?} ignored: {reason}");
                 }
+            }
+            EventKind::PartStatus {
+                part,
+                connected,
+                detail,
+            } => eprintln!(
+                "{secs:8.1}s  {part}: {} {detail}",
+                if *connected {
+                    "back:"
+                } else {
+                    "LOST, Kaspar waits:"
+                }
+            ),
+            EventKind::Warning { part, message } => {
+                eprintln!("{secs:8.1}s  warning, {part}: {message}")
             }
             EventKind::ProblemEnded(p) => eprintln!(
                 "{secs:8.1}s  problem {} at location {} {} after {} trials",
@@ -131,12 +233,13 @@ pub fn run(opts: HeadlessOptions) -> anyhow::Result<PathBuf> {
         None => Box::new(SimulatedChildren::new(&opts.config, opts.seed, 0)),
     };
     let trial_limit = opts.script.as_ref().map(|s| s.trials.len() as u32);
+    let handle = build_body(&opts.config, &opts.robot)?;
     let mut session = Session::new(
         opts.config.clone(),
         opts.seed,
         trial_limit,
         recorder,
-        Box::new(TimedBody::new(&opts.config)),
+        handle.body,
         Box::new(SilentVoice::new(&opts.config)),
     );
     let mut clock: Box<dyn Clock> = if opts.fast {
@@ -146,5 +249,7 @@ pub fn run(opts: HeadlessOptions) -> anyhow::Result<PathBuf> {
     };
     driver::run(&mut session, clock.as_mut(), agent.as_mut())
         .with_context(|| format!("recording to {}", path.display()))?;
+    drop(session);
+    drop(handle.sim);
     Ok(path)
 }

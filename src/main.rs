@@ -9,7 +9,7 @@ use anyhow::{Context, bail};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 use kaspar_teach::config::{Config, Preset};
-use kaspar_teach::headless::{self, HeadlessOptions};
+use kaspar_teach::headless::{self, HeadlessOptions, RobotChoice, RobotOptions};
 use kaspar_teach::session::driver::Script;
 use kaspar_teach::simulate;
 use kaspar_teach::timeline::stats::Summary;
@@ -81,6 +81,33 @@ impl LearnerArgs {
     }
 }
 
+#[derive(Args, Clone, Default)]
+struct RobotArgs {
+    /// What to drive: the built-in simulated Kaspar, a real bus, or nothing.
+    #[arg(long, value_enum, default_value_t = RobotChoice::Sim)]
+    robot: RobotChoice,
+    /// The body file (default: the built-in Kaspar 1C, assets/robots/kaspar-1c.ron).
+    #[arg(long, value_name = "FILE")]
+    body: Option<PathBuf>,
+    /// The serial port of the first bus.
+    #[arg(long, value_name = "PATH")]
+    port: Option<String>,
+    /// The baud rate of the first bus.
+    #[arg(long, value_name = "N")]
+    baud: Option<u32>,
+}
+
+impl RobotArgs {
+    fn options(&self) -> RobotOptions {
+        RobotOptions {
+            choice: self.robot,
+            body: self.body.clone(),
+            port: self.port.clone(),
+            baud: self.baud,
+        }
+    }
+}
+
 #[derive(Subcommand)]
 enum Cmd {
     /// Monte Carlo of many group sessions of the study's game with simulated children.
@@ -128,6 +155,17 @@ enum Cmd {
         narrate: bool,
         #[command(flatten)]
         learner: LearnerArgs,
+        #[command(flatten)]
+        robot: RobotArgs,
+    },
+    /// A simulated Kaspar on a pseudo-terminal, linked at PATH, until killed.
+    SimRobot {
+        /// The body file to simulate.
+        #[arg(long, value_name = "FILE")]
+        body: PathBuf,
+        /// Where to link the first bus's pseudo-terminal (further buses: PATH-<bus name>).
+        #[arg(long, value_name = "PATH")]
+        link: PathBuf,
     },
     /// The paper's statistics of recorded sessions (files or folders).
     Stats {
@@ -195,6 +233,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         condition: String::new(),
         narrate: true,
         learner: LearnerArgs::default(),
+        robot: RobotArgs::default(),
     });
     match command {
         Cmd::Simulate {
@@ -223,8 +262,15 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             condition,
             narrate,
             learner,
+            robot,
         } => {
             learner.apply(&mut config)?;
+            if robot.robot != RobotChoice::Sim
+                && robot.robot != RobotChoice::None
+                && robot.port.is_none()
+            {
+                bail!("--robot {:?} needs --port", robot.robot);
+            }
             let script = match script {
                 Some(path) => {
                     let text = std::fs::read_to_string(&path)
@@ -253,11 +299,26 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     mode: String::new(),
                 },
                 narrate: narrate || (!fast && std::io::stderr().is_terminal()),
+                robot: robot.options(),
             })?;
             println!("{}", path.display());
             Ok(())
         }
         Cmd::Stats { files, json } => run_stats(&files, json),
+        Cmd::SimRobot { body, link } => {
+            let body = kaspar_teach::robot::BodyConfig::load(&body)?;
+            let sim = kaspar_teach::robot::sim::SimKaspar::start(&body, Some(&link))?;
+            let mut out = std::io::stdout().lock();
+            writeln!(out, "serving {}", link.display())?;
+            for (i, p) in sim.ports.iter().enumerate().skip(1) {
+                writeln!(out, "serving {} ({})", p.display(), body.buses[i].name)?;
+            }
+            out.flush()?;
+            drop(out);
+            loop {
+                std::thread::park();
+            }
+        }
         Cmd::Export {
             files,
             format: ExportFormat::TrialsCsv,
@@ -310,6 +371,9 @@ fn run_stats(files: &[PathBuf], json: bool) -> anyhow::Result<()> {
         let mut value = serde_json::to_value(&report)?;
         if let Some(obj) = value.as_object_mut() {
             obj.insert("sessions".into(), recordings.len().into());
+            if let Some(lat) = kaspar_teach::timeline::stats::reaction_latency(&recordings) {
+                obj.insert("reaction_latency_us".into(), serde_json::to_value(lat)?);
+            }
             obj.insert(
                 "incomplete_sessions".into(),
                 recordings
@@ -323,6 +387,12 @@ fn run_stats(files: &[PathBuf], json: bool) -> anyhow::Result<()> {
     } else {
         println!("sessions            {}", recordings.len());
         print!("{}", report.to_text());
+        if let Some(l) = kaspar_teach::timeline::stats::reaction_latency(&recordings) {
+            println!(
+                "reaction latency    p50 {} us, p99 {} us, max {} us ({} trials)",
+                l.p50, l.p99, l.max, l.n
+            );
+        }
     }
     Ok(())
 }

@@ -18,6 +18,7 @@ fn recorded(config: &Config, seed: u64, dir: &std::path::Path) -> (Vec<SimTrial>
         speed: 1.0,
         meta: Default::default(),
         narrate: false,
+        robot: Default::default(),
     })
     .unwrap();
     let rec = read_timeline(&out).unwrap();

@@ -280,7 +280,7 @@ impl BodyConfig {
                     bus.protocol
                 );
             }
-            if !(j.min_deg < j.max_deg) {
+            if j.min_deg.partial_cmp(&j.max_deg) != Some(std::cmp::Ordering::Less) {
                 bail!("joint {}: min_deg must be below max_deg", j.name);
             }
             if !(j.min_deg..=j.max_deg).contains(&j.rest_deg) {

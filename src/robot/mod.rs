@@ -23,7 +23,7 @@ pub type Opener = Box<
 
 /// The opener of real serial ports.
 pub fn serial_opener() -> Opener {
-    Box::new(|body, i, cfg| bus::open_bus(body, i, cfg))
+    Box::new(bus::open_bus)
 }
 
 struct Slot {

@@ -19,11 +19,14 @@ use nix::poll::{PollFd, PollFlags, PollTimeout, poll};
 use crate::robot::body::{BodyConfig, JointConfig, Protocol, ServoModel};
 use crate::robot::{dynamixel, herkulex, maestro};
 
+/// One goal batch as it arrived: time since the simulator started, bus, and (id, raw goal) pairs.
+pub type GoalBatch = (Duration, usize, Vec<(u8, i32)>);
+
 /// What the simulated servos were told.
 #[derive(Debug, Default, Clone)]
 pub struct SimLog {
     /// Every goal batch as it arrived: (bus, [(id, raw goal)]), with the time since the simulator started.
-    pub batches: Vec<(Duration, usize, Vec<(u8, i32)>)>,
+    pub batches: Vec<GoalBatch>,
     /// Torque changes: (bus, id, on).
     pub torque: Vec<(usize, u8, bool)>,
     /// Goals outside a joint's safe range (should stay empty).
@@ -360,23 +363,25 @@ impl SimBus {
                     ));
                 }
             }
-            herkulex::cmd::RAM_WRITE if p.data.len() >= 3 => {
-                if p.data[0] == herkulex::ram::TORQUE_CONTROL {
-                    for id in ids {
-                        self.set_torque(id, p.data[2] == herkulex::TORQUE_ON);
-                    }
+            herkulex::cmd::RAM_WRITE
+                if p.data.len() >= 3 && p.data[0] == herkulex::ram::TORQUE_CONTROL =>
+            {
+                for id in ids {
+                    self.set_torque(id, p.data[2] == herkulex::TORQUE_ON);
                 }
             }
-            herkulex::cmd::RAM_READ if p.data.len() >= 2 => {
-                if p.data[0] == herkulex::ram::CALIBRATED_POSITION && p.id != herkulex::BROADCAST {
-                    if let Some(s) = self.servo(p.id) {
-                        let v = s.pos_raw.round() as u16;
-                        out.extend(herkulex::encode(
-                            p.id,
-                            herkulex::cmd::RAM_READ | herkulex::cmd::ACK,
-                            &[p.data[0], 2, v as u8, (v >> 8) as u8, 0x00, 0x00],
-                        ));
-                    }
+            herkulex::cmd::RAM_READ
+                if p.data.len() >= 2
+                    && p.data[0] == herkulex::ram::CALIBRATED_POSITION
+                    && p.id != herkulex::BROADCAST =>
+            {
+                if let Some(s) = self.servo(p.id) {
+                    let v = s.pos_raw.round() as u16;
+                    out.extend(herkulex::encode(
+                        p.id,
+                        herkulex::cmd::RAM_READ | herkulex::cmd::ACK,
+                        &[p.data[0], 2, v as u8, (v >> 8) as u8, 0x00, 0x00],
+                    ));
                 }
             }
             herkulex::cmd::I_JOG => {

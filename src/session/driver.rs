@@ -114,16 +114,14 @@ pub fn run(
                 Notice::After { delay, command } => {
                     push(&mut queue, &mut pending, now + *delay, command.clone())
                 }
-                Notice::PartLost { .. } => {
-                    if !retry_pending {
-                        retry_pending = true;
-                        push(
-                            &mut queue,
-                            &mut pending,
-                            now + RETRY_EVERY,
-                            Command::RetryParts,
-                        );
-                    }
+                Notice::PartLost { .. } if !retry_pending => {
+                    retry_pending = true;
+                    push(
+                        &mut queue,
+                        &mut pending,
+                        now + RETRY_EVERY,
+                        Command::RetryParts,
+                    );
                 }
                 _ => {}
             }

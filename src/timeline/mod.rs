@@ -34,6 +34,34 @@ impl Recorder for MemoryRecorder {
     }
 }
 
+/// A recorder whose events stay readable from outside the session (tests, and the window's live view).
+#[derive(Debug, Default, Clone)]
+pub struct SharedRecorder {
+    events: std::sync::Arc<std::sync::Mutex<Vec<Event>>>,
+}
+
+impl SharedRecorder {
+    pub fn events(&self) -> Vec<Event> {
+        self.events
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .clone()
+    }
+}
+
+impl Recorder for SharedRecorder {
+    fn record(&mut self, t: Duration, kind: EventKind) -> io::Result<()> {
+        self.events
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .push(Event {
+                t_us: t.as_micros() as u64,
+                kind,
+            });
+        Ok(())
+    }
+}
+
 /// Appends one RON line per event to a file and hands it to the operating system at once: a process killed at
 /// any point leaves every event written before the kill. `sync` also asks the disk to keep it (power loss).
 pub struct TimelineWriter {

@@ -521,3 +521,49 @@ mod tests {
         assert_eq!(whole.report(), s.report());
     }
 }
+
+/// Percentiles of the reaction latency (press to the reaction's bytes on the serial port), microseconds.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct LatencyReport {
+    pub n: usize,
+    pub p50: u64,
+    pub p99: u64,
+    pub max: u64,
+}
+
+/// The nearest-rank percentile of sorted values.
+fn percentile(sorted: &[u64], q: f64) -> u64 {
+    let rank = ((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
+    sorted[rank - 1]
+}
+
+/// The reaction latency over the trials of recordings that measured it.
+pub fn reaction_latency(recordings: &[Recording]) -> Option<LatencyReport> {
+    let mut v: Vec<u64> = recordings
+        .iter()
+        .flat_map(|r| r.trials().filter_map(|t| t.reaction_latency_us))
+        .collect();
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_unstable();
+    Some(LatencyReport {
+        n: v.len(),
+        p50: percentile(&v, 0.50),
+        p99: percentile(&v, 0.99),
+        max: v[v.len() - 1],
+    })
+}
+
+#[cfg(test)]
+mod latency_tests {
+    use super::*;
+
+    #[test]
+    fn nearest_rank_percentiles() {
+        let v: Vec<u64> = (1..=100).collect();
+        assert_eq!(percentile(&v, 0.5), 50);
+        assert_eq!(percentile(&v, 0.99), 99);
+        assert_eq!(percentile(&[7], 0.99), 7);
+    }
+}

@@ -1,0 +1,87 @@
+//! From a press reaching the session to Kaspar's reaction handed to the serial port: the session's work
+//! (game, learner, recording to a file) and the gesture's sync write to a simulated Kaspar over a
+//! pseudo-terminal, through the real Dynamixel driver.
+
+use std::time::{Duration, Instant};
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use kaspar_teach::config::Config;
+use kaspar_teach::game::{Feedback, FeedbackSource, Input};
+use kaspar_teach::robot::body::BodyConfig;
+use kaspar_teach::robot::sim::SimKaspar;
+use kaspar_teach::robot::{Robot, RobotBody, serial_opener};
+use kaspar_teach::session::parts::SilentVoice;
+use kaspar_teach::session::{Command, Notice, Session};
+use kaspar_teach::timeline::{FORMAT_NAME, FORMAT_VERSION, Header, TimelineWriter};
+
+/// Answers every completion at once until Kaspar waits for a press.
+fn until_waiting(session: &mut Session, mut notices: Vec<Notice>) {
+    while let Some(n) = notices.pop() {
+        if let Notice::After { command, .. } = n {
+            if matches!(command, Command::Game(Input::ActionDone { .. })) {
+                notices.extend(session.command(Duration::ZERO, command).unwrap_or_default());
+            }
+        }
+        if session.game().is_awaiting_feedback() {
+            return;
+        }
+    }
+}
+
+fn press_to_serial(c: &mut Criterion) {
+    let body = BodyConfig::kaspar_1c().unwrap();
+    let sim = SimKaspar::start(&body, None).unwrap();
+    let robot = Robot::connect(sim.body_on_ports(), serial_opener());
+    let mut config = Config::default();
+    config.protocol.max_trials_per_problem = u32::MAX; // never ends: a red every time
+    let dir = tempfile::tempdir().unwrap();
+    let header = Header {
+        format: FORMAT_NAME.into(),
+        version: FORMAT_VERSION,
+        session_id: "bench".into(),
+        started_wall: String::new(),
+        seed: 1,
+        software: String::new(),
+        meta: Default::default(),
+        config: config.clone(),
+    };
+    let writer = TimelineWriter::create(&dir.path().join("bench.ron"), &header).unwrap();
+    let mut session = Session::new(
+        config.clone(),
+        1,
+        None,
+        Box::new(writer),
+        Box::new(RobotBody::new(robot)),
+        Box::new(SilentVoice::new(&config)),
+    );
+    let notices = session.start(Duration::ZERO).unwrap();
+    until_waiting(&mut session, notices);
+    c.bench_function(
+        "press to reaction on the serial port (Kaspar 1C, pty)",
+        |b| {
+            b.iter_custom(|iters| {
+                let mut total = Duration::ZERO;
+                for _ in 0..iters {
+                    let started = Instant::now();
+                    let notices = session
+                        .command(
+                            Duration::ZERO,
+                            Command::Game(Input::Feedback {
+                                value: Feedback::Red,
+                                source: FeedbackSource::ButtonBox,
+                            }),
+                        )
+                        .unwrap();
+                    total += started.elapsed();
+                    until_waiting(&mut session, notices);
+                }
+                total
+            })
+        },
+    );
+    drop(session);
+    sim.shutdown();
+}
+
+criterion_group!(benches, press_to_serial);
+criterion_main!(benches);

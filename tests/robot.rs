@@ -1,0 +1,337 @@
+//! Kaspar's body against the simulated Kaspar over pseudo-terminals: what the servos received, the safety
+//! clamp, the lost bus, and a simulator in another process.
+
+mod common;
+
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::*;
+use kaspar_teach::config::Config;
+use kaspar_teach::robot::body::BodyConfig;
+use kaspar_teach::robot::sim::SimKaspar;
+use kaspar_teach::robot::{Robot, RobotBody, serial_opener};
+use kaspar_teach::session::Session;
+use kaspar_teach::session::driver::{self, SimulatedChildren, VirtualClock};
+use kaspar_teach::session::parts::SilentVoice;
+use kaspar_teach::timeline::{Act, EventKind, SharedRecorder, read_timeline};
+
+/// Runs a whole session on `body` against an in-process simulated Kaspar and checks the servos' side.
+fn whole_session_against_the_simulator(body: BodyConfig, seed: u64) {
+    let sim = SimKaspar::start(&body, None).unwrap();
+    let robot = Robot::connect(sim.body_on_ports(), serial_opener());
+    assert!(robot.is_connected(), "{:?}", robot.status());
+    let config = Config::default();
+    let recorder = SharedRecorder::default();
+    let mut session = Session::new(
+        config.clone(),
+        seed,
+        None,
+        Box::new(recorder.clone()),
+        Box::new(RobotBody::new(robot)),
+        Box::new(SilentVoice::new(&config)),
+    );
+    let mut children = SimulatedChildren::new(&config, seed, 0);
+    driver::run(&mut session, &mut VirtualClock::default(), &mut children).unwrap();
+    assert!(session.is_finished());
+    let events = recorder.events();
+
+    // the session's side: every guess came after its pointing motion
+    let mut trial_locations = Vec::new();
+    let mut last_point = None;
+    for e in &events {
+        match &e.kind {
+            EventKind::Act(Act::Point { location, .. }) => last_point = Some(*location),
+            EventKind::Act(Act::Say { sentence, .. })
+                if sentence.iter().any(|u| u.key.starts_with("question_")) =>
+            {
+                trial_locations.push(last_point.take().expect("pointed before the guess"));
+            }
+            EventKind::Warning { part, message } => panic!("warning from {part}: {message}"),
+            _ => {}
+        }
+    }
+    let trials = events
+        .iter()
+        .filter(|e| matches!(e.kind, EventKind::Trial(_)))
+        .count();
+    assert_eq!(trial_locations.len(), trials);
+
+    // the servos' side: the same pointing poses, in the same order, and never a goal outside a range
+    std::thread::sleep(Duration::from_millis(50));
+    let log = sim.log();
+    assert!(log.out_of_range.is_empty(), "{:?}", log.out_of_range);
+    assert_eq!(log.bad_packets, 0);
+    let points: Vec<u32> = log
+        .batches
+        .iter()
+        .filter(|(_, bus, _)| *bus == 0)
+        .filter_map(|(_, bus, batch)| sim.pose_of(*bus, batch))
+        .filter_map(|name| name.strip_prefix("point_").and_then(|n| n.parse().ok()))
+        .collect();
+    assert_eq!(points, trial_locations);
+    // reactions (gestures) reached the servos too, and their latency was recorded
+    let gestures = log
+        .batches
+        .iter()
+        .filter_map(|(_, bus, batch)| sim.pose_of(*bus, batch))
+        .filter(|n| n == "happy" || n == "sad")
+        .count();
+    assert_eq!(gestures, trials);
+    let with_latency = events
+        .iter()
+        .filter(|e| matches!(&e.kind, EventKind::Trial(t) if t.reaction_latency_us.is_some()))
+        .count();
+    assert_eq!(with_latency, trials);
+    sim.shutdown();
+}
+
+#[test]
+fn kaspar_1c_dynamixel_session_points_before_every_guess() {
+    for seed in [1, 2] {
+        whole_session_against_the_simulator(BodyConfig::kaspar_1c().unwrap(), seed);
+    }
+}
+
+#[test]
+fn kaspar_3_herkulex_and_maestro_session() {
+    whole_session_against_the_simulator(BodyConfig::kaspar_3().unwrap(), 3);
+}
+
+#[test]
+fn dynamixel_2_body_session() {
+    let mut body = BodyConfig::kaspar_1c().unwrap();
+    body.buses[0].protocol = kaspar_teach::robot::Protocol::Dynamixel2;
+    for j in &mut body.joints {
+        j.model = kaspar_teach::robot::body::ServoModel::Xm430;
+    }
+    whole_session_against_the_simulator(body, 4);
+}
+
+#[test]
+fn reading_positions_and_stop_reach_the_servos() {
+    for body in [
+        BodyConfig::kaspar_1c().unwrap(),
+        BodyConfig::kaspar_3().unwrap(),
+    ] {
+        let sim = SimKaspar::start(&body, None).unwrap();
+        let mut robot = Robot::connect(sim.body_on_ports(), serial_opener());
+        assert!(robot.is_connected());
+        let joints: Vec<usize> = (0..body.joints.len()).collect();
+        let rest = robot.read_degrees(&joints).unwrap();
+        for (j, deg) in rest.iter().enumerate() {
+            let tol = 1.0 / body.joints[j].model.steps_per_degree() + 1e-9;
+            assert!(
+                (deg - body.joints[j].rest_deg).abs() <= tol,
+                "{}",
+                body.joints[j].name
+            );
+        }
+        robot.stop().unwrap();
+        std::thread::sleep(Duration::from_millis(50));
+        let log = sim.log();
+        let off: Vec<_> = log.torque.iter().filter(|(_, _, on)| !on).collect();
+        assert_eq!(off.len(), body.joints.len(), "torque off on every servo");
+    }
+}
+
+fn wait_for_line(child: &mut Child, prefix: &str) -> String {
+    let out = child.stdout.take().unwrap();
+    let mut line = String::new();
+    BufReader::new(out).read_line(&mut line).unwrap();
+    assert!(line.starts_with(prefix), "first line {line:?}");
+    line
+}
+
+fn sim_robot(link: &Path) -> Child {
+    let mut child = bin()
+        .args(["sim-robot", "--body"])
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/robots/kaspar-1c.ron"))
+        .arg("--link")
+        .arg(link)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let line = wait_for_line(&mut child, "serving ");
+    assert_eq!(line.trim(), format!("serving {}", link.display()));
+    child
+}
+
+#[test]
+fn headless_drives_a_simulator_in_another_process() {
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("kaspar");
+    let mut sim = sim_robot(&link);
+    let out = run(
+        &[
+            "headless",
+            "--robot",
+            "dynamixel1",
+            "--port",
+            link.to_str().unwrap(),
+            "--fast",
+            "--seed",
+            "3",
+            "--out",
+            "x.ron",
+        ],
+        dir.path(),
+    );
+    assert!(
+        String::from_utf8_lossy(&out.stderr).is_empty(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rec = read_timeline(&dir.path().join("x.ron")).unwrap();
+    assert!(rec.is_complete());
+    assert_eq!(rec.trials().count(), 15);
+    assert!(
+        !rec.events
+            .iter()
+            .any(|e| matches!(e.kind, EventKind::PartStatus { .. }))
+    );
+    sim.kill().unwrap();
+    sim.wait().unwrap();
+}
+
+#[test]
+fn a_lost_bus_pauses_the_session_until_the_robot_is_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("kaspar");
+    let timeline = dir.path().join("fault.ron");
+    let mut sim = sim_robot(&link);
+    let mut headless = Command::new(env!("CARGO_BIN_EXE_kaspar-teach"))
+        .args(["headless", "--robot", "dynamixel1", "--port"])
+        .arg(&link)
+        .args(["--seed", "5", "--speed", "20", "--out"])
+        .arg(&timeline)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let text = || std::fs::read_to_string(&timeline).unwrap_or_default();
+    let wait = |what: &str, pred: &dyn Fn(&str) -> bool| {
+        let deadline = Instant::now() + Duration::from_secs(60);
+        while !pred(&text()) {
+            assert!(Instant::now() < deadline, "timed out waiting for {what}");
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    };
+    wait("two trials", &|t| t.matches("kind:Trial(").count() >= 2);
+    sim.kill().unwrap(); // the adapter is pulled out
+    sim.wait().unwrap();
+    wait("the lost bus", &|t| {
+        t.contains("PartStatus(part:\"robot bus body")
+    });
+    let trials_while_lost = text().matches("kind:Trial(").count();
+    std::thread::sleep(Duration::from_millis(600));
+    let t = text();
+    assert!(!t.contains("connected:true"), "no robot, no recovery");
+    assert!(
+        t.matches("kind:Trial(").count() <= trials_while_lost + 1,
+        "Kaspar waits while the bus is lost"
+    );
+    let mut sim = sim_robot(&link); // plugged back in
+    let status = headless.wait().unwrap();
+    assert!(status.success());
+    let rec = read_timeline(&timeline).unwrap();
+    assert!(rec.is_complete(), "{:?}", rec.warnings);
+    let statuses: Vec<bool> = rec
+        .events
+        .iter()
+        .filter_map(|e| match &e.kind {
+            EventKind::PartStatus { connected, .. } => Some(*connected),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(statuses, [false, true]);
+    // nothing missing: every problem ended, every guess got its trial, trial numbers run on
+    let problems = rec
+        .events
+        .iter()
+        .filter(|e| matches!(e.kind, EventKind::ProblemEnded(_)))
+        .count();
+    assert_eq!(problems, 3);
+    let decisions = rec
+        .events
+        .iter()
+        .filter(|e| matches!(e.kind, EventKind::Decision(_)))
+        .count();
+    assert_eq!(decisions, rec.trials().count());
+    let mut expected = 1;
+    let mut problem = 1;
+    for t in rec.trials() {
+        if t.problem != problem {
+            problem = t.problem;
+            expected = 1;
+        }
+        assert_eq!(t.trial, expected);
+        expected += 1;
+    }
+    sim.kill().unwrap();
+    sim.wait().unwrap();
+}
+
+/// Random targets (including absurd ones) through the public API never reach the bus outside a joint's range,
+/// and every move respects the speed limit.
+#[test]
+fn random_targets_never_leave_the_safe_ranges() {
+    use proptest::prelude::*;
+    use proptest::test_runner::{Config as PtConfig, TestRunner};
+
+    for body in [
+        BodyConfig::kaspar_1c().unwrap(),
+        BodyConfig::kaspar_3().unwrap(),
+    ] {
+        let sim = SimKaspar::start(&body, None).unwrap();
+        let robot = std::cell::RefCell::new(Robot::connect(sim.body_on_ports(), serial_opener()));
+        let n = body.joints.len();
+        let target = prop_oneof![
+            -1000.0f64..1000.0,
+            Just(f64::NAN),
+            Just(f64::INFINITY),
+            Just(f64::NEG_INFINITY),
+            Just(1e300),
+        ];
+        let moves = proptest::collection::vec((0..n, target), 1..12);
+        let mut runner = TestRunner::new(PtConfig {
+            cases: 200,
+            failure_persistence: None,
+            ..PtConfig::default()
+        });
+        runner
+            .run(&(moves, 0.0f64..2.0), |(targets, scale)| {
+                let mut r = robot.borrow_mut();
+                let duration = r.command(&targets, scale).unwrap();
+                prop_assert!(duration.as_secs_f64().is_finite());
+                Ok(())
+            })
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(50));
+        let log = sim.log();
+        assert!(log.out_of_range.is_empty(), "{:?}", log.out_of_range);
+        assert!(log.batches.len() >= 100, "{} batches", log.batches.len());
+        // and each raw goal maps back inside its joint's range
+        for (_, bus, batch) in &log.batches {
+            for (id, raw) in batch {
+                let j = body
+                    .joints
+                    .iter()
+                    .find(|j| j.id == *id && body.bus_of(j) == *bus)
+                    .unwrap();
+                let deg = j.model.raw_to_degrees(*raw);
+                let tol = 1.0 / j.model.steps_per_degree();
+                assert!(
+                    deg >= j.min_deg - tol && deg <= j.max_deg + tol,
+                    "{} {deg}",
+                    j.name
+                );
+            }
+        }
+        // the clamped targets were reported
+        assert!(!robot.borrow_mut().take_warnings().is_empty());
+    }
+}
