@@ -205,7 +205,7 @@ fn headless_session_is_read_by_stats_and_export() {
     let stats = json(&run(&["stats", "sessions", "--json"], dir.path()));
     assert_eq!(stats["sessions"], 1);
 
-    // the same seed gives the same session, event for event
+    // the same seed gives the same session, event for event (but for the measured reaction latency)
     run(
         &["headless", "--seed", "3", "--fast", "--out", "again.ron"],
         dir.path(),
@@ -215,7 +215,7 @@ fn headless_session_is_read_by_stats_and_export() {
             .unwrap()
             .lines()
             .skip(1)
-            .map(String::from)
+            .map(without_latency)
             .collect()
     };
     assert_eq!(events(path), events("again.ron"));
@@ -279,4 +279,17 @@ fn a_script_with_an_unknown_toy_is_refused() {
         .unwrap();
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("unicorn"));
+}
+
+/// A timeline line with its measured reaction latency blanked out.
+fn without_latency(line: &str) -> String {
+    let key = "reaction_latency_us:Some(";
+    match line.find(key) {
+        Some(i) => {
+            let rest = &line[i + key.len()..];
+            let end = rest.find(')').unwrap_or(rest.len());
+            format!("{}{}_{}", &line[..i], key, &rest[end..])
+        }
+        None => line.to_string(),
+    }
 }

@@ -335,3 +335,117 @@ fn random_targets_never_leave_the_safe_ranges() {
         assert!(!robot.borrow_mut().take_warnings().is_empty());
     }
 }
+
+/// The paper's step 2: with the arm's torque off, a child moves it to a location and another presses green;
+/// Kaspar stores the pose and points there afterwards.
+#[test]
+fn children_teach_where_to_point() {
+    use kaspar_teach::game::{Feedback, FeedbackSource, Input};
+    use kaspar_teach::session::{Command, Notice};
+
+    let body = BodyConfig::kaspar_1c().unwrap();
+    let sim = SimKaspar::start(&body, None).unwrap();
+    let robot = Robot::connect(sim.body_on_ports(), serial_opener());
+    let mut config = Config::default();
+    config.protocol.teach_pointing = true;
+    let recorder = SharedRecorder::default();
+    let mut session = Session::new(
+        config.clone(),
+        1,
+        Some(1),
+        Box::new(recorder.clone()),
+        Box::new(RobotBody::new(robot)),
+        Box::new(SilentVoice::new(&config)),
+    );
+    let mut notices = session.start(Duration::ZERO).unwrap();
+    let taught = [(-30.0, 20.0), (0.0, 40.0), (30.0, 60.0)];
+    let mut location = 0;
+    for _ in 0..200 {
+        let Some(n) = notices.pop() else { break };
+        match n {
+            Notice::After { command, .. } if matches!(command, Command::Game(_)) => {
+                notices.extend(session.command(Duration::ZERO, command).unwrap())
+            }
+            Notice::AwaitingPointTeaching { location: l } => {
+                assert_eq!(l, location);
+                let (a, b) = taught[l];
+                sim.move_by_hand("ARM_R_1", a);
+                sim.move_by_hand("ARM_R_2", b);
+                std::thread::sleep(Duration::from_millis(120)); // the simulator's bus thread takes it
+                let press = Command::Game(Input::Feedback {
+                    value: Feedback::Green,
+                    source: FeedbackSource::ButtonBox,
+                });
+                notices.extend(session.command(Duration::ZERO, press).unwrap());
+                location += 1;
+            }
+            Notice::AwaitingFeedback { .. } => break,
+            _ => {}
+        }
+    }
+    assert_eq!(location, 3, "every location was taught");
+    let events = recorder.events();
+    let poses: Vec<&Vec<(String, f64)>> = events
+        .iter()
+        .filter_map(|e| match &e.kind {
+            EventKind::PoseTaught { joints, .. } => Some(joints),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(poses.len(), 3);
+    for (pose, (a, b)) in poses.iter().zip(taught) {
+        let get = |n: &str| pose.iter().find(|(j, _)| j == n).unwrap().1;
+        assert!((get("ARM_R_1") - a).abs() < 0.5, "{pose:?}");
+        assert!((get("ARM_R_2") - b).abs() < 0.5, "{pose:?}");
+    }
+    // the arm was released for teaching and held again afterwards, and the first guess points where taught
+    std::thread::sleep(Duration::from_millis(50));
+    let log = sim.log();
+    let arm = body.joint_index("ARM_R_1").unwrap();
+    let arm_id = body.joints[arm].id;
+    let torque: Vec<bool> = log
+        .torque
+        .iter()
+        .filter(|(_, id, _)| *id == arm_id)
+        .map(|(_, _, on)| *on)
+        .collect();
+    assert_eq!(torque, [true, false, true]);
+    let (_, _, last) = log.batches.last().unwrap();
+    let raw = last.iter().find(|(id, _)| *id == arm_id).unwrap().1;
+    assert!((body.joints[arm].model.raw_to_degrees(raw) - taught[0].0).abs() < 0.5);
+}
+
+/// The stop reaches every servo from the middle of a trial, and Kaspar makes no further guess.
+#[test]
+fn stop_turns_torque_off_from_any_state() {
+    use kaspar_teach::session::{Command, Notice};
+
+    let body = BodyConfig::kaspar_1c().unwrap();
+    for steps_before_stop in [0usize, 1, 2, 3, 5, 8] {
+        let sim = SimKaspar::start(&body, None).unwrap();
+        let robot = Robot::connect(sim.body_on_ports(), serial_opener());
+        let config = Config::default();
+        let mut session = Session::new(
+            config.clone(),
+            2,
+            None,
+            Box::new(SharedRecorder::default()),
+            Box::new(RobotBody::new(robot)),
+            Box::new(SilentVoice::new(&config)),
+        );
+        let mut notices = session.start(Duration::ZERO).unwrap();
+        for _ in 0..steps_before_stop {
+            if let Some(Notice::After { command, .. }) = notices.pop() {
+                notices.extend(session.command(Duration::ZERO, command).unwrap());
+            }
+        }
+        let state = session.game().state_name();
+        session.command(Duration::ZERO, Command::Stop).unwrap();
+        std::thread::sleep(Duration::from_millis(50));
+        let log = sim.log();
+        let off = log.torque.iter().filter(|(_, _, on)| !on).count();
+        assert_eq!(off, body.joints.len(), "stop while {state}");
+        assert!(session.game().is_paused());
+        sim.shutdown();
+    }
+}

@@ -99,6 +99,7 @@ struct SimBus {
     last: Instant,
     started: Instant,
     log: Arc<Mutex<SimLog>>,
+    hand: Arc<Mutex<Vec<(usize, u8, i32)>>>,
 }
 
 impl SimBus {
@@ -107,6 +108,22 @@ impl SimBus {
     }
 
     fn tick(&mut self) {
+        let moved: Vec<(usize, u8, i32)> = {
+            let mut hand = self.hand.lock().unwrap_or_else(|p| p.into_inner());
+            let (mine, others): (Vec<_>, Vec<_>) =
+                hand.drain(..).partition(|(bus, _, _)| *bus == self.index);
+            *hand = others;
+            mine
+        };
+        for (_, id, raw) in moved {
+            if let Some(s) = self.servo(id) {
+                // only a servo without torque gives way to a hand
+                if !s.torque {
+                    s.pos_raw = raw as f64;
+                    s.goal_raw = raw as f64;
+                }
+            }
+        }
         let now = Instant::now();
         let dt = (now - self.last).as_secs_f64();
         self.last = now;
@@ -465,6 +482,8 @@ pub struct SimKaspar {
     threads: Vec<JoinHandle<()>>,
     log: Arc<Mutex<SimLog>>,
     body: BodyConfig,
+    /// Joints moved by hand, waiting for their bus thread: (bus, id, raw position).
+    hand: Arc<Mutex<Vec<(usize, u8, i32)>>>,
 }
 
 /// Where bus `i`'s link goes when the first bus's link is `link`: `link` itself, then `link-<bus name>`.
@@ -495,6 +514,7 @@ impl SimKaspar {
     pub fn start(body: &BodyConfig, link: Option<&Path>) -> anyhow::Result<Self> {
         let stop = Arc::new(AtomicBool::new(false));
         let log = Arc::new(Mutex::new(SimLog::default()));
+        let hand = Arc::new(Mutex::new(Vec::new()));
         let started = Instant::now();
         let mut ports = Vec::new();
         let mut links = Vec::new();
@@ -530,6 +550,7 @@ impl SimKaspar {
                 last: Instant::now(),
                 started,
                 log: log.clone(),
+                hand: hand.clone(),
             };
             let stop = stop.clone();
             threads.push(std::thread::spawn(move || {
@@ -566,7 +587,20 @@ impl SimKaspar {
             threads,
             log,
             body: body.clone(),
+            hand,
         })
+    }
+
+    /// Moves a joint by hand, as a child moving Kaspar's arm does: it gives way only where its torque is off.
+    pub fn move_by_hand(&self, joint: &str, degrees: f64) {
+        let b = &self.body;
+        if let Some(j) = b.joint_index(joint).map(|i| &b.joints[i]) {
+            self.hand.lock().unwrap_or_else(|p| p.into_inner()).push((
+                b.bus_of(j),
+                j.id,
+                j.model.degrees_to_raw(degrees),
+            ));
+        }
     }
 
     /// A copy of everything the servos were told so far.
