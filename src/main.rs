@@ -167,6 +167,17 @@ enum Cmd {
         #[arg(long, value_name = "PATH")]
         link: PathBuf,
     },
+    /// Saves the pointing poses taught in a recorded session into a copy of a body file.
+    SavePoses {
+        /// The recorded session.
+        session: PathBuf,
+        /// The body file the session used.
+        #[arg(long, value_name = "FILE")]
+        body: PathBuf,
+        /// Where to write the updated body.
+        #[arg(short, long)]
+        output: PathBuf,
+    },
     /// The paper's statistics of recorded sessions (files or folders).
     Stats {
         #[arg(required = true)]
@@ -305,6 +316,22 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
         Cmd::Stats { files, json } => run_stats(&files, json),
+        Cmd::SavePoses {
+            session,
+            body,
+            output,
+        } => {
+            let mut b = kaspar_teach::robot::BodyConfig::load(&body)?;
+            let n = b.take_taught_poses(&read_timeline(&session)?);
+            if n == 0 {
+                bail!("{} holds no taught pointing pose", session.display());
+            }
+            b.validate()?;
+            std::fs::write(&output, b.to_ron()?)
+                .with_context(|| format!("writing {}", output.display()))?;
+            println!("{n} pointing poses saved to {}", output.display());
+            Ok(())
+        }
         Cmd::SimRobot { body, link } => {
             let body = kaspar_teach::robot::BodyConfig::load(&body)?;
             let sim = kaspar_teach::robot::sim::SimKaspar::start(&body, Some(&link))?;

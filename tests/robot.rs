@@ -449,3 +449,57 @@ fn stop_turns_torque_off_from_any_state() {
         sim.shutdown();
     }
 }
+
+#[test]
+fn taught_poses_are_saved_back_into_a_body_file() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("teach.ron"),
+        "(protocol: (teach_pointing: true))",
+    )
+    .unwrap();
+    run(
+        &[
+            "headless",
+            "--config",
+            "teach.ron",
+            "--fast",
+            "--seed",
+            "1",
+            "--out",
+            "t.ron",
+        ],
+        dir.path(),
+    );
+    let rec = read_timeline(&dir.path().join("t.ron")).unwrap();
+    assert!(rec.is_complete());
+    let taught = rec
+        .events
+        .iter()
+        .filter(|e| matches!(e.kind, EventKind::PoseTaught { .. }))
+        .count();
+    assert_eq!(taught, 3);
+    let body = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/robots/kaspar-1c.ron");
+    let out = run(
+        &[
+            "save-poses",
+            "t.ron",
+            "--body",
+            body.to_str().unwrap(),
+            "-o",
+            "taught.ron",
+        ],
+        dir.path(),
+    );
+    assert!(stdout(&out).contains("3 pointing poses"));
+    let saved = BodyConfig::load(&dir.path().join("taught.ron")).unwrap();
+    // nobody moved the simulated arm: the taught poses hold the arm at rest
+    for l in 1..=3 {
+        let pose = &saved.poses[&format!("point_{l}")];
+        assert!(pose["ARM_R_1"].abs() < 0.5, "{pose:?}");
+        assert_eq!(
+            pose["HEAD_ROT"],
+            BodyConfig::kaspar_1c().unwrap().poses[&format!("point_{l}")]["HEAD_ROT"]
+        );
+    }
+}

@@ -243,6 +243,29 @@ impl BodyConfig {
         Self::from_ron(KASPAR_3_RON).context("the built-in assets/robots/kaspar-3.ron")
     }
 
+    /// The body as RON (for saving taught poses back; the comments of a hand-written file are not kept).
+    pub fn to_ron(&self) -> anyhow::Result<String> {
+        let pretty = ron::ser::PrettyConfig::default().struct_names(false);
+        ron::ser::to_string_pretty(self, pretty).map_err(|e| anyhow::anyhow!("{e}"))
+    }
+
+    /// Takes the pointing poses taught in a recorded session (its `PoseTaught` events; the last one of each
+    /// location wins). Returns how many locations were updated.
+    pub fn take_taught_poses(&mut self, rec: &crate::timeline::Recording) -> usize {
+        let mut updated = std::collections::BTreeSet::new();
+        for e in &rec.events {
+            if let crate::timeline::EventKind::PoseTaught { location, joints } = &e.kind {
+                let name = Self::point_pose_name(location.saturating_sub(1) as usize);
+                let pose = self.poses.entry(name).or_default();
+                for (joint, deg) in joints {
+                    pose.insert(joint.clone(), *deg);
+                }
+                updated.insert(*location);
+            }
+        }
+        updated.len()
+    }
+
     /// The index of a joint's bus.
     pub fn bus_of(&self, joint: &JointConfig) -> usize {
         joint
@@ -386,6 +409,12 @@ mod tests {
             "never 0: that means full speed"
         );
         assert_eq!(ServoModel::Ax12.speed_to_raw(66.7), 100);
+    }
+
+    #[test]
+    fn a_body_survives_saving() {
+        let b = BodyConfig::kaspar_3().unwrap();
+        assert_eq!(BodyConfig::from_ron(&b.to_ron().unwrap()).unwrap(), b);
     }
 
     #[test]

@@ -220,12 +220,14 @@ impl Agent for SimulatedChildren {
                     (delay, Command::Game(Input::ToysSwapped)),
                 ]
             }
-            Notice::AwaitingPointTeaching { location } => {
+            Notice::AwaitingPointTeaching { .. } => {
+                // one child moves the arm (nobody moves a simulated arm), another presses green
                 let delay = self.think_time() * 2;
                 vec![(
                     delay,
-                    Command::Game(Input::PointTaught {
-                        location: *location,
+                    Command::Game(Input::Feedback {
+                        value: Feedback::Green,
+                        source: FeedbackSource::Simulated,
                     }),
                 )]
             }
