@@ -108,6 +108,13 @@ impl SimBus {
     }
 
     fn tick(&mut self) {
+        self.advance_only();
+        self.apply_hand();
+    }
+
+    /// Joints moved by hand since the last look. Called after the bytes that arrived are handled, so a torque
+    /// off that was sent before the hand moved is in force.
+    fn apply_hand(&mut self) {
         let moved: Vec<(usize, u8, i32)> = {
             let mut hand = self.hand.lock().unwrap_or_else(|p| p.into_inner());
             let (mine, others): (Vec<_>, Vec<_>) =
@@ -123,12 +130,6 @@ impl SimBus {
                     s.goal_raw = raw as f64;
                 }
             }
-        }
-        let now = Instant::now();
-        let dt = (now - self.last).as_secs_f64();
-        self.last = now;
-        for s in &mut self.servos {
-            s.advance(dt);
         }
     }
 
@@ -178,7 +179,7 @@ impl SimBus {
 
     /// Consumes what arrived; returns the answers to send.
     fn handle(&mut self, bytes: &[u8]) -> Vec<u8> {
-        self.tick();
+        self.advance_only();
         self.input.extend_from_slice(bytes);
         let mut out = Vec::new();
         loop {
@@ -192,7 +193,17 @@ impl SimBus {
                 break;
             }
         }
+        self.apply_hand();
         out
+    }
+
+    fn advance_only(&mut self) {
+        let now = Instant::now();
+        let dt = (now - self.last).as_secs_f64();
+        self.last = now;
+        for s in &mut self.servos {
+            s.advance(dt);
+        }
     }
 
     /// Handles one Dynamixel packet; returns true when more bytes are needed.

@@ -1,0 +1,161 @@
+//! The simulated Kaspar in another process: `headless` drives it through the real driver, and survives it being
+//! killed. These tests live in their own binary, apart from the in-process simulators: a killed simulator
+//! leaves its link pointing at a pseudo-terminal number that the system may hand to the next simulator opened
+//! in parallel.
+
+mod common;
+
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::*;
+
+/// One test at a time in this binary: see the module comment.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner())
+}
+use kaspar_teach::timeline::{EventKind, read_timeline};
+
+fn wait_for_line(child: &mut Child, prefix: &str) -> String {
+    let out = child.stdout.take().unwrap();
+    let mut line = String::new();
+    BufReader::new(out).read_line(&mut line).unwrap();
+    assert!(line.starts_with(prefix), "first line {line:?}");
+    line
+}
+
+fn sim_robot(link: &Path) -> Child {
+    let mut child = bin()
+        .args(["sim-robot", "--body"])
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/robots/kaspar-1c.ron"))
+        .arg("--link")
+        .arg(link)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let line = wait_for_line(&mut child, "serving ");
+    assert_eq!(line.trim(), format!("serving {}", link.display()));
+    child
+}
+
+#[test]
+fn headless_drives_a_simulator_in_another_process() {
+    let _one = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("kaspar");
+    let mut sim = sim_robot(&link);
+    let out = run(
+        &[
+            "headless",
+            "--robot",
+            "dynamixel1",
+            "--port",
+            link.to_str().unwrap(),
+            "--fast",
+            "--seed",
+            "3",
+            "--out",
+            "x.ron",
+        ],
+        dir.path(),
+    );
+    assert!(
+        String::from_utf8_lossy(&out.stderr).is_empty(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rec = read_timeline(&dir.path().join("x.ron")).unwrap();
+    assert!(rec.is_complete());
+    assert_eq!(rec.trials().count(), 15);
+    assert!(
+        !rec.events
+            .iter()
+            .any(|e| matches!(e.kind, EventKind::PartStatus { .. }))
+    );
+    sim.kill().unwrap();
+    sim.wait().unwrap();
+}
+
+#[test]
+fn a_lost_bus_pauses_the_session_until_the_robot_is_back() {
+    let _one = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("kaspar");
+    let timeline = dir.path().join("fault.ron");
+    let mut sim = sim_robot(&link);
+    let mut headless = Command::new(env!("CARGO_BIN_EXE_kaspar-teach"))
+        .args(["headless", "--robot", "dynamixel1", "--port"])
+        .arg(&link)
+        .args(["--seed", "5", "--speed", "20", "--out"])
+        .arg(&timeline)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let text = || std::fs::read_to_string(&timeline).unwrap_or_default();
+    let wait = |what: &str, pred: &dyn Fn(&str) -> bool| {
+        let deadline = Instant::now() + Duration::from_secs(60);
+        while !pred(&text()) {
+            assert!(Instant::now() < deadline, "timed out waiting for {what}");
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    };
+    wait("two trials", &|t| t.matches("kind:Trial(").count() >= 2);
+    sim.kill().unwrap(); // the adapter is pulled out
+    sim.wait().unwrap();
+    wait("the lost bus", &|t| {
+        t.contains("PartStatus(part:\"robot bus body")
+    });
+    let trials_while_lost = text().matches("kind:Trial(").count();
+    std::thread::sleep(Duration::from_millis(600));
+    let t = text();
+    assert!(!t.contains("connected:true"), "no robot, no recovery");
+    assert!(
+        t.matches("kind:Trial(").count() <= trials_while_lost + 1,
+        "Kaspar waits while the bus is lost"
+    );
+    let mut sim = sim_robot(&link); // plugged back in
+    let status = headless.wait().unwrap();
+    assert!(status.success());
+    let rec = read_timeline(&timeline).unwrap();
+    assert!(rec.is_complete(), "{:?}", rec.warnings);
+    let statuses: Vec<bool> = rec
+        .events
+        .iter()
+        .filter_map(|e| match &e.kind {
+            EventKind::PartStatus { connected, .. } => Some(*connected),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(statuses, [false, true]);
+    // nothing missing: every problem ended, every guess got its trial, trial numbers run on
+    let problems = rec
+        .events
+        .iter()
+        .filter(|e| matches!(e.kind, EventKind::ProblemEnded(_)))
+        .count();
+    assert_eq!(problems, 3);
+    let decisions = rec
+        .events
+        .iter()
+        .filter(|e| matches!(e.kind, EventKind::Decision(_)))
+        .count();
+    assert_eq!(decisions, rec.trials().count());
+    let mut expected = 1;
+    let mut problem = 1;
+    for t in rec.trials() {
+        if t.problem != problem {
+            problem = t.problem;
+            expected = 1;
+        }
+        assert_eq!(t.trial, expected);
+        expected += 1;
+    }
+    sim.kill().unwrap();
+    sim.wait().unwrap();
+}
