@@ -110,6 +110,20 @@ impl RobotArgs {
 
 #[derive(Subcommand)]
 enum Cmd {
+    /// The operator console window (the default).
+    Gui {
+        #[command(flatten)]
+        robot: RobotArgs,
+        /// Seed of the learner (default: from the clock, and recorded).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Speed factor of the session's clock (1 = live).
+        #[arg(long, default_value_t = 1.0)]
+        speed: f64,
+        /// Print the console's frame times when the window closes.
+        #[arg(long)]
+        frame_report: bool,
+    },
     /// Monte Carlo of many group sessions of the study's game with simulated children.
     Simulate {
         /// How many group sessions (3 problems each).
@@ -234,19 +248,37 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Some(path) => Config::load(path)?,
         None => Config::builtin()?,
     };
-    let command = cli.command.unwrap_or(Cmd::Headless {
-        script: None,
-        seed: None,
-        out: None,
-        fast: false,
-        speed: 1.0,
-        group_id: String::new(),
-        condition: String::new(),
-        narrate: true,
-        learner: LearnerArgs::default(),
+    let command = cli.command.unwrap_or(Cmd::Gui {
         robot: RobotArgs::default(),
+        seed: None,
+        speed: 1.0,
+        frame_report: false,
     });
     match command {
+        Cmd::Gui {
+            robot,
+            seed,
+            speed,
+            frame_report,
+        } => {
+            if !(speed > 0.0 && speed.is_finite()) {
+                bail!("--speed must be a positive number");
+            }
+            kaspar_teach::ui::run(
+                kaspar_teach::live::LiveOptions {
+                    config,
+                    seed: seed.unwrap_or(0),
+                    meta: SessionMeta::default(),
+                    robot: robot.options(),
+                    out: None,
+                    sessions_dir: PathBuf::from("sessions"),
+                    speed,
+                    placement: None,
+                    supervision: Default::default(),
+                },
+                frame_report,
+            )
+        }
         Cmd::Simulate {
             groups,
             seed,

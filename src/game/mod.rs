@@ -256,6 +256,11 @@ impl Game {
         self.location
     }
 
+    /// The 1-based number of the trial under way (or next) in the current problem.
+    pub fn current_trial(&self) -> u32 {
+        self.tracker.trials() + 1
+    }
+
     pub fn total_trials(&self) -> u32 {
         self.total_trials
     }

@@ -114,6 +114,15 @@ pub fn run(
                 Notice::After { delay, command } => {
                     push(&mut queue, &mut pending, now + *delay, command.clone())
                 }
+                // nobody supervises a headless run: a held guess goes after its countdown, or at once
+                Notice::AwaitingGo { countdown, token } => push(
+                    &mut queue,
+                    &mut pending,
+                    now + countdown.unwrap_or_default(),
+                    Command::Go {
+                        token: Some(*token),
+                    },
+                ),
                 Notice::PartLost { .. } if !retry_pending => {
                     retry_pending = true;
                     push(
@@ -231,7 +240,10 @@ impl Agent for SimulatedChildren {
                     }),
                 )]
             }
-            Notice::After { .. } | Notice::Finished { .. } | Notice::PartLost { .. } => Vec::new(),
+            Notice::After { .. }
+            | Notice::Finished { .. }
+            | Notice::PartLost { .. }
+            | Notice::AwaitingGo { .. } => Vec::new(),
         }
     }
 }

@@ -36,6 +36,53 @@ pub enum Command {
     Pose(String),
     /// Play a gesture by hand.
     Gesture(String),
+    /// Say a sentence by hand (Wizard-of-Oz); the game does not wait for it.
+    Say(Vec<crate::config::Utterance>),
+    /// Play a sound clip by hand.
+    Sound(String),
+    /// Undo the last accepted press: the learner and the game return to their state before it.
+    Undo,
+    /// Supervised mode: let the proposed guess go (a countdown's go carries its token).
+    Go {
+        token: Option<u64>,
+    },
+    /// Supervised mode: stop the countdown; the guess waits for a go (or an override).
+    Veto,
+    SetSupervision(Supervision),
+}
+
+/// How a proposed guess reaches Kaspar.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize, Default)]
+pub enum Supervision {
+    /// The learner's guess goes at once.
+    #[default]
+    Off,
+    /// Each proposed guess waits for the researcher's go.
+    WaitForGo,
+    /// Each proposed guess goes by itself after this many seconds unless vetoed.
+    Countdown { seconds: f64 },
+}
+
+/// What the window shows as "next".
+#[derive(Debug, Clone, PartialEq)]
+pub struct NextGuess {
+    pub location: usize,
+    pub decision: Decision,
+    /// The probabilities it was drawn from.
+    pub p: Vec<f64>,
+    /// The exact sentence Kaspar will say.
+    pub sentence: Vec<crate::config::Utterance>,
+    /// Waiting for the researcher's go (supervised mode).
+    pub awaiting_go: bool,
+}
+
+/// The state to return to when a press is undone.
+struct UndoPoint {
+    game: Game,
+    learner: Learner,
+    problem: u32,
+    trial: u32,
+    last_update: Option<(usize, usize)>,
 }
 
 /// What a session tells its driver after each command.
@@ -50,6 +97,11 @@ pub enum Notice {
     PartLost {
         part: String,
         reason: String,
+    },
+    /// Supervised mode: a proposed guess waits; with a countdown, send `Go { token }` after it.
+    AwaitingGo {
+        countdown: Option<Duration>,
+        token: u64,
     },
     /// Kaspar waits for the children's press on this guess.
     AwaitingFeedback {
@@ -89,6 +141,14 @@ pub struct Session {
     stopwatch: Box<dyn Fn() -> Duration + Send>,
     press_started: Option<Duration>,
     reaction_latency: Option<Duration>,
+    supervision: Supervision,
+    /// A proposed guess waiting for the researcher's go, and the token of its countdown.
+    held: Option<NextGuess>,
+    go_token: u64,
+    next: Option<NextGuess>,
+    undo: Option<UndoPoint>,
+    /// The (location, toy) cell of the last update.
+    last_update: Option<(usize, usize)>,
 }
 
 impl Session {
@@ -122,7 +182,41 @@ impl Session {
             },
             press_started: None,
             reaction_latency: None,
+            supervision: Supervision::Off,
+            held: None,
+            go_token: 0,
+            next: None,
+            undo: None,
+            last_update: None,
         }
+    }
+
+    /// The guess Kaspar is about to make or is making (location, toy, sentence), if any.
+    pub fn next_guess(&self) -> Option<&NextGuess> {
+        self.held.as_ref().or(self.next.as_ref())
+    }
+
+    /// The (location, toy) cell the last press updated.
+    pub fn last_update(&self) -> Option<(usize, usize)> {
+        self.last_update
+    }
+
+    pub fn can_undo(&self) -> bool {
+        self.undo.is_some()
+    }
+
+    pub fn supervision(&self) -> Supervision {
+        self.supervision
+    }
+
+    /// The toy the next guess will be forced to, if the researcher chose one.
+    pub fn pending_override(&self) -> Option<usize> {
+        self.pending_override
+    }
+
+    /// The true toys of the current round, when known.
+    pub fn placement(&self) -> Option<&[usize]> {
+        self.placement.as_deref()
     }
 
     /// Replaces the real clock that measures the reaction latency (tests).
@@ -188,6 +282,13 @@ impl Session {
                     Input::Feedback { value, source } if self.game.is_awaiting_feedback() => {
                         self.press_started = Some((self.stopwatch)());
                         self.reaction_latency = None;
+                        self.undo = Some(UndoPoint {
+                            game: self.game.clone(),
+                            learner: self.learner.clone(),
+                            problem: self.game.problem(),
+                            trial: self.game.current_trial(),
+                            last_update: self.last_update,
+                        });
                         self.record(
                             now,
                             EventKind::Feedback {
@@ -215,9 +316,66 @@ impl Session {
             }
             Command::Override(toy) => {
                 if toy < self.config.toys.len() {
-                    self.pending_override = Some(toy);
-                    let toy = self.toy(toy);
-                    self.record(now, EventKind::Operator(OperatorAction::Override { toy }))?;
+                    let name = self.toy(toy);
+                    self.record(
+                        now,
+                        EventKind::Operator(OperatorAction::Override { toy: name.clone() }),
+                    )?;
+                    match self.held.as_mut() {
+                        // a held guess changes in place; it still waits for the go
+                        Some(held) => {
+                            held.decision.toy = toy;
+                            held.decision.overridden = toy != held.decision.proposed;
+                            held.decision.p_guess = held.p.get(toy).copied().unwrap_or(0.0);
+                            held.sentence = self
+                                .config
+                                .speech
+                                .guess_sentence(held.decision.entropy_bits, &name);
+                        }
+                        None => self.pending_override = Some(toy),
+                    }
+                }
+            }
+            Command::Say(sentence) => {
+                let result = self.voice.say(&sentence);
+                self.record(now, EventKind::Act(Act::Say { id: 0, sentence }))?;
+                if let Err(e) = result {
+                    self.warn(now, &e)?;
+                }
+            }
+            Command::Sound(key) => {
+                let result = self.voice.play(&key);
+                self.record(now, EventKind::Act(Act::Sound { id: 0, key }))?;
+                if let Err(e) = result {
+                    self.warn(now, &e)?;
+                }
+            }
+            Command::Undo => self.undo(now, &mut notices)?,
+            Command::Go { token } => {
+                if self.held.is_some() && token.is_none_or(|t| t == self.go_token) {
+                    if token.is_none() {
+                        self.record(now, EventKind::Operator(OperatorAction::Go))?;
+                    }
+                    if let Some(held) = self.held.take() {
+                        self.next = Some(NextGuess {
+                            awaiting_go: false,
+                            ..held.clone()
+                        });
+                        self.feed(now, Input::Decided(held.decision), &mut notices)?;
+                    }
+                }
+            }
+            Command::Veto => {
+                if self.held.is_some() {
+                    self.go_token += 1; // the running countdown's go no longer counts
+                    self.record(now, EventKind::Operator(OperatorAction::Veto))?;
+                }
+            }
+            Command::SetSupervision(s) => {
+                self.supervision = s;
+                self.record(now, EventKind::Operator(OperatorAction::Supervision(s)))?;
+                if s == Supervision::Off && self.held.is_some() {
+                    return self.command(now, Command::Go { token: None });
                 }
             }
             Command::SetPlacement(toys) => {
@@ -252,6 +410,52 @@ impl Session {
             Command::Gesture(name) => self.gesture(now, name, &mut notices)?,
         }
         Ok(notices)
+    }
+
+    fn undo(&mut self, now: Duration, notices: &mut Vec<Notice>) -> Result<(), RecordError> {
+        let Some(point) = self.undo.take() else {
+            return Ok(());
+        };
+        self.record(now, EventKind::Operator(OperatorAction::Undo))?;
+        self.game.restore_from(point.game);
+        self.learner = point.learner;
+        self.last_update = point.last_update;
+        self.held = None;
+        self.go_token += 1;
+        self.record(
+            now,
+            EventKind::Undone {
+                problem: point.problem,
+                trial: point.trial,
+            },
+        )?;
+        self.record(
+            now,
+            EventKind::Deviation {
+                what: format!(
+                    "the press of trial {} of problem {} was undone; Kaspar waits for a new press",
+                    point.trial, point.problem
+                ),
+            },
+        )?;
+        if let Some(d) = self.game.pending_decision() {
+            let location = self.game.location();
+            self.next = Some(NextGuess {
+                location,
+                decision: d,
+                p: self.learner.policy(location, 0),
+                sentence: self
+                    .config
+                    .speech
+                    .guess_sentence(d.entropy_bits, &self.toy(d.toy)),
+                awaiting_go: false,
+            });
+            notices.push(Notice::AwaitingFeedback {
+                location,
+                guess: d.toy,
+            });
+        }
+        Ok(())
     }
 
     /// A green press while a pointing pose is being taught stores the arm's present position for the location.
@@ -463,7 +667,7 @@ impl Session {
                 location,
                 trial,
                 excluded,
-            } => return self.decide(now, location, trial, excluded).map(Some),
+            } => return self.decide(now, location, trial, excluded, notices),
             Effect::Point { id, location } => self.point(now, id, location, notices)?,
             Effect::Gesture { name } => {
                 if !self.body_lost {
@@ -609,7 +813,8 @@ impl Session {
         location: usize,
         trial: u32,
         excluded: u64,
-    ) -> Result<Input, RecordError> {
+        notices: &mut Vec<Notice>,
+    ) -> Result<Option<Input>, RecordError> {
         let allowed = self.learner.all_actions() & !excluded;
         let p = self.learner.policy(location, allowed);
         let choice = self.learner.choose(location, allowed, &mut self.choice_rng);
@@ -649,8 +854,34 @@ impl Session {
                 .map(|t| self.toy(t))
                 .collect(),
         };
+        let sentence = self
+            .config
+            .speech
+            .guess_sentence(decision.entropy_bits, &record.guess);
+        let next = NextGuess {
+            location,
+            decision,
+            p: record.p.clone(),
+            sentence,
+            awaiting_go: self.supervision != Supervision::Off,
+        };
         self.record(now, EventKind::Decision(record))?;
-        Ok(Input::Decided(decision))
+        if self.supervision == Supervision::Off {
+            self.next = Some(next);
+            return Ok(Some(Input::Decided(decision)));
+        }
+        self.go_token += 1;
+        self.held = Some(next);
+        notices.push(Notice::AwaitingGo {
+            countdown: match self.supervision {
+                Supervision::Countdown { seconds } => {
+                    Some(Duration::from_secs_f64(seconds.max(0.0)))
+                }
+                _ => None,
+            },
+            token: self.go_token,
+        });
+        Ok(None)
     }
 
     fn learn(&mut self, now: Duration, o: TrialOutcome) -> Result<(), RecordError> {
@@ -669,6 +900,7 @@ impl Session {
         } = o;
         self.learner
             .update(location, decision.toy, feedback.reward(), next_location);
+        self.last_update = Some((location, decision.toy));
         let true_toy = self
             .placement
             .as_ref()
@@ -692,7 +924,25 @@ impl Session {
             reaction_latency_us: self.reaction_latency.take().map(|d| d.as_micros() as u64),
         };
         self.press_started = None;
-        self.record(now, EventKind::Trial(record))
+        let flag = record.true_toy.as_ref().and_then(|truth| {
+            let right = *truth == record.guess;
+            match (right, feedback) {
+                (false, Feedback::Green) => Some(format!(
+                    "probable incorrect feedback: green for {} at location {}, where the {truth} is",
+                    record.guess, record.location
+                )),
+                (true, Feedback::Red) => Some(format!(
+                    "probable incorrect feedback: red for {} at location {}, which is right",
+                    record.guess, record.location
+                )),
+                _ => None,
+            }
+        });
+        self.record(now, EventKind::Trial(record))?;
+        if let Some(what) = flag {
+            self.record(now, EventKind::Deviation { what })?;
+        }
+        Ok(())
     }
 }
 

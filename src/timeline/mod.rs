@@ -152,11 +152,38 @@ impl Recording {
             .any(|e| matches!(e.kind, EventKind::Ended { .. }))
     }
 
+    /// The trials that count: an undone press takes its trial (and the problem end it caused) out.
     pub fn trials(&self) -> impl Iterator<Item = &TrialRecord> {
-        self.events.iter().filter_map(|e| match &e.kind {
-            EventKind::Trial(t) => Some(t),
-            _ => None,
-        })
+        self.effective_events()
+            .into_iter()
+            .filter_map(|e| match &e.kind {
+                EventKind::Trial(t) => Some(t),
+                _ => None,
+            })
+    }
+
+    /// The events without the trials that were undone (and the problem ends they caused). The undo itself
+    /// stays, as an operator action and a deviation.
+    pub fn effective_events(&self) -> Vec<&Event> {
+        let mut kept: Vec<&Event> = Vec::with_capacity(self.events.len());
+        for e in &self.events {
+            if let EventKind::Undone { problem, trial } = &e.kind {
+                let undone = kept.iter().rposition(|k| {
+                    matches!(&k.kind, EventKind::Trial(t) if t.problem == *problem && t.trial == *trial)
+                });
+                if let Some(i) = undone {
+                    kept.remove(i);
+                    let tail_end = kept[i..].iter().position(
+                        |k| matches!(&k.kind, EventKind::ProblemEnded(p) if p.problem == *problem),
+                    );
+                    if let Some(j) = tail_end {
+                        kept.remove(i + j);
+                    }
+                }
+            }
+            kept.push(e);
+        }
+        kept
     }
 
     /// The session's name for tables: its id.

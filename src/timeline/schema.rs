@@ -128,6 +128,10 @@ pub enum OperatorAction {
     Stop,
     End,
     ToysSwapped,
+    /// Supervised mode: the researcher let a held guess go, or vetoed its countdown.
+    Go,
+    Veto,
+    Supervision(crate::session::Supervision),
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -165,6 +169,11 @@ pub enum EventKind {
     Trial(TrialRecord),
     ProblemEnded(ProblemRecord),
     Operator(OperatorAction),
+    /// The press of this trial was undone: the trial does not count.
+    Undone {
+        problem: u32,
+        trial: u32,
+    },
     /// A departure from the normal course (an undone press, a correction).
     Deviation {
         what: String,

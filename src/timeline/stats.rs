@@ -302,7 +302,7 @@ impl Summary {
         let toys = &rec.header.config.toys;
         let index = |name: &str| toys.iter().position(|t| t == name);
         let mut open: Option<(u32, Vec<f64>)> = None;
-        for e in &rec.events {
+        for e in rec.effective_events() {
             match &e.kind {
                 EventKind::Trial(t) => {
                     if open.as_ref().map(|(p, _)| *p) != Some(t.problem) {

@@ -1,0 +1,526 @@
+//! A live session on its own thread: it owns the session, its clock and its timed inputs, takes commands
+//! from the window (or any other caller) through a channel, and publishes a snapshot after each change, so a
+//! minimised or busy window never stalls Kaspar and the window never touches hardware.
+
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+use std::path::{Path, PathBuf};
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, SystemTime};
+
+use anyhow::Context;
+
+use crate::config::Config;
+use crate::game::{Feedback, FeedbackSource};
+use crate::headless::{BodyHandle, RobotOptions, build_body, fresh_path, session_id};
+use crate::session::driver::{Clock, RETRY_EVERY, RealClock};
+use crate::session::parts::{SilentVoice, Voice};
+use crate::session::{Command, Notice, Session, Supervision};
+use crate::timeline::{
+    Event, EventKind, FORMAT_NAME, FORMAT_VERSION, Header, Recorder, SessionMeta, TimelineWriter,
+};
+
+/// What a live session needs to start.
+#[derive(Debug, Clone)]
+pub struct LiveOptions {
+    pub config: Config,
+    pub seed: u64,
+    pub meta: SessionMeta,
+    pub robot: RobotOptions,
+    /// The timeline file (default: a new file under `sessions/`).
+    pub out: Option<PathBuf>,
+    /// The folder for default timelines.
+    pub sessions_dir: PathBuf,
+    /// Real-time speed factor (1 = live; tests run faster).
+    pub speed: f64,
+    /// The true toys at the locations, when the researcher entered them.
+    pub placement: Option<Vec<usize>>,
+    pub supervision: Supervision,
+}
+
+/// One press as the window lists it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PressEntry {
+    pub t_s: f64,
+    pub value: Feedback,
+    pub source: FeedbackSource,
+    pub accepted: bool,
+    pub note: String,
+}
+
+/// The state of a part for the status line.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PartState {
+    pub name: String,
+    pub ok: bool,
+    pub detail: String,
+}
+
+/// Everything the window shows, as of the last change.
+#[derive(Debug, Clone, Default)]
+pub struct Snapshot {
+    pub toys: Vec<String>,
+    pub locations: usize,
+    pub timeline: String,
+    /// Q values by location (rows) and toy.
+    pub q: Vec<Vec<f64>>,
+    pub location: usize,
+    pub last_update: Option<(usize, usize)>,
+    /// The choice probabilities and entropy at the current location.
+    pub p: Vec<f64>,
+    pub entropy_bits: f64,
+    pub max_entropy_bits: f64,
+    /// The phrase levels: (threshold, text), most uncertain first, and the one that will be said.
+    pub levels: Vec<(f64, String)>,
+    pub level_index: usize,
+    pub next: Option<NextView>,
+    pub state: String,
+    pub paused: bool,
+    pub finished: bool,
+    pub round: u32,
+    pub problem: u32,
+    pub trial: u32,
+    pub total_trials: u32,
+    pub presses: Vec<PressEntry>,
+    /// Entropy before each trial so far.
+    pub entropy_history: Vec<f64>,
+    pub deviations: Vec<String>,
+    pub warnings: Vec<String>,
+    pub parts: Vec<PartState>,
+    pub can_undo: bool,
+    pub supervision: Supervision,
+    pub pending_override: Option<usize>,
+    pub placement: Option<Vec<usize>>,
+    /// Seconds left of a supervised countdown.
+    pub countdown_s: Option<f64>,
+    pub error: Option<String>,
+}
+
+/// The guess about to be made, or being made.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NextView {
+    pub location: usize,
+    pub toy: usize,
+    pub proposed: usize,
+    pub overridden: bool,
+    pub sentence: String,
+    pub awaiting_go: bool,
+}
+
+/// Keeps the events for the snapshot as well as writing them.
+struct Tee {
+    inner: TimelineWriter,
+    mirror: Arc<Mutex<Vec<Event>>>,
+}
+
+impl Recorder for Tee {
+    fn record(&mut self, t: Duration, kind: EventKind) -> std::io::Result<()> {
+        self.mirror
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .push(Event {
+                t_us: t.as_micros() as u64,
+                kind: kind.clone(),
+            });
+        self.inner.record(t, kind)
+    }
+}
+
+/// The window's handle on a running session.
+pub struct LiveHandle {
+    tx: Sender<Command>,
+    snapshot: Arc<Mutex<Arc<Snapshot>>>,
+    thread: Option<JoinHandle<()>>,
+    pub timeline: PathBuf,
+}
+
+impl LiveHandle {
+    /// Starts a session on its own thread; `repaint` is called after each change.
+    pub fn start(opts: LiveOptions, repaint: Box<dyn Fn() + Send>) -> anyhow::Result<Self> {
+        opts.config.validate()?;
+        let start = SystemTime::now();
+        let id = session_id(start, opts.seed);
+        let path = match &opts.out {
+            Some(p) => p.clone(),
+            None => fresh_path(&opts.sessions_dir, &id),
+        };
+        let mut meta = opts.meta.clone();
+        meta.mode = "live".into();
+        let header = Header {
+            format: FORMAT_NAME.into(),
+            version: FORMAT_VERSION,
+            session_id: path
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or(id),
+            started_wall: humantime::format_rfc3339_micros(start).to_string(),
+            seed: opts.seed,
+            software: format!("kaspar-teach {}", env!("CARGO_PKG_VERSION")),
+            meta,
+            config: opts.config.clone(),
+        };
+        let writer = TimelineWriter::create(&path, &header)
+            .with_context(|| format!("creating the timeline {}", path.display()))?;
+        let mirror = Arc::new(Mutex::new(Vec::new()));
+        let recorder = Tee {
+            inner: writer,
+            mirror: mirror.clone(),
+        };
+        let handle = build_body(&opts.config, &opts.robot)?;
+        let voice: Box<dyn Voice> = Box::new(SilentVoice::new(&opts.config));
+        let snapshot = Arc::new(Mutex::new(Arc::new(Snapshot::default())));
+        let (tx, rx) = mpsc::channel();
+        let shared = snapshot.clone();
+        let timeline = path.clone();
+        let thread = std::thread::Builder::new()
+            .name("session".into())
+            .spawn(move || {
+                run_thread(
+                    opts, recorder, mirror, handle, voice, rx, shared, repaint, path,
+                )
+            })
+            .context("starting the session thread")?;
+        Ok(Self {
+            tx,
+            snapshot,
+            thread: Some(thread),
+            timeline,
+        })
+    }
+
+    /// Sends a command; returns false when the session thread is gone.
+    pub fn send(&self, command: Command) -> bool {
+        self.tx.send(command).is_ok()
+    }
+
+    pub fn snapshot(&self) -> Arc<Snapshot> {
+        self.snapshot
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .clone()
+    }
+
+    pub fn timeline(&self) -> &Path {
+        &self.timeline
+    }
+}
+
+impl Drop for LiveHandle {
+    fn drop(&mut self) {
+        let (dead_tx, _) = mpsc::channel();
+        // closing the channel ends the thread, which records the end of the session
+        drop(std::mem::replace(&mut self.tx, dead_tx));
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+struct Timed {
+    queue: BinaryHeap<Reverse<(Duration, u64, usize)>>,
+    pending: Vec<Option<Command>>,
+    seq: u64,
+}
+
+impl Timed {
+    fn push(&mut self, at: Duration, cmd: Command) {
+        self.pending.push(Some(cmd));
+        self.queue
+            .push(Reverse((at, self.seq, self.pending.len() - 1)));
+        self.seq += 1;
+    }
+
+    fn next_at(&self) -> Option<Duration> {
+        self.queue.peek().map(|Reverse((at, _, _))| *at)
+    }
+
+    fn pop_due(&mut self, now: Duration) -> Option<Command> {
+        while let Some(Reverse((at, _, slot))) = self.queue.peek().copied() {
+            if at > now {
+                return None;
+            }
+            self.queue.pop();
+            if let Some(cmd) = self.pending[slot].take() {
+                return Some(cmd);
+            }
+        }
+        None
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_thread(
+    opts: LiveOptions,
+    recorder: Tee,
+    mirror: Arc<Mutex<Vec<Event>>>,
+    handle: BodyHandle,
+    voice: Box<dyn Voice>,
+    rx: Receiver<Command>,
+    shared: Arc<Mutex<Arc<Snapshot>>>,
+    repaint: Box<dyn Fn() + Send>,
+    path: PathBuf,
+) {
+    let BodyHandle { body, sim } = handle;
+    let mut session = Session::new(
+        opts.config.clone(),
+        opts.seed,
+        None,
+        Box::new(recorder),
+        body,
+        voice,
+    );
+    let clock = RealClock::new(opts.speed);
+    let mut timed = Timed {
+        queue: BinaryHeap::new(),
+        pending: Vec::new(),
+        seq: 0,
+    };
+    let mut view = ViewState::new(&opts, &path);
+    let mut countdown: Option<(Duration, u64)> = None;
+    let mut retry_pending = false;
+    let mut error: Option<String> = None;
+    let mut notices = Vec::new();
+    let run = |session: &mut Session,
+               cmd: Command,
+               notices: &mut Vec<Notice>,
+               error: &mut Option<String>| {
+        match session.command(clock.now(), cmd) {
+            Ok(n) => notices.extend(n),
+            Err(e) => *error = Some(e.to_string()),
+        }
+    };
+    run(
+        &mut session,
+        Command::SetSupervision(opts.supervision),
+        &mut notices,
+        &mut error,
+    );
+    if let Some(p) = &opts.placement {
+        run(
+            &mut session,
+            Command::SetPlacement(p.clone()),
+            &mut notices,
+            &mut error,
+        );
+    }
+    match session.start(clock.now()) {
+        Ok(n) => notices.extend(n),
+        Err(e) => error = Some(e.to_string()),
+    }
+    loop {
+        let now = clock.now();
+        for n in notices.drain(..) {
+            match n {
+                Notice::After { delay, command } => timed.push(now + delay, command),
+                Notice::PartLost { .. } if !retry_pending => {
+                    retry_pending = true;
+                    timed.push(now + RETRY_EVERY, Command::RetryParts);
+                }
+                Notice::AwaitingGo {
+                    countdown: c,
+                    token,
+                } => {
+                    countdown = None;
+                    if let Some(d) = c {
+                        countdown = Some((now + d, token));
+                        timed.push(now + d, Command::Go { token: Some(token) });
+                    }
+                }
+                _ => {}
+            }
+        }
+        if session.next_guess().is_none_or(|n| !n.awaiting_go) {
+            countdown = None;
+        }
+        publish(
+            &shared,
+            &view.snapshot(&session, &mirror, countdown, now, &error),
+        );
+        repaint();
+        // wait for a command, the next timed input, or a countdown tick for the window
+        let mut wait = timed
+            .next_at()
+            .map(|at| at.saturating_sub(now).div_f64(opts.speed.max(1e-6)))
+            .unwrap_or(Duration::from_secs(3600));
+        if countdown.is_some() {
+            wait = wait.min(Duration::from_millis(100));
+        }
+        match rx.recv_timeout(wait) {
+            Ok(cmd) => {
+                if cmd == Command::Veto {
+                    countdown = None;
+                }
+                run(&mut session, cmd, &mut notices, &mut error);
+                // take everything the window sent meanwhile in one go
+                while let Ok(cmd) = rx.try_recv() {
+                    run(&mut session, cmd, &mut notices, &mut error);
+                }
+            }
+            Err(RecvTimeoutError::Timeout) => {
+                while let Some(cmd) = timed.pop_due(clock.now()) {
+                    if cmd == Command::RetryParts {
+                        retry_pending = false;
+                    }
+                    run(&mut session, cmd, &mut notices, &mut error);
+                }
+            }
+            Err(RecvTimeoutError::Disconnected) => break,
+        }
+    }
+    if !session.is_finished() {
+        let _ = session.command(
+            clock.now(),
+            Command::Game(crate::game::Input::End {
+                reason: "the console closed the session".into(),
+            }),
+        );
+    }
+    drop(session);
+    drop(sim);
+}
+
+fn publish(shared: &Arc<Mutex<Arc<Snapshot>>>, snapshot: &Snapshot) {
+    *shared.lock().unwrap_or_else(|p| p.into_inner()) = Arc::new(snapshot.clone());
+}
+
+/// What the snapshot accumulates from the events (presses, entropies, deviations).
+struct ViewState {
+    base: Snapshot,
+    seen: usize,
+}
+
+impl ViewState {
+    fn new(opts: &LiveOptions, path: &Path) -> Self {
+        let cfg = &opts.config;
+        Self {
+            base: Snapshot {
+                toys: cfg.toys.clone(),
+                locations: cfg.locations,
+                timeline: path.display().to_string(),
+                max_entropy_bits: (cfg.toys.len() as f64).log2(),
+                levels: cfg
+                    .speech
+                    .levels
+                    .iter()
+                    .map(|l| (l.min_entropy_bits, l.text.clone()))
+                    .collect(),
+                ..Snapshot::default()
+            },
+            seen: 0,
+        }
+    }
+
+    fn snapshot(
+        &mut self,
+        session: &Session,
+        mirror: &Arc<Mutex<Vec<Event>>>,
+        countdown: Option<(Duration, u64)>,
+        now: Duration,
+        error: &Option<String>,
+    ) -> Snapshot {
+        let events = mirror.lock().unwrap_or_else(|p| p.into_inner());
+        for e in &events[self.seen..] {
+            let t_s = e.t_us as f64 / 1e6;
+            match &e.kind {
+                EventKind::Feedback {
+                    value,
+                    source,
+                    accepted,
+                    reason,
+                } => self.base.presses.push(PressEntry {
+                    t_s,
+                    value: *value,
+                    source: *source,
+                    accepted: *accepted,
+                    note: reason.clone(),
+                }),
+                EventKind::Trial(t) => self.base.entropy_history.push(t.entropy_bits),
+                EventKind::Undone { .. } => {
+                    self.base.entropy_history.pop();
+                    if let Some(p) = self.base.presses.iter_mut().rev().find(|p| p.accepted) {
+                        p.note = "undone".into();
+                    }
+                }
+                EventKind::Deviation { what } => {
+                    if what.starts_with("probable incorrect")
+                        && let Some(p) = self.base.presses.iter_mut().rev().find(|p| p.accepted)
+                    {
+                        p.note = what.clone();
+                    }
+                    self.base.deviations.push(format!("{t_s:.1}s {what}"));
+                }
+                EventKind::Warning { part, message } => self
+                    .base
+                    .warnings
+                    .push(format!("{t_s:.1}s {part}: {message}")),
+                _ => {}
+            }
+        }
+        self.seen = events.len();
+        drop(events);
+        let cfg = session.config();
+        let learner = session.learner();
+        let game = session.game();
+        let location = game.location().min(cfg.locations.saturating_sub(1));
+        let p = learner.policy(location, 0);
+        let entropy = learner.entropy_bits(location, 0);
+        let next = session.next_guess().map(|n| NextView {
+            location: n.location,
+            toy: n.decision.toy,
+            proposed: n.decision.proposed,
+            overridden: n.decision.overridden,
+            sentence: n
+                .sentence
+                .iter()
+                .map(|u| u.text.as_str())
+                .collect::<Vec<_>>()
+                .join(" "),
+            awaiting_go: n.awaiting_go,
+        });
+        let body_status = session.body_status();
+        Snapshot {
+            q: (0..cfg.locations)
+                .map(|s| learner.q_row(s).to_vec())
+                .collect(),
+            location,
+            last_update: session.last_update(),
+            p,
+            entropy_bits: entropy,
+            level_index: cfg.speech.level_index(entropy),
+            next,
+            state: game.state_name().to_string(),
+            paused: game.is_paused(),
+            finished: session.is_finished(),
+            round: game.round() + 1,
+            problem: game.problem(),
+            trial: game.current_trial(),
+            total_trials: game.total_trials(),
+            parts: vec![
+                PartState {
+                    name: "robot".into(),
+                    ok: !session.is_body_lost() && !body_status.contains("LOST"),
+                    detail: body_status,
+                },
+                PartState {
+                    name: "audio".into(),
+                    ok: false,
+                    detail: "no audio output: Kaspar's sentences are shown here only".into(),
+                },
+                PartState {
+                    name: "button box".into(),
+                    ok: false,
+                    detail: "no button box: use the Green/Red buttons or the G/R keys".into(),
+                },
+            ],
+            can_undo: session.can_undo(),
+            supervision: session.supervision(),
+            pending_override: session.pending_override(),
+            placement: session.placement().map(|p| p.to_vec()),
+            countdown_s: countdown.map(|(at, _)| at.saturating_sub(now).as_secs_f64()),
+            error: error.clone(),
+            ..self.base.clone()
+        }
+    }
+}

@@ -1,0 +1,649 @@
+//! The operator console: an egui window that reads the live session's snapshot and sends it commands. It
+//! never drives hardware itself; everything it does is a [`Command`] on the session's channel, collected
+//! while the frame is drawn and sent once at its end.
+
+mod panels;
+
+use std::collections::VecDeque;
+use std::time::{Duration, Instant};
+
+use eframe::egui;
+
+use crate::config::{Preset, Utterance};
+use crate::game::{Feedback, FeedbackSource, Input};
+use crate::live::{LiveHandle, LiveOptions, Snapshot};
+use crate::robot::BodyConfig;
+use crate::session::{Command, Supervision};
+use crate::timeline::SessionMeta;
+
+/// What the researcher fills in before a session.
+#[derive(Debug, Clone)]
+pub struct StartForm {
+    pub group_id: String,
+    pub condition: String,
+    pub preset: Preset,
+    pub alpha: f64,
+    pub beta: f64,
+    pub express_uncertainty: bool,
+    pub deduction: bool,
+    pub swap_rounds: u32,
+    pub teach_pointing: bool,
+    /// The true toy at each location, when known (probable incorrect feedback is then flagged).
+    pub true_toys: Vec<Option<usize>>,
+    pub supervision: SupervisionChoice,
+    pub countdown_s: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SupervisionChoice {
+    Off,
+    WaitForGo,
+    Countdown,
+}
+
+/// Frame times of the console's own work, for the status line and the README's figure.
+#[derive(Debug, Default)]
+pub struct FrameStats {
+    recent: VecDeque<f64>,
+    all: Vec<f64>,
+}
+
+impl FrameStats {
+    fn push(&mut self, ms: f64) {
+        if self.recent.len() == 600 {
+            self.recent.pop_front();
+        }
+        self.recent.push_back(ms);
+        if self.all.len() < 1_000_000 {
+            self.all.push(ms);
+        }
+    }
+
+    fn percentile(values: &[f64], q: f64) -> f64 {
+        if values.is_empty() {
+            return 0.0;
+        }
+        let mut v = values.to_vec();
+        v.sort_by(f64::total_cmp);
+        v[((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1]
+    }
+
+    /// (frames, p50 ms, p99 ms, max ms) over the whole run.
+    pub fn summary(&self) -> (usize, f64, f64, f64) {
+        let max = self.all.iter().copied().fold(0.0, f64::max);
+        (
+            self.all.len(),
+            Self::percentile(&self.all, 0.5),
+            Self::percentile(&self.all, 0.99),
+            max,
+        )
+    }
+}
+
+/// The console.
+pub struct ConsoleApp {
+    defaults: LiveOptions,
+    pub form: StartForm,
+    live: Option<LiveHandle>,
+    body: Option<BodyConfig>,
+    note: String,
+    start_error: Option<String>,
+    pub frames: FrameStats,
+    commands: Vec<Command>,
+    /// Print the frame statistics when the window closes (and every 10 s).
+    pub report_frames: bool,
+    last_report: Option<Instant>,
+    styled: bool,
+}
+
+impl ConsoleApp {
+    pub fn new(defaults: LiveOptions) -> Self {
+        let cfg = &defaults.config;
+        let form = StartForm {
+            group_id: String::new(),
+            condition: String::new(),
+            preset: Preset::Study,
+            alpha: cfg.learner.alpha,
+            beta: cfg.learner.beta,
+            express_uncertainty: cfg.speech.express_uncertainty,
+            deduction: cfg.protocol.deduction,
+            swap_rounds: cfg.protocol.swap_rounds,
+            teach_pointing: cfg.protocol.teach_pointing,
+            true_toys: vec![None; cfg.locations],
+            supervision: SupervisionChoice::Off,
+            countdown_s: 3.0,
+        };
+        let body = match &defaults.robot.body {
+            Some(p) => BodyConfig::load(p).ok(),
+            None => BodyConfig::kaspar_1c().ok(),
+        };
+        Self {
+            defaults,
+            form,
+            live: None,
+            body,
+            note: String::new(),
+            start_error: None,
+            frames: FrameStats::default(),
+            commands: Vec::new(),
+            report_frames: false,
+            last_report: None,
+            styled: false,
+        }
+    }
+
+    /// The running session, if any.
+    pub fn live(&self) -> Option<&LiveHandle> {
+        self.live.as_ref()
+    }
+
+    /// Starts a session from the form.
+    pub fn start_session(&mut self, ctx: &egui::Context) {
+        let f = &self.form;
+        let mut opts = self.defaults.clone();
+        let cfg = &mut opts.config;
+        cfg.learner = f.preset.params();
+        if f.preset == Preset::Study {
+            cfg.learner.alpha = f.alpha;
+            cfg.learner.beta = f.beta;
+        }
+        cfg.speech.express_uncertainty = f.express_uncertainty;
+        cfg.protocol.deduction = f.deduction;
+        cfg.protocol.swap_rounds = f.swap_rounds;
+        cfg.protocol.teach_pointing = f.teach_pointing;
+        opts.meta = SessionMeta {
+            group_id: f.group_id.trim().to_string(),
+            condition: f.condition.trim().to_string(),
+            notes: String::new(),
+            mode: "live".into(),
+        };
+        opts.placement = f.true_toys.iter().copied().collect::<Option<Vec<usize>>>();
+        opts.supervision = match f.supervision {
+            SupervisionChoice::Off => Supervision::Off,
+            SupervisionChoice::WaitForGo => Supervision::WaitForGo,
+            SupervisionChoice::Countdown => Supervision::Countdown {
+                seconds: f.countdown_s,
+            },
+        };
+        if self.defaults.seed == 0 {
+            opts.seed = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map(|d| d.as_micros() as u64 % 1_000_000_000)
+                .unwrap_or(1);
+        }
+        let ctx = ctx.clone();
+        // the old session (if any) ends and records its end when its handle is dropped
+        self.live = None;
+        match LiveHandle::start(opts, Box::new(move || ctx.request_repaint())) {
+            Ok(h) => {
+                self.live = Some(h);
+                self.start_error = None;
+            }
+            Err(e) => self.start_error = Some(format!("{e:#}")),
+        }
+    }
+
+    fn send(&mut self, command: Command) {
+        self.commands.push(command);
+    }
+
+    fn feedback(&mut self, value: Feedback, source: FeedbackSource) {
+        self.send(Command::Game(Input::Feedback { value, source }));
+    }
+
+    /// Draws the whole window (also used by the tests' harness).
+    pub fn draw(&mut self, ui: &mut egui::Ui) {
+        let started = Instant::now();
+        if !self.styled {
+            // a light theme reads better in a bright classroom
+            ui.ctx().set_visuals(egui::Visuals::light());
+            self.styled = true;
+        }
+        let snap = self.live.as_ref().map(|l| l.snapshot());
+        self.keys(ui, snap.as_deref());
+        egui::Panel::top("status").show(ui, |ui| self.status_bar(ui, snap.as_deref()));
+        egui::Panel::bottom("footer").show(ui, |ui| self.footer(ui));
+        egui::Panel::left("controls")
+            .resizable(false)
+            .exact_size(330.0)
+            .show(ui, |ui| {
+                egui::ScrollArea::vertical().show(ui, |ui| match &snap {
+                    Some(s) => self.controls(ui, s),
+                    None => self.start_form(ui),
+                });
+            });
+        egui::CentralPanel::default().show(ui, |ui| match &snap {
+            Some(s) => panels::learner_view(ui, s),
+            None => {
+                ui.heading("No session running");
+                ui.label("Fill in the form on the left and press Start session.");
+                if let Some(e) = &self.start_error {
+                    ui.colored_label(egui::Color32::RED, e);
+                }
+            }
+        });
+        if let Some(s) = &snap
+            && s.countdown_s.is_some()
+        {
+            ui.ctx().request_repaint_after(Duration::from_millis(100));
+        }
+        if let Some(live) = &self.live {
+            for c in self.commands.drain(..) {
+                live.send(c);
+            }
+        } else {
+            self.commands.clear();
+        }
+        self.frames.push(started.elapsed().as_secs_f64() * 1e3);
+        if self.report_frames
+            && self
+                .last_report
+                .is_none_or(|t| t.elapsed() > Duration::from_secs(10))
+        {
+            self.last_report = Some(Instant::now());
+            let (n, p50, p99, max) = self.frames.summary();
+            eprintln!("console frames: {n}, p50 {p50:.3} ms, p99 {p99:.3} ms, max {max:.3} ms");
+        }
+    }
+
+    fn keys(&mut self, ui: &mut egui::Ui, snap: Option<&Snapshot>) {
+        let typing = ui.ctx().egui_wants_keyboard_input();
+        let pressed = |k: egui::Key| ui.input(|i| i.key_pressed(k));
+        if snap.is_none() {
+            return;
+        }
+        // the stop works even while typing
+        if pressed(egui::Key::Escape) {
+            self.send(Command::Stop);
+        }
+        if typing {
+            return;
+        }
+        if pressed(egui::Key::G) {
+            self.feedback(Feedback::Green, FeedbackSource::Keyboard);
+        }
+        if pressed(egui::Key::R) {
+            self.feedback(Feedback::Red, FeedbackSource::Keyboard);
+        }
+        if pressed(egui::Key::U) {
+            self.send(Command::Undo);
+        }
+        if pressed(egui::Key::P) {
+            let paused = snap.is_some_and(|s| s.paused);
+            self.send(Command::Game(if paused {
+                Input::Resume
+            } else {
+                Input::Pause
+            }));
+        }
+        if pressed(egui::Key::Enter) {
+            self.send(Command::Go { token: None });
+        }
+        if pressed(egui::Key::V) {
+            self.send(Command::Veto);
+        }
+        if pressed(egui::Key::B) {
+            self.send(Command::Bookmark("bookmark".into()));
+        }
+    }
+
+    fn status_bar(&mut self, ui: &mut egui::Ui, snap: Option<&Snapshot>) {
+        ui.horizontal(|ui| {
+            ui.heading("kaspar-teach");
+            ui.separator();
+            if let Some(s) = snap {
+                for p in &s.parts {
+                    let (color, word) = if p.ok {
+                        (egui::Color32::from_rgb(40, 160, 60), "ok")
+                    } else if p.name == "robot" {
+                        (egui::Color32::RED, "LOST")
+                    } else {
+                        (egui::Color32::from_rgb(200, 120, 0), "missing")
+                    };
+                    ui.colored_label(color, format!("{}: {word}", p.name))
+                        .on_hover_text(&p.detail);
+                }
+            } else {
+                ui.label("robot, audio, button box: connected when a session starts");
+            }
+            ui.with_layout(egui::Layout::right_to_left(egui::Align::Center), |ui| {
+                let stop = egui::Button::new(
+                    egui::RichText::new("STOP ROBOT")
+                        .size(22.0)
+                        .strong()
+                        .color(egui::Color32::WHITE),
+                )
+                .fill(egui::Color32::from_rgb(200, 30, 30))
+                .min_size(egui::vec2(170.0, 40.0));
+                if ui
+                    .add_enabled(snap.is_some(), stop)
+                    .on_hover_text("Esc: torque off on every servo, and pause")
+                    .clicked()
+                {
+                    self.send(Command::Stop);
+                }
+            });
+        });
+        if let Some(s) = snap {
+            for p in s.parts.iter().filter(|p| p.name == "robot" && !p.ok) {
+                ui.colored_label(
+                    egui::Color32::RED,
+                    format!("Robot lost, Kaspar waits: {}", p.detail),
+                );
+            }
+            if let Some(e) = &s.error {
+                ui.colored_label(egui::Color32::RED, format!("Recording failed: {e}"));
+            }
+        }
+    }
+
+    fn footer(&mut self, ui: &mut egui::Ui) {
+        ui.horizontal(|ui| {
+            ui.small(
+                "Keys: G green, R red, U undo, P pause/resume, Enter go, V veto, B bookmark, Esc STOP",
+            );
+            ui.with_layout(egui::Layout::right_to_left(egui::Align::Center), |ui| {
+                let recent: Vec<f64> = self.frames.recent.iter().copied().collect();
+                ui.small(format!(
+                    "frame {:.2} ms (p99 {:.2} ms)",
+                    FrameStats::percentile(&recent, 0.5),
+                    FrameStats::percentile(&recent, 0.99)
+                ));
+                if let Some(l) = &self.live {
+                    ui.small(format!("recording to {}", l.timeline().display()));
+                }
+            });
+        });
+    }
+
+    fn start_form(&mut self, ui: &mut egui::Ui) {
+        let toys = self.defaults.config.toys.clone();
+        let f = &mut self.form;
+        ui.heading("New session");
+        egui::Grid::new("form").num_columns(2).show(ui, |ui| {
+            let l = ui.label("Group id");
+            ui.text_edit_singleline(&mut f.group_id).labelled_by(l.id);
+            ui.end_row();
+            let l = ui.label("Condition");
+            ui.horizontal(|ui| {
+                ui.selectable_value(&mut f.condition, "TD".to_string(), "TD");
+                ui.selectable_value(&mut f.condition, "ASD".to_string(), "ASD");
+                ui.text_edit_singleline(&mut f.condition).labelled_by(l.id);
+            });
+            ui.end_row();
+            ui.label("Learner");
+            ui.horizontal(|ui| {
+                ui.selectable_value(&mut f.preset, Preset::Study, "study");
+                ui.selectable_value(&mut f.preset, Preset::Fast, "fast");
+                ui.selectable_value(&mut f.preset, Preset::Slow, "slow");
+            });
+            ui.end_row();
+            if f.preset == Preset::Study {
+                let l = ui.label("alpha");
+                ui.add(egui::Slider::new(&mut f.alpha, 0.05..=1.0))
+                    .labelled_by(l.id);
+                ui.end_row();
+                let l = ui.label("beta");
+                ui.add(egui::Slider::new(&mut f.beta, 0.0..=20.0))
+                    .labelled_by(l.id);
+                ui.end_row();
+            }
+            ui.label("Protocol");
+            ui.vertical(|ui| {
+                ui.checkbox(&mut f.express_uncertainty, "say the uncertainty");
+                ui.checkbox(&mut f.deduction, "deduction");
+                ui.checkbox(&mut f.teach_pointing, "teach pointing first (step 2)");
+                let mut swap = f.swap_rounds > 0;
+                ui.checkbox(&mut swap, "swap the toys and relearn (steps 5-6)");
+                f.swap_rounds = swap as u32;
+            });
+            ui.end_row();
+            ui.label("Supervision");
+            ui.vertical(|ui| {
+                ui.radio_value(
+                    &mut f.supervision,
+                    SupervisionChoice::Off,
+                    "guesses go at once",
+                );
+                ui.radio_value(
+                    &mut f.supervision,
+                    SupervisionChoice::WaitForGo,
+                    "each guess waits for Go",
+                );
+                ui.horizontal(|ui| {
+                    let l = ui.radio_value(
+                        &mut f.supervision,
+                        SupervisionChoice::Countdown,
+                        "goes after",
+                    );
+                    ui.add(
+                        egui::DragValue::new(&mut f.countdown_s)
+                            .range(0.5..=30.0)
+                            .suffix(" s"),
+                    )
+                    .labelled_by(l.id);
+                });
+            });
+            ui.end_row();
+            for (l, truth) in f.true_toys.iter_mut().enumerate() {
+                let label = ui.label(format!("True toy at {}", l + 1));
+                egui::ComboBox::from_id_salt(("truth", l))
+                    .selected_text(truth.map_or("unknown".to_string(), |t| toys[t].clone()))
+                    .show_ui(ui, |ui| {
+                        ui.selectable_value(truth, None, "unknown");
+                        for (i, t) in toys.iter().enumerate() {
+                            ui.selectable_value(truth, Some(i), t);
+                        }
+                    })
+                    .response
+                    .labelled_by(label.id);
+                ui.end_row();
+            }
+        });
+        ui.add_space(8.0);
+        if ui
+            .add(
+                egui::Button::new(egui::RichText::new("Start session").size(18.0))
+                    .min_size(egui::vec2(200.0, 36.0)),
+            )
+            .clicked()
+        {
+            let ctx = ui.ctx().clone();
+            self.start_session(&ctx);
+        }
+        if let Some(e) = &self.start_error {
+            ui.colored_label(egui::Color32::RED, e);
+        }
+    }
+
+    fn controls(&mut self, ui: &mut egui::Ui, s: &Snapshot) {
+        ui.heading("Feedback");
+        ui.horizontal(|ui| {
+            let big = |text: &str, color: egui::Color32| {
+                egui::Button::new(
+                    egui::RichText::new(text)
+                        .size(24.0)
+                        .strong()
+                        .color(egui::Color32::WHITE),
+                )
+                .fill(color)
+                .min_size(egui::vec2(140.0, 56.0))
+            };
+            if ui
+                .add(big("Green", egui::Color32::from_rgb(30, 150, 60)))
+                .clicked()
+            {
+                self.feedback(Feedback::Green, FeedbackSource::Window);
+            }
+            if ui
+                .add(big("Red", egui::Color32::from_rgb(190, 40, 40)))
+                .clicked()
+            {
+                self.feedback(Feedback::Red, FeedbackSource::Window);
+            }
+        });
+        if ui
+            .add_enabled(s.can_undo, egui::Button::new("Undo last feedback"))
+            .clicked()
+        {
+            self.send(Command::Undo);
+        }
+        ui.separator();
+        ui.heading("Learner");
+        ui.horizontal(|ui| {
+            if s.paused {
+                if ui.button("Resume").clicked() {
+                    self.send(Command::Game(Input::Resume));
+                }
+                ui.colored_label(egui::Color32::from_rgb(200, 120, 0), "paused: Kaspar waits");
+            } else if ui.button("Pause").clicked() {
+                self.send(Command::Game(Input::Pause));
+            }
+        });
+        ui.label("Override the next guess:");
+        ui.horizontal_wrapped(|ui| {
+            for (i, toy) in s.toys.iter().enumerate() {
+                let chosen = s.pending_override == Some(i)
+                    || s.next
+                        .as_ref()
+                        .is_some_and(|n| n.awaiting_go && n.toy == i && n.overridden);
+                if ui
+                    .selectable_label(chosen, format!("Next: {toy}"))
+                    .clicked()
+                {
+                    self.send(Command::Override(i));
+                }
+            }
+        });
+        ui.horizontal(|ui| {
+            ui.label("Supervision:");
+            let mut choice = match s.supervision {
+                Supervision::Off => SupervisionChoice::Off,
+                Supervision::WaitForGo => SupervisionChoice::WaitForGo,
+                Supervision::Countdown { .. } => SupervisionChoice::Countdown,
+            };
+            let before = choice;
+            ui.selectable_value(&mut choice, SupervisionChoice::Off, "off");
+            ui.selectable_value(&mut choice, SupervisionChoice::WaitForGo, "wait");
+            ui.selectable_value(&mut choice, SupervisionChoice::Countdown, "countdown");
+            if choice != before {
+                let seconds = self.form.countdown_s;
+                self.send(Command::SetSupervision(match choice {
+                    SupervisionChoice::Off => Supervision::Off,
+                    SupervisionChoice::WaitForGo => Supervision::WaitForGo,
+                    SupervisionChoice::Countdown => Supervision::Countdown { seconds },
+                }));
+            }
+        });
+        if s.next.as_ref().is_some_and(|n| n.awaiting_go) {
+            ui.horizontal(|ui| {
+                if ui.button("Go").clicked() {
+                    self.send(Command::Go { token: None });
+                }
+                if let Some(c) = s.countdown_s {
+                    if ui.button("Veto").clicked() {
+                        self.send(Command::Veto);
+                    }
+                    ui.label(format!("goes in {c:.1} s"));
+                }
+            });
+        }
+        ui.separator();
+        let notes = ui.heading("Notes");
+        ui.horizontal(|ui| {
+            ui.add(
+                egui::TextEdit::singleline(&mut self.note)
+                    .hint_text("a note for the timeline")
+                    .desired_width(200.0),
+            )
+            .labelled_by(notes.id);
+            if ui.button("Add note").clicked() && !self.note.trim().is_empty() {
+                let text = std::mem::take(&mut self.note);
+                self.send(Command::Note(text.trim().to_string()));
+            }
+        });
+        if ui.button("Bookmark").clicked() {
+            self.send(Command::Bookmark("bookmark".into()));
+        }
+        ui.separator();
+        ui.heading("Wizard of Oz");
+        let speech = self.defaults.config.speech.clone();
+        ui.horizontal_wrapped(|ui| {
+            for (key, text) in [
+                ("greeting", &speech.greeting),
+                ("solved", &speech.solved),
+                ("green_reaction", &speech.green_reaction),
+                ("red_reaction", &speech.red_reaction),
+                ("swap_request", &speech.swap_request),
+                ("farewell", &speech.farewell),
+            ] {
+                if ui
+                    .button(format!("say: {key}"))
+                    .on_hover_text(text.as_str())
+                    .clicked()
+                {
+                    self.send(Command::Say(vec![Utterance::new(key, text.clone())]));
+                }
+            }
+        });
+        ui.horizontal_wrapped(|ui| {
+            for toy in &s.toys {
+                if ui.button(format!("sound: {toy}")).clicked() {
+                    self.send(Command::Sound(format!("sound_{toy}")));
+                }
+            }
+        });
+        let gestures: Vec<String> = self
+            .body
+            .as_ref()
+            .map(|b| b.gestures.keys().cloned().collect())
+            .unwrap_or_default();
+        ui.horizontal_wrapped(|ui| {
+            for g in gestures {
+                if ui.button(format!("gesture: {g}")).clicked() {
+                    self.send(Command::Gesture(g));
+                }
+            }
+        });
+        ui.separator();
+        if s.finished {
+            ui.label("The session has ended.");
+        }
+        if ui.button("New session").clicked() {
+            self.live = None;
+        }
+    }
+}
+
+impl eframe::App for ConsoleApp {
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        self.draw(ui);
+    }
+
+    fn on_exit(&mut self) {
+        if self.report_frames {
+            let (n, p50, p99, max) = self.frames.summary();
+            eprintln!("console frames: {n}, p50 {p50:.3} ms, p99 {p99:.3} ms, max {max:.3} ms");
+        }
+    }
+}
+
+/// Opens the console window.
+pub fn run(defaults: LiveOptions, report_frames: bool) -> anyhow::Result<()> {
+    let options = eframe::NativeOptions {
+        viewport: egui::ViewportBuilder::default()
+            .with_title("kaspar-teach")
+            .with_inner_size([1280.0, 820.0]),
+        ..Default::default()
+    };
+    eframe::run_native(
+        "kaspar-teach",
+        options,
+        Box::new(move |_cc| {
+            let mut app = ConsoleApp::new(defaults);
+            app.report_frames = report_frames;
+            Ok(Box::new(app))
+        }),
+    )
+    .map_err(|e| anyhow::anyhow!("the window could not open: {e}"))
+}

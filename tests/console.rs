@@ -1,0 +1,323 @@
+//! The console window, driven the way a researcher drives it: widgets found by their labels, clicked, and the
+//! effect checked on the screen, in the recorded timeline and on the simulated Kaspar's servos.
+
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use eframe::egui;
+use egui_kittest::Harness;
+use egui_kittest::kittest::Queryable;
+use kaspar_teach::config::Config;
+use kaspar_teach::headless::{RobotChoice, RobotOptions};
+use kaspar_teach::live::{LiveOptions, Snapshot};
+use kaspar_teach::robot::BodyConfig;
+use kaspar_teach::robot::sim::SimKaspar;
+use kaspar_teach::timeline::{Act, EventKind, read_timeline};
+use kaspar_teach::ui::ConsoleApp;
+
+fn options(dir: &std::path::Path, robot: RobotOptions) -> LiveOptions {
+    LiveOptions {
+        config: Config::default(),
+        seed: 7,
+        meta: Default::default(),
+        robot,
+        out: Some(dir.join("console.ron")),
+        sessions_dir: dir.to_path_buf(),
+        // 40 times live pace: a sentence takes tens of milliseconds
+        speed: 40.0,
+        placement: None,
+        supervision: Default::default(),
+    }
+}
+
+fn harness(app: ConsoleApp) -> Harness<'static, ConsoleApp> {
+    Harness::builder()
+        .with_size(egui::vec2(1400.0, 900.0))
+        .build_ui_state(|ui, app: &mut ConsoleApp| app.draw(ui), app)
+}
+
+/// Steps the window until the session's snapshot satisfies `pred`.
+fn wait(
+    h: &mut Harness<'_, ConsoleApp>,
+    what: &str,
+    pred: impl Fn(&Snapshot) -> bool,
+) -> Arc<Snapshot> {
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        h.step();
+        let s = h.state().live().expect("a session runs").snapshot();
+        if pred(&s) {
+            return s;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "timed out waiting for {what}: state {}",
+            s.state
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+fn awaiting(s: &Snapshot) -> bool {
+    s.state == "awaiting feedback"
+}
+
+fn start(h: &mut Harness<'_, ConsoleApp>) {
+    h.get_by_label("Start session").click();
+    h.step();
+    wait(h, "the first guess", awaiting);
+}
+
+#[test]
+fn a_whole_problem_played_with_the_window_buttons() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut app = ConsoleApp::new(options(dir.path(), RobotOptions::default()));
+    let truth = [2usize, 4, 0]; // cat, pig, monkey
+    app.form.true_toys = truth.iter().map(|t| Some(*t)).collect();
+    app.form.group_id = "G01".into();
+    app.form.condition = "TD".into();
+    let mut h = harness(app);
+    start(&mut h);
+    for _ in 0..40 {
+        let s = wait(&mut h, "a guess", |s| awaiting(s) || s.problem >= 2);
+        if s.problem >= 2 {
+            break;
+        }
+        let next = s.next.clone().expect("the guess is shown");
+        assert_eq!(next.location, 0);
+        assert!(
+            next.sentence
+                .contains(&format!("Is that the {}?", s.toys[next.toy]))
+        );
+        let answer = if next.toy == truth[0] { "Green" } else { "Red" };
+        let before = s.total_trials;
+        h.get_by_label(answer).click();
+        h.step();
+        wait(&mut h, "the press to count", |s| s.total_trials > before);
+    }
+    let s = wait(&mut h, "problem 2", |s| s.problem >= 2);
+    // the Q-table shown holds the learned toy
+    assert!(h.query_by_label("Q loc 1 cat: +0.84").is_some());
+    assert!(s.presses.iter().all(|p| p.accepted));
+    let timeline = h.state().live().unwrap().timeline().to_path_buf();
+    drop(h);
+    let rec = read_timeline(&timeline).unwrap();
+    assert_eq!(rec.header.meta.group_id, "G01");
+    assert_eq!(rec.header.meta.condition, "TD");
+    let solved = rec.events.iter().any(|e| {
+        matches!(&e.kind, EventKind::ProblemEnded(p) if p.problem == 1 && p.solved && p.toy.as_deref() == Some("cat"))
+    });
+    assert!(solved);
+    assert!(
+        rec.trials()
+            .all(|t| t.source == kaspar_teach::game::FeedbackSource::Window)
+    );
+    assert!(rec.trials().all(|t| t.true_toy.is_some()));
+}
+
+#[test]
+fn pause_stops_decisions_until_resume() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut h = harness(ConsoleApp::new(options(
+        dir.path(),
+        RobotOptions::default(),
+    )));
+    start(&mut h);
+    h.get_by_label("Pause").click();
+    h.step();
+    wait(&mut h, "paused", |s| s.paused);
+    h.get_by_label("Red").click(); // the waiting guess still takes its press
+    h.step();
+    let s = wait(&mut h, "Kaspar to wait", |s| s.state == "paused");
+    let trial = s.trial;
+    // at 40 times live pace a whole trial takes well under a second: nothing moves while paused
+    for _ in 0..50 {
+        h.step();
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let s = h.state().live().unwrap().snapshot();
+    assert_eq!(s.state, "paused");
+    assert_eq!(s.trial, trial);
+    let decisions = |h: &Harness<'_, ConsoleApp>| {
+        let path = h.state().live().unwrap().timeline().to_path_buf();
+        read_timeline(&path)
+            .unwrap()
+            .events
+            .iter()
+            .filter(|e| matches!(e.kind, EventKind::Decision(_)))
+            .count()
+    };
+    assert_eq!(decisions(&h), 1);
+    h.get_by_label("Resume").click();
+    h.step();
+    wait(&mut h, "the next guess", awaiting);
+    assert_eq!(decisions(&h), 2);
+}
+
+#[test]
+fn override_changes_the_guess_that_is_said() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut h = harness(ConsoleApp::new(options(
+        dir.path(),
+        RobotOptions::default(),
+    )));
+    start(&mut h);
+    let first = h.state().live().unwrap().snapshot().next.clone().unwrap();
+    // a toy the learner would not name next (it was just named)
+    let forced = if first.toy == 1 { 3 } else { 1 };
+    let name = Config::default().toys[forced].clone();
+    h.get_by_label(&format!("Next: {name}")).click();
+    h.step();
+    wait(&mut h, "the override to register", |s| {
+        s.pending_override == Some(forced)
+    });
+    h.get_by_label("Red").click();
+    h.step();
+    let s = wait(&mut h, "the overridden guess", |s| {
+        awaiting(s) && s.total_trials == 1
+    });
+    let next = s.next.clone().unwrap();
+    assert_eq!(next.toy, forced);
+    assert!(next.overridden || next.proposed == forced);
+    assert!(next.sentence.ends_with(&format!("Is that the {name}?")));
+    h.step();
+    assert!(
+        h.query_by_label_contains(&format!("Is that the {name}?"))
+            .is_some()
+    );
+    let path = h.state().live().unwrap().timeline().to_path_buf();
+    let rec = read_timeline(&path).unwrap();
+    let said = rec.events.iter().any(|e| {
+        matches!(&e.kind, EventKind::Act(Act::Say { sentence, .. }) if sentence.iter().any(|u| u.text == format!("Is that the {name}?")))
+    });
+    assert!(said);
+}
+
+#[test]
+fn undo_restores_the_q_table_shown() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut h = harness(ConsoleApp::new(options(
+        dir.path(),
+        RobotOptions::default(),
+    )));
+    start(&mut h);
+    let s = h.state().live().unwrap().snapshot();
+    let toy = s.toys[s.next.as_ref().unwrap().toy].clone();
+    let before = s.q.clone();
+    assert!(h.query_by_label(&format!("Q loc 1 {toy}: +0.00")).is_some());
+    h.get_by_label("Red").click();
+    h.step();
+    wait(&mut h, "the update", |s| s.q != before);
+    h.step();
+    assert!(h.query_by_label(&format!("Q loc 1 {toy}: -0.60")).is_some());
+    h.get_by_label("Undo last feedback").click();
+    h.step();
+    let s = wait(&mut h, "the undo", |s| s.q == before && awaiting(s));
+    assert_eq!(s.total_trials, 0);
+    assert_eq!(
+        s.next.as_ref().map(|n| s.toys[n.toy].clone()),
+        Some(toy.clone())
+    );
+    h.step();
+    assert!(h.query_by_label(&format!("Q loc 1 {toy}: +0.00")).is_some());
+    // the press and its undo stay in the timeline; the trial no longer counts
+    let path = h.state().live().unwrap().timeline().to_path_buf();
+    let rec = read_timeline(&path).unwrap();
+    assert!(rec.events.iter().any(|e| matches!(
+        e.kind,
+        EventKind::Undone {
+            problem: 1,
+            trial: 1
+        }
+    )));
+    assert!(
+        rec.events
+            .iter()
+            .any(|e| matches!(e.kind, EventKind::Trial(_)))
+    );
+    assert_eq!(rec.trials().count(), 0);
+    // and a new press is taken for the same trial
+    h.get_by_label("Green").click();
+    h.step();
+    let s = wait(&mut h, "the new press", |s| s.total_trials == 1);
+    assert!(s.q[0].iter().any(|v| (*v - 0.6).abs() < 1e-9));
+}
+
+#[test]
+fn stop_reaches_the_simulated_kaspar_from_any_state() {
+    let dir = tempfile::tempdir().unwrap();
+    let body = BodyConfig::kaspar_1c().unwrap();
+    let sim = SimKaspar::start(&body, None).unwrap();
+    let robot = RobotOptions {
+        choice: RobotChoice::Dynamixel1,
+        body: None,
+        port: Some(sim.ports[0].to_string_lossy().into_owned()),
+        baud: None,
+    };
+    let torque_offs = || {
+        std::thread::sleep(Duration::from_millis(60));
+        sim.log().torque.iter().filter(|(_, _, on)| !on).count()
+    };
+    let mut h = harness(ConsoleApp::new(options(dir.path(), robot)));
+    h.get_by_label("Start session").click();
+    h.step();
+    // at once, while Kaspar greets the children
+    wait(&mut h, "the session", |s| !s.parts.is_empty());
+    h.get_by_label("STOP ROBOT").click();
+    h.step();
+    assert_eq!(torque_offs(), 17);
+    let s = wait(&mut h, "the pause", |s| s.paused);
+    assert!(!s.finished);
+    // paused, and again with the Esc key
+    h.key_press(egui::Key::Escape);
+    h.step();
+    assert_eq!(torque_offs(), 34);
+    // while waiting for a press
+    h.get_by_label("Resume").click();
+    h.step();
+    wait(&mut h, "a guess", awaiting);
+    h.get_by_label("STOP ROBOT").click();
+    h.step();
+    assert_eq!(torque_offs(), 51);
+    wait(&mut h, "the pause", |s| s.paused);
+    // while Kaspar reacts to a press
+    h.get_by_label("Resume").click();
+    h.step();
+    wait(&mut h, "the resume", |s| !s.paused && awaiting(s));
+    h.step();
+    h.get_by_label("Red").click();
+    h.get_by_label("STOP ROBOT").click();
+    h.step();
+    assert_eq!(torque_offs(), 68);
+    drop(h);
+    sim.shutdown();
+}
+
+#[test]
+fn the_window_opens_and_names_what_is_missing() {
+    let dir = tempfile::tempdir().unwrap();
+    let robot = RobotOptions {
+        choice: RobotChoice::Dynamixel1,
+        body: None,
+        port: Some("/dev/no-such-adapter".into()),
+        baud: None,
+    };
+    let mut h = harness(ConsoleApp::new(options(dir.path(), robot)));
+    h.step();
+    h.get_by_label("Start session").click();
+    h.step();
+    let s = wait(&mut h, "the status", |s| !s.parts.is_empty());
+    h.step();
+    assert!(h.query_by_label("robot: LOST").is_some());
+    assert!(h.query_by_label("audio: missing").is_some());
+    assert!(h.query_by_label("button box: missing").is_some());
+    let robot = s.parts.iter().find(|p| p.name == "robot").unwrap();
+    assert!(
+        robot.detail.contains("/dev/no-such-adapter"),
+        "{}",
+        robot.detail
+    );
+    // the game waits for the robot; the window still takes notes
+    h.get_by_label("Bookmark").click();
+    h.step();
+}
