@@ -40,6 +40,9 @@ pub struct LiveOptions {
     pub supervision: Supervision,
 }
 
+/// How many presses a snapshot carries.
+pub const PRESSES_KEPT: usize = 50;
+
 /// One press as the window lists it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PressEntry {
@@ -83,7 +86,9 @@ pub struct Snapshot {
     pub problem: u32,
     pub trial: u32,
     pub total_trials: u32,
+    /// The newest presses (at most [`PRESSES_KEPT`]), and how many there were in all.
     pub presses: Vec<PressEntry>,
+    pub presses_total: usize,
     /// Entropy before each trial so far.
     pub entropy_history: Vec<f64>,
     pub deviations: Vec<String>,
@@ -381,6 +386,14 @@ fn run_thread(
     drop(sim);
 }
 
+/// Keeps the newest 20 lines.
+fn push_bounded(lines: &mut Vec<String>, line: String) {
+    if lines.len() == 20 {
+        lines.remove(0);
+    }
+    lines.push(line);
+}
+
 fn publish(shared: &Arc<Mutex<Arc<Snapshot>>>, snapshot: &Snapshot) {
     *shared.lock().unwrap_or_else(|p| p.into_inner()) = Arc::new(snapshot.clone());
 }
@@ -429,13 +442,19 @@ impl ViewState {
                     source,
                     accepted,
                     reason,
-                } => self.base.presses.push(PressEntry {
-                    t_s,
-                    value: *value,
-                    source: *source,
-                    accepted: *accepted,
-                    note: reason.clone(),
-                }),
+                } => {
+                    if self.base.presses.len() == PRESSES_KEPT {
+                        self.base.presses.remove(0);
+                    }
+                    self.base.presses_total += 1;
+                    self.base.presses.push(PressEntry {
+                        t_s,
+                        value: *value,
+                        source: *source,
+                        accepted: *accepted,
+                        note: reason.clone(),
+                    })
+                }
                 EventKind::Trial(t) => self.base.entropy_history.push(t.entropy_bits),
                 EventKind::Undone { .. } => {
                     self.base.entropy_history.pop();
@@ -449,7 +468,7 @@ impl ViewState {
                     {
                         p.note = what.clone();
                     }
-                    self.base.deviations.push(format!("{t_s:.1}s {what}"));
+                    push_bounded(&mut self.base.deviations, format!("{t_s:.1}s {what}"));
                 }
                 EventKind::Warning { part, message } => self
                     .base
@@ -466,19 +485,22 @@ impl ViewState {
         let location = game.location().min(cfg.locations.saturating_sub(1));
         let p = learner.policy(location, 0);
         let entropy = learner.entropy_bits(location, 0);
-        let next = session.next_guess().map(|n| NextView {
-            location: n.location,
-            toy: n.decision.toy,
-            proposed: n.decision.proposed,
-            overridden: n.decision.overridden,
-            sentence: n
-                .sentence
-                .iter()
-                .map(|u| u.text.as_str())
-                .collect::<Vec<_>>()
-                .join(" "),
-            awaiting_go: n.awaiting_go,
-        });
+        let next = session
+            .next_guess()
+            .filter(|_| !session.is_finished())
+            .map(|n| NextView {
+                location: n.location,
+                toy: n.decision.toy,
+                proposed: n.decision.proposed,
+                overridden: n.decision.overridden,
+                sentence: n
+                    .sentence
+                    .iter()
+                    .map(|u| u.text.as_str())
+                    .collect::<Vec<_>>()
+                    .join(" "),
+                awaiting_go: n.awaiting_go,
+            });
         let body_status = session.body_status();
         Snapshot {
             q: (0..cfg.locations)

@@ -234,7 +234,11 @@ impl ConsoleApp {
         } else {
             self.commands.clear();
         }
-        self.frames.push(started.elapsed().as_secs_f64() * 1e3);
+        let ms = started.elapsed().as_secs_f64() * 1e3;
+        if self.report_frames && ms > 2.0 {
+            eprintln!("slow frame {}: {ms:.2} ms", self.frames.all.len());
+        }
+        self.frames.push(ms);
         if self.report_frames
             && self
                 .last_report

@@ -246,34 +246,37 @@ fn entropy_plot(ui: &mut egui::Ui, s: &Snapshot) {
         });
 }
 
+/// How many presses the list shows: the newest, so a frame's work does not grow with the session.
+const PRESSES_SHOWN: usize = 12;
+
 fn presses(ui: &mut egui::Ui, s: &Snapshot) {
-    ui.label(RichText::new("Presses").strong());
-    egui::ScrollArea::vertical()
-        .max_height(150.0)
-        .stick_to_bottom(true)
-        .show(ui, |ui| {
-            for p in &s.presses {
-                let (text, color) = match p.value {
-                    Feedback::Green => ("GREEN", Color32::from_rgb(30, 150, 60)),
-                    Feedback::Red => ("RED", Color32::from_rgb(190, 40, 40)),
-                };
-                ui.horizontal(|ui| {
-                    ui.monospace(format!("{:7.1}s", p.t_s));
-                    ui.colored_label(color, RichText::new(text).strong());
-                    ui.label(format!("from {:?}", p.source));
-                    if !p.accepted {
-                        ui.colored_label(Color32::GRAY, format!("ignored: {}", p.note));
-                    } else if p.note.starts_with("probable") {
-                        ui.colored_label(
-                            Color32::from_rgb(220, 100, 0),
-                            RichText::new(&p.note).strong(),
-                        );
-                    } else if !p.note.is_empty() {
-                        ui.label(&p.note);
-                    }
-                });
+    let earlier = s.presses_total.saturating_sub(PRESSES_SHOWN);
+    ui.label(RichText::new(format!("Presses ({} in all)", s.presses_total)).strong());
+    if earlier > 0 {
+        ui.small(format!("… {earlier} earlier presses are in the timeline"));
+    }
+    let start = s.presses.len().saturating_sub(PRESSES_SHOWN);
+    for p in &s.presses[start..] {
+        let (text, color) = match p.value {
+            Feedback::Green => ("GREEN", Color32::from_rgb(30, 150, 60)),
+            Feedback::Red => ("RED", Color32::from_rgb(190, 40, 40)),
+        };
+        ui.horizontal(|ui| {
+            ui.monospace(format!("{:7.1}s", p.t_s));
+            ui.colored_label(color, RichText::new(text).strong());
+            ui.label(format!("from {:?}", p.source));
+            if !p.accepted {
+                ui.colored_label(Color32::GRAY, format!("ignored: {}", p.note));
+            } else if p.note.starts_with("probable") {
+                ui.colored_label(
+                    Color32::from_rgb(220, 100, 0),
+                    RichText::new(&p.note).strong(),
+                );
+            } else if !p.note.is_empty() {
+                ui.label(&p.note);
             }
         });
+    }
     for w in s.warnings.iter().rev().take(3) {
         ui.colored_label(Color32::from_rgb(200, 120, 0), w);
     }
