@@ -321,3 +321,97 @@ fn the_window_opens_and_names_what_is_missing() {
     h.get_by_label("Bookmark").click();
     h.step();
 }
+
+#[test]
+fn supervised_guesses_wait_for_go_or_their_countdown() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut app = ConsoleApp::new(options(dir.path(), RobotOptions::default()));
+    app.form.supervision = kaspar_teach::ui::SupervisionChoice::WaitForGo;
+    let mut h = harness(app);
+    h.get_by_label("Start session").click();
+    h.step();
+    let s = wait(&mut h, "the held guess", |s| {
+        s.next.as_ref().is_some_and(|n| n.awaiting_go)
+    });
+    let held = s.next.clone().unwrap();
+    // nothing happens without the go
+    for _ in 0..30 {
+        h.step();
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let s = h.state().live().unwrap().snapshot();
+    assert!(s.next.as_ref().unwrap().awaiting_go);
+    assert_ne!(s.state, "awaiting feedback");
+    h.step();
+    assert!(h.query_by_label_contains("waits for Go").is_some());
+    // an override changes the held guess in place
+    let other = (held.toy + 1) % 6;
+    let name = Config::default().toys[other].clone();
+    h.get_by_label(&format!("Next: {name}")).click();
+    h.step();
+    wait(&mut h, "the changed guess", |s| {
+        s.next.as_ref().is_some_and(|n| n.toy == other)
+    });
+    h.get_by_label("Go").click();
+    h.step();
+    let s = wait(&mut h, "the guess to be asked", awaiting);
+    assert_eq!(s.next.as_ref().unwrap().toy, other);
+
+    // a countdown lets the next guess go by itself; a veto holds it
+    h.get_by_label("countdown").click();
+    h.step();
+    wait(&mut h, "countdown mode", |s| {
+        matches!(
+            s.supervision,
+            kaspar_teach::session::Supervision::Countdown { .. }
+        )
+    });
+    h.get_by_label("Red").click();
+    h.step();
+    wait(&mut h, "the countdown", |s| s.countdown_s.is_some());
+    h.get_by_label("Veto").click();
+    h.step();
+    wait(&mut h, "the veto", |s| s.countdown_s.is_none());
+    // the form's countdown is 3 s at 40 times live pace: well past it, the guess still waits
+    for _ in 0..40 {
+        h.step();
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let s = h.state().live().unwrap().snapshot();
+    assert!(s.next.as_ref().unwrap().awaiting_go, "vetoed guesses wait");
+    h.get_by_label("off").click();
+    h.step();
+    wait(&mut h, "the guess to go when supervision is off", awaiting);
+}
+
+#[test]
+fn a_press_that_contradicts_the_true_toys_is_flagged() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut app = ConsoleApp::new(options(dir.path(), RobotOptions::default()));
+    app.form.true_toys = vec![Some(0), Some(1), Some(2)];
+    let mut h = harness(app);
+    start(&mut h);
+    let s = h.state().live().unwrap().snapshot();
+    let guess = s.next.as_ref().unwrap().toy;
+    // the wrong button for this guess
+    let wrong = if guess == 0 { "Red" } else { "Green" };
+    h.get_by_label(wrong).click();
+    h.step();
+    let s = wait(&mut h, "the flag", |s| {
+        s.presses
+            .last()
+            .is_some_and(|p| p.note.starts_with("probable incorrect feedback"))
+    });
+    // the learner still got what was pressed
+    let q = s.q[0][guess];
+    if wrong == "Green" {
+        assert!(q > 0.0);
+    } else {
+        assert!(q < 0.0);
+    }
+    h.step();
+    assert!(
+        h.query_by_label_contains("probable incorrect feedback")
+            .is_some()
+    );
+}
