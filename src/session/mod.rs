@@ -49,6 +49,17 @@ pub enum Command {
     /// Supervised mode: stop the countdown; the guess waits for a go (or an override).
     Veto,
     SetSupervision(Supervision),
+    /// A press that a part already knows must not count (a bounce): recorded as ignored, never applied.
+    PressIgnored {
+        value: Feedback,
+        source: crate::game::FeedbackSource,
+        reason: String,
+    },
+    /// A part's message for the timeline (a box connected, a malformed report).
+    PartWarning {
+        part: String,
+        message: String,
+    },
 }
 
 /// How a proposed guess reaches Kaspar.
@@ -351,6 +362,22 @@ impl Session {
                 }
             }
             Command::Undo => self.undo(now, &mut notices)?,
+            Command::PressIgnored {
+                value,
+                source,
+                reason,
+            } => self.record(
+                now,
+                EventKind::Feedback {
+                    value,
+                    source,
+                    accepted: false,
+                    reason,
+                },
+            )?,
+            Command::PartWarning { part, message } => {
+                self.record(now, EventKind::Warning { part, message })?
+            }
             Command::Go { token } => {
                 if self.held.is_some() && token.is_none_or(|t| t == self.go_token) {
                     if token.is_none() {

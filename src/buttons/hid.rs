@@ -1,0 +1,134 @@
+//! The USB HID reader: a thread that opens the box by vendor and product id, reads its input reports with a
+//! timeout, turns them into presses, and reopens the box by itself when it is unplugged. Its state is shared
+//! for the window; its presses go to the session as commands.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use crate::buttons::{BoxMapping, ReportProcessor};
+use crate::session::Command;
+
+/// A connected HID device, as listed for the researcher to choose from.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct HidDeviceEntry {
+    pub vendor_id: u16,
+    pub product_id: u16,
+    pub name: String,
+}
+
+/// The HID devices connected now.
+pub fn list_devices() -> Result<Vec<HidDeviceEntry>, String> {
+    let api = hidapi::HidApi::new().map_err(|e| e.to_string())?;
+    let mut out: Vec<HidDeviceEntry> = api
+        .device_list()
+        .map(|d| HidDeviceEntry {
+            vendor_id: d.vendor_id(),
+            product_id: d.product_id(),
+            name: format!(
+                "{} {}",
+                d.manufacturer_string().unwrap_or(""),
+                d.product_string().unwrap_or("")
+            )
+            .trim()
+            .to_string(),
+        })
+        .collect();
+    out.sort_by_key(|d| (d.vendor_id, d.product_id));
+    out.dedup();
+    Ok(out)
+}
+
+/// The box's state for the status line.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum BoxState {
+    Connected,
+    Lost(String),
+}
+
+pub struct HidButtonBox {
+    pub state: Arc<Mutex<BoxState>>,
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl HidButtonBox {
+    /// Starts reading the box; every press (and every malformed report, as a warning) goes to `sink`.
+    pub fn spawn(
+        vendor_id: u16,
+        product_id: u16,
+        mapping: BoxMapping,
+        debounce: Duration,
+        sink: Box<dyn Fn(Command) + Send>,
+    ) -> Self {
+        let state = Arc::new(Mutex::new(BoxState::Lost("not opened yet".into())));
+        let stop = Arc::new(AtomicBool::new(false));
+        let (st, sp) = (state.clone(), stop.clone());
+        let thread = std::thread::Builder::new()
+            .name("button box".into())
+            .spawn(move || {
+                let started = Instant::now();
+                let mut processor = ReportProcessor::new(mapping, debounce);
+                let set = |s: BoxState| *st.lock().unwrap_or_else(|p| p.into_inner()) = s;
+                while !sp.load(Ordering::Relaxed) {
+                    let device =
+                        hidapi::HidApi::new().and_then(|api| api.open(vendor_id, product_id));
+                    let device = match device {
+                        Ok(d) => d,
+                        Err(e) => {
+                            set(BoxState::Lost(format!(
+                                "{vendor_id:04x}:{product_id:04x}: {e}"
+                            )));
+                            std::thread::sleep(Duration::from_millis(500));
+                            continue;
+                        }
+                    };
+                    set(BoxState::Connected);
+                    sink(Command::PartWarning {
+                        part: "button box".into(),
+                        message: format!("{vendor_id:04x}:{product_id:04x} connected"),
+                    });
+                    let mut buf = [0u8; 64];
+                    while !sp.load(Ordering::Relaxed) {
+                        match device.read_timeout(&mut buf, 100) {
+                            Ok(0) => {}
+                            Ok(n) => {
+                                for cmd in processor.on_report(started.elapsed(), &buf[..n]) {
+                                    sink(cmd);
+                                }
+                            }
+                            Err(e) => {
+                                let why = format!("unplugged or failed: {e}");
+                                set(BoxState::Lost(why.clone()));
+                                sink(Command::PartWarning {
+                                    part: "button box".into(),
+                                    message: why,
+                                });
+                                break;
+                            }
+                        }
+                    }
+                }
+            })
+            .ok();
+        Self {
+            state,
+            stop,
+            thread,
+        }
+    }
+
+    pub fn state(&self) -> BoxState {
+        self.state.lock().unwrap_or_else(|p| p.into_inner()).clone()
+    }
+}
+
+impl Drop for HidButtonBox {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}

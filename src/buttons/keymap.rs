@@ -1,0 +1,184 @@
+//! Key maps in the original Kaspar software's format: one binding a line, `sequence,key[,key]` (for example
+//! `Happy,8` or `well done,ENTER`), so a researcher's existing keypad layout works. A sequence names a
+//! behaviour; here it resolves to a gesture of the body, a phrase of the configuration, a toy's sound, or
+//! else is said as it is written.
+
+use std::path::Path;
+
+use anyhow::Context;
+
+use crate::config::{Config, Utterance};
+use crate::robot::BodyConfig;
+use crate::session::Command;
+
+/// One binding: the sequence's name and its keys (as written in the file, upper-cased).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Binding {
+    pub sequence: String,
+    pub keys: Vec<String>,
+}
+
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct KeyMap {
+    pub bindings: Vec<Binding>,
+}
+
+impl KeyMap {
+    /// Parses a key-map file's text; blank lines and `#` comments are skipped, malformed lines reported.
+    pub fn parse(text: &str) -> (Self, Vec<String>) {
+        let mut bindings = Vec::new();
+        let mut warnings = Vec::new();
+        for (i, line) in text.lines().enumerate() {
+            let line = line.trim();
+            if line.is_empty() || line.starts_with('#') {
+                continue;
+            }
+            let mut parts = line.split(',').map(str::trim);
+            let sequence = parts.next().unwrap_or_default().to_string();
+            let keys: Vec<String> = parts
+                .filter(|k| !k.is_empty())
+                .map(|k| k.to_uppercase())
+                .collect();
+            if sequence.is_empty() || keys.is_empty() {
+                warnings.push(format!(
+                    "line {}: expected `sequence,key[,key]`, got {line:?}",
+                    i + 1
+                ));
+                continue;
+            }
+            bindings.push(Binding { sequence, keys });
+        }
+        (Self { bindings }, warnings)
+    }
+
+    pub fn load(path: &Path) -> anyhow::Result<(Self, Vec<String>)> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("reading key map {}", path.display()))?;
+        Ok(Self::parse(&text))
+    }
+
+    /// The sequence bound to a key (as the file names it: "8", "ENTER", "A").
+    pub fn sequence_for(&self, key: &str) -> Option<&str> {
+        let key = key.to_uppercase();
+        self.bindings
+            .iter()
+            .find(|b| b.keys.contains(&key))
+            .map(|b| b.sequence.as_str())
+    }
+}
+
+/// What a sequence does: a gesture of the body, a phrase of the configuration (by key or by its text), a
+/// toy's sound (`sound_cat` or `cat`), or else the sequence's name said aloud.
+pub fn behaviour(sequence: &str, config: &Config, body: Option<&BodyConfig>) -> Command {
+    let s = sequence.trim();
+    let lower = s.to_lowercase();
+    if let Some(b) = body
+        && let Some(g) = b.gestures.keys().find(|g| g.to_lowercase() == lower)
+    {
+        return Command::Gesture(g.clone());
+    }
+    let sp = &config.speech;
+    let phrases = [
+        ("greeting", &sp.greeting),
+        ("farewell", &sp.farewell),
+        ("solved", &sp.solved),
+        ("green_reaction", &sp.green_reaction),
+        ("red_reaction", &sp.red_reaction),
+        ("swap_request", &sp.swap_request),
+        ("give_up", &sp.give_up),
+    ];
+    for (key, text) in phrases {
+        if key == lower || text.to_lowercase() == lower {
+            return Command::Say(vec![Utterance::new(key, text.clone())]);
+        }
+    }
+    let toy = lower.strip_prefix("sound_").unwrap_or(&lower);
+    if config.toy_index(toy).is_some() {
+        return Command::Sound(format!("sound_{toy}"));
+    }
+    let key: String = lower
+        .chars()
+        .map(|c| if c.is_alphanumeric() { c } else { '_' })
+        .collect();
+    Command::Say(vec![Utterance::new(key, s.to_string())])
+}
+
+/// The egui key of a key-map key name ("8", "ENTER", "A", "NUM8", "SPACE", "F1"...).
+pub fn egui_key(name: &str) -> Option<eframe::egui::Key> {
+    use eframe::egui::Key;
+    let n = name.trim().to_uppercase();
+    let n = n
+        .strip_prefix("KP_")
+        .or_else(|| n.strip_prefix("NUM"))
+        .unwrap_or(&n);
+    match n {
+        "ENTER" | "RETURN" => Some(Key::Enter),
+        "SPACE" => Some(Key::Space),
+        "TAB" => Some(Key::Tab),
+        "BACKSPACE" => Some(Key::Backspace),
+        "ESC" | "ESCAPE" => None, // reserved for the stop
+        "PLUS" | "+" => Some(Key::Plus),
+        "MINUS" | "-" => Some(Key::Minus),
+        "ASTERISK" | "*" | "DIVIDE" | "/" => Some(Key::Slash),
+        "." | "PERIOD" | "DECIMAL" => Some(Key::Period),
+        "0" => Some(Key::Num0),
+        "1" => Some(Key::Num1),
+        "2" => Some(Key::Num2),
+        "3" => Some(Key::Num3),
+        "4" => Some(Key::Num4),
+        "5" => Some(Key::Num5),
+        "6" => Some(Key::Num6),
+        "7" => Some(Key::Num7),
+        "8" => Some(Key::Num8),
+        "9" => Some(Key::Num9),
+        other => Key::from_name(&(other[..1].to_string() + &other[1..].to_lowercase())),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_the_original_format() {
+        let (map, warnings) =
+            KeyMap::parse("Happy,8\nwell done,ENTER\n\n# comment\nwave,5,Num5\nbroken\n");
+        assert_eq!(map.bindings.len(), 3);
+        assert_eq!(map.sequence_for("8"), Some("Happy"));
+        assert_eq!(map.sequence_for("enter"), Some("well done"));
+        assert_eq!(map.sequence_for("NUM5"), Some("wave"));
+        assert_eq!(map.sequence_for("9"), None);
+        assert_eq!(warnings.len(), 1);
+        assert!(warnings[0].starts_with("line 6"));
+    }
+
+    #[test]
+    fn key_names() {
+        use eframe::egui::Key;
+        assert_eq!(egui_key("8"), Some(Key::Num8));
+        assert_eq!(egui_key("ENTER"), Some(Key::Enter));
+        assert_eq!(egui_key("a"), Some(Key::A));
+        assert_eq!(egui_key("F2"), Some(Key::F2));
+        assert_eq!(egui_key("ESC"), None);
+    }
+
+    #[test]
+    fn sequences_resolve_to_behaviours() {
+        let cfg = Config::default();
+        let body = BodyConfig::kaspar_1c().unwrap();
+        assert_eq!(
+            behaviour("Happy", &cfg, Some(&body)),
+            Command::Gesture("happy".into())
+        );
+        assert_eq!(
+            behaviour("cat", &cfg, Some(&body)),
+            Command::Sound("sound_cat".into())
+        );
+        assert!(
+            matches!(behaviour("farewell", &cfg, Some(&body)), Command::Say(s) if s[0].key == "farewell")
+        );
+        assert!(
+            matches!(behaviour("well done", &cfg, None), Command::Say(s) if s[0].text == "well done" && s[0].key == "well_done")
+        );
+    }
+}

@@ -1,0 +1,504 @@
+//! The children's button box: HID input reports turned into green and red presses (a learned mapping of
+//! report bits), a debounce that turns contact bounce into recorded-and-ignored presses, boxes that are
+//! keyboards, the original Kaspar software's key-map files, and the USB HID reader that reconnects by itself.
+//! The parsing and the debounce are plain functions of bytes and an injected time, so recorded reports test them.
+
+pub mod hid;
+pub mod keymap;
+
+use std::path::Path;
+use std::time::Duration;
+
+use anyhow::{Context, bail};
+use serde::{Deserialize, Serialize};
+
+use crate::game::{Feedback, FeedbackSource, Input};
+use crate::session::Command;
+
+/// One bit of an input report.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ReportBit {
+    /// Byte index in the report (the report id, when the box uses one, is byte 0).
+    pub byte: usize,
+    pub mask: u8,
+    /// The bit's value when the button is down.
+    pub pressed_when_set: bool,
+}
+
+impl ReportBit {
+    fn is_down(&self, report: &[u8]) -> bool {
+        let set = report[self.byte] & self.mask != 0;
+        set == self.pressed_when_set
+    }
+}
+
+/// How one box reports its buttons.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub enum BoxMapping {
+    /// A HID device with its own input reports.
+    Report {
+        /// The report id (first byte), if the box numbers its reports.
+        report_id: Option<u8>,
+        /// Reports shorter than this are malformed.
+        min_len: usize,
+        green: ReportBit,
+        red: ReportBit,
+    },
+    /// A box that appears as a keyboard: its buttons are keys (egui key names, e.g. "G", "Num1", "Enter").
+    Keyboard { green: String, red: String },
+}
+
+/// A learned box, saved under its USB ids.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct LearnedBox {
+    pub vendor_id: u16,
+    pub product_id: u16,
+    pub name: String,
+    pub mapping: BoxMapping,
+}
+
+/// Every learned box.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct BoxRegistry {
+    pub boxes: Vec<LearnedBox>,
+}
+
+impl BoxRegistry {
+    pub fn load(path: &Path) -> anyhow::Result<Self> {
+        if !path.exists() {
+            return Ok(Self::default());
+        }
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        ron::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+    }
+
+    pub fn save(&self, path: &Path) -> anyhow::Result<()> {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)?;
+        }
+        let text = ron::ser::to_string_pretty(self, ron::ser::PrettyConfig::default())
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
+    }
+
+    /// Adds or replaces the box with these ids.
+    pub fn insert(&mut self, learned: LearnedBox) {
+        self.boxes
+            .retain(|b| (b.vendor_id, b.product_id) != (learned.vendor_id, learned.product_id));
+        self.boxes.push(learned);
+    }
+
+    pub fn find(&self, vendor_id: u16, product_id: u16) -> Option<&LearnedBox> {
+        self.boxes
+            .iter()
+            .find(|b| (b.vendor_id, b.product_id) == (vendor_id, product_id))
+    }
+}
+
+/// Why a report was not used.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ReportError {
+    #[error("report of {len} bytes is too short (the box's reports have at least {min})")]
+    TooShort { len: usize, min: usize },
+    #[error("report id {got} is not the box's ({want})")]
+    UnknownReportId { got: u8, want: u8 },
+    #[error("this box is a keyboard: its presses are keys, not reports")]
+    KeyboardBox,
+}
+
+/// Which buttons a report holds down.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Buttons {
+    pub green: bool,
+    pub red: bool,
+}
+
+/// Reads the buttons out of one input report.
+pub fn parse_report(mapping: &BoxMapping, report: &[u8]) -> Result<Buttons, ReportError> {
+    let BoxMapping::Report {
+        report_id,
+        min_len,
+        green,
+        red,
+    } = mapping
+    else {
+        return Err(ReportError::KeyboardBox);
+    };
+    let need = (*min_len).max(green.byte + 1).max(red.byte + 1);
+    if report.len() < need {
+        return Err(ReportError::TooShort {
+            len: report.len(),
+            min: need,
+        });
+    }
+    if let Some(id) = report_id
+        && report[0] != *id
+    {
+        return Err(ReportError::UnknownReportId {
+            got: report[0],
+            want: *id,
+        });
+    }
+    Ok(Buttons {
+        green: green.is_down(report),
+        red: red.is_down(report),
+    })
+}
+
+/// Derives a mapping from a report with the green button down and one with the red button down (and, when
+/// recorded, one with nothing pressed, which also tells the bits' polarity).
+pub fn learn_mapping(
+    idle: Option<&[u8]>,
+    green_down: &[u8],
+    red_down: &[u8],
+) -> anyhow::Result<BoxMapping> {
+    let len = green_down.len().min(red_down.len());
+    if len == 0 {
+        bail!("no report was recorded");
+    }
+    let find = |pressed: &[u8], other: &[u8]| -> Option<ReportBit> {
+        for byte in 0..len {
+            // against the idle report any changed bit counts (either polarity); without it, the bits this
+            // press sets and the other does not (active high, the usual case)
+            let changed = match idle.and_then(|i| i.get(byte).copied()) {
+                Some(base) => pressed[byte] ^ base,
+                None => pressed[byte] & !other[byte],
+            };
+            if changed != 0 {
+                let mask = 1u8 << changed.trailing_zeros();
+                return Some(ReportBit {
+                    byte,
+                    mask,
+                    pressed_when_set: pressed[byte] & mask != 0,
+                });
+            }
+        }
+        None
+    };
+    let Some(green) = find(green_down, red_down) else {
+        bail!("pressing green changed no bit of the report: press it again, firmly");
+    };
+    let Some(red) = find(red_down, green_down) else {
+        bail!("pressing red changed no bit of the report: press it again, firmly");
+    };
+    if (green.byte, green.mask) == (red.byte, red.mask) {
+        bail!("green and red changed the same bit: the box does not tell them apart");
+    }
+    // a leading byte that is the same in every report and not a button is the report id
+    let report_id =
+        (green.byte > 0 && red.byte > 0 && green_down[0] == red_down[0] && green_down[0] != 0)
+            .then_some(green_down[0]);
+    Ok(BoxMapping::Report {
+        report_id,
+        min_len: len,
+        green,
+        red,
+    })
+}
+
+/// What the debouncer makes of a report.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Press {
+    /// A press to pass on as feedback.
+    Accepted(Feedback),
+    /// A press inside the debounce window of the last one: recorded, not applied.
+    Bounce(Feedback),
+}
+
+/// Turns the buttons' state over time into presses: a press is a button going down; one that comes within the
+/// debounce window of the previous press of that button is contact bounce (or a nervous double press).
+#[derive(Debug, Clone)]
+pub struct Debouncer {
+    window: Duration,
+    last_state: Buttons,
+    last_press: [Option<Duration>; 2],
+}
+
+impl Debouncer {
+    pub fn new(window: Duration) -> Self {
+        Self {
+            window,
+            last_state: Buttons::default(),
+            last_press: [None, None],
+        }
+    }
+
+    /// The presses in a new state of the buttons at time `now`. Both buttons at once give two presses, green
+    /// first; the game takes the first and ignores the other.
+    pub fn update(&mut self, now: Duration, state: Buttons) -> Vec<Press> {
+        let mut out = Vec::new();
+        for (i, (down, was, value)) in [
+            (state.green, self.last_state.green, Feedback::Green),
+            (state.red, self.last_state.red, Feedback::Red),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            if down && !was {
+                let bounce =
+                    self.last_press[i].is_some_and(|t| now.saturating_sub(t) < self.window);
+                out.push(if bounce {
+                    Press::Bounce(value)
+                } else {
+                    Press::Accepted(value)
+                });
+                self.last_press[i] = Some(now);
+            }
+        }
+        self.last_state = state;
+        out
+    }
+}
+
+/// The session command for a press from the box.
+pub fn press_command(press: &Press) -> Command {
+    match press {
+        Press::Accepted(value) => Command::Game(Input::Feedback {
+            value: *value,
+            source: FeedbackSource::ButtonBox,
+        }),
+        Press::Bounce(value) => Command::PressIgnored {
+            value: *value,
+            source: FeedbackSource::ButtonBox,
+            reason: "within the debounce window of the previous press".into(),
+        },
+    }
+}
+
+/// Reports in, session commands out: parsing, debounce, and one warning for malformed reports (a box that
+/// sends garbage keeps sending it; the timeline needs to hear it once, not a thousand times).
+#[derive(Debug, Clone)]
+pub struct ReportProcessor {
+    mapping: BoxMapping,
+    debouncer: Debouncer,
+    warned: bool,
+}
+
+impl ReportProcessor {
+    pub fn new(mapping: BoxMapping, debounce: Duration) -> Self {
+        Self {
+            mapping,
+            debouncer: Debouncer::new(debounce),
+            warned: false,
+        }
+    }
+
+    /// One input report at time `now` (from any monotonic clock).
+    pub fn on_report(&mut self, now: Duration, report: &[u8]) -> Vec<Command> {
+        match parse_report(&self.mapping, report) {
+            Ok(buttons) => self
+                .debouncer
+                .update(now, buttons)
+                .iter()
+                .map(press_command)
+                .collect(),
+            Err(e) => {
+                tracing::warn!("button box: {e}");
+                if std::mem::replace(&mut self.warned, true) {
+                    Vec::new()
+                } else {
+                    vec![Command::PartWarning {
+                        part: "button box".into(),
+                        message: format!("report ignored: {e}"),
+                    }]
+                }
+            }
+        }
+    }
+}
+
+/// A udev rule that lets the logged-in user read a HID box without root (vendor and product in hex).
+pub fn udev_rule(vendor_id: u16, product_id: u16) -> String {
+    format!(
+        "SUBSYSTEM==\"hidraw\", ATTRS{{idVendor}}==\"{vendor_id:04x}\", ATTRS{{idProduct}}==\"{product_id:04x}\", \
+         MODE=\"0660\", TAG+=\"uaccess\"\n"
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A box with report id 1, green on byte 1 bit 0, red on byte 1 bit 1 (active high).
+    fn mapping() -> BoxMapping {
+        learn_mapping(Some(&[1, 0, 0]), &[1, 0b01, 0], &[1, 0b10, 0]).unwrap()
+    }
+
+    #[test]
+    fn learning_from_recorded_reports() {
+        let m = mapping();
+        assert_eq!(
+            m,
+            BoxMapping::Report {
+                report_id: Some(1),
+                min_len: 3,
+                green: ReportBit {
+                    byte: 1,
+                    mask: 1,
+                    pressed_when_set: true
+                },
+                red: ReportBit {
+                    byte: 1,
+                    mask: 2,
+                    pressed_when_set: true
+                },
+            }
+        );
+        // active-low box without a report id: the idle report has the bits set
+        let low = learn_mapping(Some(&[0xFF, 0x00]), &[0xFE, 0x00], &[0xFD, 0x00]).unwrap();
+        let BoxMapping::Report {
+            green,
+            red,
+            report_id,
+            ..
+        } = low
+        else {
+            panic!()
+        };
+        assert!(!green.pressed_when_set && !red.pressed_when_set);
+        assert_eq!((green.mask, red.mask, report_id), (1, 2, None));
+        // two reports alone, active high
+        assert!(learn_mapping(None, &[0, 4], &[0, 8]).is_ok());
+        assert!(learn_mapping(None, &[0, 4], &[0, 4]).is_err());
+    }
+
+    #[test]
+    fn learned_boxes_are_saved_and_reloaded() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("boxes.ron");
+        let mut reg = BoxRegistry::load(&path).unwrap();
+        assert!(reg.boxes.is_empty());
+        reg.insert(LearnedBox {
+            vendor_id: 0x16c0,
+            product_id: 0x05df,
+            name: "two big buttons".into(),
+            mapping: mapping(),
+        });
+        reg.insert(LearnedBox {
+            vendor_id: 0x1234,
+            product_id: 0x0001,
+            name: "keypad".into(),
+            mapping: BoxMapping::Keyboard {
+                green: "Num1".into(),
+                red: "Num3".into(),
+            },
+        });
+        reg.save(&path).unwrap();
+        let back = BoxRegistry::load(&path).unwrap();
+        assert_eq!(back, reg);
+        assert_eq!(back.find(0x16c0, 0x05df).unwrap().mapping, mapping());
+        // learning the same box again replaces it
+        let mut again = back.clone();
+        again.insert(LearnedBox {
+            name: "renamed".into(),
+            ..back.boxes[0].clone()
+        });
+        assert_eq!(again.boxes.len(), 2);
+    }
+
+    #[test]
+    fn reports_presses_releases_and_both() {
+        let m = mapping();
+        assert_eq!(
+            parse_report(&m, &[1, 0, 0]),
+            Ok(Buttons {
+                green: false,
+                red: false
+            })
+        );
+        assert_eq!(
+            parse_report(&m, &[1, 1, 0]),
+            Ok(Buttons {
+                green: true,
+                red: false
+            })
+        );
+        assert_eq!(
+            parse_report(&m, &[1, 2, 0]),
+            Ok(Buttons {
+                green: false,
+                red: true
+            })
+        );
+        assert_eq!(
+            parse_report(&m, &[1, 3, 0]),
+            Ok(Buttons {
+                green: true,
+                red: true
+            })
+        );
+        // other bits do not matter
+        assert_eq!(parse_report(&m, &[1, 0xF0, 0x55]), Ok(Buttons::default()));
+    }
+
+    #[test]
+    fn malformed_reports_are_refused_without_panic() {
+        let m = mapping();
+        assert_eq!(
+            parse_report(&m, &[]),
+            Err(ReportError::TooShort { len: 0, min: 3 })
+        );
+        assert_eq!(
+            parse_report(&m, &[1, 1]),
+            Err(ReportError::TooShort { len: 2, min: 3 })
+        );
+        assert_eq!(
+            parse_report(&m, &[2, 1, 0]),
+            Err(ReportError::UnknownReportId { got: 2, want: 1 })
+        );
+        let kb = BoxMapping::Keyboard {
+            green: "G".into(),
+            red: "R".into(),
+        };
+        assert_eq!(parse_report(&kb, &[1, 1, 0]), Err(ReportError::KeyboardBox));
+        // any bytes at all
+        for len in 0..8 {
+            for seed in 0..64u8 {
+                let r: Vec<u8> = (0..len)
+                    .map(|i| seed.wrapping_mul(31).wrapping_add(i as u8))
+                    .collect();
+                let _ = parse_report(&m, &r);
+            }
+        }
+    }
+
+    #[test]
+    fn bounce_within_the_window_is_not_a_new_press() {
+        let ms = Duration::from_millis;
+        let mut d = Debouncer::new(ms(30));
+        let g = Buttons {
+            green: true,
+            red: false,
+        };
+        let up = Buttons::default();
+        assert_eq!(d.update(ms(0), g), vec![Press::Accepted(Feedback::Green)]);
+        assert!(d.update(ms(2), up).is_empty());
+        assert_eq!(d.update(ms(4), g), vec![Press::Bounce(Feedback::Green)]);
+        assert!(d.update(ms(6), up).is_empty());
+        // held down: no new press
+        assert_eq!(d.update(ms(100), g), vec![Press::Accepted(Feedback::Green)]);
+        assert!(d.update(ms(150), g).is_empty());
+        // both at once
+        let both = Buttons {
+            green: true,
+            red: true,
+        };
+        assert!(d.update(ms(200), up).is_empty());
+        assert_eq!(
+            d.update(ms(300), both),
+            vec![
+                Press::Accepted(Feedback::Green),
+                Press::Accepted(Feedback::Red)
+            ]
+        );
+    }
+
+    #[test]
+    fn the_udev_rule_names_the_box() {
+        let r = udev_rule(0x16c0, 0x05df);
+        assert!(r.contains("ATTRS{idVendor}==\"16c0\""));
+        assert!(r.contains("ATTRS{idProduct}==\"05df\""));
+        assert!(r.contains("uaccess"));
+    }
+}
