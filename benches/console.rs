@@ -23,6 +23,7 @@ fn console_frames(c: &mut Criterion) {
         speed: 20.0,
         placement: None,
         supervision: Default::default(),
+        button_box: None,
     });
     let mut h = Harness::builder()
         .with_size(egui::vec2(1400.0, 900.0))

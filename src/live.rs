@@ -38,6 +38,17 @@ pub struct LiveOptions {
     /// The true toys at the locations, when the researcher entered them.
     pub placement: Option<Vec<usize>>,
     pub supervision: Supervision,
+    /// The children's button box: USB ids, the learned mapping and the debounce.
+    pub button_box: Option<ButtonBoxOptions>,
+}
+
+/// Which HID box to read, and how.
+#[derive(Debug, Clone)]
+pub struct ButtonBoxOptions {
+    pub vendor_id: u16,
+    pub product_id: u16,
+    pub mapping: crate::buttons::BoxMapping,
+    pub debounce: Duration,
 }
 
 /// How many presses a snapshot carries.
@@ -179,11 +190,27 @@ impl LiveHandle {
         let (tx, rx) = mpsc::channel();
         let shared = snapshot.clone();
         let timeline = path.clone();
+        // the box's presses come into the same channel as the window's commands
+        let hid = match &opts.button_box {
+            Some(b) if matches!(b.mapping, crate::buttons::BoxMapping::Report { .. }) => {
+                let tx = tx.clone();
+                Some(crate::buttons::hid::HidButtonBox::spawn(
+                    b.vendor_id,
+                    b.product_id,
+                    b.mapping.clone(),
+                    b.debounce,
+                    Box::new(move |c| {
+                        let _ = tx.send(c);
+                    }),
+                ))
+            }
+            _ => None,
+        };
         let thread = std::thread::Builder::new()
             .name("session".into())
             .spawn(move || {
                 run_thread(
-                    opts, recorder, mirror, handle, voice, rx, shared, repaint, path,
+                    opts, recorder, mirror, handle, voice, rx, shared, repaint, path, hid,
                 )
             })
             .context("starting the session thread")?;
@@ -266,6 +293,7 @@ fn run_thread(
     shared: Arc<Mutex<Arc<Snapshot>>>,
     repaint: Box<dyn Fn() + Send>,
     path: PathBuf,
+    hid: Option<crate::buttons::hid::HidButtonBox>,
 ) {
     let BodyHandle { body, sim } = handle;
     let mut session = Session::new(
@@ -339,10 +367,25 @@ fn run_thread(
         if session.next_guess().is_none_or(|n| !n.awaiting_go) {
             countdown = None;
         }
-        publish(
-            &shared,
-            &view.snapshot(&session, &mirror, countdown, now, &error),
-        );
+        let box_state = match (&hid, &opts.button_box) {
+            (Some(h), _) => match h.state() {
+                crate::buttons::hid::BoxState::Connected => (true, "connected".to_string()),
+                crate::buttons::hid::BoxState::Lost(why) => {
+                    (false, format!("not connected, retrying: {why}"))
+                }
+            },
+            (None, Some(b)) => (true, format!("a box that types keys: {:?}", b.mapping)),
+            (None, None) => (
+                false,
+                "no button box: use the Green/Red buttons or the G/R keys".to_string(),
+            ),
+        };
+        let mut snap = view.snapshot(&session, &mirror, countdown, now, &error);
+        if let Some(p) = snap.parts.iter_mut().find(|p| p.name == "button box") {
+            p.ok = box_state.0;
+            p.detail = box_state.1;
+        }
+        publish(&shared, &snap);
         repaint();
         // wait for a command, the next timed input, or a countdown tick for the window
         let mut wait = timed
@@ -382,6 +425,7 @@ fn run_thread(
             }),
         );
     }
+    drop(hid);
     drop(session);
     drop(sim);
 }
@@ -533,7 +577,7 @@ impl ViewState {
                 PartState {
                     name: "button box".into(),
                     ok: false,
-                    detail: "no button box: use the Green/Red buttons or the G/R keys".into(),
+                    detail: String::new(),
                 },
             ],
             can_undo: session.can_undo(),

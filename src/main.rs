@@ -123,6 +123,18 @@ enum Cmd {
         /// Print the console's frame times when the window closes.
         #[arg(long)]
         frame_report: bool,
+        /// A key map in the original Kaspar format (`sequence,key[,key]` lines) for Wizard-of-Oz keys.
+        #[arg(long, value_name = "FILE")]
+        keymap: Option<PathBuf>,
+        /// The children's button box by USB ids, learned before (see --boxes), e.g. 16c0:05df.
+        #[arg(long = "box", value_name = "VID:PID")]
+        button_box: Option<String>,
+        /// Where learned boxes are kept.
+        #[arg(long, value_name = "FILE", default_value = "boxes.ron")]
+        boxes: PathBuf,
+        /// Debounce of the box's buttons, milliseconds.
+        #[arg(long, value_name = "MS", default_value_t = 30)]
+        debounce_ms: u64,
     },
     /// Monte Carlo of many group sessions of the study's game with simulated children.
     Simulate {
@@ -218,6 +230,18 @@ enum ExportFormat {
     TrialsCsv,
 }
 
+/// "16c0:05df" to (0x16c0, 0x05df).
+fn parse_usb_ids(text: &str) -> anyhow::Result<(u16, u16)> {
+    let (v, p) = text
+        .split_once(':')
+        .ok_or_else(|| anyhow::anyhow!("--box takes VID:PID in hex, e.g. 16c0:05df"))?;
+    let hex = |s: &str| u16::from_str_radix(s.trim().trim_start_matches("0x"), 16);
+    Ok((
+        hex(v).map_err(|e| anyhow::anyhow!("vendor id {v}: {e}"))?,
+        hex(p).map_err(|e| anyhow::anyhow!("product id {p}: {e}"))?,
+    ))
+}
+
 fn clock_seed() -> u64 {
     SystemTime::now()
         .duration_since(UNIX_EPOCH)
@@ -253,6 +277,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         seed: None,
         speed: 1.0,
         frame_report: false,
+        keymap: None,
+        button_box: None,
+        boxes: PathBuf::from("boxes.ron"),
+        debounce_ms: 30,
     });
     match command {
         Cmd::Gui {
@@ -260,10 +288,43 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             seed,
             speed,
             frame_report,
+            keymap,
+            button_box,
+            boxes,
+            debounce_ms,
         } => {
             if !(speed > 0.0 && speed.is_finite()) {
                 bail!("--speed must be a positive number");
             }
+            let keymap = match keymap {
+                Some(path) => {
+                    let (map, warnings) = kaspar_teach::buttons::keymap::KeyMap::load(&path)?;
+                    for w in warnings {
+                        eprintln!("warning: {}: {w}", path.display());
+                    }
+                    Some(map)
+                }
+                None => None,
+            };
+            let button_box = match button_box {
+                Some(ids) => {
+                    let (vid, pid) = parse_usb_ids(&ids)?;
+                    let registry = kaspar_teach::buttons::BoxRegistry::load(&boxes)?;
+                    let learned = registry.find(vid, pid).ok_or_else(|| {
+                        anyhow::anyhow!(
+                            "box {ids} is not in {}: learn it first in the window's Button box section",
+                            boxes.display()
+                        )
+                    })?;
+                    Some(kaspar_teach::live::ButtonBoxOptions {
+                        vendor_id: vid,
+                        product_id: pid,
+                        mapping: learned.mapping.clone(),
+                        debounce: Duration::from_millis(debounce_ms),
+                    })
+                }
+                None => None,
+            };
             kaspar_teach::ui::run(
                 kaspar_teach::live::LiveOptions {
                     config,
@@ -275,8 +336,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     speed,
                     placement: None,
                     supervision: Default::default(),
+                    button_box,
                 },
                 frame_report,
+                keymap,
+                boxes,
             )
         }
         Cmd::Simulate {

@@ -27,6 +27,7 @@ fn options(dir: &std::path::Path, robot: RobotOptions) -> LiveOptions {
         speed: 40.0,
         placement: None,
         supervision: Default::default(),
+        button_box: None,
     }
 }
 
@@ -414,4 +415,56 @@ fn a_press_that_contradicts_the_true_toys_is_flagged() {
         h.query_by_label_contains("probable incorrect feedback")
             .is_some()
     );
+}
+
+#[test]
+fn key_maps_and_keyboard_boxes_work_in_the_window() {
+    use kaspar_teach::buttons::BoxMapping;
+    use kaspar_teach::buttons::keymap::KeyMap;
+    use kaspar_teach::live::ButtonBoxOptions;
+
+    let dir = tempfile::tempdir().unwrap();
+    let mut opts = options(dir.path(), RobotOptions::default());
+    // a box that types 1 for green and 3 for red
+    opts.button_box = Some(ButtonBoxOptions {
+        vendor_id: 0x1234,
+        product_id: 0x0001,
+        mapping: BoxMapping::Keyboard {
+            green: "1".into(),
+            red: "3".into(),
+        },
+        debounce: Duration::from_millis(30),
+    });
+    let mut app = ConsoleApp::new(opts);
+    app.keymap = Some(KeyMap::parse("Happy,8\nwell done,ENTER\n").0);
+    let mut h = harness(app);
+    start(&mut h);
+    h.key_press(egui::Key::Num8);
+    h.step();
+    h.key_press(egui::Key::Num3);
+    h.step();
+    let s = wait(&mut h, "the box's press", |s| s.total_trials == 1);
+    assert_eq!(
+        s.presses.last().unwrap().source,
+        kaspar_teach::game::FeedbackSource::ButtonBox
+    );
+    assert!(s.parts.iter().any(|p| p.name == "button box" && p.ok));
+    let path = h.state().live().unwrap().timeline().to_path_buf();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    loop {
+        let rec = read_timeline(&path).unwrap();
+        if rec
+            .events
+            .iter()
+            .any(|e| matches!(&e.kind, EventKind::Act(Act::Gesture { name }) if name == "happy"))
+        {
+            break;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "the key map's gesture was not played"
+        );
+        h.step();
+        std::thread::sleep(Duration::from_millis(10));
+    }
 }

@@ -132,3 +132,66 @@ impl Drop for HidButtonBox {
         }
     }
 }
+
+/// What a tap has seen: how many reports, the newest, and an error that ended the reading.
+pub type Tapped = (u64, Vec<u8>, Option<String>);
+
+/// Reads a device's raw reports for the learning step in the window: the newest report and how many came.
+pub struct ReportTap {
+    latest: Arc<Mutex<Tapped>>,
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl ReportTap {
+    pub fn open(vendor_id: u16, product_id: u16) -> Self {
+        let latest = Arc::new(Mutex::new((0u64, Vec::new(), None)));
+        let stop = Arc::new(AtomicBool::new(false));
+        let (l, s) = (latest.clone(), stop.clone());
+        let thread = std::thread::Builder::new()
+            .name("box learning".into())
+            .spawn(move || {
+                let set_err = |e: String| l.lock().unwrap_or_else(|p| p.into_inner()).2 = Some(e);
+                let device =
+                    match hidapi::HidApi::new().and_then(|api| api.open(vendor_id, product_id)) {
+                        Ok(d) => d,
+                        Err(e) => return set_err(e.to_string()),
+                    };
+                let mut buf = [0u8; 64];
+                while !s.load(Ordering::Relaxed) {
+                    match device.read_timeout(&mut buf, 100) {
+                        Ok(0) => {}
+                        Ok(n) => {
+                            let mut g = l.lock().unwrap_or_else(|p| p.into_inner());
+                            g.0 += 1;
+                            g.1 = buf[..n].to_vec();
+                        }
+                        Err(e) => return set_err(e.to_string()),
+                    }
+                }
+            })
+            .ok();
+        Self {
+            latest,
+            stop,
+            thread,
+        }
+    }
+
+    /// (reports seen, the newest report, an error that ended the reading).
+    pub fn latest(&self) -> Tapped {
+        self.latest
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .clone()
+    }
+}
+
+impl Drop for ReportTap {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}

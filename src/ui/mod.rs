@@ -9,6 +9,8 @@ use std::time::{Duration, Instant};
 
 use eframe::egui;
 
+use crate::buttons::keymap::{KeyMap, behaviour, egui_key};
+use crate::buttons::{BoxMapping, BoxRegistry, LearnedBox, learn_mapping};
 use crate::config::{Preset, Utterance};
 use crate::game::{Feedback, FeedbackSource, Input};
 use crate::live::{LiveHandle, LiveOptions, Snapshot};
@@ -94,6 +96,32 @@ pub struct ConsoleApp {
     pub report_frames: bool,
     last_report: Option<Instant>,
     styled: bool,
+    /// Wizard-of-Oz keys from a key-map file.
+    pub keymap: Option<KeyMap>,
+    /// Where learned boxes are saved.
+    pub boxes_path: std::path::PathBuf,
+    devices: Vec<crate::buttons::hid::HidDeviceEntry>,
+    device_error: Option<String>,
+    learning: Option<Learning>,
+    box_message: Option<String>,
+}
+
+/// The learning step of a new button box.
+struct Learning {
+    vendor_id: u16,
+    product_id: u16,
+    name: String,
+    /// None for a box that appears as a keyboard.
+    tap: Option<crate::buttons::hid::ReportTap>,
+    step: LearnStep,
+}
+
+enum LearnStep {
+    Release,
+    Green { idle: Vec<u8>, seen: u64 },
+    Red { idle: Vec<u8>, green: Vec<u8> },
+    GreenKey,
+    RedKey { green: String },
 }
 
 impl ConsoleApp {
@@ -129,6 +157,12 @@ impl ConsoleApp {
             report_frames: false,
             last_report: None,
             styled: false,
+            keymap: None,
+            boxes_path: std::path::PathBuf::from("boxes.ron"),
+            devices: Vec::new(),
+            device_error: None,
+            learning: None,
+            box_message: None,
         }
     }
 
@@ -289,6 +323,31 @@ impl ConsoleApp {
         if pressed(egui::Key::B) {
             self.send(Command::Bookmark("bookmark".into()));
         }
+        if let Some(BoxMapping::Keyboard { green, red }) =
+            self.defaults.button_box.as_ref().map(|b| b.mapping.clone())
+        {
+            if egui_key(&green).is_some_and(pressed) {
+                self.feedback(Feedback::Green, FeedbackSource::ButtonBox);
+            }
+            if egui_key(&red).is_some_and(pressed) {
+                self.feedback(Feedback::Red, FeedbackSource::ButtonBox);
+            }
+        }
+        if let Some(map) = &self.keymap {
+            let mut fired = Vec::new();
+            for b in &map.bindings {
+                if b.keys.iter().filter_map(|k| egui_key(k)).any(pressed) {
+                    fired.push(behaviour(
+                        &b.sequence,
+                        &self.defaults.config,
+                        self.body.as_ref(),
+                    ));
+                }
+            }
+            for c in fired {
+                self.send(c);
+            }
+        }
     }
 
     fn status_bar(&mut self, ui: &mut egui::Ui, snap: Option<&Snapshot>) {
@@ -445,6 +504,8 @@ impl ConsoleApp {
             }
         });
         ui.add_space(8.0);
+        self.box_section(ui);
+        ui.add_space(8.0);
         if ui
             .add(
                 egui::Button::new(egui::RichText::new("Start session").size(18.0))
@@ -458,6 +519,193 @@ impl ConsoleApp {
         if let Some(e) = &self.start_error {
             ui.colored_label(egui::Color32::RED, e);
         }
+    }
+
+    /// Choosing and learning the children's button box.
+    fn box_section(&mut self, ui: &mut egui::Ui) {
+        ui.collapsing("Button box", |ui| {
+            match &self.defaults.button_box {
+                Some(b) => ui.label(format!("using {:04x}:{:04x}", b.vendor_id, b.product_id)),
+                None => ui.label("none: the window's buttons and keys give the feedback"),
+            };
+            if let Some(m) = &self.box_message {
+                ui.label(m);
+            }
+            if self.learning.is_some() {
+                self.learning_ui(ui);
+                return;
+            }
+            if ui.button("Find boxes").clicked() {
+                match crate::buttons::hid::list_devices() {
+                    Ok(d) => {
+                        self.devices = d;
+                        self.device_error = None;
+                    }
+                    Err(e) => self.device_error = Some(e),
+                }
+            }
+            if let Some(e) = &self.device_error {
+                ui.colored_label(egui::Color32::RED, e);
+            }
+            let registry = BoxRegistry::load(&self.boxes_path).unwrap_or_default();
+            let mut chosen = None;
+            for d in &self.devices {
+                ui.horizontal(|ui| {
+                    ui.label(format!(
+                        "{:04x}:{:04x} {}",
+                        d.vendor_id, d.product_id, d.name
+                    ));
+                    if let Some(known) = registry.find(d.vendor_id, d.product_id) {
+                        if ui.button("Use").clicked() {
+                            chosen = Some((d.clone(), Some(known.mapping.clone()), false));
+                        }
+                    }
+                    if ui.button("Learn").clicked() {
+                        chosen = Some((d.clone(), None, false));
+                    }
+                    if ui.button("Learn as keyboard").clicked() {
+                        chosen = Some((d.clone(), None, true));
+                    }
+                });
+            }
+            if let Some((d, known, keyboard)) = chosen {
+                match known {
+                    Some(mapping) => {
+                        self.defaults.button_box = Some(crate::live::ButtonBoxOptions {
+                            vendor_id: d.vendor_id,
+                            product_id: d.product_id,
+                            mapping,
+                            debounce: Duration::from_millis(30),
+                        })
+                    }
+                    None => {
+                        self.learning = Some(Learning {
+                            vendor_id: d.vendor_id,
+                            product_id: d.product_id,
+                            name: d.name.clone(),
+                            tap: (!keyboard).then(|| {
+                                crate::buttons::hid::ReportTap::open(d.vendor_id, d.product_id)
+                            }),
+                            step: if keyboard {
+                                LearnStep::GreenKey
+                            } else {
+                                LearnStep::Release
+                            },
+                        })
+                    }
+                }
+            }
+        });
+    }
+
+    fn learning_ui(&mut self, ui: &mut egui::Ui) {
+        let Some(l) = self.learning.as_mut() else {
+            return;
+        };
+        let (seen, latest, error) = l.tap.as_ref().map(|t| t.latest()).unwrap_or_default();
+        if let Some(e) = error {
+            ui.colored_label(egui::Color32::RED, format!("the box cannot be read: {e}"));
+        }
+        let key_pressed = ui.input(|i| {
+            i.events.iter().find_map(|e| match e {
+                egui::Event::Key {
+                    key, pressed: true, ..
+                } => Some(key.name().to_string()),
+                _ => None,
+            })
+        });
+        let mut done: Option<BoxMapping> = None;
+        let next = match &l.step {
+            LearnStep::Release => {
+                ui.label(egui::RichText::new("Release both buttons, then press Next.").size(16.0));
+                ui.button("Next").clicked().then(|| LearnStep::Green {
+                    idle: latest.clone(),
+                    seen,
+                })
+            }
+            LearnStep::Green { idle, seen: before } => {
+                ui.label(
+                    egui::RichText::new("Press the green button")
+                        .size(18.0)
+                        .strong(),
+                );
+                (seen > *before && !latest.is_empty() && latest != *idle).then(|| LearnStep::Red {
+                    idle: idle.clone(),
+                    green: latest.clone(),
+                })
+            }
+            LearnStep::Red { idle, green } => {
+                ui.label(
+                    egui::RichText::new("Press the red button")
+                        .size(18.0)
+                        .strong(),
+                );
+                if !latest.is_empty() && latest != *idle && latest != *green {
+                    let idle_ref = (!idle.is_empty()).then_some(idle.as_slice());
+                    match learn_mapping(idle_ref, green, &latest) {
+                        Ok(m) => done = Some(m),
+                        Err(e) => {
+                            ui.colored_label(egui::Color32::RED, e.to_string());
+                        }
+                    }
+                }
+                None
+            }
+            LearnStep::GreenKey => {
+                ui.label(
+                    egui::RichText::new("Press the green button (the box types a key)")
+                        .size(16.0)
+                        .strong(),
+                );
+                key_pressed.clone().map(|k| LearnStep::RedKey { green: k })
+            }
+            LearnStep::RedKey { green } => {
+                ui.label(
+                    egui::RichText::new("Press the red button")
+                        .size(16.0)
+                        .strong(),
+                );
+                if let Some(k) = key_pressed.filter(|k| k != green) {
+                    done = Some(BoxMapping::Keyboard {
+                        green: green.clone(),
+                        red: k,
+                    });
+                }
+                None
+            }
+        };
+        if let Some(n) = next {
+            l.step = n;
+        }
+        if ui.button("Cancel").clicked() {
+            self.learning = None;
+            return;
+        }
+        if let Some(mapping) = done {
+            let (vid, pid, name) = (l.vendor_id, l.product_id, l.name.clone());
+            self.learning = None;
+            let mut registry = BoxRegistry::load(&self.boxes_path).unwrap_or_default();
+            registry.insert(LearnedBox {
+                vendor_id: vid,
+                product_id: pid,
+                name,
+                mapping: mapping.clone(),
+            });
+            self.box_message = Some(match registry.save(&self.boxes_path) {
+                Ok(()) => format!(
+                    "learned {vid:04x}:{pid:04x}, saved to {}",
+                    self.boxes_path.display()
+                ),
+                Err(e) => format!("learned, but not saved: {e}"),
+            });
+            self.defaults.button_box = Some(crate::live::ButtonBoxOptions {
+                vendor_id: vid,
+                product_id: pid,
+                mapping,
+                debounce: Duration::from_millis(30),
+            });
+        }
+        ui.ctx().request_repaint_after(Duration::from_millis(50));
     }
 
     fn controls(&mut self, ui: &mut egui::Ui, s: &Snapshot) {
@@ -633,7 +881,12 @@ impl eframe::App for ConsoleApp {
 }
 
 /// Opens the console window.
-pub fn run(defaults: LiveOptions, report_frames: bool) -> anyhow::Result<()> {
+pub fn run(
+    defaults: LiveOptions,
+    report_frames: bool,
+    keymap: Option<KeyMap>,
+    boxes: std::path::PathBuf,
+) -> anyhow::Result<()> {
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
             .with_title("kaspar-teach")
@@ -646,6 +899,8 @@ pub fn run(defaults: LiveOptions, report_frames: bool) -> anyhow::Result<()> {
         Box::new(move |_cc| {
             let mut app = ConsoleApp::new(defaults);
             app.report_frames = report_frames;
+            app.keymap = keymap;
+            app.boxes_path = boxes;
             Ok(Box::new(app))
         }),
     )
