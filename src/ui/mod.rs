@@ -538,6 +538,10 @@ impl ConsoleApp {
             if ui.button("Find boxes").clicked() {
                 match crate::buttons::hid::list_devices() {
                     Ok(d) => {
+                        self.box_message = d.is_empty().then(|| {
+                            "No HID device found: is the box plugged in, and readable (see the udev rule in the README)?"
+                                .to_string()
+                        });
                         self.devices = d;
                         self.device_error = None;
                     }
