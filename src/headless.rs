@@ -138,6 +138,38 @@ pub fn fresh_path(dir: &Path, id: &str) -> PathBuf {
     path
 }
 
+/// Creates a session's timeline: at `out`, or a new file under `dir` named after the start and the seed.
+pub fn create_timeline(
+    out: Option<&Path>,
+    dir: &Path,
+    seed: u64,
+    meta: SessionMeta,
+    config: &Config,
+) -> anyhow::Result<(PathBuf, TimelineWriter)> {
+    let start = SystemTime::now();
+    let id = session_id(start, seed);
+    let path = match out {
+        Some(p) => p.to_path_buf(),
+        None => fresh_path(dir, &id),
+    };
+    let header = Header {
+        format: FORMAT_NAME.into(),
+        version: FORMAT_VERSION,
+        session_id: path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or(id),
+        started_wall: humantime::format_rfc3339_micros(start).to_string(),
+        seed,
+        software: format!("kaspar-teach {}", env!("CARGO_PKG_VERSION")),
+        meta,
+        config: config.clone(),
+    };
+    let writer = TimelineWriter::create(&path, &header)
+        .with_context(|| format!("creating the timeline {}", path.display()))?;
+    Ok((path, writer))
+}
+
 /// Prints the spoken sentences and the presses as they are recorded.
 struct Narrator<R> {
     inner: R,
@@ -193,12 +225,6 @@ impl<R: Recorder> Recorder for Narrator<R> {
 
 /// Runs one session and returns the timeline's path.
 pub fn run(opts: HeadlessOptions) -> anyhow::Result<PathBuf> {
-    let start = SystemTime::now();
-    let id = session_id(start, opts.seed);
-    let path = match &opts.out {
-        Some(p) => p.clone(),
-        None => fresh_path(Path::new("sessions"), &id),
-    };
     let mut meta = opts.meta.clone();
     if meta.mode.is_empty() {
         meta.mode = if opts.script.is_some() {
@@ -208,21 +234,13 @@ pub fn run(opts: HeadlessOptions) -> anyhow::Result<PathBuf> {
         }
         .into();
     }
-    let header = Header {
-        format: FORMAT_NAME.into(),
-        version: FORMAT_VERSION,
-        session_id: path
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or(id),
-        started_wall: humantime::format_rfc3339_micros(start).to_string(),
-        seed: opts.seed,
-        software: format!("kaspar-teach {}", env!("CARGO_PKG_VERSION")),
+    let (path, writer) = create_timeline(
+        opts.out.as_deref(),
+        Path::new("sessions"),
+        opts.seed,
         meta,
-        config: opts.config.clone(),
-    };
-    let writer = TimelineWriter::create(&path, &header)
-        .with_context(|| format!("creating the timeline {}", path.display()))?;
+        &opts.config,
+    )?;
     let recorder: Box<dyn Recorder + Send> = if opts.narrate {
         Box::new(Narrator { inner: writer })
     } else {

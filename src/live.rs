@@ -8,19 +8,17 @@ use std::path::{Path, PathBuf};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
-use std::time::{Duration, SystemTime};
+use std::time::Duration;
 
 use anyhow::Context;
 
 use crate::config::Config;
 use crate::game::{Feedback, FeedbackSource};
-use crate::headless::{BodyHandle, RobotOptions, build_body, fresh_path, session_id};
+use crate::headless::{BodyHandle, RobotOptions, build_body, create_timeline};
 use crate::session::driver::{Clock, RETRY_EVERY, RealClock};
 use crate::session::parts::{SilentVoice, Voice};
 use crate::session::{Command, Notice, Session, Supervision};
-use crate::timeline::{
-    Event, EventKind, FORMAT_NAME, FORMAT_VERSION, Header, Recorder, SessionMeta, TimelineWriter,
-};
+use crate::timeline::{Event, EventKind, Recorder, SessionMeta, TimelineWriter};
 
 /// What a live session needs to start.
 #[derive(Debug, Clone)]
@@ -156,29 +154,15 @@ impl LiveHandle {
     /// Starts a session on its own thread; `repaint` is called after each change.
     pub fn start(opts: LiveOptions, repaint: Box<dyn Fn() + Send>) -> anyhow::Result<Self> {
         opts.config.validate()?;
-        let start = SystemTime::now();
-        let id = session_id(start, opts.seed);
-        let path = match &opts.out {
-            Some(p) => p.clone(),
-            None => fresh_path(&opts.sessions_dir, &id),
-        };
         let mut meta = opts.meta.clone();
         meta.mode = "live".into();
-        let header = Header {
-            format: FORMAT_NAME.into(),
-            version: FORMAT_VERSION,
-            session_id: path
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or(id),
-            started_wall: humantime::format_rfc3339_micros(start).to_string(),
-            seed: opts.seed,
-            software: format!("kaspar-teach {}", env!("CARGO_PKG_VERSION")),
+        let (path, writer) = create_timeline(
+            opts.out.as_deref(),
+            &opts.sessions_dir,
+            opts.seed,
             meta,
-            config: opts.config.clone(),
-        };
-        let writer = TimelineWriter::create(&path, &header)
-            .with_context(|| format!("creating the timeline {}", path.display()))?;
+            &opts.config,
+        )?;
         let mirror = Arc::new(Mutex::new(Vec::new()));
         let recorder = Tee {
             inner: writer,

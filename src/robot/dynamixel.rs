@@ -321,12 +321,7 @@ impl ServoBus for DynamixelBus {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn hex(s: &str) -> Vec<u8> {
-        s.split_whitespace()
-            .map(|b| u8::from_str_radix(b, 16).unwrap())
-            .collect()
-    }
+    use crate::robot::hex;
 
     // Examples of the ROBOTIS e-Manual, Protocol 1.0
     #[test]

@@ -209,12 +209,7 @@ impl ServoBus for HerkulexBus {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn hex(s: &str) -> Vec<u8> {
-        s.split_whitespace()
-            .map(|b| u8::from_str_radix(b, 16).unwrap())
-            .collect()
-    }
+    use crate::robot::hex;
 
     // Examples of the HerkuleX manual
     #[test]

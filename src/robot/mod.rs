@@ -16,6 +16,14 @@ use bus::{BusError, RawGoal, ServoBus};
 
 use crate::session::parts::{Body, PartError};
 
+/// Bytes from "FF FF 01": the makers' manuals print their example packets this way.
+#[cfg(test)]
+pub(crate) fn hex(s: &str) -> Vec<u8> {
+    s.split_whitespace()
+        .map(|b| u8::from_str_radix(b, 16).unwrap_or(0))
+        .collect()
+}
+
 /// Opens bus `i` of a body (real ports, or the simulator's pseudo-terminals).
 pub type Opener = Box<
     dyn FnMut(&BodyConfig, usize, &body::BusConfig) -> Result<Box<dyn ServoBus>, BusError> + Send,

@@ -366,15 +366,7 @@ impl Session {
                 value,
                 source,
                 reason,
-            } => self.record(
-                now,
-                EventKind::Feedback {
-                    value,
-                    source,
-                    accepted: false,
-                    reason,
-                },
-            )?,
+            } => self.record_ignored(now, value, source, reason)?,
             Command::PartWarning { part, message } => {
                 self.record(now, EventKind::Warning { part, message })?
             }
@@ -654,6 +646,25 @@ impl Session {
         Ok(())
     }
 
+    /// A press that is recorded but never applied, with the reason.
+    fn record_ignored(
+        &mut self,
+        now: Duration,
+        value: Feedback,
+        source: crate::game::FeedbackSource,
+        reason: String,
+    ) -> Result<(), RecordError> {
+        self.record(
+            now,
+            EventKind::Feedback {
+                value,
+                source,
+                accepted: false,
+                reason,
+            },
+        )
+    }
+
     fn warn(&mut self, now: Duration, e: &PartError) -> Result<(), RecordError> {
         tracing::warn!("{e}");
         self.record(
@@ -753,15 +764,7 @@ impl Session {
                 value,
                 source,
                 reason,
-            } => self.record(
-                now,
-                EventKind::Feedback {
-                    value,
-                    source,
-                    accepted: false,
-                    reason,
-                },
-            )?,
+            } => self.record_ignored(now, value, source, reason)?,
             Effect::ProblemStarted {
                 round,
                 problem,
