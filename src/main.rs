@@ -490,9 +490,33 @@ fn run_stats(files: &[PathBuf], json: bool) -> anyhow::Result<()> {
         summary.add_recording(r);
     }
     let report = summary.report();
+    // the same by condition (TD, ASD...), and the two-group comparison when there are two
+    let mut by_condition: std::collections::BTreeMap<String, Summary> = Default::default();
+    for r in &recordings {
+        by_condition
+            .entry(r.header.meta.condition.clone())
+            .or_insert_with(Summary::with_samples)
+            .add_recording(r);
+    }
+    let comparison = match by_condition.values().collect::<Vec<_>>().as_slice() {
+        [a, b] => kaspar_teach::timeline::stats::compare_groups(a, b),
+        _ => None,
+    };
     if json {
         let mut value = serde_json::to_value(&report)?;
         if let Some(obj) = value.as_object_mut() {
+            let groups: serde_json::Map<String, serde_json::Value> = by_condition
+                .iter()
+                .filter_map(|(c, s)| Some((c.clone(), serde_json::to_value(s.report()).ok()?)))
+                .collect();
+            obj.insert("by_condition".into(), groups.into());
+            if let Some(c) = &comparison {
+                let names: Vec<&String> = by_condition.keys().collect();
+                obj.insert(
+                    "comparison".into(),
+                    serde_json::json!({ "groups": names, "wilcoxon_mann_whitney": c }),
+                );
+            }
             obj.insert("sessions".into(), recordings.len().into());
             if let Some(lat) = kaspar_teach::timeline::stats::reaction_latency(&recordings) {
                 obj.insert("reaction_latency_us".into(), serde_json::to_value(lat)?);

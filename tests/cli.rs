@@ -293,3 +293,38 @@ fn without_latency(line: &str) -> String {
         None => line.to_string(),
     }
 }
+
+#[test]
+fn stats_compare_two_conditions() {
+    let dir = tempfile::tempdir().unwrap();
+    for (seed, condition) in [(1, "TD"), (2, "TD"), (3, "ASD"), (4, "ASD"), (5, "TD")] {
+        run(
+            &[
+                "headless",
+                "--fast",
+                "--robot",
+                "none",
+                "--seed",
+                &seed.to_string(),
+                "--condition",
+                condition,
+                "--out",
+                &format!("s{seed}.ron"),
+            ],
+            dir.path(),
+        );
+    }
+    let files: Vec<String> = (1..=5).map(|s| format!("s{s}.ron")).collect();
+    let mut args = vec!["stats", "--json"];
+    args.extend(files.iter().map(|s| s.as_str()));
+    let v = json(&run(&args, dir.path()));
+    assert_eq!(v["by_condition"]["TD"]["problems"], 9);
+    assert_eq!(v["by_condition"]["ASD"]["problems"], 6);
+    let c = &v["comparison"];
+    assert_eq!(c["groups"], serde_json::json!(["ASD", "TD"]));
+    for key in ["trials_per_problem", "final_entropy", "final_q_entropy"] {
+        let z = c["wilcoxon_mann_whitney"][key]["z"].as_f64().unwrap();
+        let p = c["wilcoxon_mann_whitney"][key]["p"].as_f64().unwrap();
+        assert!(z.is_finite() && (0.0..=1.0).contains(&p), "{key}: {c}");
+    }
+}

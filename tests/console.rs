@@ -48,6 +48,8 @@ fn wait(
         h.step();
         let s = h.state().live().expect("a session runs").snapshot();
         if pred(&s) {
+            // draw once more, so the window shows what the snapshot says
+            h.step();
             return s;
         }
         assert!(
@@ -328,6 +330,8 @@ fn supervised_guesses_wait_for_go_or_their_countdown() {
     let dir = tempfile::tempdir().unwrap();
     let mut app = ConsoleApp::new(options(dir.path(), RobotOptions::default()));
     app.form.supervision = kaspar_teach::ui::SupervisionChoice::WaitForGo;
+    // 20 s at 40 times live pace: half a second to veto, even in an unoptimised build
+    app.form.countdown_s = 20.0;
     let mut h = harness(app);
     h.get_by_label("Start session").click();
     h.step();
@@ -373,16 +377,27 @@ fn supervised_guesses_wait_for_go_or_their_countdown() {
     h.get_by_label("Veto").click();
     h.step();
     wait(&mut h, "the veto", |s| s.countdown_s.is_none());
-    // the form's countdown is 3 s at 40 times live pace: well past it, the guess still waits
-    for _ in 0..40 {
+    // well past the countdown, the vetoed guess still waits
+    let vetoed = Instant::now();
+    while vetoed.elapsed() < Duration::from_millis(900) {
         h.step();
         std::thread::sleep(Duration::from_millis(10));
     }
     let s = h.state().live().unwrap().snapshot();
     assert!(s.next.as_ref().unwrap().awaiting_go, "vetoed guesses wait");
+    h.get_by_label("Go").click();
+    h.step();
+    let s = wait(&mut h, "the vetoed guess to go on Go", awaiting);
+    let total = s.total_trials;
+    // without a veto the next guess goes by itself when its countdown ends
+    h.get_by_label("Red").click();
+    h.step();
+    wait(&mut h, "the next countdown", |s| s.countdown_s.is_some());
+    wait(&mut h, "the guess to go by itself", |s| {
+        awaiting(s) && s.total_trials == total + 1
+    });
     h.get_by_label("off").click();
     h.step();
-    wait(&mut h, "the guess to go when supervision is off", awaiting);
 }
 
 #[test]
