@@ -39,7 +39,6 @@ pub trait ServoBus: Send {
     /// All goals at once (a sync write where the protocol has one).
     fn write_goals(&mut self, goals: &[RawGoal]) -> Result<(), BusError>;
     fn set_torque(&mut self, ids: &[u8], on: bool) -> Result<(), BusError>;
-    fn set_timeout(&mut self, timeout: Duration);
 }
 
 /// The read timeout of every bus: a servo answers within a millisecond or two.

@@ -4,8 +4,6 @@
 //! ROBOTIS e-Manual: 1.0 `FF FF ID LEN INST P.. CHK`; 2.0 `FF FF FD 00 ID LEN_L LEN_H INST P.. CRC_L CRC_H`
 //! with CRC-16 (poly 0x8005) and `FF FF FD` stuffed to `FF FF FD FD` inside the packet.
 
-use std::time::Duration;
-
 use rustypot::DynamixelProtocolHandler;
 use serialport::SerialPort;
 
@@ -311,10 +309,6 @@ impl ServoBus for DynamixelBus {
                 .map_err(comm)?;
         }
         Ok(())
-    }
-
-    fn set_timeout(&mut self, timeout: Duration) {
-        let _ = self.port.set_timeout(timeout);
     }
 }
 

@@ -200,10 +200,6 @@ impl ServoBus for HerkulexBus {
         }
         Ok(())
     }
-
-    fn set_timeout(&mut self, timeout: Duration) {
-        let _ = self.port.set_timeout(timeout);
-    }
 }
 
 #[cfg(test)]

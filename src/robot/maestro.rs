@@ -4,7 +4,6 @@
 //! Get Errors `A1` (answer: two bytes), as in Pololu's Maestro user's guide.
 
 use std::io::{Read, Write};
-use std::time::Duration;
 
 use serialport::SerialPort;
 
@@ -146,10 +145,6 @@ impl ServoBus for MaestroBus {
         }
         let bytes: Vec<u8> = ids.iter().flat_map(|&id| set_target(id, 0)).collect();
         self.send(&bytes)
-    }
-
-    fn set_timeout(&mut self, timeout: Duration) {
-        let _ = self.port.set_timeout(timeout);
     }
 }
 
