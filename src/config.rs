@@ -119,6 +119,19 @@ impl Default for SpeechConfig {
 }
 
 impl SpeechConfig {
+    /// The phrases a researcher can trigger by hand (Wizard-of-Oz buttons and key maps): key and text.
+    pub fn hand_phrases(&self) -> [(&'static str, &String); 7] {
+        [
+            ("greeting", &self.greeting),
+            ("solved", &self.solved),
+            ("green_reaction", &self.green_reaction),
+            ("red_reaction", &self.red_reaction),
+            ("swap_request", &self.swap_request),
+            ("give_up", &self.give_up),
+            ("farewell", &self.farewell),
+        ]
+    }
+
     /// The index of the level spoken at this entropy.
     pub fn level_index(&self, entropy_bits: f64) -> usize {
         self.levels

@@ -77,17 +77,7 @@ pub fn behaviour(sequence: &str, config: &Config, body: Option<&BodyConfig>) -> 
     {
         return Command::Gesture(g.clone());
     }
-    let sp = &config.speech;
-    let phrases = [
-        ("greeting", &sp.greeting),
-        ("farewell", &sp.farewell),
-        ("solved", &sp.solved),
-        ("green_reaction", &sp.green_reaction),
-        ("red_reaction", &sp.red_reaction),
-        ("swap_request", &sp.swap_request),
-        ("give_up", &sp.give_up),
-    ];
-    for (key, text) in phrases {
+    for (key, text) in config.speech.hand_phrases() {
         if key == lower || text.to_lowercase() == lower {
             return Command::Say(vec![Utterance::new(key, text.clone())]);
         }

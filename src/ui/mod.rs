@@ -101,6 +101,7 @@ pub struct ConsoleApp {
     /// Where learned boxes are saved.
     pub boxes_path: std::path::PathBuf,
     devices: Vec<crate::buttons::hid::HidDeviceEntry>,
+    registry: BoxRegistry,
     device_error: Option<String>,
     learning: Option<Learning>,
     box_message: Option<String>,
@@ -160,6 +161,7 @@ impl ConsoleApp {
             keymap: None,
             boxes_path: std::path::PathBuf::from("boxes.ron"),
             devices: Vec::new(),
+            registry: BoxRegistry::default(),
             device_error: None,
             learning: None,
             box_message: None,
@@ -538,6 +540,8 @@ impl ConsoleApp {
             if ui.button("Find boxes").clicked() {
                 match crate::buttons::hid::list_devices() {
                     Ok(d) => {
+                        // read from disk here, once, not in every frame the list is shown
+                        self.registry = BoxRegistry::load(&self.boxes_path).unwrap_or_default();
                         self.box_message = d.is_empty().then(|| {
                             "No HID device found: is the box plugged in, and readable (see the udev rule in the README)?"
                                 .to_string()
@@ -551,7 +555,7 @@ impl ConsoleApp {
             if let Some(e) = &self.device_error {
                 ui.colored_label(egui::Color32::RED, e);
             }
-            let registry = BoxRegistry::load(&self.boxes_path).unwrap_or_default();
+            let registry = &self.registry;
             let mut chosen = None;
             for d in &self.devices {
                 ui.horizontal(|ui| {
@@ -702,6 +706,7 @@ impl ConsoleApp {
                 ),
                 Err(e) => format!("learned, but not saved: {e}"),
             });
+            self.registry = registry;
             self.defaults.button_box = Some(crate::live::ButtonBoxOptions {
                 vendor_id: vid,
                 product_id: pid,
@@ -823,25 +828,21 @@ impl ConsoleApp {
         }
         ui.separator();
         ui.heading("Wizard of Oz");
-        let speech = self.defaults.config.speech.clone();
+        let mut said = None;
         ui.horizontal_wrapped(|ui| {
-            for (key, text) in [
-                ("greeting", &speech.greeting),
-                ("solved", &speech.solved),
-                ("green_reaction", &speech.green_reaction),
-                ("red_reaction", &speech.red_reaction),
-                ("swap_request", &speech.swap_request),
-                ("farewell", &speech.farewell),
-            ] {
+            for (key, text) in self.defaults.config.speech.hand_phrases() {
                 if ui
                     .button(format!("say: {key}"))
                     .on_hover_text(text.as_str())
                     .clicked()
                 {
-                    self.send(Command::Say(vec![Utterance::new(key, text.clone())]));
+                    said = Some(Command::Say(vec![Utterance::new(key, text.clone())]));
                 }
             }
         });
+        if let Some(c) = said {
+            self.send(c);
+        }
         ui.horizontal_wrapped(|ui| {
             for toy in &s.toys {
                 if ui.button(format!("sound: {toy}")).clicked() {
