@@ -30,6 +30,7 @@ fn one_hour_session(dir: &Path) -> PathBuf {
                 ..Default::default()
             },
             audio: Default::default(),
+            inject_panic_after_trials: None,
         })
         .unwrap();
         let review = Review::open(&out).unwrap();

@@ -2,6 +2,7 @@
 //! or a script, paced like a live session or as fast as possible.
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::{Duration, SystemTime};
 
 use anyhow::Context;
@@ -9,14 +10,15 @@ use anyhow::Context;
 use crate::config::Config;
 use crate::robot::body::{BodyConfig, Protocol};
 use crate::robot::sim::SimKaspar;
-use crate::robot::{Robot, RobotBody, serial_opener};
+use crate::robot::{Robot, RobotBody, StopHandle, StopLatch, serial_opener};
 use crate::session::Session;
 use crate::session::driver::{
     self, Agent, Clock, RealClock, Script, ScriptAgent, SimulatedChildren, VirtualClock,
 };
 use crate::session::parts::{Body, TimedBody};
 use crate::timeline::{
-    EventKind, FORMAT_NAME, FORMAT_VERSION, Header, Recorder, SessionMeta, TimelineWriter,
+    EventKind, FORMAT_NAME, FORMAT_VERSION, GuardedRecorder, Header, Recorder, SessionMeta,
+    TimelineWriter,
 };
 
 /// Which body `headless` (and the window) drive.
@@ -46,18 +48,22 @@ pub struct RobotOptions {
     pub baud: Option<u32>,
 }
 
-/// A body for a session, and the simulator behind it when there is one (kept alive as long as the body).
+/// A body for a session, the simulator behind it when there is one (kept alive as long as the body), and the
+/// stop path that reaches its servos without the session.
 pub struct BodyHandle {
     pub body: Box<dyn Body>,
     pub sim: Option<SimKaspar>,
+    pub stop: StopHandle,
 }
 
 /// Builds the body a run drives.
 pub fn build_body(config: &Config, opts: &RobotOptions) -> anyhow::Result<BodyHandle> {
+    let latch = Arc::new(StopLatch::new());
     if opts.choice == RobotChoice::None {
         return Ok(BodyHandle {
             body: Box::new(TimedBody::new(config)),
             sim: None,
+            stop: StopHandle::latch_only(latch),
         });
     }
     let mut body = match &opts.body {
@@ -90,13 +96,14 @@ pub fn build_body(config: &Config, opts: &RobotOptions) -> anyhow::Result<BodyHa
             body.validate()?;
         }
     }
-    let robot = Robot::connect(body, serial_opener());
+    let robot = Robot::connect_gated(body, serial_opener(), latch);
     for s in robot.status() {
         if let Some(why) = &s.lost {
             tracing::warn!("robot bus {} ({}) is not connected: {why}", s.name, s.port);
         }
     }
     Ok(BodyHandle {
+        stop: robot.stop_handle(),
         body: Box::new(RobotBody::new(robot)),
         sim,
     })
@@ -119,6 +126,29 @@ pub struct HeadlessOptions {
     pub narrate: bool,
     pub robot: RobotOptions,
     pub audio: crate::audio::AudioOptions,
+    /// Fault injection for the tests of the crash path: the run panics once this many trials are recorded.
+    #[doc(hidden)]
+    pub inject_panic_after_trials: Option<u32>,
+}
+
+/// Panics after the n-th trial is recorded (the crash-path tests' fault).
+struct PanicAfterTrials {
+    inner: Box<dyn Recorder + Send>,
+    left: u32,
+}
+
+impl Recorder for PanicAfterTrials {
+    fn record(&mut self, t: Duration, kind: EventKind) -> std::io::Result<()> {
+        let trial = matches!(kind, EventKind::Trial(_));
+        self.inner.record(t, kind)?;
+        if trial {
+            self.left = self.left.saturating_sub(1);
+            if self.left == 0 {
+                panic!("injected fault: a panic after a recorded trial");
+            }
+        }
+        Ok(())
+    }
 }
 
 /// A session id from the wall-clock start and the seed, e.g. `20261214T093012Z-s3`.
@@ -242,17 +272,37 @@ pub fn run(opts: HeadlessOptions) -> anyhow::Result<PathBuf> {
         meta,
         &opts.config,
     )?;
-    let recorder: Box<dyn Recorder + Send> = if opts.narrate {
-        Box::new(Narrator { inner: writer })
+    let guarded = GuardedRecorder::for_file(writer);
+    let mut recorder: Box<dyn Recorder + Send> = if opts.narrate {
+        Box::new(Narrator {
+            inner: guarded.clone(),
+        })
     } else {
-        Box::new(writer)
+        Box::new(guarded.clone())
     };
+    if let Some(n) = opts.inject_panic_after_trials {
+        recorder = Box::new(PanicAfterTrials {
+            inner: recorder,
+            left: n,
+        });
+    }
     let mut agent: Box<dyn Agent> = match &opts.script {
         Some(script) => Box::new(ScriptAgent::new(&opts.config, script)?),
         None => Box::new(SimulatedChildren::new(&opts.config, opts.seed, 0)),
     };
     let trial_limit = opts.script.as_ref().map(|s| s.trials.len() as u32);
-    let handle = build_body(&opts.config, &opts.robot)?;
+    let handle = match build_body(&opts.config, &opts.robot) {
+        Ok(h) => h,
+        Err(e) => {
+            let _ = guarded.end(
+                crate::timeline::ended::NORMAL,
+                &format!("the session could not start: {e:#}"),
+            );
+            return Err(e);
+        }
+    };
+    // Ctrl-C, SIGTERM and a panic stop the robot and end the recording (when the binary installed them)
+    let _registration = crate::exit::register(handle.stop.clone(), guarded.clone());
     let (voice, tape) = opts.audio.build(&opts.config);
     let mut session = Session::new(
         opts.config.clone(),
@@ -262,6 +312,7 @@ pub fn run(opts: HeadlessOptions) -> anyhow::Result<PathBuf> {
         handle.body,
         voice,
     )
+    .with_latch(handle.stop.latch().clone())
     .with_pace(if opts.fast { 1.0 } else { opts.speed });
     let mut clock: Box<dyn Clock> = if opts.fast {
         Box::new(VirtualClock::default())
@@ -269,6 +320,11 @@ pub fn run(opts: HeadlessOptions) -> anyhow::Result<PathBuf> {
         Box::new(RealClock::new(opts.speed))
     };
     driver::run(&mut session, clock.as_mut(), agent.as_mut())
+        .with_context(|| format!("recording to {}", path.display()))?;
+    // the normal end: the robot in its stop behaviour before the process goes (the game's end did it
+    // already; a run whose agent fell silent ends here)
+    session
+        .exit(clock.now(), crate::timeline::ended::NORMAL, "the run ended")
         .with_context(|| format!("recording to {}", path.display()))?;
     if let (Some(tape), Some(wav)) = (tape, &opts.audio.wav) {
         let tape = tape.lock().unwrap_or_else(|e| e.into_inner());

@@ -7,6 +7,7 @@
 pub mod audio;
 pub mod buttons;
 pub mod config;
+pub mod exit;
 pub mod game;
 pub mod headless;
 pub mod learner;

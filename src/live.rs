@@ -15,10 +15,11 @@ use anyhow::Context;
 use crate::config::Config;
 use crate::game::{Feedback, FeedbackSource};
 use crate::headless::{BodyHandle, RobotOptions, build_body, create_timeline};
-use crate::session::driver::{Clock, RETRY_EVERY, RealClock};
+use crate::robot::{StopCause, StopHandle, StopState};
+use crate::session::driver::{Clock, HEALTH_EVERY, RETRY_EVERY, RealClock};
 use crate::session::parts::Voice;
 use crate::session::{Command, Notice, Session, Supervision};
-use crate::timeline::{Event, EventKind, Recorder, SessionMeta, TimelineWriter};
+use crate::timeline::{Event, EventKind, GuardedRecorder, Recorder, SessionMeta, ended};
 
 /// What a live session needs to start.
 #[derive(Debug, Clone)]
@@ -112,6 +113,9 @@ pub struct Snapshot {
     /// Seconds left of a supervised countdown.
     pub countdown_s: Option<f64>,
     pub error: Option<String>,
+    /// The robot is stopped (latched), with the cause; `stop_released` once a person released it.
+    pub stopped: Option<String>,
+    pub stop_released: bool,
 }
 
 impl Snapshot {
@@ -146,7 +150,7 @@ pub struct NextView {
 
 /// Keeps the events for the snapshot as well as writing them.
 struct Tee {
-    inner: TimelineWriter,
+    inner: GuardedRecorder,
     mirror: Arc<Mutex<Vec<Event>>>,
 }
 
@@ -163,17 +167,26 @@ impl Recorder for Tee {
     }
 }
 
+/// Why a session's recording ends when its handle goes: the reason and what lies behind it.
+type CloseReason = Arc<Mutex<(String, String)>>;
+
 /// The window's handle on a running session.
 pub struct LiveHandle {
     tx: Sender<Command>,
     snapshot: Arc<Mutex<Arc<Snapshot>>>,
     thread: Option<JoinHandle<()>>,
     pub timeline: PathBuf,
+    /// The stop path: its own handle on every bus, used before the session is told.
+    stop: StopHandle,
+    /// Set when the session thread panicked: the message.
+    died: Arc<Mutex<Option<String>>>,
+    close: CloseReason,
+    _registration: crate::exit::Registration,
 }
 
 impl LiveHandle {
     /// Starts a session on its own thread; `repaint` is called after each change.
-    pub fn start(opts: LiveOptions, repaint: Box<dyn Fn() + Send>) -> anyhow::Result<Self> {
+    pub fn start(opts: LiveOptions, repaint: Box<dyn Fn() + Send + Sync>) -> anyhow::Result<Self> {
         opts.config.validate()?;
         let mut meta = opts.meta.clone();
         meta.mode = "live".into();
@@ -185,11 +198,29 @@ impl LiveHandle {
             &opts.config,
         )?;
         let mirror = Arc::new(Mutex::new(Vec::new()));
+        let guarded = GuardedRecorder::for_file(writer);
         let recorder = Tee {
-            inner: writer,
+            inner: guarded.clone(),
             mirror: mirror.clone(),
         };
-        let handle = build_body(&opts.config, &opts.robot)?;
+        let handle = match build_body(&opts.config, &opts.robot) {
+            Ok(h) => h,
+            Err(e) => {
+                // a failed start leaves a recording that says so
+                let _ = guarded.end(
+                    ended::NORMAL,
+                    &format!("the session could not start: {e:#}"),
+                );
+                return Err(e);
+            }
+        };
+        let stop = handle.stop.clone();
+        let registration = crate::exit::register(stop.clone(), guarded.clone());
+        let died = Arc::new(Mutex::new(None));
+        let close: CloseReason = Arc::new(Mutex::new((
+            ended::WINDOW_CLOSED.to_string(),
+            "the console closed the session".to_string(),
+        )));
         let snapshot = Arc::new(Mutex::new(Arc::new(Snapshot::default())));
         let (tx, rx) = mpsc::channel();
         let shared = snapshot.clone();
@@ -210,14 +241,42 @@ impl LiveHandle {
             }
             _ => None,
         };
+        let (died_in, close_in, stop_in) = (died.clone(), close.clone(), stop.clone());
         let thread = std::thread::Builder::new()
             .name("session".into())
             .spawn(move || {
-                // the clips are decoded and the sound card opened here, never in a frame of the window
-                let (voice, tape) = opts.audio.build(&opts.config);
-                run_thread(
-                    opts, recorder, mirror, handle, voice, tape, rx, shared, repaint, path, hid,
-                )
+                let repaint: Arc<dyn Fn() + Send + Sync> = Arc::from(repaint);
+                let repaint_in = repaint.clone();
+                let ran = std::panic::catch_unwind(std::panic::AssertUnwindSafe(move || {
+                    // the clips are decoded and the sound card opened here, never in a frame of the window
+                    let (voice, tape) = opts.audio.build(&opts.config);
+                    run_thread(
+                        opts,
+                        recorder,
+                        mirror,
+                        handle,
+                        voice,
+                        tape,
+                        rx,
+                        shared,
+                        Box::new(move || repaint_in()),
+                        path,
+                        hid,
+                        close_in,
+                    )
+                }));
+                if let Err(payload) = ran {
+                    // the session is gone: the robot is stopped and the recording ends, what it holds stays
+                    let message = crate::exit::panic_message(payload.as_ref());
+                    let _ = stop_in.stop(StopCause::Fault(format!(
+                        "the session thread crashed: {message}"
+                    )));
+                    if let Err(e) = guarded.end(ended::CRASHED, &message) {
+                        tracing::error!("ending the recording after the crash failed: {e}");
+                    }
+                    *died_in.lock().unwrap_or_else(|p| p.into_inner()) = Some(message);
+                    repaint();
+                }
             })
             .context("starting the session thread")?;
         Ok(Self {
@@ -225,7 +284,43 @@ impl LiveHandle {
             snapshot,
             thread: Some(thread),
             timeline,
+            stop,
+            died,
+            close,
+            _registration: registration,
         })
+    }
+
+    /// STOP: engages the latch and sends the stop behaviour to every bus from the caller's thread, then
+    /// tells the session. Works when the session thread is busy, blocked or dead.
+    pub fn stop(&self, by: &str) {
+        if let Err(e) = self.stop.stop(StopCause::Operator(by.to_string())) {
+            tracing::warn!("stop: {e}");
+        }
+        let _ = self.tx.send(Command::Stop);
+    }
+
+    /// Where the stop stands, from the latch itself (not the last snapshot).
+    pub fn stop_state(&self) -> StopState {
+        self.stop.latch().state()
+    }
+
+    /// Why the session thread ended while the session was still open, if it did: its panic, or that it
+    /// ended without a word.
+    pub fn died(&self) -> Option<String> {
+        if let Some(m) = self.died.lock().unwrap_or_else(|p| p.into_inner()).clone() {
+            return Some(m);
+        }
+        self.thread
+            .as_ref()
+            .filter(|t| t.is_finished())
+            .map(|_| "the session thread ended unexpectedly".to_string())
+    }
+
+    /// Ends the session with this reason (one of [`crate::timeline::ended`]) and detail.
+    pub fn close(self, reason: &str, detail: &str) {
+        *self.close.lock().unwrap_or_else(|p| p.into_inner()) =
+            (reason.to_string(), detail.to_string());
     }
 
     /// Sends a command; returns false when the session thread is gone.
@@ -301,8 +396,9 @@ fn run_thread(
     repaint: Box<dyn Fn() + Send>,
     path: PathBuf,
     hid: Option<crate::buttons::hid::HidButtonBox>,
+    close: CloseReason,
 ) {
-    let BodyHandle { body, sim } = handle;
+    let BodyHandle { body, sim, stop } = handle;
     let mut session = Session::new(
         opts.config.clone(),
         opts.seed,
@@ -311,6 +407,7 @@ fn run_thread(
         body,
         voice,
     )
+    .with_latch(stop.latch().clone())
     .with_pace(opts.speed);
     let clock = RealClock::new(opts.speed);
     let mut timed = Timed {
@@ -330,12 +427,24 @@ fn run_thread(
                notices: &mut Vec<Notice>,
                error: &mut Option<String>,
                changed: &mut bool| {
-        *changed |= !cmd.is_quiet();
+        let quiet = cmd.is_quiet();
+        let stops = session.latch().engagements();
         match session.command(clock.now(), cmd) {
-            Ok(n) => notices.extend(n),
-            Err(e) => *error = Some(e.to_string()),
+            Ok(n) => {
+                *changed |= !quiet || !n.is_empty() || session.latch().engagements() != stops;
+                notices.extend(n)
+            }
+            Err(e) => {
+                *changed = true;
+                *error = Some(e.to_string())
+            }
         }
     };
+    // the idle health check: a dead bus shows within about a second, not at the next motion
+    timed.push(
+        clock.now() + HEALTH_EVERY.mul_f64(opts.speed.max(1e-6)),
+        Command::CheckParts,
+    );
     run(
         &mut session,
         Command::SetSupervision(opts.supervision),
@@ -428,6 +537,12 @@ fn run_thread(
                     if cmd == Command::RetryParts {
                         retry_pending = false;
                     }
+                    if cmd == Command::CheckParts {
+                        timed.push(
+                            clock.now() + HEALTH_EVERY.mul_f64(opts.speed.max(1e-6)),
+                            Command::CheckParts,
+                        );
+                    }
                     run(&mut session, cmd, &mut notices, &mut error, &mut changed);
                 }
                 changed |= countdown.is_some();
@@ -435,13 +550,9 @@ fn run_thread(
             Err(RecvTimeoutError::Disconnected) => break,
         }
     }
-    if !session.is_finished() {
-        let _ = session.command(
-            clock.now(),
-            Command::Game(crate::game::Input::End {
-                reason: "the console closed the session".into(),
-            }),
-        );
+    let (reason, detail) = close.lock().unwrap_or_else(|p| p.into_inner()).clone();
+    if let Err(e) = session.exit(clock.now(), &reason, &detail) {
+        tracing::error!("recording the end of the session failed: {e}");
     }
     if let (Some(tape), Some(wav)) = (tape, &opts.audio.wav) {
         let tape = tape.lock().unwrap_or_else(|e| e.into_inner());
@@ -606,6 +717,16 @@ impl ViewState {
             placement: session.placement().map(|p| p.to_vec()),
             countdown_s: countdown.map(|(at, _)| at.saturating_sub(now).as_secs_f64()),
             error: error.clone(),
+            stopped: match session.stop_state() {
+                StopState::Running => None,
+                _ => Some(
+                    session
+                        .latch()
+                        .cause()
+                        .map_or_else(|| "stopped".to_string(), |c| c.describe()),
+                ),
+            },
+            stop_released: session.stop_state() == StopState::Released,
             ..self.base.clone()
         }
     }

@@ -217,6 +217,10 @@ enum Cmd {
         robot: RobotArgs,
         #[command(flatten)]
         audio: AudioArgs,
+        /// Fault injection for the crash-path tests (debug builds only): panic after this many trials.
+        #[cfg(debug_assertions)]
+        #[arg(long, hide = true, value_name = "N")]
+        inject_panic_after_trials: Option<u32>,
     },
     /// A simulated Kaspar on a pseudo-terminal, linked at PATH, until killed.
     SimRobot {
@@ -312,6 +316,8 @@ fn main() -> std::process::ExitCode {
         )
         .with_writer(std::io::stderr)
         .init();
+    // Ctrl-C, SIGTERM and a panic stop the robot and end the recording before the process goes
+    kaspar_teach::exit::install();
     match run(Cli::parse()) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
@@ -440,7 +446,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             learner,
             robot,
             audio,
+            #[cfg(debug_assertions)]
+            inject_panic_after_trials,
         } => {
+            #[cfg(not(debug_assertions))]
+            let inject_panic_after_trials = None;
             learner.apply(&mut config)?;
             if robot.robot != RobotChoice::Sim
                 && robot.robot != RobotChoice::None
@@ -478,6 +488,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 narrate: narrate || (!fast && std::io::stderr().is_terminal()),
                 robot: robot.options(),
                 audio: audio.options(kaspar_teach::audio::AudioChoice::None)?,
+                inject_panic_after_trials,
             })?;
             println!("{}", path.display());
             Ok(())

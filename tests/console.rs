@@ -270,23 +270,22 @@ fn stop_reaches_the_simulated_kaspar_from_any_state() {
     h.get_by_label("STOP ROBOT").click();
     h.step();
     assert_eq!(torque_offs(), 17);
-    let s = wait(&mut h, "the pause", |s| s.paused);
-    assert!(!s.finished);
-    // paused, and again with the Esc key
+    let s = wait(&mut h, "the stop", |s| s.stopped.is_some());
+    assert!(!s.finished && s.paused);
+    h.get_by_label("STOPPED — torque off");
+    // stopped, and again with the Esc key
     h.key_press(egui::Key::Escape);
     h.step();
     assert_eq!(torque_offs(), 34);
+    release_and_resume(&mut h);
     // while waiting for a press
-    h.get_by_label("Resume").click();
-    h.step();
     wait(&mut h, "a guess", awaiting);
     h.get_by_label("STOP ROBOT").click();
     h.step();
     assert_eq!(torque_offs(), 51);
-    wait(&mut h, "the pause", |s| s.paused);
+    wait(&mut h, "the stop", |s| s.stopped.is_some());
     // while Kaspar reacts to a press
-    h.get_by_label("Resume").click();
-    h.step();
+    release_and_resume(&mut h);
     wait(&mut h, "the resume", |s| !s.paused && awaiting(s));
     h.step();
     h.get_by_label("Red").click();
@@ -295,6 +294,20 @@ fn stop_reaches_the_simulated_kaspar_from_any_state() {
     assert_eq!(torque_offs(), 68);
     drop(h);
     sim.shutdown();
+}
+
+/// The stop's release takes two clicks, and the Resume after it is its own action.
+fn release_and_resume(h: &mut Harness<'_, ConsoleApp>) {
+    h.get_by_label("Release stop").click();
+    h.step();
+    h.step();
+    h.get_by_label("Click again to release the stop").click();
+    h.step();
+    wait(h, "the release", |s| s.stop_released);
+    h.get_by_label_contains("STOP RELEASED");
+    h.get_by_label("Resume").click();
+    h.step();
+    wait(h, "the resume", |s| s.stopped.is_none());
 }
 
 #[test]

@@ -20,6 +20,7 @@ fn recorded(config: &Config, seed: u64, dir: &std::path::Path) -> (Vec<SimTrial>
         narrate: false,
         robot: Default::default(),
         audio: Default::default(),
+        inject_panic_after_trials: None,
     })
     .unwrap();
     let rec = read_timeline(&out).unwrap();

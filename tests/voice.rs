@@ -283,6 +283,27 @@ fn stop_silences_kaspar_mid_sentence_and_the_timeline_says_so() {
     let stop = Duration::from_millis(700);
     session.command(stop, Command::Stop).unwrap();
     session.command(stop, Command::SetVolume(0.25)).unwrap();
+    // nothing is said while stopped: the sentence is refused and recorded so
+    let farewell = || {
+        Command::Say(vec![Utterance::new(
+            "farewell",
+            "Thank you for teaching me. Goodbye!",
+        )])
+    };
+    session.command(Duration::from_secs(2), farewell()).unwrap();
+    assert!(recorder.events().iter().any(|e| matches!(
+        &e.kind,
+        EventKind::Refused { what, reason } if what.contains("Goodbye") && reason == "stopped"
+    )));
+    session
+        .command(Duration::from_secs(5), Command::ReleaseStop)
+        .unwrap();
+    session
+        .command(
+            Duration::from_secs(5),
+            Command::Game(kaspar_teach::game::Input::Resume),
+        )
+        .unwrap();
     session
         .command(
             Duration::from_secs(10),

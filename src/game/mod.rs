@@ -48,7 +48,11 @@ pub enum Input {
         source: FeedbackSource,
     },
     Pause,
+    /// Ends a pause; after a released stop, takes up the trial under way again (its guess is asked again).
     Resume,
+    /// The robot was stopped: everything under way is dropped and remembered, nothing goes on until
+    /// [`Input::Resume`] (which the session sends only after the stop was released).
+    Stop,
     /// The toys have been swapped (steps 5-6).
     ToysSwapped,
     /// The pointing pose of a location has been stored (step 2).
@@ -150,6 +154,8 @@ pub enum Effect {
     },
     Paused,
     Resumed,
+    /// The game is stopped (latched) in this state.
+    Stopped,
     Finished {
         reason: String,
     },
@@ -194,6 +200,10 @@ enum State {
     AwaitingSwap,
     TeachingPointing {
         location: usize,
+    },
+    /// Stopped by the robot's stop, with what was under way.
+    Stopped {
+        interrupted: Box<State>,
     },
     Finished,
 }
@@ -273,6 +283,11 @@ impl Game {
         self.paused
     }
 
+    /// Stopped by the robot's stop (and not resumed since).
+    pub fn is_stopped(&self) -> bool {
+        matches!(self.state, State::Stopped { .. })
+    }
+
     /// The location whose pointing pose is being taught (step 2), if any.
     pub fn teaching_location(&self) -> Option<usize> {
         match self.state {
@@ -307,6 +322,7 @@ impl Game {
             State::Paused => "paused",
             State::AwaitingSwap => "awaiting swap",
             State::TeachingPointing { .. } => "teaching pointing",
+            State::Stopped { .. } => "stopped",
             State::Finished => "finished",
         }
     }
@@ -337,7 +353,17 @@ impl Game {
             }
             return;
         }
+        if let State::Stopped { .. } = self.state {
+            self.stopped_step(input, out);
+            return;
+        }
         match input {
+            Input::Stop => {
+                let interrupted = Box::new(std::mem::replace(&mut self.state, State::Idle));
+                self.state = State::Stopped { interrupted };
+                self.paused = true;
+                out.push(Effect::Stopped);
+            }
             Input::Start => {
                 if self.state == State::Idle {
                     if self.protocol.greet {
@@ -398,6 +424,61 @@ impl Game {
                 }
             }
             Input::End { reason } => self.finish(reason, out),
+        }
+    }
+
+    /// While stopped only a resume or the end does anything; a press is ignored as "stopped".
+    fn stopped_step(&mut self, input: Input, out: &mut Vec<Effect>) {
+        match input {
+            Input::Feedback { value, source } => out.push(Effect::FeedbackIgnored {
+                value,
+                source,
+                reason: "stopped".into(),
+            }),
+            Input::Resume => {
+                let State::Stopped { interrupted } =
+                    std::mem::replace(&mut self.state, State::Idle)
+                else {
+                    return;
+                };
+                self.paused = false;
+                out.push(Effect::Resumed);
+                self.take_up(*interrupted, out);
+            }
+            // the end of a stopped game says no farewell: the voice is silent while stopped
+            Input::End { reason } => {
+                self.state = State::Finished;
+                out.push(Effect::Finished { reason });
+            }
+            _ => {}
+        }
+    }
+
+    /// Goes on with what a stop interrupted: a guess is pointed at and asked again, a cut sentence is not
+    /// repeated (what was to follow it comes), a wait is announced again.
+    fn take_up(&mut self, interrupted: State, out: &mut Vec<Effect>) {
+        match interrupted {
+            State::Pointing { decision, .. }
+            | State::Asking { decision, .. }
+            | State::AwaitingFeedback { decision, .. } => {
+                let id = self.take_id();
+                self.state = State::Pointing { id, decision };
+                out.push(Effect::Point {
+                    id,
+                    location: self.location,
+                });
+            }
+            State::Busy { then, .. } => self.then(then, out),
+            State::Deciding | State::Paused => self.decide(out),
+            State::AwaitingSwap => {
+                self.state = State::AwaitingSwap;
+                out.push(Effect::AwaitSwap);
+            }
+            State::TeachingPointing { location } => {
+                self.state = State::TeachingPointing { location };
+                out.push(Effect::AwaitPointTeaching { location });
+            }
+            other @ (State::Idle | State::Finished | State::Stopped { .. }) => self.state = other,
         }
     }
 
@@ -856,6 +937,68 @@ mod tests {
             decisions + 1
         );
         assert!(play.game.is_awaiting_feedback());
+    }
+
+    /// A stop while a guess waits drops it; presses while stopped are ignored as "stopped"; the resume asks
+    /// the same guess again (pointing first), and nothing else (no stale completion) moves the game meanwhile.
+    #[test]
+    fn a_stop_latches_until_resume_and_the_guess_is_asked_again() {
+        let cfg = Config::default();
+        let mut play = Play::new(&cfg);
+        let mut guess = |_: usize, _: u32| 2;
+        play.feed(Input::Start, &mut guess);
+        assert!(play.game.is_awaiting_feedback());
+        let waiting = play.game.pending_decision().unwrap();
+        let effects = play.game.handle(Input::Stop);
+        assert_eq!(effects, vec![Effect::Stopped]);
+        assert!(play.game.is_stopped() && play.game.is_paused());
+        assert_eq!(play.game.state_name(), "stopped");
+        for input in [
+            Input::Feedback {
+                value: Feedback::Green,
+                source: FeedbackSource::ButtonBox,
+            },
+            Input::ActionDone { id: 1 },
+            Input::Pause,
+            Input::ToysSwapped,
+            Input::Stop,
+        ] {
+            let effects = play.game.handle(input.clone());
+            assert!(
+                effects.iter().all(
+                    |e| matches!(e, Effect::FeedbackIgnored { reason, .. } if reason == "stopped")
+                ),
+                "{input:?} gave {effects:?}"
+            );
+            assert!(play.game.is_stopped());
+        }
+        let effects = play.game.handle(Input::Resume);
+        assert_eq!(effects[0], Effect::Resumed);
+        let Effect::Point { id, location } = effects[1] else {
+            panic!("{effects:?}");
+        };
+        assert_eq!(location, 0);
+        assert_eq!(play.game.pending_decision(), Some(waiting));
+        play.feed(Input::ActionDone { id }, &mut guess);
+        assert!(play.game.is_awaiting_feedback());
+        assert_eq!(play.game.pending_decision(), Some(waiting));
+    }
+
+    #[test]
+    fn the_end_of_a_stopped_game_says_no_farewell() {
+        let cfg = Config::default();
+        let mut play = Play::new(&cfg);
+        play.feed(Input::Start, &mut |_, _| 0);
+        play.game.handle(Input::Stop);
+        let effects = play.game.handle(Input::End {
+            reason: "the window closed".into(),
+        });
+        assert_eq!(
+            effects,
+            vec![Effect::Finished {
+                reason: "the window closed".into()
+            }]
+        );
     }
 
     #[test]

@@ -41,9 +41,11 @@ impl Mark {
             | EventKind::Clip { .. } => Mark::Speech,
             EventKind::Act(_) => Mark::Motion,
             EventKind::Operator(_) => Mark::Operator,
-            EventKind::Deviation { .. } | EventKind::Undone { .. } | EventKind::Warning { .. } => {
-                Mark::Deviation
-            }
+            EventKind::Deviation { .. }
+            | EventKind::Undone { .. }
+            | EventKind::Warning { .. }
+            | EventKind::Stopped { .. }
+            | EventKind::Refused { .. } => Mark::Deviation,
             EventKind::Note { .. } | EventKind::Bookmark { .. } => Mark::Note,
             EventKind::ProblemStarted { .. } | EventKind::ProblemEnded(_) => Mark::Problem,
             _ => Mark::Other,
@@ -302,7 +304,10 @@ pub fn describe(kind: &EventKind) -> String {
         EventKind::PoseTaught { location, .. } => {
             format!("pointing taught for location {location}")
         }
-        EventKind::Ended { reason } => format!("ended: {reason}"),
+        EventKind::Stopped { cause } => format!("STOPPED: {cause}"),
+        EventKind::Refused { what, reason } => format!("refused: {what} ({reason})"),
+        EventKind::Ended { reason, detail } if detail.is_empty() => format!("ended: {reason}"),
+        EventKind::Ended { reason, detail } => format!("ended: {reason} ({detail})"),
     }
 }
 
@@ -408,6 +413,10 @@ fn apply(r: &mut Replay, e: &Event, rec: &Recording) {
             v.state = "paused".into();
         }
         EventKind::Resumed => v.paused = false,
+        EventKind::Stopped { .. } => {
+            v.paused = true;
+            v.state = "stopped".into();
+        }
         EventKind::Operator(OperatorAction::Supervision(s)) => v.supervision = *s,
         EventKind::AwaitSwap => v.state = "awaiting swap".into(),
         EventKind::Ended { .. } => {

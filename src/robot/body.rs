@@ -215,6 +215,11 @@ pub struct BodyConfig {
     pub mouth: Option<String>,
 }
 
+/// The longest a gesture may hold one of its poses.
+pub const MAX_HOLD_S: f64 = 60.0;
+/// The fastest speed limit a body file may give a joint (an AX-12 turns at most about 684 deg/s unloaded).
+pub const MAX_SPEED_DEG_S: f64 = 1000.0;
+
 pub const KASPAR_1C_RON: &str = include_str!("../../assets/robots/kaspar-1c.ron");
 pub const KASPAR_3_RON: &str = include_str!("../../assets/robots/kaspar-3.ron");
 
@@ -309,8 +314,24 @@ impl BodyConfig {
             if !(j.min_deg..=j.max_deg).contains(&j.rest_deg) {
                 bail!("joint {}: rest_deg is outside its range", j.name);
             }
-            if !(j.speed_limit_deg_s > 0.0 && j.speed_limit_deg_s.is_finite()) {
-                bail!("joint {}: speed_limit_deg_s must be positive", j.name);
+            if !(j.speed_limit_deg_s > 0.0 && j.speed_limit_deg_s <= MAX_SPEED_DEG_S) {
+                bail!(
+                    "joint {}: speed_limit_deg_s is {}; it must be above 0 and at most {MAX_SPEED_DEG_S}",
+                    j.name,
+                    j.speed_limit_deg_s
+                );
+            }
+            for (what, v) in [
+                ("min_deg", j.min_deg),
+                ("max_deg", j.max_deg),
+                ("rest_deg", j.rest_deg),
+            ] {
+                if !v.is_finite() {
+                    bail!(
+                        "joint {}: {what} is {v}; it must be a finite number",
+                        j.name
+                    );
+                }
             }
             let (lo, hi) = j.model.raw_limits();
             for deg in [j.min_deg, j.max_deg] {
@@ -339,9 +360,12 @@ impl BodyConfig {
             }
         }
         for (name, pose) in &self.poses {
-            for joint in pose.keys() {
+            for (joint, deg) in pose {
                 if self.joint_index(joint).is_none() {
                     bail!("pose {name} names an unknown joint {joint}");
+                }
+                if !deg.is_finite() {
+                    bail!("pose {name}: {joint} is {deg}; it must be a finite number of degrees");
                 }
             }
         }
@@ -349,6 +373,13 @@ impl BodyConfig {
             for s in steps {
                 if !self.poses.contains_key(&s.pose) {
                     bail!("gesture {name} names an unknown pose {}", s.pose);
+                }
+                if !(0.0..=MAX_HOLD_S).contains(&s.hold_s) {
+                    bail!(
+                        "gesture {name}: hold_s of pose {} is {}; it must be between 0 and {MAX_HOLD_S} seconds",
+                        s.pose,
+                        s.hold_s
+                    );
                 }
             }
         }
@@ -429,5 +460,42 @@ mod tests {
         let mut b = BodyConfig::kaspar_1c().unwrap();
         b.joints[0].max_deg = 400.0;
         assert!(b.validate().unwrap_err().to_string().contains("beyond"));
+    }
+
+    /// A body value that is not a finite, sane number is refused at load, never met on the live path
+    /// (`hold_s: inf` used to pass and panic the session at the first green).
+    #[test]
+    fn non_finite_and_absurd_body_numbers_are_refused() {
+        let text = KASPAR_1C_RON.replacen("hold_s: 1.0", "hold_s: inf", 1);
+        let e = BodyConfig::from_ron(&text).unwrap_err().to_string();
+        assert!(e.contains("hold_s") && e.contains("inf"), "{e}");
+        for bad in [-1.0, 61.0, f64::NAN] {
+            let mut b = BodyConfig::kaspar_1c().unwrap();
+            b.gestures.get_mut("happy").unwrap()[0].hold_s = bad;
+            assert!(
+                b.validate().unwrap_err().to_string().contains("hold_s"),
+                "{bad}"
+            );
+        }
+        for bad in [f64::INFINITY, f64::NAN, 0.0, -5.0, 5000.0] {
+            let mut b = BodyConfig::kaspar_1c().unwrap();
+            b.joints[4].speed_limit_deg_s = bad;
+            assert!(
+                b.validate()
+                    .unwrap_err()
+                    .to_string()
+                    .contains("speed_limit"),
+                "{bad}"
+            );
+        }
+        let mut b = BodyConfig::kaspar_1c().unwrap();
+        b.poses
+            .get_mut("rest")
+            .unwrap()
+            .insert("TORSO".into(), f64::NAN);
+        assert!(b.validate().unwrap_err().to_string().contains("finite"));
+        let mut b = BodyConfig::kaspar_1c().unwrap();
+        b.joints[2].rest_deg = f64::NAN;
+        assert!(b.validate().is_err());
     }
 }

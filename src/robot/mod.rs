@@ -8,11 +8,14 @@ pub mod dynamixel;
 pub mod herkulex;
 pub mod maestro;
 pub mod sim;
+pub mod stop;
 
+use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Duration;
 
 pub use body::{BodyConfig, Pose, Protocol, StopMode};
 use bus::{BusError, RawGoal, ServoBus};
+pub use stop::{StopCause, StopLatch, StopState};
 
 use crate::session::parts::{Body, PartError};
 
@@ -34,9 +37,18 @@ pub fn serial_opener() -> Opener {
     Box::new(bus::open_bus)
 }
 
+/// One bus: its connection (None while lost) and why it is lost. Behind a lock shared with the stop path, so
+/// that a stop waits for at most the packet in flight (every port has a 30 ms timeout) and then goes first.
 struct Slot {
     conn: Option<Box<dyn ServoBus>>,
     lost: Option<String>,
+}
+
+type SharedSlot = Arc<Mutex<Slot>>;
+
+fn lock(slot: &SharedSlot) -> MutexGuard<'_, Slot> {
+    // a thread that panicked while holding a bus leaves it usable: the stop must still get through
+    slot.lock().unwrap_or_else(|p| p.into_inner())
 }
 
 /// A bus's state, for the window and the timeline.
@@ -48,35 +60,172 @@ pub struct BusStatus {
     pub lost: Option<String>,
 }
 
+/// The share of each joint's speed limit at which Kaspar returns to rest when the operator resumes after a
+/// stop: gentle, since a child may be standing where the arm was when it went limp.
+pub const RESUME_SPEED_SCALE: f64 = 0.25;
+
+/// What the stop sends, worked out once from the body.
+#[derive(Debug)]
+struct StopPlan {
+    mode: StopMode,
+    /// Per bus: the ids on it, and their rest goals at their speed limits (for `HoldRest`).
+    ids: Vec<Vec<u8>>,
+    rest: Vec<Vec<RawGoal>>,
+}
+
+impl StopPlan {
+    fn new(body: &BodyConfig) -> Self {
+        let n = body.buses.len();
+        let mut ids = vec![Vec::new(); n];
+        let mut rest = vec![Vec::new(); n];
+        for j in &body.joints {
+            let bus = body.bus_of(j);
+            ids[bus].push(j.id);
+            let speed = if j.model == body::ServoModel::Drs0101 {
+                // the play time of the longest move across the range at the speed limit
+                let unit = herkulex::PLAY_TIME_UNIT.as_secs_f64();
+                ((j.max_deg - j.min_deg) / j.speed_limit_deg_s / unit)
+                    .ceil()
+                    .clamp(1.0, 255.0) as u32
+            } else {
+                j.model.speed_to_raw(j.speed_limit_deg_s)
+            };
+            rest[bus].push(RawGoal {
+                id: j.id,
+                position: j
+                    .model
+                    .degrees_to_raw(j.rest_deg.clamp(j.min_deg, j.max_deg)),
+                speed,
+            });
+        }
+        Self {
+            mode: body.stop,
+            ids,
+            rest,
+        }
+    }
+}
+
+/// The stop path: its own handle on every bus and the latch. Cloned into the window, the panic hook and the
+/// signal handler, it reaches the servos whatever the session thread is doing (busy, blocked, dead).
+#[derive(Clone)]
+pub struct StopHandle {
+    latch: Arc<StopLatch>,
+    slots: Vec<SharedSlot>,
+    plan: Arc<StopPlan>,
+    names: Arc<Vec<String>>,
+}
+
+impl StopHandle {
+    /// A stop path with no servos behind it (a body that only takes time): it only latches.
+    pub fn latch_only(latch: Arc<StopLatch>) -> Self {
+        Self {
+            latch,
+            slots: Vec::new(),
+            plan: Arc::new(StopPlan {
+                mode: StopMode::TorqueOff,
+                ids: Vec::new(),
+                rest: Vec::new(),
+            }),
+            names: Arc::new(Vec::new()),
+        }
+    }
+
+    pub fn latch(&self) -> &Arc<StopLatch> {
+        &self.latch
+    }
+
+    /// Engages the latch, then sends the body's stop behaviour to every bus (torque off, or the rest pose
+    /// held). Tries every bus even when one fails; returns the failures (a lost bus has nothing to send to).
+    pub fn stop(&self, cause: StopCause) -> Result<(), String> {
+        self.latch.engage(cause);
+        self.send_stop()
+    }
+
+    /// Sends the stop behaviour without touching the latch (it is already engaged).
+    fn send_stop(&self) -> Result<(), String> {
+        let mut failures = Vec::new();
+        for (i, slot) in self.slots.iter().enumerate() {
+            let mut slot = lock(slot);
+            let result = match slot.conn.as_mut() {
+                Some(conn) => match self.plan.mode {
+                    StopMode::TorqueOff => conn.set_torque(&self.plan.ids[i], false),
+                    StopMode::HoldRest => conn.write_goals(&self.plan.rest[i]),
+                },
+                None => Err(BusError::Io(
+                    slot.lost.clone().unwrap_or_else(|| "not connected".into()),
+                )),
+            };
+            if let Err(e) = result {
+                failures.push(format!("bus {}: {e}", self.names.get(i).map_or("?", |n| n)));
+            }
+        }
+        if failures.is_empty() {
+            Ok(())
+        } else {
+            Err(failures.join("; "))
+        }
+    }
+}
+
 /// The robot: a body and its buses. Every motion goes through [`Robot::command`], which clamps targets to each
-/// joint's range and speeds to its limit; the buses are private, so no caller can bypass it.
+/// joint's range and speeds to its limit; the buses are private, so no caller can bypass it. Every goal and
+/// every torque-on passes the stop latch, checked under the bus's lock.
 pub struct Robot {
     body: BodyConfig,
-    slots: Vec<Slot>,
+    slots: Vec<SharedSlot>,
     opener: Opener,
     /// The last commanded position of each joint (degrees), for motion times.
     goal_deg: Vec<f64>,
     warnings: Vec<String>,
+    latch: Arc<StopLatch>,
+    stopper: StopHandle,
+    /// Servos that did not answer the last health check, so each change is reported once.
+    silent: Vec<u8>,
+}
+
+/// Why a write did not reach a bus.
+enum WriteError {
+    /// The latch is engaged: motion is refused.
+    Refused,
+    Lost(String),
+    Bus(BusError),
 }
 
 impl Robot {
     /// Opens every bus of the body; a bus that cannot be opened is reported as lost and retried later.
     pub fn connect(body: BodyConfig, opener: Opener) -> Self {
+        Self::connect_gated(body, opener, Arc::new(StopLatch::new()))
+    }
+
+    /// Like [`Robot::connect`], behind a latch shared with a session: while it is engaged, torque stays off.
+    pub fn connect_gated(body: BodyConfig, opener: Opener, latch: Arc<StopLatch>) -> Self {
         let goal_deg = body.joints.iter().map(|j| j.rest_deg).collect();
-        let slots = body
+        let slots: Vec<SharedSlot> = body
             .buses
             .iter()
-            .map(|_| Slot {
-                conn: None,
-                lost: Some("not connected yet".into()),
+            .map(|_| {
+                Arc::new(Mutex::new(Slot {
+                    conn: None,
+                    lost: Some("not connected yet".into()),
+                }))
             })
             .collect();
+        let stopper = StopHandle {
+            latch: latch.clone(),
+            slots: slots.clone(),
+            plan: Arc::new(StopPlan::new(&body)),
+            names: Arc::new(body.buses.iter().map(|b| b.name.clone()).collect()),
+        };
         let mut robot = Self {
             body,
             slots,
             opener,
             goal_deg,
             warnings: Vec::new(),
+            latch,
+            stopper,
+            silent: Vec::new(),
         };
         robot.reconnect();
         robot
@@ -84,6 +233,15 @@ impl Robot {
 
     pub fn body(&self) -> &BodyConfig {
         &self.body
+    }
+
+    /// The stop path, to hand to whoever must be able to stop Kaspar without the session.
+    pub fn stop_handle(&self) -> StopHandle {
+        self.stopper.clone()
+    }
+
+    pub fn latch(&self) -> &Arc<StopLatch> {
+        &self.latch
     }
 
     pub fn status(&self) -> Vec<BusStatus> {
@@ -94,13 +252,13 @@ impl Robot {
             .map(|(b, s)| BusStatus {
                 name: b.name.clone(),
                 port: b.port.clone(),
-                lost: s.lost.clone(),
+                lost: lock(s).lost.clone(),
             })
             .collect()
     }
 
     pub fn is_connected(&self) -> bool {
-        self.slots.iter().all(|s| s.conn.is_some())
+        self.slots.iter().all(|s| lock(s).conn.is_some())
     }
 
     /// Warnings since the last call (clamped targets, servos that did not answer).
@@ -113,66 +271,168 @@ impl Robot {
         format!("robot bus {} ({})", b.name, b.port)
     }
 
-    fn lose(&mut self, i: usize, e: &BusError) -> PartError {
-        let label = self.bus_label(i);
-        self.slots[i].conn = None;
-        self.slots[i].lost = Some(e.to_string());
-        PartError::new(label, e.to_string())
+    fn lose(&self, i: usize, slot: &mut Slot, why: String) -> PartError {
+        slot.conn = None;
+        slot.lost = Some(why.clone());
+        PartError::new(self.bus_label(i), why)
+    }
+
+    /// Runs `f` on bus `i`. With `motion` (goals, torque on) only while the latch is open: the check is made
+    /// under the bus's lock, and the stop path engages the latch before it takes that lock, so nothing that
+    /// passes the gate can reach a servo after the stop's own packets.
+    fn on_bus<T>(
+        &self,
+        i: usize,
+        motion: bool,
+        f: impl FnOnce(&mut dyn ServoBus) -> Result<T, BusError>,
+    ) -> Result<T, PartError> {
+        let mut slot = lock(&self.slots[i]);
+        let result = if motion && !self.latch.is_open() {
+            Err(WriteError::Refused)
+        } else {
+            match slot.conn.as_mut() {
+                Some(conn) => f(conn.as_mut()).map_err(WriteError::Bus),
+                None => Err(WriteError::Lost(slot.lost.clone().unwrap_or_default())),
+            }
+        };
+        match result {
+            Ok(v) => Ok(v),
+            Err(WriteError::Refused) => Err(PartError::refused(
+                self.bus_label(i),
+                "the robot is stopped".to_string(),
+            )),
+            Err(WriteError::Lost(why)) => {
+                Err(PartError::new(self.bus_label(i), format!("lost: {why}")))
+            }
+            Err(WriteError::Bus(e)) if e.is_lost() => Err(self.lose(i, &mut slot, e.to_string())),
+            Err(WriteError::Bus(e)) => Err(PartError::new(self.bus_label(i), e.to_string())),
+        }
+    }
+
+    fn ids_on(&self, i: usize) -> Vec<(u8, String)> {
+        self.body
+            .joints
+            .iter()
+            .filter(|j| self.body.bus_of(j) == i)
+            .map(|j| (j.id, j.name.clone()))
+            .collect()
     }
 
     /// Tries to open every lost bus; returns the names of the buses that came back. A bus that opens gets its
-    /// servos pinged (the missing ones are warned about) and its torque on.
+    /// servos pinged (the missing ones are warned about) and its torque on, or, while the robot is stopped,
+    /// its torque off: a reconnect never re-energises a stopped Kaspar.
     pub fn reconnect(&mut self) -> Vec<String> {
         let mut back = Vec::new();
         for i in 0..self.slots.len() {
-            if self.slots[i].conn.is_some() {
+            if lock(&self.slots[i]).conn.is_some() {
                 continue;
             }
             let cfg = self.body.buses[i].clone();
-            match (self.opener)(&self.body, i, &cfg) {
-                Ok(mut conn) => {
-                    let joints: Vec<(u8, String)> = self
-                        .body
-                        .joints
-                        .iter()
-                        .filter(|j| self.body.bus_of(j) == i)
-                        .map(|j| (j.id, j.name.clone()))
-                        .collect();
-                    let mut ok = true;
-                    for (id, name) in &joints {
-                        match conn.ping(*id) {
-                            Ok(true) => {}
-                            Ok(false) | Err(BusError::NoAnswer(..)) => self
-                                .warnings
-                                .push(format!("servo {id} ({name}) did not answer the ping")),
-                            Err(e) => {
-                                ok = false;
-                                self.slots[i].lost = Some(e.to_string());
-                                break;
-                            }
-                        }
-                    }
-                    if !ok {
-                        continue;
-                    }
-                    let ids: Vec<u8> = joints.iter().map(|(id, _)| *id).collect();
-                    if let Err(e) = conn.set_torque(&ids, true) {
-                        self.slots[i].lost = Some(e.to_string());
-                        continue;
-                    }
-                    self.slots[i].conn = Some(conn);
-                    self.slots[i].lost = None;
-                    back.push(cfg.name.clone());
+            let mut conn = match (self.opener)(&self.body, i, &cfg) {
+                Ok(conn) => conn,
+                Err(e) => {
+                    lock(&self.slots[i]).lost = Some(e.to_string());
+                    continue;
                 }
-                Err(e) => self.slots[i].lost = Some(e.to_string()),
+            };
+            let joints = self.ids_on(i);
+            let mut failed = None;
+            for (id, name) in &joints {
+                match conn.ping(*id) {
+                    Ok(true) => {}
+                    Ok(false) | Err(BusError::NoAnswer(..)) => self
+                        .warnings
+                        .push(format!("servo {id} ({name}) did not answer the ping")),
+                    Err(e) => {
+                        failed = Some(e.to_string());
+                        break;
+                    }
+                }
             }
+            let mut slot = lock(&self.slots[i]);
+            if let Some(why) = failed {
+                slot.lost = Some(why);
+                continue;
+            }
+            let ids: Vec<u8> = joints.iter().map(|(id, _)| *id).collect();
+            // under the bus's lock, as every write: a stop engaged meanwhile keeps the torque off
+            let on = self.latch.is_open();
+            if let Err(e) = conn.set_torque(&ids, on) {
+                slot.lost = Some(e.to_string());
+                continue;
+            }
+            slot.conn = Some(conn);
+            slot.lost = None;
+            back.push(cfg.name.clone());
         }
         back
     }
 
+    /// Pings every servo of every connected bus (the idle health check). A bus on which no servo answers is
+    /// lost: its adapter is unplugged or the servos' supply is off. Servos that stop or start answering are
+    /// reported once. Returns the first bus lost.
+    pub fn check(&mut self) -> Result<(), PartError> {
+        let mut first = None;
+        for i in 0..self.slots.len() {
+            if lock(&self.slots[i]).conn.is_none() {
+                continue;
+            }
+            let joints = self.ids_on(i);
+            let mut answered = 0;
+            let mut silent = Vec::new();
+            for (id, _) in &joints {
+                let answer = {
+                    let mut slot = lock(&self.slots[i]);
+                    match slot.conn.as_mut() {
+                        Some(conn) => conn.ping(*id),
+                        None => Err(BusError::Io("not connected".into())),
+                    }
+                };
+                match answer {
+                    Ok(true) => answered += 1,
+                    Ok(false) | Err(BusError::NoAnswer(..)) | Err(BusError::UnknownServo(_)) => {
+                        silent.push(*id)
+                    }
+                    Err(e) => {
+                        let mut slot = lock(&self.slots[i]);
+                        first.get_or_insert(self.lose(i, &mut slot, e.to_string()));
+                        break;
+                    }
+                }
+            }
+            if first.is_some() {
+                break;
+            }
+            if answered == 0 && !joints.is_empty() {
+                let why = format!(
+                    "none of its {} servos answers: the adapter is unplugged or the servos' power is off",
+                    joints.len()
+                );
+                let mut slot = lock(&self.slots[i]);
+                first.get_or_insert(self.lose(i, &mut slot, why));
+                break;
+            }
+            for (id, name) in &joints {
+                let now_silent = silent.contains(id);
+                let was_silent = self.silent.contains(id);
+                if now_silent && !was_silent {
+                    self.warnings
+                        .push(format!("servo {id} ({name}) does not answer"));
+                    self.silent.push(*id);
+                } else if !now_silent && was_silent {
+                    self.warnings
+                        .push(format!("servo {id} ({name}) answers again"));
+                    self.silent.retain(|s| s != id);
+                }
+            }
+        }
+        first.map_or(Ok(()), Err)
+    }
+
     /// Moves joints (by index) towards targets in degrees, at `speed_scale` (0 to 1) of their speed limits.
     /// The one place where motion reaches a bus: every target is clamped to its joint's range (and a warning
-    /// kept), every speed to its limit. Returns how long the slowest joint takes.
+    /// kept), every speed to its limit, and nothing passes while the robot is stopped. Returns how long the
+    /// slowest joint takes.
     pub fn command(
         &mut self,
         targets: &[(usize, f64)],
@@ -239,16 +499,7 @@ impl Robot {
             if goals.is_empty() {
                 continue;
             }
-            let result = match self.slots[i].conn.as_mut() {
-                Some(conn) => conn.write_goals(goals),
-                None => {
-                    let why = self.slots[i].lost.clone().unwrap_or_default();
-                    return Err(PartError::new(self.bus_label(i), format!("lost: {why}")));
-                }
-            };
-            if let Err(e) = result {
-                return Err(self.lose(i, &e));
-            }
+            self.on_bus(i, true, |b| b.write_goals(goals))?;
         }
         for (j, deg) in new_goals {
             self.goal_deg[j] = deg;
@@ -271,46 +522,65 @@ impl Robot {
         self.command(&targets, 1.0)
     }
 
-    /// The rest pose: every joint at its rest position.
-    pub fn rest(&mut self) -> Result<Duration, PartError> {
-        let targets: Vec<(usize, f64)> = self
-            .body
+    fn rest_targets(&self) -> Vec<(usize, f64)> {
+        self.body
             .joints
             .iter()
             .enumerate()
             .map(|(j, joint)| (j, joint.rest_deg))
-            .collect();
+            .collect()
+    }
+
+    /// The rest pose: every joint at its rest position.
+    pub fn rest(&mut self) -> Result<Duration, PartError> {
+        let targets = self.rest_targets();
         self.command(&targets, 1.0)
     }
 
-    /// Stops at once: torque off on every servo, or the rest pose held, as the body says. Tries every bus even
-    /// when one fails, and reports the first failure.
+    /// Stops at once: torque off on every servo, or the rest pose held, as the body says. Engages the latch
+    /// first when it is open. Tries every bus even when one fails, and reports the failures.
     pub fn stop(&mut self) -> Result<(), PartError> {
-        if self.body.stop == StopMode::HoldRest {
-            return self.rest().map(|_| ());
+        if self.latch.is_open() {
+            self.latch
+                .engage(StopCause::Operator("the robot's stop".into()));
         }
-        let mut first_error = None;
-        for i in 0..self.slots.len() {
-            let ids: Vec<u8> = self
-                .body
-                .joints
-                .iter()
-                .filter(|j| self.body.bus_of(j) == i)
-                .map(|j| j.id)
-                .collect();
-            let result = match self.slots[i].conn.as_mut() {
-                Some(conn) => conn.set_torque(&ids, false),
-                None => Err(BusError::Io("not connected".into())),
-            };
-            if let Err(e) = result {
-                let err = self.lose(i, &e);
-                first_error.get_or_insert(err);
-            }
-        }
-        first_error.map_or(Ok(()), Err)
+        self.stopper
+            .send_stop()
+            .map_err(|e| PartError::new("robot", e))
     }
 
-    /// Turns torque on or off for some joints (the pointing arm while children move it).
+    /// The restart after a released stop (the operator's Resume): reads every joint's present position back,
+    /// opens the latch, holds each joint where it is, switches torque on, and then goes to the rest pose at
+    /// [`RESUME_SPEED_SCALE`] of each speed limit. Refused unless the stop was released. Returns how long the
+    /// rest motion takes.
+    pub fn resume_to_rest(&mut self) -> Result<Duration, PartError> {
+        if self.latch.state() != StopState::Released {
+            return Err(PartError::refused(
+                "robot",
+                "the stop has not been released",
+            ));
+        }
+        let all: Vec<usize> = (0..self.body.joints.len()).collect();
+        let present = self.read_degrees(&all)?;
+        for (j, deg) in all.iter().zip(&present) {
+            self.goal_deg[*j] =
+                deg.clamp(self.body.joints[*j].min_deg, self.body.joints[*j].max_deg);
+        }
+        if !self.latch.open() {
+            return Err(PartError::refused(
+                "robot",
+                "stopped again before the restart",
+            ));
+        }
+        let here: Vec<(usize, f64)> = all.iter().map(|&j| (j, self.goal_deg[j])).collect();
+        self.command(&here, RESUME_SPEED_SCALE)?;
+        self.set_torque(&all, true)?;
+        let rest = self.rest_targets();
+        self.command(&rest, RESUME_SPEED_SCALE)
+    }
+
+    /// Turns torque on or off for some joints (the pointing arm while children move it). Torque on is motion:
+    /// refused while the robot is stopped.
     pub fn set_torque(&mut self, joints: &[usize], on: bool) -> Result<(), PartError> {
         for i in 0..self.slots.len() {
             let ids: Vec<u8> = joints
@@ -322,13 +592,7 @@ impl Robot {
             if ids.is_empty() {
                 continue;
             }
-            let result = match self.slots[i].conn.as_mut() {
-                Some(conn) => conn.set_torque(&ids, on),
-                None => Err(BusError::Io("not connected".into())),
-            };
-            if let Err(e) = result {
-                return Err(self.lose(i, &e));
-            }
+            self.on_bus(i, on, |b| b.set_torque(&ids, on))?;
         }
         Ok(())
     }
@@ -341,15 +605,8 @@ impl Robot {
                 continue;
             };
             let i = self.body.bus_of(&joint);
-            let result = match self.slots[i].conn.as_mut() {
-                Some(conn) => conn.read_position(joint.id),
-                None => Err(BusError::Io("not connected".into())),
-            };
-            match result {
-                Ok(raw) => out.push(joint.model.raw_to_degrees(raw)),
-                Err(e) if e.is_lost() => return Err(self.lose(i, &e)),
-                Err(e) => return Err(PartError::new(self.bus_label(i), e.to_string())),
-            }
+            let raw = self.on_bus(i, false, |b| b.read_position(joint.id))?;
+            out.push(joint.model.raw_to_degrees(raw));
         }
         Ok(out)
     }
@@ -393,12 +650,14 @@ impl Body for RobotBody {
             return Ok(Vec::new());
         };
         let moving = self.robot.pose(&first.pose)?;
-        // the later steps, each after the previous one's motion and hold
-        let mut at = moving + Duration::from_secs_f64(first.hold_s.max(0.0));
+        // the later steps, each after the previous one's motion and hold (validated finite at load; a value
+        // that is not still cannot panic here)
+        let hold = |s: f64| Duration::try_from_secs_f64(s).unwrap_or(Duration::ZERO);
+        let mut at = moving + hold(first.hold_s);
         let mut later = Vec::new();
         for s in &steps[1..] {
             later.push((at, s.pose.clone()));
-            at += Duration::from_secs_f64(s.hold_s.max(0.0));
+            at += hold(s.hold_s);
         }
         Ok(later)
     }
@@ -409,6 +668,14 @@ impl Body for RobotBody {
 
     fn stop(&mut self) -> Result<(), PartError> {
         self.robot.stop()
+    }
+
+    fn resume_to_rest(&mut self) -> Result<Duration, PartError> {
+        self.robot.resume_to_rest()
+    }
+
+    fn check(&mut self) -> Result<(), PartError> {
+        self.robot.check()
     }
 
     fn reconnect(&mut self) -> Result<bool, PartError> {

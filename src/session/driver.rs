@@ -29,6 +29,9 @@ pub trait Clock {
 /// How often a lost part is retried.
 pub const RETRY_EVERY: Duration = Duration::from_millis(250);
 
+/// How often the robot's buses are checked while the session runs (real time).
+pub const HEALTH_EVERY: Duration = Duration::from_secs(1);
+
 /// Real time, optionally sped up (`speed` 10 makes a 5 s motion take 0.5 s).
 pub struct RealClock {
     start: Instant,

@@ -6,12 +6,14 @@ pub mod driver;
 pub mod parts;
 
 use std::collections::VecDeque;
+use std::sync::Arc;
 use std::time::Duration;
 
 use crate::config::Config;
 use crate::game::{Decision, Effect, Feedback, Game, Input, TrialOutcome};
 use crate::learner::Learner;
 use crate::rng::{SessionRng, Stream, stream};
+use crate::robot::stop::{StopCause, StopLatch, StopState};
 use crate::timeline::{
     Act, DecisionRecord, EventKind, OperatorAction, ProblemRecord, Recorder, TrialRecord,
 };
@@ -28,12 +30,27 @@ pub enum Command {
     SetPlacement(Vec<usize>),
     Note(String),
     Bookmark(String),
-    /// Stop the robot at once and pause the game.
+    /// Stop the robot at once and latch: nothing moves, speaks or counts until [`Command::ReleaseStop`] and then
+    /// a Resume (`Command::Game(Input::Resume)`), which brings Kaspar to rest gently and takes up the trial.
     Stop,
+    /// A person lets go of the stop: the robot stays still and the game paused until Resume.
+    ReleaseStop,
+    /// After the rest motion of a resume: the game takes up what the stop interrupted, unless another stop came
+    /// meanwhile (its `epoch` then no longer counts).
+    TakeUp {
+        epoch: u64,
+    },
+    /// The idle health check of the robot's buses.
+    CheckParts,
     /// Try to bring lost parts back (the driver repeats it while one is lost).
     RetryParts,
-    /// Move to a named pose (a gesture's later step, or by hand).
+    /// Move to a named pose by hand.
     Pose(String),
+    /// A gesture's later step, cancelled by any stop since the gesture began (`epoch`).
+    GestureStep {
+        epoch: u64,
+        pose: String,
+    },
     /// Play a gesture by hand.
     Gesture(String),
     /// Say a sentence by hand (Wizard-of-Oz); the game does not wait for it.
@@ -72,7 +89,7 @@ pub enum Command {
 impl Command {
     /// True for the commands that change nothing a window shows (the mouth's lip-sync steps).
     pub fn is_quiet(&self) -> bool {
-        matches!(self, Command::Mouth { .. })
+        matches!(self, Command::Mouth { .. } | Command::CheckParts)
     }
 }
 
@@ -176,8 +193,15 @@ pub struct Session {
     last_update: Option<(usize, usize)>,
     /// The sentence whose envelope the mouth follows; a stop or a new sentence changes it.
     mouth_token: u64,
-    /// The stop button was pressed and nothing has resumed since: the mouth stays still.
-    stopped: bool,
+    /// The stop latch: the gate in front of the servos, shared with the robot and the window's stop path.
+    latch: Arc<StopLatch>,
+    /// The latch's engagements this session has acted on: one more means a stop to act on.
+    stops_seen: u64,
+    /// Counts stops: a motion queued before the last stop (a gesture's later step, a resume's take-up) carries
+    /// an older number and is cancelled.
+    motion_epoch: u64,
+    /// The reason the recording's `Ended` will carry when the game finishes (`normal` unless an exit said).
+    end_reason: Option<String>,
     /// Lip-sync sends every n-th envelope frame, so that a session run faster than live never floods the bus.
     mouth_every: usize,
 }
@@ -220,7 +244,10 @@ impl Session {
             undo: None,
             last_update: None,
             mouth_token: 0,
-            stopped: false,
+            latch: Arc::new(StopLatch::new()),
+            stops_seen: 0,
+            motion_epoch: 0,
+            end_reason: None,
             mouth_every: 1,
         }
     }
@@ -235,6 +262,46 @@ impl Session {
             1
         };
         self
+    }
+
+    /// Shares the robot's stop latch (the one its buses are gated by).
+    pub fn with_latch(mut self, latch: Arc<StopLatch>) -> Self {
+        self.stops_seen = latch.engagements();
+        self.latch = latch;
+        self
+    }
+
+    pub fn latch(&self) -> &Arc<StopLatch> {
+        &self.latch
+    }
+
+    /// Where the stop stands (running, stopped, released).
+    pub fn stop_state(&self) -> StopState {
+        self.latch.state()
+    }
+
+    /// Ends the session because the program ends (`reason`: one of [`crate::timeline::ended`]): the robot
+    /// goes to its stop behaviour, the voice is silenced and the recording gets its `Ended` at once, with no
+    /// farewell. After a game that already finished, only the robot is stopped.
+    pub fn exit(&mut self, now: Duration, reason: &str, detail: &str) -> Result<(), RecordError> {
+        self.latch.engage(StopCause::Exit(reason.to_string()));
+        if let Err(e) = self.body.stop() {
+            self.warn(now, &e)?;
+        }
+        if self.finished {
+            self.stops_seen = self.latch.engagements();
+            return Ok(());
+        }
+        self.end_reason = Some(reason.to_string());
+        let mut notices = Vec::new();
+        self.sync_stop(now, &mut notices)?;
+        self.feed(
+            now,
+            Input::End {
+                reason: detail.to_string(),
+            },
+            &mut notices,
+        )
     }
 
     /// Whether sound is heard, and the voice's line for the window.
@@ -319,9 +386,158 @@ impl Session {
         Ok(notices)
     }
 
+    /// Acts on a stop engaged since the last look, wherever it came from (this session's Stop command, the
+    /// window's own stop path, a servo fault): records it, sends the stop behaviour once more, silences the
+    /// voice, cancels every queued motion and stops the game.
+    fn sync_stop(&mut self, now: Duration, notices: &mut Vec<Notice>) -> Result<(), RecordError> {
+        let engaged = self.latch.engagements();
+        if engaged == self.stops_seen {
+            return Ok(());
+        }
+        self.stops_seen = engaged;
+        let cause = self
+            .latch
+            .cause()
+            .map_or_else(|| "stopped".to_string(), |c| c.describe());
+        self.record(now, EventKind::Stopped { cause })?;
+        self.motion_epoch += 1;
+        self.mouth_token += 1;
+        self.stalled = None;
+        self.press_started = None;
+        if self.held.take().is_some() {
+            self.go_token += 1; // a countdown's go no longer counts
+        }
+        // the servos were sent the stop by whoever engaged the latch (this session, the window's stop path,
+        // the health check)
+        self.voice.silence(now);
+        self.record(now, EventKind::Act(Act::Silence))?;
+        if !self.finished {
+            self.feed(now, Input::Stop, notices)?;
+        }
+        Ok(())
+    }
+
+    fn refuse(&mut self, now: Duration, what: String, reason: &str) -> Result<(), RecordError> {
+        self.record(
+            now,
+            EventKind::Refused {
+                what,
+                reason: reason.to_string(),
+            },
+        )
+    }
+
+    /// While the robot is stopped (or released but not resumed): what a command may still do. Returns the
+    /// command when it goes on as usual; records and drops what would move, speak or count.
+    fn while_stopped(
+        &mut self,
+        now: Duration,
+        command: Command,
+        notices: &mut Vec<Notice>,
+    ) -> Result<Option<Command>, RecordError> {
+        const STOPPED: &str = "stopped";
+        match command {
+            Command::Game(Input::Feedback { value, source }) => {
+                self.record_ignored(now, value, source, STOPPED.into())?
+            }
+            Command::Game(Input::Resume) => {
+                self.record(now, EventKind::Operator(OperatorAction::Resume))?;
+                if self.latch.state() == StopState::Stopped {
+                    self.refuse(now, "resume".into(), "the stop has not been released")?;
+                } else {
+                    self.resume_after_stop(now, notices)?;
+                }
+            }
+            // a completion of something the stop cut short
+            Command::Game(Input::ActionDone { .. }) | Command::Mouth { .. } => {}
+            Command::Game(input @ (Input::Start | Input::ToysSwapped | Input::Decided(_))) => {
+                self.refuse(now, format!("{input:?}"), STOPPED)?
+            }
+            Command::Game(Input::PointTaught { location }) => {
+                self.refuse(now, format!("pointing taught at {}", location + 1), STOPPED)?
+            }
+            Command::Say(sentence) => {
+                let text: Vec<&str> = sentence.iter().map(|u| u.text.as_str()).collect();
+                self.refuse(now, format!("say \"{}\"", text.join(" ")), STOPPED)?
+            }
+            Command::Sound(key) => self.refuse(now, format!("sound {key}"), STOPPED)?,
+            Command::Pose(name) => self.refuse(now, format!("pose {name}"), STOPPED)?,
+            Command::Gesture(name) => self.refuse(now, format!("gesture {name}"), STOPPED)?,
+            Command::GestureStep { pose, .. } => self.refuse(
+                now,
+                format!("pose {pose} (a gesture's later step)"),
+                "cancelled by the stop",
+            )?,
+            Command::Undo => self.refuse(now, "undo".into(), STOPPED)?,
+            Command::Go { token: None } => self.refuse(now, "go".into(), STOPPED)?,
+            Command::Go { .. } | Command::TakeUp { .. } => {}
+            other => return Ok(Some(other)),
+        }
+        Ok(None)
+    }
+
+    /// The operator's Resume after a released stop: the pose is read back, torque goes on where Kaspar is,
+    /// and it returns to rest gently; the trial under way is taken up when that motion ends.
+    fn resume_after_stop(
+        &mut self,
+        now: Duration,
+        notices: &mut Vec<Notice>,
+    ) -> Result<(), RecordError> {
+        match self.body.resume_to_rest() {
+            Ok(delay) => {
+                // a body without servos has no gate of its own to open
+                if !self.latch.is_open() && !self.latch.open() {
+                    return self.refuse(now, "resume".into(), "stopped again");
+                }
+                self.body_warnings(now)?;
+                self.record(
+                    now,
+                    EventKind::Act(Act::Pose {
+                        name: "rest".into(),
+                    }),
+                )?;
+                notices.push(Notice::After {
+                    delay,
+                    command: Command::TakeUp {
+                        epoch: self.motion_epoch,
+                    },
+                });
+                Ok(())
+            }
+            Err(e) if e.refused => self.refuse(now, "resume".into(), &e.message),
+            Err(e) => self.body_failed(now, &e, notices),
+        }
+    }
+
     /// Applies one command.
     pub fn command(&mut self, now: Duration, command: Command) -> Result<Vec<Notice>, RecordError> {
         let mut notices = Vec::new();
+        // the game's own stop input is the robot's stop: never a stopped game with a moving robot
+        let command = match command {
+            Command::Game(Input::Stop) => Command::Stop,
+            c => c,
+        };
+        if command == Command::Stop {
+            self.record(now, EventKind::Operator(OperatorAction::Stop))?;
+            if self.latch.is_open() || self.latch.engagements() == self.stops_seen {
+                // a stop of this session's own (not one the window's stop path sent already), or once more
+                // while stopped, in case a servo missed it
+                self.latch
+                    .engage(StopCause::Operator("the session's Stop command".into()));
+                if let Err(e) = self.body.stop() {
+                    self.body_failed(now, &e, &mut notices)?;
+                }
+            }
+        }
+        self.sync_stop(now, &mut notices)?;
+        let command = if self.latch.is_open() {
+            command
+        } else {
+            match self.while_stopped(now, command, &mut notices)? {
+                Some(c) => c,
+                None => return Ok(notices),
+            }
+        };
         match command {
             Command::Game(Input::Feedback {
                 value: Feedback::Green,
@@ -353,7 +569,6 @@ impl Session {
                     }
                     Input::Pause => self.record(now, EventKind::Operator(OperatorAction::Pause))?,
                     Input::Resume => {
-                        self.stopped = false;
                         self.record(now, EventKind::Operator(OperatorAction::Resume))?
                     }
                     Input::ToysSwapped => {
@@ -410,7 +625,7 @@ impl Session {
                 self.record(now, EventKind::Operator(OperatorAction::Volume { percent }))?;
             }
             Command::Mouth { token, open } => {
-                if token == self.mouth_token && !self.stopped && !self.body_lost {
+                if token == self.mouth_token && !self.body_lost {
                     if let Err(e) = self.body.mouth(open) {
                         self.mouth_token += 1; // one message, not one per frame
                         self.warn(now, &e)?;
@@ -466,29 +681,60 @@ impl Session {
             }
             Command::Note(text) => self.record(now, EventKind::Note { text })?,
             Command::Bookmark(label) => self.record(now, EventKind::Bookmark { label })?,
-            Command::Stop => {
-                self.record(now, EventKind::Operator(OperatorAction::Stop))?;
-                self.stopped = true;
-                self.mouth_token += 1;
-                if let Err(e) = self.body.stop() {
-                    self.body_failed(now, &e, &mut notices)?;
+            // acted on above (sync_stop)
+            Command::Stop => {}
+            Command::ReleaseStop => {
+                if self.latch.release() {
+                    self.record(now, EventKind::Operator(OperatorAction::ReleaseStop))?;
+                } else {
+                    self.refuse(now, "release".into(), "the robot is not stopped")?;
                 }
-                self.voice.silence(now);
-                self.record(now, EventKind::Act(Act::Silence))?;
-                self.feed(now, Input::Pause, &mut notices)?;
+            }
+            Command::TakeUp { epoch } => {
+                if epoch == self.motion_epoch && self.game.is_stopped() {
+                    self.feed(now, Input::Resume, &mut notices)?;
+                }
+            }
+            Command::CheckParts => {
+                if !self.body_lost {
+                    if let Err(e) = self.body.check() {
+                        self.body_failed(now, &e, &mut notices)?;
+                    }
+                    self.body_warnings(now)?;
+                    // a stop engaged by the check (a servo's alarm) is acted on at once
+                    self.sync_stop(now, &mut notices)?;
+                }
             }
             Command::RetryParts => self.retry_parts(now, &mut notices)?,
-            Command::Pose(name) => {
-                let result = self.body.pose(&name);
-                self.record(now, EventKind::Act(Act::Pose { name }))?;
-                if let Err(e) = result {
-                    self.body_failed(now, &e, &mut notices)?;
+            Command::Pose(name) => self.pose(now, name, &mut notices)?,
+            Command::GestureStep { epoch, pose } => {
+                if epoch == self.motion_epoch {
+                    self.pose(now, pose, &mut notices)?;
+                } else {
+                    self.refuse(
+                        now,
+                        format!("pose {pose} (a gesture's later step)"),
+                        "cancelled by the stop",
+                    )?;
                 }
-                self.body_warnings(now)?;
             }
             Command::Gesture(name) => self.gesture(now, name, &mut notices)?,
         }
         Ok(notices)
+    }
+
+    fn pose(
+        &mut self,
+        now: Duration,
+        name: String,
+        notices: &mut Vec<Notice>,
+    ) -> Result<(), RecordError> {
+        let result = self.body.pose(&name);
+        self.record(now, EventKind::Act(Act::Pose { name }))?;
+        if let Err(e) = result {
+            self.body_failed(now, &e, notices)?;
+        }
+        self.body_warnings(now)
     }
 
     fn undo(&mut self, now: Duration, notices: &mut Vec<Notice>) -> Result<(), RecordError> {
@@ -593,7 +839,10 @@ impl Session {
                 for (delay, pose) in steps {
                     notices.push(Notice::After {
                         delay,
-                        command: Command::Pose(pose),
+                        command: Command::GestureStep {
+                            epoch: self.motion_epoch,
+                            pose,
+                        },
                     });
                 }
             }
@@ -617,13 +866,17 @@ impl Session {
         Ok(())
     }
 
-    /// The body failed: record it once, tell the driver, and wait for it to come back.
+    /// The body failed: record it once, tell the driver, and wait for it to come back. A motion the stop
+    /// refused is recorded as refused: the body is not lost.
     fn body_failed(
         &mut self,
         now: Duration,
         e: &PartError,
         notices: &mut Vec<Notice>,
     ) -> Result<(), RecordError> {
+        if e.refused {
+            return self.refuse(now, e.part.clone(), &e.message);
+        }
         tracing::warn!("{e}");
         if !self.body_lost {
             self.body_lost = true;
@@ -699,7 +952,9 @@ impl Session {
                 command: Command::Game(Input::ActionDone { id }),
             }),
             Err(e) => {
-                self.stalled = Some((id, location));
+                if !e.refused {
+                    self.stalled = Some((id, location));
+                }
                 self.body_failed(now, &e, notices)?;
             }
         }
@@ -764,7 +1019,7 @@ impl Session {
                 },
             )?;
         }
-        if self.body.has_mouth() && !spoken.mouth.is_empty() && !self.stopped {
+        if self.body.has_mouth() && !spoken.mouth.is_empty() && self.latch.is_open() {
             self.mouth_token += 1;
             let token = self.mouth_token;
             let frame = Duration::from_secs(1) / crate::audio::ENVELOPE_HZ;
@@ -940,12 +1195,28 @@ impl Session {
             }
             Effect::Paused => self.record(now, EventKind::Paused)?,
             Effect::Resumed => self.record(now, EventKind::Resumed)?,
+            // recorded by sync_stop, which sent the game its stop
+            Effect::Stopped => {}
             Effect::Finished { reason } => {
                 self.finished = true;
+                // the session is over: the robot goes to its stop behaviour and stays there
+                if self.latch.is_open() {
+                    self.latch
+                        .engage(StopCause::Exit("the session ended".into()));
+                    self.stops_seen = self.latch.engagements();
+                    if let Err(e) = self.body.stop() {
+                        self.warn(now, &e)?;
+                    }
+                }
+                let end = self
+                    .end_reason
+                    .take()
+                    .unwrap_or_else(|| crate::timeline::ended::NORMAL.to_string());
                 self.record(
                     now,
                     EventKind::Ended {
-                        reason: reason.clone(),
+                        reason: end,
+                        detail: reason.clone(),
                     },
                 )?;
                 notices.push(Notice::Finished { reason });

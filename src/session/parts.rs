@@ -11,6 +11,8 @@ use crate::config::{Config, PacingConfig, Utterance};
 pub struct PartError {
     pub part: String,
     pub message: String,
+    /// The part works but refused (the robot is stopped): not a lost part.
+    pub refused: bool,
 }
 
 impl PartError {
@@ -18,6 +20,15 @@ impl PartError {
         Self {
             part: part.into(),
             message: message.into(),
+            refused: false,
+        }
+    }
+
+    /// A motion refused because the robot is stopped.
+    pub fn refused(part: impl Into<String>, message: impl Into<String>) -> Self {
+        Self {
+            refused: true,
+            ..Self::new(part, message)
         }
     }
 }
@@ -36,6 +47,15 @@ pub trait Body: Send {
     }
     /// Stop at once (torque off or hold the rest pose, as the body configures).
     fn stop(&mut self) -> Result<(), PartError>;
+    /// After a released stop, on the operator's Resume: reads the pose back, switches torque on where it is
+    /// and returns to rest at a gentle speed; returns how long that takes. Refused unless released.
+    fn resume_to_rest(&mut self) -> Result<Duration, PartError> {
+        Ok(Duration::ZERO)
+    }
+    /// The idle health check: are the buses and servos still there?
+    fn check(&mut self) -> Result<(), PartError> {
+        Ok(())
+    }
     /// Tries to bring lost buses back; true when everything is connected.
     fn reconnect(&mut self) -> Result<bool, PartError> {
         Ok(true)

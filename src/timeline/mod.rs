@@ -62,6 +62,119 @@ impl Recorder for SharedRecorder {
     }
 }
 
+/// A recorder shared by the session and the program's last-resort paths (a signal, a panic, the session
+/// thread's death): whichever comes first writes the one `Ended`; a later end is not written twice.
+#[derive(Clone)]
+pub struct GuardedRecorder {
+    inner: std::sync::Arc<std::sync::Mutex<Guarded>>,
+    /// The file behind it, for the last resort when the recorder is held by a thread that is stuck or
+    /// panicking inside it: the `Ended` line is then appended to the file directly.
+    path: Option<PathBuf>,
+    last_t_us: std::sync::Arc<std::sync::atomic::AtomicU64>,
+}
+
+struct Guarded {
+    out: Box<dyn Recorder + Send>,
+    last_t: Duration,
+    ended: bool,
+}
+
+impl GuardedRecorder {
+    pub fn new(out: Box<dyn Recorder + Send>) -> Self {
+        Self {
+            inner: std::sync::Arc::new(std::sync::Mutex::new(Guarded {
+                out,
+                last_t: Duration::ZERO,
+                ended: false,
+            })),
+            path: None,
+            last_t_us: Default::default(),
+        }
+    }
+
+    /// A guarded timeline file.
+    pub fn for_file(writer: TimelineWriter) -> Self {
+        let path = writer.path().to_path_buf();
+        Self {
+            path: Some(path),
+            ..Self::new(Box::new(writer))
+        }
+    }
+
+    /// Appends the `Ended` line to the file itself (one write call, in append mode).
+    fn append_end(&self, reason: &str, detail: &str) -> io::Result<bool> {
+        let Some(path) = &self.path else {
+            return Err(io::Error::other("the recorder is held by a stuck thread"));
+        };
+        let line = to_line(&Event {
+            t_us: self.last_t_us.load(std::sync::atomic::Ordering::SeqCst),
+            kind: EventKind::Ended {
+                reason: reason.to_string(),
+                detail: detail.to_string(),
+            },
+        })?;
+        let mut file = OpenOptions::new().append(true).open(path)?;
+        file.write_all(format!("\n{line}\n").as_bytes())?;
+        file.sync_data()?;
+        Ok(true)
+    }
+
+    /// Writes `Ended { reason, detail }` at the time of the last event, unless the recording has ended
+    /// already. Waits at most 200 ms for the recorder (a panic may have left it held); returns whether it
+    /// wrote.
+    pub fn end(&self, reason: &str, detail: &str) -> io::Result<bool> {
+        let deadline = std::time::Instant::now() + Duration::from_millis(200);
+        let mut guard = loop {
+            match self.inner.try_lock() {
+                Ok(g) => break g,
+                Err(std::sync::TryLockError::Poisoned(p)) => break p.into_inner(),
+                Err(std::sync::TryLockError::WouldBlock) => {
+                    if std::time::Instant::now() > deadline {
+                        return self.append_end(reason, detail);
+                    }
+                    std::thread::sleep(Duration::from_millis(2));
+                }
+            }
+        };
+        if guard.ended {
+            return Ok(false);
+        }
+        let t = guard.last_t;
+        guard.ended = true;
+        guard.out.record(
+            t,
+            EventKind::Ended {
+                reason: reason.to_string(),
+                detail: detail.to_string(),
+            },
+        )?;
+        Ok(true)
+    }
+
+    /// Whether the recording has its `Ended`.
+    pub fn has_ended(&self) -> bool {
+        self.inner.lock().unwrap_or_else(|p| p.into_inner()).ended
+    }
+}
+
+impl Recorder for GuardedRecorder {
+    fn record(&mut self, t: Duration, kind: EventKind) -> io::Result<()> {
+        let mut g = self.inner.lock().unwrap_or_else(|p| p.into_inner());
+        if matches!(kind, EventKind::Ended { .. }) {
+            if g.ended {
+                return Ok(());
+            }
+            g.ended = true;
+        }
+        g.last_t = g.last_t.max(t);
+        self.last_t_us.store(
+            g.last_t.as_micros() as u64,
+            std::sync::atomic::Ordering::SeqCst,
+        );
+        g.out.record(t, kind)
+    }
+}
+
 /// Appends one RON line per event to a file and hands it to the operating system at once: a process killed at
 /// any point leaves every event written before the kill. `sync` also asks the disk to keep it (power loss).
 pub struct TimelineWriter {

@@ -140,7 +140,10 @@ pub enum OperatorAction {
         toy: String,
     },
     Undo,
+    /// The stop (window, Esc, a physical stop button): latched until released.
     Stop,
+    /// A person released the stop: nothing restarts until Resume.
+    ReleaseStop,
     End,
     ToysSwapped,
     /// Supervised mode: the researcher let a held guess go, or vetoed its countdown.
@@ -234,7 +237,30 @@ pub enum EventKind {
         location: u32,
         joints: Vec<(String, f64)>,
     },
-    Ended {
+    /// The robot's stop engaged (by the operator, a servo fault, the program ending), with its cause.
+    Stopped {
+        cause: String,
+    },
+    /// Something refused or cancelled: a motion, speech or press while the robot is stopped, a gesture step
+    /// queued before a stop.
+    Refused {
+        what: String,
         reason: String,
     },
+    /// The end of the recording. `reason`: `normal` (the game finished, or the operator ended it),
+    /// `window closed`, `interrupted` (Ctrl-C, SIGTERM), `crashed`; older files carry the game's reason here.
+    Ended {
+        reason: String,
+        /// What lies behind the reason (the game's reason, the signal, the panic message).
+        #[serde(default)]
+        detail: String,
+    },
+}
+
+/// The reasons a recording ends.
+pub mod ended {
+    pub const NORMAL: &str = "normal";
+    pub const WINDOW_CLOSED: &str = "window closed";
+    pub const INTERRUPTED: &str = "interrupted";
+    pub const CRASHED: &str = "crashed";
 }

@@ -113,7 +113,18 @@ pub struct ConsoleApp {
     /// The open dialog: the path typed in it, and the recorded sessions listed when it opened.
     open_dialog: Option<(String, Vec<std::path::PathBuf>)>,
     open_error: Option<String>,
+    /// The Release stop button was clicked once: a second click before this time releases.
+    release_armed: Option<Instant>,
+    /// Since when the release key has been held.
+    release_key_since: Option<Instant>,
 }
+
+/// The key that releases the stop when held for [`RELEASE_HOLD`].
+pub const RELEASE_KEY: egui::Key = egui::Key::F8;
+/// How long the release key must be held.
+pub const RELEASE_HOLD: Duration = Duration::from_secs(1);
+/// How long the first click of Release stop waits for the confirming second.
+pub const RELEASE_CONFIRM: Duration = Duration::from_secs(4);
 
 /// The learning step of a new button box.
 struct Learning {
@@ -177,6 +188,8 @@ impl ConsoleApp {
             reviewing: None,
             open_dialog: None,
             open_error: None,
+            release_armed: None,
+            release_key_since: None,
         }
     }
 
@@ -220,8 +233,10 @@ impl ConsoleApp {
                 .unwrap_or(1);
         }
         let ctx = ctx.clone();
-        // the old session (if any) ends and records its end when its handle is dropped
-        self.live = None;
+        // the old session (if any) ends and records its end
+        if let Some(old) = self.live.take() {
+            old.close(crate::timeline::ended::NORMAL, "a new session was started");
+        }
         match LiveHandle::start(opts, Box::new(move || ctx.request_repaint())) {
             Ok(h) => {
                 if self.volume < 1.0 {
@@ -236,6 +251,22 @@ impl ConsoleApp {
 
     fn send(&mut self, command: Command) {
         self.commands.push(command);
+    }
+
+    /// STOP, at once: the stop path reaches the servos from this frame, whatever the session thread does;
+    /// the session is told after.
+    pub fn stop_now(&mut self, by: &str) {
+        if let Some(live) = &self.live {
+            live.stop(by);
+        }
+        self.release_armed = None;
+    }
+
+    /// Whether the robot is stopped, from the latch itself.
+    fn is_stopped(&self) -> bool {
+        self.live
+            .as_ref()
+            .is_some_and(|l| l.stop_state() != crate::robot::StopState::Running)
     }
 
     fn feedback(&mut self, value: Feedback, source: FeedbackSource) {
@@ -321,7 +352,24 @@ impl ConsoleApp {
         }
         // the stop works even while typing
         if pressed(egui::Key::Escape) {
-            self.send(Command::Stop);
+            self.stop_now("Esc");
+        }
+        // the release key must be held: a brush against it releases nothing
+        let held = ui.input(|i| i.key_down(RELEASE_KEY));
+        match (held, self.release_key_since) {
+            (true, None) => self.release_key_since = Some(Instant::now()),
+            (true, Some(since)) if since.elapsed() >= RELEASE_HOLD => {
+                if self
+                    .live
+                    .as_ref()
+                    .is_some_and(|l| l.stop_state() == crate::robot::StopState::Stopped)
+                {
+                    self.send(Command::ReleaseStop);
+                }
+                self.release_key_since = Some(Instant::now() + Duration::from_secs(3600));
+            }
+            (true, Some(_)) => ui.ctx().request_repaint_after(Duration::from_millis(50)),
+            (false, _) => self.release_key_since = None,
         }
         if typing {
             return;
@@ -494,13 +542,29 @@ impl ConsoleApp {
                 .min_size(egui::vec2(170.0, 40.0));
                 if ui
                     .add_enabled(snap.is_some(), stop)
-                    .on_hover_text("Esc: torque off on every servo, and pause")
+                    .on_hover_text("Esc: torque off on every servo; latched until released")
                     .clicked()
                 {
-                    self.send(Command::Stop);
+                    self.stop_now("the STOP button");
                 }
             });
         });
+        if let Some(died) = self.live.as_ref().and_then(|l| l.died()) {
+            let path = self
+                .live
+                .as_ref()
+                .map(|l| l.timeline().display().to_string())
+                .unwrap_or_default();
+            ui.colored_label(
+                egui::Color32::RED,
+                egui::RichText::new(format!(
+                    "THE SESSION DIED: {died}. The robot was stopped; what was recorded is kept in {path}. \
+                     Start a new session to go on."
+                ))
+                .strong(),
+            );
+        }
+        self.stop_banner(ui, snap);
         if let Some(s) = snap {
             for p in s.parts.iter().filter(|p| p.name == "robot" && !p.ok) {
                 ui.colored_label(
@@ -523,10 +587,82 @@ impl ConsoleApp {
         }
     }
 
+    /// The stopped state, unmistakable: a full-width red banner and the Release control, until released; then
+    /// what Resume will do.
+    fn stop_banner(&mut self, ui: &mut egui::Ui, snap: Option<&Snapshot>) {
+        let Some(live) = &self.live else {
+            return;
+        };
+        let state = live.stop_state();
+        if state == crate::robot::StopState::Running || snap.is_some_and(|s| s.finished) {
+            return;
+        }
+        let holding = self
+            .body
+            .as_ref()
+            .is_some_and(|b| b.stop == crate::robot::StopMode::HoldRest);
+        let cause = snap.and_then(|s| s.stopped.clone()).unwrap_or_default();
+        let mut release = false;
+        egui::Frame::new()
+            .fill(egui::Color32::from_rgb(200, 20, 20))
+            .inner_margin(10.0)
+            .show(ui, |ui| {
+                ui.set_min_width(ui.available_width());
+                let title = if state == crate::robot::StopState::Released {
+                    "STOP RELEASED — torque still off: Resume (P) brings Kaspar gently to rest and goes on"
+                } else if holding {
+                    "STOPPED — holding rest"
+                } else {
+                    "STOPPED — torque off"
+                };
+                ui.label(
+                    egui::RichText::new(title)
+                        .size(26.0)
+                        .strong()
+                        .color(egui::Color32::WHITE),
+                );
+                ui.horizontal(|ui| {
+                    if !cause.is_empty() {
+                        ui.label(egui::RichText::new(&cause).color(egui::Color32::WHITE));
+                    }
+                    if state == crate::robot::StopState::Stopped {
+                        let armed = self
+                            .release_armed
+                            .is_some_and(|t| t.elapsed() < RELEASE_CONFIRM);
+                        let text = if armed {
+                            "Click again to release the stop"
+                        } else {
+                            "Release stop"
+                        };
+                        let button = egui::Button::new(egui::RichText::new(text).size(16.0).strong());
+                        if ui
+                            .add(button)
+                            .on_hover_text("two clicks, or hold F8 for a second; nothing moves until Resume")
+                            .clicked()
+                        {
+                            if armed {
+                                release = true;
+                            } else {
+                                self.release_armed = Some(Instant::now());
+                                ui.ctx().request_repaint_after(RELEASE_CONFIRM);
+                            }
+                        }
+                    } else if ui.button(egui::RichText::new("Resume").size(16.0).strong()).clicked() {
+                        self.commands.push(Command::Game(Input::Resume));
+                    }
+                });
+            });
+        if release {
+            self.release_armed = None;
+            self.send(Command::ReleaseStop);
+        }
+    }
+
     fn footer(&mut self, ui: &mut egui::Ui) {
         ui.horizontal(|ui| {
             ui.small(
-                "Keys: G green, R red, U undo, P pause/resume, Enter go, V veto, B bookmark, Esc STOP",
+                "Keys: G green, R red, U undo, P pause/resume, Enter go, V veto, B bookmark, Esc STOP, \
+                 F8 (hold 1 s) release the stop",
             );
             ui.with_layout(egui::Layout::right_to_left(egui::Align::Center), |ui| {
                 let recent: Vec<f64> = self.frames.recent.iter().copied().collect();
@@ -839,6 +975,43 @@ impl ConsoleApp {
     }
 
     fn controls(&mut self, ui: &mut egui::Ui, s: &Snapshot) {
+        // while stopped nothing that moves, speaks or counts is offered (what arrives anyway is refused)
+        let running = !self.is_stopped();
+        ui.add_enabled_ui(running, |ui| self.feedback_controls(ui, s));
+        ui.separator();
+        ui.heading("Learner");
+        ui.horizontal(|ui| {
+            if !running {
+                ui.colored_label(egui::Color32::RED, "stopped: release the stop first");
+            } else if s.paused {
+                if ui.button("Resume").clicked() {
+                    self.send(Command::Game(Input::Resume));
+                }
+                ui.colored_label(egui::Color32::from_rgb(200, 120, 0), "paused: Kaspar waits");
+            } else if ui.button("Pause").clicked() {
+                self.send(Command::Game(Input::Pause));
+            }
+        });
+        self.supervision_controls(ui, s);
+        ui.separator();
+        self.notes_controls(ui);
+        ui.separator();
+        ui.add_enabled_ui(running, |ui| self.wizard_controls(ui, s));
+        ui.separator();
+        if s.finished {
+            ui.label("The session has ended.");
+        }
+        if ui.button("New session").clicked()
+            && let Some(live) = self.live.take()
+        {
+            live.close(
+                crate::timeline::ended::NORMAL,
+                "the operator started a new session",
+            );
+        }
+    }
+
+    fn feedback_controls(&mut self, ui: &mut egui::Ui, s: &Snapshot) {
         ui.heading("Feedback");
         ui.horizontal(|ui| {
             let big = |text: &str, color: egui::Color32| {
@@ -870,18 +1043,9 @@ impl ConsoleApp {
         {
             self.send(Command::Undo);
         }
-        ui.separator();
-        ui.heading("Learner");
-        ui.horizontal(|ui| {
-            if s.paused {
-                if ui.button("Resume").clicked() {
-                    self.send(Command::Game(Input::Resume));
-                }
-                ui.colored_label(egui::Color32::from_rgb(200, 120, 0), "paused: Kaspar waits");
-            } else if ui.button("Pause").clicked() {
-                self.send(Command::Game(Input::Pause));
-            }
-        });
+    }
+
+    fn supervision_controls(&mut self, ui: &mut egui::Ui, s: &Snapshot) {
         ui.label("Override the next guess:");
         ui.horizontal_wrapped(|ui| {
             for (i, toy) in s.toys.iter().enumerate() {
@@ -930,7 +1094,9 @@ impl ConsoleApp {
                 }
             });
         }
-        ui.separator();
+    }
+
+    fn notes_controls(&mut self, ui: &mut egui::Ui) {
         let notes = ui.heading("Notes");
         ui.horizontal(|ui| {
             ui.add(
@@ -947,7 +1113,9 @@ impl ConsoleApp {
         if ui.button("Bookmark").clicked() {
             self.send(Command::Bookmark("bookmark".into()));
         }
-        ui.separator();
+    }
+
+    fn wizard_controls(&mut self, ui: &mut egui::Ui, s: &Snapshot) {
         ui.heading("Wizard of Oz");
         let mut said = None;
         ui.horizontal_wrapped(|ui| {
@@ -983,13 +1151,6 @@ impl ConsoleApp {
                 }
             }
         });
-        ui.separator();
-        if s.finished {
-            ui.label("The session has ended.");
-        }
-        if ui.button("New session").clicked() {
-            self.live = None;
-        }
     }
 }
 
@@ -999,6 +1160,13 @@ impl eframe::App for ConsoleApp {
     }
 
     fn on_exit(&mut self) {
+        // the robot goes to its stop behaviour and the recording ends as "window closed"
+        if let Some(live) = self.live.take() {
+            live.close(
+                crate::timeline::ended::WINDOW_CLOSED,
+                "the console window was closed",
+            );
+        }
         if self.report_frames {
             let (n, p50, p99, max) = self.frames.summary();
             eprintln!("console frames: {n}, p50 {p50:.3} ms, p99 {p99:.3} ms, max {max:.3} ms");
