@@ -51,6 +51,10 @@ fn lock(slot: &SharedSlot) -> MutexGuard<'_, Slot> {
     slot.lock().unwrap_or_else(|p| p.into_inner())
 }
 
+fn no_servo_answers(n: usize) -> String {
+    format!("none of its {n} servos answers: the adapter is unplugged or the servos' power is off")
+}
+
 /// A bus's state, for the window and the timeline.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct BusStatus {
@@ -337,16 +341,24 @@ impl Robot {
             };
             let joints = self.ids_on(i);
             let mut failed = None;
+            let mut silent = Vec::new();
             for (id, name) in &joints {
                 match conn.ping(*id) {
                     Ok(true) => {}
-                    Ok(false) | Err(BusError::NoAnswer(..)) => self
-                        .warnings
-                        .push(format!("servo {id} ({name}) did not answer the ping")),
+                    Ok(false) | Err(BusError::NoAnswer(..)) => silent.push((*id, name.clone())),
                     Err(e) => {
                         failed = Some(e.to_string());
                         break;
                     }
+                }
+            }
+            if failed.is_none() && !joints.is_empty() && silent.len() == joints.len() {
+                // the port is there but nothing behind it: not back yet
+                failed = Some(no_servo_answers(joints.len()));
+            } else {
+                for (id, name) in silent {
+                    self.warnings
+                        .push(format!("servo {id} ({name}) did not answer the ping"));
                 }
             }
             let mut slot = lock(&self.slots[i]);
@@ -404,10 +416,7 @@ impl Robot {
                 break;
             }
             if answered == 0 && !joints.is_empty() {
-                let why = format!(
-                    "none of its {} servos answers: the adapter is unplugged or the servos' power is off",
-                    joints.len()
-                );
+                let why = no_servo_answers(joints.len());
                 let mut slot = lock(&self.slots[i]);
                 first.get_or_insert(self.lose(i, &mut slot, why));
                 break;

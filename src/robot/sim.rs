@@ -22,9 +22,33 @@ use crate::robot::{dynamixel, herkulex, maestro};
 /// One goal batch as it arrived: time since the simulator started, bus, and (id, raw goal) pairs.
 pub type GoalBatch = (Duration, usize, Vec<(u8, i32)>);
 
+/// One thing a servo was told, in the order the bytes arrived on its bus.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ServoEvent {
+    /// A goal position (raw) and the speed it was to be reached at, degrees per second.
+    Goal {
+        bus: usize,
+        id: u8,
+        raw: i32,
+        speed_deg_s: f64,
+    },
+    Torque {
+        bus: usize,
+        id: u8,
+        on: bool,
+    },
+    /// A ping the servo answered (the health check).
+    Ping {
+        bus: usize,
+        id: u8,
+    },
+}
+
 /// What the simulated servos were told.
 #[derive(Debug, Default, Clone)]
 pub struct SimLog {
+    /// Goals and torque changes of every bus, in the order they arrived (the servos' own view).
+    pub events: Vec<ServoEvent>,
     /// Every goal batch as it arrived: (bus, [(id, raw goal)]), with the time since the simulator started.
     pub batches: Vec<GoalBatch>,
     /// Torque changes: (bus, id, on).
@@ -100,9 +124,27 @@ struct SimBus {
     started: Instant,
     log: Arc<Mutex<SimLog>>,
     hand: Arc<Mutex<Vec<(usize, u8, i32)>>>,
+    /// The servos' supply: while off they hear nothing and answer nothing, and come back limp.
+    powered: Arc<AtomicBool>,
+    was_powered: bool,
 }
 
 impl SimBus {
+    /// Follows the servos' supply: losing it leaves every servo limp, as a real servo without power.
+    fn follow_power(&mut self) -> bool {
+        let on = self.powered.load(Ordering::SeqCst);
+        if on != self.was_powered {
+            self.was_powered = on;
+            if !on {
+                for s in &mut self.servos {
+                    s.torque = false;
+                    s.goal_raw = s.pos_raw;
+                }
+            }
+        }
+        on
+    }
+
     fn servo(&mut self, id: u8) -> Option<&mut SimServo> {
         self.servos.iter_mut().find(|s| s.joint.id == id)
     }
@@ -151,10 +193,18 @@ impl SimBus {
         if let Some(m) = range_msg {
             self.log().out_of_range.push(m);
         }
+        let bus = self.index;
         if let Some(s) = self.servo(id) {
             s.goal_raw = raw as f64;
             s.speed_raw_s = speed_raw_s;
+            let speed_deg_s = speed_raw_s / s.joint.model.steps_per_degree();
             batch.push((id, raw));
+            self.log().events.push(ServoEvent::Goal {
+                bus,
+                id,
+                raw,
+                speed_deg_s,
+            });
         }
     }
 
@@ -166,6 +216,9 @@ impl SimBus {
                 s.goal_raw = s.pos_raw;
             }
             self.log().torque.push((index, id, on));
+            self.log()
+                .events
+                .push(ServoEvent::Torque { bus: index, id, on });
         }
     }
 
@@ -244,6 +297,8 @@ impl SimBus {
         let exists = self.servos.iter().any(|s| s.joint.id == p.id);
         match p.inst {
             dynamixel::inst::PING if exists => {
+                let bus = self.index;
+                self.log().events.push(ServoEvent::Ping { bus, id: p.id });
                 let mut params = Vec::new();
                 if v2 && let Some(s) = self.servo(p.id) {
                     params = vec![s.regs[0], s.regs[1], 0x26];
@@ -495,6 +550,7 @@ pub struct SimKaspar {
     body: BodyConfig,
     /// Joints moved by hand, waiting for their bus thread: (bus, id, raw position).
     hand: Arc<Mutex<Vec<(usize, u8, i32)>>>,
+    powered: Arc<AtomicBool>,
 }
 
 /// Where bus `i`'s link goes when the first bus's link is `link`: `link` itself, then `link-<bus name>`.
@@ -526,6 +582,7 @@ impl SimKaspar {
         let stop = Arc::new(AtomicBool::new(false));
         let log = Arc::new(Mutex::new(SimLog::default()));
         let hand = Arc::new(Mutex::new(Vec::new()));
+        let powered = Arc::new(AtomicBool::new(true));
         let started = Instant::now();
         let mut ports = Vec::new();
         let mut links = Vec::new();
@@ -562,6 +619,8 @@ impl SimKaspar {
                 started,
                 log: log.clone(),
                 hand: hand.clone(),
+                powered: powered.clone(),
+                was_powered: true,
             };
             let stop = stop.clone();
             threads.push(std::thread::spawn(move || {
@@ -574,11 +633,14 @@ impl SimKaspar {
                         poll(&mut fds, PollTimeout::from(50u16)).unwrap_or(0)
                     };
                     if ready == 0 {
+                        sim.follow_power();
                         sim.tick();
                         continue;
                     }
                     match master.read(&mut buf) {
                         Ok(0) => std::thread::sleep(Duration::from_millis(5)),
+                        // without power the bytes go nowhere
+                        Ok(_) if !sim.follow_power() => sim.input.clear(),
                         Ok(n) => {
                             let answer = sim.handle(&buf[..n]);
                             if !answer.is_empty() && master.write_all(&answer).is_err() {
@@ -599,7 +661,14 @@ impl SimKaspar {
             log,
             body: body.clone(),
             hand,
+            powered,
         })
+    }
+
+    /// Switches the servos' supply off or on (a switch in the supply line, a flat battery): without it the
+    /// servos answer nothing and go limp; with it again they answer, still limp until told otherwise.
+    pub fn set_powered(&self, on: bool) {
+        self.powered.store(on, Ordering::SeqCst);
     }
 
     /// Moves a joint by hand, as a child moving Kaspar's arm does: it gives way only where its torque is off.

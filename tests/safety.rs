@@ -1,0 +1,531 @@
+//! The stop, seen from the servos' side: random interleavings of everything an operator, the children, the
+//! parts and the clock can do, against the simulated Kaspar on pseudo-terminals through the real drivers. What
+//! is checked is what the simulated servos received, not what the session believes it sent.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use kaspar_teach::audio::{ClipVoice, RecordingOutput};
+use kaspar_teach::config::{Config, Utterance};
+use kaspar_teach::game::{Feedback, FeedbackSource, Input};
+use kaspar_teach::robot::body::BodyConfig;
+use kaspar_teach::robot::sim::{ServoEvent, SimKaspar};
+use kaspar_teach::robot::{
+    RESUME_SPEED_SCALE, Robot, RobotBody, StopCause, StopHandle, StopLatch, StopState,
+    serial_opener,
+};
+use kaspar_teach::session::{Command, Notice, Session, Supervision};
+use kaspar_teach::timeline::{EventKind, SharedRecorder};
+use proptest::prelude::*;
+
+#[derive(Debug, Clone)]
+enum Op {
+    Press(bool, u8),
+    Gesture(u8),
+    Pose(u8),
+    Say,
+    Sound(u8),
+    Pause,
+    Resume,
+    /// The session's own Stop command (Esc once the window has sent its stop, a script).
+    Stop,
+    /// The window's stop path, from the test's thread while the session is idle.
+    StopDirect,
+    /// The window's stop path from another thread while the session is busy with due commands.
+    StopWhileBusy(u8),
+    Release,
+    /// The servos' supply off, then the health check that notices.
+    Lose,
+    /// The supply back, then the retry.
+    Restore,
+    Undo,
+    Override(u8),
+    Supervise(u8),
+    Go,
+    Veto,
+    /// Time passes: every due command (completions, gesture steps, lip-sync) runs.
+    Advance(u16),
+}
+
+fn op() -> impl Strategy<Value = Op> {
+    prop_oneof![
+        6 => (any::<bool>(), 0u8..5).prop_map(|(g, s)| Op::Press(g, s)),
+        2 => (0u8..4).prop_map(Op::Gesture),
+        1 => (0u8..4).prop_map(Op::Pose),
+        1 => Just(Op::Say),
+        1 => (0u8..6).prop_map(Op::Sound),
+        1 => Just(Op::Pause),
+        4 => Just(Op::Resume),
+        2 => Just(Op::Stop),
+        2 => Just(Op::StopDirect),
+        2 => (0u8..8).prop_map(Op::StopWhileBusy),
+        4 => Just(Op::Release),
+        1 => Just(Op::Lose),
+        2 => Just(Op::Restore),
+        1 => Just(Op::Undo),
+        1 => (0u8..6).prop_map(Op::Override),
+        1 => (0u8..3).prop_map(Op::Supervise),
+        1 => Just(Op::Go),
+        1 => Just(Op::Veto),
+        12 => (1u16..3000).prop_map(Op::Advance),
+    ]
+}
+
+const SOURCES: [FeedbackSource; 5] = [
+    FeedbackSource::ButtonBox,
+    FeedbackSource::Keyboard,
+    FeedbackSource::Window,
+    FeedbackSource::Simulated,
+    FeedbackSource::Script,
+];
+
+/// A session on the simulated Kaspar 1C, with the commands it asked to be given back later.
+struct Rig {
+    sim: SimKaspar,
+    body: BodyConfig,
+    session: Session,
+    stop: StopHandle,
+    recorder: SharedRecorder,
+    now: Duration,
+    due: Vec<(Duration, u64, Command)>,
+    seq: u64,
+    powered: bool,
+}
+
+impl Rig {
+    fn new(seed: u64) -> Self {
+        let body = BodyConfig::kaspar_1c().unwrap();
+        let sim = SimKaspar::start(&body, None).unwrap();
+        let latch = Arc::new(StopLatch::new());
+        let robot = Robot::connect_gated(sim.body_on_ports(), serial_opener(), latch.clone());
+        let stop = robot.stop_handle();
+        let config = Config::default();
+        let recorder = SharedRecorder::default();
+        let voice = ClipVoice::load(&config, None, Box::new(RecordingOutput::new()));
+        let session = Session::new(
+            config,
+            seed,
+            None,
+            Box::new(recorder.clone()),
+            Box::new(RobotBody::new(robot)),
+            Box::new(voice),
+        )
+        .with_latch(latch);
+        let mut rig = Self {
+            sim,
+            body,
+            session,
+            stop,
+            recorder,
+            now: Duration::ZERO,
+            due: Vec::new(),
+            seq: 0,
+            powered: true,
+        };
+        let n = rig.session.start(Duration::ZERO).unwrap();
+        rig.take(n);
+        rig
+    }
+
+    fn take(&mut self, notices: Vec<Notice>) {
+        for n in notices {
+            if let Notice::After { delay, command } = n {
+                self.due.push((self.now + delay, self.seq, command));
+                self.seq += 1;
+            }
+        }
+    }
+
+    fn send(&mut self, c: Command) {
+        let n = self.session.command(self.now, c).unwrap();
+        self.take(n);
+    }
+
+    fn advance(&mut self, ms: u16) {
+        let until = self.now + Duration::from_millis(ms as u64);
+        loop {
+            self.due.sort_by_key(|(at, seq, _)| (*at, *seq));
+            match self.due.first() {
+                Some((at, _, _)) if *at <= until => {
+                    let (at, _, c) = self.due.remove(0);
+                    self.now = self.now.max(at);
+                    self.send(c);
+                }
+                _ => break,
+            }
+        }
+        self.now = until;
+    }
+
+    /// Waits until the servos have taken every byte written so far: a health check's pings are answered only
+    /// after what came before them. Returns how many events the servos have logged.
+    fn settle(&mut self) -> usize {
+        if self.powered {
+            self.send(Command::CheckParts);
+        }
+        self.sim.log().events.len()
+    }
+
+    fn gesture_name(&self, i: u8) -> String {
+        let names: Vec<&String> = self.body.gestures.keys().collect();
+        names[i as usize % names.len()].clone()
+    }
+
+    fn pose_name(&self, i: u8) -> String {
+        let names: Vec<&String> = self.body.poses.keys().collect();
+        names[i as usize % names.len()].clone()
+    }
+}
+
+/// The events after the first packet that turned torque off on every servo, if one came.
+fn after_full_torque_off(events: &[ServoEvent], servos: usize) -> Option<&[ServoEvent]> {
+    let mut run = 0;
+    for (i, e) in events.iter().enumerate() {
+        match e {
+            ServoEvent::Torque { on: false, .. } => {
+                run += 1;
+                if run == servos {
+                    return Some(&events[i + 1..]);
+                }
+            }
+            _ => run = 0,
+        }
+    }
+    None
+}
+
+fn moves(e: &ServoEvent) -> bool {
+    matches!(
+        e,
+        ServoEvent::Goal { .. } | ServoEvent::Torque { on: true, .. }
+    )
+}
+
+/// Plays `ops` and checks, from the servos' side, that after every stop nothing moved them until a release
+/// followed by a resume, and that the resume's motion went at the gentle speed.
+fn play(seed: u64, ops: &[Op]) -> Result<(), TestCaseError> {
+    let mut rig = Rig::new(seed);
+    let servos = rig.body.joints.len();
+    let body = rig.body.clone();
+    let limit = |id: u8| {
+        body.joints
+            .iter()
+            .find(|j| j.id == id)
+            .map(|j| j.speed_limit_deg_s)
+            .unwrap_or(0.0)
+    };
+    // one raw AX-12 speed unit (0.666 deg/s) of rounding above a limit is the servo's own resolution
+    let slack = 0.7;
+    let mut before = rig.settle();
+    for (k, op) in ops.iter().enumerate() {
+        let was = rig.session.stop_state();
+        match op.clone() {
+            Op::Press(green, s) => rig.send(Command::Game(Input::Feedback {
+                value: if green {
+                    Feedback::Green
+                } else {
+                    Feedback::Red
+                },
+                source: SOURCES[s as usize % SOURCES.len()],
+            })),
+            Op::Gesture(i) => {
+                let g = rig.gesture_name(i);
+                rig.send(Command::Gesture(g))
+            }
+            Op::Pose(i) => {
+                let p = rig.pose_name(i);
+                rig.send(Command::Pose(p))
+            }
+            Op::Say => rig.send(Command::Say(vec![Utterance::new(
+                "greeting",
+                "Hello! I am Kaspar.",
+            )])),
+            Op::Sound(t) => {
+                let toy = Config::default().toys[t as usize % 6].clone();
+                rig.send(Command::Sound(format!("sound_{toy}")))
+            }
+            Op::Pause => rig.send(Command::Game(Input::Pause)),
+            Op::Resume => rig.send(Command::Game(Input::Resume)),
+            Op::Stop => rig.send(Command::Stop),
+            Op::StopDirect => {
+                let _ = rig.stop.stop(StopCause::Operator("test".into()));
+            }
+            Op::StopWhileBusy(delay_ms) => {
+                let stop = rig.stop.clone();
+                let t = std::thread::spawn(move || {
+                    std::thread::sleep(Duration::from_micros(delay_ms as u64 * 300));
+                    let _ = stop.stop(StopCause::Operator("test, from another thread".into()));
+                });
+                rig.advance(2500);
+                t.join().unwrap();
+            }
+            Op::Release => rig.send(Command::ReleaseStop),
+            Op::Lose => {
+                rig.sim.set_powered(false);
+                rig.powered = false;
+                rig.send(Command::CheckParts);
+            }
+            Op::Restore => {
+                rig.sim.set_powered(true);
+                rig.powered = true;
+                rig.send(Command::RetryParts);
+            }
+            Op::Undo => rig.send(Command::Undo),
+            Op::Override(t) => rig.send(Command::Override(t as usize)),
+            Op::Supervise(c) => rig.send(Command::SetSupervision(match c {
+                0 => Supervision::Off,
+                1 => Supervision::WaitForGo,
+                _ => Supervision::Countdown { seconds: 1.0 },
+            })),
+            Op::Go => rig.send(Command::Go { token: None }),
+            Op::Veto => rig.send(Command::Veto),
+            Op::Advance(ms) => rig.advance(ms),
+        }
+        let after = rig.settle();
+        let now = rig.session.stop_state();
+        let log = rig.sim.log();
+        let new = &log.events[before..after];
+        let what = || format!("op {k} {op:?} ({was:?} -> {now:?}) of {ops:?}");
+        let resumed = was == StopState::Released && now == StopState::Running;
+        if was != StopState::Running && !resumed {
+            // stopped all along: nothing may move a servo
+            prop_assert!(
+                !new.iter().any(moves),
+                "a servo was moved while stopped: {:?}, {}",
+                new.iter().find(|e| moves(e)),
+                what()
+            );
+        }
+        if was == StopState::Running && now != StopState::Running {
+            // the stop of this op: once its torque-off went out, nothing more
+            if let Some(rest) = after_full_torque_off(new, servos) {
+                prop_assert!(
+                    !rest.iter().any(moves),
+                    "a servo was moved after the stop's torque-off: {:?}, {}",
+                    rest.iter().find(|e| moves(e)),
+                    what()
+                );
+            }
+        }
+        if resumed {
+            for e in new {
+                if let ServoEvent::Goal {
+                    id, speed_deg_s, ..
+                } = e
+                {
+                    prop_assert!(
+                        *speed_deg_s <= limit(*id) * RESUME_SPEED_SCALE + slack,
+                        "the resume moved servo {id} at {speed_deg_s} deg/s, {}",
+                        what()
+                    );
+                }
+            }
+        }
+        for e in new {
+            if let ServoEvent::Goal {
+                id, speed_deg_s, ..
+            } = e
+            {
+                prop_assert!(
+                    *speed_deg_s <= limit(*id) + slack,
+                    "servo {id} at {speed_deg_s} deg/s, {}",
+                    what()
+                );
+            }
+        }
+        prop_assert!(log.out_of_range.is_empty(), "{:?}", log.out_of_range);
+        drop(log);
+        before = after;
+    }
+    // every press while stopped was recorded and ignored as "stopped", never applied
+    let events = rig.recorder.events();
+    let mut stopped = false;
+    for e in &events {
+        match &e.kind {
+            EventKind::Stopped { .. } => stopped = true,
+            EventKind::Resumed => stopped = false,
+            EventKind::Feedback { accepted, .. } if stopped => {
+                prop_assert!(!accepted, "a press was applied while stopped at {}", e.t_us)
+            }
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 40, max_shrink_iters: 200, ..ProptestConfig::default() })]
+
+    #[test]
+    fn after_a_stop_no_servo_moves_until_a_release_and_a_resume(
+        seed in 0u64..1000,
+        ops in proptest::collection::vec(op(), 1..60),
+    ) {
+        play(seed, &ops)?;
+    }
+}
+
+/// The scenario a new user found: Esc while Kaspar waits for the first press, then G. Before the latch the
+/// press was accepted and a fake AX-12 bus saw 71 goal and torque-on writes after the torque off.
+#[test]
+fn a_press_after_the_stop_moves_nothing_and_is_recorded_as_stopped() {
+    let mut rig = Rig::new(3);
+    for _ in 0..200 {
+        if rig.session.game().is_awaiting_feedback() {
+            break;
+        }
+        rig.advance(500);
+    }
+    assert!(rig.session.game().is_awaiting_feedback());
+    let guess = rig.session.game().pending_decision();
+    let before = rig.settle();
+    let _ = rig.stop.stop(StopCause::Operator("Esc".into()));
+    rig.send(Command::Stop);
+    for _ in 0..3 {
+        rig.send(Command::Game(Input::Feedback {
+            value: Feedback::Green,
+            source: FeedbackSource::Keyboard,
+        }));
+        rig.send(Command::Game(Input::Feedback {
+            value: Feedback::Red,
+            source: FeedbackSource::ButtonBox,
+        }));
+        rig.send(Command::Game(Input::Resume)); // P: refused, the stop is not released
+        rig.advance(3000);
+    }
+    let after = rig.settle();
+    let log = rig.sim.log();
+    let new = &log.events[before..after];
+    let offs = new
+        .iter()
+        .filter(|e| matches!(e, ServoEvent::Torque { on: false, .. }))
+        .count();
+    assert!(offs >= 17, "every servo got torque off");
+    assert!(
+        !new.iter().any(moves),
+        "{:?}",
+        new.iter().find(|e| moves(e))
+    );
+    let events = rig.recorder.events();
+    let ignored = events
+        .iter()
+        .filter(|e| {
+            matches!(&e.kind, EventKind::Feedback { accepted: false, reason, .. } if reason == "stopped")
+        })
+        .count();
+    assert_eq!(ignored, 6);
+    assert!(!events.iter().any(|e| matches!(e.kind, EventKind::Trial(_))));
+    assert!(
+        events
+            .iter()
+            .any(|e| matches!(&e.kind, EventKind::Refused { what, .. } if what == "resume"))
+    );
+    drop(log);
+    // release, then resume: Kaspar goes to rest gently, and the same guess is asked again
+    rig.send(Command::ReleaseStop);
+    assert_eq!(rig.session.stop_state(), StopState::Released);
+    let before = rig.settle();
+    rig.send(Command::Game(Input::Resume));
+    assert_eq!(rig.session.stop_state(), StopState::Running);
+    rig.advance(20_000);
+    let after = rig.settle();
+    let log = rig.sim.log();
+    let new = &log.events[before..after];
+    assert!(
+        new.iter()
+            .any(|e| matches!(e, ServoEvent::Torque { on: true, .. }))
+    );
+    assert!(new.iter().any(|e| matches!(e, ServoEvent::Goal { .. })));
+    assert!(rig.session.game().is_awaiting_feedback());
+    assert_eq!(rig.session.game().pending_decision(), guess);
+}
+
+/// The gate itself, below the session: with the latch engaged, whatever the robot is asked (goals, poses,
+/// gestures, the mouth, torque on, a reconnect after the supply came back) nothing that moves reaches a servo,
+/// and each refusal says so; the stop's own torque-off still goes out.
+#[test]
+fn the_latch_refuses_every_motion_at_the_bus_even_without_a_session() {
+    use kaspar_teach::session::Body;
+
+    let body = BodyConfig::kaspar_1c().unwrap();
+    let sim = SimKaspar::start(&body, None).unwrap();
+    let latch = Arc::new(StopLatch::new());
+    let robot = Robot::connect_gated(sim.body_on_ports(), serial_opener(), latch.clone());
+    let stop = robot.stop_handle();
+    let mut kaspar = RobotBody::new(robot);
+    kaspar.pose("look_at_children").unwrap();
+    stop.stop(StopCause::Operator("test".into())).unwrap();
+    let settle = |k: &mut RobotBody| {
+        k.check().unwrap();
+        sim.log().events.len()
+    };
+    let before = settle(&mut kaspar);
+    assert!(kaspar.pose("happy").unwrap_err().refused);
+    assert!(kaspar.point(1).unwrap_err().refused);
+    assert!(kaspar.gesture("wave").unwrap_err().refused);
+    assert!(kaspar.mouth(1.0).unwrap_err().refused);
+    assert!(kaspar.release_pointing_arm(false).unwrap_err().refused);
+    assert!(kaspar.robot().rest().unwrap_err().refused);
+    assert!(
+        kaspar
+            .robot()
+            .command(&[(3, 10.0)], 1.0)
+            .unwrap_err()
+            .refused
+    );
+    assert!(
+        kaspar
+            .robot()
+            .set_torque(&[0, 1, 2], true)
+            .unwrap_err()
+            .refused
+    );
+    // the supply goes and comes back: the bus is lost and reopened with its torque off
+    sim.set_powered(false);
+    assert!(kaspar.check().is_err());
+    sim.set_powered(true);
+    assert!(kaspar.reconnect().unwrap());
+    let after = settle(&mut kaspar);
+    let log = sim.log();
+    let new = &log.events[before..after];
+    assert!(
+        !new.iter().any(moves),
+        "{:?}",
+        new.iter().find(|e| moves(e))
+    );
+    assert!(
+        new.iter()
+            .filter(|e| matches!(e, ServoEvent::Torque { on: false, .. }))
+            .count()
+            >= 17,
+        "the reconnect turned torque off"
+    );
+    drop(log);
+    // a release alone still moves nothing; the resume does, gently
+    assert!(latch.release());
+    assert!(kaspar.pose("happy").unwrap_err().refused);
+    let before = settle(&mut kaspar);
+    kaspar.resume_to_rest().unwrap();
+    let after = settle(&mut kaspar);
+    let log = sim.log();
+    let speeds: Vec<f64> = log.events[before..after]
+        .iter()
+        .filter_map(|e| match e {
+            ServoEvent::Goal {
+                id, speed_deg_s, ..
+            } => {
+                let j = body.joints.iter().find(|j| j.id == *id).unwrap();
+                Some(speed_deg_s / j.speed_limit_deg_s)
+            }
+            _ => None,
+        })
+        .collect();
+    assert!(!speeds.is_empty());
+    assert!(
+        speeds.iter().all(|r| *r <= RESUME_SPEED_SCALE + 0.02),
+        "{speeds:?}"
+    );
+    drop(log);
+    assert!(latch.is_open());
+    kaspar.pose("happy").unwrap();
+}
