@@ -577,3 +577,186 @@ fn file_open_reviews_a_recorded_session_in_the_console_window() {
     h.step();
     assert!(h.query_by_label("Start session").is_some());
 }
+
+fn on_the_simulator(sim: &SimKaspar) -> RobotOptions {
+    RobotOptions {
+        choice: RobotChoice::Dynamixel1,
+        body: None,
+        port: Some(sim.ports[0].to_string_lossy().into_owned()),
+        baud: None,
+    }
+}
+
+/// Steps the window until `pred` holds of what the servos received, at most `limit`.
+fn wait_servos(
+    h: &mut Harness<'_, ConsoleApp>,
+    sim: &SimKaspar,
+    what: &str,
+    limit: Duration,
+    pred: impl Fn(&kaspar_teach::robot::sim::SimLog) -> bool,
+) -> Duration {
+    let started = Instant::now();
+    loop {
+        if pred(&sim.log()) {
+            return started.elapsed();
+        }
+        assert!(started.elapsed() < limit, "timed out waiting for {what}");
+        h.step();
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// The stop does not depend on the session thread: Esc reaches the servos while the thread is blocked, and
+/// after it died (a panic) the window says so in red, the robot was stopped, STOP still works and the
+/// recording is readable, ending as crashed.
+#[test]
+fn stop_reaches_the_servos_while_the_session_thread_is_blocked_or_dead() {
+    use kaspar_teach::session::{Command, InjectedFault};
+
+    let dir = tempfile::tempdir().unwrap();
+    let body = BodyConfig::kaspar_1c().unwrap();
+    let sim = SimKaspar::start(&body, None).unwrap();
+    let mut h = harness(ConsoleApp::new(options(dir.path(), on_the_simulator(&sim))));
+    start(&mut h);
+    let offs =
+        |log: &kaspar_teach::robot::sim::SimLog| log.torque.iter().filter(|(_, _, on)| !on).count();
+    let before = offs(&sim.log());
+    h.state()
+        .live()
+        .unwrap()
+        .send(Command::InjectFault(InjectedFault::Block(
+            Duration::from_secs(3),
+        )));
+    std::thread::sleep(Duration::from_millis(200));
+    h.key_press(egui::Key::Escape);
+    h.step();
+    let took = wait_servos(&mut h, &sim, "torque off", Duration::from_secs(2), |l| {
+        offs(l) >= before + 17
+    });
+    assert!(
+        took < Duration::from_secs(1),
+        "{took:?} while the session thread was blocked"
+    );
+    h.step();
+    h.get_by_label("STOPPED — torque off");
+    // the session takes up the stop when it is free again
+    wait(&mut h, "the session's stop", |s| s.stopped.is_some());
+    release_and_resume(&mut h);
+    wait(&mut h, "a guess", awaiting);
+    let before = offs(&sim.log());
+    h.state()
+        .live()
+        .unwrap()
+        .send(Command::InjectFault(InjectedFault::Panic));
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while h.state().live().unwrap().died().is_none() {
+        assert!(Instant::now() < deadline, "the death was not noticed");
+        h.step();
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    h.step();
+    h.step();
+    h.get_by_label_contains("THE SESSION DIED");
+    wait_servos(
+        &mut h,
+        &sim,
+        "the stop after the crash",
+        Duration::from_secs(2),
+        |l| offs(l) >= before + 17,
+    );
+    // STOP still reaches the servos with no session thread at all
+    h.get_by_label("STOP ROBOT").click();
+    h.step();
+    wait_servos(
+        &mut h,
+        &sim,
+        "the stop of a dead session",
+        Duration::from_secs(2),
+        |l| offs(l) >= before + 34,
+    );
+    let rec = read_timeline(&dir.path().join("console.ron")).unwrap();
+    match &rec.events.last().unwrap().kind {
+        EventKind::Ended { reason, detail } => {
+            assert_eq!(reason, "crashed");
+            assert!(detail.contains("injected fault"), "{detail}");
+        }
+        other => panic!("the recording ends with {other:?}"),
+    }
+    assert!(
+        rec.events
+            .iter()
+            .any(|e| matches!(e.kind, EventKind::Trial(_))
+                || matches!(e.kind, EventKind::Decision(_)))
+    );
+    drop(h);
+    sim.shutdown();
+}
+
+/// An unplugged adapter or a switched-off servo supply shows while Kaspar is idle, within about a second.
+#[test]
+fn a_dead_bus_shows_as_lost_within_a_second_and_a_half_while_idle() {
+    let dir = tempfile::tempdir().unwrap();
+    let body = BodyConfig::kaspar_1c().unwrap();
+    let sim = SimKaspar::start(&body, None).unwrap();
+    let mut h = harness(ConsoleApp::new(options(dir.path(), on_the_simulator(&sim))));
+    start(&mut h);
+    h.get_by_label("robot: ok");
+    sim.set_powered(false);
+    let started = Instant::now();
+    loop {
+        h.step();
+        if h.query_by_label("robot: LOST").is_some() {
+            break;
+        }
+        assert!(
+            started.elapsed() < Duration::from_millis(1500),
+            "the status line did not say LOST within 1.5 s"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let took = started.elapsed();
+    h.step();
+    h.get_by_label_contains("none of its 17 servos answers");
+    eprintln!("LOST shown after {took:?}");
+    // the supply back: the bus comes back by itself, still waiting for nothing
+    sim.set_powered(true);
+    wait(&mut h, "the bus back", |s| {
+        s.parts.iter().any(|p| p.name == "robot" && p.ok)
+    });
+    drop(h);
+    sim.shutdown();
+}
+
+/// A servo that reports overheating stops the robot, latched, with the reason on the banner and in the
+/// recording.
+#[test]
+fn an_overheating_servo_stops_the_robot_with_the_reason_shown() {
+    use kaspar_teach::robot::bus::Alarm;
+
+    let dir = tempfile::tempdir().unwrap();
+    let body = BodyConfig::kaspar_1c().unwrap();
+    let sim = SimKaspar::start(&body, None).unwrap();
+    let mut h = harness(ConsoleApp::new(options(dir.path(), on_the_simulator(&sim))));
+    start(&mut h);
+    let before = sim.log().torque.iter().filter(|(_, _, on)| !on).count();
+    sim.set_alarms("HEAD_ROT", &[Alarm::Overheating]);
+    let s = wait(&mut h, "the fault's stop", |s| s.stopped.is_some());
+    let cause = s.stopped.clone().unwrap();
+    assert!(
+        cause.contains("servo 8 (HEAD_ROT) reports overheating"),
+        "{cause}"
+    );
+    h.step();
+    h.get_by_label("STOPPED — torque off");
+    // the banner names the cause
+    h.get_by_label(&cause);
+    let offs = sim.log().torque.iter().filter(|(_, _, on)| !on).count();
+    assert!(offs >= before + 17);
+    let rec = read_timeline(&dir.path().join("console.ron")).unwrap();
+    assert!(rec.events.iter().any(|e| matches!(
+        &e.kind,
+        EventKind::Stopped { cause } if cause.contains("overheating")
+    )));
+    drop(h);
+    sim.shutdown();
+}

@@ -50,6 +50,10 @@ pub struct DxlRegisters {
     pub goal_position: (u8, u8),
     pub moving_speed: (u8, u8),
     pub present_position: (u8, u8),
+    /// Present input voltage (0.1 V units), then present temperature (degrees C), adjacent on every model.
+    pub voltage_temperature: (u8, u8),
+    /// The X series' hardware error status (its alarms; Protocol 1.0 servos put them in every status).
+    pub hardware_error: Option<u8>,
 }
 
 impl ServoModel {
@@ -117,12 +121,16 @@ impl ServoModel {
                 goal_position: (30, 2),
                 moving_speed: (32, 2),
                 present_position: (36, 2),
+                voltage_temperature: (42, 2),
+                hardware_error: None,
             }),
             ServoModel::Xm430 => Some(DxlRegisters {
                 torque_enable: (64, 1),
                 goal_position: (116, 4),
                 moving_speed: (112, 4),
                 present_position: (132, 4),
+                voltage_temperature: (144, 3),
+                hardware_error: Some(70),
             }),
             _ => None,
         }

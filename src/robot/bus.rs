@@ -33,8 +33,66 @@ impl BusError {
     }
 }
 
+/// An alarm a servo raises about itself.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Alarm {
+    Overload,
+    Overheating,
+    InputVoltage,
+    AngleLimit,
+}
+
+impl Alarm {
+    /// Whether this alarm stops the robot (latched): a servo that is overloaded or overheating may be
+    /// pressing against a child's hand, or about to fail.
+    pub fn stops(self) -> bool {
+        matches!(self, Alarm::Overload | Alarm::Overheating)
+    }
+
+    pub fn describe(self) -> &'static str {
+        match self {
+            Alarm::Overload => "overload",
+            Alarm::Overheating => "overheating",
+            Alarm::InputVoltage => "input voltage out of range",
+            Alarm::AngleLimit => "angle limit",
+        }
+    }
+
+    /// The alarms of a Dynamixel 1.0 status error byte (and the same bits of the X series' hardware error
+    /// status: input voltage 0x01, overheating 0x04, overload 0x20).
+    pub fn from_dxl_bits(bits: u8) -> Vec<Alarm> {
+        [
+            (0x01, Alarm::InputVoltage),
+            (0x02, Alarm::AngleLimit),
+            (0x04, Alarm::Overheating),
+            (0x20, Alarm::Overload),
+        ]
+        .into_iter()
+        .filter(|(b, _)| bits & b != 0)
+        .map(|(_, a)| a)
+        .collect()
+    }
+}
+
+/// What a servo says of itself when the health check asks.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ServoHealth {
+    pub alarms: Vec<Alarm>,
+    /// Where the protocol has them.
+    pub temperature_c: Option<f64>,
+    pub voltage_v: Option<f64>,
+}
+
 pub trait ServoBus: Send {
     fn ping(&mut self, id: u8) -> Result<bool, BusError>;
+    /// The health check of one servo: does it answer, which alarms it raises, its temperature and supply
+    /// voltage where the protocol reports them. A servo that does not answer is `NoAnswer`.
+    fn health(&mut self, id: u8) -> Result<ServoHealth, BusError> {
+        match self.ping(id)? {
+            true => Ok(ServoHealth::default()),
+            false => Err(BusError::NoAnswer(id, "no answer to the ping".into())),
+        }
+    }
     fn read_position(&mut self, id: u8) -> Result<i32, BusError>;
     /// All goals at once (a sync write where the protocol has one).
     fn write_goals(&mut self, goals: &[RawGoal]) -> Result<(), BusError>;

@@ -1,6 +1,8 @@
 //! Dynamixel Protocol 1.0 and 2.0. The host side (the real driver) is `rustypot`, a well-kept library; this
 //! module adds the register writes a body needs on top of it, and the packet codec of the servo side, which no
-//! library offers and which the simulated Kaspar needs to answer like real servos. The codec follows the
+//! library offers and which the simulated Kaspar needs to answer like real servos. The health check's read
+//! (voltage, temperature and the status error byte, which carries the servo's alarms) is also done with this
+//! codec, since rustypot's ping and read do not hand the error byte back. The codec follows the
 //! ROBOTIS e-Manual: 1.0 `FF FF ID LEN INST P.. CHK`; 2.0 `FF FF FD 00 ID LEN_L LEN_H INST P.. CRC_L CRC_H`
 //! with CRC-16 (poly 0x8005) and `FF FF FD` stuffed to `FF FF FD FD` inside the packet.
 
@@ -8,7 +10,7 @@ use rustypot::DynamixelProtocolHandler;
 use serialport::SerialPort;
 
 use crate::robot::body::{Protocol, ServoModel};
-use crate::robot::bus::{BusError, RawGoal, ServoBus};
+use crate::robot::bus::{Alarm, BusError, RawGoal, ServoBus, ServoHealth};
 
 pub const BROADCAST: u8 = 0xFE;
 
@@ -196,6 +198,7 @@ pub struct DynamixelBus {
     dph: DynamixelProtocolHandler,
     /// The model of each id (for its registers).
     models: Vec<(u8, ServoModel)>,
+    v2: bool,
 }
 
 impl DynamixelBus {
@@ -208,7 +211,12 @@ impl DynamixelBus {
             Protocol::Dynamixel2 => DynamixelProtocolHandler::v2(),
             _ => DynamixelProtocolHandler::v1(),
         };
-        Self { port, dph, models }
+        Self {
+            port,
+            dph,
+            models,
+            v2: protocol == Protocol::Dynamixel2,
+        }
     }
 
     fn model(&self, id: u8) -> Result<ServoModel, BusError> {
@@ -220,7 +228,100 @@ impl DynamixelBus {
     }
 }
 
+impl DynamixelBus {
+    /// One instruction and its status packet, written and parsed here rather than through rustypot, whose
+    /// ping and read keep the status packet's error byte (the servo's alarms) to themselves. Returns the
+    /// status's error byte and parameters.
+    fn exchange(
+        &mut self,
+        id: u8,
+        instruction: u8,
+        params: &[u8],
+    ) -> Result<(u8, Vec<u8>), BusError> {
+        let v2 = self.v2;
+        let packet = if v2 {
+            encode_v2(id, instruction, params)
+        } else {
+            encode_v1(id, instruction, params)
+        };
+        let _ = self.port.clear(serialport::ClearBuffer::Input);
+        self.port
+            .write_all(&packet)
+            .and_then(|_| self.port.flush())
+            .map_err(|e| BusError::Io(e.to_string()))?;
+        let mut buf = Vec::new();
+        let mut chunk = [0u8; 64];
+        loop {
+            let decoded = if v2 { decode_v2(&buf) } else { decode_v1(&buf) };
+            match decoded {
+                Ok((p, used)) => {
+                    buf.drain(..used);
+                    if p.id != id {
+                        continue;
+                    }
+                    return Ok(if v2 {
+                        // the status instruction, then the error byte first among the parameters
+                        let err = p.params.first().copied().unwrap_or(0);
+                        (err, p.params.get(1..).unwrap_or_default().to_vec())
+                    } else {
+                        // in 1.0 the error byte sits where an instruction would
+                        (p.inst, p.params)
+                    });
+                }
+                Err(Decode::Skip(n, _)) => {
+                    buf.drain(..n);
+                }
+                Err(Decode::Incomplete) => match self.port.read(&mut chunk) {
+                    Ok(0) => return Err(BusError::Io("the port closed".into())),
+                    Ok(n) => buf.extend_from_slice(&chunk[..n]),
+                    Err(e) if e.kind() == std::io::ErrorKind::TimedOut => {
+                        return Err(BusError::NoAnswer(id, "timed out".into()));
+                    }
+                    Err(e) => return Err(BusError::Io(e.to_string())),
+                },
+            }
+        }
+    }
+}
+
 impl ServoBus for DynamixelBus {
+    fn health(&mut self, id: u8) -> Result<ServoHealth, BusError> {
+        let regs = self
+            .model(id)?
+            .dxl_registers()
+            .ok_or(BusError::UnknownServo(id))?;
+        let v2 = self.v2;
+        let (addr, len) = regs.voltage_temperature;
+        let read = if v2 {
+            vec![addr, 0, len, 0]
+        } else {
+            vec![addr, len]
+        };
+        let (err, data) = self.exchange(id, inst::READ, &read)?;
+        let (voltage, temperature) = match (v2, data.as_slice()) {
+            (false, [v, t, ..]) => (Some(*v as f64 / 10.0), Some(*t as f64)),
+            (true, [v0, v1, t, ..]) => (
+                Some(u16::from_le_bytes([*v0, *v1]) as f64 / 10.0),
+                Some(*t as f64),
+            ),
+            _ => (None, None),
+        };
+        let alarms = match (v2, regs.hardware_error) {
+            // the alert bit: the hardware error status says which
+            (true, Some(hw)) if err & 0x80 != 0 => {
+                let (_, bits) = self.exchange(id, inst::READ, &[hw, 0, 1, 0])?;
+                Alarm::from_dxl_bits(bits.first().copied().unwrap_or(0))
+            }
+            (true, _) => Vec::new(),
+            (false, _) => Alarm::from_dxl_bits(err),
+        };
+        Ok(ServoHealth {
+            alarms,
+            temperature_c: temperature,
+            voltage_v: voltage,
+        })
+    }
+
     fn ping(&mut self, id: u8) -> Result<bool, BusError> {
         self.dph.ping(self.port.as_mut(), id).map_err(comm)
     }

@@ -9,7 +9,7 @@ use std::time::Duration;
 
 use serialport::SerialPort;
 
-use crate::robot::bus::{BusError, RawGoal, ServoBus};
+use crate::robot::bus::{Alarm, BusError, RawGoal, ServoBus, ServoHealth};
 
 pub const BROADCAST: u8 = 0xFE;
 
@@ -150,6 +150,29 @@ impl HerkulexBus {
 }
 
 impl ServoBus for HerkulexBus {
+    /// STAT: the status error byte (input voltage 0x01, position limit 0x02, temperature 0x04, overload 0x10).
+    /// Temperature and voltage are raw ADC values in RAM on the DRS-0101; they are not read.
+    fn health(&mut self, id: u8) -> Result<ServoHealth, BusError> {
+        let _ = self.port.clear(serialport::ClearBuffer::Input);
+        self.send(&encode(id, cmd::STAT, &[]))?;
+        let p = self.answer(id, cmd::STAT)?;
+        let err = p.data.first().copied().unwrap_or(0);
+        let alarms = [
+            (0x01, Alarm::InputVoltage),
+            (0x02, Alarm::AngleLimit),
+            (0x04, Alarm::Overheating),
+            (0x10, Alarm::Overload),
+        ]
+        .into_iter()
+        .filter(|(b, _)| err & b != 0)
+        .map(|(_, a)| a)
+        .collect();
+        Ok(ServoHealth {
+            alarms,
+            ..ServoHealth::default()
+        })
+    }
+
     fn ping(&mut self, id: u8) -> Result<bool, BusError> {
         let _ = self.port.clear(serialport::ClearBuffer::Input);
         self.send(&encode(id, cmd::STAT, &[]))?;

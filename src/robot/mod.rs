@@ -14,7 +14,7 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Duration;
 
 pub use body::{BodyConfig, Pose, Protocol, StopMode};
-use bus::{BusError, RawGoal, ServoBus};
+use bus::{BusError, RawGoal, ServoBus, ServoHealth};
 pub use stop::{StopCause, StopLatch, StopState};
 
 use crate::session::parts::{Body, PartError};
@@ -186,6 +186,8 @@ pub struct Robot {
     stopper: StopHandle,
     /// Servos that did not answer the last health check, so each change is reported once.
     silent: Vec<u8>,
+    /// What each servo said at the last health check (id, its health).
+    health: Vec<(u8, ServoHealth)>,
 }
 
 /// Why a write did not reach a bus.
@@ -230,6 +232,7 @@ impl Robot {
             latch,
             stopper,
             silent: Vec::new(),
+            health: Vec::new(),
         };
         robot.reconnect();
         robot
@@ -380,11 +383,13 @@ impl Robot {
         back
     }
 
-    /// Pings every servo of every connected bus (the idle health check). A bus on which no servo answers is
-    /// lost: its adapter is unplugged or the servos' supply is off. Servos that stop or start answering are
-    /// reported once. Returns the first bus lost.
+    /// The idle health check: asks every servo of every connected bus how it is. A bus on which no servo
+    /// answers is lost: its adapter is unplugged or the servos' supply is off. Servos that stop or start
+    /// answering, and new alarms, are reported once; an overload or overheating servo stops the robot
+    /// (latched, with the reason). Returns the first bus lost.
     pub fn check(&mut self) -> Result<(), PartError> {
         let mut first = None;
+        let mut health = Vec::new();
         for i in 0..self.slots.len() {
             if lock(&self.slots[i]).conn.is_none() {
                 continue;
@@ -392,17 +397,30 @@ impl Robot {
             let joints = self.ids_on(i);
             let mut answered = 0;
             let mut silent = Vec::new();
+            // servos that answered last time and now fall silent one after another, with none answering:
+            // the supply or the adapter is gone, and waiting out every servo's timeout would only delay it
+            let mut newly_silent_run = 0;
             for (id, _) in &joints {
+                if answered == 0 && newly_silent_run >= 3 {
+                    silent.push(*id);
+                    continue;
+                }
                 let answer = {
                     let mut slot = lock(&self.slots[i]);
                     match slot.conn.as_mut() {
-                        Some(conn) => conn.ping(*id),
+                        Some(conn) => conn.health(*id),
                         None => Err(BusError::Io("not connected".into())),
                     }
                 };
                 match answer {
-                    Ok(true) => answered += 1,
-                    Ok(false) | Err(BusError::NoAnswer(..)) | Err(BusError::UnknownServo(_)) => {
+                    Ok(h) => {
+                        answered += 1;
+                        health.push((*id, h));
+                    }
+                    Err(BusError::NoAnswer(..)) | Err(BusError::UnknownServo(_)) => {
+                        if !self.silent.contains(id) {
+                            newly_silent_run += 1;
+                        }
                         silent.push(*id)
                     }
                     Err(e) => {
@@ -435,7 +453,68 @@ impl Robot {
                 }
             }
         }
+        let mut stop_for = Vec::new();
+        for (id, h) in &health {
+            let name = self
+                .body
+                .joints
+                .iter()
+                .find(|j| j.id == *id)
+                .map_or("?", |j| j.name.as_str());
+            let before = self
+                .health
+                .iter()
+                .find(|(i, _)| i == id)
+                .map(|(_, h)| h.alarms.clone())
+                .unwrap_or_default();
+            for a in &h.alarms {
+                if !before.contains(a) {
+                    self.warnings
+                        .push(format!("servo {id} ({name}) reports {}", a.describe()));
+                }
+            }
+            for a in h.alarms.iter().filter(|a| a.stops()) {
+                stop_for.push(format!("servo {id} ({name}) reports {}", a.describe()));
+            }
+        }
+        if !health.is_empty() {
+            self.health = health;
+        }
+        if !stop_for.is_empty() && self.latch.is_open() {
+            let why = stop_for.join(", ");
+            if let Err(e) = self.stopper.stop(StopCause::Fault(why)) {
+                self.warnings
+                    .push(format!("the stop after a servo alarm failed: {e}"));
+            }
+        }
         first.map_or(Ok(()), Err)
+    }
+
+    /// The hottest servo and the lowest supply voltage of the last health check, where reported.
+    pub fn health_summary(&self) -> Option<String> {
+        let hottest = self
+            .health
+            .iter()
+            .filter_map(|(_, h)| h.temperature_c)
+            .fold(None, |m: Option<f64>, t| Some(m.map_or(t, |m| m.max(t))));
+        let lowest = self
+            .health
+            .iter()
+            .filter_map(|(_, h)| h.voltage_v)
+            .fold(None, |m: Option<f64>, v| Some(m.map_or(v, |m| m.min(v))));
+        match (hottest, lowest) {
+            (None, None) => None,
+            (t, v) => Some(
+                [
+                    t.map(|t| format!("hottest servo {t:.0} °C")),
+                    v.map(|v| format!("supply {v:.1} V")),
+                ]
+                .into_iter()
+                .flatten()
+                .collect::<Vec<_>>()
+                .join(", "),
+            ),
+        }
     }
 
     /// Moves joints (by index) towards targets in degrees, at `speed_scale` (0 to 1) of their speed limits.
@@ -767,6 +846,9 @@ impl Body for RobotBody {
                 Some(why) => format!("{} on {}: LOST ({why})", s.name, s.port),
             })
             .collect();
-        format!("{}: {}", self.robot.body.name, status.join("; "))
+        match self.robot.health_summary() {
+            Some(h) => format!("{}: {}; {h}", self.robot.body.name, status.join("; ")),
+            None => format!("{}: {}", self.robot.body.name, status.join("; ")),
+        }
     }
 }

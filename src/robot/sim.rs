@@ -70,7 +70,15 @@ struct SimServo {
     torque: bool,
     /// Dynamixel registers (the control table, as bytes).
     regs: Vec<u8>,
+    /// The alarms the servo raises, as Dynamixel 1.0 status error bits (overload 0x20, overheating 0x04,
+    /// input voltage 0x01, angle limit 0x02); each protocol reports them its own way.
+    alarm: u8,
 }
+
+/// A healthy servo's temperature and supply, as its registers report them.
+const TEMPERATURE_C: u8 = 38;
+const HOT_C: u8 = 75;
+const SUPPLY_DECIVOLT: u8 = 120;
 
 impl SimServo {
     fn new(joint: &JointConfig) -> Self {
@@ -86,13 +94,38 @@ impl SimServo {
         regs[0] = model as u8;
         regs[1] = (model >> 8) as u8;
         regs[3] = joint.id;
-        Self {
+        let mut servo = Self {
             joint: joint.clone(),
             pos_raw: rest,
             goal_raw: rest,
             speed_raw_s: 0.0,
             torque: false,
             regs,
+            alarm: 0,
+        };
+        servo.set_alarm(0);
+        servo
+    }
+
+    /// Raises alarms (Dynamixel 1.0 bits) and shows them where the model keeps them.
+    fn set_alarm(&mut self, bits: u8) {
+        self.alarm = bits;
+        let hot = bits & 0x04 != 0;
+        if let Some(r) = self.joint.model.dxl_registers() {
+            let (a, _) = r.voltage_temperature;
+            let a = a as usize;
+            let t = if hot { HOT_C } else { TEMPERATURE_C };
+            if r.hardware_error.is_some() {
+                self.regs[a] = SUPPLY_DECIVOLT;
+                self.regs[a + 1] = 0;
+                self.regs[a + 2] = t;
+            } else {
+                self.regs[a] = SUPPLY_DECIVOLT;
+                self.regs[a + 1] = t;
+            }
+            if let Some(hw) = r.hardware_error {
+                self.regs[hw as usize] = bits & 0x25;
+            }
         }
     }
 
@@ -127,6 +160,8 @@ struct SimBus {
     /// The servos' supply: while off they hear nothing and answer nothing, and come back limp.
     powered: Arc<AtomicBool>,
     was_powered: bool,
+    /// Alarms to raise, waiting for the bus thread: (bus, id, Dynamixel 1.0 bits).
+    alarms: Arc<Mutex<Vec<(usize, u8, u8)>>>,
 }
 
 impl SimBus {
@@ -233,6 +268,18 @@ impl SimBus {
     /// Consumes what arrived; returns the answers to send.
     fn handle(&mut self, bytes: &[u8]) -> Vec<u8> {
         self.advance_only();
+        let raised: Vec<(usize, u8, u8)> = {
+            let mut all = self.alarms.lock().unwrap_or_else(|p| p.into_inner());
+            let (mine, others): (Vec<_>, Vec<_>) =
+                all.drain(..).partition(|(bus, _, _)| *bus == self.index);
+            *all = others;
+            mine
+        };
+        for (_, id, bits) in raised {
+            if let Some(s) = self.servo(id) {
+                s.set_alarm(bits);
+            }
+        }
         self.input.extend_from_slice(bytes);
         let mut out = Vec::new();
         loop {
@@ -277,13 +324,15 @@ impl SimBus {
         };
         self.input.drain(..used);
         self.log().packets += 1;
+        let alarm = self.servo(p.id).map_or(0, |s| s.alarm);
+        // 1.0 puts the alarms in every status; 2.0 sets its alert bit and keeps them in a register
         let status = |id: u8, params: &[u8]| -> Vec<u8> {
             if v2 {
-                let mut body = vec![0u8];
+                let mut body = vec![if alarm != 0 { 0x80 } else { 0 }];
                 body.extend_from_slice(params);
                 dynamixel::encode_v2(id, dynamixel::inst::STATUS_V2, &body)
             } else {
-                dynamixel::encode_v1(id, 0, params)
+                dynamixel::encode_v1(id, alarm, params)
             }
         };
         let addr_len = |params: &[u8]| -> Option<(usize, usize, usize)> {
@@ -439,10 +488,13 @@ impl SimBus {
         match p.cmd {
             herkulex::cmd::STAT => {
                 for id in ids {
+                    let a = self.servo(id).map_or(0, |s| s.alarm);
+                    // HerkuleX: input voltage 0x01, position limit 0x02, temperature 0x04, overload 0x10
+                    let err = (a & 0x07) | if a & 0x20 != 0 { 0x10 } else { 0 };
                     out.extend(herkulex::encode(
                         id,
                         herkulex::cmd::STAT | herkulex::cmd::ACK,
-                        &[0x00, 0x00],
+                        &[err, 0x00],
                     ));
                 }
             }
@@ -551,6 +603,7 @@ pub struct SimKaspar {
     /// Joints moved by hand, waiting for their bus thread: (bus, id, raw position).
     hand: Arc<Mutex<Vec<(usize, u8, i32)>>>,
     powered: Arc<AtomicBool>,
+    alarms: Arc<Mutex<Vec<(usize, u8, u8)>>>,
 }
 
 /// Where bus `i`'s link goes when the first bus's link is `link`: `link` itself, then `link-<bus name>`.
@@ -583,6 +636,7 @@ impl SimKaspar {
         let log = Arc::new(Mutex::new(SimLog::default()));
         let hand = Arc::new(Mutex::new(Vec::new()));
         let powered = Arc::new(AtomicBool::new(true));
+        let alarms = Arc::new(Mutex::new(Vec::new()));
         let started = Instant::now();
         let mut ports = Vec::new();
         let mut links = Vec::new();
@@ -621,6 +675,7 @@ impl SimKaspar {
                 hand: hand.clone(),
                 powered: powered.clone(),
                 was_powered: true,
+                alarms: alarms.clone(),
             };
             let stop = stop.clone();
             threads.push(std::thread::spawn(move || {
@@ -662,7 +717,30 @@ impl SimKaspar {
             body: body.clone(),
             hand,
             powered,
+            alarms,
         })
+    }
+
+    /// Makes a joint's servo raise alarms, or clears them with an empty list: it reports them as its protocol
+    /// does (a Dynamixel 1.0 status error byte, the 2.0 alert bit and hardware error status, HerkuleX STAT),
+    /// and an overheating servo reads hot.
+    pub fn set_alarms(&self, joint: &str, alarms: &[crate::robot::bus::Alarm]) {
+        use crate::robot::bus::Alarm;
+        let b = &self.body;
+        if let Some(j) = b.joint_index(joint).map(|i| &b.joints[i]) {
+            let bits = alarms.iter().fold(0u8, |m, a| {
+                m | match a {
+                    Alarm::InputVoltage => 0x01,
+                    Alarm::AngleLimit => 0x02,
+                    Alarm::Overheating => 0x04,
+                    Alarm::Overload => 0x20,
+                }
+            });
+            self.alarms
+                .lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .push((b.bus_of(j), j.id, bits));
+        }
     }
 
     /// Switches the servos' supply off or on (a switch in the supply line, a flat battery): without it the

@@ -84,6 +84,18 @@ pub enum Command {
         token: u64,
         open: f32,
     },
+    /// Fault injection for the tests of the safety paths (debug builds only): the session's thread blocks
+    /// or panics.
+    #[cfg(debug_assertions)]
+    InjectFault(InjectedFault),
+}
+
+/// A fault a test injects into the session's thread.
+#[cfg(debug_assertions)]
+#[derive(Debug, Clone, PartialEq)]
+pub enum InjectedFault {
+    Block(Duration),
+    Panic,
 }
 
 impl Command {
@@ -706,6 +718,12 @@ impl Session {
                 }
             }
             Command::RetryParts => self.retry_parts(now, &mut notices)?,
+            #[cfg(debug_assertions)]
+            Command::InjectFault(InjectedFault::Block(d)) => std::thread::sleep(d),
+            #[cfg(debug_assertions)]
+            Command::InjectFault(InjectedFault::Panic) => {
+                panic!("injected fault: the session panics")
+            }
             Command::Pose(name) => self.pose(now, name, &mut notices)?,
             Command::GestureStep { epoch, pose } => {
                 if epoch == self.motion_epoch {
