@@ -760,3 +760,53 @@ fn an_overheating_servo_stops_the_robot_with_the_reason_shown() {
     drop(h);
     sim.shutdown();
 }
+
+/// Closing the window mid-game: the robot goes to its stop behaviour and the recording ends as "window
+/// closed", with nothing lost before it.
+#[test]
+fn closing_the_window_stops_the_robot_and_ends_the_recording() {
+    let dir = tempfile::tempdir().unwrap();
+    let body = BodyConfig::kaspar_1c().unwrap();
+    let sim = SimKaspar::start(&body, None).unwrap();
+    let mut h = harness(ConsoleApp::new(options(dir.path(), on_the_simulator(&sim))));
+    start(&mut h);
+    h.get_by_label("Green").click();
+    h.step();
+    wait(&mut h, "the next guess", |s| {
+        s.total_trials == 1 && awaiting(s)
+    });
+    eframe::App::on_exit(h.state_mut());
+    assert!(h.state().live().is_none());
+    std::thread::sleep(Duration::from_millis(100));
+    let log = sim.log();
+    use kaspar_teach::robot::sim::ServoEvent;
+    let last_move = log
+        .events
+        .iter()
+        .rposition(|e| {
+            matches!(
+                e,
+                ServoEvent::Goal { .. } | ServoEvent::Torque { on: true, .. }
+            )
+        })
+        .unwrap();
+    let offs = log.events[last_move..]
+        .iter()
+        .filter(|e| matches!(e, ServoEvent::Torque { on: false, .. }))
+        .count();
+    assert!(offs >= 17, "torque off after the last motion");
+    let rec = read_timeline(&dir.path().join("console.ron")).unwrap();
+    assert!(matches!(
+        &rec.events.last().unwrap().kind,
+        EventKind::Ended { reason, .. } if reason == "window closed"
+    ));
+    assert_eq!(
+        rec.events
+            .iter()
+            .filter(|e| matches!(e.kind, EventKind::Trial(_)))
+            .count(),
+        1
+    );
+    drop(h);
+    sim.shutdown();
+}

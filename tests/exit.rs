@@ -1,0 +1,173 @@
+//! A safe robot when the program is not running normally: for each way a run ends (the game's end, Ctrl-C,
+//! SIGTERM, a panic) the real binary drives a simulated Kaspar of this test's own over a pseudo-terminal, and
+//! the test checks what the servos received last and how the recording ends.
+
+mod common;
+
+use std::path::Path;
+use std::process::{Child, Stdio};
+use std::time::{Duration, Instant};
+
+use kaspar_teach::robot::body::BodyConfig;
+use kaspar_teach::robot::sim::{ServoEvent, SimKaspar};
+use kaspar_teach::timeline::{EventKind, read_timeline};
+
+fn start(sim_link: &Path, out: &Path, extra: &[&str]) -> Child {
+    common::bin()
+        .args(["headless", "--robot", "dynamixel1", "--port"])
+        .arg(sim_link)
+        .arg("--out")
+        .arg(out)
+        .args(["--seed", "4"])
+        .args(extra)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start kaspar-teach")
+}
+
+/// Waits until the recording holds `what`.
+fn wait_for(out: &Path, what: &str) {
+    let deadline = Instant::now() + Duration::from_secs(60);
+    loop {
+        if std::fs::read_to_string(out).is_ok_and(|t| t.contains(what)) {
+            return;
+        }
+        assert!(Instant::now() < deadline, "no {what} in {}", out.display());
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// The servos' last word: after the last goal or torque-on, every servo got torque off.
+fn ends_with_torque_off(sim: &SimKaspar, servos: usize) {
+    std::thread::sleep(Duration::from_millis(100));
+    let log = sim.log();
+    let last_move = log
+        .events
+        .iter()
+        .rposition(|e| {
+            matches!(
+                e,
+                ServoEvent::Goal { .. } | ServoEvent::Torque { on: true, .. }
+            )
+        })
+        .expect("the robot moved");
+    let mut off: Vec<u8> = log.events[last_move..]
+        .iter()
+        .filter_map(|e| match e {
+            ServoEvent::Torque { id, on: false, .. } => Some(*id),
+            _ => None,
+        })
+        .collect();
+    off.sort();
+    off.dedup();
+    assert_eq!(
+        off.len(),
+        servos,
+        "torque off after the last motion: {off:?}"
+    );
+}
+
+fn ended(out: &Path) -> (String, String) {
+    let rec = read_timeline(out).unwrap();
+    let ends: Vec<_> = rec
+        .events
+        .iter()
+        .filter_map(|e| match &e.kind {
+            EventKind::Ended { reason, detail } => Some((reason.clone(), detail.clone())),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(ends.len(), 1, "one Ended: {ends:?}");
+    assert!(
+        matches!(rec.events.last().unwrap().kind, EventKind::Ended { .. }),
+        "the recording ends with its Ended"
+    );
+    ends[0].clone()
+}
+
+fn rig() -> (tempfile::TempDir, SimKaspar, usize) {
+    let dir = tempfile::tempdir().unwrap();
+    let body = BodyConfig::kaspar_1c().unwrap();
+    let sim = SimKaspar::start(&body, Some(&dir.path().join("kaspar"))).unwrap();
+    (dir, sim, body.joints.len())
+}
+
+#[test]
+fn a_normal_end_leaves_the_robot_in_its_stop_behaviour() {
+    let (dir, sim, servos) = rig();
+    let out = dir.path().join("normal.ron");
+    let child = start(&dir.path().join("kaspar"), &out, &["--fast"]);
+    let done = child.wait_with_output().unwrap();
+    assert!(
+        done.status.success(),
+        "{}",
+        String::from_utf8_lossy(&done.stderr)
+    );
+    ends_with_torque_off(&sim, servos);
+    let (reason, detail) = ended(&out);
+    assert_eq!(reason, "normal");
+    assert_eq!(detail, "every toy has been named");
+}
+
+fn signalled(signal: &str, code: i32, name: &str) {
+    let (dir, sim, servos) = rig();
+    let out = dir.path().join("signal.ron");
+    let child = start(&dir.path().join("kaspar"), &out, &["--speed", "4"]);
+    // in the middle of the game: a guess has been made
+    wait_for(&out, "AwaitFeedback");
+    let sent = std::process::Command::new("kill")
+        .args([signal, &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let done = child.wait_with_output().unwrap();
+    assert_eq!(
+        done.status.code(),
+        Some(code),
+        "{}",
+        String::from_utf8_lossy(&done.stderr)
+    );
+    ends_with_torque_off(&sim, servos);
+    let (reason, detail) = ended(&out);
+    assert_eq!(reason, "interrupted");
+    assert_eq!(detail, name);
+}
+
+#[test]
+fn sigterm_stops_the_robot_and_ends_the_recording_as_interrupted() {
+    signalled("-TERM", 143, "SIGTERM");
+}
+
+#[test]
+fn ctrl_c_stops_the_robot_and_ends_the_recording_as_interrupted() {
+    signalled("-INT", 130, "SIGINT");
+}
+
+#[test]
+fn a_panic_stops_the_robot_and_ends_the_recording_as_crashed() {
+    let (dir, sim, servos) = rig();
+    let out = dir.path().join("panic.ron");
+    let child = start(
+        &dir.path().join("kaspar"),
+        &out,
+        &["--fast", "--inject-panic-after-trials", "1"],
+    );
+    let done = child.wait_with_output().unwrap();
+    assert!(!done.status.success());
+    let stderr = String::from_utf8_lossy(&done.stderr);
+    assert!(stderr.contains("injected fault"), "{stderr}");
+    ends_with_torque_off(&sim, servos);
+    let (reason, detail) = ended(&out);
+    assert_eq!(reason, "crashed");
+    assert!(detail.contains("injected fault"), "{detail}");
+    // what came before the crash is all there
+    let rec = read_timeline(&out).unwrap();
+    assert_eq!(
+        rec.events
+            .iter()
+            .filter(|e| matches!(e.kind, EventKind::Trial(_)))
+            .count(),
+        1
+    );
+}
