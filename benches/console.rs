@@ -25,6 +25,7 @@ fn console_frames(c: &mut Criterion) {
         supervision: Default::default(),
         button_box: None,
         audio: Default::default(),
+        stop_switch: None,
     });
     let mut h = Harness::builder()
         .with_size(egui::vec2(1400.0, 900.0))

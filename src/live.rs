@@ -41,6 +41,9 @@ pub struct LiveOptions {
     pub button_box: Option<ButtonBoxOptions>,
     /// Kaspar's voice: where sound goes and which clips.
     pub audio: crate::audio::AudioOptions,
+    /// A physical stop: a learned HID stop switch (read here) or the stop key of a device that types keys
+    /// (read by the window).
+    pub stop_switch: Option<ButtonBoxOptions>,
 }
 
 /// Which HID box to read, and how.
@@ -181,7 +184,22 @@ pub struct LiveHandle {
     /// Set when the session thread panicked: the message.
     died: Arc<Mutex<Option<String>>>,
     close: CloseReason,
+    /// The HID stop switch's reader, when one is used.
+    stop_switch: Option<crate::buttons::hid::HidButtonBox>,
     _registration: crate::exit::Registration,
+}
+
+/// Where a part's commands go (a button box, a stop switch): a stop reaches the servos from the part's own
+/// thread first, whatever the session thread is doing, and then the session hears of it.
+pub fn part_sink(tx: Sender<Command>, stop: StopHandle) -> Box<dyn Fn(Command) + Send> {
+    Box::new(move |c| {
+        if c == Command::Stop
+            && let Err(e) = stop.stop(StopCause::Operator("the stop button".into()))
+        {
+            tracing::warn!("stop: {e}");
+        }
+        let _ = tx.send(c);
+    })
 }
 
 impl LiveHandle {
@@ -228,15 +246,25 @@ impl LiveHandle {
         // the box's presses come into the same channel as the window's commands
         let hid = match &opts.button_box {
             Some(b) if matches!(b.mapping, crate::buttons::BoxMapping::Report { .. }) => {
-                let tx = tx.clone();
                 Some(crate::buttons::hid::HidButtonBox::spawn(
                     b.vendor_id,
                     b.product_id,
                     b.mapping.clone(),
                     b.debounce,
-                    Box::new(move |c| {
-                        let _ = tx.send(c);
-                    }),
+                    part_sink(tx.clone(), stop.clone()),
+                ))
+            }
+            _ => None,
+        };
+        // the stop switch stops the servos from its own reader thread, then tells the session
+        let stop_switch = match &opts.stop_switch {
+            Some(b) if matches!(b.mapping, crate::buttons::BoxMapping::StopSwitch { .. }) => {
+                Some(crate::buttons::hid::HidButtonBox::spawn(
+                    b.vendor_id,
+                    b.product_id,
+                    b.mapping.clone(),
+                    b.debounce,
+                    part_sink(tx.clone(), stop.clone()),
                 ))
             }
             _ => None,
@@ -287,8 +315,19 @@ impl LiveHandle {
             stop,
             died,
             close,
+            stop_switch,
             _registration: registration,
         })
+    }
+
+    /// The sink a part (a button box, a stop switch) sends its commands to.
+    pub fn part_sink(&self) -> Box<dyn Fn(Command) + Send> {
+        part_sink(self.tx.clone(), self.stop.clone())
+    }
+
+    /// The HID stop switch: None when none is used, else whether it is connected and why not.
+    pub fn stop_switch_state(&self) -> Option<crate::buttons::hid::BoxState> {
+        self.stop_switch.as_ref().map(|s| s.state())
     }
 
     /// STOP: engages the latch and sends the stop behaviour to every bus from the caller's thread, then

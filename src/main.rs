@@ -159,6 +159,10 @@ enum Cmd {
         /// The children's button box by USB ids, learned before (see --boxes), e.g. 16c0:05df.
         #[arg(long = "box", value_name = "VID:PID")]
         button_box: Option<String>,
+        /// A physical stop learned before (a foot switch, a big button, a key of a keyboard-like box), by USB
+        /// ids, e.g. 0c45:7403.
+        #[arg(long, value_name = "VID:PID")]
+        stop_switch: Option<String>,
         /// Where learned boxes are kept.
         #[arg(long, value_name = "FILE", default_value = "boxes.ron")]
         boxes: PathBuf,
@@ -339,6 +343,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         frame_report: false,
         keymap: None,
         button_box: None,
+        stop_switch: None,
         boxes: PathBuf::from("boxes.ron"),
         debounce_ms: 30,
         audio: AudioArgs {
@@ -362,6 +367,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             frame_report,
             keymap,
             button_box,
+            stop_switch,
             boxes,
             debounce_ms,
             audio,
@@ -399,6 +405,26 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 }
                 None => None,
             };
+            let stop_switch = match stop_switch {
+                Some(ids) => {
+                    let (vid, pid) = parse_usb_ids(&ids)?;
+                    let registry = kaspar_teach::buttons::BoxRegistry::load(&boxes)?;
+                    let learned = registry.find_stop(vid, pid).ok_or_else(|| {
+                        anyhow::anyhow!(
+                            "no stop switch {ids} in {}: learn it first in the window's Button box section \
+                             (Learn as stop)",
+                            boxes.display()
+                        )
+                    })?;
+                    Some(kaspar_teach::live::ButtonBoxOptions {
+                        vendor_id: vid,
+                        product_id: pid,
+                        mapping: learned.mapping.clone(),
+                        debounce: Duration::from_millis(debounce_ms),
+                    })
+                }
+                None => None,
+            };
             kaspar_teach::ui::run(
                 kaspar_teach::live::LiveOptions {
                     config,
@@ -412,6 +438,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     supervision: Default::default(),
                     button_box,
                     audio,
+                    stop_switch,
                 },
                 frame_report,
                 keymap,

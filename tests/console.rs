@@ -29,6 +29,7 @@ fn options(dir: &std::path::Path, robot: RobotOptions) -> LiveOptions {
         supervision: Default::default(),
         button_box: None,
         audio: Default::default(),
+        stop_switch: None,
     }
 }
 
@@ -807,6 +808,65 @@ fn closing_the_window_stops_the_robot_and_ends_the_recording() {
             .count(),
         1
     );
+    drop(h);
+    sim.shutdown();
+}
+
+/// A physical stop: the learned stop key of a keyboard-like device stops Kaspar like Esc, and a stop
+/// switch's press (through the sink its reader uses) reaches the servos while the session thread is blocked.
+#[test]
+fn a_physical_stop_stops_like_esc_even_with_the_session_thread_blocked() {
+    use kaspar_teach::buttons::BoxMapping;
+    use kaspar_teach::session::{Command, InjectedFault};
+
+    let dir = tempfile::tempdir().unwrap();
+    let body = BodyConfig::kaspar_1c().unwrap();
+    let sim = SimKaspar::start(&body, None).unwrap();
+    let mut opts = options(dir.path(), on_the_simulator(&sim));
+    opts.stop_switch = Some(kaspar_teach::live::ButtonBoxOptions {
+        vendor_id: 0x0c45,
+        product_id: 0x7403,
+        mapping: BoxMapping::StopKey { key: "F12".into() },
+        debounce: Duration::from_millis(30),
+    });
+    let mut h = harness(ConsoleApp::new(opts));
+    start(&mut h);
+    let offs =
+        |log: &kaspar_teach::robot::sim::SimLog| log.torque.iter().filter(|(_, _, on)| !on).count();
+    let before = offs(&sim.log());
+    h.key_press(egui::Key::F12);
+    h.step();
+    wait_servos(
+        &mut h,
+        &sim,
+        "the stop key's torque off",
+        Duration::from_secs(2),
+        |l| offs(l) >= before + 17,
+    );
+    let s = wait(&mut h, "the stop", |s| s.stopped.is_some());
+    assert!(
+        s.stopped.as_ref().unwrap().contains("the stop key"),
+        "{:?}",
+        s.stopped
+    );
+    release_and_resume(&mut h);
+    wait(&mut h, "a guess", awaiting);
+    let live = h.state().live().unwrap();
+    live.send(Command::InjectFault(InjectedFault::Block(
+        Duration::from_secs(2),
+    )));
+    std::thread::sleep(Duration::from_millis(100));
+    let before = offs(&sim.log());
+    // what the stop switch's reader thread does with a press
+    (live.part_sink())(Command::Stop);
+    wait_servos(
+        &mut h,
+        &sim,
+        "the switch's torque off",
+        Duration::from_secs(1),
+        |l| offs(l) >= before + 17,
+    );
+    wait(&mut h, "the session's stop", |s| s.stopped.is_some());
     drop(h);
     sim.shutdown();
 }

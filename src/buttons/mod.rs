@@ -46,6 +46,25 @@ pub enum BoxMapping {
     },
     /// A box that appears as a keyboard: its buttons are keys (egui key names, e.g. "G", "Num1", "Enter").
     Keyboard { green: String, red: String },
+    /// A physical stop: one button of a HID device (a foot switch, a big mushroom button, or the stop button
+    /// of the children's box itself, read alongside it). Each press stops the robot, latched.
+    StopSwitch {
+        report_id: Option<u8>,
+        min_len: usize,
+        stop: ReportBit,
+    },
+    /// A physical stop on a device that types keys: this key stops the robot.
+    StopKey { key: String },
+}
+
+impl BoxMapping {
+    /// Whether this is a stop (rather than the children's green and red).
+    pub fn is_stop(&self) -> bool {
+        matches!(
+            self,
+            BoxMapping::StopSwitch { .. } | BoxMapping::StopKey { .. }
+        )
+    }
 }
 
 /// A learned box, saved under its USB ids.
@@ -82,17 +101,32 @@ impl BoxRegistry {
         std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
     }
 
-    /// Adds or replaces the box with these ids.
+    /// Adds or replaces the box with these ids and this role (a device can be both the children's box and,
+    /// through another of its buttons, the stop).
     pub fn insert(&mut self, learned: LearnedBox) {
-        self.boxes
-            .retain(|b| (b.vendor_id, b.product_id) != (learned.vendor_id, learned.product_id));
+        self.boxes.retain(|b| {
+            (b.vendor_id, b.product_id, b.mapping.is_stop())
+                != (
+                    learned.vendor_id,
+                    learned.product_id,
+                    learned.mapping.is_stop(),
+                )
+        });
         self.boxes.push(learned);
     }
 
+    /// The children's box with these ids.
     pub fn find(&self, vendor_id: u16, product_id: u16) -> Option<&LearnedBox> {
+        self.boxes.iter().find(|b| {
+            (b.vendor_id, b.product_id) == (vendor_id, product_id) && !b.mapping.is_stop()
+        })
+    }
+
+    /// The stop learned on the device with these ids.
+    pub fn find_stop(&self, vendor_id: u16, product_id: u16) -> Option<&LearnedBox> {
         self.boxes
             .iter()
-            .find(|b| (b.vendor_id, b.product_id) == (vendor_id, product_id))
+            .find(|b| (b.vendor_id, b.product_id) == (vendor_id, product_id) && b.mapping.is_stop())
     }
 }
 
@@ -112,10 +146,23 @@ pub enum ReportError {
 pub struct Buttons {
     pub green: bool,
     pub red: bool,
+    pub stop: bool,
 }
 
 /// Reads the buttons out of one input report.
 pub fn parse_report(mapping: &BoxMapping, report: &[u8]) -> Result<Buttons, ReportError> {
+    if let BoxMapping::StopSwitch {
+        report_id,
+        min_len,
+        stop,
+    } = mapping
+    {
+        check_report(report, *min_len, &[stop], *report_id)?;
+        return Ok(Buttons {
+            stop: stop.is_down(report),
+            ..Buttons::default()
+        });
+    }
     let BoxMapping::Report {
         report_id,
         min_len,
@@ -143,7 +190,53 @@ pub fn parse_report(mapping: &BoxMapping, report: &[u8]) -> Result<Buttons, Repo
     Ok(Buttons {
         green: green.is_down(report),
         red: red.is_down(report),
+        stop: false,
     })
+}
+
+fn check_report(
+    report: &[u8],
+    min_len: usize,
+    bits: &[&ReportBit],
+    report_id: Option<u8>,
+) -> Result<(), ReportError> {
+    let need = bits.iter().fold(min_len, |n, b| n.max(b.byte + 1));
+    if report.len() < need {
+        return Err(ReportError::TooShort {
+            len: report.len(),
+            min: need,
+        });
+    }
+    match report_id {
+        Some(id) if report[0] != id => Err(ReportError::UnknownReportId {
+            got: report[0],
+            want: id,
+        }),
+        _ => Ok(()),
+    }
+}
+
+/// Learns a stop switch from a report with nothing pressed and one with the stop held down: the bit that
+/// changed (either polarity).
+pub fn learn_stop_switch(idle: &[u8], down: &[u8]) -> anyhow::Result<BoxMapping> {
+    let len = idle.len().min(down.len());
+    for byte in 0..len {
+        let changed = idle[byte] ^ down[byte];
+        if changed != 0 {
+            let mask = 1u8 << changed.trailing_zeros();
+            let report_id = (byte > 0 && down[0] == idle[0] && down[0] != 0).then_some(down[0]);
+            return Ok(BoxMapping::StopSwitch {
+                report_id,
+                min_len: len,
+                stop: ReportBit {
+                    byte,
+                    mask,
+                    pressed_when_set: down[byte] & mask != 0,
+                },
+            });
+        }
+    }
+    bail!("pressing the stop changed no bit of the report: press it again, firmly")
 }
 
 /// Derives a mapping from a report with the green button down and one with the red button down (and, when
@@ -204,6 +297,8 @@ pub enum Press {
     Accepted(Feedback),
     /// A press inside the debounce window of the last one: recorded, not applied.
     Bounce(Feedback),
+    /// The stop button went down: never debounced (a second stop only stops again).
+    Stop,
 }
 
 /// Turns the buttons' state over time into presses: a press is a button going down; one that comes within the
@@ -246,6 +341,9 @@ impl Debouncer {
                 self.last_press[i] = Some(now);
             }
         }
+        if state.stop && !self.last_state.stop {
+            out.push(Press::Stop);
+        }
         self.last_state = state;
         out
     }
@@ -263,6 +361,7 @@ pub fn press_command(press: &Press) -> Command {
             source: FeedbackSource::ButtonBox,
             reason: "within the debounce window of the previous press".into(),
         },
+        Press::Stop => Command::Stop,
     }
 }
 
@@ -323,6 +422,52 @@ mod tests {
     /// A box with report id 1, green on byte 1 bit 0, red on byte 1 bit 1 (active high).
     fn mapping() -> BoxMapping {
         learn_mapping(Some(&[1, 0, 0]), &[1, 0b01, 0], &[1, 0b10, 0]).unwrap()
+    }
+
+    /// A foot switch learned from its idle report and one with the pedal down (active low, as some are):
+    /// every press stops, none is debounced away, and a box learned on the same device keeps its own entry.
+    #[test]
+    fn a_learned_stop_switch_stops_on_every_press() {
+        let stop = learn_stop_switch(&[2, 0xff], &[2, 0xfb]).unwrap();
+        assert_eq!(
+            stop,
+            BoxMapping::StopSwitch {
+                report_id: Some(2),
+                min_len: 2,
+                stop: ReportBit {
+                    byte: 1,
+                    mask: 0x04,
+                    pressed_when_set: false
+                }
+            }
+        );
+        assert!(learn_stop_switch(&[2, 0], &[2, 0]).is_err());
+        let mut p = ReportProcessor::new(stop.clone(), Duration::from_millis(30));
+        let at = Duration::from_millis;
+        assert_eq!(p.on_report(at(0), &[2, 0xff]), vec![]);
+        assert_eq!(p.on_report(at(1), &[2, 0xfb]), vec![Command::Stop]);
+        assert_eq!(p.on_report(at(2), &[2, 0xfb]), vec![], "held: one stop");
+        assert_eq!(p.on_report(at(3), &[2, 0xff]), vec![]);
+        assert_eq!(
+            p.on_report(at(4), &[2, 0xfb]),
+            vec![Command::Stop],
+            "a second press within the debounce window stops too"
+        );
+        let mut reg = BoxRegistry::default();
+        reg.insert(LearnedBox {
+            vendor_id: 1,
+            product_id: 2,
+            name: "box".into(),
+            mapping: mapping(),
+        });
+        reg.insert(LearnedBox {
+            vendor_id: 1,
+            product_id: 2,
+            name: "box".into(),
+            mapping: stop.clone(),
+        });
+        assert_eq!(reg.find(1, 2).unwrap().mapping, mapping());
+        assert_eq!(reg.find_stop(1, 2).unwrap().mapping, stop);
     }
 
     #[test]
@@ -404,28 +549,32 @@ mod tests {
             parse_report(&m, &[1, 0, 0]),
             Ok(Buttons {
                 green: false,
-                red: false
+                red: false,
+                stop: false
             })
         );
         assert_eq!(
             parse_report(&m, &[1, 1, 0]),
             Ok(Buttons {
                 green: true,
-                red: false
+                red: false,
+                stop: false
             })
         );
         assert_eq!(
             parse_report(&m, &[1, 2, 0]),
             Ok(Buttons {
                 green: false,
-                red: true
+                red: true,
+                stop: false
             })
         );
         assert_eq!(
             parse_report(&m, &[1, 3, 0]),
             Ok(Buttons {
                 green: true,
-                red: true
+                red: true,
+                stop: false
             })
         );
         // other bits do not matter
@@ -470,6 +619,7 @@ mod tests {
         let g = Buttons {
             green: true,
             red: false,
+            stop: false,
         };
         let up = Buttons::default();
         assert_eq!(d.update(ms(0), g), vec![Press::Accepted(Feedback::Green)]);
@@ -483,6 +633,7 @@ mod tests {
         let both = Buttons {
             green: true,
             red: true,
+            stop: false,
         };
         assert!(d.update(ms(200), up).is_empty());
         assert_eq!(

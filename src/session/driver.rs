@@ -24,6 +24,11 @@ pub trait Clock {
     fn wait_retry(&mut self, t: Duration) {
         self.wait_until(t);
     }
+    /// How often, in session time, the robot's health is checked while waiting (none for a virtual clock:
+    /// nothing happens between its events).
+    fn health_every(&self) -> Option<Duration> {
+        None
+    }
 }
 
 /// How often a lost part is retried.
@@ -57,6 +62,10 @@ impl Clock for RealClock {
         if t > now {
             std::thread::sleep((t - now).div_f64(self.speed));
         }
+    }
+
+    fn health_every(&self) -> Option<Duration> {
+        Some(HEALTH_EVERY.mul_f64(self.speed))
     }
 }
 
@@ -110,6 +119,8 @@ pub fn run(
         notices.extend(session.command(clock.now(), cmd)?);
     }
     notices.extend(session.start(clock.now())?);
+    let every = clock.health_every();
+    let mut next_check = every.map(|e| clock.now() + e);
     loop {
         let now = clock.now();
         for notice in notices.drain(..) {
@@ -143,6 +154,15 @@ pub fn run(
         }
         if session.is_finished() {
             return Ok(());
+        }
+        // the idle health check, between the session's own events (a dead bus shows within about a second)
+        if let (Some(check), Some(e), Some(Reverse((at, _, _)))) = (next_check, every, queue.peek())
+            && check < *at
+        {
+            clock.wait_until(check);
+            next_check = Some(check + e);
+            notices = session.command(clock.now(), Command::CheckParts)?;
+            continue;
         }
         let Some(Reverse((at, _, slot))) = queue.pop() else {
             return Ok(());

@@ -138,10 +138,26 @@ struct Learning {
 
 enum LearnStep {
     Release,
-    Green { idle: Vec<u8>, seen: u64 },
-    Red { idle: Vec<u8>, green: Vec<u8> },
+    Green {
+        idle: Vec<u8>,
+        seen: u64,
+    },
+    Red {
+        idle: Vec<u8>,
+        green: Vec<u8>,
+    },
     GreenKey,
-    RedKey { green: String },
+    RedKey {
+        green: String,
+    },
+    /// Learning a stop switch: nothing pressed, then the stop held down.
+    StopRelease,
+    StopPress {
+        idle: Vec<u8>,
+        seen: u64,
+    },
+    /// Learning the stop key of a device that types keys.
+    StopKey,
 }
 
 impl ConsoleApp {
@@ -354,6 +370,12 @@ impl ConsoleApp {
         if pressed(egui::Key::Escape) {
             self.stop_now("Esc");
         }
+        if let Some(BoxMapping::StopKey { key }) =
+            self.defaults.stop_switch.as_ref().map(|b| &b.mapping)
+            && egui_key(key).is_some_and(pressed)
+        {
+            self.stop_now("the stop key");
+        }
         // the release key must be held: a brush against it releases nothing
         let held = ui.input(|i| i.key_down(RELEASE_KEY));
         match (held, self.release_key_since) {
@@ -515,6 +537,15 @@ impl ConsoleApp {
                     };
                     ui.colored_label(color, format!("{}: {word}", p.name))
                         .on_hover_text(&p.detail);
+                }
+                if let Some(state) = self.live.as_ref().and_then(|l| l.stop_switch_state()) {
+                    match state {
+                        crate::buttons::hid::BoxState::Connected => ui
+                            .colored_label(egui::Color32::from_rgb(40, 160, 60), "stop switch: ok"),
+                        crate::buttons::hid::BoxState::Lost(why) => ui
+                            .colored_label(egui::Color32::RED, "stop switch: LOST")
+                            .on_hover_text(why),
+                    };
                 }
             } else {
                 ui.label("robot, audio, button box: connected when a session starts");
@@ -787,6 +818,13 @@ impl ConsoleApp {
                 Some(b) => ui.label(format!("using {:04x}:{:04x}", b.vendor_id, b.product_id)),
                 None => ui.label("none: the window's buttons and keys give the feedback"),
             };
+            match &self.defaults.stop_switch {
+                Some(b) => ui.label(format!(
+                    "stop switch {:04x}:{:04x}",
+                    b.vendor_id, b.product_id
+                )),
+                None => ui.label("no stop switch: Esc and STOP ROBOT stop Kaspar"),
+            };
             if let Some(m) = &self.box_message {
                 ui.label(m);
             }
@@ -820,47 +858,68 @@ impl ConsoleApp {
                         "{:04x}:{:04x} {}",
                         d.vendor_id, d.product_id, d.name
                     ));
-                    if let Some(known) = registry.find(d.vendor_id, d.product_id) {
-                        if ui.button("Use").clicked() {
-                            chosen = Some((d.clone(), Some(known.mapping.clone()), false));
-                        }
+                    if let Some(known) = registry.find(d.vendor_id, d.product_id)
+                        && ui.button("Use").clicked()
+                    {
+                        chosen = Some((d.clone(), Some(known.mapping.clone()), None));
+                    }
+                    if let Some(known) = registry.find_stop(d.vendor_id, d.product_id)
+                        && ui.button("Use as stop").clicked()
+                    {
+                        chosen = Some((d.clone(), Some(known.mapping.clone()), None));
                     }
                     if ui.button("Learn").clicked() {
-                        chosen = Some((d.clone(), None, false));
+                        chosen = Some((d.clone(), None, Some(LearnStep::Release)));
                     }
                     if ui.button("Learn as keyboard").clicked() {
-                        chosen = Some((d.clone(), None, true));
+                        chosen = Some((d.clone(), None, Some(LearnStep::GreenKey)));
+                    }
+                    if ui
+                        .button("Learn as stop")
+                        .on_hover_text("a foot switch, a big button, or a third button of the box")
+                        .clicked()
+                    {
+                        chosen = Some((d.clone(), None, Some(LearnStep::StopRelease)));
+                    }
+                    if ui.button("Learn stop key").clicked() {
+                        chosen = Some((d.clone(), None, Some(LearnStep::StopKey)));
                     }
                 });
             }
-            if let Some((d, known, keyboard)) = chosen {
-                match known {
-                    Some(mapping) => {
-                        self.defaults.button_box = Some(crate::live::ButtonBoxOptions {
-                            vendor_id: d.vendor_id,
-                            product_id: d.product_id,
-                            mapping,
-                            debounce: Duration::from_millis(30),
-                        })
-                    }
-                    None => {
+            if let Some((d, known, step)) = chosen {
+                match (known, step) {
+                    (Some(mapping), _) => self.use_box(d.vendor_id, d.product_id, mapping),
+                    (None, Some(step)) => {
+                        let keys = matches!(step, LearnStep::GreenKey | LearnStep::StopKey);
                         self.learning = Some(Learning {
                             vendor_id: d.vendor_id,
                             product_id: d.product_id,
                             name: d.name.clone(),
-                            tap: (!keyboard).then(|| {
+                            tap: (!keys).then(|| {
                                 crate::buttons::hid::ReportTap::open(d.vendor_id, d.product_id)
                             }),
-                            step: if keyboard {
-                                LearnStep::GreenKey
-                            } else {
-                                LearnStep::Release
-                            },
+                            step,
                         })
                     }
+                    (None, None) => {}
                 }
             }
         });
+    }
+
+    /// Uses a learned device: as the children's box, or as the stop.
+    fn use_box(&mut self, vendor_id: u16, product_id: u16, mapping: BoxMapping) {
+        let options = crate::live::ButtonBoxOptions {
+            vendor_id,
+            product_id,
+            debounce: Duration::from_millis(30),
+            mapping,
+        };
+        if options.mapping.is_stop() {
+            self.defaults.stop_switch = Some(options);
+        } else {
+            self.defaults.button_box = Some(options);
+        }
     }
 
     fn learning_ui(&mut self, ui: &mut egui::Ui) {
@@ -938,6 +997,42 @@ impl ConsoleApp {
                 }
                 None
             }
+            LearnStep::StopRelease => {
+                ui.label(
+                    egui::RichText::new("Leave the stop button up, then press Next.").size(16.0),
+                );
+                ui.button("Next").clicked().then(|| LearnStep::StopPress {
+                    idle: latest.clone(),
+                    seen,
+                })
+            }
+            LearnStep::StopPress { idle, seen: before } => {
+                ui.label(
+                    egui::RichText::new("Press the stop button")
+                        .size(18.0)
+                        .strong(),
+                );
+                if seen > *before && !latest.is_empty() && latest != *idle {
+                    match crate::buttons::learn_stop_switch(idle, &latest) {
+                        Ok(m) => done = Some(m),
+                        Err(e) => {
+                            ui.colored_label(egui::Color32::RED, e.to_string());
+                        }
+                    }
+                }
+                None
+            }
+            LearnStep::StopKey => {
+                ui.label(
+                    egui::RichText::new("Press the stop button (the device types a key)")
+                        .size(16.0)
+                        .strong(),
+                );
+                if let Some(key) = key_pressed.filter(|k| k != "Escape") {
+                    done = Some(BoxMapping::StopKey { key });
+                }
+                None
+            }
         };
         if let Some(n) = next {
             l.step = n;
@@ -964,12 +1059,7 @@ impl ConsoleApp {
                 Err(e) => format!("learned, but not saved: {e}"),
             });
             self.registry = registry;
-            self.defaults.button_box = Some(crate::live::ButtonBoxOptions {
-                vendor_id: vid,
-                product_id: pid,
-                mapping,
-                debounce: Duration::from_millis(30),
-            });
+            self.use_box(vid, pid, mapping);
         }
         ui.ctx().request_repaint_after(Duration::from_millis(50));
     }
