@@ -163,6 +163,9 @@ enum Cmd {
         /// ids, e.g. 0c45:7403.
         #[arg(long, value_name = "VID:PID")]
         stop_switch: Option<String>,
+        /// Start a session at once, with the start form's defaults.
+        #[arg(long)]
+        start: bool,
         /// Where learned boxes are kept.
         #[arg(long, value_name = "FILE", default_value = "boxes.ron")]
         boxes: PathBuf,
@@ -234,6 +237,10 @@ enum Cmd {
         /// Where to link the first bus's pseudo-terminal (further buses: PATH-<bus name>).
         #[arg(long, value_name = "PATH")]
         link: PathBuf,
+        /// Appends what the servos are told (goals with their speeds, torque, answered pings) to this file,
+        /// one line each, in the order it arrived.
+        #[arg(long, value_name = "FILE")]
+        log: Option<PathBuf>,
     },
     /// Saves the pointing poses taught in a recorded session into a copy of a body file.
     SavePoses {
@@ -344,6 +351,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         keymap: None,
         button_box: None,
         stop_switch: None,
+        start: false,
         boxes: PathBuf::from("boxes.ron"),
         debounce_ms: 30,
         audio: AudioArgs {
@@ -368,6 +376,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             keymap,
             button_box,
             stop_switch,
+            start,
             boxes,
             debounce_ms,
             audio,
@@ -443,6 +452,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 frame_report,
                 keymap,
                 boxes,
+                start,
             )
         }
         Cmd::Simulate {
@@ -537,8 +547,18 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             println!("{n} pointing poses saved to {}", output.display());
             Ok(())
         }
-        Cmd::SimRobot { body, link } => {
+        Cmd::SimRobot { body, link, log } => {
             let body = kaspar_teach::robot::BodyConfig::load(&body)?;
+            let mut log_file = match &log {
+                Some(path) => Some(
+                    std::fs::OpenOptions::new()
+                        .create(true)
+                        .append(true)
+                        .open(path)
+                        .with_context(|| format!("opening the servo log {}", path.display()))?,
+                ),
+                None => None,
+            };
             let sim = kaspar_teach::robot::sim::SimKaspar::start(&body, Some(&link))?;
             let mut out = std::io::stdout().lock();
             writeln!(out, "serving {}", link.display())?;
@@ -547,8 +567,21 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
             out.flush()?;
             drop(out);
+            let mut written = 0;
             loop {
-                std::thread::park();
+                match log_file.as_mut() {
+                    Some(file) => {
+                        std::thread::sleep(Duration::from_millis(20));
+                        let events = sim.log().events;
+                        let mut text = String::new();
+                        for e in &events[written..] {
+                            text.push_str(&format!("{e:?}\n"));
+                        }
+                        written = events.len();
+                        file.write_all(text.as_bytes())?;
+                    }
+                    None => std::thread::park(),
+                }
             }
         }
         Cmd::Export {

@@ -117,6 +117,8 @@ pub struct ConsoleApp {
     release_armed: Option<Instant>,
     /// Since when the release key has been held.
     release_key_since: Option<Instant>,
+    /// Start a session with the form's defaults at the first frame (`gui --start`).
+    pub autostart: bool,
 }
 
 /// The key that releases the stop when held for [`RELEASE_HOLD`].
@@ -206,6 +208,7 @@ impl ConsoleApp {
             open_error: None,
             release_armed: None,
             release_key_since: None,
+            autostart: false,
         }
     }
 
@@ -307,6 +310,10 @@ impl ConsoleApp {
                 self.reviewing = None;
             }
             return;
+        }
+        if std::mem::take(&mut self.autostart) {
+            let ctx = ui.ctx().clone();
+            self.start_session(&ctx);
         }
         let snap = self.live.as_ref().map(|l| l.snapshot());
         self.keys(ui, snap.as_deref());
@@ -634,8 +641,14 @@ impl ConsoleApp {
             .is_some_and(|b| b.stop == crate::robot::StopMode::HoldRest);
         let cause = snap.and_then(|s| s.stopped.clone()).unwrap_or_default();
         let mut release = false;
+        let released = state == crate::robot::StopState::Released;
         egui::Frame::new()
-            .fill(egui::Color32::from_rgb(200, 20, 20))
+            // red while stopped; amber once released (still nothing moves until Resume)
+            .fill(if released {
+                egui::Color32::from_rgb(210, 110, 0)
+            } else {
+                egui::Color32::from_rgb(200, 20, 20)
+            })
             .inner_margin(10.0)
             .show(ui, |ui| {
                 ui.set_min_width(ui.available_width());
@@ -1071,7 +1084,16 @@ impl ConsoleApp {
         ui.separator();
         ui.heading("Learner");
         ui.horizontal(|ui| {
-            if !running {
+            if self
+                .live
+                .as_ref()
+                .is_some_and(|l| l.stop_state() == crate::robot::StopState::Released)
+            {
+                ui.colored_label(
+                    egui::Color32::RED,
+                    "released: Resume on the banner (P) brings Kaspar to rest",
+                );
+            } else if !running {
                 ui.colored_label(egui::Color32::RED, "stopped: release the stop first");
             } else if s.paused {
                 if ui.button("Resume").clicked() {
@@ -1270,6 +1292,7 @@ pub fn run(
     report_frames: bool,
     keymap: Option<KeyMap>,
     boxes: std::path::PathBuf,
+    start: bool,
 ) -> anyhow::Result<()> {
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
@@ -1285,6 +1308,7 @@ pub fn run(
             app.report_frames = report_frames;
             app.keymap = keymap;
             app.boxes_path = boxes;
+            app.autostart = start;
             Ok(Box::new(app))
         }),
     )
