@@ -243,32 +243,26 @@ impl LiveHandle {
         let (tx, rx) = mpsc::channel();
         let shared = snapshot.clone();
         let timeline = path.clone();
-        // the box's presses come into the same channel as the window's commands
-        let hid = match &opts.button_box {
-            Some(b) if matches!(b.mapping, crate::buttons::BoxMapping::Report { .. }) => {
-                Some(crate::buttons::hid::HidButtonBox::spawn(
+        // the box's presses come into the same channel as the window's commands; the stop switch stops the
+        // servos from its own reader thread, then tells the session
+        let read = |b: &Option<ButtonBoxOptions>,
+                    wanted: fn(&crate::buttons::BoxMapping) -> bool| {
+            b.as_ref().filter(|b| wanted(&b.mapping)).map(|b| {
+                crate::buttons::hid::HidButtonBox::spawn(
                     b.vendor_id,
                     b.product_id,
                     b.mapping.clone(),
                     b.debounce,
                     part_sink(tx.clone(), stop.clone()),
-                ))
-            }
-            _ => None,
+                )
+            })
         };
-        // the stop switch stops the servos from its own reader thread, then tells the session
-        let stop_switch = match &opts.stop_switch {
-            Some(b) if matches!(b.mapping, crate::buttons::BoxMapping::StopSwitch { .. }) => {
-                Some(crate::buttons::hid::HidButtonBox::spawn(
-                    b.vendor_id,
-                    b.product_id,
-                    b.mapping.clone(),
-                    b.debounce,
-                    part_sink(tx.clone(), stop.clone()),
-                ))
-            }
-            _ => None,
-        };
+        let hid = read(&opts.button_box, |m| {
+            matches!(m, crate::buttons::BoxMapping::Report { .. })
+        });
+        let stop_switch = read(&opts.stop_switch, |m| {
+            matches!(m, crate::buttons::BoxMapping::StopSwitch { .. })
+        });
         let (died_in, close_in, stop_in) = (died.clone(), close.clone(), stop.clone());
         let thread = std::thread::Builder::new()
             .name("session".into())

@@ -395,45 +395,34 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 }
                 None => None,
             };
-            let button_box = match button_box {
-                Some(ids) => {
-                    let (vid, pid) = parse_usb_ids(&ids)?;
-                    let registry = kaspar_teach::buttons::BoxRegistry::load(&boxes)?;
-                    let learned = registry.find(vid, pid).ok_or_else(|| {
-                        anyhow::anyhow!(
-                            "box {ids} is not in {}: learn it first in the window's Button box section",
-                            boxes.display()
-                        )
-                    })?;
-                    Some(kaspar_teach::live::ButtonBoxOptions {
-                        vendor_id: vid,
-                        product_id: pid,
-                        mapping: learned.mapping.clone(),
-                        debounce: Duration::from_millis(debounce_ms),
-                    })
-                }
-                None => None,
+            // a learned device by its USB ids: the children's box, or the stop
+            let learned = |ids: &str,
+                           stop: bool|
+             -> anyhow::Result<kaspar_teach::live::ButtonBoxOptions> {
+                let (vid, pid) = parse_usb_ids(ids)?;
+                let registry = kaspar_teach::buttons::BoxRegistry::load(&boxes)?;
+                let found = if stop {
+                    registry.find_stop(vid, pid)
+                } else {
+                    registry.find(vid, pid)
+                };
+                let learned = found.ok_or_else(|| {
+                    anyhow::anyhow!(
+                        "{} {ids} is not in {}: learn it first in the window's Button box section{}",
+                        if stop { "the stop switch" } else { "box" },
+                        boxes.display(),
+                        if stop { " (Learn as stop)" } else { "" }
+                    )
+                })?;
+                Ok(kaspar_teach::live::ButtonBoxOptions {
+                    vendor_id: vid,
+                    product_id: pid,
+                    mapping: learned.mapping.clone(),
+                    debounce: Duration::from_millis(debounce_ms),
+                })
             };
-            let stop_switch = match stop_switch {
-                Some(ids) => {
-                    let (vid, pid) = parse_usb_ids(&ids)?;
-                    let registry = kaspar_teach::buttons::BoxRegistry::load(&boxes)?;
-                    let learned = registry.find_stop(vid, pid).ok_or_else(|| {
-                        anyhow::anyhow!(
-                            "no stop switch {ids} in {}: learn it first in the window's Button box section \
-                             (Learn as stop)",
-                            boxes.display()
-                        )
-                    })?;
-                    Some(kaspar_teach::live::ButtonBoxOptions {
-                        vendor_id: vid,
-                        product_id: pid,
-                        mapping: learned.mapping.clone(),
-                        debounce: Duration::from_millis(debounce_ms),
-                    })
-                }
-                None => None,
-            };
+            let button_box = button_box.map(|ids| learned(&ids, false)).transpose()?;
+            let stop_switch = stop_switch.map(|ids| learned(&ids, true)).transpose()?;
             kaspar_teach::ui::run(
                 kaspar_teach::live::LiveOptions {
                     config,

@@ -1,6 +1,8 @@
 //! The console window, driven the way a researcher drives it: widgets found by their labels, clicked, and the
 //! effect checked on the screen, in the recorded timeline and on the simulated Kaspar's servos.
 
+mod common;
+
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -779,23 +781,8 @@ fn closing_the_window_stops_the_robot_and_ends_the_recording() {
     eframe::App::on_exit(h.state_mut());
     assert!(h.state().live().is_none());
     std::thread::sleep(Duration::from_millis(100));
-    let log = sim.log();
-    use kaspar_teach::robot::sim::ServoEvent;
-    let last_move = log
-        .events
-        .iter()
-        .rposition(|e| {
-            matches!(
-                e,
-                ServoEvent::Goal { .. } | ServoEvent::Torque { on: true, .. }
-            )
-        })
-        .unwrap();
-    let offs = log.events[last_move..]
-        .iter()
-        .filter(|e| matches!(e, ServoEvent::Torque { on: false, .. }))
-        .count();
-    assert!(offs >= 17, "torque off after the last motion");
+    let off = common::torque_off_after_last_motion(&sim.log());
+    assert_eq!(off.len(), 17, "torque off after the last motion: {off:?}");
     let rec = read_timeline(&dir.path().join("console.ron")).unwrap();
     assert!(matches!(
         &rec.events.last().unwrap().kind,

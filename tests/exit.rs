@@ -9,7 +9,7 @@ use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
 
 use kaspar_teach::robot::body::BodyConfig;
-use kaspar_teach::robot::sim::{ServoEvent, SimKaspar};
+use kaspar_teach::robot::sim::SimKaspar;
 use kaspar_teach::timeline::{EventKind, read_timeline};
 
 fn start(sim_link: &Path, out: &Path, extra: &[&str]) -> Child {
@@ -41,26 +41,7 @@ fn wait_for(out: &Path, what: &str) {
 /// The servos' last word: after the last goal or torque-on, every servo got torque off.
 fn ends_with_torque_off(sim: &SimKaspar, servos: usize) {
     std::thread::sleep(Duration::from_millis(100));
-    let log = sim.log();
-    let last_move = log
-        .events
-        .iter()
-        .rposition(|e| {
-            matches!(
-                e,
-                ServoEvent::Goal { .. } | ServoEvent::Torque { on: true, .. }
-            )
-        })
-        .expect("the robot moved");
-    let mut off: Vec<u8> = log.events[last_move..]
-        .iter()
-        .filter_map(|e| match e {
-            ServoEvent::Torque { id, on: false, .. } => Some(*id),
-            _ => None,
-        })
-        .collect();
-    off.sort();
-    off.dedup();
+    let off = common::torque_off_after_last_motion(&sim.log());
     assert_eq!(
         off.len(),
         servos,

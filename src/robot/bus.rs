@@ -61,15 +61,22 @@ impl Alarm {
     /// The alarms of a Dynamixel 1.0 status error byte (and the same bits of the X series' hardware error
     /// status: input voltage 0x01, overheating 0x04, overload 0x20).
     pub fn from_dxl_bits(bits: u8) -> Vec<Alarm> {
+        Self::from_bits(bits, [0x01, 0x02, 0x04, 0x20])
+    }
+
+    /// The alarms of a status byte whose bits for input voltage, angle limit, overheating and overload are
+    /// `masks`, in that order.
+    pub fn from_bits(bits: u8, masks: [u8; 4]) -> Vec<Alarm> {
         [
-            (0x01, Alarm::InputVoltage),
-            (0x02, Alarm::AngleLimit),
-            (0x04, Alarm::Overheating),
-            (0x20, Alarm::Overload),
+            Alarm::InputVoltage,
+            Alarm::AngleLimit,
+            Alarm::Overheating,
+            Alarm::Overload,
         ]
         .into_iter()
-        .filter(|(b, _)| bits & b != 0)
-        .map(|(_, a)| a)
+        .zip(masks)
+        .filter(|(_, m)| bits & m != 0)
+        .map(|(a, _)| a)
         .collect()
     }
 }

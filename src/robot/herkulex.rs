@@ -157,18 +157,8 @@ impl ServoBus for HerkulexBus {
         self.send(&encode(id, cmd::STAT, &[]))?;
         let p = self.answer(id, cmd::STAT)?;
         let err = p.data.first().copied().unwrap_or(0);
-        let alarms = [
-            (0x01, Alarm::InputVoltage),
-            (0x02, Alarm::AngleLimit),
-            (0x04, Alarm::Overheating),
-            (0x10, Alarm::Overload),
-        ]
-        .into_iter()
-        .filter(|(b, _)| err & b != 0)
-        .map(|(_, a)| a)
-        .collect();
         Ok(ServoHealth {
-            alarms,
+            alarms: Alarm::from_bits(err, [0x01, 0x02, 0x04, 0x10]),
             ..ServoHealth::default()
         })
     }

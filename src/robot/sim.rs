@@ -147,6 +147,14 @@ impl SimServo {
     }
 }
 
+/// Takes the requests for bus `index` out of a list shared by every bus thread: (bus, id, value).
+fn take_mine<T>(shared: &Mutex<Vec<(usize, u8, T)>>, index: usize) -> Vec<(usize, u8, T)> {
+    let mut all = shared.lock().unwrap_or_else(|p| p.into_inner());
+    let (mine, others): (Vec<_>, Vec<_>) = all.drain(..).partition(|(bus, _, _)| *bus == index);
+    *all = others;
+    mine
+}
+
 /// One simulated bus: its servos and its byte stream.
 struct SimBus {
     index: usize,
@@ -192,13 +200,7 @@ impl SimBus {
     /// Joints moved by hand since the last look. Called after the bytes that arrived are handled, so a torque
     /// off that was sent before the hand moved is in force.
     fn apply_hand(&mut self) {
-        let moved: Vec<(usize, u8, i32)> = {
-            let mut hand = self.hand.lock().unwrap_or_else(|p| p.into_inner());
-            let (mine, others): (Vec<_>, Vec<_>) =
-                hand.drain(..).partition(|(bus, _, _)| *bus == self.index);
-            *hand = others;
-            mine
-        };
+        let moved = take_mine(&self.hand, self.index);
         for (_, id, raw) in moved {
             if let Some(s) = self.servo(id) {
                 // only a servo without torque gives way to a hand
@@ -268,13 +270,7 @@ impl SimBus {
     /// Consumes what arrived; returns the answers to send.
     fn handle(&mut self, bytes: &[u8]) -> Vec<u8> {
         self.advance_only();
-        let raised: Vec<(usize, u8, u8)> = {
-            let mut all = self.alarms.lock().unwrap_or_else(|p| p.into_inner());
-            let (mine, others): (Vec<_>, Vec<_>) =
-                all.drain(..).partition(|(bus, _, _)| *bus == self.index);
-            *all = others;
-            mine
-        };
+        let raised = take_mine(&self.alarms, self.index);
         for (_, id, bits) in raised {
             if let Some(s) = self.servo(id) {
                 s.set_alarm(bits);

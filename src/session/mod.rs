@@ -531,9 +531,9 @@ impl Session {
         };
         if command == Command::Stop {
             self.record(now, EventKind::Operator(OperatorAction::Stop))?;
-            if self.latch.is_open() || self.latch.engagements() == self.stops_seen {
-                // a stop of this session's own (not one the window's stop path sent already), or once more
-                // while stopped, in case a servo missed it
+            if self.latch.is_open() {
+                // a stop of this session's own; one engaged already (the window's stop path, a fault, an
+                // earlier stop) sent the stop behaviour when it was engaged
                 self.latch
                     .engage(StopCause::Operator("the session's Stop command".into()));
                 if let Err(e) = self.body.stop() {

@@ -52,3 +52,29 @@ pub fn csv_rows(text: &str) -> (Vec<String>, Vec<Vec<String>>) {
         .collect();
     (header, rows)
 }
+
+/// The servos that got torque off after the last goal or torque-on the simulated Kaspar received: every one
+/// of them when the robot was left in its stop behaviour.
+pub fn torque_off_after_last_motion(log: &kaspar_teach::robot::sim::SimLog) -> Vec<u8> {
+    use kaspar_teach::robot::sim::ServoEvent;
+    let last_move = log
+        .events
+        .iter()
+        .rposition(|e| {
+            matches!(
+                e,
+                ServoEvent::Goal { .. } | ServoEvent::Torque { on: true, .. }
+            )
+        })
+        .unwrap_or(0);
+    let mut off: Vec<u8> = log.events[last_move..]
+        .iter()
+        .filter_map(|e| match e {
+            ServoEvent::Torque { id, on: false, .. } => Some(*id),
+            _ => None,
+        })
+        .collect();
+    off.sort();
+    off.dedup();
+    off
+}
