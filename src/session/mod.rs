@@ -399,8 +399,8 @@ impl Session {
     }
 
     /// Acts on a stop engaged since the last look, wherever it came from (this session's Stop command, the
-    /// window's own stop path, a servo fault): records it, sends the stop behaviour once more, silences the
-    /// voice, cancels every queued motion and stops the game.
+    /// window's own stop path, a servo fault): records it, silences the voice, cancels every queued motion
+    /// and stops the game. The servos had the stop behaviour from whoever engaged the latch.
     fn sync_stop(&mut self, now: Duration, notices: &mut Vec<Notice>) -> Result<(), RecordError> {
         let engaged = self.latch.engagements();
         if engaged == self.stops_seen {
