@@ -231,7 +231,7 @@ fn children_teach_where_to_point() {
                 let (a, b) = taught[l];
                 sim.move_by_hand("ARM_R_1", a);
                 sim.move_by_hand("ARM_R_2", b);
-                std::thread::sleep(Duration::from_millis(120)); // the simulator's bus thread takes it
+                std::thread::sleep(Duration::from_millis(400)); // the simulator's bus thread takes it, even on a loaded machine
                 let press = Command::Game(Input::Feedback {
                     value: Feedback::Green,
                     source: FeedbackSource::ButtonBox,

@@ -94,7 +94,10 @@ struct Rig {
 
 impl Rig {
     fn new(seed: u64) -> Self {
-        let body = BodyConfig::kaspar_1c().unwrap();
+        Self::with_body(seed, BodyConfig::kaspar_1c().unwrap())
+    }
+
+    fn with_body(seed: u64, body: BodyConfig) -> Self {
         let sim = SimKaspar::start(&body, None).unwrap();
         let latch = Arc::new(StopLatch::new());
         let robot = Robot::connect_gated(sim.body_on_ports(), serial_opener(), latch.clone());
@@ -203,14 +206,14 @@ fn moves(e: &ServoEvent) -> bool {
 
 /// Plays `ops` and checks, from the servos' side, that after every stop nothing moved them until a release
 /// followed by a resume, and that the resume's motion went at the gentle speed.
-fn play(seed: u64, ops: &[Op]) -> Result<(), TestCaseError> {
-    let mut rig = Rig::new(seed);
+fn play(seed: u64, body: BodyConfig, ops: &[Op]) -> Result<(), TestCaseError> {
+    let mut rig = Rig::with_body(seed, body);
     let servos = rig.body.joints.len();
     let body = rig.body.clone();
-    let limit = |id: u8| {
+    let limit = |bus: usize, id: u8| {
         body.joints
             .iter()
-            .find(|j| j.id == id)
+            .find(|j| j.id == id && body.bus_of(j) == bus)
             .map(|j| j.speed_limit_deg_s)
             .unwrap_or(0.0)
     };
@@ -310,11 +313,14 @@ fn play(seed: u64, ops: &[Op]) -> Result<(), TestCaseError> {
         if resumed {
             for e in new {
                 if let ServoEvent::Goal {
-                    id, speed_deg_s, ..
+                    bus,
+                    id,
+                    speed_deg_s,
+                    ..
                 } = e
                 {
                     prop_assert!(
-                        *speed_deg_s <= limit(*id) * RESUME_SPEED_SCALE + slack,
+                        *speed_deg_s <= limit(*bus, *id) * RESUME_SPEED_SCALE + slack,
                         "the resume moved servo {id} at {speed_deg_s} deg/s, {}",
                         what()
                     );
@@ -323,11 +329,14 @@ fn play(seed: u64, ops: &[Op]) -> Result<(), TestCaseError> {
         }
         for e in new {
             if let ServoEvent::Goal {
-                id, speed_deg_s, ..
+                bus,
+                id,
+                speed_deg_s,
+                ..
             } = e
             {
                 prop_assert!(
-                    *speed_deg_s <= limit(*id) + slack,
+                    *speed_deg_s <= limit(*bus, *id) + slack,
                     "servo {id} at {speed_deg_s} deg/s, {}",
                     what()
                 );
@@ -361,7 +370,17 @@ proptest! {
         seed in 0u64..1000,
         ops in proptest::collection::vec(op(), 1..60),
     ) {
-        play(seed, &ops)?;
+        play(seed, BodyConfig::kaspar_1c().unwrap(), &ops)?;
+    }
+
+    /// The same on Kaspar 3: HerkuleX servos (moved by play time) and RC servos on a Maestro (no position
+    /// feedback), on two buses.
+    #[test]
+    fn after_a_stop_no_servo_of_kaspar_3_moves_until_a_release_and_a_resume(
+        seed in 0u64..1000,
+        ops in proptest::collection::vec(op(), 1..40),
+    ) {
+        play(seed, BodyConfig::kaspar_3().unwrap(), &ops)?;
     }
 }
 

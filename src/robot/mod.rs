@@ -110,6 +110,19 @@ impl StopPlan {
     }
 }
 
+/// Where joint `j` may be now: at its goal once its motions are over, else anywhere they covered.
+fn span_now(
+    span: &mut [(f64, f64)],
+    settles: &[std::time::Instant],
+    goal: &[f64],
+    j: usize,
+) -> (f64, f64) {
+    if std::time::Instant::now() >= settles[j] {
+        span[j] = (goal[j], goal[j]);
+    }
+    span[j]
+}
+
 /// The stop path: its own handle on every bus and the latch. Cloned into the window, the panic hook and the
 /// signal handler, it reaches the servos whatever the session thread is doing (busy, blocked, dead).
 #[derive(Clone)]
@@ -181,6 +194,10 @@ pub struct Robot {
     opener: Opener,
     /// The last commanded position of each joint (degrees), for motion times.
     goal_deg: Vec<f64>,
+    /// Where each joint may be while its last motions are still under way (lowest, highest degrees), and
+    /// when they are over: a servo moved by play time (HerkuleX) is given the time for the farthest point.
+    span_deg: Vec<(f64, f64)>,
+    settles: Vec<std::time::Instant>,
     warnings: Vec<String>,
     latch: Arc<StopLatch>,
     stopper: StopHandle,
@@ -206,7 +223,9 @@ impl Robot {
 
     /// Like [`Robot::connect`], behind a latch shared with a session: while it is engaged, torque stays off.
     pub fn connect_gated(body: BodyConfig, opener: Opener, latch: Arc<StopLatch>) -> Self {
-        let goal_deg = body.joints.iter().map(|j| j.rest_deg).collect();
+        let goal_deg: Vec<f64> = body.joints.iter().map(|j| j.rest_deg).collect();
+        let span_deg = goal_deg.iter().map(|&d| (d, d)).collect();
+        let settles = vec![std::time::Instant::now(); goal_deg.len()];
         let slots: Vec<SharedSlot> = body
             .buses
             .iter()
@@ -228,6 +247,8 @@ impl Robot {
             slots,
             opener,
             goal_deg,
+            span_deg,
+            settles,
             warnings: Vec::new(),
             latch,
             stopper,
@@ -557,12 +578,21 @@ impl Robot {
             let from = self.goal_deg[j];
             let mut seconds = (deg - from).abs() / speed;
             let raw_speed = if model == body::ServoModel::Drs0101 {
-                // HerkuleX moves by play time: never shorter than the speed limit allows, at most 255 units
+                // HerkuleX moves by play time: never shorter than the speed limit allows from wherever the
+                // servo may still be (a motion under way has not reached its goal), at most 255 units
+                // (plus one step of its resolution: what it reports of its position is rounded to a step)
+                let (lo, hi) = span_now(&mut self.span_deg, &self.settles, &self.goal_deg, j);
+                let step = 1.0 / model.steps_per_degree();
+                seconds = ((deg - lo).abs().max((deg - hi).abs()) + step) / speed;
                 let unit = herkulex::PLAY_TIME_UNIT.as_secs_f64();
                 let units = (seconds / unit).ceil().max(1.0);
                 if units > 255.0 {
+                    // as far towards the target as the longest play time allows from the farthest point:
+                    // never past the target, so never out of the range
                     let reach = speed * 255.0 * unit;
-                    let shortened = from + (deg - from).signum() * reach;
+                    let behind = (from - lo).abs().max((from - hi).abs()) + step;
+                    let go = (reach - behind).clamp(0.0, (deg - from).abs());
+                    let shortened = from + (deg - from).signum() * go;
                     self.warnings.push(format!(
                         "{}: a move from {from:.1} to {deg:.1} deg is too long for one HerkuleX command at \
                          {speed:.0} deg/s; it stops at {shortened:.1}",
@@ -589,10 +619,26 @@ impl Robot {
             }
             self.on_bus(i, true, |b| b.write_goals(goals))?;
         }
+        let now = std::time::Instant::now();
         for (j, deg) in new_goals {
+            let (lo, hi) = span_now(&mut self.span_deg, &self.settles, &self.goal_deg, j);
+            // the slowest the motion can take: from the farthest point, at the joint's own limit
+            let seconds =
+                (deg - lo).abs().max((deg - hi).abs()) / self.body.joints[j].speed_limit_deg_s;
+            self.span_deg[j] = (lo.min(deg), hi.max(deg));
+            let until =
+                now + Duration::try_from_secs_f64(seconds / scale).unwrap_or(Duration::ZERO);
+            self.settles[j] = self.settles[j].max(until);
             self.goal_deg[j] = deg;
         }
         Ok(Duration::from_secs_f64(longest))
+    }
+
+    /// Joint `j` is known to be at `deg` (read back from the servo).
+    fn known_at(&mut self, j: usize, deg: f64) {
+        self.goal_deg[j] = deg;
+        self.span_deg[j] = (deg, deg);
+        self.settles[j] = std::time::Instant::now();
     }
 
     /// Moves to a named pose at full permitted speed.
@@ -650,9 +696,15 @@ impl Robot {
         }
         let all: Vec<usize> = (0..self.body.joints.len()).collect();
         let present = self.read_degrees(&all)?;
-        for (j, deg) in all.iter().zip(&present) {
-            self.goal_deg[*j] =
-                deg.clamp(self.body.joints[*j].min_deg, self.body.joints[*j].max_deg);
+        for (&j, &deg) in all.iter().zip(&present) {
+            let joint = &self.body.joints[j];
+            let raw = joint.model.degrees_to_raw(deg);
+            let (lo, hi) = joint.model.raw_limits();
+            // an RC servo without pulses reads 0: where it is is unknown, so the last goal stands
+            if raw > lo && raw < hi {
+                let deg = deg.clamp(joint.min_deg, joint.max_deg);
+                self.known_at(j, deg);
+            }
         }
         if !self.latch.open() {
             return Err(PartError::refused(
