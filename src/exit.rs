@@ -65,8 +65,14 @@ pub fn stop_all(reason: &str, detail: &str, end: bool) -> usize {
     let Some(a) = active() else {
         return 0;
     };
+    // the program goes on after a panic of a thread that is not the main one: that is a fault, not an exit
+    let cause = if end {
+        StopCause::Exit(format!("{reason}: {detail}"))
+    } else {
+        StopCause::Fault(format!("a thread {reason}: {detail}"))
+    };
     for s in a.iter() {
-        if let Err(e) = s.stop.stop(StopCause::Exit(format!("{reason}: {detail}"))) {
+        if let Err(e) = s.stop.stop(cause.clone()) {
             eprintln!("kaspar-teach: stopping the robot failed: {e}");
         }
         if end && let Err(e) = s.recorder.end(reason, detail) {

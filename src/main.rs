@@ -300,10 +300,10 @@ enum ExportFormat {
 }
 
 /// "16c0:05df" to (0x16c0, 0x05df).
-fn parse_usb_ids(text: &str) -> anyhow::Result<(u16, u16)> {
-    let (v, p) = text
-        .split_once(':')
-        .ok_or_else(|| anyhow::anyhow!("--box takes VID:PID in hex, e.g. 16c0:05df"))?;
+fn parse_usb_ids(flag: &str, text: &str) -> anyhow::Result<(u16, u16)> {
+    let (v, p) = text.split_once(':').ok_or_else(|| {
+        anyhow::anyhow!("{flag} takes VID:PID in hex, e.g. 16c0:05df, not {text:?}")
+    })?;
     let hex = |s: &str| u16::from_str_radix(s.trim().trim_start_matches("0x"), 16);
     Ok((
         hex(v).map_err(|e| anyhow::anyhow!("vendor id {v}: {e}"))?,
@@ -399,7 +399,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let learned = |ids: &str,
                            stop: bool|
              -> anyhow::Result<kaspar_teach::live::ButtonBoxOptions> {
-                let (vid, pid) = parse_usb_ids(ids)?;
+                let (vid, pid) = parse_usb_ids(if stop { "--stop-switch" } else { "--box" }, ids)?;
                 let registry = kaspar_teach::buttons::BoxRegistry::load(&boxes)?;
                 let found = if stop {
                     registry.find_stop(vid, pid)
@@ -537,6 +537,15 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
         Cmd::SimRobot { body, link, log } => {
+            if let Some(l) = &log
+                && std::fs::canonicalize(l).ok() == std::fs::canonicalize(&body).ok()
+                && l.exists()
+            {
+                bail!(
+                    "--log {} is the body file: the log goes elsewhere",
+                    l.display()
+                );
+            }
             let body = kaspar_teach::robot::BodyConfig::load(&body)?;
             let mut log_file = match &log {
                 Some(path) => Some(

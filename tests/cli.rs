@@ -328,3 +328,46 @@ fn stats_compare_two_conditions() {
         assert!(z.is_finite() && (0.0..=1.0).contains(&p), "{key}: {c}");
     }
 }
+
+/// The new safety flags refuse what they cannot do, with the flag's own name, and never write onto an input.
+#[test]
+fn stop_switch_and_servo_log_refuse_clearly() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = common::bin()
+        .args(["gui", "--stop-switch", "zz"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--stop-switch takes VID:PID"), "{err}");
+    let out = common::bin()
+        .args(["gui", "--stop-switch", "0c45:7403"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("Learn as stop"), "{err}");
+    let body = dir.path().join("body.ron");
+    let original = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/robots/kaspar-1c.ron"),
+    )
+    .unwrap();
+    std::fs::write(&body, &original).unwrap();
+    let out = common::bin()
+        .args([
+            "sim-robot",
+            "--body",
+            "body.ron",
+            "--link",
+            "k",
+            "--log",
+            "body.ron",
+        ])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("is the body file"));
+    assert_eq!(std::fs::read_to_string(&body).unwrap(), original);
+}
