@@ -8,6 +8,7 @@ pub mod audio;
 pub mod buttons;
 pub mod config;
 pub mod exit;
+pub mod files;
 pub mod game;
 pub mod headless;
 pub mod learner;

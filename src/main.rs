@@ -249,9 +249,12 @@ enum Cmd {
         /// The body file the session used.
         #[arg(long, value_name = "FILE")]
         body: PathBuf,
-        /// Where to write the updated body.
+        /// Where to write the updated body (never the body itself: its comments would be lost).
         #[arg(short, long)]
         output: PathBuf,
+        /// Replace the output file if it exists.
+        #[arg(long)]
+        force: bool,
     },
     /// The paper's statistics of recorded sessions (files or folders).
     Stats {
@@ -285,9 +288,12 @@ enum Cmd {
         files: Vec<PathBuf>,
         #[arg(long, value_enum)]
         format: ExportFormat,
-        /// Output file (default: standard output).
+        /// Output file (default: standard output); never one of the sessions.
         #[arg(short, long)]
         output: Option<PathBuf>,
+        /// Replace the output file if it exists.
+        #[arg(long)]
+        force: bool,
     },
 }
 
@@ -524,15 +530,20 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             session,
             body,
             output,
+            force,
         } => {
+            // refused before anything is read or written
+            let out = kaspar_teach::files::create(&output, &[&session, &body], force)?;
             let mut b = kaspar_teach::robot::BodyConfig::load(&body)?;
             let n = b.take_taught_poses(&read_timeline(&session)?);
             if n == 0 {
                 bail!("{} holds no taught pointing pose", session.display());
             }
             b.validate()?;
-            std::fs::write(&output, b.to_ron()?)
+            let mut out = out;
+            out.write_all(b.to_ron()?.as_bytes())
                 .with_context(|| format!("writing {}", output.display()))?;
+            out.commit()?;
             println!("{n} pointing poses saved to {}", output.display());
             Ok(())
         }
@@ -586,13 +597,26 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             files,
             format,
             output,
+            force,
         } => {
             let recordings = read_all(&files)?;
-            let mut out: Box<dyn Write> = match &output {
-                Some(path) => Box::new(std::io::BufWriter::new(
-                    std::fs::File::create(path)
-                        .with_context(|| format!("creating {}", path.display()))?,
-                )),
+            // never onto a session it reads, or its notes
+            let notes: Vec<PathBuf> = recordings
+                .iter()
+                .map(|r| kaspar_teach::review::SideNotes::path_for(&r.path))
+                .collect();
+            let inputs: Vec<&std::path::Path> = recordings
+                .iter()
+                .map(|r| r.path.as_path())
+                .chain(files.iter().map(|f| f.as_path()))
+                .chain(notes.iter().map(|n| n.as_path()))
+                .collect();
+            let mut file = match &output {
+                Some(path) => Some(kaspar_teach::files::create(path, &inputs, force)?),
+                None => None,
+            };
+            let mut out: Box<dyn Write + '_> = match file.as_mut() {
+                Some(f) => Box::new(std::io::BufWriter::new(f)),
                 None => Box::new(std::io::stdout().lock()),
             };
             match format {
@@ -615,6 +639,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 }
             }
             out.flush()?;
+            drop(out);
+            if let Some(f) = file {
+                f.commit()?;
+            }
             Ok(())
         }
         Cmd::Report { dir, output } => {

@@ -371,3 +371,110 @@ fn stop_switch_and_servo_log_refuse_clearly() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("is the body file"));
     assert_eq!(std::fs::read_to_string(&body).unwrap(), original);
 }
+
+/// Outputs never clobber: `export -o` onto the session it reads (the ELAN text used to replace the
+/// recording), onto an existing file without --force, and `save-poses -o` onto the body file are refused,
+/// and every input stays as it was.
+#[test]
+fn outputs_never_overwrite_their_inputs_or_an_existing_file_unasked() {
+    let dir = tempfile::tempdir().unwrap();
+    common::run(
+        &["headless", "--fast", "--seed", "2", "--out", "s.ron"],
+        dir.path(),
+    );
+    let session = std::fs::read(dir.path().join("s.ron")).unwrap();
+    let refused = |args: &[&str], says: &str| {
+        let out = common::bin()
+            .args(args)
+            .current_dir(dir.path())
+            .output()
+            .unwrap();
+        assert!(!out.status.success(), "{args:?} succeeded");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(says), "{args:?}: {err}");
+    };
+    refused(
+        &["export", "s.ron", "--format", "elan", "-o", "s.ron"],
+        "s.ron is one of the inputs",
+    );
+    refused(
+        &[
+            "export", "s.ron", "--format", "elan", "-o", "./s.ron", "--force",
+        ],
+        "is one of the inputs",
+    );
+    refused(
+        &[
+            "export",
+            ".",
+            "--format",
+            "trials-csv",
+            "-o",
+            "s.ron",
+            "--force",
+        ],
+        "is one of the inputs",
+    );
+    assert_eq!(std::fs::read(dir.path().join("s.ron")).unwrap(), session);
+    std::fs::write(dir.path().join("old.csv"), "keep me").unwrap();
+    refused(
+        &["export", "s.ron", "--format", "trials-csv", "-o", "old.csv"],
+        "old.csv exists: add --force",
+    );
+    assert_eq!(
+        std::fs::read_to_string(dir.path().join("old.csv")).unwrap(),
+        "keep me"
+    );
+    common::run(
+        &[
+            "export",
+            "s.ron",
+            "--format",
+            "trials-csv",
+            "-o",
+            "old.csv",
+            "--force",
+        ],
+        dir.path(),
+    );
+    assert!(
+        std::fs::read_to_string(dir.path().join("old.csv"))
+            .unwrap()
+            .starts_with("session,round")
+    );
+    refused(
+        &[
+            "export",
+            "s.ron",
+            "--format",
+            "trials-csv",
+            "-o",
+            "/proc/version",
+            "--force",
+        ],
+        "cannot write /proc/version",
+    );
+    let body = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/robots/kaspar-1c.ron");
+    std::fs::copy(&body, dir.path().join("body.ron")).unwrap();
+    let before = std::fs::read(dir.path().join("body.ron")).unwrap();
+    refused(
+        &[
+            "save-poses",
+            "s.ron",
+            "--body",
+            "body.ron",
+            "-o",
+            "body.ron",
+            "--force",
+        ],
+        "body.ron is one of the inputs",
+    );
+    assert_eq!(std::fs::read(dir.path().join("body.ron")).unwrap(), before);
+    // nothing else was left behind
+    let mut names: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["body.ron", "old.csv", "s.ron"]);
+}
