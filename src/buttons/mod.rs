@@ -98,7 +98,26 @@ impl BoxRegistry {
         }
         let text = ron::ser::to_string_pretty(self, ron::ser::PrettyConfig::default())
             .map_err(|e| anyhow::anyhow!("{e}"))?;
-        std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
+        // complete or not at all: a temporary file renamed over the old one
+        let mut out = crate::files::create(path, &[], true)?;
+        std::io::Write::write_all(&mut out, text.as_bytes())
+            .with_context(|| format!("writing {}", path.display()))?;
+        out.commit()?;
+        Ok(())
+    }
+
+    /// Adds a learned box to the file at `path`, keeping every box already there. A file that cannot be
+    /// read is left as it is and the box is not saved: learning never replaces a list it could not read.
+    pub fn add_to_file(path: &Path, learned: LearnedBox) -> anyhow::Result<Self> {
+        let mut registry = Self::load(path).with_context(|| {
+            format!(
+                "{} cannot be read, so the new box was not saved there (fix or move the file, then learn again)",
+                path.display()
+            )
+        })?;
+        registry.insert(learned);
+        registry.save(path)?;
+        Ok(registry)
     }
 
     /// Adds or replaces the box with these ids and this role (a device can be both the children's box and,
@@ -422,6 +441,32 @@ mod tests {
     /// A box with report id 1, green on byte 1 bit 0, red on byte 1 bit 1 (active high).
     fn mapping() -> BoxMapping {
         learn_mapping(Some(&[1, 0, 0]), &[1, 0b01, 0], &[1, 0b10, 0]).unwrap()
+    }
+
+    /// Learning a box never replaces a `boxes.ron` it cannot read (it used to overwrite it with the new box
+    /// alone), and keeps the boxes of one it can.
+    #[test]
+    fn learning_keeps_the_boxes_file_it_cannot_read() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("boxes.ron");
+        let learned = |pid| LearnedBox {
+            vendor_id: 1,
+            product_id: pid,
+            name: "box".into(),
+            mapping: mapping(),
+        };
+        std::fs::write(&path, "(boxes: [ this is not ron").unwrap();
+        let e = BoxRegistry::add_to_file(&path, learned(2)).unwrap_err();
+        assert!(format!("{e:#}").contains("was not saved"), "{e:#}");
+        assert_eq!(
+            std::fs::read_to_string(&path).unwrap(),
+            "(boxes: [ this is not ron"
+        );
+        std::fs::remove_file(&path).unwrap();
+        BoxRegistry::add_to_file(&path, learned(2)).unwrap();
+        let r = BoxRegistry::add_to_file(&path, learned(3)).unwrap();
+        assert_eq!(r.boxes.len(), 2);
+        assert_eq!(BoxRegistry::load(&path).unwrap(), r);
     }
 
     /// A foot switch learned from its idle report and one with the pedal down (active low, as some are):

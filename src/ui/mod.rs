@@ -849,11 +849,17 @@ impl ConsoleApp {
                 match crate::buttons::hid::list_devices() {
                     Ok(d) => {
                         // read from disk here, once, not in every frame the list is shown
-                        self.registry = BoxRegistry::load(&self.boxes_path).unwrap_or_default();
                         self.box_message = d.is_empty().then(|| {
                             "No HID device found: is the box plugged in, and readable (see the udev rule in the README)?"
                                 .to_string()
                         });
+                        self.registry = match BoxRegistry::load(&self.boxes_path) {
+                            Ok(r) => r,
+                            Err(e) => {
+                                self.box_message = Some(format!("{e:#}"));
+                                BoxRegistry::default()
+                            }
+                        };
                         self.devices = d;
                         self.device_error = None;
                     }
@@ -1057,21 +1063,22 @@ impl ConsoleApp {
         if let Some(mapping) = done {
             let (vid, pid, name) = (l.vendor_id, l.product_id, l.name.clone());
             self.learning = None;
-            let mut registry = BoxRegistry::load(&self.boxes_path).unwrap_or_default();
-            registry.insert(LearnedBox {
+            let learned = LearnedBox {
                 vendor_id: vid,
                 product_id: pid,
                 name,
                 mapping: mapping.clone(),
+            };
+            self.box_message = Some(match BoxRegistry::add_to_file(&self.boxes_path, learned) {
+                Ok(registry) => {
+                    self.registry = registry;
+                    format!(
+                        "learned {vid:04x}:{pid:04x}, saved to {}",
+                        self.boxes_path.display()
+                    )
+                }
+                Err(e) => format!("learned for this session, but not saved: {e:#}"),
             });
-            self.box_message = Some(match registry.save(&self.boxes_path) {
-                Ok(()) => format!(
-                    "learned {vid:04x}:{pid:04x}, saved to {}",
-                    self.boxes_path.display()
-                ),
-                Err(e) => format!("learned, but not saved: {e}"),
-            });
-            self.registry = registry;
             self.use_box(vid, pid, mapping);
         }
         ui.ctx().request_repaint_after(Duration::from_millis(50));
