@@ -190,11 +190,21 @@ fn to_line<T: serde::Serialize>(value: &T) -> io::Result<String> {
 
 impl TimelineWriter {
     /// Creates the file (and its folder) and writes the header line. Refuses to overwrite an existing file.
+    /// A recording holds data about children: the file is readable by its owner only (0600), and so is a
+    /// folder created for it (0700).
     pub fn create(path: &Path, header: &Header) -> io::Result<Self> {
+        use std::os::unix::fs::{DirBuilderExt, OpenOptionsExt};
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir)?;
+            std::fs::DirBuilder::new()
+                .recursive(true)
+                .mode(0o700)
+                .create(dir)?;
         }
-        let file = OpenOptions::new().write(true).create_new(true).open(path)?;
+        let file = OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .mode(0o600)
+            .open(path)?;
         let mut writer = Self {
             file,
             path: path.to_path_buf(),
@@ -389,6 +399,27 @@ mod tests {
             meta: SessionMeta::default(),
             config: Config::default(),
         }
+    }
+
+    /// Recordings hold data about children: owner-only, whatever the umask.
+    #[test]
+    fn a_recording_and_the_folder_made_for_it_are_private() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("sessions/g1/s.ron");
+        let old = set_umask(0);
+        let made = TimelineWriter::create(&path, &header());
+        set_umask(old);
+        made.unwrap();
+        let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode(&path), 0o600);
+        assert_eq!(mode(&dir.path().join("sessions/g1")), 0o700);
+        assert_eq!(mode(&dir.path().join("sessions")), 0o700);
+    }
+
+    /// Sets the process's umask (the test above wants the loosest one, for a moment), returning the old one.
+    fn set_umask(mask: u32) -> u32 {
+        nix::sys::stat::umask(nix::sys::stat::Mode::from_bits_truncate(mask)).bits()
     }
 
     #[test]
