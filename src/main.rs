@@ -34,19 +34,19 @@ struct LearnerArgs {
     #[arg(long, value_enum)]
     preset: Option<Preset>,
     /// Learning rate.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     alpha: Option<f64>,
     /// Inverse temperature of the softmax.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     beta: Option<f64>,
     /// Discount factor.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     gamma: Option<f64>,
     /// Probability that the children press green after a wrong guess.
-    #[arg(long, value_name = "P")]
+    #[arg(long, value_name = "P", allow_negative_numbers = true)]
     false_positive: Option<f64>,
     /// Probability that the children press red after a right guess.
-    #[arg(long, value_name = "P")]
+    #[arg(long, value_name = "P", allow_negative_numbers = true)]
     false_negative: Option<f64>,
     /// Exclude names already confirmed at other locations.
     #[arg(long)]
@@ -91,8 +91,8 @@ struct RobotArgs {
     /// The serial port of the first bus.
     #[arg(long, value_name = "PATH")]
     port: Option<String>,
-    /// The baud rate of the first bus.
-    #[arg(long, value_name = "N")]
+    /// The baud rate of the first bus (1200 to 4500000; 0 would mean "hang up" on a real port).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1200..=4_500_000))]
     baud: Option<u32>,
 }
 
@@ -177,17 +177,17 @@ enum Cmd {
     },
     /// Monte Carlo of many group sessions of the study's game with simulated children.
     Simulate {
-        /// How many group sessions (3 problems each).
-        #[arg(long)]
+        /// How many group sessions (3 problems each), 1 to 100 million.
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..=MAX_GROUPS))]
         groups: u64,
         /// Seed (default: from the clock, and reported).
         #[arg(long)]
         seed: Option<u64>,
         #[command(flatten)]
         learner: LearnerArgs,
-        /// Worker threads (default: every core).
-        #[arg(long)]
-        threads: Option<usize>,
+        /// Worker threads (default: every core), 1 to 1024.
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
+        threads: Option<u64>,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
@@ -305,6 +305,9 @@ enum ExportFormat {
     Elan,
 }
 
+/// The most groups one `simulate` runs: 1.4 billion trials, under a minute on a laptop.
+const MAX_GROUPS: u64 = 100_000_000;
+
 /// "16c0:05df" to (0x16c0, 0x05df).
 fn parse_usb_ids(flag: &str, text: &str) -> anyhow::Result<(u16, u16)> {
     let (v, p) = text.split_once(':').ok_or_else(|| {
@@ -337,6 +340,15 @@ fn main() -> std::process::ExitCode {
     kaspar_teach::exit::install();
     match run(Cli::parse()) {
         Ok(()) => std::process::ExitCode::SUCCESS,
+        // the reader went away (`stats ... | head -1`): nothing more to say, as other tools do
+        Err(e)
+            if e.chain().any(|c| {
+                c.downcast_ref::<std::io::Error>()
+                    .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+            }) =>
+        {
+            std::process::ExitCode::SUCCESS
+        }
         Err(e) => {
             eprintln!("kaspar-teach: {e:#}");
             std::process::ExitCode::FAILURE
@@ -462,7 +474,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 &config,
                 groups,
                 seed.unwrap_or_else(clock_seed),
-                threads,
+                threads.map(|t| t as usize),
                 json,
             )
         }
@@ -522,7 +534,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 audio: audio.options(kaspar_teach::audio::AudioChoice::None)?,
                 inject_panic_after_trials,
             })?;
-            println!("{}", path.display());
+            writeln!(std::io::stdout(), "{}", path.display())?;
             Ok(())
         }
         Cmd::Stats { files, json } => run_stats(&files, json),
@@ -544,7 +556,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             out.write_all(b.to_ron()?.as_bytes())
                 .with_context(|| format!("writing {}", output.display()))?;
             out.commit()?;
-            println!("{n} pointing poses saved to {}", output.display());
+            writeln!(std::io::stdout(), "{n} pointing poses saved to {}", output.display())?;
             Ok(())
         }
         Cmd::SimRobot { body, link, log } => {
@@ -659,7 +671,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             });
             let analysis = kaspar_teach::review::analysis::Analysis::new(recordings);
             for path in kaspar_teach::review::analysis::write_report(&analysis, &out)? {
-                println!("{}", path.display());
+                writeln!(std::io::stdout(), "{}", path.display())?;
             }
             Ok(())
         }
@@ -694,16 +706,20 @@ fn run_stats(files: &[PathBuf], json: bool) -> anyhow::Result<()> {
     let recordings = read_all(files)?;
     let analysis = kaspar_teach::review::analysis::Analysis::new(recordings);
     if json {
-        println!("{}", analysis.to_json()?);
+        writeln!(std::io::stdout(), "{}", analysis.to_json()?)?;
     } else {
         let report = &analysis.all.report;
-        println!("sessions            {}", analysis.recordings.len());
-        print!("{}", report.to_text());
+        writeln!(std::io::stdout(), "sessions            {}", analysis.recordings.len())?;
+        write!(std::io::stdout(), "{}", report.to_text())?;
         if let Some(l) = kaspar_teach::timeline::stats::reaction_latency(&analysis.recordings) {
-            println!(
+            writeln!(
+                std::io::stdout(),
                 "reaction latency    p50 {} us, p99 {} us, max {} us ({} trials)",
-                l.p50, l.p99, l.max, l.n
-            );
+                l.p50,
+                l.p99,
+                l.max,
+                l.n
+            )?;
         }
     }
     Ok(())
@@ -772,7 +788,7 @@ fn run_simulate(
             obj.insert("elapsed_s".into(), elapsed.into());
             obj.insert("trials_per_second".into(), rate.into());
         }
-        println!("{value}");
+        writeln!(std::io::stdout(), "{value}")?;
     } else {
         let mut out = std::io::stdout().lock();
         writeln!(

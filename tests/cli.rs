@@ -478,3 +478,55 @@ fn outputs_never_overwrite_their_inputs_or_an_existing_file_unasked() {
     names.sort();
     assert_eq!(names, ["body.ron", "old.csv", "s.ron"]);
 }
+
+/// Numbers a user types are bounded, and negative ones reach the validation that explains them.
+#[test]
+fn typed_numbers_are_bounded_and_negative_ones_explained() {
+    let dir = tempfile::tempdir().unwrap();
+    let says = |args: &[&str], text: &str| {
+        let out = common::bin()
+            .args(args)
+            .current_dir(dir.path())
+            .output()
+            .unwrap();
+        assert!(!out.status.success(), "{args:?} succeeded");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(text), "{args:?}: {err}");
+    };
+    says(&["simulate", "--groups", "10", "--gamma", "-1"], "gamma must be in [0, 1), got -1");
+    says(
+        &["simulate", "--groups", "10", "--false-positive", "-0.5"],
+        "must be a probability, got -0.5",
+    );
+    says(&["simulate", "--groups", "1000000000000"], "not in 1..=100000000");
+    says(&["simulate", "--groups", "10", "--threads", "0"], "not in 1..=1024");
+    says(
+        &["headless", "--fast", "--robot", "dynamixel1", "--port", "x", "--baud", "0"],
+        "not in 1200..=4500000",
+    );
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "nothing was created");
+}
+
+/// `stats ... | head -1`: a reader that goes away ends the output quietly, not with a panic.
+#[test]
+fn a_closed_pipe_ends_the_output_quietly() {
+    for args in [
+        vec!["stats", "tests/data/report-sessions"],
+        vec!["stats", "tests/data/report-sessions", "--json"],
+        vec!["simulate", "--groups", "100", "--seed", "1"],
+        vec!["phrases"],
+    ] {
+        let mut child = common::bin()
+            .args(&args)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take());
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert!(out.status.success(), "{args:?}: {err}");
+    }
+}
