@@ -317,7 +317,7 @@ impl Config {
     }
 
     pub fn load(path: &Path) -> anyhow::Result<Self> {
-        let text = std::fs::read_to_string(path)
+        let text = crate::files::read_text(path)
             .with_context(|| format!("reading configuration {}", path.display()))?;
         Self::from_ron(&text).with_context(|| format!("in configuration {}", path.display()))
     }

@@ -109,6 +109,56 @@ impl Drop for Output {
     }
 }
 
+/// The largest configuration-like file read (a config, a body, a script, a key map, `boxes.ron`).
+pub const MAX_TEXT_BYTES: u64 = 8 << 20;
+
+/// Reads a small text file an operator gave: a regular file (not a device, a pipe or a folder), at most
+/// [`MAX_TEXT_BYTES`], UTF-8, with a byte-order mark (as some Windows editors write) dropped.
+pub fn read_text(path: &Path) -> io::Result<String> {
+    check_regular(path)?;
+    let meta = std::fs::metadata(path)?;
+    if meta.len() > MAX_TEXT_BYTES {
+        return Err(io::Error::new(
+            io::ErrorKind::InvalidData,
+            format!(
+                "it is {} bytes; a file of this kind is at most {MAX_TEXT_BYTES}",
+                meta.len()
+            ),
+        ));
+    }
+    let text = std::fs::read_to_string(path)?;
+    Ok(match text.strip_prefix('\u{feff}') {
+        Some(rest) => rest.to_string(),
+        None => text,
+    })
+}
+
+/// Refuses what is not a regular file (`/dev/zero` would never end, a FIFO would block).
+pub fn check_regular(path: &Path) -> io::Result<()> {
+    let meta = std::fs::metadata(path)?;
+    if meta.is_file() {
+        Ok(())
+    } else if meta.is_dir() {
+        Err(io::Error::new(
+            io::ErrorKind::InvalidInput,
+            "it is a folder",
+        ))
+    } else {
+        Err(io::Error::new(
+            io::ErrorKind::InvalidInput,
+            "it is not a regular file (a device or a pipe)",
+        ))
+    }
+}
+
+/// At most `max` characters of a message quoting outside input, so a huge line is never echoed whole.
+pub fn excerpt(text: &str, max: usize) -> String {
+    match text.char_indices().nth(max) {
+        Some((i, _)) => format!("{}... ({} bytes in all)", &text[..i], text.len()),
+        None => text.to_string(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -152,5 +202,21 @@ mod tests {
             3,
             "no temporary file left"
         );
+    }
+
+    #[test]
+    fn text_inputs_are_regular_bounded_and_lose_their_byte_order_mark() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("c.ron");
+        std::fs::write(&p, "\u{feff}(a: 1)").unwrap();
+        assert_eq!(read_text(&p).unwrap(), "(a: 1)");
+        assert!(read_text(Path::new("/dev/zero")).is_err());
+        assert!(read_text(dir.path()).is_err());
+        let big = dir.path().join("big");
+        let f = File::create(&big).unwrap();
+        f.set_len(MAX_TEXT_BYTES + 1).unwrap();
+        assert!(read_text(&big).unwrap_err().to_string().contains("at most"));
+        assert_eq!(excerpt("abcdef", 3), "abc... (6 bytes in all)");
+        assert_eq!(excerpt("ab", 3), "ab");
     }
 }

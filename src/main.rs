@@ -504,7 +504,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
             let script = match script {
                 Some(path) => {
-                    let text = std::fs::read_to_string(&path)
+                    let text = kaspar_teach::files::read_text(&path)
                         .with_context(|| format!("reading the script {}", path.display()))?;
                     Some(
                         Script::from_ron(&text)
@@ -556,7 +556,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             out.write_all(b.to_ron()?.as_bytes())
                 .with_context(|| format!("writing {}", output.display()))?;
             out.commit()?;
-            writeln!(std::io::stdout(), "{n} pointing poses saved to {}", output.display())?;
+            writeln!(
+                std::io::stdout(),
+                "{n} pointing poses saved to {}",
+                output.display()
+            )?;
             Ok(())
         }
         Cmd::SimRobot { body, link, log } => {
@@ -709,7 +713,11 @@ fn run_stats(files: &[PathBuf], json: bool) -> anyhow::Result<()> {
         writeln!(std::io::stdout(), "{}", analysis.to_json()?)?;
     } else {
         let report = &analysis.all.report;
-        writeln!(std::io::stdout(), "sessions            {}", analysis.recordings.len())?;
+        writeln!(
+            std::io::stdout(),
+            "sessions            {}",
+            analysis.recordings.len()
+        )?;
         write!(std::io::stdout(), "{}", report.to_text())?;
         if let Some(l) = kaspar_teach::timeline::stats::reaction_latency(&analysis.recordings) {
             writeln!(

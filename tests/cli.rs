@@ -493,18 +493,40 @@ fn typed_numbers_are_bounded_and_negative_ones_explained() {
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(err.contains(text), "{args:?}: {err}");
     };
-    says(&["simulate", "--groups", "10", "--gamma", "-1"], "gamma must be in [0, 1), got -1");
+    says(
+        &["simulate", "--groups", "10", "--gamma", "-1"],
+        "gamma must be in [0, 1), got -1",
+    );
     says(
         &["simulate", "--groups", "10", "--false-positive", "-0.5"],
         "must be a probability, got -0.5",
     );
-    says(&["simulate", "--groups", "1000000000000"], "not in 1..=100000000");
-    says(&["simulate", "--groups", "10", "--threads", "0"], "not in 1..=1024");
     says(
-        &["headless", "--fast", "--robot", "dynamixel1", "--port", "x", "--baud", "0"],
+        &["simulate", "--groups", "1000000000000"],
+        "not in 1..=100000000",
+    );
+    says(
+        &["simulate", "--groups", "10", "--threads", "0"],
+        "not in 1..=1024",
+    );
+    says(
+        &[
+            "headless",
+            "--fast",
+            "--robot",
+            "dynamixel1",
+            "--port",
+            "x",
+            "--baud",
+            "0",
+        ],
         "not in 1200..=4500000",
     );
-    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "nothing was created");
+    assert_eq!(
+        std::fs::read_dir(dir.path()).unwrap().count(),
+        0,
+        "nothing was created"
+    );
 }
 
 /// `stats ... | head -1`: a reader that goes away ends the output quietly, not with a panic.
@@ -529,4 +551,46 @@ fn a_closed_pipe_ends_the_output_quietly() {
         assert!(!err.contains("panicked"), "{args:?}: {err}");
         assert!(out.status.success(), "{args:?}: {err}");
     }
+}
+
+/// Inputs that are not what they claim: a device (`stats /dev/zero` used to grow to gigabytes), a huge
+/// one-line file (its error used to echo it whole), and files written by an editor with a byte-order mark
+/// (refused as `1:1: Expected opening (`).
+#[test]
+fn devices_huge_lines_and_byte_order_marks() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = common::bin()
+        .args(["stats", "/dev/zero"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("not a regular file"), "{err}");
+    let huge = dir.path().join("huge.ron");
+    std::fs::write(&huge, vec![b'x'; 3 << 20]).unwrap();
+    let out = common::bin()
+        .args(["stats", "huge.ron"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("longer than"), "{err}");
+    assert!(err.len() < 600, "the error quotes {} bytes", err.len());
+    // a session and a config saved with a byte-order mark
+    common::run(
+        &["headless", "--fast", "--seed", "5", "--out", "s.ron"],
+        dir.path(),
+    );
+    let mut text = b"\xef\xbb\xbf".to_vec();
+    text.extend(std::fs::read(dir.path().join("s.ron")).unwrap());
+    std::fs::write(dir.path().join("bom.ron"), text).unwrap();
+    common::run(&["stats", "bom.ron"], dir.path());
+    let config = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/config.ron"),
+    )
+    .unwrap();
+    std::fs::write(dir.path().join("config.ron"), format!("\u{feff}{config}")).unwrap();
+    common::run(&["--config", "config.ron", "phrases"], dir.path());
 }

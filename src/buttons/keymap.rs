@@ -52,7 +52,7 @@ impl KeyMap {
     }
 
     pub fn load(path: &Path) -> anyhow::Result<(Self, Vec<String>)> {
-        let text = std::fs::read_to_string(path)
+        let text = crate::files::read_text(path)
             .with_context(|| format!("reading key map {}", path.display()))?;
         Ok(Self::parse(&text))
     }

@@ -88,7 +88,7 @@ impl BoxRegistry {
             return Ok(Self::default());
         }
         let text =
-            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+            crate::files::read_text(path).with_context(|| format!("reading {}", path.display()))?;
         ron::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
     }
 

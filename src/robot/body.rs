@@ -242,7 +242,7 @@ impl BodyConfig {
     }
 
     pub fn load(path: &Path) -> anyhow::Result<Self> {
-        let text = std::fs::read_to_string(path)
+        let text = crate::files::read_text(path)
             .with_context(|| format!("reading body {}", path.display()))?;
         Self::from_ron(&text).with_context(|| format!("in body {}", path.display()))
     }

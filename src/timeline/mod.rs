@@ -6,7 +6,7 @@ pub mod schema;
 pub mod stats;
 
 use std::fs::{File, OpenOptions};
-use std::io::{self, BufRead, BufReader, Write};
+use std::io::{self, BufRead, BufReader, Read, Write};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -257,6 +257,9 @@ impl Drop for TimelineWriter {
     }
 }
 
+/// The longest line a timeline may have (a decision or a trial takes a few hundred bytes).
+pub const MAX_LINE_BYTES: usize = 1 << 20;
+
 /// A session read back from its file.
 #[derive(Debug, Clone)]
 pub struct Recording {
@@ -318,19 +321,47 @@ impl Recording {
 /// Reads a timeline. A last line cut short (the program died while writing it) is dropped with a warning;
 /// an unreadable line elsewhere is skipped with a warning naming it. A missing or foreign header is an error.
 pub fn read_timeline(path: &Path) -> anyhow::Result<Recording> {
+    crate::files::check_regular(path)
+        .with_context(|| format!("{} is not a timeline", path.display()))?;
     let file = File::open(path).with_context(|| format!("opening {}", path.display()))?;
-    let reader = BufReader::new(file);
+    let mut reader = BufReader::new(file);
     let mut lines = Vec::new();
-    for line in reader.split(b'\n') {
-        lines.push(line.with_context(|| format!("reading {}", path.display()))?);
+    loop {
+        // one line at a time and at most MAX_LINE_BYTES of it: a huge line is refused, not swallowed
+        let mut line = Vec::new();
+        let n = (&mut reader)
+            .take(MAX_LINE_BYTES as u64 + 1)
+            .read_until(b'\n', &mut line)
+            .with_context(|| format!("reading {}", path.display()))?;
+        if n == 0 {
+            break;
+        }
+        if line.last() == Some(&b'\n') {
+            line.pop();
+        } else if line.len() > MAX_LINE_BYTES {
+            bail!(
+                "{}: line {} is longer than {} bytes: not a timeline",
+                path.display(),
+                lines.len() + 1,
+                MAX_LINE_BYTES
+            );
+        }
+        lines.push(line);
     }
     // a file ends with '\n' after every complete line; split leaves no empty tail for it
     let Some(first) = lines.first() else {
         bail!("{} is empty: not a timeline", path.display());
     };
     let first = String::from_utf8_lossy(first);
-    let header: Header = ron::from_str(&first)
-        .map_err(|e| anyhow::anyhow!("{}: line 1 is not a timeline header: {e}", path.display()))?;
+    // a byte-order mark (an editor's) is not part of the header
+    let first = first.strip_prefix('\u{feff}').unwrap_or(&first);
+    let header: Header = ron::from_str(first).map_err(|e| {
+        anyhow::anyhow!(
+            "{}: line 1 is not a timeline header: {}",
+            path.display(),
+            crate::files::excerpt(&e.to_string(), 300)
+        )
+    })?;
     if header.format != FORMAT_NAME {
         bail!("{}: not a kaspar-teach timeline", path.display());
     }
@@ -355,7 +386,11 @@ pub fn read_timeline(path: &Path) -> anyhow::Result<Recording> {
                 "line {}: the last line is incomplete (the session was cut off while writing it); dropped ({e})",
                 i + 1
             )),
-            Err(e) => warnings.push(format!("line {}: unreadable, skipped ({e})", i + 1)),
+            Err(e) => warnings.push(format!(
+                "line {}: unreadable, skipped ({})",
+                i + 1,
+                crate::files::excerpt(&e.to_string(), 300)
+            )),
         }
     }
     Ok(Recording {
