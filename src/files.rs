@@ -151,6 +151,37 @@ pub fn check_regular(path: &Path) -> io::Result<()> {
     }
 }
 
+/// Checks early that a file can be created at `path` (its folder exists and is a folder), so an output
+/// written at the end of a session (a WAV) does not fail only then.
+pub fn check_can_create(path: &Path) -> io::Result<()> {
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    match std::fs::metadata(dir) {
+        Ok(m) if m.is_dir() => {}
+        Ok(_) => {
+            return Err(io::Error::new(
+                io::ErrorKind::InvalidInput,
+                format!("{} is not a folder", dir.display()),
+            ));
+        }
+        Err(e) => {
+            return Err(io::Error::new(
+                e.kind(),
+                format!("the folder {} for {}: {e}", dir.display(), path.display()),
+            ));
+        }
+    }
+    if std::fs::metadata(path).is_ok_and(|m| !m.is_file()) {
+        return Err(io::Error::new(
+            io::ErrorKind::InvalidInput,
+            format!("{} is not a regular file", path.display()),
+        ));
+    }
+    Ok(())
+}
+
 /// At most `max` characters of a message quoting outside input, so a huge line is never echoed whole.
 pub fn excerpt(text: &str, max: usize) -> String {
     match text.char_indices().nth(max) {

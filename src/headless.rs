@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::{Duration, SystemTime};
 
-use anyhow::Context;
+use anyhow::{Context, bail};
 
 use crate::config::Config;
 use crate::robot::body::{BodyConfig, Protocol};
@@ -54,6 +54,8 @@ pub struct BodyHandle {
     pub body: Box<dyn Body>,
     pub sim: Option<SimKaspar>,
     pub stop: StopHandle,
+    /// Why a bus could not be opened at the start, if one could not.
+    pub unreachable: Option<String>,
 }
 
 /// Builds the body a run drives.
@@ -64,12 +66,14 @@ pub fn build_body(config: &Config, opts: &RobotOptions) -> anyhow::Result<BodyHa
             body: Box::new(TimedBody::new(config)),
             sim: None,
             stop: StopHandle::latch_only(latch),
+            unreachable: None,
         });
     }
     let mut body = match &opts.body {
         Some(path) => BodyConfig::load(path)?,
         None => BodyConfig::kaspar_1c()?,
     };
+    body.check_against(config)?;
     let mut sim = None;
     match opts.choice {
         RobotChoice::Sim => {
@@ -97,15 +101,18 @@ pub fn build_body(config: &Config, opts: &RobotOptions) -> anyhow::Result<BodyHa
         }
     }
     let robot = Robot::connect_gated(body, serial_opener(), latch);
+    let mut unreachable = Vec::new();
     for s in robot.status() {
         if let Some(why) = &s.lost {
             tracing::warn!("robot bus {} ({}) is not connected: {why}", s.name, s.port);
+            unreachable.push(format!("bus {} on {}: {why}", s.name, s.port));
         }
     }
     Ok(BodyHandle {
         stop: robot.stop_handle(),
         body: Box::new(RobotBody::new(robot)),
         sim,
+        unreachable: (!unreachable.is_empty()).then(|| unreachable.join("; ")),
     })
 }
 
@@ -265,6 +272,22 @@ pub fn run(opts: HeadlessOptions) -> anyhow::Result<PathBuf> {
         }
         .into();
     }
+    // everything is checked before the recording is created: a start that fails leaves no file behind
+    let mut agent: Box<dyn Agent> = match &opts.script {
+        Some(script) => Box::new(ScriptAgent::new(&opts.config, script)?),
+        None => Box::new(SimulatedChildren::new(&opts.config, opts.seed, 0)),
+    };
+    let trial_limit = opts.script.as_ref().map(|s| s.trials.len() as u32);
+    if let Some(wav) = &opts.audio.wav {
+        crate::files::check_can_create(wav).context("--wav")?;
+    }
+    let handle = build_body(&opts.config, &opts.robot)?;
+    if opts.robot.choice != RobotChoice::Sim
+        && let Some(why) = handle.unreachable.as_ref()
+    {
+        // nobody is there to plug the adapter in: say so rather than wait for ever
+        bail!("the robot cannot be reached: {why}");
+    }
     let (path, writer) = create_timeline(
         opts.out.as_deref(),
         Path::new("sessions"),
@@ -286,21 +309,6 @@ pub fn run(opts: HeadlessOptions) -> anyhow::Result<PathBuf> {
             left: n,
         });
     }
-    let mut agent: Box<dyn Agent> = match &opts.script {
-        Some(script) => Box::new(ScriptAgent::new(&opts.config, script)?),
-        None => Box::new(SimulatedChildren::new(&opts.config, opts.seed, 0)),
-    };
-    let trial_limit = opts.script.as_ref().map(|s| s.trials.len() as u32);
-    let handle = match build_body(&opts.config, &opts.robot) {
-        Ok(h) => h,
-        Err(e) => {
-            let _ = guarded.end(
-                crate::timeline::ended::NORMAL,
-                &format!("the session could not start: {e:#}"),
-            );
-            return Err(e);
-        }
-    };
     // Ctrl-C, SIGTERM and a panic stop the robot and end the recording (when the binary installed them)
     let _registration = crate::exit::register(handle.stop.clone(), guarded.clone());
     let (voice, tape) = opts.audio.build(&opts.config);

@@ -206,6 +206,12 @@ impl LiveHandle {
     /// Starts a session on its own thread; `repaint` is called after each change.
     pub fn start(opts: LiveOptions, repaint: Box<dyn Fn() + Send + Sync>) -> anyhow::Result<Self> {
         opts.config.validate()?;
+        // everything is checked, and the robot's side built, before the recording is created: a start that
+        // fails leaves no file behind
+        if let Some(wav) = &opts.audio.wav {
+            crate::files::check_can_create(wav).context("--wav")?;
+        }
+        let handle = build_body(&opts.config, &opts.robot)?;
         let mut meta = opts.meta.clone();
         meta.mode = "live".into();
         let (path, writer) = create_timeline(
@@ -220,17 +226,6 @@ impl LiveHandle {
         let recorder = Tee {
             inner: guarded.clone(),
             mirror: mirror.clone(),
-        };
-        let handle = match build_body(&opts.config, &opts.robot) {
-            Ok(h) => h,
-            Err(e) => {
-                // a failed start leaves a recording that says so
-                let _ = guarded.end(
-                    ended::NORMAL,
-                    &format!("the session could not start: {e:#}"),
-                );
-                return Err(e);
-            }
         };
         let stop = handle.stop.clone();
         let registration = crate::exit::register(stop.clone(), guarded.clone());
@@ -431,7 +426,9 @@ fn run_thread(
     hid: Option<crate::buttons::hid::HidButtonBox>,
     close: CloseReason,
 ) {
-    let BodyHandle { body, sim, stop } = handle;
+    let BodyHandle {
+        body, sim, stop, ..
+    } = handle;
     let mut session = Session::new(
         opts.config.clone(),
         opts.seed,

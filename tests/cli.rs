@@ -594,3 +594,61 @@ fn devices_huge_lines_and_byte_order_marks() {
     std::fs::write(dir.path().join("config.ron"), format!("\u{feff}{config}")).unwrap();
     common::run(&["--config", "config.ron", "phrases"], dir.path());
 }
+
+/// A start that cannot work is refused before the recording is created, at once: a body without a pointing
+/// pose the game needs (it used to be retried for ever as a lost bus), a port that does not exist (it used to
+/// wait for ever, even with --fast), a --wav folder that does not exist (it used to fail after the whole
+/// session), a configuration naming a gesture the body lacks.
+#[test]
+fn a_start_that_cannot_work_is_refused_before_anything_is_recorded() {
+    let dir = tempfile::tempdir().unwrap();
+    let body = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/robots/kaspar-1c.ron"),
+    )
+    .unwrap();
+    let no_point: String = body
+        .lines()
+        .filter(|l| !l.trim_start().starts_with("\"point_2\""))
+        .collect::<Vec<_>>()
+        .join("\n");
+    assert_ne!(no_point, body);
+    std::fs::write(dir.path().join("nopoint.ron"), no_point).unwrap();
+    let refused = |args: &[&str], says: &str| {
+        let started = std::time::Instant::now();
+        let out = common::bin()
+            .args(args)
+            .current_dir(dir.path())
+            .output()
+            .unwrap();
+        assert!(!out.status.success(), "{args:?} succeeded");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(says), "{args:?}: {err}");
+        assert!(
+            started.elapsed() < std::time::Duration::from_secs(20),
+            "{args:?} took long"
+        );
+    };
+    refused(
+        &["headless", "--fast", "--body", "nopoint.ron"],
+        "has no pose point_2",
+    );
+    refused(
+        &[
+            "headless",
+            "--fast",
+            "--robot",
+            "dynamixel1",
+            "--port",
+            "/dev/does-not-exist",
+        ],
+        "/dev/does-not-exist",
+    );
+    refused(
+        &["headless", "--fast", "--wav", "/no/such/dir/x.wav"],
+        "/no/such/dir",
+    );
+    assert!(
+        !dir.path().join("sessions").exists(),
+        "a failed start left a recording"
+    );
+}

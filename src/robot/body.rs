@@ -297,6 +297,37 @@ impl BodyConfig {
         format!("point_{}", location + 1)
     }
 
+    /// Checks the body against the game it will play: a pointing pose for every location, and the reaction
+    /// gestures the protocol names. A body without `point_2` used to be taken for a lost bus and retried for
+    /// ever; a missing gesture did nothing without a word.
+    pub fn check_against(&self, config: &crate::config::Config) -> anyhow::Result<()> {
+        let missing: Vec<String> = (0..config.locations)
+            .map(Self::point_pose_name)
+            .filter(|p| !self.poses.contains_key(p))
+            .collect();
+        if !missing.is_empty() {
+            bail!(
+                "body {} has no pose {} for the game's {} locations",
+                self.name,
+                missing.join(", "),
+                config.locations
+            );
+        }
+        for (what, g) in [
+            ("green_gesture", &config.protocol.green_gesture),
+            ("red_gesture", &config.protocol.red_gesture),
+        ] {
+            if !g.is_empty() && !self.gestures.contains_key(g) {
+                bail!(
+                    "the configuration's protocol.{what} is {g:?}, which body {} does not have (it has {})",
+                    self.name,
+                    self.gestures.keys().cloned().collect::<Vec<_>>().join(", ")
+                );
+            }
+        }
+        Ok(())
+    }
+
     pub fn validate(&self) -> anyhow::Result<()> {
         if self.buses.is_empty() {
             bail!("a body needs at least one bus");
@@ -468,6 +499,21 @@ mod tests {
         let mut b = BodyConfig::kaspar_1c().unwrap();
         b.joints[0].max_deg = 400.0;
         assert!(b.validate().unwrap_err().to_string().contains("beyond"));
+    }
+
+    #[test]
+    fn a_body_must_have_what_the_game_uses() {
+        let cfg = crate::config::Config::default();
+        let b = BodyConfig::kaspar_1c().unwrap();
+        b.check_against(&cfg).unwrap();
+        let mut no_point = b.clone();
+        no_point.poses.remove("point_2");
+        let e = no_point.check_against(&cfg).unwrap_err().to_string();
+        assert!(e.contains("point_2"), "{e}");
+        let mut cfg2 = cfg.clone();
+        cfg2.protocol.red_gesture = "frown".into();
+        let e = b.check_against(&cfg2).unwrap_err().to_string();
+        assert!(e.contains("red_gesture") && e.contains("frown"), "{e}");
     }
 
     /// A body value that is not a finite, sane number is refused at load, never met on the live path
