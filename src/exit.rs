@@ -19,6 +19,24 @@ struct Active {
 }
 
 static ACTIVE: Mutex<Vec<Active>> = Mutex::new(Vec::new());
+/// Files to remove when the program is interrupted (a simulator's links).
+static REMOVE: Mutex<Vec<std::path::PathBuf>> = Mutex::new(Vec::new());
+
+/// Removes `path` when the program is interrupted or panics (a normal end removes it itself).
+pub fn remove_on_exit(path: &std::path::Path) {
+    REMOVE
+        .lock()
+        .unwrap_or_else(|p| p.into_inner())
+        .push(path.to_path_buf());
+}
+
+fn remove_files() {
+    if let Ok(paths) = REMOVE.try_lock() {
+        for p in paths.iter() {
+            let _ = std::fs::remove_file(p);
+        }
+    }
+}
 static NEXT: AtomicU64 = AtomicU64::new(1);
 
 /// Locks the registry, waiting at most 200 ms (a panic hook must never hang on it).
@@ -100,6 +118,9 @@ pub fn install() {
             ),
             main,
         );
+        if main {
+            remove_files();
+        }
     }));
     use signal_hook::consts::{SIGINT, SIGTERM};
     match signal_hook::iterator::Signals::new([SIGINT, SIGTERM]) {
@@ -110,6 +131,7 @@ pub fn install() {
                     if let Some(sig) = signals.forever().next() {
                         let name = if sig == SIGINT { "SIGINT" } else { "SIGTERM" };
                         stop_all(ended::INTERRUPTED, name, true);
+                        remove_files();
                         eprintln!(
                             "kaspar-teach: {name}: the robot was stopped and the recording ended"
                         );

@@ -585,6 +585,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 None => None,
             };
             let sim = kaspar_teach::robot::sim::SimKaspar::start(&body, Some(&link))?;
+            // killed with Ctrl-C or SIGTERM, it leaves no dangling link behind
+            for l in sim.links() {
+                kaspar_teach::exit::remove_on_exit(l);
+            }
             let mut out = std::io::stdout().lock();
             writeln!(out, "serving {}", link.display())?;
             for (i, p) in sim.ports.iter().enumerate().skip(1) {

@@ -159,3 +159,59 @@ fn a_lost_bus_pauses_the_session_until_the_robot_is_back() {
     sim.kill().unwrap();
     sim.wait().unwrap();
 }
+
+/// `sim-robot --link` takes only what is a dead simulator's link: a file there is refused and kept, a second
+/// simulator cannot take a live one's link, a stale link is replaced, and SIGTERM leaves no dangling link.
+#[test]
+fn sim_robot_takes_only_a_dead_simulators_link_and_removes_its_own() {
+    let dir = tempfile::tempdir().unwrap();
+    let start = |link: &Path| {
+        bin()
+            .args(["sim-robot", "--body"])
+            .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/robots/kaspar-1c.ron"))
+            .arg("--link")
+            .arg(link)
+            .output()
+            .unwrap()
+    };
+    let file = dir.path().join("notes.txt");
+    std::fs::write(&file, "precious").unwrap();
+    let out = start(&file);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("is not a simulator's link"));
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "precious");
+    let link = dir.path().join("kaspar");
+    let mut first = sim_robot(&link);
+    let target = std::fs::read_link(&link).unwrap();
+    let out = start(&link);
+    assert!(!out.status.success());
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("may still be running"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        std::fs::read_link(&link).unwrap(),
+        target,
+        "the first keeps its link"
+    );
+    let killed = std::process::Command::new("kill")
+        .args(["-TERM", &first.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    first.wait().unwrap();
+    assert!(
+        std::fs::symlink_metadata(&link).is_err(),
+        "SIGTERM left the link behind"
+    );
+    // a link a killed simulator left (its terminal is gone) is taken over
+    std::os::unix::fs::symlink("/dev/pts/99999", &link).unwrap();
+    let mut again = sim_robot(&link);
+    assert_ne!(
+        std::fs::read_link(&link).unwrap(),
+        Path::new("/dev/pts/99999")
+    );
+    again.kill().unwrap();
+    again.wait().unwrap();
+}

@@ -624,9 +624,45 @@ fn open_pty() -> anyhow::Result<(File, OwnedFd, PathBuf)> {
     Ok((File::from(pty.master), pty.slave, path))
 }
 
+/// Makes room for a simulator's link at `link`: nothing there is fine; a link to a pseudo-terminal that is
+/// gone (a simulator that was killed) is removed; anything else (a file, a device, a live simulator's link,
+/// a link elsewhere) is refused and left alone.
+pub fn clear_stale_link(link: &Path) -> anyhow::Result<()> {
+    let Ok(meta) = std::fs::symlink_metadata(link) else {
+        return Ok(());
+    };
+    if !meta.file_type().is_symlink() {
+        anyhow::bail!(
+            "{} exists and is not a simulator's link: choose another --link path",
+            link.display()
+        );
+    }
+    let target = std::fs::read_link(link).with_context(|| format!("reading {}", link.display()))?;
+    if !target.starts_with("/dev/pts") {
+        anyhow::bail!(
+            "{} is a link to {}, not a simulator's: choose another --link path",
+            link.display(),
+            target.display()
+        );
+    }
+    if target.exists() {
+        anyhow::bail!(
+            "{} is the link of a simulator that may still be running ({}): stop it, or choose another path",
+            link.display(),
+            target.display()
+        );
+    }
+    std::fs::remove_file(link).with_context(|| format!("replacing {}", link.display()))
+}
+
 impl SimKaspar {
+    /// The links made for the buses, removed when the simulator stops.
+    pub fn links(&self) -> &[PathBuf] {
+        &self.links
+    }
+
     /// Starts the simulator for a body: one pseudo-terminal per bus, each served by its own thread. With
-    /// `link`, bus paths are made symbolic links there (replacing an old link).
+    /// `link`, bus paths are made symbolic links there (taking over only a dead simulator's link).
     pub fn start(body: &BodyConfig, link: Option<&Path>) -> anyhow::Result<Self> {
         let stop = Arc::new(AtomicBool::new(false));
         let log = Arc::new(Mutex::new(SimLog::default()));
@@ -642,10 +678,7 @@ impl SimKaspar {
             let port = match link {
                 Some(l) => {
                     let l = link_for(l, body, i);
-                    if std::fs::symlink_metadata(&l).is_ok() {
-                        std::fs::remove_file(&l)
-                            .with_context(|| format!("replacing {}", l.display()))?;
-                    }
+                    clear_stale_link(&l)?;
                     std::os::unix::fs::symlink(&path, &l)
                         .with_context(|| format!("linking {}", l.display()))?;
                     links.push(l.clone());
