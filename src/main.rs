@@ -12,7 +12,7 @@ use kaspar_teach::config::{Config, Preset};
 use kaspar_teach::headless::{self, HeadlessOptions, RobotChoice, RobotOptions};
 use kaspar_teach::session::driver::Script;
 use kaspar_teach::simulate;
-use kaspar_teach::timeline::{SessionMeta, export, read_timeline, timeline_files};
+use kaspar_teach::timeline::{SessionMeta, export, read_timeline};
 
 #[derive(Parser)]
 #[command(
@@ -688,21 +688,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 }
 
 fn read_all(paths: &[PathBuf]) -> anyhow::Result<Vec<kaspar_teach::timeline::Recording>> {
-    let mut out = Vec::new();
-    for p in paths {
-        for file in timeline_files(p)? {
-            let rec = read_timeline(&file)?;
-            for w in &rec.warnings {
-                eprintln!("warning: {}: {w}", file.display());
-            }
-            if !rec.is_complete() {
-                eprintln!(
-                    "warning: {}: the session did not end normally; reading what it holds",
-                    file.display()
-                );
-            }
-            out.push(rec);
-        }
+    let (out, warnings) = kaspar_teach::timeline::read_sessions(paths)?;
+    for w in warnings {
+        eprintln!("warning: {w}");
     }
     if out.is_empty() {
         bail!("no timeline found");

@@ -652,3 +652,52 @@ fn a_start_that_cannot_work_is_refused_before_anything_is_recorded() {
         "a failed start left a recording"
     );
 }
+
+/// Folder analyses: a file there that is no session (empty, a config, a link to itself) is skipped with a
+/// warning naming it, and a session reached twice (named twice, or as a file and in its folder) counts once.
+#[test]
+fn folders_skip_what_is_no_session_and_count_each_session_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = dir.path().join("s");
+    std::fs::create_dir(&s).unwrap();
+    common::run(
+        &["headless", "--fast", "--seed", "3", "--out", "s/a.ron"],
+        dir.path(),
+    );
+    common::run(
+        &["headless", "--fast", "--seed", "4", "--out", "s/b.ron"],
+        dir.path(),
+    );
+    std::fs::write(s.join("empty.ron"), "").unwrap();
+    std::fs::copy(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/config.ron"),
+        s.join("config.ron"),
+    )
+    .unwrap();
+    std::os::unix::fs::symlink("loop.ron", s.join("loop.ron")).unwrap();
+    let sessions = |args: &[&str]| -> (u64, String) {
+        let out = common::run(args, dir.path());
+        let json = common::json(&out);
+        (
+            json["sessions"]
+                .as_u64()
+                .unwrap_or_else(|| panic!("{json}")),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    let (n, err) = sessions(&["stats", "s", "--json"]);
+    assert_eq!(n, 2, "{err}");
+    for name in ["empty.ron", "config.ron", "loop.ron"] {
+        assert!(err.contains(&format!("{name}: skipped")), "{name}: {err}");
+    }
+    let (n, err) = sessions(&["stats", "s/a.ron", "s/a.ron", "s", "--json"]);
+    assert_eq!(n, 2, "{err}");
+    assert!(err.contains("the same session as"), "{err}");
+    // a file named by the user that cannot be read is still an error
+    let out = common::bin()
+        .args(["stats", "s/empty.ron"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+}

@@ -418,6 +418,56 @@ pub fn timeline_files(path: &Path) -> anyhow::Result<Vec<PathBuf>> {
     }
 }
 
+/// The sessions of several files and folders, each once: a file named by the user that cannot be read is an
+/// error; a file in a folder that cannot be read (an empty file, a config, a link to nowhere) is skipped with
+/// a warning naming it; the same session reached twice (named twice, or as a file and in its folder) is
+/// counted once, with a warning. Returns the recordings and the warnings, in the order met.
+pub fn read_sessions(paths: &[PathBuf]) -> anyhow::Result<(Vec<Recording>, Vec<String>)> {
+    let mut out: Vec<Recording> = Vec::new();
+    let mut warnings = Vec::new();
+    let mut seen: Vec<(String, String, PathBuf)> = Vec::new();
+    for p in paths {
+        let in_folder = p.is_dir();
+        for file in timeline_files(p)? {
+            let rec = match read_timeline(&file) {
+                Ok(r) => r,
+                Err(e) if in_folder => {
+                    warnings.push(format!("{}: skipped: {e:#}", file.display()));
+                    continue;
+                }
+                Err(e) => return Err(e),
+            };
+            let key = (
+                rec.header.session_id.clone(),
+                rec.header.started_wall.clone(),
+            );
+            if let Some((_, _, first)) =
+                seen.iter().find(|(id, at, _)| (id, at) == (&key.0, &key.1))
+            {
+                warnings.push(format!(
+                    "{}: the same session as {} ({}), counted once",
+                    file.display(),
+                    first.display(),
+                    key.0
+                ));
+                continue;
+            }
+            seen.push((key.0, key.1, file.clone()));
+            for w in &rec.warnings {
+                warnings.push(format!("{}: {w}", file.display()));
+            }
+            if !rec.is_complete() {
+                warnings.push(format!(
+                    "{}: the session did not end normally; reading what it holds",
+                    file.display()
+                ));
+            }
+            out.push(rec);
+        }
+    }
+    Ok((out, warnings))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

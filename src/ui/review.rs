@@ -11,7 +11,7 @@ use egui_plot::{Bar, BarChart, Legend, Line, Plot, PlotPoints};
 use crate::live::Snapshot;
 use crate::review::analysis::{Analysis, write_report};
 use crate::review::{Mark, Review, describe};
-use crate::timeline::{EventKind, read_timeline, timeline_files};
+use crate::timeline::EventKind;
 
 use super::panels;
 
@@ -76,17 +76,15 @@ impl SessionReview {
 /// Opens a session file or a folder of sessions.
 pub fn open(path: &Path) -> anyhow::Result<Opened> {
     if path.is_dir() {
-        let mut recordings = Vec::new();
-        for f in timeline_files(path)? {
-            recordings.push(read_timeline(&f)?);
-        }
+        let (recordings, warnings) =
+            crate::timeline::read_sessions(std::slice::from_ref(&path.to_path_buf()))?;
         if recordings.is_empty() {
             anyhow::bail!("no sessions in {}", path.display());
         }
         Ok(Opened::Folder(Box::new(FolderReview {
             dir: path.to_path_buf(),
             analysis: Analysis::new(recordings),
-            message: None,
+            message: (!warnings.is_empty()).then(|| warnings.join("\n")),
         })))
     } else {
         Ok(Opened::Session(Box::new(SessionReview::new(Review::open(
