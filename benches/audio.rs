@@ -103,14 +103,17 @@ fn press_to_card(c: &mut Criterion) {
     let (mut session, mix) = session(dir.path());
     let period = Duration::from_secs_f64(f64::from(BUFFER_FRAMES) / f64::from(RATE));
     let armed = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    // the card stops when told (it used to wait for a failed send, which needs an armed press: for ever)
+    let running = Arc::new(std::sync::atomic::AtomicBool::new(true));
     let (tx, rx) = mpsc::channel::<Instant>();
     let card = {
         let mix = mix.clone();
         let armed = armed.clone();
+        let running = running.clone();
         std::thread::spawn(move || {
             let mut next = Instant::now();
             let mut buffer = vec![0.0f32; BUFFER_FRAMES as usize];
-            loop {
+            while running.load(std::sync::atomic::Ordering::SeqCst) {
                 {
                     let mut mix = mix.lock().unwrap();
                     for s in buffer.iter_mut() {
@@ -158,6 +161,7 @@ fn press_to_card(c: &mut Criterion) {
     all.sort();
     if all.is_empty() {
         // filtered out on the command line
+        running.store(false, std::sync::atomic::Ordering::SeqCst);
         drop(rx);
         let _ = card.join();
         return;
@@ -171,6 +175,7 @@ fn press_to_card(c: &mut Criterion) {
         pct(1.0),
         period.as_secs_f64() * 1e3
     );
+    running.store(false, std::sync::atomic::Ordering::SeqCst);
     drop(rx);
     let _ = card.join();
 }
