@@ -701,3 +701,46 @@ fn folders_skip_what_is_no_session_and_count_each_session_once() {
         .unwrap();
     assert!(!out.status.success());
 }
+
+/// `report` makes everything before it writes anything: sessions with different toys are refused with no
+/// half-written report left behind.
+#[test]
+fn a_report_that_cannot_be_made_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/config.ron"),
+    )
+    .unwrap();
+    let other = config.replace("\"dog\"", "\"duck\"");
+    assert_ne!(other, config);
+    std::fs::write(dir.path().join("ducks.ron"), other).unwrap();
+    std::fs::create_dir(dir.path().join("s")).unwrap();
+    common::run(
+        &["headless", "--fast", "--seed", "1", "--out", "s/a.ron"],
+        dir.path(),
+    );
+    common::run(
+        &[
+            "--config",
+            "ducks.ron",
+            "headless",
+            "--fast",
+            "--seed",
+            "2",
+            "--out",
+            "s/b.ron",
+        ],
+        dir.path(),
+    );
+    let out = common::bin()
+        .args(["report", "s"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("other toys"));
+    assert!(
+        !dir.path().join("s/report").exists(),
+        "a half-written report was left"
+    );
+}

@@ -210,37 +210,31 @@ pub fn write_report(
     out: &std::path::Path,
 ) -> anyhow::Result<Vec<std::path::PathBuf>> {
     use anyhow::Context;
-    std::fs::create_dir_all(out.join("elan"))
-        .with_context(|| format!("creating {}", out.display()))?;
-    let mut written = Vec::new();
-    let mut put = |name: &str, bytes: &[u8]| -> anyhow::Result<()> {
-        let path = out.join(name);
-        std::fs::write(&path, bytes).with_context(|| format!("writing {}", path.display()))?;
-        written.push(path);
-        Ok(())
-    };
-    put(
-        "summary.json",
-        serde_json::to_string_pretty(&analysis.to_json()?)?.as_bytes(),
-    )?;
-    put("summary.txt", analysis.to_text().as_bytes())?;
-    put(
-        "fig5-entropy-by-trial.svg",
-        super::figures::entropy_by_trial(analysis).as_bytes(),
-    )?;
-    put(
-        "fig6-final-q.svg",
-        super::figures::final_q(analysis).as_bytes(),
-    )?;
-    put(
-        "trials-per-problem.svg",
-        super::figures::trials_per_problem(analysis).as_bytes(),
-    )?;
+    // everything is made first: a report that cannot be made (sessions with different toys) writes nothing
+    let mut files: Vec<(String, Vec<u8>)> = vec![
+        (
+            "summary.json".into(),
+            serde_json::to_string_pretty(&analysis.to_json()?)?.into_bytes(),
+        ),
+        ("summary.txt".into(), analysis.to_text().into_bytes()),
+        (
+            "fig5-entropy-by-trial.svg".into(),
+            super::figures::entropy_by_trial(analysis).into_bytes(),
+        ),
+        (
+            "fig6-final-q.svg".into(),
+            super::figures::final_q(analysis).into_bytes(),
+        ),
+        (
+            "trials-per-problem.svg".into(),
+            super::figures::trials_per_problem(analysis).into_bytes(),
+        ),
+    ];
     let mut csv = Vec::new();
     if !analysis.recordings.is_empty() {
         crate::timeline::export::write_trials_csv(&mut csv, &analysis.recordings)?;
     }
-    put("trials.csv", &csv)?;
+    files.push(("trials.csv".into(), csv));
     for rec in &analysis.recordings {
         let notes = super::SideNotes::load(&super::SideNotes::path_for(&rec.path))?;
         let extra: Vec<(u64, bool, String)> = notes
@@ -258,7 +252,15 @@ pub fn write_report(
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_else(|| rec.session_id().to_string());
-        put(&format!("elan/{stem}.txt"), &text)?;
+        files.push((format!("elan/{stem}.txt"), text));
+    }
+    std::fs::create_dir_all(out.join("elan"))
+        .with_context(|| format!("creating {}", out.display()))?;
+    let mut written = Vec::new();
+    for (name, bytes) in files {
+        let path = out.join(name);
+        std::fs::write(&path, bytes).with_context(|| format!("writing {}", path.display()))?;
+        written.push(path);
     }
     Ok(written)
 }

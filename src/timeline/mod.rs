@@ -372,8 +372,9 @@ pub fn read_timeline(path: &Path) -> anyhow::Result<Recording> {
             header.version
         );
     }
-    let mut events = Vec::with_capacity(lines.len());
+    let mut events: Vec<Event> = Vec::with_capacity(lines.len());
     let mut warnings = Vec::new();
+    let (mut backwards, mut bad_clip) = (false, false);
     let n = lines.len();
     for (i, raw) in lines.iter().enumerate().skip(1) {
         let text = String::from_utf8_lossy(raw);
@@ -381,7 +382,37 @@ pub fn read_timeline(path: &Path) -> anyhow::Result<Recording> {
             continue;
         }
         match ron::from_str::<Event>(&text) {
-            Ok(e) => events.push(e),
+            Ok(e) => {
+                // what a writer never produces: said once each, the events still read as they are
+                if let Some(last) = events.last()
+                    && e.t_us < last.t_us
+                    && !backwards
+                {
+                    backwards = true;
+                    warnings.push(format!(
+                        "line {}: time goes backwards ({} us after {} us); the times after it are suspect",
+                        i + 1,
+                        e.t_us,
+                        last.t_us
+                    ));
+                }
+                if let EventKind::Clip {
+                    key,
+                    begin_us,
+                    end_us,
+                    ..
+                } = &e.kind
+                    && end_us < begin_us
+                    && !bad_clip
+                {
+                    bad_clip = true;
+                    warnings.push(format!(
+                        "line {}: the clip {key} ends ({end_us} us) before it begins ({begin_us} us)",
+                        i + 1
+                    ));
+                }
+                events.push(e)
+            }
             Err(e) if i + 1 == n => warnings.push(format!(
                 "line {}: the last line is incomplete (the session was cut off while writing it); dropped ({e})",
                 i + 1
@@ -484,6 +515,38 @@ mod tests {
             meta: SessionMeta::default(),
             config: Config::default(),
         }
+    }
+
+    /// Times that go backwards and clips that end before they begin are read, with a warning each.
+    #[test]
+    fn impossible_times_are_read_with_a_warning() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("s.ron");
+        {
+            let mut w = TimelineWriter::create(&path, &header()).unwrap();
+            w.record(Duration::from_millis(5), EventKind::Started)
+                .unwrap();
+            w.record(Duration::from_millis(2), EventKind::Started)
+                .unwrap();
+            w.record(Duration::from_millis(1), EventKind::Started)
+                .unwrap();
+            w.record(
+                Duration::from_millis(6),
+                EventKind::Clip {
+                    id: 1,
+                    key: "no_idea".into(),
+                    file: String::new(),
+                    begin_us: 9,
+                    end_us: 3,
+                },
+            )
+            .unwrap();
+        }
+        let rec = read_timeline(&path).unwrap();
+        assert_eq!(rec.events.len(), 4);
+        assert_eq!(rec.warnings.len(), 2, "{:?}", rec.warnings);
+        assert!(rec.warnings[0].contains("line 3: time goes backwards"));
+        assert!(rec.warnings[1].contains("ends (3 us) before it begins (9 us)"));
     }
 
     /// Recordings hold data about children: owner-only, whatever the umask.
