@@ -39,7 +39,11 @@ fn console_frames(c: &mut Criterion) {
             for i in 0..iters {
                 if i % 50 == 0 {
                     // a press now and then, alternating, so the game moves on
-                    let label = if presses % 3 == 0 { "Green" } else { "Red" };
+                    let label = if presses.is_multiple_of(3) {
+                        "Green"
+                    } else {
+                        "Red"
+                    };
                     if let Some(n) = h.query_by_label(label) {
                         n.click();
                         presses += 1;

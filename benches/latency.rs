@@ -17,10 +17,10 @@ use kaspar_teach::timeline::{FORMAT_NAME, FORMAT_VERSION, Header, TimelineWriter
 /// Answers every completion at once until Kaspar waits for a press.
 fn until_waiting(session: &mut Session, mut notices: Vec<Notice>) {
     while let Some(n) = notices.pop() {
-        if let Notice::After { command, .. } = n {
-            if matches!(command, Command::Game(Input::ActionDone { .. })) {
-                notices.extend(session.command(Duration::ZERO, command).unwrap_or_default());
-            }
+        if let Notice::After { command, .. } = n
+            && matches!(command, Command::Game(Input::ActionDone { .. }))
+        {
+            notices.extend(session.command(Duration::ZERO, command).unwrap_or_default());
         }
         if session.game().is_awaiting_feedback() {
             return;

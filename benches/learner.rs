@@ -21,7 +21,7 @@ fn choose_and_update(c: &mut Criterion) {
             let reward = if choice.action == s + 2 { 1.0 } else { -1.0 };
             learner.update(s, choice.action, reward, None);
             t += 1;
-            if t % 15 == 0 {
+            if t.is_multiple_of(15) {
                 learner.reset();
             }
             black_box(choice.entropy_bits)

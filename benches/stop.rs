@@ -52,7 +52,7 @@ fn stop_to_bytes(c: &mut Criterion) {
             let mut k = 0u32;
             while running.load(Ordering::Relaxed) {
                 k += 1;
-                let deg = if k % 2 == 0 { 10.0 } else { -10.0 };
+                let deg = if k.is_multiple_of(2) { 10.0 } else { -10.0 };
                 let targets: Vec<(usize, f64)> = (0..17).map(|j| (j, deg)).collect();
                 let _ = robot.command(&targets, 1.0);
             }

@@ -363,3 +363,60 @@ fn taught_poses_are_saved_back_into_a_body_file() {
         );
     }
 }
+
+/// The simulated AX-12 as other tools see it (they are pointed at the simulator too): its control table's
+/// defaults (joint mode: CW/CCW limits 0 and 1023, not the 0/0 of wheel mode), speed 0 as "as fast as it
+/// goes" (it used to creep at 2 steps a second), and a new speed written during a move taking effect at once.
+#[test]
+fn the_simulated_ax12_answers_as_its_manual_says() {
+    use kaspar_teach::robot::dynamixel::{decode_v1, encode_v1, inst};
+    use std::io::{Read, Write};
+
+    let body = BodyConfig::kaspar_1c().unwrap();
+    let sim = SimKaspar::start(&body, None).unwrap();
+    let mut port = serialport::new(sim.ports[0].to_string_lossy(), 115200)
+        .timeout(Duration::from_millis(200))
+        .open()
+        .unwrap();
+    let mut ask = |inst_: u8, params: &[u8]| -> Vec<u8> {
+        // a read answers with its data, a write with an empty status
+        port.write_all(&encode_v1(9, inst_, params)).unwrap();
+        let mut buf = Vec::new();
+        let mut chunk = [0u8; 64];
+        loop {
+            if let Ok((p, _)) = decode_v1(&buf) {
+                return p.params;
+            }
+            let n = port.read(&mut chunk).expect("the servo answers");
+            buf.extend_from_slice(&chunk[..n]);
+        }
+    };
+    let word = |b: &[u8]| b[0] as u32 | (b[1] as u32) << 8;
+    assert_eq!(word(&ask(inst::READ, &[6, 4])[..2]), 0, "CW angle limit");
+    assert_eq!(word(&ask(inst::READ, &[8, 2])), 1023, "CCW angle limit");
+    assert_eq!(
+        ask(inst::READ, &[4, 1]),
+        [16],
+        "baud rate register of 115200"
+    );
+    assert_eq!(ask(inst::READ, &[16, 1]), [2], "status return level");
+    let present = |ask: &mut dyn FnMut(u8, &[u8]) -> Vec<u8>| word(&ask(inst::READ, &[36, 2]));
+    // goal 712 (from 512) with moving speed 0: no speed control, there within a fraction of a second
+    ask(inst::WRITE, &[30, 200, 2, 0, 0]);
+    std::thread::sleep(Duration::from_millis(300));
+    let p = present(&mut ask);
+    assert!(
+        (700..=712).contains(&p),
+        "at speed 0 the servo is at {p} after 0.3 s"
+    );
+    // back to 512 slowly (speed 10, 6.7 deg/s: 30 s for the way), then at full speed mid-way
+    ask(inst::WRITE, &[30, 0, 2, 10, 0]);
+    std::thread::sleep(Duration::from_millis(200));
+    let slow = present(&mut ask);
+    assert!(slow > 690, "slow: {slow}");
+    ask(inst::WRITE, &[32, 0, 3]);
+    std::thread::sleep(Duration::from_millis(400));
+    let p = present(&mut ask);
+    assert!(p <= 520, "after the new speed the servo is at {p}");
+    sim.shutdown();
+}

@@ -94,6 +94,44 @@ impl SimServo {
         regs[0] = model as u8;
         regs[1] = (model >> 8) as u8;
         regs[3] = joint.id;
+        // the control table's defaults that other tools read (the makers' manuals)
+        let put = |regs: &mut Vec<u8>, addr: usize, len: usize, v: u32| {
+            for k in 0..len {
+                regs[addr + k] = (v >> (8 * k)) as u8;
+            }
+        };
+        match joint.model {
+            ServoModel::Ax12 | ServoModel::Mx28 => {
+                let (lo, hi) = joint.model.raw_limits();
+                regs[2] = 24; // firmware
+                regs[4] = 16; // baud rate 115200 (2000000 / (16 + 1))
+                regs[5] = 250; // return delay, 2 us units
+                put(&mut regs, 6, 2, lo as u32); // CW angle limit: joint mode, not wheel mode
+                put(&mut regs, 8, 2, hi as u32); // CCW angle limit
+                regs[11] = 70; // highest temperature
+                regs[12] = 60; // lowest voltage, 0.1 V
+                regs[13] = 140; // highest voltage
+                put(&mut regs, 14, 2, 1023); // max torque
+                regs[16] = 2; // status return level: every instruction answers
+                regs[17] = 36; // alarm LED: overheating and overload
+                regs[18] = 36; // alarm shutdown: overheating and overload
+                put(&mut regs, 34, 2, 1023); // torque limit
+            }
+            ServoModel::Xm430 => {
+                regs[6] = 46; // firmware
+                regs[8] = 1; // baud rate 57600
+                regs[9] = 250; // return delay
+                regs[11] = 3; // operating mode: position control
+                regs[31] = 80; // temperature limit
+                put(&mut regs, 32, 2, 160); // max voltage, 0.1 V
+                put(&mut regs, 34, 2, 95); // min voltage
+                put(&mut regs, 48, 4, 4095); // max position limit
+                put(&mut regs, 52, 4, 0); // min position limit
+                regs[63] = 52; // shutdown: overheating, electrical shock, overload
+                regs[68] = 2; // status return level
+            }
+            _ => {}
+        }
         let mut servo = Self {
             joint: joint.clone(),
             pos_raw: rest,
@@ -443,11 +481,20 @@ impl SimBus {
         let touches = |(a, l): (u8, u8)| (a as usize) < end && addr < a as usize + l as usize;
         let torque_touched = touches(r.torque_enable);
         let goal_touched = touches(r.goal_position);
+        let speed_touched = touches(r.moving_speed);
         let torque_on = read(&s.regs, r.torque_enable) != 0;
         let goal = read(&s.regs, r.goal_position);
-        let speed_raw = read(&s.regs, r.moving_speed).max(1) as f64;
-        let (unit, _) = s.joint.model.speed_unit();
+        let (unit, top) = s.joint.model.speed_unit();
+        // 0 is no speed control: as fast as the servo goes (its largest speed)
+        let speed_raw = match read(&s.regs, r.moving_speed) {
+            0 => top as f64,
+            v => v as f64,
+        };
         let speed = s.raw_per_s(speed_raw * unit);
+        // a new speed during a move applies at once, as on the servo
+        if speed_touched {
+            s.speed_raw_s = speed;
+        }
         if torque_touched {
             self.set_torque(id, torque_on);
         }
@@ -624,8 +671,29 @@ fn open_pty() -> anyhow::Result<(File, OwnedFd, PathBuf)> {
     Ok((File::from(pty.master), pty.slave, path))
 }
 
+/// Whether a pseudo-terminal still has its server side (a simulator) open: its far end hung up otherwise.
+/// A driver may still hold the terminal open while it retries the lost simulator; that does not count.
+fn pty_has_a_server(pts: &Path) -> bool {
+    use nix::fcntl::{OFlag, open};
+    use nix::sys::stat::Mode;
+    let Ok(fd) = open(
+        pts,
+        OFlag::O_RDWR | OFlag::O_NOCTTY | OFlag::O_NONBLOCK,
+        Mode::empty(),
+    ) else {
+        return false;
+    };
+    let mut fds = [PollFd::new(fd.as_fd(), PollFlags::POLLOUT)];
+    match poll(&mut fds, PollTimeout::ZERO) {
+        Ok(_) => !fds[0]
+            .revents()
+            .is_some_and(|r| r.intersects(PollFlags::POLLHUP | PollFlags::POLLERR)),
+        Err(_) => false,
+    }
+}
+
 /// Makes room for a simulator's link at `link`: nothing there is fine; a link to a pseudo-terminal that is
-/// gone (a simulator that was killed) is removed; anything else (a file, a device, a live simulator's link,
+/// gone or hung up (a simulator that was killed) is removed; anything else (a file, a device, a live simulator's link,
 /// a link elsewhere) is refused and left alone.
 pub fn clear_stale_link(link: &Path) -> anyhow::Result<()> {
     let Ok(meta) = std::fs::symlink_metadata(link) else {
@@ -645,7 +713,7 @@ pub fn clear_stale_link(link: &Path) -> anyhow::Result<()> {
             target.display()
         );
     }
-    if target.exists() {
+    if pty_has_a_server(&target) {
         anyhow::bail!(
             "{} is the link of a simulator that may still be running ({}): stop it, or choose another path",
             link.display(),
@@ -673,12 +741,18 @@ impl SimKaspar {
         let mut ports = Vec::new();
         let mut links = Vec::new();
         let mut threads = Vec::new();
+        // the links are checked before any terminal of ours is opened (a new terminal may get the number a
+        // dead simulator's link still names)
+        if let Some(l) = link {
+            for i in 0..body.buses.len() {
+                clear_stale_link(&link_for(l, body, i))?;
+            }
+        }
         for (i, bus) in body.buses.iter().enumerate() {
             let (mut master, slave, path) = open_pty()?;
             let port = match link {
                 Some(l) => {
                     let l = link_for(l, body, i);
-                    clear_stale_link(&l)?;
                     std::os::unix::fs::symlink(&path, &l)
                         .with_context(|| format!("linking {}", l.display()))?;
                     links.push(l.clone());

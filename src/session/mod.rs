@@ -637,11 +637,12 @@ impl Session {
                 self.record(now, EventKind::Operator(OperatorAction::Volume { percent }))?;
             }
             Command::Mouth { token, open } => {
-                if token == self.mouth_token && !self.body_lost {
-                    if let Err(e) = self.body.mouth(open) {
-                        self.mouth_token += 1; // one message, not one per frame
-                        self.warn(now, &e)?;
-                    }
+                if token == self.mouth_token
+                    && !self.body_lost
+                    && let Err(e) = self.body.mouth(open)
+                {
+                    self.mouth_token += 1; // one message, not one per frame
+                    self.warn(now, &e)?;
                 }
             }
             Command::Undo => self.undo(now, &mut notices)?,
