@@ -305,6 +305,34 @@ enum ExportFormat {
     Elan,
 }
 
+/// A file or a value the user gave that is wrong (a bad configuration, body, script or key map): the
+/// program exits with status 2, as for a usage error.
+#[derive(Debug)]
+struct Invalid(anyhow::Error);
+
+impl std::fmt::Display for Invalid {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:#}", self.0)
+    }
+}
+
+impl std::error::Error for Invalid {}
+
+fn invalid(e: anyhow::Error) -> anyhow::Error {
+    anyhow::Error::new(Invalid(e))
+}
+
+/// The body file given, checked against the game before anything starts.
+fn check_body(robot: &RobotArgs, config: &Config) -> anyhow::Result<()> {
+    if let Some(path) = &robot.body {
+        let body = kaspar_teach::robot::BodyConfig::load(path).map_err(invalid)?;
+        body.check_against(config)
+            .with_context(|| format!("in body {}", path.display()))
+            .map_err(invalid)?;
+    }
+    Ok(())
+}
+
 /// The most groups one `simulate` runs: 1.4 billion trials, under a minute on a laptop.
 const MAX_GROUPS: u64 = 100_000_000;
 
@@ -340,6 +368,11 @@ fn main() -> std::process::ExitCode {
     kaspar_teach::exit::install();
     match run(Cli::parse()) {
         Ok(()) => std::process::ExitCode::SUCCESS,
+        // a file or a value the user gave is wrong: like a usage error, exit status 2
+        Err(e) if e.downcast_ref::<Invalid>().is_some() => {
+            eprintln!("kaspar-teach: {e:#}");
+            std::process::ExitCode::from(2)
+        }
         // the reader went away (`stats ... | head -1`): nothing more to say, as other tools do
         Err(e)
             if e.chain().any(|c| {
@@ -358,7 +391,7 @@ fn main() -> std::process::ExitCode {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     let mut config = match &cli.config {
-        Some(path) => Config::load(path)?,
+        Some(path) => Config::load(path).map_err(invalid)?,
         None => Config::builtin()?,
     };
     let command = cli.command.unwrap_or(Cmd::Gui {
@@ -401,11 +434,15 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         } => {
             let audio = audio.options(kaspar_teach::audio::AudioChoice::Device)?;
             if !(speed > 0.0 && speed.is_finite()) {
-                bail!("--speed must be a positive number");
+                return Err(invalid(anyhow::anyhow!(
+                    "--speed must be a positive number"
+                )));
             }
+            check_body(&robot, &config)?;
             let keymap = match keymap {
                 Some(path) => {
-                    let (map, warnings) = kaspar_teach::buttons::keymap::KeyMap::load(&path)?;
+                    let (map, warnings) =
+                        kaspar_teach::buttons::keymap::KeyMap::load(&path).map_err(invalid)?;
                     for w in warnings {
                         eprintln!("warning: {}: {w}", path.display());
                     }
@@ -500,22 +537,33 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 && robot.robot != RobotChoice::None
                 && robot.port.is_none()
             {
-                bail!("--robot {:?} needs --port", robot.robot);
+                return Err(invalid(anyhow::anyhow!(
+                    "--robot {:?} needs --port",
+                    robot.robot
+                )));
             }
             let script = match script {
                 Some(path) => {
                     let text = kaspar_teach::files::read_text(&path)
-                        .with_context(|| format!("reading the script {}", path.display()))?;
-                    Some(
-                        Script::from_ron(&text)
-                            .with_context(|| format!("in the script {}", path.display()))?,
-                    )
+                        .with_context(|| format!("reading the script {}", path.display()))
+                        .map_err(invalid)?;
+                    let script = Script::from_ron(&text)
+                        .with_context(|| format!("in the script {}", path.display()))
+                        .map_err(invalid)?;
+                    // its toys and trials against the configuration, before anything starts
+                    kaspar_teach::session::driver::ScriptAgent::new(&config, &script)
+                        .with_context(|| format!("in the script {}", path.display()))
+                        .map_err(invalid)?;
+                    Some(script)
                 }
                 None => None,
             };
             if !(speed > 0.0 && speed.is_finite()) {
-                bail!("--speed must be a positive number");
+                return Err(invalid(anyhow::anyhow!(
+                    "--speed must be a positive number"
+                )));
             }
+            check_body(&robot, &config)?;
             let path = headless::run(HeadlessOptions {
                 config,
                 seed: seed.unwrap_or_else(clock_seed),
@@ -546,7 +594,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         } => {
             // refused before anything is read or written
             let out = kaspar_teach::files::create(&output, &[&session, &body], force)?;
-            let mut b = kaspar_teach::robot::BodyConfig::load(&body)?;
+            let mut b = kaspar_teach::robot::BodyConfig::load(&body).map_err(invalid)?;
             let n = b.take_taught_poses(&read_timeline(&session)?);
             if n == 0 {
                 bail!("{} holds no taught pointing pose", session.display());
@@ -573,7 +621,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     l.display()
                 );
             }
-            let body = kaspar_teach::robot::BodyConfig::load(&body)?;
+            let body = kaspar_teach::robot::BodyConfig::load(&body).map_err(invalid)?;
             let mut log_file = match &log {
                 Some(path) => Some(
                     std::fs::OpenOptions::new()
@@ -688,7 +736,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 }
 
 fn read_all(paths: &[PathBuf]) -> anyhow::Result<Vec<kaspar_teach::timeline::Recording>> {
-    let (out, warnings) = kaspar_teach::timeline::read_sessions(paths)?;
+    let (out, warnings) = kaspar_teach::timeline::read_sessions(paths).map_err(invalid)?;
     for w in warnings {
         eprintln!("warning: {w}");
     }

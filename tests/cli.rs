@@ -744,3 +744,60 @@ fn a_report_that_cannot_be_made_writes_nothing() {
         "a half-written report was left"
     );
 }
+
+/// The corpus of bad inputs under tests/data/bad: each one, given to the command that reads it, exits with
+/// status 2 and a message naming the file (and the line and column where the file has them), never
+/// panics, and leaves every file as it was and none created.
+#[test]
+fn every_bad_input_is_refused_with_status_2_naming_the_file() {
+    let bad = common::data("bad");
+    let mut names: Vec<String> = std::fs::read_dir(&bad)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert!(names.len() >= 15, "{names:?}");
+    for name in names {
+        let file = bad.join(&name);
+        let before = std::fs::read(&file).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let f = file.to_str().unwrap();
+        let args: Vec<&str> = match name.split('-').next().unwrap() {
+            "config" => vec!["--config", f, "phrases"],
+            "body" => vec!["headless", "--fast", "--body", f],
+            "script" => vec!["headless", "--fast", "--script", f],
+            "timeline" => vec!["stats", f],
+            "keymap" => vec!["gui", "--keymap", f],
+            other => panic!("{name}: no command reads a {other}"),
+        };
+        let out = common::bin()
+            .args(&args)
+            .current_dir(dir.path())
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{name}: {err}");
+        assert!(!err.contains("panicked"), "{name}: {err}");
+        assert!(
+            err.contains(&name),
+            "{name}: the message does not name the file: {err}"
+        );
+        assert!(err.len() < 2000, "{name}: {} bytes of message", err.len());
+        // a syntax error says where: line:column
+        if ["not-ron", "truncated", "garbage", "unknown-field"]
+            .iter()
+            .any(|k| name.contains(k))
+        {
+            let b = err.as_bytes();
+            let at = (1..b.len().saturating_sub(1))
+                .any(|i| b[i] == b':' && b[i - 1].is_ascii_digit() && b[i + 1].is_ascii_digit());
+            assert!(at, "{name}: no line:column in {err}");
+        }
+        assert_eq!(std::fs::read(&file).unwrap(), before, "{name} was changed");
+        assert_eq!(
+            std::fs::read_dir(dir.path()).unwrap().count(),
+            0,
+            "{name}: a file was created"
+        );
+    }
+}
