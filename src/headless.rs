@@ -329,6 +329,9 @@ pub fn run(opts: HeadlessOptions) -> anyhow::Result<PathBuf> {
     };
     driver::run(&mut session, clock.as_mut(), agent.as_mut())
         .with_context(|| format!("recording to {}", path.display()))?;
+    if let Some(left) = agent.left_over() {
+        eprintln!("warning: {left}");
+    }
     // the normal end: the robot in its stop behaviour before the process goes (the game's end did it
     // already; a run whose agent fell silent ends here)
     session

@@ -801,3 +801,27 @@ fn every_bad_input_is_refused_with_status_2_naming_the_file() {
         );
     }
 }
+
+/// A script with more trials than the game plays says so when the run ends (they used to be dropped without
+/// a word).
+#[test]
+fn a_script_longer_than_the_game_says_what_was_not_played() {
+    let dir = tempfile::tempdir().unwrap();
+    let trials = vec!["(guess: None, feedback: Truth)"; 200].join(", ");
+    std::fs::write(
+        dir.path().join("long.ron"),
+        format!("Script(toys: [\"cat\", \"monkey\", \"dog\"], trials: [{trials}])"),
+    )
+    .unwrap();
+    let out = common::run(
+        &[
+            "headless", "--fast", "--script", "long.ron", "--out", "s.ron",
+        ],
+        dir.path(),
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("of the script's 200 trials were not played"),
+        "{err}"
+    );
+}

@@ -96,6 +96,10 @@ pub trait Agent {
     fn begin(&mut self) -> Vec<Command>;
     /// Answers to what the session says, each after a delay.
     fn on_notice(&mut self, notice: &Notice) -> Vec<(Duration, Command)>;
+    /// What the agent meant to do and could not, said when the run ends (a script's trials left over).
+    fn left_over(&self) -> Option<String> {
+        None
+    }
 }
 
 /// Runs the session until it finishes or the agent and the session have nothing left to do.
@@ -355,6 +359,19 @@ impl ScriptAgent {
 }
 
 impl Agent for ScriptAgent {
+    fn left_over(&self) -> Option<String> {
+        let left = self.trials.len().saturating_sub(self.next);
+        (left > 0).then(|| {
+            format!(
+                "{left} of the script's {} trials were not played: the game ended after trial {} (every \
+                 problem solved or given up after protocol.max_trials_per_problem = {} trials)",
+                self.trials.len(),
+                self.next,
+                self.config.protocol.max_trials_per_problem
+            )
+        })
+    }
+
     fn begin(&mut self) -> Vec<Command> {
         let mut out = vec![Command::SetPlacement(self.placement.clone())];
         out.extend(self.override_for(0).map(|(_, cmd)| cmd));
