@@ -215,3 +215,43 @@ fn sim_robot_takes_only_a_dead_simulators_link_and_removes_its_own() {
     again.kill().unwrap();
     again.wait().unwrap();
 }
+
+/// ROBOTIS's own Dynamixel SDK (Python, installed in .venv-sdk by tools/setup-debian.sh) against `sim-robot`:
+/// every servo answers its ping with the AX-12's model number, the angle limits are those of joint mode, a
+/// goal at speed 0 is reached at once and one at a set speed at that speed, as the manual describes.
+#[test]
+fn robotis_sdk_drives_the_simulated_kaspar_as_a_real_ax12() {
+    let _one = serial();
+    let python = Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv-sdk/bin/python");
+    assert!(
+        python.exists(),
+        "ROBOTIS's SDK is not installed: run bash tools/setup-debian.sh"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("kaspar");
+    let mut sim = sim_robot(&link);
+    let out = Command::new(&python)
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/dxl_sdk_check.py"))
+        .arg(&link)
+        .output()
+        .unwrap();
+    sim.kill().unwrap();
+    sim.wait().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for id in 1..=17 {
+        assert_eq!(v["pings"][id.to_string()], 12, "servo {id}: {v}");
+    }
+    assert_eq!(v["cw"], 0);
+    assert_eq!(v["ccw"], 1023);
+    let fast = v["after_speed_0"].as_i64().unwrap();
+    assert!((700..=712).contains(&fast), "speed 0: {fast}");
+    // 20 units = 13.3 deg/s = 45 steps/s: about 45 steps along after a second, and still moving
+    let slow = v["after_speed_20"].as_i64().unwrap();
+    assert!((640..=690).contains(&slow), "speed 20: {slow}");
+    assert_eq!(v["moving"], 1, "{v}");
+}

@@ -407,6 +407,10 @@ impl SimBus {
                         for k in 0..pl as usize {
                             s.regs[pa as usize + k] = (v >> (8 * k)) as u8;
                         }
+                        // the Moving register: 1 while the goal is not reached
+                        let moving = s.torque && (s.goal_raw - s.pos_raw).abs() >= 0.5;
+                        let at = if r.hardware_error.is_some() { 122 } else { 46 };
+                        s.regs[at] = moving as u8;
                     }
                     let end = (addr + len).min(s.regs.len());
                     let data = s.regs[addr.min(end)..end].to_vec();
