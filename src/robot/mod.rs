@@ -51,6 +51,25 @@ fn lock(slot: &SharedSlot) -> MutexGuard<'_, Slot> {
     slot.lock().unwrap_or_else(|p| p.into_inner())
 }
 
+/// The stop's way to a bus: it waits for the packet in flight (every write is bounded by the port's 30 ms
+/// timeout), but not for ever: a thread that panicked inside a write still holds the lock while the panic
+/// hook runs, on that same thread.
+fn lock_for_stop(slot: &SharedSlot) -> Option<MutexGuard<'_, Slot>> {
+    let deadline = std::time::Instant::now() + Duration::from_millis(150);
+    loop {
+        match slot.try_lock() {
+            Ok(g) => return Some(g),
+            Err(std::sync::TryLockError::Poisoned(p)) => return Some(p.into_inner()),
+            Err(std::sync::TryLockError::WouldBlock) => {
+                if std::time::Instant::now() > deadline {
+                    return None;
+                }
+                std::thread::sleep(Duration::from_micros(50));
+            }
+        }
+    }
+}
+
 fn no_servo_answers(n: usize) -> String {
     format!("none of its {n} servos answers: the adapter is unplugged or the servos' power is off")
 }
@@ -163,7 +182,13 @@ impl StopHandle {
     fn send_stop(&self) -> Result<(), String> {
         let mut failures = Vec::new();
         for (i, slot) in self.slots.iter().enumerate() {
-            let mut slot = lock(slot);
+            let Some(mut slot) = lock_for_stop(slot) else {
+                failures.push(format!(
+                    "bus {}: held by a thread that does not let go",
+                    self.names.get(i).map_or("?", |n| n)
+                ));
+                continue;
+            };
             let result = match slot.conn.as_mut() {
                 Some(conn) => match self.plan.mode {
                     StopMode::TorqueOff => conn.set_torque(&self.plan.ids[i], false),
