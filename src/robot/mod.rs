@@ -10,7 +10,9 @@ pub mod maestro;
 pub mod sim;
 pub mod stop;
 
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::sync::Arc;
+
+use parking_lot::{Mutex, MutexGuard};
 use std::time::Duration;
 
 pub use body::{BodyConfig, Pose, Protocol, StopMode};
@@ -44,30 +46,19 @@ struct Slot {
     lost: Option<String>,
 }
 
+/// parking_lot's lock: a thread that panicked while holding a bus leaves it usable (no poisoning), it can be
+/// waited for with a deadline, and it is handed on fairly, so a stop is not starved by a busy session.
 type SharedSlot = Arc<Mutex<Slot>>;
 
 fn lock(slot: &SharedSlot) -> MutexGuard<'_, Slot> {
-    // a thread that panicked while holding a bus leaves it usable: the stop must still get through
-    slot.lock().unwrap_or_else(|p| p.into_inner())
+    slot.lock()
 }
 
 /// The stop's way to a bus: it waits for the packet in flight (every write is bounded by the port's 30 ms
 /// timeout), but not for ever: a thread that panicked inside a write still holds the lock while the panic
 /// hook runs, on that same thread.
 fn lock_for_stop(slot: &SharedSlot) -> Option<MutexGuard<'_, Slot>> {
-    let deadline = std::time::Instant::now() + Duration::from_millis(150);
-    loop {
-        match slot.try_lock() {
-            Ok(g) => return Some(g),
-            Err(std::sync::TryLockError::Poisoned(p)) => return Some(p.into_inner()),
-            Err(std::sync::TryLockError::WouldBlock) => {
-                if std::time::Instant::now() > deadline {
-                    return None;
-                }
-                std::thread::sleep(Duration::from_micros(50));
-            }
-        }
-    }
+    slot.try_lock_for(Duration::from_millis(150))
 }
 
 fn no_servo_answers(n: usize) -> String {
