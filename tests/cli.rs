@@ -384,14 +384,7 @@ fn outputs_never_overwrite_their_inputs_or_an_existing_file_unasked() {
     );
     let session = std::fs::read(dir.path().join("s.ron")).unwrap();
     let refused = |args: &[&str], says: &str| {
-        let out = common::bin()
-            .args(args)
-            .current_dir(dir.path())
-            .output()
-            .unwrap();
-        assert!(!out.status.success(), "{args:?} succeeded");
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert!(err.contains(says), "{args:?}: {err}");
+        common::refused(args, dir.path(), says);
     };
     refused(
         &["export", "s.ron", "--format", "elan", "-o", "s.ron"],
@@ -484,14 +477,7 @@ fn outputs_never_overwrite_their_inputs_or_an_existing_file_unasked() {
 fn typed_numbers_are_bounded_and_negative_ones_explained() {
     let dir = tempfile::tempdir().unwrap();
     let says = |args: &[&str], text: &str| {
-        let out = common::bin()
-            .args(args)
-            .current_dir(dir.path())
-            .output()
-            .unwrap();
-        assert!(!out.status.success(), "{args:?} succeeded");
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert!(err.contains(text), "{args:?}: {err}");
+        common::refused(args, dir.path(), text);
     };
     says(
         &["simulate", "--groups", "10", "--gamma", "-1"],
@@ -614,17 +600,9 @@ fn a_start_that_cannot_work_is_refused_before_anything_is_recorded() {
     assert_ne!(no_point, body);
     std::fs::write(dir.path().join("nopoint.ron"), no_point).unwrap();
     let refused = |args: &[&str], says: &str| {
-        let started = std::time::Instant::now();
-        let out = common::bin()
-            .args(args)
-            .current_dir(dir.path())
-            .output()
-            .unwrap();
-        assert!(!out.status.success(), "{args:?} succeeded");
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert!(err.contains(says), "{args:?}: {err}");
+        let took = common::refused(args, dir.path(), says);
         assert!(
-            started.elapsed() < std::time::Duration::from_secs(20),
+            took < std::time::Duration::from_secs(20),
             "{args:?} took long"
         );
     };

@@ -310,23 +310,8 @@ fn play(seed: u64, body: BodyConfig, ops: &[Op]) -> Result<(), TestCaseError> {
                 );
             }
         }
-        if resumed {
-            for e in new {
-                if let ServoEvent::Goal {
-                    bus,
-                    id,
-                    speed_deg_s,
-                    ..
-                } = e
-                {
-                    prop_assert!(
-                        *speed_deg_s <= limit(*bus, *id) * RESUME_SPEED_SCALE + slack,
-                        "the resume moved servo {id} at {speed_deg_s} deg/s, {}",
-                        what()
-                    );
-                }
-            }
-        }
+        // every goal within its joint's limit, the resume's within the gentle share of it
+        let share = if resumed { RESUME_SPEED_SCALE } else { 1.0 };
         for e in new {
             if let ServoEvent::Goal {
                 bus,
@@ -336,8 +321,8 @@ fn play(seed: u64, body: BodyConfig, ops: &[Op]) -> Result<(), TestCaseError> {
             } = e
             {
                 prop_assert!(
-                    *speed_deg_s <= limit(*bus, *id) + slack,
-                    "servo {id} at {speed_deg_s} deg/s, {}",
+                    *speed_deg_s <= limit(*bus, *id) * share + slack,
+                    "servo {id} at {speed_deg_s} deg/s (resumed: {resumed}), {}",
                     what()
                 );
             }

@@ -29,6 +29,21 @@ pub fn run(args: &[&str], dir: &Path) -> Output {
     out
 }
 
+/// Runs the binary and fails the test unless it fails with a message containing `says`; returns how long
+/// it took.
+pub fn refused(args: &[&str], dir: &Path, says: &str) -> std::time::Duration {
+    let started = std::time::Instant::now();
+    let out = bin()
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("start kaspar-teach");
+    assert!(!out.status.success(), "{args:?} succeeded");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains(says), "{args:?}: {err}");
+    started.elapsed()
+}
+
 pub fn stdout(out: &Output) -> String {
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
