@@ -130,11 +130,13 @@ pub fn install() {
                 .spawn(move || {
                     if let Some(sig) = signals.forever().next() {
                         let name = if sig == SIGINT { "SIGINT" } else { "SIGTERM" };
-                        stop_all(ended::INTERRUPTED, name, true);
+                        let sessions = stop_all(ended::INTERRUPTED, name, true);
                         remove_files();
-                        eprintln!(
-                            "kaspar-teach: {name}: the robot was stopped and the recording ended"
-                        );
+                        if sessions > 0 {
+                            eprintln!(
+                                "kaspar-teach: {name}: the robot was stopped and the recording ended"
+                            );
+                        }
                         std::process::exit(128 + sig);
                     }
                 });
