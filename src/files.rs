@@ -70,10 +70,6 @@ pub fn create(path: &Path, inputs: &[&Path], force: bool) -> Result<Output, Outp
 }
 
 impl Output {
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
-
     /// Makes the complete output the destination: flushed, synced, renamed over it.
     pub fn commit(mut self) -> Result<(), OutputError> {
         let io = |error| OutputError::Io {

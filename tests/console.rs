@@ -590,6 +590,14 @@ fn on_the_simulator(sim: &SimKaspar) -> RobotOptions {
     }
 }
 
+/// The console driving a simulated Kaspar 1C over its real Dynamixel driver, with a scratch folder.
+fn console_on_a_simulator() -> (tempfile::TempDir, SimKaspar, Harness<'static, ConsoleApp>) {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = SimKaspar::start(&BodyConfig::kaspar_1c().unwrap(), None).unwrap();
+    let h = harness(ConsoleApp::new(options(dir.path(), on_the_simulator(&sim))));
+    (dir, sim, h)
+}
+
 /// Steps the window until `pred` holds of what the servos received, at most `limit`.
 fn wait_servos(
     h: &mut Harness<'_, ConsoleApp>,
@@ -616,10 +624,7 @@ fn wait_servos(
 fn stop_reaches_the_servos_while_the_session_thread_is_blocked_or_dead() {
     use kaspar_teach::session::{Command, InjectedFault};
 
-    let dir = tempfile::tempdir().unwrap();
-    let body = BodyConfig::kaspar_1c().unwrap();
-    let sim = SimKaspar::start(&body, None).unwrap();
-    let mut h = harness(ConsoleApp::new(options(dir.path(), on_the_simulator(&sim))));
+    let (dir, sim, mut h) = console_on_a_simulator();
     start(&mut h);
     let offs =
         |log: &kaspar_teach::robot::sim::SimLog| log.torque.iter().filter(|(_, _, on)| !on).count();
@@ -698,10 +703,7 @@ fn stop_reaches_the_servos_while_the_session_thread_is_blocked_or_dead() {
 /// An unplugged adapter or a switched-off servo supply shows while Kaspar is idle, within about a second.
 #[test]
 fn a_dead_bus_shows_as_lost_within_a_second_and_a_half_while_idle() {
-    let dir = tempfile::tempdir().unwrap();
-    let body = BodyConfig::kaspar_1c().unwrap();
-    let sim = SimKaspar::start(&body, None).unwrap();
-    let mut h = harness(ConsoleApp::new(options(dir.path(), on_the_simulator(&sim))));
+    let (_dir, sim, mut h) = console_on_a_simulator();
     start(&mut h);
     h.get_by_label("robot: ok");
     sim.set_powered(false);
@@ -736,10 +738,7 @@ fn a_dead_bus_shows_as_lost_within_a_second_and_a_half_while_idle() {
 fn an_overheating_servo_stops_the_robot_with_the_reason_shown() {
     use kaspar_teach::robot::bus::Alarm;
 
-    let dir = tempfile::tempdir().unwrap();
-    let body = BodyConfig::kaspar_1c().unwrap();
-    let sim = SimKaspar::start(&body, None).unwrap();
-    let mut h = harness(ConsoleApp::new(options(dir.path(), on_the_simulator(&sim))));
+    let (dir, sim, mut h) = console_on_a_simulator();
     start(&mut h);
     let before = sim.log().torque.iter().filter(|(_, _, on)| !on).count();
     sim.set_alarms("HEAD_ROT", &[Alarm::Overheating]);
@@ -768,10 +767,7 @@ fn an_overheating_servo_stops_the_robot_with_the_reason_shown() {
 /// closed", with nothing lost before it.
 #[test]
 fn closing_the_window_stops_the_robot_and_ends_the_recording() {
-    let dir = tempfile::tempdir().unwrap();
-    let body = BodyConfig::kaspar_1c().unwrap();
-    let sim = SimKaspar::start(&body, None).unwrap();
-    let mut h = harness(ConsoleApp::new(options(dir.path(), on_the_simulator(&sim))));
+    let (dir, sim, mut h) = console_on_a_simulator();
     start(&mut h);
     h.get_by_label("Green").click();
     h.step();

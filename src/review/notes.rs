@@ -39,7 +39,8 @@ impl SideNotes {
 
     /// Reads a side file; none yet is an empty set.
     pub fn load(path: &Path) -> anyhow::Result<Self> {
-        let text = match std::fs::read_to_string(path) {
+        // like every text a user's folder holds: a regular file, bounded, a byte-order mark dropped
+        let text = match crate::files::read_text(path) {
             Ok(t) => t,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Self::default()),
             Err(e) => return Err(e).with_context(|| format!("reading {}", path.display())),
@@ -51,9 +52,12 @@ impl SideNotes {
             }
             match ron::from_str::<ReviewNote>(line) {
                 Ok(n) => out.notes.push(n),
-                Err(e) => out
-                    .warnings
-                    .push(format!("{} line {}: {e}", path.display(), i + 1)),
+                Err(e) => out.warnings.push(format!(
+                    "{} line {}: {}",
+                    path.display(),
+                    i + 1,
+                    crate::files::excerpt(&e.to_string(), 300)
+                )),
             }
         }
         out.notes.sort_by_key(|n| n.t_us);
@@ -80,6 +84,16 @@ impl SideNotes {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A side file that is a device (a link to /dev/zero) is refused at once, not read for ever.
+    #[test]
+    fn a_side_file_that_is_no_file_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let side = dir.path().join("S1.notes.ron");
+        std::os::unix::fs::symlink("/dev/zero", &side).unwrap();
+        let e = SideNotes::load(&side).unwrap_err();
+        assert!(format!("{e:#}").contains("not a regular file"), "{e:#}");
+    }
 
     #[test]
     fn notes_go_to_the_side_file_and_come_back() {

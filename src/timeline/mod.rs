@@ -150,11 +150,6 @@ impl GuardedRecorder {
         )?;
         Ok(true)
     }
-
-    /// Whether the recording has its `Ended`.
-    pub fn has_ended(&self) -> bool {
-        self.inner.lock().unwrap_or_else(|p| p.into_inner()).ended
-    }
 }
 
 impl Recorder for GuardedRecorder {
