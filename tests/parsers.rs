@@ -98,6 +98,34 @@ fn maes(b: &[u8]) -> Result<usize, Option<usize>> {
     maestro::decode(b).map(|(_, used)| used)
 }
 
+/// Whether `buf` is nothing but whole packets.
+fn all_packets(mut buf: &[u8], decode: impl Fn(&[u8]) -> Result<usize, Option<usize>>) -> bool {
+    while !buf.is_empty() {
+        match decode(buf) {
+            Ok(used) => buf = &buf[used..],
+            Err(_) => return false,
+        }
+    }
+    true
+}
+
+/// Every bus of the shipped bodies and of a Protocol 2.0 body, as (body, bus).
+fn sim_buses() -> Vec<(&'static BodyConfig, usize)> {
+    static BODIES: std::sync::OnceLock<Vec<BodyConfig>> = std::sync::OnceLock::new();
+    let bodies = BODIES.get_or_init(|| {
+        let mut v2 = BodyConfig::kaspar_1c().unwrap();
+        v2.buses[0].protocol = kaspar_teach::robot::Protocol::Dynamixel2;
+        for j in &mut v2.joints {
+            j.model = kaspar_teach::robot::body::ServoModel::Xm430;
+        }
+        vec![BodyConfig::kaspar_1c().unwrap(), BodyConfig::kaspar_3().unwrap(), v2]
+    });
+    bodies
+        .iter()
+        .flat_map(|b| (0..b.buses.len()).map(move |i| (b, i)))
+        .collect()
+}
+
 proptest! {
     #![proptest_config(config())]
 
@@ -125,6 +153,40 @@ proptest! {
             prop_assert!(drain(&stream, &decode) >= copies - lost, "{stream:02x?}");
         }
         drain(&junk, maes);
+    }
+
+    /// The simulated servos of every protocol, fed garbage and damaged packets in pieces of any size: they
+    /// never panic, and whatever they answer is a sequence of whole, valid packets of their protocol.
+    #[test]
+    fn simulated_servos_take_any_bytes_and_answer_only_valid_packets(
+        junk in bytes(),
+        damaged in mutated(&[0xFF, 0xFF, 0x09, 0x02, 0x04, 0xC8, 0x36, 0x3A, 0x02]),
+        cuts in proptest::collection::vec(1usize..40, 1..20),
+    ) {
+        for (body, bus) in sim_buses() {
+            let mut sim = kaspar_teach::robot::sim::SimBus::model(body, bus);
+            let mut stream = junk.clone();
+            stream.extend_from_slice(&damaged);
+            let mut answers = Vec::new();
+            let mut rest = &stream[..];
+            for &n in cuts.iter().cycle() {
+                if rest.is_empty() {
+                    break;
+                }
+                let (piece, more) = rest.split_at(n.min(rest.len()));
+                answers.extend(sim.answer(piece));
+                rest = more;
+            }
+            let protocol = body.buses[bus].protocol;
+            let whole = match protocol {
+                kaspar_teach::robot::Protocol::Dynamixel1 => all_packets(&answers, dxl(false)),
+                kaspar_teach::robot::Protocol::Dynamixel2 => all_packets(&answers, dxl(true)),
+                kaspar_teach::robot::Protocol::Herkulex => all_packets(&answers, herk),
+                // the Maestro answers bare bytes
+                kaspar_teach::robot::Protocol::Maestro => true,
+            };
+            prop_assert!(whole, "{protocol:?} answered {answers:02x?}");
+        }
     }
 
     #[test]
@@ -206,5 +268,8 @@ fn kept_crash_inputs_stay_harmless() {
         let _ = Script::from_ron(&t);
         let _ = KeyMap::parse(&t);
         let _ = kaspar_teach::timeline::read_timeline(&path);
+        for (body, bus) in sim_buses() {
+            let _ = kaspar_teach::robot::sim::SimBus::model(body, bus).answer(&b);
+        }
     }
 }

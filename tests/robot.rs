@@ -120,12 +120,15 @@ fn reading_positions_and_stop_reach_the_servos() {
         let joints: Vec<usize> = (0..body.joints.len()).collect();
         let rest = robot.read_degrees(&joints).unwrap();
         for (j, deg) in rest.iter().enumerate() {
-            let tol = 1.0 / body.joints[j].model.steps_per_degree() + 1e-9;
-            assert!(
-                (deg - body.joints[j].rest_deg).abs() <= tol,
-                "{}",
-                body.joints[j].name
-            );
+            let model = body.joints[j].model;
+            // an RC servo's channel is off until its first target, and reads 0: nothing is known of it
+            let expected = if model == kaspar_teach::robot::body::ServoModel::Rc {
+                model.raw_to_degrees(0)
+            } else {
+                body.joints[j].rest_deg
+            };
+            let tol = 1.0 / model.steps_per_degree() + 1e-9;
+            assert!((deg - expected).abs() <= tol, "{}", body.joints[j].name);
         }
         robot.stop().unwrap();
         std::thread::sleep(Duration::from_millis(50));

@@ -18,6 +18,7 @@ static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
 fn serial() -> std::sync::MutexGuard<'static, ()> {
     ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner())
 }
+use kaspar_teach::robot::body::BodyConfig;
 use kaspar_teach::timeline::{EventKind, read_timeline};
 
 fn wait_for_line(child: &mut Child, prefix: &str) -> String {
@@ -29,9 +30,16 @@ fn wait_for_line(child: &mut Child, prefix: &str) -> String {
 }
 
 fn sim_robot(link: &Path) -> Child {
+    sim_robot_of(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/robots/kaspar-1c.ron"),
+        link,
+    )
+}
+
+fn sim_robot_of(body: &Path, link: &Path) -> Child {
     let mut child = bin()
         .args(["sim-robot", "--body"])
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/robots/kaspar-1c.ron"))
+        .arg(body)
         .arg("--link")
         .arg(link)
         .stdout(Stdio::piped())
@@ -216,6 +224,27 @@ fn sim_robot_takes_only_a_dead_simulators_link_and_removes_its_own() {
     again.wait().unwrap();
 }
 
+/// Runs tests/data/dxl_sdk_check.py with ROBOTIS's SDK against a simulator's port.
+fn robotis_sdk(port: &Path, protocol: &str) -> serde_json::Value {
+    let python = Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv-sdk/bin/python");
+    assert!(
+        python.exists(),
+        "ROBOTIS's SDK is not installed: run bash tools/setup-debian.sh"
+    );
+    let out = Command::new(&python)
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/dxl_sdk_check.py"))
+        .arg(port)
+        .arg(protocol)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
 /// ROBOTIS's own Dynamixel SDK (Python, installed in .venv-sdk by tools/setup-debian.sh) against `sim-robot`:
 /// every servo answers its ping with the AX-12's model number, the angle limits are those of joint mode, a
 /// goal at speed 0 is reached at once and one at a set speed at that speed, as the manual describes.
@@ -230,19 +259,9 @@ fn robotis_sdk_drives_the_simulated_kaspar_as_a_real_ax12() {
     let dir = tempfile::tempdir().unwrap();
     let link = dir.path().join("kaspar");
     let mut sim = sim_robot(&link);
-    let out = Command::new(&python)
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/dxl_sdk_check.py"))
-        .arg(&link)
-        .output()
-        .unwrap();
+    let v = robotis_sdk(&link, "1.0");
     sim.kill().unwrap();
     sim.wait().unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     for id in 1..=17 {
         assert_eq!(v["pings"][id.to_string()], 12, "servo {id}: {v}");
     }
@@ -253,5 +272,53 @@ fn robotis_sdk_drives_the_simulated_kaspar_as_a_real_ax12() {
     // 20 units = 13.3 deg/s = 45 steps/s: about 45 steps along after a second, and still moving
     let slow = v["after_speed_20"].as_i64().unwrap();
     assert!((640..=690).contains(&slow), "speed 20: {slow}");
+    assert_eq!(v["moving"], 1, "{v}");
+}
+
+/// The same SDK on Protocol 2.0, against a body of XM430s: each answers its ping with the XM430-W350's model
+/// number, its id, position mode and limits are the manual's, a goal with torque off does not move it, profile
+/// velocity 0 moves it at its velocity limit and a set profile velocity at that speed.
+#[test]
+fn robotis_sdk_drives_simulated_xm430s_on_protocol_2() {
+    let _one = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let mut body = BodyConfig::kaspar_1c().unwrap();
+    body.buses[0].protocol = kaspar_teach::robot::Protocol::Dynamixel2;
+    for j in &mut body.joints {
+        j.model = kaspar_teach::robot::body::ServoModel::Xm430;
+    }
+    let body_file = dir.path().join("xm430.ron");
+    std::fs::write(&body_file, body.to_ron().unwrap()).unwrap();
+    let link = dir.path().join("kaspar");
+    let mut sim = sim_robot_of(&body_file, &link);
+    let v = robotis_sdk(&link, "2.0");
+    sim.kill().unwrap();
+    sim.wait().unwrap();
+    for id in 1..=17 {
+        assert_eq!(v["pings"][id.to_string()], 1020, "servo {id}: {v}");
+    }
+    assert_eq!(v["id"], 9);
+    assert_eq!(v["operating_mode"], 3, "position control");
+    assert_eq!(v["velocity_limit"], 200);
+    assert_eq!(
+        (v["min_position"].clone(), v["max_position"].clone()),
+        (0.into(), 4095.into())
+    );
+    let start = v["start"].as_i64().unwrap();
+    assert_eq!(
+        v["torque_off_after_goal"], start,
+        "no torque, no motion: {v}"
+    );
+    let fast = v["after_velocity_0"].as_i64().unwrap();
+    assert!(
+        (start + 490..=start + 500).contains(&fast),
+        "velocity 0: {fast} {v}"
+    );
+    // 20 units = 4.58 rpm = 313 steps/s: about 313 steps back after a second, still moving
+    let slow = v["after_velocity_20"].as_i64().unwrap();
+    assert!(
+        (start + 500 - 360..=start + 500 - 270).contains(&slow),
+        "velocity 20: {slow} {v}"
+    );
     assert_eq!(v["moving"], 1, "{v}");
 }

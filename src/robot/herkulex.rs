@@ -30,6 +30,8 @@ pub mod cmd {
 /// RAM registers used here.
 pub mod ram {
     /// Torque control: 0x60 on, 0x40 brake, 0x00 free.
+    /// Status error and status detail: latched until written 0.
+    pub const STATUS_ERROR: u8 = 48;
     pub const TORQUE_CONTROL: u8 = 52;
     pub const CALIBRATED_POSITION: u8 = 58;
 }
@@ -202,9 +204,15 @@ impl ServoBus for HerkulexBus {
         self.send(&encode(BROADCAST, cmd::I_JOG, &data))
     }
 
+    /// Torque on first clears the servo's latched status error (RAM 48-49): a servo whose error is in its
+    /// torque policy keeps its torque free until then. If the fault is still there (still too hot), the
+    /// servo raises it again at once and stays free, which the next health check reports.
     fn set_torque(&mut self, ids: &[u8], on: bool) -> Result<(), BusError> {
         let value = if on { TORQUE_ON } else { TORQUE_FREE };
         for &id in ids {
+            if on {
+                self.send(&encode(id, cmd::RAM_WRITE, &[ram::STATUS_ERROR, 2, 0, 0]))?;
+            }
             self.send(&encode(
                 id,
                 cmd::RAM_WRITE,

@@ -1,7 +1,9 @@
-//! The Pololu Maestro compact protocol, written by hand: it is four commands of two to four bytes, simpler than
-//! any crate's abstraction of it. Set Target `84 ch lo7 hi7` (quarter-microseconds; 0 stops the pulses, which is
-//! the RC servo's "torque off"), Set Speed `87 ch lo7 hi7`, Get Position `90 ch` (answer: low, high byte) and
-//! Get Errors `A1` (answer: two bytes), as in Pololu's Maestro user's guide.
+//! The Pololu Maestro serial protocol, written by hand: its commands are two to a few bytes each, simpler than
+//! any crate's abstraction of it. The driver uses four of them in the compact protocol: Set Target
+//! `84 ch lo7 hi7` (quarter-microseconds; 0 stops the pulses, which is the RC servo's "torque off"), Set Speed
+//! `87 ch lo7 hi7`, Get Position `90 ch` (answer: low, high byte) and Get Errors `A1` (answer: two bytes), as
+//! in Pololu's Maestro user's guide. The decoder reads every servo command of the guide, in the compact form
+//! and in the Pololu form (`AA device command&7F ...`), for the simulated controller.
 
 use std::io::{Read, Write};
 
@@ -11,8 +13,28 @@ use crate::robot::bus::{BusError, RawGoal, ServoBus};
 
 pub const SET_TARGET: u8 = 0x84;
 pub const SET_SPEED: u8 = 0x87;
+pub const SET_ACCELERATION: u8 = 0x89;
 pub const GET_POSITION: u8 = 0x90;
+pub const GET_MOVING_STATE: u8 = 0x93;
+pub const SET_MULTIPLE_TARGETS: u8 = 0x9F;
 pub const GET_ERRORS: u8 = 0xA1;
+pub const GO_HOME: u8 = 0xA2;
+pub const STOP_SCRIPT: u8 = 0xA4;
+pub const GET_SCRIPT_STATUS: u8 = 0xAE;
+/// The first byte of a command in the Pololu protocol, followed by the device number.
+pub const POLOLU: u8 = 0xAA;
+/// A Maestro's device number as it leaves the factory.
+pub const DEFAULT_DEVICE: u8 = 12;
+
+/// Get Errors bits (the guide's "Errors" section).
+pub mod error {
+    pub const SERIAL_SIGNAL: u16 = 1 << 0;
+    pub const SERIAL_OVERRUN: u16 = 1 << 1;
+    pub const SERIAL_BUFFER_FULL: u16 = 1 << 2;
+    pub const SERIAL_CRC: u16 = 1 << 3;
+    pub const SERIAL_PROTOCOL: u16 = 1 << 4;
+    pub const SERIAL_TIMEOUT: u16 = 1 << 5;
+}
 
 pub fn set_target(channel: u8, quarter_us: u16) -> [u8; 4] {
     [
@@ -37,46 +59,127 @@ pub fn get_position(channel: u8) -> [u8; 2] {
 }
 
 /// A command as the controller reads it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Command {
-    SetTarget { channel: u8, target: u16 },
-    SetSpeed { channel: u8, speed: u16 },
-    GetPosition { channel: u8 },
+    SetTarget {
+        channel: u8,
+        target: u16,
+    },
+    /// Targets for `targets.len()` channels from `first` on (Mini Maestro 12, 18 and 24).
+    SetMultipleTargets {
+        first: u8,
+        targets: Vec<u16>,
+    },
+    SetSpeed {
+        channel: u8,
+        speed: u16,
+    },
+    SetAcceleration {
+        channel: u8,
+        acceleration: u16,
+    },
+    GetPosition {
+        channel: u8,
+    },
+    GetMovingState,
     GetErrors,
+    GoHome,
+    StopScript,
+    GetScriptStatus,
 }
 
-/// Finds a command at the start of `buf`: `Ok((command, used))`, `Err(None)` for more bytes, `Err(Some(n))`
-/// to drop `n` bytes (a data byte without a command, or an unknown command).
-pub fn decode(buf: &[u8]) -> Result<(Command, usize), Option<usize>> {
+/// A command and the device it is for: `None` in the compact protocol (every Maestro on the line), the
+/// device number in the Pololu protocol.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Frame {
+    pub device: Option<u8>,
+    pub command: Command,
+}
+
+/// The number of bytes after the command byte, or None for a byte that is not a command. Set Multiple Targets
+/// needs its count byte first: `Some(None)`.
+fn data_len(command: u8, rest: &[u8]) -> Option<Option<usize>> {
+    Some(Some(match command {
+        SET_TARGET | SET_SPEED | SET_ACCELERATION => 3,
+        GET_POSITION => 1,
+        GET_MOVING_STATE | GET_ERRORS | GO_HOME | STOP_SCRIPT | GET_SCRIPT_STATUS => 0,
+        SET_MULTIPLE_TARGETS => match rest.first() {
+            Some(&n) if n & 0x80 == 0 => 2 + 2 * n as usize,
+            // a count with its top bit set is not a data byte: the decoder drops the command
+            Some(_) => 1,
+            None => return Some(None),
+        },
+        _ => return None,
+    }))
+}
+
+/// Finds a command at the start of `buf`: `Ok((frame, used))`, `Err(None)` for more bytes, `Err(Some(n))`
+/// to drop `n` bytes (a data byte without a command, an unknown command, or a command cut short by the next
+/// command byte: the controller's "serial protocol error").
+pub fn decode(buf: &[u8]) -> Result<(Frame, usize), Option<usize>> {
     let Some(&first) = buf.first() else {
         return Err(None);
     };
-    let need = match first {
-        SET_TARGET | SET_SPEED => 4,
-        GET_POSITION => 2,
-        GET_ERRORS => 1,
-        _ => return Err(Some(1)),
+    let (device, at) = if first == POLOLU {
+        match buf.get(1) {
+            None => return Err(None),
+            Some(&d) if d & 0x80 != 0 => return Err(Some(1)),
+            Some(&d) => (Some(d), 2),
+        }
+    } else {
+        (None, 0)
     };
-    if buf.len() < need {
+    let Some(&raw) = buf.get(at) else {
         return Err(None);
+    };
+    // the Pololu protocol sends the command with its top bit cleared; a set top bit there is a new command
+    let command = match device {
+        Some(_) if raw & 0x80 != 0 => return Err(Some(at)),
+        Some(_) => raw | 0x80,
+        None => raw,
+    };
+    let rest = &buf[at + 1..];
+    let len = match data_len(command, rest) {
+        None => return Err(Some(at.max(1))),
+        Some(None) => return Err(None),
+        Some(Some(n)) => n,
+    };
+    if rest.len() < len {
+        // a command byte inside the data ends the command early
+        return match rest.iter().position(|b| b & 0x80 != 0) {
+            Some(i) => Err(Some(at + 1 + i)),
+            None => Err(None),
+        };
     }
-    if buf[1..need].iter().any(|b| b & 0x80 != 0) {
-        return Err(Some(1));
+    if let Some(i) = rest[..len].iter().position(|b| b & 0x80 != 0) {
+        return Err(Some(at + 1 + i));
     }
-    let word = |i: usize| buf[i] as u16 | (buf[i + 1] as u16) << 7;
-    let cmd = match first {
+    let word = |i: usize| rest[i] as u16 | (rest[i + 1] as u16) << 7;
+    let command = match command {
         SET_TARGET => Command::SetTarget {
-            channel: buf[1],
-            target: word(2),
+            channel: rest[0],
+            target: word(1),
         },
         SET_SPEED => Command::SetSpeed {
-            channel: buf[1],
-            speed: word(2),
+            channel: rest[0],
+            speed: word(1),
         },
-        GET_POSITION => Command::GetPosition { channel: buf[1] },
-        _ => Command::GetErrors,
+        SET_ACCELERATION => Command::SetAcceleration {
+            channel: rest[0],
+            acceleration: word(1),
+        },
+        SET_MULTIPLE_TARGETS => Command::SetMultipleTargets {
+            first: rest[1],
+            targets: (0..rest[0] as usize).map(|k| word(2 + 2 * k)).collect(),
+        },
+        GET_POSITION => Command::GetPosition { channel: rest[0] },
+        GET_MOVING_STATE => Command::GetMovingState,
+        GET_ERRORS => Command::GetErrors,
+        GO_HOME => Command::GoHome,
+        STOP_SCRIPT => Command::StopScript,
+        _ => Command::GetScriptStatus,
     };
-    Ok((cmd, need))
+    Ok((Frame { device, command }, at + 1 + len))
 }
 
 /// The host side over the Maestro's command port.
@@ -160,18 +263,65 @@ mod tests {
         // speed 140 on channel 1
         assert_eq!(set_speed(1, 140), [0x87, 0x01, 0x0C, 0x01]);
         assert_eq!(get_position(2), [0x90, 0x02]);
+        let compact = |command| Frame {
+            device: None,
+            command,
+        };
         assert_eq!(
             decode(&[0x84, 0x00, 0x70, 0x2E]),
             Ok((
-                Command::SetTarget {
+                compact(Command::SetTarget {
                     channel: 0,
                     target: 6000
-                },
+                }),
                 4
             ))
         );
         assert_eq!(decode(&[0x84, 0x00]), Err(None));
         assert_eq!(decode(&[0x2E, 0x84]), Err(Some(1)));
-        assert_eq!(decode(&[GET_ERRORS]), Ok((Command::GetErrors, 1)));
+        assert_eq!(decode(&[GET_ERRORS]), Ok((compact(Command::GetErrors), 1)));
+        // the guide's Pololu-protocol example: device 12, channel 0 to 1500 us
+        assert_eq!(
+            decode(&[0xAA, 0x0C, 0x04, 0x00, 0x70, 0x2E]),
+            Ok((
+                Frame {
+                    device: Some(12),
+                    command: Command::SetTarget {
+                        channel: 0,
+                        target: 6000
+                    }
+                },
+                6
+            ))
+        );
+        // the guide's Set Multiple Targets example: channel 3 to 1500 us and channel 4 to 1750 us
+        assert_eq!(
+            decode(&[0x9F, 0x02, 0x03, 0x70, 0x2E, 0x58, 0x36]),
+            Ok((
+                compact(Command::SetMultipleTargets {
+                    first: 3,
+                    targets: vec![6000, 7000]
+                }),
+                7
+            ))
+        );
+        // acceleration 4 on channel 5, the moving state, go home
+        assert_eq!(
+            decode(&[0x89, 0x05, 0x04, 0x00]),
+            Ok((
+                compact(Command::SetAcceleration {
+                    channel: 5,
+                    acceleration: 4
+                }),
+                4
+            ))
+        );
+        assert_eq!(decode(&[0x93]), Ok((compact(Command::GetMovingState), 1)));
+        assert_eq!(decode(&[0xA2]), Ok((compact(Command::GoHome), 1)));
+        // a command cut short by the next one: drop up to the next command byte
+        assert_eq!(decode(&[0x84, 0x01, 0x90, 0x01]), Err(Some(2)));
+        assert_eq!(decode(&[0xAA, 0x0C, 0x84, 0x01]), Err(Some(2)));
+        assert_eq!(decode(&[0x9F]), Err(None));
+        assert_eq!(decode(&[0x9F, 0x02, 0x03, 0x70]), Err(None));
     }
 }

@@ -17,7 +17,10 @@ use anyhow::Context;
 use nix::poll::{PollFd, PollFlags, PollTimeout, poll};
 
 use crate::robot::body::{BodyConfig, JointConfig, Protocol, ServoModel};
-use crate::robot::{dynamixel, herkulex, maestro};
+
+mod dynamixel;
+mod herkulex;
+mod maestro;
 
 /// One goal batch as it arrived: time since the simulator started, bus, and (id, raw goal) pairs.
 pub type GoalBatch = (Duration, usize, Vec<(u8, i32)>);
@@ -65,80 +68,45 @@ struct SimServo {
     joint: JointConfig,
     pos_raw: f64,
     goal_raw: f64,
-    /// Raw units per second.
+    /// The speed limit, raw units per second.
     speed_raw_s: f64,
+    /// The acceleration limit, raw units per second squared (0: none; the Maestro's Set Acceleration).
+    accel_raw_s2: f64,
+    /// The present speed while accelerating, raw units per second.
+    vel_raw_s: f64,
     torque: bool,
-    /// Dynamixel registers (the control table, as bytes).
+    /// The register file: a Dynamixel control table, or the HerkuleX RAM map (empty for an RC servo).
     regs: Vec<u8>,
+    /// The HerkuleX EEP map (its RAM holds a copy of EEP 6.. from address 0 on); empty for other servos.
+    eep: Vec<u8>,
     /// The alarms the servo raises, as Dynamixel 1.0 status error bits (overload 0x20, overheating 0x04,
     /// input voltage 0x01, angle limit 0x02); each protocol reports them its own way.
     alarm: u8,
 }
 
-/// A healthy servo's temperature and supply, as its registers report them.
-const TEMPERATURE_C: u8 = 38;
-const HOT_C: u8 = 75;
-const SUPPLY_DECIVOLT: u8 = 120;
-
 impl SimServo {
     fn new(joint: &JointConfig) -> Self {
         let rest = joint.model.degrees_to_raw(joint.rest_deg) as f64;
-        let mut regs = vec![0u8; 160];
-        // model numbers: AX-12 12, MX-28 29, XM430-W350 1020
-        let model = match joint.model {
-            ServoModel::Ax12 => 12u16,
-            ServoModel::Mx28 => 29,
-            ServoModel::Xm430 => 1020,
-            _ => 0,
+        let (regs, eep) = match joint.model {
+            ServoModel::Ax12 | ServoModel::Mx28 | ServoModel::Xm430 => {
+                (dynamixel::control_table(joint), Vec::new())
+            }
+            ServoModel::Drs0101 => {
+                let eep = herkulex::factory_eep(joint.id);
+                (herkulex::ram_from(&eep), eep)
+            }
+            ServoModel::Rc => (Vec::new(), Vec::new()),
         };
-        regs[0] = model as u8;
-        regs[1] = (model >> 8) as u8;
-        regs[3] = joint.id;
-        // the control table's defaults that other tools read (the makers' manuals)
-        let put = |regs: &mut Vec<u8>, addr: usize, len: usize, v: u32| {
-            for k in 0..len {
-                regs[addr + k] = (v >> (8 * k)) as u8;
-            }
-        };
-        match joint.model {
-            ServoModel::Ax12 | ServoModel::Mx28 => {
-                let (lo, hi) = joint.model.raw_limits();
-                regs[2] = 24; // firmware
-                regs[4] = 16; // baud rate 115200 (2000000 / (16 + 1))
-                regs[5] = 250; // return delay, 2 us units
-                put(&mut regs, 6, 2, lo as u32); // CW angle limit: joint mode, not wheel mode
-                put(&mut regs, 8, 2, hi as u32); // CCW angle limit
-                regs[11] = 70; // highest temperature
-                regs[12] = 60; // lowest voltage, 0.1 V
-                regs[13] = 140; // highest voltage
-                put(&mut regs, 14, 2, 1023); // max torque
-                regs[16] = 2; // status return level: every instruction answers
-                regs[17] = 36; // alarm LED: overheating and overload
-                regs[18] = 36; // alarm shutdown: overheating and overload
-                put(&mut regs, 34, 2, 1023); // torque limit
-            }
-            ServoModel::Xm430 => {
-                regs[6] = 46; // firmware
-                regs[8] = 1; // baud rate 57600
-                regs[9] = 250; // return delay
-                regs[11] = 3; // operating mode: position control
-                regs[31] = 80; // temperature limit
-                put(&mut regs, 32, 2, 160); // max voltage, 0.1 V
-                put(&mut regs, 34, 2, 95); // min voltage
-                put(&mut regs, 48, 4, 4095); // max position limit
-                put(&mut regs, 52, 4, 0); // min position limit
-                regs[63] = 52; // shutdown: overheating, electrical shock, overload
-                regs[68] = 2; // status return level
-            }
-            _ => {}
-        }
         let mut servo = Self {
             joint: joint.clone(),
             pos_raw: rest,
             goal_raw: rest,
             speed_raw_s: 0.0,
+            accel_raw_s2: 0.0,
+            vel_raw_s: 0.0,
             torque: false,
             regs,
+            eep,
             alarm: 0,
         };
         servo.set_alarm(0);
@@ -148,36 +116,41 @@ impl SimServo {
     /// Raises alarms (Dynamixel 1.0 bits) and shows them where the model keeps them.
     fn set_alarm(&mut self, bits: u8) {
         self.alarm = bits;
-        let hot = bits & 0x04 != 0;
-        if let Some(r) = self.joint.model.dxl_registers() {
-            let (a, _) = r.voltage_temperature;
-            let a = a as usize;
-            let t = if hot { HOT_C } else { TEMPERATURE_C };
-            if r.hardware_error.is_some() {
-                self.regs[a] = SUPPLY_DECIVOLT;
-                self.regs[a + 1] = 0;
-                self.regs[a + 2] = t;
-            } else {
-                self.regs[a] = SUPPLY_DECIVOLT;
-                self.regs[a + 1] = t;
-            }
-            if let Some(hw) = r.hardware_error {
-                self.regs[hw as usize] = bits & 0x25;
-            }
+        match self.joint.model {
+            ServoModel::Ax12 | ServoModel::Mx28 | ServoModel::Xm430 => dynamixel::show_alarm(self),
+            ServoModel::Drs0101 => herkulex::show_alarm(self),
+            ServoModel::Rc => {}
         }
     }
 
     fn advance(&mut self, dt: f64) {
         if !self.torque {
+            self.vel_raw_s = 0.0;
             return;
         }
-        let step = self.speed_raw_s * dt;
         let d = self.goal_raw - self.pos_raw;
+        let vel = if self.accel_raw_s2 > 0.0 {
+            // speeds up by the acceleration, and slows down in time to stop at the goal
+            let can_stop = (2.0 * self.accel_raw_s2 * d.abs()).sqrt();
+            (self.vel_raw_s + self.accel_raw_s2 * dt)
+                .min(self.speed_raw_s)
+                .min(can_stop.max(self.accel_raw_s2 * dt))
+        } else {
+            self.speed_raw_s
+        };
+        let step = vel * dt;
         if d.abs() <= step {
             self.pos_raw = self.goal_raw;
+            self.vel_raw_s = 0.0;
         } else {
             self.pos_raw += step * d.signum();
+            self.vel_raw_s = vel;
         }
+    }
+
+    /// Whether the servo is still on its way to its goal.
+    fn moving(&self) -> bool {
+        self.torque && (self.goal_raw - self.pos_raw).abs() >= 0.5
     }
 
     fn raw_per_s(&self, deg_per_s: f64) -> f64 {
@@ -194,7 +167,7 @@ fn take_mine<T>(shared: &Mutex<Vec<(usize, u8, T)>>, index: usize) -> Vec<(usize
 }
 
 /// One simulated bus: its servos and its byte stream.
-struct SimBus {
+pub struct SimBus {
     index: usize,
     protocol: Protocol,
     servos: Vec<SimServo>,
@@ -208,9 +181,65 @@ struct SimBus {
     was_powered: bool,
     /// Alarms to raise, waiting for the bus thread: (bus, id, Dynamixel 1.0 bits).
     alarms: Arc<Mutex<Vec<(usize, u8, u8)>>>,
+    /// The Maestro's error bits since they were last read.
+    maestro_errors: u16,
+    /// Time stands still but for [`SimBus::run_for`] (tests of the servos' behaviour).
+    frozen: bool,
 }
 
 impl SimBus {
+    /// The servos of bus `index` of a body on their own, without a terminal or a thread: bytes in, answers
+    /// out ([`SimBus::answer`]). For tests of the servos' behaviour and for fuzzing the servos' side.
+    pub fn model(body: &BodyConfig, index: usize) -> Self {
+        let protocol = body
+            .buses
+            .get(index)
+            .map_or(Protocol::Dynamixel1, |b| b.protocol);
+        let servos = body
+            .joints
+            .iter()
+            .filter(|j| body.bus_of(j) == index)
+            .map(SimServo::new)
+            .collect();
+        Self {
+            index,
+            protocol,
+            servos,
+            input: Vec::new(),
+            last: Instant::now(),
+            started: Instant::now(),
+            log: Arc::new(Mutex::new(SimLog::default())),
+            hand: Arc::new(Mutex::new(Vec::new())),
+            powered: Arc::new(AtomicBool::new(true)),
+            was_powered: true,
+            alarms: Arc::new(Mutex::new(Vec::new())),
+            maestro_errors: 0,
+            frozen: false,
+        }
+    }
+
+    /// What the servos answer to `bytes` (which may hold several packets, or part of one).
+    pub fn answer(&mut self, bytes: &[u8]) -> Vec<u8> {
+        self.handle(bytes)
+    }
+
+    /// Stops the wall clock for this bus: the servos move only in [`SimBus::run_for`].
+    pub fn freeze(&mut self) {
+        self.frozen = true;
+    }
+
+    /// Lets `d` pass for the servos, in steps of 10 ms at most.
+    pub fn run_for(&mut self, d: Duration) {
+        let mut left = d.as_secs_f64();
+        while left > 1e-9 {
+            let dt = left.min(0.01);
+            for s in &mut self.servos {
+                s.advance(dt);
+            }
+            left -= dt;
+        }
+    }
+
     /// Follows the servos' supply: losing it leaves every servo limp, as a real servo without power.
     fn follow_power(&mut self) -> bool {
         let on = self.powered.load(Ordering::SeqCst);
@@ -335,306 +364,12 @@ impl SimBus {
         let now = Instant::now();
         let dt = (now - self.last).as_secs_f64();
         self.last = now;
+        if self.frozen {
+            return;
+        }
         for s in &mut self.servos {
             s.advance(dt);
         }
-    }
-
-    /// Handles one Dynamixel packet; returns true when more bytes are needed.
-    fn step_dxl(&mut self, v2: bool, out: &mut Vec<u8>) -> bool {
-        let decoded = if v2 {
-            dynamixel::decode_v2(&self.input)
-        } else {
-            dynamixel::decode_v1(&self.input)
-        };
-        let (p, used) = match decoded {
-            Ok(x) => x,
-            Err(dynamixel::Decode::Incomplete) => return true,
-            Err(dynamixel::Decode::Skip(n, _)) => {
-                self.input.drain(..n);
-                self.log().bad_packets += 1;
-                return false;
-            }
-        };
-        self.input.drain(..used);
-        self.log().packets += 1;
-        let alarm = self.servo(p.id).map_or(0, |s| s.alarm);
-        // 1.0 puts the alarms in every status; 2.0 sets its alert bit and keeps them in a register
-        let status = |id: u8, params: &[u8]| -> Vec<u8> {
-            if v2 {
-                let mut body = vec![if alarm != 0 { 0x80 } else { 0 }];
-                body.extend_from_slice(params);
-                dynamixel::encode_v2(id, dynamixel::inst::STATUS_V2, &body)
-            } else {
-                dynamixel::encode_v1(id, alarm, params)
-            }
-        };
-        let addr_len = |params: &[u8]| -> Option<(usize, usize, usize)> {
-            // (address, length or first data index, header size) for read/write
-            if v2 {
-                (params.len() >= 2).then(|| (params[0] as usize | (params[1] as usize) << 8, 2, 2))
-            } else {
-                (!params.is_empty()).then(|| (params[0] as usize, 1, 1))
-            }
-        };
-        let exists = self.servos.iter().any(|s| s.joint.id == p.id);
-        match p.inst {
-            dynamixel::inst::PING if exists => {
-                let bus = self.index;
-                self.log().events.push(ServoEvent::Ping { bus, id: p.id });
-                let mut params = Vec::new();
-                if v2 && let Some(s) = self.servo(p.id) {
-                    params = vec![s.regs[0], s.regs[1], 0x26];
-                }
-                out.extend(status(p.id, &params));
-            }
-            dynamixel::inst::READ if exists => {
-                let Some((addr, _, hdr)) = addr_len(&p.params) else {
-                    return false;
-                };
-                let len = if v2 {
-                    p.params.get(2).copied().unwrap_or(0) as usize
-                        | (p.params.get(3).copied().unwrap_or(0) as usize) << 8
-                } else {
-                    p.params.get(hdr).copied().unwrap_or(0) as usize
-                };
-                if let Some(s) = self.servo(p.id) {
-                    let regs = s.joint.model.dxl_registers();
-                    // keep the present position register current
-                    if let Some(r) = regs {
-                        let (pa, pl) = r.present_position;
-                        let v = s.pos_raw.round() as i64;
-                        for k in 0..pl as usize {
-                            s.regs[pa as usize + k] = (v >> (8 * k)) as u8;
-                        }
-                        // the Moving register: 1 while the goal is not reached
-                        let moving = s.torque && (s.goal_raw - s.pos_raw).abs() >= 0.5;
-                        let at = if r.hardware_error.is_some() { 122 } else { 46 };
-                        s.regs[at] = moving as u8;
-                    }
-                    let end = (addr + len).min(s.regs.len());
-                    let data = s.regs[addr.min(end)..end].to_vec();
-                    out.extend(status(p.id, &data));
-                }
-            }
-            dynamixel::inst::WRITE if exists || p.id == dynamixel::BROADCAST => {
-                let Some((addr, _, hdr)) = addr_len(&p.params) else {
-                    return false;
-                };
-                let data = p.params[hdr..].to_vec();
-                let ids: Vec<u8> = if p.id == dynamixel::BROADCAST {
-                    self.servos.iter().map(|s| s.joint.id).collect()
-                } else {
-                    vec![p.id]
-                };
-                let mut batch = Vec::new();
-                for id in ids {
-                    self.write_regs(id, addr, &data, &mut batch);
-                }
-                self.finish_batch(batch);
-                if p.id != dynamixel::BROADCAST {
-                    out.extend(status(p.id, &[]));
-                }
-            }
-            dynamixel::inst::SYNC_WRITE => {
-                let (addr, len, rest) = if v2 {
-                    if p.params.len() < 4 {
-                        return false;
-                    }
-                    (
-                        p.params[0] as usize | (p.params[1] as usize) << 8,
-                        p.params[2] as usize | (p.params[3] as usize) << 8,
-                        &p.params[4..],
-                    )
-                } else {
-                    if p.params.len() < 2 {
-                        return false;
-                    }
-                    (p.params[0] as usize, p.params[1] as usize, &p.params[2..])
-                };
-                let rest = rest.to_vec();
-                let mut batch = Vec::new();
-                for chunk in rest.chunks(len + 1) {
-                    if chunk.len() == len + 1 {
-                        self.write_regs(chunk[0], addr, &chunk[1..], &mut batch);
-                    }
-                }
-                self.finish_batch(batch);
-            }
-            _ => {} // unknown instruction or absent servo: silence, as on a real bus
-        }
-        false
-    }
-
-    fn write_regs(&mut self, id: u8, addr: usize, data: &[u8], batch: &mut Vec<(u8, i32)>) {
-        let Some(s) = self.servo(id) else {
-            return;
-        };
-        let Some(r) = s.joint.model.dxl_registers() else {
-            return;
-        };
-        for (k, b) in data.iter().enumerate() {
-            if let Some(slot) = s.regs.get_mut(addr + k) {
-                *slot = *b;
-            }
-        }
-        let read = |regs: &[u8], (a, l): (u8, u8)| -> i64 {
-            (0..l as usize).fold(0i64, |v, k| v | (regs[a as usize + k] as i64) << (8 * k))
-        };
-        let end = addr + data.len();
-        let touches = |(a, l): (u8, u8)| (a as usize) < end && addr < a as usize + l as usize;
-        let torque_touched = touches(r.torque_enable);
-        let goal_touched = touches(r.goal_position);
-        let speed_touched = touches(r.moving_speed);
-        let torque_on = read(&s.regs, r.torque_enable) != 0;
-        let goal = read(&s.regs, r.goal_position);
-        let (unit, top) = s.joint.model.speed_unit();
-        // 0 is no speed control: as fast as the servo goes (its largest speed)
-        let speed_raw = match read(&s.regs, r.moving_speed) {
-            0 => top as f64,
-            v => v as f64,
-        };
-        let speed = s.raw_per_s(speed_raw * unit);
-        // a new speed during a move applies at once, as on the servo
-        if speed_touched {
-            s.speed_raw_s = speed;
-        }
-        if torque_touched {
-            self.set_torque(id, torque_on);
-        }
-        if goal_touched {
-            // a goal turns torque on, as on the real servo
-            if let Some(s) = self.servo(id) {
-                s.torque = true;
-            }
-            self.set_goal(id, goal as i32, speed, batch);
-        }
-    }
-
-    fn step_herkulex(&mut self, out: &mut Vec<u8>) -> bool {
-        let (p, used) = match herkulex::decode(&self.input) {
-            Ok(x) => x,
-            Err(None) => return true,
-            Err(Some(n)) => {
-                self.input.drain(..n);
-                self.log().bad_packets += 1;
-                return false;
-            }
-        };
-        self.input.drain(..used);
-        self.log().packets += 1;
-        let ids: Vec<u8> = if p.id == herkulex::BROADCAST {
-            self.servos.iter().map(|s| s.joint.id).collect()
-        } else {
-            self.servos
-                .iter()
-                .filter(|s| s.joint.id == p.id)
-                .map(|s| s.joint.id)
-                .collect()
-        };
-        match p.cmd {
-            herkulex::cmd::STAT => {
-                for id in ids {
-                    let a = self.servo(id).map_or(0, |s| s.alarm);
-                    // HerkuleX: input voltage 0x01, position limit 0x02, temperature 0x04, overload 0x10
-                    let err = (a & 0x07) | if a & 0x20 != 0 { 0x10 } else { 0 };
-                    out.extend(herkulex::encode(
-                        id,
-                        herkulex::cmd::STAT | herkulex::cmd::ACK,
-                        &[err, 0x00],
-                    ));
-                }
-            }
-            herkulex::cmd::RAM_WRITE
-                if p.data.len() >= 3 && p.data[0] == herkulex::ram::TORQUE_CONTROL =>
-            {
-                for id in ids {
-                    self.set_torque(id, p.data[2] == herkulex::TORQUE_ON);
-                }
-            }
-            herkulex::cmd::RAM_READ
-                if p.data.len() >= 2
-                    && p.data[0] == herkulex::ram::CALIBRATED_POSITION
-                    && p.id != herkulex::BROADCAST =>
-            {
-                if let Some(s) = self.servo(p.id) {
-                    let v = s.pos_raw.round() as u16;
-                    out.extend(herkulex::encode(
-                        p.id,
-                        herkulex::cmd::RAM_READ | herkulex::cmd::ACK,
-                        &[p.data[0], 2, v as u8, (v >> 8) as u8, 0x00, 0x00],
-                    ));
-                }
-            }
-            herkulex::cmd::I_JOG => {
-                let mut batch = Vec::new();
-                for c in p.data.chunks(5) {
-                    if c.len() < 5 {
-                        continue;
-                    }
-                    let raw = (c[0] as i32) | ((c[1] as i32) << 8);
-                    let id = c[3];
-                    let play_s = c[4].max(1) as f64 * herkulex::PLAY_TIME_UNIT.as_secs_f64();
-                    let from = self.servo(id).map(|s| s.pos_raw).unwrap_or(raw as f64);
-                    let speed = (raw as f64 - from).abs() / play_s;
-                    if let Some(s) = self.servo(id) {
-                        s.torque = true;
-                    }
-                    self.set_goal(id, raw, speed.max(1.0), &mut batch);
-                }
-                self.finish_batch(batch);
-            }
-            _ => {}
-        }
-        false
-    }
-
-    fn step_maestro(&mut self, out: &mut Vec<u8>) -> bool {
-        let (cmd, used) = match maestro::decode(&self.input) {
-            Ok(x) => x,
-            Err(None) => return true,
-            Err(Some(n)) => {
-                self.input.drain(..n);
-                self.log().bad_packets += 1;
-                return false;
-            }
-        };
-        self.input.drain(..used);
-        self.log().packets += 1;
-        match cmd {
-            maestro::Command::SetSpeed { channel, speed } => {
-                if let Some(s) = self.servo(channel) {
-                    // 0.25 us per 10 ms in quarter-microseconds per second
-                    s.speed_raw_s = if speed == 0 {
-                        1e6
-                    } else {
-                        speed as f64 * 100.0
-                    };
-                }
-            }
-            maestro::Command::SetTarget { channel, target } => {
-                if target == 0 {
-                    self.set_torque(channel, false);
-                } else {
-                    let speed = self.servo(channel).map(|s| s.speed_raw_s).unwrap_or(1e6);
-                    if let Some(s) = self.servo(channel) {
-                        s.torque = true;
-                    }
-                    let mut batch = Vec::new();
-                    self.set_goal(channel, target as i32, speed, &mut batch);
-                    self.finish_batch(batch);
-                }
-            }
-            maestro::Command::GetPosition { channel } => {
-                let v = self
-                    .servo(channel)
-                    .map(|s| s.pos_raw.round() as u16)
-                    .unwrap_or(0);
-                out.extend([v as u8, (v >> 8) as u8]);
-            }
-            maestro::Command::GetErrors => out.extend([0, 0]),
-        }
-        false
     }
 }
 
@@ -752,7 +487,7 @@ impl SimKaspar {
                 clear_stale_link(&link_for(l, body, i))?;
             }
         }
-        for (i, bus) in body.buses.iter().enumerate() {
+        for i in 0..body.buses.len() {
             let (mut master, slave, path) = open_pty()?;
             let port = match link {
                 Some(l) => {
@@ -765,24 +500,13 @@ impl SimKaspar {
                 None => path.clone(),
             };
             ports.push(port);
-            let servos = body
-                .joints
-                .iter()
-                .filter(|j| body.bus_of(j) == i)
-                .map(SimServo::new)
-                .collect();
             let mut sim = SimBus {
-                index: i,
-                protocol: bus.protocol,
-                servos,
-                input: Vec::new(),
-                last: Instant::now(),
                 started,
                 log: log.clone(),
                 hand: hand.clone(),
                 powered: powered.clone(),
-                was_powered: true,
                 alarms: alarms.clone(),
+                ..SimBus::model(body, i)
             };
             let stop = stop.clone();
             threads.push(std::thread::spawn(move || {
