@@ -10,7 +10,8 @@ use std::time::{Duration, Instant};
 use criterion::{Criterion, criterion_group, criterion_main};
 use kaspar_teach::robot::body::BodyConfig;
 use kaspar_teach::robot::sim::SimKaspar;
-use kaspar_teach::robot::{Robot, StopCause, StopHandle, StopLatch, serial_opener};
+use kaspar_teach::robot::{Robot, StopHandle, serial_opener};
+use kaspar_teach::stop::{StopCause, StopLatch};
 
 fn percentiles(mut v: Vec<Duration>) -> String {
     v.sort();

@@ -9,7 +9,8 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Mutex, MutexGuard};
 use std::time::Duration;
 
-use crate::robot::{StopCause, StopHandle};
+use crate::robot::StopHandle;
+use crate::stop::StopCause;
 use crate::timeline::{GuardedRecorder, ended};
 
 struct Active {

@@ -10,12 +10,13 @@ use anyhow::{Context, bail};
 use crate::config::Config;
 use crate::robot::body::{BodyConfig, Protocol};
 use crate::robot::sim::SimKaspar;
-use crate::robot::{Robot, RobotBody, StopHandle, StopLatch, serial_opener};
-use crate::session::Session;
-use crate::session::driver::{
+use crate::robot::{Robot, RobotBody, StopHandle, serial_opener};
+use crate::run::driver::{
     self, Agent, Clock, RealClock, Script, ScriptAgent, SimulatedChildren, VirtualClock,
 };
+use crate::session::Session;
 use crate::session::parts::{Body, TimedBody};
+use crate::stop::StopLatch;
 use crate::timeline::{
     EventKind, FORMAT_NAME, FORMAT_VERSION, GuardedRecorder, Header, Recorder, SessionMeta,
     TimelineWriter,
@@ -321,7 +322,8 @@ pub fn run(opts: HeadlessOptions) -> anyhow::Result<PathBuf> {
         voice,
     )
     .with_latch(handle.stop.latch().clone())
-    .with_pace(if opts.fast { 1.0 } else { opts.speed });
+    .with_pace(if opts.fast { 1.0 } else { opts.speed })
+    .with_stopwatch(crate::run::driver::real_stopwatch());
     let mut clock: Box<dyn Clock> = if opts.fast {
         Box::new(VirtualClock::default())
     } else {

@@ -13,13 +13,15 @@ use std::time::Duration;
 use anyhow::Context;
 
 use crate::config::Config;
-use crate::game::{Feedback, FeedbackSource};
 use crate::headless::{BodyHandle, RobotOptions, build_body, create_timeline};
-use crate::robot::{StopCause, StopHandle, StopState};
-use crate::session::driver::{Clock, HEALTH_EVERY, RETRY_EVERY, RealClock};
+use crate::robot::StopHandle;
+use crate::run::driver::{Clock, HEALTH_EVERY, RETRY_EVERY, RealClock};
 use crate::session::parts::Voice;
 use crate::session::{Command, Notice, Session, Supervision};
+use crate::stop::{StopCause, StopState};
 use crate::timeline::{Event, EventKind, GuardedRecorder, Recorder, SessionMeta, ended};
+use crate::view::ViewState;
+pub use crate::view::{NextView, PRESSES_KEPT, PartState, PressEntry, Snapshot, accumulate};
 
 /// What a live session needs to start.
 #[derive(Debug, Clone)]
@@ -53,102 +55,6 @@ pub struct ButtonBoxOptions {
     pub product_id: u16,
     pub mapping: crate::buttons::BoxMapping,
     pub debounce: Duration,
-}
-
-/// How many presses a snapshot carries.
-pub const PRESSES_KEPT: usize = 50;
-
-/// One press as the window lists it.
-#[derive(Debug, Clone, PartialEq)]
-pub struct PressEntry {
-    pub t_s: f64,
-    pub value: Feedback,
-    pub source: FeedbackSource,
-    pub accepted: bool,
-    pub note: String,
-}
-
-/// The state of a part for the status line.
-#[derive(Debug, Clone, PartialEq)]
-pub struct PartState {
-    pub name: String,
-    pub ok: bool,
-    pub detail: String,
-}
-
-/// Everything the window shows, as of the last change.
-#[derive(Debug, Clone, Default)]
-pub struct Snapshot {
-    pub toys: Vec<String>,
-    pub locations: usize,
-    pub timeline: String,
-    /// Q values by location (rows) and toy.
-    pub q: Vec<Vec<f64>>,
-    pub location: usize,
-    pub last_update: Option<(usize, usize)>,
-    /// The choice probabilities and entropy at the current location.
-    pub p: Vec<f64>,
-    pub entropy_bits: f64,
-    pub max_entropy_bits: f64,
-    /// The phrase levels: (threshold, text), most uncertain first, and the one that will be said.
-    pub levels: Vec<(f64, String)>,
-    pub level_index: usize,
-    pub next: Option<NextView>,
-    pub state: String,
-    pub paused: bool,
-    pub finished: bool,
-    pub round: u32,
-    pub problem: u32,
-    pub trial: u32,
-    pub total_trials: u32,
-    /// The newest presses (at most [`PRESSES_KEPT`]), and how many there were in all.
-    pub presses: Vec<PressEntry>,
-    pub presses_total: usize,
-    /// Entropy before each trial so far.
-    pub entropy_history: Vec<f64>,
-    pub deviations: Vec<String>,
-    pub warnings: Vec<String>,
-    pub parts: Vec<PartState>,
-    pub can_undo: bool,
-    pub supervision: Supervision,
-    pub pending_override: Option<usize>,
-    pub placement: Option<Vec<usize>>,
-    /// Seconds left of a supervised countdown.
-    pub countdown_s: Option<f64>,
-    pub error: Option<String>,
-    /// The robot is stopped (latched), with the cause; `stop_released` once a person released it.
-    pub stopped: Option<String>,
-    pub stop_released: bool,
-}
-
-impl Snapshot {
-    /// An empty view of a session of `cfg` recorded in `timeline`.
-    pub fn for_config(cfg: &Config, timeline: &str) -> Self {
-        Snapshot {
-            toys: cfg.toys.clone(),
-            locations: cfg.locations,
-            timeline: timeline.to_string(),
-            max_entropy_bits: (cfg.toys.len() as f64).log2(),
-            levels: cfg
-                .speech
-                .levels
-                .iter()
-                .map(|l| (l.min_entropy_bits, l.text.clone()))
-                .collect(),
-            ..Snapshot::default()
-        }
-    }
-}
-
-/// The guess about to be made, or being made.
-#[derive(Debug, Clone, PartialEq)]
-pub struct NextView {
-    pub location: usize,
-    pub toy: usize,
-    pub proposed: usize,
-    pub overridden: bool,
-    pub sentence: String,
-    pub awaiting_go: bool,
 }
 
 /// Keeps the events for the snapshot as well as writing them.
@@ -438,14 +344,15 @@ fn run_thread(
         voice,
     )
     .with_latch(stop.latch().clone())
-    .with_pace(opts.speed);
+    .with_pace(opts.speed)
+    .with_stopwatch(crate::run::driver::real_stopwatch());
     let clock = RealClock::new(opts.speed);
     let mut timed = Timed {
         queue: BinaryHeap::new(),
         pending: Vec::new(),
         seq: 0,
     };
-    let mut view = ViewState::new(&opts, &path);
+    let mut view = ViewState::new(&opts.config, &path);
     let mut countdown: Option<(Duration, u64)> = None;
     let mut retry_pending = false;
     let mut error: Option<String> = None;
@@ -595,169 +502,6 @@ fn run_thread(
     drop(sim);
 }
 
-/// Keeps the newest 20 lines.
-fn push_bounded(lines: &mut Vec<String>, line: String) {
-    if lines.len() == 20 {
-        lines.remove(0);
-    }
-    lines.push(line);
-}
-
 fn publish(shared: &Arc<Mutex<Arc<Snapshot>>>, snapshot: &Snapshot) {
     *shared.lock().unwrap_or_else(|p| p.into_inner()) = Arc::new(snapshot.clone());
-}
-
-/// Adds one recorded event to what a view accumulates: the presses, the entropy of each trial, deviations and
-/// warnings (shared by the live console and the review of a recording).
-pub fn accumulate(base: &mut Snapshot, e: &Event) {
-    let t_s = e.t_us as f64 / 1e6;
-    match &e.kind {
-        EventKind::Feedback {
-            value,
-            source,
-            accepted,
-            reason,
-        } => {
-            if base.presses.len() == PRESSES_KEPT {
-                base.presses.remove(0);
-            }
-            base.presses_total += 1;
-            base.presses.push(PressEntry {
-                t_s,
-                value: *value,
-                source: *source,
-                accepted: *accepted,
-                note: reason.clone(),
-            })
-        }
-        EventKind::Trial(t) => base.entropy_history.push(t.entropy_bits),
-        EventKind::Undone { .. } => {
-            base.entropy_history.pop();
-            if let Some(p) = base.presses.iter_mut().rev().find(|p| p.accepted) {
-                p.note = "undone".into();
-            }
-        }
-        EventKind::Deviation { what } => {
-            if what.starts_with("probable incorrect")
-                && let Some(p) = base.presses.iter_mut().rev().find(|p| p.accepted)
-            {
-                p.note = what.clone();
-            }
-            push_bounded(&mut base.deviations, format!("{t_s:.1}s {what}"));
-        }
-        EventKind::Warning { part, message } => {
-            base.warnings.push(format!("{t_s:.1}s {part}: {message}"))
-        }
-        _ => {}
-    }
-}
-
-/// What the snapshot accumulates from the events (presses, entropies, deviations).
-struct ViewState {
-    base: Snapshot,
-    seen: usize,
-}
-
-impl ViewState {
-    fn new(opts: &LiveOptions, path: &Path) -> Self {
-        let cfg = &opts.config;
-        Self {
-            base: Snapshot::for_config(cfg, &path.display().to_string()),
-            seen: 0,
-        }
-    }
-
-    fn snapshot(
-        &mut self,
-        session: &Session,
-        mirror: &Arc<Mutex<Vec<Event>>>,
-        countdown: Option<(Duration, u64)>,
-        now: Duration,
-        error: &Option<String>,
-    ) -> Snapshot {
-        let events = mirror.lock().unwrap_or_else(|p| p.into_inner());
-        for e in &events[self.seen..] {
-            accumulate(&mut self.base, e);
-        }
-        self.seen = events.len();
-        drop(events);
-        let cfg = session.config();
-        let learner = session.learner();
-        let game = session.game();
-        let location = game.location().min(cfg.locations.saturating_sub(1));
-        let p = learner.policy(location, 0);
-        let entropy = learner.entropy_bits(location, 0);
-        let next = session
-            .next_guess()
-            .filter(|_| !session.is_finished())
-            .map(|n| NextView {
-                location: n.location,
-                toy: n.decision.toy,
-                proposed: n.decision.proposed,
-                overridden: n.decision.overridden,
-                sentence: n
-                    .sentence
-                    .iter()
-                    .map(|u| u.text.as_str())
-                    .collect::<Vec<_>>()
-                    .join(" "),
-                awaiting_go: n.awaiting_go,
-            });
-        let body_status = session.body_status();
-        Snapshot {
-            q: (0..cfg.locations)
-                .map(|s| learner.q_row(s).to_vec())
-                .collect(),
-            location,
-            last_update: session.last_update(),
-            p,
-            entropy_bits: entropy,
-            level_index: cfg.speech.level_index(entropy),
-            next,
-            state: game.state_name().to_string(),
-            paused: game.is_paused(),
-            finished: session.is_finished(),
-            round: game.round() + 1,
-            problem: game.problem(),
-            trial: game.current_trial(),
-            total_trials: game.total_trials(),
-            parts: vec![
-                PartState {
-                    name: "robot".into(),
-                    ok: !session.is_body_lost() && !body_status.contains("LOST"),
-                    detail: body_status,
-                },
-                {
-                    let (ok, detail) = session.voice_status();
-                    PartState {
-                        name: "audio".into(),
-                        ok,
-                        detail,
-                    }
-                },
-                PartState {
-                    name: "button box".into(),
-                    ok: false,
-                    detail: String::new(),
-                },
-            ],
-            can_undo: session.can_undo(),
-            supervision: session.supervision(),
-            pending_override: session.pending_override(),
-            placement: session.placement().map(|p| p.to_vec()),
-            countdown_s: countdown.map(|(at, _)| at.saturating_sub(now).as_secs_f64()),
-            error: error.clone(),
-            stopped: match session.stop_state() {
-                StopState::Running => None,
-                _ => Some(
-                    session
-                        .latch()
-                        .cause()
-                        .map_or_else(|| "stopped".to_string(), |c| c.describe()),
-                ),
-            },
-            stop_released: session.stop_state() == StopState::Released,
-            ..self.base.clone()
-        }
-    }
 }

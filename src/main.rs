@@ -10,7 +10,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 
 use kaspar_teach::config::{Config, Preset};
 use kaspar_teach::headless::{self, HeadlessOptions, RobotChoice, RobotOptions};
-use kaspar_teach::session::driver::Script;
+use kaspar_teach::run::driver::Script;
 use kaspar_teach::simulate;
 use kaspar_teach::timeline::{SessionMeta, export, read_timeline};
 
@@ -551,7 +551,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                         .with_context(|| format!("in the script {}", path.display()))
                         .map_err(invalid)?;
                     // its toys and trials against the configuration, before anything starts
-                    kaspar_teach::session::driver::ScriptAgent::new(&config, &script)
+                    kaspar_teach::run::driver::ScriptAgent::new(&config, &script)
                         .with_context(|| format!("in the script {}", path.display()))
                         .map_err(invalid)?;
                     Some(script)
@@ -595,7 +595,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             // refused before anything is read or written
             let out = kaspar_teach::files::create(&output, &[&session, &body], force)?;
             let mut b = kaspar_teach::robot::BodyConfig::load(&body).map_err(invalid)?;
-            let n = b.take_taught_poses(&read_timeline(&session)?);
+            let n = b.take_taught_poses(read_timeline(&session)?.taught_poses());
             if n == 0 {
                 bail!("{} holds no taught pointing pose", session.display());
             }

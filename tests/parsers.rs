@@ -12,7 +12,7 @@ use kaspar_teach::buttons::{
 use kaspar_teach::config::Config;
 use kaspar_teach::robot::body::BodyConfig;
 use kaspar_teach::robot::{dynamixel, herkulex, maestro};
-use kaspar_teach::session::driver::Script;
+use kaspar_teach::run::driver::Script;
 use proptest::prelude::*;
 
 fn config() -> ProptestConfig {
@@ -118,7 +118,11 @@ fn sim_buses() -> Vec<(&'static BodyConfig, usize)> {
         for j in &mut v2.joints {
             j.model = kaspar_teach::robot::body::ServoModel::Xm430;
         }
-        vec![BodyConfig::kaspar_1c().unwrap(), BodyConfig::kaspar_3().unwrap(), v2]
+        vec![
+            BodyConfig::kaspar_1c().unwrap(),
+            BodyConfig::kaspar_3().unwrap(),
+            v2,
+        ]
     });
     bodies
         .iter()

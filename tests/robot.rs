@@ -11,8 +11,8 @@ use kaspar_teach::config::Config;
 use kaspar_teach::robot::body::BodyConfig;
 use kaspar_teach::robot::sim::SimKaspar;
 use kaspar_teach::robot::{Robot, RobotBody, serial_opener};
+use kaspar_teach::run::driver::{self, SimulatedChildren, VirtualClock};
 use kaspar_teach::session::Session;
-use kaspar_teach::session::driver::{self, SimulatedChildren, VirtualClock};
 use kaspar_teach::session::parts::SilentVoice;
 use kaspar_teach::timeline::{Act, EventKind, SharedRecorder, read_timeline};
 
@@ -30,7 +30,8 @@ fn whole_session_against_the_simulator(body: BodyConfig, seed: u64) {
         Box::new(recorder.clone()),
         Box::new(RobotBody::new(robot)),
         Box::new(SilentVoice::new(&config)),
-    );
+    )
+    .with_stopwatch(driver::real_stopwatch());
     let mut children = SimulatedChildren::new(&config, seed, 0);
     driver::run(&mut session, &mut VirtualClock::default(), &mut children).unwrap();
     assert!(session.is_finished());

@@ -10,11 +10,9 @@ use kaspar_teach::config::{Config, Utterance};
 use kaspar_teach::game::{Feedback, FeedbackSource, Input};
 use kaspar_teach::robot::body::BodyConfig;
 use kaspar_teach::robot::sim::{ServoEvent, SimKaspar};
-use kaspar_teach::robot::{
-    RESUME_SPEED_SCALE, Robot, RobotBody, StopCause, StopHandle, StopLatch, StopState,
-    serial_opener,
-};
+use kaspar_teach::robot::{RESUME_SPEED_SCALE, Robot, RobotBody, StopHandle, serial_opener};
 use kaspar_teach::session::{Command, Notice, Session, Supervision};
+use kaspar_teach::stop::{StopCause, StopLatch, StopState};
 use kaspar_teach::timeline::{EventKind, SharedRecorder};
 use proptest::prelude::*;
 

@@ -10,7 +10,7 @@ use kaspar_teach::config::{Config, Utterance};
 use kaspar_teach::robot::body::BodyConfig;
 use kaspar_teach::robot::sim::SimKaspar;
 use kaspar_teach::robot::{Robot, RobotBody, serial_opener};
-use kaspar_teach::session::driver::{self, Script, ScriptAgent, VirtualClock};
+use kaspar_teach::run::driver::{self, Script, ScriptAgent, VirtualClock};
 use kaspar_teach::session::parts::TimedBody;
 use kaspar_teach::session::{Command, Session};
 use kaspar_teach::timeline::{Act, Event, EventKind, SharedRecorder, read_timeline};

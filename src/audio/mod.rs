@@ -23,8 +23,7 @@ use crate::session::parts::{ClipSpan, Spoken, Voice};
 
 /// The sample rate of decoded clips and of the beep.
 pub const RATE: u32 = 44_100;
-/// Frames per second of a clip's loudness envelope (one mouth position per frame).
-pub const ENVELOPE_HZ: u32 = 25;
+pub use crate::session::parts::ENVELOPE_HZ;
 /// Extensions tried for a clip file, in order.
 pub const EXTENSIONS: [&str; 4] = ["ogg", "wav", "flac", "mp3"];
 

@@ -25,7 +25,7 @@ pub struct SideNotes {
 }
 
 /// The suffix of side files (they are not timelines).
-pub const SUFFIX: &str = ".notes.ron";
+pub const SUFFIX: &str = crate::timeline::NOTES_SUFFIX;
 
 impl SideNotes {
     /// `sessions/X.ron` gives `sessions/X.notes.ron`.

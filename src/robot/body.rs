@@ -262,19 +262,20 @@ impl BodyConfig {
         ron::ser::to_string_pretty(self, pretty).map_err(|e| anyhow::anyhow!("{e}"))
     }
 
-    /// Takes the pointing poses taught in a recorded session (its `PoseTaught` events; the last one of each
-    /// location wins). Returns how many locations were updated.
-    pub fn take_taught_poses(&mut self, rec: &crate::timeline::Recording) -> usize {
+    /// Takes taught pointing poses, in the order they were taught: (location from 1, joint angles); the last
+    /// one of each location wins. Returns how many locations were updated.
+    pub fn take_taught_poses<'a>(
+        &mut self,
+        taught: impl IntoIterator<Item = (u32, &'a [(String, f64)])>,
+    ) -> usize {
         let mut updated = std::collections::BTreeSet::new();
-        for e in &rec.events {
-            if let crate::timeline::EventKind::PoseTaught { location, joints } = &e.kind {
-                let name = Self::point_pose_name(location.saturating_sub(1) as usize);
-                let pose = self.poses.entry(name).or_default();
-                for (joint, deg) in joints {
-                    pose.insert(joint.clone(), *deg);
-                }
-                updated.insert(*location);
+        for (location, joints) in taught {
+            let name = Self::point_pose_name(location.saturating_sub(1) as usize);
+            let pose = self.poses.entry(name).or_default();
+            for (joint, deg) in joints {
+                pose.insert(joint.clone(), *deg);
             }
+            updated.insert(location);
         }
         updated.len()
     }

@@ -8,7 +8,6 @@ pub mod dynamixel;
 pub mod herkulex;
 pub mod maestro;
 pub mod sim;
-pub mod stop;
 
 use std::sync::Arc;
 
@@ -17,9 +16,9 @@ use std::time::Duration;
 
 pub use body::{BodyConfig, Pose, Protocol, StopMode};
 use bus::{BusError, RawGoal, ServoBus, ServoHealth};
-pub use stop::{StopCause, StopLatch, StopState};
 
 use crate::session::parts::{Body, PartError};
+use crate::stop::{StopCause, StopLatch, StopState};
 
 /// Bytes from "FF FF 01": the makers' manuals print their example packets this way.
 #[cfg(test)]

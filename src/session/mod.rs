@@ -2,7 +2,6 @@
 //! effect of the game meets the learner or the hardware, and where every input, decision, effect and operator
 //! action becomes an event of the timeline. Time comes in as an argument; the session owns no clock.
 
-pub mod driver;
 pub mod parts;
 
 use std::collections::VecDeque;
@@ -13,7 +12,7 @@ use crate::config::Config;
 use crate::game::{Decision, Effect, Feedback, Game, Input, TrialOutcome};
 use crate::learner::Learner;
 use crate::rng::{SessionRng, Stream, stream};
-use crate::robot::stop::{StopCause, StopLatch, StopState};
+use crate::stop::{StopCause, StopLatch, StopState};
 use crate::timeline::{
     Act, DecisionRecord, EventKind, OperatorAction, ProblemRecord, Recorder, TrialRecord,
 };
@@ -105,17 +104,7 @@ impl Command {
     }
 }
 
-/// How a proposed guess reaches Kaspar.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize, Default)]
-pub enum Supervision {
-    /// The learner's guess goes at once.
-    #[default]
-    Off,
-    /// Each proposed guess waits for the researcher's go.
-    WaitForGo,
-    /// Each proposed guess goes by itself after this many seconds unless vetoed.
-    Countdown { seconds: f64 },
-}
+pub use crate::timeline::Supervision;
 
 /// What the window shows as "next".
 #[derive(Debug, Clone, PartialEq)]
@@ -192,7 +181,8 @@ pub struct Session {
     stalled: Option<(u64, usize)>,
     body_lost: bool,
     /// A real monotonic clock for the reaction latency (the session's own time may be virtual).
-    stopwatch: Box<dyn Fn() -> Duration + Send>,
+    /// The real clock that measures the reaction latency, given by the runner (none: not measured).
+    stopwatch: Option<Box<dyn Fn() -> Duration + Send>>,
     press_started: Option<Duration>,
     reaction_latency: Option<Duration>,
     supervision: Supervision,
@@ -243,10 +233,7 @@ impl Session {
             finished: false,
             stalled: None,
             body_lost: false,
-            stopwatch: {
-                let start = std::time::Instant::now();
-                Box::new(move || start.elapsed())
-            },
+            stopwatch: None,
             press_started: None,
             reaction_latency: None,
             supervision: Supervision::Off,
@@ -349,9 +336,10 @@ impl Session {
         self.placement.as_deref()
     }
 
-    /// Replaces the real clock that measures the reaction latency (tests).
+    /// The real clock that measures the reaction latency (the software's own delay from a press to Kaspar's
+    /// reaction); without one it is not measured.
     pub fn with_stopwatch(mut self, stopwatch: Box<dyn Fn() -> Duration + Send>) -> Self {
-        self.stopwatch = stopwatch;
+        self.stopwatch = Some(stopwatch);
         self
     }
 
@@ -560,7 +548,7 @@ impl Session {
             Command::Game(input) => {
                 match &input {
                     Input::Feedback { value, source } if self.game.is_awaiting_feedback() => {
-                        self.press_started = Some((self.stopwatch)());
+                        self.press_started = self.stopwatch.as_ref().map(|w| w());
                         self.reaction_latency = None;
                         self.undo = Some(UndoPoint {
                             game: self.game.clone(),
@@ -849,8 +837,8 @@ impl Session {
         notices: &mut Vec<Notice>,
     ) -> Result<(), RecordError> {
         let result = self.body.gesture(&name);
-        if let Some(start) = self.press_started.take() {
-            self.reaction_latency = Some((self.stopwatch)().saturating_sub(start));
+        if let (Some(start), Some(w)) = (self.press_started.take(), &self.stopwatch) {
+            self.reaction_latency = Some(w().saturating_sub(start));
         }
         self.record(now, EventKind::Act(Act::Gesture { name }))?;
         match result {
@@ -1041,7 +1029,7 @@ impl Session {
         if self.body.has_mouth() && !spoken.mouth.is_empty() && self.latch.is_open() {
             self.mouth_token += 1;
             let token = self.mouth_token;
-            let frame = Duration::from_secs(1) / crate::audio::ENVELOPE_HZ;
+            let frame = Duration::from_secs(1) / parts::ENVELOPE_HZ;
             let mut last = f32::NAN;
             for (i, &open) in spoken.mouth.iter().enumerate().step_by(self.mouth_every) {
                 // only the changes the servo would show

@@ -96,8 +96,11 @@ pub struct ClipSpan {
     pub end: Duration,
 }
 
+/// Frames per second of a clip's loudness envelope (one mouth position per frame).
+pub const ENVELOPE_HZ: u32 = 25;
+
 /// A sentence or sound that started: how long it lasts, its clips, and the mouth's opening (0 to 1) for each
-/// frame of [`crate::audio::ENVELOPE_HZ`] while it plays (empty: the mouth stays still).
+/// frame of [`ENVELOPE_HZ`] while it plays (empty: the mouth stays still).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Spoken {
     pub duration: Duration,

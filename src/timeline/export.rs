@@ -170,9 +170,11 @@ pub fn annotations(rec: &Recording, extra: &[(u64, bool, String)]) -> Vec<Annota
                     });
                 }
             }
-            EventKind::Feedback { .. } => {
-                out.push(instant("Press", t, crate::review::describe(&e.kind)))
-            }
+            EventKind::Feedback { .. } => out.push(instant(
+                "Press",
+                t,
+                crate::timeline::describe::describe(&e.kind),
+            )),
             EventKind::ProblemStarted {
                 problem: p,
                 location,

@@ -1,6 +1,7 @@
 //! Recorded sessions: the versioned event schema, the append-only writer that loses nothing when the program
 //! dies, the tolerant reader, the statistics and the exports.
 
+pub mod describe;
 pub mod export;
 pub mod schema;
 pub mod stats;
@@ -427,6 +428,21 @@ pub fn read_timeline(path: &Path) -> anyhow::Result<Recording> {
     })
 }
 
+impl Recording {
+    /// The pointing poses taught during the session, in order: (location from 1, joint angles).
+    pub fn taught_poses(&self) -> impl Iterator<Item = (u32, &[(String, f64)])> {
+        self.events.iter().filter_map(|e| match &e.kind {
+            EventKind::PoseTaught { location, joints } => Some((*location, joints.as_slice())),
+            _ => None,
+        })
+    }
+}
+
+/// The suffix of the review's notes beside a session (`X.notes.ron` beside `X.ron`).
+pub const NOTES_SUFFIX: &str = ".notes.ron";
+/// The side files kept beside sessions, which folder listings skip: they are not timelines.
+pub const SIDE_FILE_SUFFIXES: &[&str] = &[NOTES_SUFFIX];
+
 /// The timeline files in a folder (sorted), or the file itself.
 pub fn timeline_files(path: &Path) -> anyhow::Result<Vec<PathBuf>> {
     if path.is_dir() {
@@ -434,8 +450,11 @@ pub fn timeline_files(path: &Path) -> anyhow::Result<Vec<PathBuf>> {
             .with_context(|| format!("listing {}", path.display()))?
             .filter_map(|e| e.ok().map(|e| e.path()))
             .filter(|p| p.extension().is_some_and(|x| x == "ron"))
-            // review notes beside a session are not sessions
-            .filter(|p| !p.to_string_lossy().ends_with(crate::review::notes::SUFFIX))
+            // the side files beside a session are not sessions
+            .filter(|p| {
+                let name = p.to_string_lossy();
+                !SIDE_FILE_SUFFIXES.iter().any(|s| name.ends_with(s))
+            })
             .collect();
         files.sort();
         Ok(files)

@@ -149,7 +149,7 @@ pub enum OperatorAction {
     /// Supervised mode: the researcher let a held guess go, or vetoed its countdown.
     Go,
     Veto,
-    Supervision(crate::session::Supervision),
+    Supervision(Supervision),
     /// The loudness of Kaspar's voice, 0 to 100.
     Volume {
         percent: u32,
@@ -263,4 +263,16 @@ pub mod ended {
     pub const WINDOW_CLOSED: &str = "window closed";
     pub const INTERRUPTED: &str = "interrupted";
     pub const CRASHED: &str = "crashed";
+}
+
+/// How a proposed guess reaches Kaspar.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize, Default)]
+pub enum Supervision {
+    /// The learner's guess goes at once.
+    #[default]
+    Off,
+    /// Each proposed guess waits for the researcher's go.
+    WaitForGo,
+    /// Each proposed guess goes by itself after this many seconds unless vetoed.
+    Countdown { seconds: f64 },
 }

@@ -285,7 +285,7 @@ impl ConsoleApp {
     fn is_stopped(&self) -> bool {
         self.live
             .as_ref()
-            .is_some_and(|l| l.stop_state() != crate::robot::StopState::Running)
+            .is_some_and(|l| l.stop_state() != crate::stop::StopState::Running)
     }
 
     fn feedback(&mut self, value: Feedback, source: FeedbackSource) {
@@ -391,7 +391,7 @@ impl ConsoleApp {
                 if self
                     .live
                     .as_ref()
-                    .is_some_and(|l| l.stop_state() == crate::robot::StopState::Stopped)
+                    .is_some_and(|l| l.stop_state() == crate::stop::StopState::Stopped)
                 {
                     self.send(Command::ReleaseStop);
                 }
@@ -632,7 +632,7 @@ impl ConsoleApp {
             return;
         };
         let state = live.stop_state();
-        if state == crate::robot::StopState::Running || snap.is_some_and(|s| s.finished) {
+        if state == crate::stop::StopState::Running || snap.is_some_and(|s| s.finished) {
             return;
         }
         let holding = self
@@ -641,7 +641,7 @@ impl ConsoleApp {
             .is_some_and(|b| b.stop == crate::robot::StopMode::HoldRest);
         let cause = snap.and_then(|s| s.stopped.clone()).unwrap_or_default();
         let mut release = false;
-        let released = state == crate::robot::StopState::Released;
+        let released = state == crate::stop::StopState::Released;
         egui::Frame::new()
             // red while stopped; amber once released (still nothing moves until Resume)
             .fill(if released {
@@ -652,7 +652,7 @@ impl ConsoleApp {
             .inner_margin(10.0)
             .show(ui, |ui| {
                 ui.set_min_width(ui.available_width());
-                let title = if state == crate::robot::StopState::Released {
+                let title = if state == crate::stop::StopState::Released {
                     "STOP RELEASED — torque still off: Resume (P) brings Kaspar gently to rest and goes on"
                 } else if holding {
                     "STOPPED — holding rest"
@@ -669,7 +669,7 @@ impl ConsoleApp {
                     if !cause.is_empty() {
                         ui.label(egui::RichText::new(&cause).color(egui::Color32::WHITE));
                     }
-                    if state == crate::robot::StopState::Stopped {
+                    if state == crate::stop::StopState::Stopped {
                         let armed = self
                             .release_armed
                             .is_some_and(|t| t.elapsed() < RELEASE_CONFIRM);
@@ -1094,7 +1094,7 @@ impl ConsoleApp {
             if self
                 .live
                 .as_ref()
-                .is_some_and(|l| l.stop_state() == crate::robot::StopState::Released)
+                .is_some_and(|l| l.stop_state() == crate::stop::StopState::Released)
             {
                 ui.colored_label(
                     egui::Color32::RED,

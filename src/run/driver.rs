@@ -37,6 +37,12 @@ pub const RETRY_EVERY: Duration = Duration::from_millis(250);
 /// How often the robot's buses are checked while the session runs (real time).
 pub const HEALTH_EVERY: Duration = Duration::from_secs(1);
 
+/// The wall clock's stopwatch for the reaction latency ([`crate::session::Session::with_stopwatch`]).
+pub fn real_stopwatch() -> Box<dyn Fn() -> Duration + Send> {
+    let start = Instant::now();
+    Box::new(move || start.elapsed())
+}
+
 /// Real time, optionally sped up (`speed` 10 makes a 5 s motion take 0.5 s).
 pub struct RealClock {
     start: Instant,

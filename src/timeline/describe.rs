@@ -1,0 +1,98 @@
+//! The narrator: a short line of plain words for each kind of event, used by the review's event list and
+//! timeline bar and by the ELAN export.
+
+use crate::timeline::{Act, EventKind};
+
+/// A short line for an event (the timeline bar's hover, the event list).
+pub fn describe(kind: &EventKind) -> String {
+    match kind {
+        EventKind::Started => "session started".into(),
+        EventKind::Placement { round, toys } => format!("round {round}: toys {}", toys.join(", ")),
+        EventKind::RoundStarted { round } => format!("round {round} starts"),
+        EventKind::ProblemStarted {
+            problem, location, ..
+        } => {
+            format!("problem {problem} starts at location {location}")
+        }
+        EventKind::Decision(d) => format!(
+            "decides: {} at location {} ({:.2} bits{})",
+            d.guess,
+            d.location,
+            d.entropy_bits,
+            if d.overridden { ", overridden" } else { "" }
+        ),
+        EventKind::Act(Act::Say { sentence, .. }) => format!(
+            "says \"{}\"",
+            sentence
+                .iter()
+                .map(|u| u.text.as_str())
+                .collect::<Vec<_>>()
+                .join(" ")
+        ),
+        EventKind::Act(Act::Sound { key, .. }) => format!("plays {key}"),
+        EventKind::Act(Act::Point { location, .. }) => format!("points at location {location}"),
+        EventKind::Act(Act::Beep) => "beep".into(),
+        EventKind::Act(Act::Silence) => "voice stopped".into(),
+        EventKind::Act(Act::Gesture { name }) => format!("gesture {name}"),
+        EventKind::Act(Act::Pose { name }) => format!("pose {name}"),
+        EventKind::ActDone { .. } => "action done".into(),
+        EventKind::Clip { key, .. } => format!("clip {key}"),
+        EventKind::AwaitFeedback { guess, .. } => format!("waits for a press on {guess}"),
+        EventKind::Feedback {
+            value,
+            source,
+            accepted,
+            reason,
+        } => {
+            let mut s = format!("press {value:?} ({source:?})").to_lowercase();
+            if !accepted {
+                s.push_str(&format!(", ignored: {reason}"));
+            }
+            s
+        }
+        EventKind::Trial(t) => format!(
+            "trial {} of problem {}: {} got {}",
+            t.trial,
+            t.problem,
+            t.guess,
+            if t.feedback > 0 { "green" } else { "red" }
+        ),
+        EventKind::ProblemEnded(p) => match (&p.toy, p.solved) {
+            (Some(toy), true) => {
+                format!("problem {} solved: {toy} in {} trials", p.problem, p.trials)
+            }
+            _ => format!("problem {} unsolved after {} trials", p.problem, p.trials),
+        },
+        EventKind::Operator(a) => format!("operator: {a:?}"),
+        EventKind::Undone { problem, trial } => {
+            format!("undone: trial {trial} of problem {problem}")
+        }
+        EventKind::Deviation { what } => format!("deviation: {what}"),
+        EventKind::Paused => "paused".into(),
+        EventKind::Resumed => "resumed".into(),
+        EventKind::AwaitSwap => "waits for the toys to be swapped".into(),
+        EventKind::AwaitPointTeaching { location } => {
+            format!("waits to be shown location {location}")
+        }
+        EventKind::Note { text } => format!("note: {text}"),
+        EventKind::Bookmark { label } => format!("bookmark: {label}"),
+        EventKind::Warning { part, message } => format!("{part}: {message}"),
+        EventKind::PartStatus {
+            part,
+            connected,
+            detail,
+        } => {
+            format!(
+                "{part} {}: {detail}",
+                if *connected { "back" } else { "lost" }
+            )
+        }
+        EventKind::PoseTaught { location, .. } => {
+            format!("pointing taught for location {location}")
+        }
+        EventKind::Stopped { cause } => format!("STOPPED: {cause}"),
+        EventKind::Refused { what, reason } => format!("refused: {what} ({reason})"),
+        EventKind::Ended { reason, detail } if detail.is_empty() => format!("ended: {reason}"),
+        EventKind::Ended { reason, detail } => format!("ended: {reason} ({detail})"),
+    }
+}
