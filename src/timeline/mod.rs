@@ -67,7 +67,7 @@ impl Recorder for SharedRecorder {
 /// thread's death): whichever comes first writes the one `Ended`; a later end is not written twice.
 #[derive(Clone)]
 pub struct GuardedRecorder {
-    inner: std::sync::Arc<std::sync::Mutex<Guarded>>,
+    inner: std::sync::Arc<parking_lot::Mutex<Guarded>>,
     /// The file behind it, for the last resort when the recorder is held by a thread that is stuck or
     /// panicking inside it: the `Ended` line is then appended to the file directly.
     path: Option<PathBuf>,
@@ -83,7 +83,7 @@ struct Guarded {
 impl GuardedRecorder {
     pub fn new(out: Box<dyn Recorder + Send>) -> Self {
         Self {
-            inner: std::sync::Arc::new(std::sync::Mutex::new(Guarded {
+            inner: std::sync::Arc::new(parking_lot::Mutex::new(Guarded {
                 out,
                 last_t: Duration::ZERO,
                 ended: false,
@@ -124,18 +124,10 @@ impl GuardedRecorder {
     /// already. Waits at most 200 ms for the recorder (a panic may have left it held); returns whether it
     /// wrote.
     pub fn end(&self, reason: &str, detail: &str) -> io::Result<bool> {
-        let deadline = std::time::Instant::now() + Duration::from_millis(200);
-        let mut guard = loop {
-            match self.inner.try_lock() {
-                Ok(g) => break g,
-                Err(std::sync::TryLockError::Poisoned(p)) => break p.into_inner(),
-                Err(std::sync::TryLockError::WouldBlock) => {
-                    if std::time::Instant::now() > deadline {
-                        return self.append_end(reason, detail);
-                    }
-                    std::thread::sleep(Duration::from_millis(2));
-                }
-            }
+        // parking_lot's lock: a thread that panicked inside the recorder has let it go (no poisoning); one
+        // that is stuck in it, or the panicking thread itself in the panic hook, still holds it
+        let Some(mut guard) = self.inner.try_lock_for(Duration::from_millis(200)) else {
+            return self.append_end(reason, detail);
         };
         if guard.ended {
             return Ok(false);
@@ -155,7 +147,7 @@ impl GuardedRecorder {
 
 impl Recorder for GuardedRecorder {
     fn record(&mut self, t: Duration, kind: EventKind) -> io::Result<()> {
-        let mut g = self.inner.lock().unwrap_or_else(|p| p.into_inner());
+        let mut g = self.inner.lock();
         if matches!(kind, EventKind::Ended { .. }) {
             if g.ended {
                 return Ok(());

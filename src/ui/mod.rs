@@ -2,6 +2,7 @@
 //! never drives hardware itself; everything it does is a [`Command`] on the session's channel, collected
 //! while the frame is drawn and sent once at its end.
 
+pub mod keys;
 mod panels;
 pub mod review;
 
@@ -10,7 +11,7 @@ use std::time::{Duration, Instant};
 
 use eframe::egui;
 
-use crate::buttons::keymap::{KeyMap, behaviour, egui_key};
+use crate::buttons::keymap::{KeyMap, behaviour};
 use crate::buttons::{BoxMapping, BoxRegistry, LearnedBox, learn_mapping};
 use crate::config::{Preset, Utterance};
 use crate::game::{Feedback, FeedbackSource, Input};
@@ -18,6 +19,7 @@ use crate::live::{LiveHandle, LiveOptions, Snapshot};
 use crate::robot::BodyConfig;
 use crate::session::{Command, Supervision};
 use crate::timeline::SessionMeta;
+use keys::egui_key;
 
 /// What the researcher fills in before a session.
 #[derive(Debug, Clone)]

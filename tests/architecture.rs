@@ -1,0 +1,343 @@
+//! The layer rule, read from the sources (ARCHITECTURE.md explains it): every top-level module of the library
+//! belongs to one layer; a module imports only from its own layer or the layers below, never above, and the
+//! modules of one layer form no cycle. The pure layers (everything up to the session and the view model) name
+//! no window, no hardware and no wall clock, and only the window layer names egui. A new top-level module must
+//! be given its layer here.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
+
+/// The layers, lowest first, and their top-level modules.
+const LAYERS: &[(&str, &[&str])] = &[
+    ("base", &["files", "rng", "stop"]),
+    ("core", &["learner", "config", "game"]),
+    ("records", &["timeline"]),
+    ("session", &["session"]),
+    ("hardware", &["robot", "audio", "buttons"]),
+    ("view", &["view"]),
+    ("run", &["run", "exit", "headless", "live", "simulate"]),
+    ("review", &["review"]),
+    ("window", &["ui"]),
+];
+
+/// The layers that must stay plain Rust: no window, no hardware, no wall clock (time is passed in).
+const PURE: &[&str] = &["base", "core", "records", "session", "view"];
+
+/// What a pure layer may not name.
+const IMPURE: &[&str] = &[
+    "egui",
+    "eframe",
+    "serialport",
+    "rodio",
+    "hidapi",
+    "Instant::now",
+    "SystemTime",
+];
+
+/// What only the window layer may name.
+const WINDOW_ONLY: &[&str] = &["egui", "eframe"];
+
+fn layer_of(module: &str) -> Option<usize> {
+    LAYERS.iter().position(|(_, ms)| ms.contains(&module))
+}
+
+/// The top-level module a source file belongs to (`src/robot/sim/mod.rs` is `robot`); None for the crate's
+/// root and the binary.
+fn module_of(path: &str) -> Option<String> {
+    let rest = path.strip_prefix("src/")?;
+    if rest == "lib.rs" || rest == "main.rs" {
+        return None;
+    }
+    let first = rest.split('/').next()?;
+    Some(first.trim_end_matches(".rs").to_string())
+}
+
+/// The code of a line without its comment and without the text of its strings (a `//` outside a string
+/// ends the code).
+fn code_of(line: &str) -> String {
+    let mut out = String::with_capacity(line.len());
+    let mut in_str = false;
+    let mut chars = line.chars().peekable();
+    while let Some(c) = chars.next() {
+        match c {
+            '\\' if in_str => {
+                chars.next();
+            }
+            // the character '"' is not a string
+            '\'' if !in_str && chars.peek() == Some(&'"') => {
+                chars.next();
+            }
+            '"' => {
+                in_str = !in_str;
+                out.push('"');
+            }
+            '/' if !in_str && chars.peek() == Some(&'/') => break,
+            _ if in_str => {}
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+/// The top-level modules a line of code names through `crate::`, including those of `crate::{a, b::c}`.
+fn crate_refs(code: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut rest = code;
+    while let Some(at) = rest.find("crate::") {
+        // `kaspar_teach_crate::` or `my_crate::` are not this crate
+        let before = rest[..at].chars().next_back();
+        rest = &rest[at + "crate::".len()..];
+        if before.is_some_and(|c| c.is_alphanumeric() || c == '_') {
+            continue;
+        }
+        if let Some(group) = rest.strip_prefix('{') {
+            let mut depth = 0;
+            let mut start = true;
+            for (i, c) in group.char_indices() {
+                match c {
+                    '{' => depth += 1,
+                    '}' if depth == 0 => break,
+                    '}' => depth -= 1,
+                    ',' if depth == 0 => start = true,
+                    c if start && (c.is_alphanumeric() || c == '_') => {
+                        let ident: String = group[i..]
+                            .chars()
+                            .take_while(|c| c.is_alphanumeric() || *c == '_')
+                            .collect();
+                        out.push(ident);
+                        start = false;
+                    }
+                    _ => {}
+                }
+            }
+        } else {
+            let ident: String = rest
+                .chars()
+                .take_while(|c| c.is_alphanumeric() || *c == '_')
+                .collect();
+            if !ident.is_empty() {
+                out.push(ident);
+            }
+        }
+    }
+    out
+}
+
+/// Every breach of the rule in these sources, as readable lines.
+fn violations(sources: &[(String, String)], modules: &BTreeSet<String>) -> Vec<String> {
+    let mut out = Vec::new();
+    for m in modules {
+        if layer_of(m).is_none() {
+            out.push(format!(
+                "module `{m}` has no layer: give it one in tests/architecture.rs and ARCHITECTURE.md"
+            ));
+        }
+    }
+    let mut edges: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+    for (path, text) in sources {
+        let Some(module) = module_of(path) else {
+            continue;
+        };
+        let Some(mine) = layer_of(&module) else {
+            continue;
+        };
+        let pure = PURE.contains(&LAYERS[mine].0);
+        for (n, line) in text.lines().enumerate() {
+            let code = code_of(line);
+            for dep in crate_refs(&code) {
+                if dep == module || dep == "self" || dep == "super" {
+                    continue;
+                }
+                match layer_of(&dep) {
+                    Some(theirs) if theirs > mine => out.push(format!(
+                        "{path}:{}: `{module}` ({}) imports `{dep}` ({}), a layer above it",
+                        n + 1,
+                        LAYERS[mine].0,
+                        LAYERS[theirs].0
+                    )),
+                    _ => {}
+                }
+                edges.entry(module.clone()).or_default().insert(dep);
+            }
+            if LAYERS[mine].0 != "window" && !pure {
+                for word in WINDOW_ONLY {
+                    if code.contains(word) {
+                        out.push(format!(
+                            "{path}:{}: `{module}` ({}) names `{word}`: only the window draws",
+                            n + 1,
+                            LAYERS[mine].0
+                        ));
+                    }
+                }
+            }
+            if pure {
+                for word in IMPURE {
+                    if code.contains(word) {
+                        out.push(format!(
+                            "{path}:{}: `{module}` is in the pure layer {} but names `{word}`",
+                            n + 1,
+                            LAYERS[mine].0
+                        ));
+                    }
+                }
+            }
+        }
+    }
+    // cycles: a depth-first walk over the modules' imports
+    fn walk(
+        m: &str,
+        edges: &BTreeMap<String, BTreeSet<String>>,
+        path: &mut Vec<String>,
+        done: &mut BTreeSet<String>,
+        cycles: &mut BTreeSet<String>,
+    ) {
+        if let Some(i) = path.iter().position(|p| p == m) {
+            let mut cycle = path[i..].to_vec();
+            cycle.push(m.to_string());
+            cycles.insert(cycle.join(" -> "));
+            return;
+        }
+        if done.contains(m) {
+            return;
+        }
+        path.push(m.to_string());
+        for d in edges.get(m).into_iter().flatten() {
+            walk(d, edges, path, done, cycles);
+        }
+        path.pop();
+        done.insert(m.to_string());
+    }
+    let mut cycles = BTreeSet::new();
+    let mut done = BTreeSet::new();
+    for m in edges.keys() {
+        walk(m, &edges, &mut Vec::new(), &mut done, &mut cycles);
+    }
+    out.extend(
+        cycles
+            .into_iter()
+            .map(|c| format!("a cycle of imports: {c}")),
+    );
+    out
+}
+
+/// The library's sources as (path from the crate root, text), and its top-level modules from lib.rs.
+fn the_sources() -> (Vec<(String, String)>, BTreeSet<String>) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut files = Vec::new();
+    let mut stack = vec![root.join("src")];
+    while let Some(dir) = stack.pop() {
+        for e in std::fs::read_dir(&dir).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if p.extension().is_some_and(|x| x == "rs") {
+                let rel = p.strip_prefix(root).unwrap().to_string_lossy().into_owned();
+                files.push((rel, std::fs::read_to_string(&p).unwrap()));
+            }
+        }
+    }
+    files.sort();
+    let lib = std::fs::read_to_string(root.join("src/lib.rs")).unwrap();
+    let modules = lib
+        .lines()
+        .filter_map(|l| l.trim().strip_prefix("pub mod "))
+        .map(|m| m.trim_end_matches(';').to_string())
+        .collect();
+    (files, modules)
+}
+
+#[test]
+fn no_module_imports_a_layer_above_it_and_the_pure_layers_stay_pure() {
+    let (sources, modules) = the_sources();
+    assert!(sources.len() > 40, "read the sources: {}", sources.len());
+    assert!(modules.len() >= 15, "read lib.rs: {modules:?}");
+    let found = violations(&sources, &modules);
+    assert!(found.is_empty(), "{}", found.join("\n"));
+}
+
+#[test]
+fn every_layer_named_here_exists() {
+    let (_, modules) = the_sources();
+    for (layer, ms) in LAYERS {
+        for m in *ms {
+            assert!(
+                modules.contains(*m),
+                "layer {layer} names `{m}`, which lib.rs does not have"
+            );
+        }
+    }
+}
+
+/// The checker itself: it must catch an import from above, a wall clock or a window in a pure layer, a cycle
+/// inside a layer, and a module without a layer; and it must not be fooled by comments or strings.
+#[test]
+fn the_rule_catches_what_it_is_meant_to() {
+    let modules: BTreeSet<String> = LAYERS
+        .iter()
+        .flat_map(|(_, ms)| ms.iter().map(|m| m.to_string()))
+        .collect();
+    let src = |path: &str, text: &str| (path.to_string(), text.to_string());
+    let clean = [
+        src(
+            "src/game/mod.rs",
+            "use crate::config::Config;\n// crate::ui is only named in a comment\n",
+        ),
+        src(
+            "src/ui/mod.rs",
+            "use crate::{game::Game, live::{Snapshot, NextView}};\n",
+        ),
+        src(
+            "src/timeline/mod.rs",
+            "let s = \"see https://example.org // crate::ui\";\n",
+        ),
+    ];
+    assert_eq!(violations(&clean, &modules), Vec::<String>::new());
+
+    let upward = [src(
+        "src/learner/mod.rs",
+        "use crate::{config::Config, ui::App};\n",
+    )];
+    let v = violations(&upward, &modules);
+    assert_eq!(v.len(), 1, "{v:?}");
+    assert!(
+        v[0].contains("src/learner/mod.rs:1") && v[0].contains("`ui`"),
+        "{v:?}"
+    );
+
+    let clock = [
+        src("src/game/mod.rs", "let t = std::time::Instant::now();\n"),
+        src("src/session/parts.rs", "use egui::Ui;\n"),
+        src("src/view.rs", "let _ = std::time::SystemTime::now();\n"),
+    ];
+    assert_eq!(violations(&clock, &modules).len(), 3);
+    // a wall clock in the hardware layer is its business, a window is not
+    let hardware = [src(
+        "src/robot/bus.rs",
+        "let t = std::time::Instant::now();\n",
+    )];
+    assert!(violations(&hardware, &modules).is_empty());
+    let keys = [src(
+        "src/buttons/keymap.rs",
+        "pub fn key() -> eframe::egui::Key {}\n",
+    )];
+    assert_eq!(violations(&keys, &modules).len(), 2);
+
+    let cycle = [
+        src("src/robot/mod.rs", "use crate::buttons::Box;\n"),
+        src("src/buttons/mod.rs", "use crate::robot::BodyConfig;\n"),
+    ];
+    let v = violations(&cycle, &modules);
+    assert!(
+        v.iter()
+            .any(|l| l.contains("cycle") && l.contains("buttons -> robot -> buttons")),
+        "{v:?}"
+    );
+
+    let mut more = modules.clone();
+    more.insert("gadget".into());
+    let v = violations(&[], &more);
+    assert!(
+        v.iter().any(|l| l.contains("`gadget` has no layer")),
+        "{v:?}"
+    );
+}
