@@ -7,10 +7,10 @@
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 
 use crate::config::Config;
+use crate::game::children::answer as children_answer;
 use crate::game::{Outcome, ProblemTracker};
 use crate::learner::Learner;
 use crate::rng::{Stream, choose_distinct_into, stream};
-use crate::session::children_answer;
 use crate::timeline::stats::Summary;
 
 /// Groups per unit of work. Results are merged in chunk order, so they do not depend on the thread count.

@@ -2,6 +2,7 @@
 //! feedback, "the robot finished", operator commands), effects out (point, say, play, wait for feedback, learn).
 //! It holds no learner, no clock and no hardware: it asks for a decision and is told when an action is done.
 
+pub mod children;
 pub mod rules;
 
 use serde::{Deserialize, Serialize};

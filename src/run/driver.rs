@@ -9,9 +9,10 @@ use std::time::{Duration, Instant};
 use serde::{Deserialize, Serialize};
 
 use crate::config::Config;
+use crate::game::children::answer as children_answer;
 use crate::game::{Feedback, FeedbackSource, Input};
 use crate::rng::{SessionRng, Stream, choose_distinct, stream, uniform_f64};
-use crate::session::{Command, Notice, RecordError, Session, children_answer};
+use crate::session::{Command, Notice, RecordError, Session};
 
 /// Where time comes from.
 pub trait Clock {

@@ -1,0 +1,202 @@
+//! The session's use of Kaspar's body: poses, pointing, gestures, teaching a pointing pose, and a body that is
+//! lost and comes back.
+
+use super::*;
+
+impl Session {
+    pub(super) fn pose(
+        &mut self,
+        now: Duration,
+        name: String,
+        notices: &mut Vec<Notice>,
+    ) -> Result<(), RecordError> {
+        let result = self.body.pose(&name);
+        self.record(now, EventKind::Act(Act::Pose { name }))?;
+        if let Err(e) = result {
+            self.body_failed(now, &e, notices)?;
+        }
+        self.body_warnings(now)
+    }
+
+    /// A green press while a pointing pose is being taught stores the arm's present position for the location.
+    pub(super) fn teach_pointing(
+        &mut self,
+        now: Duration,
+        source: crate::game::FeedbackSource,
+        notices: &mut Vec<Notice>,
+    ) -> Result<(), RecordError> {
+        let Some(location) = self.game.teaching_location() else {
+            return Ok(());
+        };
+        self.record(
+            now,
+            EventKind::Feedback {
+                value: Feedback::Green,
+                source,
+                accepted: true,
+                reason: "stores the pointing pose".into(),
+            },
+        )?;
+        match self.body.read_pointing_arm() {
+            Ok(joints) => {
+                self.body.store_pointing_pose(location, &joints);
+                self.record(
+                    now,
+                    EventKind::PoseTaught {
+                        location: location as u32 + 1,
+                        joints,
+                    },
+                )?;
+                if location + 1 >= self.config.locations
+                    && let Err(e) = self.body.release_pointing_arm(false)
+                {
+                    self.body_failed(now, &e, notices)?;
+                }
+                self.feed(now, Input::PointTaught { location }, notices)
+            }
+            Err(e) => self.body_failed(now, &e, notices),
+        }
+    }
+
+    pub(super) fn gesture(
+        &mut self,
+        now: Duration,
+        name: String,
+        notices: &mut Vec<Notice>,
+    ) -> Result<(), RecordError> {
+        let result = self.body.gesture(&name);
+        if let (Some(start), Some(w)) = (self.press_started.take(), &self.stopwatch) {
+            self.reaction_latency = Some(w().saturating_sub(start));
+        }
+        self.record(now, EventKind::Act(Act::Gesture { name }))?;
+        match result {
+            Ok(steps) => {
+                for (delay, pose) in steps {
+                    notices.push(Notice::After {
+                        delay,
+                        command: Command::GestureStep {
+                            epoch: self.motion_epoch,
+                            pose,
+                        },
+                    });
+                }
+            }
+            Err(e) => self.body_failed(now, &e, notices)?,
+        }
+        self.body_warnings(now)
+    }
+
+    /// Records the body's warnings (clamped targets and the like).
+    pub(super) fn body_warnings(&mut self, now: Duration) -> Result<(), RecordError> {
+        for message in self.body.take_warnings() {
+            tracing::warn!("robot: {message}");
+            self.record(
+                now,
+                EventKind::Warning {
+                    part: "robot".into(),
+                    message,
+                },
+            )?;
+        }
+        Ok(())
+    }
+
+    /// The body failed: record it once, tell the driver, and wait for it to come back. A motion the stop
+    /// refused is recorded as refused: the body is not lost.
+    pub(super) fn body_failed(
+        &mut self,
+        now: Duration,
+        e: &PartError,
+        notices: &mut Vec<Notice>,
+    ) -> Result<(), RecordError> {
+        if e.refused {
+            return self.refuse(now, e.part.clone(), &e.message);
+        }
+        tracing::warn!("{e}");
+        if !self.body_lost {
+            self.body_lost = true;
+            self.record(
+                now,
+                EventKind::PartStatus {
+                    part: e.part.clone(),
+                    connected: false,
+                    detail: e.message.clone(),
+                },
+            )?;
+        }
+        notices.push(Notice::PartLost {
+            part: e.part.clone(),
+            reason: e.message.clone(),
+        });
+        Ok(())
+    }
+
+    pub(super) fn retry_parts(
+        &mut self,
+        now: Duration,
+        notices: &mut Vec<Notice>,
+    ) -> Result<(), RecordError> {
+        if !self.body_lost {
+            return Ok(());
+        }
+        match self.body.reconnect() {
+            Ok(true) => {
+                self.body_lost = false;
+                self.record(
+                    now,
+                    EventKind::PartStatus {
+                        part: "robot".into(),
+                        connected: true,
+                        detail: self.body.describe(),
+                    },
+                )?;
+                self.body_warnings(now)?;
+                if let Some((id, location)) = self.stalled.take() {
+                    self.point(now, id, location, notices)?;
+                }
+            }
+            Ok(false) => notices.push(Notice::PartLost {
+                part: "robot".into(),
+                reason: self.body.describe(),
+            }),
+            Err(e) => self.body_failed(now, &e, notices)?,
+        }
+        Ok(())
+    }
+
+    /// Points (or, when the body is lost, keeps the motion until it is back).
+    pub(super) fn point(
+        &mut self,
+        now: Duration,
+        id: u64,
+        location: usize,
+        notices: &mut Vec<Notice>,
+    ) -> Result<(), RecordError> {
+        self.record(
+            now,
+            EventKind::Act(Act::Point {
+                id,
+                location: location as u32 + 1,
+            }),
+        )?;
+        let result = if self.body_lost {
+            Err(PartError::new("robot", "lost"))
+        } else {
+            self.body.point(location)
+        };
+        self.body_warnings(now)?;
+        match result {
+            Ok(delay) => notices.push(Notice::After {
+                delay,
+                command: Command::Game(Input::ActionDone { id }),
+            }),
+            Err(e) => {
+                if !e.refused {
+                    self.stalled = Some((id, location));
+                }
+                self.body_failed(now, &e, notices)?;
+            }
+        }
+        Ok(())
+    }
+}

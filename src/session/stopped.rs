@@ -1,0 +1,138 @@
+//! The session while the robot is stopped: following the latch whoever engaged it, refusing what would move
+//! Kaspar, and taking the trial up again after a released stop.
+
+use super::*;
+
+impl Session {
+    /// Acts on a stop engaged since the last look, wherever it came from (this session's Stop command, the
+    /// window's own stop path, a servo fault): records it, silences the voice, cancels every queued motion
+    /// and stops the game. The servos had the stop behaviour from whoever engaged the latch.
+    pub(super) fn sync_stop(
+        &mut self,
+        now: Duration,
+        notices: &mut Vec<Notice>,
+    ) -> Result<(), RecordError> {
+        let engaged = self.latch.engagements();
+        if engaged == self.stops_seen {
+            return Ok(());
+        }
+        self.stops_seen = engaged;
+        let cause = self
+            .latch
+            .cause()
+            .map_or_else(|| "stopped".to_string(), |c| c.describe());
+        self.record(now, EventKind::Stopped { cause })?;
+        self.motion_epoch += 1;
+        self.mouth_token += 1;
+        self.stalled = None;
+        self.press_started = None;
+        if self.held.take().is_some() {
+            self.go_token += 1; // a countdown's go no longer counts
+        }
+        // the servos were sent the stop by whoever engaged the latch (this session, the window's stop path,
+        // the health check)
+        self.voice.silence(now);
+        self.record(now, EventKind::Act(Act::Silence))?;
+        if !self.finished {
+            self.feed(now, Input::Stop, notices)?;
+        }
+        Ok(())
+    }
+
+    pub(super) fn refuse(
+        &mut self,
+        now: Duration,
+        what: String,
+        reason: &str,
+    ) -> Result<(), RecordError> {
+        self.record(
+            now,
+            EventKind::Refused {
+                what,
+                reason: reason.to_string(),
+            },
+        )
+    }
+
+    /// While the robot is stopped (or released but not resumed): what a command may still do. Returns the
+    /// command when it goes on as usual; records and drops what would move, speak or count.
+    pub(super) fn while_stopped(
+        &mut self,
+        now: Duration,
+        command: Command,
+        notices: &mut Vec<Notice>,
+    ) -> Result<Option<Command>, RecordError> {
+        const STOPPED: &str = "stopped";
+        match command {
+            Command::Game(Input::Feedback { value, source }) => {
+                self.record_ignored(now, value, source, STOPPED.into())?
+            }
+            Command::Game(Input::Resume) => {
+                self.record(now, EventKind::Operator(OperatorAction::Resume))?;
+                if self.latch.state() == StopState::Stopped {
+                    self.refuse(now, "resume".into(), "the stop has not been released")?;
+                } else {
+                    self.resume_after_stop(now, notices)?;
+                }
+            }
+            // a completion of something the stop cut short
+            Command::Game(Input::ActionDone { .. }) | Command::Mouth { .. } => {}
+            Command::Game(input @ (Input::Start | Input::ToysSwapped | Input::Decided(_))) => {
+                self.refuse(now, format!("{input:?}"), STOPPED)?
+            }
+            Command::Game(Input::PointTaught { location }) => {
+                self.refuse(now, format!("pointing taught at {}", location + 1), STOPPED)?
+            }
+            Command::Say(sentence) => {
+                let text: Vec<&str> = sentence.iter().map(|u| u.text.as_str()).collect();
+                self.refuse(now, format!("say \"{}\"", text.join(" ")), STOPPED)?
+            }
+            Command::Sound(key) => self.refuse(now, format!("sound {key}"), STOPPED)?,
+            Command::Pose(name) => self.refuse(now, format!("pose {name}"), STOPPED)?,
+            Command::Gesture(name) => self.refuse(now, format!("gesture {name}"), STOPPED)?,
+            Command::GestureStep { pose, .. } => self.refuse(
+                now,
+                format!("pose {pose} (a gesture's later step)"),
+                "cancelled by the stop",
+            )?,
+            Command::Undo => self.refuse(now, "undo".into(), STOPPED)?,
+            Command::Go { token: None } => self.refuse(now, "go".into(), STOPPED)?,
+            Command::Go { .. } | Command::TakeUp { .. } => {}
+            other => return Ok(Some(other)),
+        }
+        Ok(None)
+    }
+
+    /// The operator's Resume after a released stop: the pose is read back, torque goes on where Kaspar is,
+    /// and it returns to rest gently; the trial under way is taken up when that motion ends.
+    pub(super) fn resume_after_stop(
+        &mut self,
+        now: Duration,
+        notices: &mut Vec<Notice>,
+    ) -> Result<(), RecordError> {
+        match self.body.resume_to_rest() {
+            Ok(delay) => {
+                // a body without servos has no gate of its own to open
+                if !self.latch.is_open() && !self.latch.open() {
+                    return self.refuse(now, "resume".into(), "stopped again");
+                }
+                self.body_warnings(now)?;
+                self.record(
+                    now,
+                    EventKind::Act(Act::Pose {
+                        name: "rest".into(),
+                    }),
+                )?;
+                notices.push(Notice::After {
+                    delay,
+                    command: Command::TakeUp {
+                        epoch: self.motion_epoch,
+                    },
+                });
+                Ok(())
+            }
+            Err(e) if e.refused => self.refuse(now, "resume".into(), &e.message),
+            Err(e) => self.body_failed(now, &e, notices),
+        }
+    }
+}
