@@ -1,5 +1,7 @@
-//! The window's keys for the key map's key names: the keyboard the researcher uses as a button box.
+//! The keyboard: the stop keys, the release key held down, the key map's behaviours and a box that types keys;
+//! and the window's key names for the key map's.
 
+use super::*;
 use eframe::egui::Key;
 
 /// The egui key of a key-map key name ("8", "ENTER", "A", "NUM8", "SPACE", "F1"...).
@@ -30,6 +32,97 @@ pub fn egui_key(name: &str) -> Option<Key> {
         "8" => Some(Key::Num8),
         "9" => Some(Key::Num9),
         other => Key::from_name(&(other[..1].to_string() + &other[1..].to_lowercase())),
+    }
+}
+
+impl ConsoleApp {
+    pub(super) fn keys(&mut self, ui: &mut egui::Ui, snap: Option<&Snapshot>) {
+        let typing = ui.ctx().egui_wants_keyboard_input();
+        let pressed = |k: egui::Key| ui.input(|i| i.key_pressed(k));
+        if snap.is_none() {
+            return;
+        }
+        // the stop works even while typing
+        if pressed(egui::Key::Escape) {
+            self.stop_now("Esc");
+        }
+        if let Some(BoxMapping::StopKey { key }) =
+            self.defaults.stop_switch.as_ref().map(|b| &b.mapping)
+            && egui_key(key).is_some_and(pressed)
+        {
+            self.stop_now("the stop key");
+        }
+        // the release key must be held: a brush against it releases nothing
+        let held = ui.input(|i| i.key_down(RELEASE_KEY));
+        match (held, self.release_key_since) {
+            (true, None) => self.release_key_since = Some(Instant::now()),
+            (true, Some(since)) if since.elapsed() >= RELEASE_HOLD => {
+                if self
+                    .live
+                    .as_ref()
+                    .is_some_and(|l| l.stop_state() == crate::stop::StopState::Stopped)
+                {
+                    self.send(Command::ReleaseStop);
+                }
+                self.release_key_since = Some(Instant::now() + Duration::from_secs(3600));
+            }
+            (true, Some(_)) => ui.ctx().request_repaint_after(Duration::from_millis(50)),
+            (false, _) => self.release_key_since = None,
+        }
+        if typing {
+            return;
+        }
+        if pressed(egui::Key::G) {
+            self.feedback(Feedback::Green, FeedbackSource::Keyboard);
+        }
+        if pressed(egui::Key::R) {
+            self.feedback(Feedback::Red, FeedbackSource::Keyboard);
+        }
+        if pressed(egui::Key::U) {
+            self.send(Command::Undo);
+        }
+        if pressed(egui::Key::P) {
+            let paused = snap.is_some_and(|s| s.paused);
+            self.send(Command::Game(if paused {
+                Input::Resume
+            } else {
+                Input::Pause
+            }));
+        }
+        if pressed(egui::Key::Enter) {
+            self.send(Command::Go { token: None });
+        }
+        if pressed(egui::Key::V) {
+            self.send(Command::Veto);
+        }
+        if pressed(egui::Key::B) {
+            self.send(Command::Bookmark("bookmark".into()));
+        }
+        if let Some(BoxMapping::Keyboard { green, red }) =
+            self.defaults.button_box.as_ref().map(|b| b.mapping.clone())
+        {
+            if egui_key(&green).is_some_and(pressed) {
+                self.feedback(Feedback::Green, FeedbackSource::ButtonBox);
+            }
+            if egui_key(&red).is_some_and(pressed) {
+                self.feedback(Feedback::Red, FeedbackSource::ButtonBox);
+            }
+        }
+        if let Some(map) = &self.keymap {
+            let mut fired = Vec::new();
+            for b in &map.bindings {
+                if b.keys.iter().filter_map(|k| egui_key(k)).any(pressed) {
+                    fired.push(behaviour(
+                        &b.sequence,
+                        &self.defaults.config,
+                        self.body.as_ref(),
+                    ));
+                }
+            }
+            for c in fired {
+                self.send(c);
+            }
+        }
     }
 }
 

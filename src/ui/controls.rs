@@ -1,0 +1,193 @@
+//! The researcher's controls during a session: feedback by hand, supervision, notes and Wizard-of-Oz.
+
+use super::*;
+
+impl ConsoleApp {
+    pub(super) fn controls(&mut self, ui: &mut egui::Ui, s: &Snapshot) {
+        // while stopped nothing that moves, speaks or counts is offered (what arrives anyway is refused)
+        let running = !self.is_stopped();
+        ui.add_enabled_ui(running, |ui| self.feedback_controls(ui, s));
+        ui.separator();
+        ui.heading("Learner");
+        ui.horizontal(|ui| {
+            if self
+                .live
+                .as_ref()
+                .is_some_and(|l| l.stop_state() == crate::stop::StopState::Released)
+            {
+                ui.colored_label(
+                    egui::Color32::RED,
+                    "released: Resume on the banner (P) brings Kaspar to rest",
+                );
+            } else if !running {
+                ui.colored_label(egui::Color32::RED, "stopped: release the stop first");
+            } else if s.paused {
+                if ui.button("Resume").clicked() {
+                    self.send(Command::Game(Input::Resume));
+                }
+                ui.colored_label(egui::Color32::from_rgb(200, 120, 0), "paused: Kaspar waits");
+            } else if ui.button("Pause").clicked() {
+                self.send(Command::Game(Input::Pause));
+            }
+        });
+        self.supervision_controls(ui, s);
+        ui.separator();
+        self.notes_controls(ui);
+        ui.separator();
+        ui.add_enabled_ui(running, |ui| self.wizard_controls(ui, s));
+        ui.separator();
+        if s.finished {
+            ui.label("The session has ended.");
+        }
+        if ui.button("New session").clicked()
+            && let Some(live) = self.live.take()
+        {
+            live.close(
+                crate::timeline::ended::NORMAL,
+                "the operator started a new session",
+            );
+        }
+    }
+
+    pub(super) fn feedback_controls(&mut self, ui: &mut egui::Ui, s: &Snapshot) {
+        ui.heading("Feedback");
+        ui.horizontal(|ui| {
+            let big = |text: &str, color: egui::Color32| {
+                egui::Button::new(
+                    egui::RichText::new(text)
+                        .size(24.0)
+                        .strong()
+                        .color(egui::Color32::WHITE),
+                )
+                .fill(color)
+                .min_size(egui::vec2(140.0, 56.0))
+            };
+            if ui
+                .add(big("Green", egui::Color32::from_rgb(30, 150, 60)))
+                .clicked()
+            {
+                self.feedback(Feedback::Green, FeedbackSource::Window);
+            }
+            if ui
+                .add(big("Red", egui::Color32::from_rgb(190, 40, 40)))
+                .clicked()
+            {
+                self.feedback(Feedback::Red, FeedbackSource::Window);
+            }
+        });
+        if ui
+            .add_enabled(s.can_undo, egui::Button::new("Undo last feedback"))
+            .clicked()
+        {
+            self.send(Command::Undo);
+        }
+    }
+
+    pub(super) fn supervision_controls(&mut self, ui: &mut egui::Ui, s: &Snapshot) {
+        ui.label("Override the next guess:");
+        ui.horizontal_wrapped(|ui| {
+            for (i, toy) in s.toys.iter().enumerate() {
+                let chosen = s.pending_override == Some(i)
+                    || s.next
+                        .as_ref()
+                        .is_some_and(|n| n.awaiting_go && n.toy == i && n.overridden);
+                if ui
+                    .selectable_label(chosen, format!("Next: {toy}"))
+                    .clicked()
+                {
+                    self.send(Command::Override(i));
+                }
+            }
+        });
+        ui.horizontal(|ui| {
+            ui.label("Supervision:");
+            let mut choice = match s.supervision {
+                Supervision::Off => SupervisionChoice::Off,
+                Supervision::WaitForGo => SupervisionChoice::WaitForGo,
+                Supervision::Countdown { .. } => SupervisionChoice::Countdown,
+            };
+            let before = choice;
+            ui.selectable_value(&mut choice, SupervisionChoice::Off, "off");
+            ui.selectable_value(&mut choice, SupervisionChoice::WaitForGo, "wait");
+            ui.selectable_value(&mut choice, SupervisionChoice::Countdown, "countdown");
+            if choice != before {
+                let seconds = self.form.countdown_s;
+                self.send(Command::SetSupervision(match choice {
+                    SupervisionChoice::Off => Supervision::Off,
+                    SupervisionChoice::WaitForGo => Supervision::WaitForGo,
+                    SupervisionChoice::Countdown => Supervision::Countdown { seconds },
+                }));
+            }
+        });
+        if s.next.as_ref().is_some_and(|n| n.awaiting_go) {
+            ui.horizontal(|ui| {
+                if ui.button("Go").clicked() {
+                    self.send(Command::Go { token: None });
+                }
+                if let Some(c) = s.countdown_s {
+                    if ui.button("Veto").clicked() {
+                        self.send(Command::Veto);
+                    }
+                    ui.label(format!("goes in {c:.1} s"));
+                }
+            });
+        }
+    }
+
+    pub(super) fn notes_controls(&mut self, ui: &mut egui::Ui) {
+        let notes = ui.heading("Notes");
+        ui.horizontal(|ui| {
+            ui.add(
+                egui::TextEdit::singleline(&mut self.note)
+                    .hint_text("a note for the timeline")
+                    .desired_width(200.0),
+            )
+            .labelled_by(notes.id);
+            if ui.button("Add note").clicked() && !self.note.trim().is_empty() {
+                let text = std::mem::take(&mut self.note);
+                self.send(Command::Note(text.trim().to_string()));
+            }
+        });
+        if ui.button("Bookmark").clicked() {
+            self.send(Command::Bookmark("bookmark".into()));
+        }
+    }
+
+    pub(super) fn wizard_controls(&mut self, ui: &mut egui::Ui, s: &Snapshot) {
+        ui.heading("Wizard of Oz");
+        let mut said = None;
+        ui.horizontal_wrapped(|ui| {
+            for (key, text) in self.defaults.config.speech.hand_phrases() {
+                if ui
+                    .button(format!("say: {key}"))
+                    .on_hover_text(text.as_str())
+                    .clicked()
+                {
+                    said = Some(Command::Say(vec![Utterance::new(key, text.clone())]));
+                }
+            }
+        });
+        if let Some(c) = said {
+            self.send(c);
+        }
+        ui.horizontal_wrapped(|ui| {
+            for toy in &s.toys {
+                if ui.button(format!("sound: {toy}")).clicked() {
+                    self.send(Command::Sound(format!("sound_{toy}")));
+                }
+            }
+        });
+        let gestures: Vec<String> = self
+            .body
+            .as_ref()
+            .map(|b| b.gestures.keys().cloned().collect())
+            .unwrap_or_default();
+        ui.horizontal_wrapped(|ui| {
+            for g in gestures {
+                if ui.button(format!("gesture: {g}")).clicked() {
+                    self.send(Command::Gesture(g));
+                }
+            }
+        });
+    }
+}
