@@ -367,6 +367,27 @@ proptest! {
     }
 }
 
+/// Found by the proptest above: an undo after Resume but before Kaspar was back at rest restored the game as it
+/// was before the stop, without the stop, so the next press was applied before the trial was taken up (no
+/// `Resumed` recorded). The undo is refused ("resuming") until the trial is taken up.
+#[test]
+fn an_undo_between_resume_and_the_take_up_is_refused() {
+    use Op::*;
+    let ops = [
+        Advance(2357),
+        Advance(2818),
+        Advance(2350),
+        Press(false, 0),
+        Stop,
+        Release,
+        Resume,
+        Undo,
+        Press(false, 0),
+    ];
+    play(0, BodyConfig::kaspar_1c().unwrap(), &ops).unwrap();
+    play(0, BodyConfig::kaspar_3().unwrap(), &ops).unwrap();
+}
+
 /// The scenario a new user found: Esc while Kaspar waits for the first press, then G. Before the latch the
 /// press was accepted and a fake AX-12 bus saw 71 goal and torque-on writes after the torque off.
 #[test]

@@ -298,12 +298,20 @@ fn stop_silences_kaspar_mid_sentence_and_the_timeline_says_so() {
     session
         .command(Duration::from_secs(5), Command::ReleaseStop)
         .unwrap();
-    session
+    let notices = session
         .command(
             Duration::from_secs(5),
             Command::Game(kaspar_teach::game::Input::Resume),
         )
         .unwrap();
+    // the trial is taken up once Kaspar is back at rest
+    for n in notices {
+        if let kaspar_teach::session::Notice::After { delay, command } = n {
+            session
+                .command(Duration::from_secs(5) + delay, command)
+                .unwrap();
+        }
+    }
     session
         .command(
             Duration::from_secs(10),

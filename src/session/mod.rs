@@ -278,7 +278,8 @@ impl Session {
             }
         }
         self.sync_stop(now, &mut notices)?;
-        let command = if self.latch.is_open() {
+        // stopped, released, or resumed with Kaspar still on its way back to rest: the trial is not yet taken up
+        let command = if self.latch.is_open() && !self.game.is_stopped() {
             command
         } else {
             match self.while_stopped(now, command, &mut notices)? {

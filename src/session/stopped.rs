@@ -54,22 +54,29 @@ impl Session {
         )
     }
 
-    /// While the robot is stopped (or released but not resumed): what a command may still do. Returns the
-    /// command when it goes on as usual; records and drops what would move, speak or count.
+    /// While the robot is stopped, released but not resumed, or resumed but still going back to rest before
+    /// the trial is taken up: what a command may still do. Returns the command when it goes on as usual;
+    /// records and drops what would move, speak or count (an undo in the last case would bring back the game
+    /// as it was before the stop, without the stop).
     pub(super) fn while_stopped(
         &mut self,
         now: Duration,
         command: Command,
         notices: &mut Vec<Notice>,
     ) -> Result<Option<Command>, RecordError> {
-        const STOPPED: &str = "stopped";
+        // after a resume the latch is open, but the game waits for Kaspar to reach rest
+        let resuming = self.latch.is_open();
+        let why: &str = if resuming { "resuming" } else { "stopped" };
         match command {
             Command::Game(Input::Feedback { value, source }) => {
-                self.record_ignored(now, value, source, STOPPED.into())?
+                self.record_ignored(now, value, source, why.into())?
             }
+            Command::TakeUp { .. } if resuming => return Ok(Some(command)),
             Command::Game(Input::Resume) => {
                 self.record(now, EventKind::Operator(OperatorAction::Resume))?;
-                if self.latch.state() == StopState::Stopped {
+                if resuming {
+                    self.refuse(now, "resume".into(), "already going back to rest")?;
+                } else if self.latch.state() == StopState::Stopped {
                     self.refuse(now, "resume".into(), "the stop has not been released")?;
                 } else {
                     self.resume_after_stop(now, notices)?;
@@ -78,25 +85,25 @@ impl Session {
             // a completion of something the stop cut short
             Command::Game(Input::ActionDone { .. }) | Command::Mouth { .. } => {}
             Command::Game(input @ (Input::Start | Input::ToysSwapped | Input::Decided(_))) => {
-                self.refuse(now, format!("{input:?}"), STOPPED)?
+                self.refuse(now, format!("{input:?}"), why)?
             }
             Command::Game(Input::PointTaught { location }) => {
-                self.refuse(now, format!("pointing taught at {}", location + 1), STOPPED)?
+                self.refuse(now, format!("pointing taught at {}", location + 1), why)?
             }
             Command::Say(sentence) => {
                 let text: Vec<&str> = sentence.iter().map(|u| u.text.as_str()).collect();
-                self.refuse(now, format!("say \"{}\"", text.join(" ")), STOPPED)?
+                self.refuse(now, format!("say \"{}\"", text.join(" ")), why)?
             }
-            Command::Sound(key) => self.refuse(now, format!("sound {key}"), STOPPED)?,
-            Command::Pose(name) => self.refuse(now, format!("pose {name}"), STOPPED)?,
-            Command::Gesture(name) => self.refuse(now, format!("gesture {name}"), STOPPED)?,
+            Command::Sound(key) => self.refuse(now, format!("sound {key}"), why)?,
+            Command::Pose(name) => self.refuse(now, format!("pose {name}"), why)?,
+            Command::Gesture(name) => self.refuse(now, format!("gesture {name}"), why)?,
             Command::GestureStep { pose, .. } => self.refuse(
                 now,
                 format!("pose {pose} (a gesture's later step)"),
                 "cancelled by the stop",
             )?,
-            Command::Undo => self.refuse(now, "undo".into(), STOPPED)?,
-            Command::Go { token: None } => self.refuse(now, "go".into(), STOPPED)?,
+            Command::Undo => self.refuse(now, "undo".into(), why)?,
+            Command::Go { token: None } => self.refuse(now, "go".into(), why)?,
             Command::Go { .. } | Command::TakeUp { .. } => {}
             other => return Ok(Some(other)),
         }
