@@ -15,7 +15,7 @@ fn console_frames(c: &mut Criterion) {
     let dir = tempfile::tempdir().unwrap();
     let app = ConsoleApp::new(LiveOptions {
         config: Config::default(),
-        seed: 3,
+        seed: Some(3),
         meta: Default::default(),
         robot: Default::default(),
         out: Some(dir.path().join("bench.ron")),

@@ -27,7 +27,8 @@ pub use crate::view::{NextView, PRESSES_KEPT, PartState, PressEntry, Snapshot, a
 #[derive(Debug, Clone)]
 pub struct LiveOptions {
     pub config: Config,
-    pub seed: u64,
+    /// The learner's seed; none: from the clock at each start (and recorded).
+    pub seed: Option<u64>,
     pub meta: SessionMeta,
     pub robot: RobotOptions,
     /// The timeline file (default: a new file under `sessions/`).
@@ -110,8 +111,12 @@ pub fn part_sink(tx: Sender<Command>, stop: StopHandle) -> Box<dyn Fn(Command) +
 
 impl LiveHandle {
     /// Starts a session on its own thread; `repaint` is called after each change.
-    pub fn start(opts: LiveOptions, repaint: Box<dyn Fn() + Send + Sync>) -> anyhow::Result<Self> {
+    pub fn start(
+        mut opts: LiveOptions,
+        repaint: Box<dyn Fn() + Send + Sync>,
+    ) -> anyhow::Result<Self> {
         opts.config.validate()?;
+        let seed = *opts.seed.get_or_insert_with(crate::run::driver::clock_seed);
         // everything is checked, and the robot's side built, before the recording is created: a start that
         // fails leaves no file behind
         if let Some(wav) = &opts.audio.wav {
@@ -123,7 +128,7 @@ impl LiveHandle {
         let (path, writer) = create_timeline(
             opts.out.as_deref(),
             &opts.sessions_dir,
-            opts.seed,
+            seed,
             meta,
             &opts.config,
         )?;
@@ -337,7 +342,7 @@ fn run_thread(
     } = handle;
     let mut session = Session::new(
         opts.config.clone(),
-        opts.seed,
+        opts.seed.unwrap_or_default(),
         None,
         Box::new(recorder),
         body,

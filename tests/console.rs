@@ -20,7 +20,7 @@ use kaspar_teach::ui::ConsoleApp;
 fn options(dir: &std::path::Path, robot: RobotOptions) -> LiveOptions {
     LiveOptions {
         config: Config::default(),
-        seed: 7,
+        seed: Some(7),
         meta: Default::default(),
         robot,
         out: Some(dir.join("console.ron")),

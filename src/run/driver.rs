@@ -38,6 +38,13 @@ pub const RETRY_EVERY: Duration = Duration::from_millis(250);
 /// How often the robot's buses are checked while the session runs (real time).
 pub const HEALTH_EVERY: Duration = Duration::from_secs(1);
 
+/// A seed from the clock, for a session or a simulation given none (it is recorded or reported with it).
+pub fn clock_seed() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_micros() as u64 % 1_000_000_000)
+}
+
 /// The wall clock's stopwatch for the reaction latency ([`crate::session::Session::with_stopwatch`]).
 pub fn real_stopwatch() -> Box<dyn Fn() -> Duration + Send> {
     let start = Instant::now();

@@ -194,12 +194,6 @@ impl ConsoleApp {
                 seconds: f.countdown_s,
             },
         };
-        if self.defaults.seed == 0 {
-            opts.seed = std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map(|d| d.as_micros() as u64 % 1_000_000_000)
-                .unwrap_or(1);
-        }
         let ctx = ctx.clone();
         // the old session (if any) ends and records its end
         if let Some(old) = self.live.take() {

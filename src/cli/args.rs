@@ -1,0 +1,179 @@
+//! What several commands share: the learner's, the robot's and the audio's flags, the seed from the clock,
+//! the check of a body file, and the error that exits with status 2.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, bail};
+use clap::Args;
+
+use kaspar_teach::config::{Config, Preset};
+use kaspar_teach::headless::{RobotChoice, RobotOptions};
+
+#[derive(Args, Clone, Default)]
+pub struct LearnerArgs {
+    /// Learner preset (study: alpha 0.6, beta 8); --alpha/--beta/--gamma override it.
+    #[arg(long, value_enum)]
+    pub preset: Option<Preset>,
+    /// Learning rate.
+    #[arg(long, allow_negative_numbers = true)]
+    pub alpha: Option<f64>,
+    /// Inverse temperature of the softmax.
+    #[arg(long, allow_negative_numbers = true)]
+    pub beta: Option<f64>,
+    /// Discount factor.
+    #[arg(long, allow_negative_numbers = true)]
+    pub gamma: Option<f64>,
+    /// Probability that the children press green after a wrong guess.
+    #[arg(long, value_name = "P", allow_negative_numbers = true)]
+    pub false_positive: Option<f64>,
+    /// Probability that the children press red after a right guess.
+    #[arg(long, value_name = "P", allow_negative_numbers = true)]
+    pub false_negative: Option<f64>,
+    /// Exclude names already confirmed at other locations.
+    #[arg(long)]
+    pub deduction: bool,
+}
+
+impl LearnerArgs {
+    pub fn apply(&self, cfg: &mut Config) -> anyhow::Result<()> {
+        if let Some(p) = self.preset {
+            cfg.learner = p.params();
+        }
+        if let Some(a) = self.alpha {
+            cfg.learner.alpha = a;
+        }
+        if let Some(b) = self.beta {
+            cfg.learner.beta = b;
+        }
+        if let Some(g) = self.gamma {
+            cfg.learner.gamma = g;
+        }
+        if let Some(p) = self.false_positive {
+            cfg.children.false_positive = p;
+        }
+        if let Some(p) = self.false_negative {
+            cfg.children.false_negative = p;
+        }
+        if self.deduction {
+            cfg.protocol.deduction = true;
+        }
+        cfg.validate()
+    }
+}
+
+#[derive(Args, Clone, Default)]
+pub struct RobotArgs {
+    /// What to drive: the built-in simulated Kaspar, a real bus, or nothing.
+    #[arg(long, value_enum, default_value_t = RobotChoice::Sim)]
+    pub robot: RobotChoice,
+    /// The body file (default: the built-in Kaspar 1C, assets/robots/kaspar-1c.ron).
+    #[arg(long, value_name = "FILE")]
+    pub body: Option<PathBuf>,
+    /// The serial port of the first bus.
+    #[arg(long, value_name = "PATH")]
+    pub port: Option<String>,
+    /// The baud rate of the first bus (1200 to 4500000; 0 would mean "hang up" on a real port).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1200..=4_500_000))]
+    pub baud: Option<u32>,
+}
+
+impl RobotArgs {
+    pub fn options(&self) -> RobotOptions {
+        RobotOptions {
+            choice: self.robot,
+            body: self.body.clone(),
+            port: self.port.clone(),
+            baud: self.baud,
+        }
+    }
+}
+
+#[derive(Args, Clone)]
+pub struct AudioArgs {
+    /// Where Kaspar's voice goes: the sound card, nowhere (clip timing kept), or no clips at all (text timing).
+    #[arg(long, value_enum)]
+    pub audio: Option<kaspar_teach::audio::AudioChoice>,
+    /// A folder of recorded clips named after the phrase keys (see `phrases`); they replace the built-in ones.
+    #[arg(long, value_name = "DIR")]
+    pub voice: Option<PathBuf>,
+    /// Record what Kaspar plays and write it to this WAV file at the end (instead of the sound card).
+    #[arg(long, value_name = "FILE")]
+    pub wav: Option<PathBuf>,
+}
+
+impl AudioArgs {
+    pub fn options(
+        &self,
+        default: kaspar_teach::audio::AudioChoice,
+    ) -> anyhow::Result<kaspar_teach::audio::AudioOptions> {
+        if let Some(dir) = &self.voice
+            && !dir.is_dir()
+        {
+            bail!("--voice {}: no such folder", dir.display());
+        }
+        Ok(kaspar_teach::audio::AudioOptions {
+            output: self.audio.unwrap_or(default),
+            voice: self.voice.clone(),
+            wav: self.wav.clone(),
+        })
+    }
+}
+
+/// A file or a value the user gave that is wrong (a bad configuration, body, script or key map): the
+/// program exits with status 2, as for a usage error.
+#[derive(Debug)]
+pub struct Invalid(anyhow::Error);
+
+impl std::fmt::Display for Invalid {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:#}", self.0)
+    }
+}
+
+impl std::error::Error for Invalid {}
+
+pub fn invalid(e: anyhow::Error) -> anyhow::Error {
+    anyhow::Error::new(Invalid(e))
+}
+
+/// The body file given, checked against the game before anything starts.
+pub fn check_body(robot: &RobotArgs, config: &Config) -> anyhow::Result<()> {
+    if let Some(path) = &robot.body {
+        let body = kaspar_teach::robot::BodyConfig::load(path).map_err(invalid)?;
+        body.check_against(config)
+            .with_context(|| format!("in body {}", path.display()))
+            .map_err(invalid)?;
+    }
+    Ok(())
+}
+
+/// The most groups one `simulate` runs: 1.4 billion trials, under a minute on a laptop.
+pub const MAX_GROUPS: u64 = 100_000_000;
+
+/// "16c0:05df" to (0x16c0, 0x05df).
+pub fn parse_usb_ids(flag: &str, text: &str) -> anyhow::Result<(u16, u16)> {
+    let (v, p) = text.split_once(':').ok_or_else(|| {
+        anyhow::anyhow!("{flag} takes VID:PID in hex, e.g. 16c0:05df, not {text:?}")
+    })?;
+    let hex = |s: &str| u16::from_str_radix(s.trim().trim_start_matches("0x"), 16);
+    Ok((
+        hex(v).map_err(|e| anyhow::anyhow!("vendor id {v}: {e}"))?,
+        hex(p).map_err(|e| anyhow::anyhow!("product id {p}: {e}"))?,
+    ))
+}
+
+/// The seed when none was given: from the clock (and recorded), one rule for every command.
+pub fn clock_seed() -> u64 {
+    kaspar_teach::run::driver::clock_seed()
+}
+
+/// A positive, finite speed factor, or the usage error.
+pub fn check_speed(speed: f64) -> anyhow::Result<()> {
+    if speed > 0.0 && speed.is_finite() {
+        Ok(())
+    } else {
+        Err(invalid(anyhow::anyhow!(
+            "--speed must be a positive number"
+        )))
+    }
+}

@@ -1,0 +1,119 @@
+//! `headless`: one whole session through the real session code, with simulated children or a script.
+
+use std::io::{IsTerminal, Write};
+use std::path::PathBuf;
+
+use anyhow::Context;
+use clap::Args;
+
+use kaspar_teach::config::Config;
+use kaspar_teach::headless::{self, HeadlessOptions, RobotChoice};
+use kaspar_teach::run::driver::Script;
+use kaspar_teach::timeline::SessionMeta;
+
+use super::args::{
+    AudioArgs, LearnerArgs, RobotArgs, check_body, check_speed, clock_seed, invalid,
+};
+
+#[derive(Args)]
+pub struct HeadlessArgs {
+    /// A RON script of trials (see the README).
+    #[arg(long, value_name = "FILE")]
+    pub script: Option<PathBuf>,
+    /// Seed (default: from the clock, and recorded).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// The timeline to write (default: a new file under sessions/).
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+    /// Remove every wait: time jumps from event to event.
+    #[arg(long)]
+    pub fast: bool,
+    /// Speed factor of a paced run (2 runs twice as fast as live).
+    #[arg(long, default_value_t = 1.0)]
+    pub speed: f64,
+    /// The group's pseudonymous id.
+    #[arg(long, default_value = "")]
+    pub group_id: String,
+    /// The condition, e.g. TD or ASD.
+    #[arg(long, default_value = "")]
+    pub condition: String,
+    /// Print what Kaspar says and what the children press (default on a terminal for paced runs).
+    #[arg(long)]
+    pub narrate: bool,
+    #[command(flatten)]
+    pub learner: LearnerArgs,
+    #[command(flatten)]
+    pub robot: RobotArgs,
+    #[command(flatten)]
+    pub audio: AudioArgs,
+    /// Fault injection for the crash-path tests (debug builds only): panic after this many trials.
+    #[cfg(debug_assertions)]
+    #[arg(long, hide = true, value_name = "N")]
+    pub inject_panic_after_trials: Option<u32>,
+}
+
+pub fn run(mut config: Config, args: HeadlessArgs) -> anyhow::Result<()> {
+    let HeadlessArgs {
+        script,
+        seed,
+        out,
+        fast,
+        speed,
+        group_id,
+        condition,
+        narrate,
+        learner,
+        robot,
+        audio,
+        #[cfg(debug_assertions)]
+        inject_panic_after_trials,
+    } = args;
+    #[cfg(not(debug_assertions))]
+    let inject_panic_after_trials = None;
+    learner.apply(&mut config)?;
+    if robot.robot != RobotChoice::Sim && robot.robot != RobotChoice::None && robot.port.is_none() {
+        return Err(invalid(anyhow::anyhow!(
+            "--robot {:?} needs --port",
+            robot.robot
+        )));
+    }
+    let script = match script {
+        Some(path) => {
+            let text = kaspar_teach::files::read_text(&path)
+                .with_context(|| format!("reading the script {}", path.display()))
+                .map_err(invalid)?;
+            let script = Script::from_ron(&text)
+                .with_context(|| format!("in the script {}", path.display()))
+                .map_err(invalid)?;
+            // its toys and trials against the configuration, before anything starts
+            kaspar_teach::run::driver::ScriptAgent::new(&config, &script)
+                .with_context(|| format!("in the script {}", path.display()))
+                .map_err(invalid)?;
+            Some(script)
+        }
+        None => None,
+    };
+    check_speed(speed)?;
+    check_body(&robot, &config)?;
+    let path = headless::run(HeadlessOptions {
+        config,
+        seed: seed.unwrap_or_else(clock_seed),
+        script,
+        out,
+        fast,
+        speed,
+        meta: SessionMeta {
+            group_id,
+            condition,
+            notes: String::new(),
+            mode: String::new(),
+        },
+        narrate: narrate || (!fast && std::io::stderr().is_terminal()),
+        robot: robot.options(),
+        audio: audio.options(kaspar_teach::audio::AudioChoice::None)?,
+        inject_panic_after_trials,
+    })?;
+    writeln!(std::io::stdout(), "{}", path.display())?;
+    Ok(())
+}

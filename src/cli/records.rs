@@ -1,0 +1,220 @@
+//! The commands on recorded sessions: `stats`, `report`, `export`, `review` and `save-poses`.
+
+use std::io::Write;
+use std::path::PathBuf;
+
+use anyhow::{Context, bail};
+use clap::{Args, ValueEnum};
+
+use kaspar_teach::timeline::{export, read_timeline};
+
+use super::args::invalid;
+
+#[derive(Args)]
+pub struct StatsArgs {
+    #[arg(required = true)]
+    pub files: Vec<PathBuf>,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args)]
+pub struct ReportArgs {
+    /// The folder of sessions (or session files).
+    #[arg(required = true)]
+    pub dir: Vec<PathBuf>,
+    /// Where to write (default: DIR/report).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+}
+
+#[derive(Args)]
+pub struct ReviewArgs {
+    /// The recorded session (a timeline), or a folder to analyse.
+    pub file: PathBuf,
+}
+
+#[derive(Args)]
+pub struct ExportArgs {
+    #[arg(required = true)]
+    pub files: Vec<PathBuf>,
+    #[arg(long, value_enum)]
+    pub format: ExportFormat,
+    /// Output file (default: standard output); never one of the sessions.
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// Replace the output file if it exists.
+    #[arg(long)]
+    pub force: bool,
+}
+
+#[derive(Args)]
+pub struct SavePosesArgs {
+    /// The recorded session.
+    pub session: PathBuf,
+    /// The body file the session used.
+    #[arg(long, value_name = "FILE")]
+    pub body: PathBuf,
+    /// Where to write the updated body (never the body itself: its comments would be lost).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Replace the output file if it exists.
+    #[arg(long)]
+    pub force: bool,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum ExportFormat {
+    /// One row per trial.
+    TrialsCsv,
+    /// One session's events as tab-delimited tiers for ELAN (tier, begin, end, annotation).
+    Elan,
+}
+
+pub fn stats(args: StatsArgs) -> anyhow::Result<()> {
+    run_stats(&args.files, args.json)
+}
+
+pub fn review(args: ReviewArgs) -> anyhow::Result<()> {
+    kaspar_teach::ui::review::run(&args.file)
+}
+
+pub fn save_poses(args: SavePosesArgs) -> anyhow::Result<()> {
+    let SavePosesArgs {
+        session,
+        body,
+        output,
+        force,
+    } = args;
+    // refused before anything is read or written
+    let out = kaspar_teach::files::create(&output, &[&session, &body], force)?;
+    let mut b = kaspar_teach::robot::BodyConfig::load(&body).map_err(invalid)?;
+    let n = b.take_taught_poses(read_timeline(&session)?.taught_poses());
+    if n == 0 {
+        bail!("{} holds no taught pointing pose", session.display());
+    }
+    b.validate()?;
+    let mut out = out;
+    out.write_all(b.to_ron()?.as_bytes())
+        .with_context(|| format!("writing {}", output.display()))?;
+    out.commit()?;
+    writeln!(
+        std::io::stdout(),
+        "{n} pointing poses saved to {}",
+        output.display()
+    )?;
+    Ok(())
+}
+
+pub fn export(args: ExportArgs) -> anyhow::Result<()> {
+    let ExportArgs {
+        files,
+        format,
+        output,
+        force,
+    } = args;
+    let recordings = read_all(&files)?;
+    // never onto a session it reads, or its notes
+    let notes: Vec<PathBuf> = recordings
+        .iter()
+        .map(|r| kaspar_teach::review::SideNotes::path_for(&r.path))
+        .collect();
+    let inputs: Vec<&std::path::Path> = recordings
+        .iter()
+        .map(|r| r.path.as_path())
+        .chain(files.iter().map(|f| f.as_path()))
+        .chain(notes.iter().map(|n| n.as_path()))
+        .collect();
+    let mut file = match &output {
+        Some(path) => Some(kaspar_teach::files::create(path, &inputs, force)?),
+        None => None,
+    };
+    let mut out: Box<dyn Write + '_> = match file.as_mut() {
+        Some(f) => Box::new(std::io::BufWriter::new(f)),
+        None => Box::new(std::io::stdout().lock()),
+    };
+    match format {
+        ExportFormat::TrialsCsv => export::write_trials_csv(&mut out, &recordings)?,
+        ExportFormat::Elan => {
+            let [rec] = recordings.as_slice() else {
+                bail!(
+                    "--format elan exports one session at a time (ELAN lines it up with one video)"
+                );
+            };
+            let notes = kaspar_teach::review::SideNotes::load(
+                &kaspar_teach::review::SideNotes::path_for(&rec.path),
+            )?;
+            let extra: Vec<(u64, bool, String)> = notes
+                .notes
+                .iter()
+                .map(|n| (n.t_us, n.bookmark, n.text.clone()))
+                .collect();
+            export::write_elan(&mut out, &export::annotations(rec, &extra))?;
+        }
+    }
+    out.flush()?;
+    drop(out);
+    if let Some(f) = file {
+        f.commit()?;
+    }
+    Ok(())
+}
+
+pub fn report(args: ReportArgs) -> anyhow::Result<()> {
+    let ReportArgs { dir, output } = args;
+    let recordings = read_all(&dir)?;
+    if recordings.is_empty() {
+        bail!("no sessions in {}", dir[0].display());
+    }
+    let out = output.unwrap_or_else(|| {
+        if dir[0].is_dir() {
+            dir[0].join("report")
+        } else {
+            PathBuf::from("report")
+        }
+    });
+    let analysis = kaspar_teach::review::analysis::Analysis::new(recordings);
+    for path in kaspar_teach::review::analysis::write_report(&analysis, &out)? {
+        writeln!(std::io::stdout(), "{}", path.display())?;
+    }
+    Ok(())
+}
+
+fn read_all(paths: &[PathBuf]) -> anyhow::Result<Vec<kaspar_teach::timeline::Recording>> {
+    let (out, warnings) = kaspar_teach::timeline::read_sessions(paths).map_err(invalid)?;
+    for w in warnings {
+        eprintln!("warning: {w}");
+    }
+    if out.is_empty() {
+        bail!("no timeline found");
+    }
+    Ok(out)
+}
+
+fn run_stats(files: &[PathBuf], json: bool) -> anyhow::Result<()> {
+    let recordings = read_all(files)?;
+    let analysis = kaspar_teach::review::analysis::Analysis::new(recordings);
+    if json {
+        writeln!(std::io::stdout(), "{}", analysis.to_json()?)?;
+    } else {
+        let report = &analysis.all.report;
+        writeln!(
+            std::io::stdout(),
+            "sessions            {}",
+            analysis.recordings.len()
+        )?;
+        write!(std::io::stdout(), "{}", report.to_text())?;
+        if let Some(l) = kaspar_teach::timeline::stats::reaction_latency(&analysis.recordings) {
+            writeln!(
+                std::io::stdout(),
+                "reaction latency    p50 {} us, p99 {} us, max {} us ({} trials)",
+                l.p50,
+                l.p99,
+                l.max,
+                l.n
+            )?;
+        }
+    }
+    Ok(())
+}
