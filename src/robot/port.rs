@@ -1,0 +1,152 @@
+//! Kaspar's body for a session: the session's `Body` port on a [`Robot`] (pointing poses, gestures, the mouth,
+//! the pointing arm taught by hand, the stop).
+
+use super::*;
+
+/// Kaspar's body for a session: pointing poses, reaction gestures, the stop.
+pub struct RobotBody {
+    robot: Robot,
+}
+
+impl RobotBody {
+    pub fn new(robot: Robot) -> Self {
+        Self { robot }
+    }
+
+    pub fn robot(&mut self) -> &mut Robot {
+        &mut self.robot
+    }
+
+    fn mouth_joint(&self) -> Option<usize> {
+        let body = &self.robot.body;
+        body.mouth.as_deref().and_then(|m| body.joint_index(m))
+    }
+}
+
+impl Body for RobotBody {
+    fn point(&mut self, location: usize) -> Result<Duration, PartError> {
+        self.robot.pose(&BodyConfig::point_pose_name(location))
+    }
+
+    fn gesture(&mut self, name: &str) -> Result<Vec<(Duration, String)>, PartError> {
+        let Some(steps) = self.robot.body.gestures.get(name).cloned() else {
+            return Ok(Vec::new());
+        };
+        let Some(first) = steps.first() else {
+            return Ok(Vec::new());
+        };
+        let moving = self.robot.pose(&first.pose)?;
+        // the later steps, each after the previous one's motion and hold (validated finite at load; a value
+        // that is not still cannot panic here)
+        let hold = |s: f64| Duration::try_from_secs_f64(s).unwrap_or(Duration::ZERO);
+        let mut at = moving + hold(first.hold_s);
+        let mut later = Vec::new();
+        for s in &steps[1..] {
+            later.push((at, s.pose.clone()));
+            at += hold(s.hold_s);
+        }
+        Ok(later)
+    }
+
+    fn pose(&mut self, name: &str) -> Result<Duration, PartError> {
+        self.robot.pose(name)
+    }
+
+    fn stop(&mut self) -> Result<(), PartError> {
+        self.robot.stop()
+    }
+
+    fn resume_to_rest(&mut self) -> Result<Duration, PartError> {
+        self.robot.resume_to_rest()
+    }
+
+    fn check(&mut self) -> Result<(), PartError> {
+        self.robot.check()
+    }
+
+    fn reconnect(&mut self) -> Result<bool, PartError> {
+        self.robot.reconnect();
+        Ok(self.robot.is_connected())
+    }
+
+    fn take_warnings(&mut self) -> Vec<String> {
+        self.robot.take_warnings()
+    }
+
+    fn release_pointing_arm(&mut self, release: bool) -> Result<(), PartError> {
+        let joints: Vec<usize> = self
+            .robot
+            .body
+            .pointing_arm
+            .iter()
+            .filter_map(|n| self.robot.body.joint_index(n))
+            .collect();
+        self.robot.set_torque(&joints, !release)
+    }
+
+    fn read_pointing_arm(&mut self) -> Result<Vec<(String, f64)>, PartError> {
+        let names = self.robot.body.pointing_arm.clone();
+        let joints: Vec<usize> = names
+            .iter()
+            .filter_map(|n| self.robot.body.joint_index(n))
+            .collect();
+        let degrees = self.robot.read_degrees(&joints)?;
+        Ok(names.into_iter().zip(degrees).collect())
+    }
+
+    fn has_mouth(&self) -> bool {
+        self.mouth_joint().is_some()
+    }
+
+    fn mouth(&mut self, open: f32) -> Result<(), PartError> {
+        let Some(j) = self.mouth_joint() else {
+            return Ok(());
+        };
+        let joint = &self.robot.body.joints[j];
+        let open = if open.is_finite() {
+            open.clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        // from the rest (closed) towards the far end of the joint's range
+        let far =
+            if (joint.max_deg - joint.rest_deg).abs() >= (joint.min_deg - joint.rest_deg).abs() {
+                joint.max_deg
+            } else {
+                joint.min_deg
+            };
+        let target = joint.rest_deg + f64::from(open) * (far - joint.rest_deg);
+        self.robot.command(&[(j, target)], 1.0).map(|_| ())
+    }
+
+    fn store_pointing_pose(&mut self, location: usize, pose: &[(String, f64)]) {
+        let name = BodyConfig::point_pose_name(location);
+        let mut full = self
+            .robot
+            .body
+            .poses
+            .get(&name)
+            .cloned()
+            .unwrap_or_default();
+        for (j, deg) in pose {
+            full.insert(j.clone(), *deg);
+        }
+        self.robot.set_pose(&name, full);
+    }
+
+    fn describe(&self) -> String {
+        let status: Vec<String> = self
+            .robot
+            .status()
+            .iter()
+            .map(|s| match &s.lost {
+                None => format!("{} on {}: connected", s.name, s.port),
+                Some(why) => format!("{} on {}: LOST ({why})", s.name, s.port),
+            })
+            .collect();
+        match self.robot.health_summary() {
+            Some(h) => format!("{}: {}; {h}", self.robot.body.name, status.join("; ")),
+            None => format!("{}: {}", self.robot.body.name, status.join("; ")),
+        }
+    }
+}

@@ -1,0 +1,114 @@
+//! The stop path: what the stop sends (worked out once from the body), and its own handle on every bus, so
+//! that the window, a stop switch, a signal or a panic stops the robot whatever the session thread is doing.
+
+use super::*;
+
+/// What the stop sends, worked out once from the body.
+#[derive(Debug)]
+pub(super) struct StopPlan {
+    mode: StopMode,
+    /// Per bus: the ids on it, and their rest goals at their speed limits (for `HoldRest`).
+    ids: Vec<Vec<u8>>,
+    rest: Vec<Vec<RawGoal>>,
+}
+
+impl StopPlan {
+    pub(super) fn new(body: &BodyConfig) -> Self {
+        let n = body.buses.len();
+        let mut ids = vec![Vec::new(); n];
+        let mut rest = vec![Vec::new(); n];
+        for j in &body.joints {
+            let bus = body.bus_of(j);
+            ids[bus].push(j.id);
+            let speed = if j.model == body::ServoModel::Drs0101 {
+                // the play time of the longest move across the range at the speed limit
+                let unit = herkulex::PLAY_TIME_UNIT.as_secs_f64();
+                ((j.max_deg - j.min_deg) / j.speed_limit_deg_s / unit)
+                    .ceil()
+                    .clamp(1.0, 255.0) as u32
+            } else {
+                j.model.speed_to_raw(j.speed_limit_deg_s)
+            };
+            rest[bus].push(RawGoal {
+                id: j.id,
+                position: j
+                    .model
+                    .degrees_to_raw(j.rest_deg.clamp(j.min_deg, j.max_deg)),
+                speed,
+            });
+        }
+        Self {
+            mode: body.stop,
+            ids,
+            rest,
+        }
+    }
+}
+
+/// The stop path: its own handle on every bus and the latch. Cloned into the window, the panic hook and the
+/// signal handler, it reaches the servos whatever the session thread is doing (busy, blocked, dead).
+#[derive(Clone)]
+pub struct StopHandle {
+    pub(super) latch: Arc<StopLatch>,
+    pub(super) slots: Vec<SharedSlot>,
+    pub(super) plan: Arc<StopPlan>,
+    pub(super) names: Arc<Vec<String>>,
+}
+
+impl StopHandle {
+    /// A stop path with no servos behind it (a body that only takes time): it only latches.
+    pub fn latch_only(latch: Arc<StopLatch>) -> Self {
+        Self {
+            latch,
+            slots: Vec::new(),
+            plan: Arc::new(StopPlan {
+                mode: StopMode::TorqueOff,
+                ids: Vec::new(),
+                rest: Vec::new(),
+            }),
+            names: Arc::new(Vec::new()),
+        }
+    }
+
+    pub fn latch(&self) -> &Arc<StopLatch> {
+        &self.latch
+    }
+
+    /// Engages the latch, then sends the body's stop behaviour to every bus (torque off, or the rest pose
+    /// held). Tries every bus even when one fails; returns the failures (a lost bus has nothing to send to).
+    pub fn stop(&self, cause: StopCause) -> Result<(), String> {
+        self.latch.engage(cause);
+        self.send_stop()
+    }
+
+    /// Sends the stop behaviour without touching the latch (it is already engaged).
+    pub(super) fn send_stop(&self) -> Result<(), String> {
+        let mut failures = Vec::new();
+        for (i, slot) in self.slots.iter().enumerate() {
+            let Some(mut slot) = lock_for_stop(slot) else {
+                failures.push(format!(
+                    "bus {}: held by a thread that does not let go",
+                    self.names.get(i).map_or("?", |n| n)
+                ));
+                continue;
+            };
+            let result = match slot.conn.as_mut() {
+                Some(conn) => match self.plan.mode {
+                    StopMode::TorqueOff => conn.set_torque(&self.plan.ids[i], false),
+                    StopMode::HoldRest => conn.write_goals(&self.plan.rest[i]),
+                },
+                None => Err(BusError::Io(
+                    slot.lost.clone().unwrap_or_else(|| "not connected".into()),
+                )),
+            };
+            if let Err(e) = result {
+                failures.push(format!("bus {}: {e}", self.names.get(i).map_or("?", |n| n)));
+            }
+        }
+        if failures.is_empty() {
+            Ok(())
+        } else {
+            Err(failures.join("; "))
+        }
+    }
+}
