@@ -21,7 +21,7 @@ use crate::session::{Command, Notice, Session, Supervision};
 use crate::stop::{StopCause, StopState};
 use crate::timeline::{Event, EventKind, GuardedRecorder, Recorder, SessionMeta, ended};
 use crate::view::ViewState;
-pub use crate::view::{NextView, PRESSES_KEPT, PartState, PressEntry, Snapshot, accumulate};
+pub use crate::view::{NextView, PRESSES_KEPT, Part, PartState, PressEntry, Snapshot, accumulate};
 
 /// What a live session needs to start.
 #[derive(Debug, Clone)]
@@ -447,7 +447,7 @@ fn run_thread(
         };
         if changed {
             let mut snap = view.snapshot(&session, &mirror, countdown, now, &error);
-            if let Some(p) = snap.parts.iter_mut().find(|p| p.name == "button box") {
+            if let Some(p) = snap.parts.iter_mut().find(|p| p.part == Part::ButtonBox) {
                 p.ok = box_state.0;
                 p.detail = box_state.1;
             }

@@ -6,7 +6,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use crate::config::Config;
-use crate::game::{Feedback, FeedbackSource};
+use crate::game::{Feedback, FeedbackSource, Phase};
 use crate::session::{Session, Supervision};
 use crate::stop::StopState;
 use crate::timeline::{Event, EventKind};
@@ -24,10 +24,28 @@ pub struct PressEntry {
     pub note: String,
 }
 
+/// A part of the status line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Part {
+    Robot,
+    Audio,
+    ButtonBox,
+}
+
+impl std::fmt::Display for Part {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Part::Robot => "robot",
+            Part::Audio => "audio",
+            Part::ButtonBox => "button box",
+        })
+    }
+}
+
 /// The state of a part for the status line.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PartState {
-    pub name: String,
+    pub part: Part,
     pub ok: bool,
     pub detail: String,
 }
@@ -50,7 +68,7 @@ pub struct Snapshot {
     pub levels: Vec<(f64, String)>,
     pub level_index: usize,
     pub next: Option<NextView>,
-    pub state: String,
+    pub state: Phase,
     pub paused: bool,
     pub finished: bool,
     pub round: u32,
@@ -223,7 +241,7 @@ impl ViewState {
             entropy_bits: entropy,
             level_index: cfg.speech.level_index(entropy),
             next,
-            state: game.state_name().to_string(),
+            state: game.phase(),
             paused: game.is_paused(),
             finished: session.is_finished(),
             round: game.round() + 1,
@@ -232,20 +250,20 @@ impl ViewState {
             total_trials: game.total_trials(),
             parts: vec![
                 PartState {
-                    name: "robot".into(),
-                    ok: !session.is_body_lost() && !body_status.contains("LOST"),
+                    part: Part::Robot,
+                    ok: !session.is_body_lost() && !session.any_bus_lost(),
                     detail: body_status,
                 },
                 {
                     let (ok, detail) = session.voice_status();
                     PartState {
-                        name: "audio".into(),
+                        part: Part::Audio,
                         ok,
                         detail,
                     }
                 },
                 PartState {
-                    name: "button box".into(),
+                    part: Part::ButtonBox,
                     ok: false,
                     detail: String::new(),
                 },

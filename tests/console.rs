@@ -10,12 +10,14 @@ use eframe::egui;
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
 use kaspar_teach::config::Config;
+use kaspar_teach::game::Phase;
 use kaspar_teach::headless::{RobotChoice, RobotOptions};
 use kaspar_teach::live::{LiveOptions, Snapshot};
 use kaspar_teach::robot::BodyConfig;
 use kaspar_teach::robot::sim::SimKaspar;
 use kaspar_teach::timeline::{Act, EventKind, read_timeline};
 use kaspar_teach::ui::ConsoleApp;
+use kaspar_teach::view::Part;
 
 fn options(dir: &std::path::Path, robot: RobotOptions) -> LiveOptions {
     LiveOptions {
@@ -66,7 +68,7 @@ fn wait(
 }
 
 fn awaiting(s: &Snapshot) -> bool {
-    s.state == "awaiting feedback"
+    s.state == Phase::AwaitingFeedback
 }
 
 fn start(h: &mut Harness<'_, ConsoleApp>) {
@@ -135,7 +137,7 @@ fn pause_stops_decisions_until_resume() {
     wait(&mut h, "paused", |s| s.paused);
     h.get_by_label("Red").click(); // the waiting guess still takes its press
     h.step();
-    let s = wait(&mut h, "Kaspar to wait", |s| s.state == "paused");
+    let s = wait(&mut h, "Kaspar to wait", |s| s.state == Phase::Paused);
     let trial = s.trial;
     // at 40 times live pace a whole trial takes well under a second: nothing moves while paused
     for _ in 0..50 {
@@ -143,7 +145,7 @@ fn pause_stops_decisions_until_resume() {
         std::thread::sleep(Duration::from_millis(10));
     }
     let s = h.state().live().unwrap().snapshot();
-    assert_eq!(s.state, "paused");
+    assert_eq!(s.state, Phase::Paused);
     assert_eq!(s.trial, trial);
     let decisions = |h: &Harness<'_, ConsoleApp>| {
         let path = h.state().live().unwrap().timeline().to_path_buf();
@@ -331,7 +333,7 @@ fn the_window_opens_and_names_what_is_missing() {
     assert!(h.query_by_label("robot: LOST").is_some());
     assert!(h.query_by_label("audio: missing").is_some());
     assert!(h.query_by_label("button box: missing").is_some());
-    let robot = s.parts.iter().find(|p| p.name == "robot").unwrap();
+    let robot = s.parts.iter().find(|p| p.part == Part::Robot).unwrap();
     assert!(
         robot.detail.contains("/dev/no-such-adapter"),
         "{}",
@@ -363,7 +365,7 @@ fn supervised_guesses_wait_for_go_or_their_countdown() {
     }
     let s = h.state().live().unwrap().snapshot();
     assert!(s.next.as_ref().unwrap().awaiting_go);
-    assert_ne!(s.state, "awaiting feedback");
+    assert_ne!(s.state, Phase::AwaitingFeedback);
     h.step();
     assert!(h.query_by_label_contains("waits for Go").is_some());
     // an override changes the held guess in place
@@ -480,7 +482,7 @@ fn key_maps_and_keyboard_boxes_work_in_the_window() {
         s.presses.last().unwrap().source,
         kaspar_teach::game::FeedbackSource::ButtonBox
     );
-    assert!(s.parts.iter().any(|p| p.name == "button box" && p.ok));
+    assert!(s.parts.iter().any(|p| p.part == Part::ButtonBox && p.ok));
     let path = h.state().live().unwrap().timeline().to_path_buf();
     let deadline = Instant::now() + Duration::from_secs(10);
     loop {
@@ -726,7 +728,7 @@ fn a_dead_bus_shows_as_lost_within_a_second_and_a_half_while_idle() {
     // the supply back: the bus comes back by itself, still waiting for nothing
     sim.set_powered(true);
     wait(&mut h, "the bus back", |s| {
-        s.parts.iter().any(|p| p.name == "robot" && p.ok)
+        s.parts.iter().any(|p| p.part == Part::Robot && p.ok)
     });
     drop(h);
     sim.shutdown();

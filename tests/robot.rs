@@ -303,7 +303,7 @@ fn stop_turns_torque_off_from_any_state() {
                 notices.extend(session.command(Duration::ZERO, command).unwrap());
             }
         }
-        let state = session.game().state_name();
+        let state = session.game().phase();
         session.command(Duration::ZERO, Command::Stop).unwrap();
         std::thread::sleep(Duration::from_millis(50));
         let log = sim.log();

@@ -3,164 +3,14 @@
 //! It holds no learner, no clock and no hardware: it asks for a decision and is told when an action is done.
 
 pub mod children;
+mod flow;
+mod io;
 pub mod rules;
 
-use serde::{Deserialize, Serialize};
+pub use io::*;
 
 use crate::config::{Config, ProtocolConfig, SpeechConfig, Utterance};
 pub use rules::{Feedback, Outcome, ProblemTracker};
-
-/// Where a press came from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub enum FeedbackSource {
-    ButtonBox,
-    Keyboard,
-    Window,
-    Simulated,
-    Script,
-}
-
-/// The learner's (or the researcher's) choice for one trial.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Decision {
-    /// The toy Kaspar will name.
-    pub toy: usize,
-    /// The toy the learner proposed (differs from `toy` when overridden).
-    pub proposed: usize,
-    pub overridden: bool,
-    /// Entropy of the choice distribution before the guess (bits).
-    pub entropy_bits: f64,
-    /// Probability the learner gave to `toy`.
-    pub p_guess: f64,
-}
-
-/// What the game is told.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub enum Input {
-    Start,
-    /// The answer to [`Effect::Decide`].
-    Decided(Decision),
-    /// A blocking action ([`Effect::Point`], [`Effect::Say`], [`Effect::PlaySound`]) has finished.
-    ActionDone {
-        id: u64,
-    },
-    Feedback {
-        value: Feedback,
-        source: FeedbackSource,
-    },
-    Pause,
-    /// Ends a pause; after a released stop, takes up the trial under way again (its guess is asked again).
-    Resume,
-    /// The robot was stopped: everything under way is dropped and remembered, nothing goes on until
-    /// [`Input::Resume`] (which the session sends only after the stop was released).
-    Stop,
-    /// The toys have been swapped (steps 5-6).
-    ToysSwapped,
-    /// The pointing pose of a location has been stored (step 2).
-    PointTaught {
-        location: usize,
-    },
-    /// End the game now (operator), with a reason.
-    End {
-        reason: String,
-    },
-}
-
-/// A trial as the game knows it when its feedback arrives: the session adds the learner's side.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TrialOutcome {
-    /// 0-based round (a swap starts a new round).
-    pub round: u32,
-    /// 1-based problem number over the session.
-    pub problem: u32,
-    pub location: usize,
-    /// 1-based trial number within the problem.
-    pub trial: u32,
-    pub decision: Decision,
-    pub feedback: Feedback,
-    pub source: FeedbackSource,
-    /// The phrase key of the uncertainty level that was said (empty when uncertainty is not expressed).
-    pub phrase_key: String,
-    pub phrase: String,
-    pub outcome: Outcome,
-    /// The location of the next trial (for gamma > 0), `None` when the game ends.
-    pub next_location: Option<usize>,
-}
-
-/// What the game asks for.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub enum Effect {
-    /// Ask the learner for a choice at this location; answer with [`Input::Decided`]. `excluded` is a mask of
-    /// toys the deduction option rules out.
-    Decide {
-        location: usize,
-        trial: u32,
-        excluded: u64,
-    },
-    /// Point at a location; answer with `ActionDone { id }`.
-    Point {
-        id: u64,
-        location: usize,
-    },
-    /// Say a sentence; answer with `ActionDone { id }`.
-    Say {
-        id: u64,
-        sentence: Vec<Utterance>,
-    },
-    /// Play a sound clip; answer with `ActionDone { id }`.
-    PlaySound {
-        id: u64,
-        key: String,
-    },
-    /// Kaspar waits for the children's press.
-    AwaitFeedback {
-        location: usize,
-        guess: usize,
-    },
-    /// A press was accepted: confirm it with the beep.
-    Beep,
-    /// Kaspar's body reacts at once (not waited for): the configured gesture for green or red.
-    Gesture {
-        name: String,
-    },
-    /// Apply the trial's reward to the learner and record the trial.
-    Learn(TrialOutcome),
-    /// A press that arrived when no guess was waiting: recorded, never applied.
-    FeedbackIgnored {
-        value: Feedback,
-        source: FeedbackSource,
-        reason: String,
-    },
-    ProblemStarted {
-        round: u32,
-        problem: u32,
-        location: usize,
-    },
-    ProblemEnded {
-        round: u32,
-        problem: u32,
-        location: usize,
-        trials: u32,
-        solved: bool,
-        toy: Option<usize>,
-    },
-    RoundStarted {
-        round: u32,
-    },
-    /// Kaspar waits for the toys to be swapped; answer with [`Input::ToysSwapped`].
-    AwaitSwap,
-    /// Kaspar waits for its pointing pose for a location; answer with [`Input::PointTaught`].
-    AwaitPointTeaching {
-        location: usize,
-    },
-    Paused,
-    Resumed,
-    /// The game is stopped (latched) in this state.
-    Stopped,
-    Finished {
-        reason: String,
-    },
-}
 
 /// What to do when the current spoken or played action finishes.
 #[derive(Debug, Clone, PartialEq)]
@@ -311,20 +161,20 @@ impl Game {
         }
     }
 
-    /// A short name of the current state, for the timeline and the window.
-    pub fn state_name(&self) -> &'static str {
+    /// What Kaspar is doing, for the timeline and the window.
+    pub fn phase(&self) -> Phase {
         match self.state {
-            State::Idle => "idle",
-            State::Busy { .. } => "speaking",
-            State::Deciding => "deciding",
-            State::Pointing { .. } => "pointing",
-            State::Asking { .. } => "asking",
-            State::AwaitingFeedback { .. } => "awaiting feedback",
-            State::Paused => "paused",
-            State::AwaitingSwap => "awaiting swap",
-            State::TeachingPointing { .. } => "teaching pointing",
-            State::Stopped { .. } => "stopped",
-            State::Finished => "finished",
+            State::Idle => Phase::Idle,
+            State::Busy { .. } => Phase::Speaking,
+            State::Deciding => Phase::Deciding,
+            State::Pointing { .. } => Phase::Pointing,
+            State::Asking { .. } => Phase::Asking,
+            State::AwaitingFeedback { .. } => Phase::AwaitingFeedback,
+            State::Paused => Phase::Paused,
+            State::AwaitingSwap => Phase::AwaitingSwap,
+            State::TeachingPointing { .. } => Phase::TeachingPointing,
+            State::Stopped { .. } => Phase::Stopped,
+            State::Finished => Phase::Finished,
         }
     }
 
@@ -480,272 +330,6 @@ impl Game {
                 out.push(Effect::AwaitPointTeaching { location });
             }
             other @ (State::Idle | State::Finished | State::Stopped { .. }) => self.state = other,
-        }
-    }
-
-    fn take_id(&mut self) -> u64 {
-        let id = self.next_id;
-        self.next_id += 1;
-        id
-    }
-
-    fn say(&mut self, key: &str, text: String, then: Then, out: &mut Vec<Effect>) {
-        if text.is_empty() {
-            self.then(then, out);
-            return;
-        }
-        let id = self.take_id();
-        self.state = State::Busy { id, then };
-        out.push(Effect::Say {
-            id,
-            sentence: vec![Utterance::new(key, text)],
-        });
-    }
-
-    fn then(&mut self, then: Then, out: &mut Vec<Effect>) {
-        match then {
-            Then::BeginRound => self.begin_round(out),
-            Then::TeachPointing(location) => {
-                self.state = State::TeachingPointing { location };
-                out.push(Effect::AwaitPointTeaching { location });
-            }
-            Then::Decide => self.decide(out),
-            Then::PlaySolvedSound(toy) => {
-                let id = self.take_id();
-                self.state = State::Busy {
-                    id,
-                    then: Then::Advance,
-                };
-                out.push(Effect::PlaySound {
-                    id,
-                    key: format!("sound_{}", self.toys[toy]),
-                });
-            }
-            Then::Advance => self.advance(out),
-            Then::AwaitSwap => {
-                self.state = State::AwaitingSwap;
-                out.push(Effect::AwaitSwap);
-            }
-            Then::Finished(reason) => {
-                self.state = State::Finished;
-                out.push(Effect::Finished { reason });
-            }
-        }
-    }
-
-    fn begin_round(&mut self, out: &mut Vec<Effect>) {
-        self.confirmed.iter_mut().for_each(|c| *c = None);
-        self.location = 0;
-        out.push(Effect::RoundStarted { round: self.round });
-        if self.protocol.teach_pointing && self.round == 0 {
-            let text = self.speech.teach_pointing.clone();
-            self.say("teach_pointing", text, Then::TeachPointing(0), out);
-        } else {
-            self.begin_problem_effects(out);
-            self.decide(out);
-        }
-    }
-
-    fn begin_problem_effects(&mut self, out: &mut Vec<Effect>) {
-        self.problem += 1;
-        self.tracker = ProblemTracker::new();
-        out.push(Effect::ProblemStarted {
-            round: self.round,
-            problem: self.problem,
-            location: self.location,
-        });
-    }
-
-    fn trial_limit_reached(&self) -> bool {
-        self.trial_limit
-            .is_some_and(|limit| self.total_trials >= limit)
-    }
-
-    fn decide(&mut self, out: &mut Vec<Effect>) {
-        if self.trial_limit_reached() {
-            self.finish("the scripted trials ran out".into(), out);
-            return;
-        }
-        if self.paused {
-            self.state = State::Paused;
-            return;
-        }
-        let excluded = if self.protocol.deduction {
-            self.confirmed
-                .iter()
-                .enumerate()
-                .filter(|(loc, _)| *loc != self.location)
-                .filter_map(|(_, toy)| *toy)
-                .fold(0u64, |m, t| m | (1 << t))
-        } else {
-            0
-        };
-        self.state = State::Deciding;
-        out.push(Effect::Decide {
-            location: self.location,
-            trial: self.tracker.trials() + 1,
-            excluded,
-        });
-    }
-
-    fn action_done(&mut self, done: u64, out: &mut Vec<Effect>) {
-        match std::mem::replace(&mut self.state, State::Idle) {
-            State::Busy { id, then } if id == done => self.then(then, out),
-            State::Pointing { id, decision } if id == done => {
-                let sentence = self
-                    .speech
-                    .guess_sentence(decision.entropy_bits, &self.toys[decision.toy]);
-                let (phrase_key, phrase) = if self.speech.express_uncertainty && sentence.len() > 1
-                {
-                    (sentence[0].key.clone(), sentence[0].text.clone())
-                } else {
-                    (String::new(), String::new())
-                };
-                let id = self.take_id();
-                self.state = State::Asking {
-                    id,
-                    decision,
-                    phrase_key,
-                    phrase,
-                };
-                out.push(Effect::Say { id, sentence });
-            }
-            State::Asking {
-                id,
-                decision,
-                phrase_key,
-                phrase,
-            } if id == done => {
-                self.state = State::AwaitingFeedback {
-                    decision,
-                    phrase_key,
-                    phrase,
-                };
-                out.push(Effect::AwaitFeedback {
-                    location: self.location,
-                    guess: decision.toy,
-                });
-            }
-            other => self.state = other, // a stale or unknown completion changes nothing
-        }
-    }
-
-    fn next_problem_location(&self) -> Option<usize> {
-        if self.location + 1 < self.locations {
-            Some(self.location + 1)
-        } else if self.round < self.protocol.swap_rounds {
-            Some(0)
-        } else {
-            None
-        }
-    }
-
-    fn feedback(&mut self, value: Feedback, source: FeedbackSource, out: &mut Vec<Effect>) {
-        if !self.is_awaiting_feedback() {
-            out.push(Effect::FeedbackIgnored {
-                value,
-                source,
-                reason: format!("no guess is waiting for feedback ({})", self.state_name()),
-            });
-            return;
-        }
-        let State::AwaitingFeedback {
-            decision,
-            phrase_key,
-            phrase,
-        } = std::mem::replace(&mut self.state, State::Idle)
-        else {
-            return;
-        };
-        out.push(Effect::Beep);
-        let gesture = match value {
-            Feedback::Green => &self.protocol.green_gesture,
-            Feedback::Red => &self.protocol.red_gesture,
-        };
-        if !gesture.is_empty() {
-            out.push(Effect::Gesture {
-                name: gesture.clone(),
-            });
-        }
-        let outcome = self.tracker.record(
-            decision.toy,
-            value,
-            self.protocol.confirmation_trial,
-            self.protocol.max_trials_per_problem,
-        );
-        self.total_trials += 1;
-        let next_location = match outcome {
-            Outcome::Continue => Some(self.location),
-            _ => self.next_problem_location(),
-        };
-        out.push(Effect::Learn(TrialOutcome {
-            round: self.round,
-            problem: self.problem,
-            location: self.location,
-            trial: self.tracker.trials(),
-            decision,
-            feedback: value,
-            source,
-            phrase_key,
-            phrase,
-            outcome,
-            next_location,
-        }));
-        match outcome {
-            Outcome::Solved => {
-                self.confirmed[self.location] = Some(decision.toy);
-                out.push(self.problem_ended(true, Some(decision.toy)));
-                let text = self.speech.solved.clone();
-                self.say("solved", text, Then::PlaySolvedSound(decision.toy), out);
-            }
-            Outcome::GaveUp => {
-                out.push(self.problem_ended(false, None));
-                let text = self.speech.give_up.clone();
-                self.say("give_up", text, Then::Advance, out);
-            }
-            Outcome::Continue => {
-                let (key, text) = match value {
-                    Feedback::Green => ("green_reaction", self.speech.green_reaction.clone()),
-                    Feedback::Red => ("red_reaction", self.speech.red_reaction.clone()),
-                };
-                self.say(key, text, Then::Decide, out);
-            }
-        }
-    }
-
-    fn problem_ended(&self, solved: bool, toy: Option<usize>) -> Effect {
-        Effect::ProblemEnded {
-            round: self.round,
-            problem: self.problem,
-            location: self.location,
-            trials: self.tracker.trials(),
-            solved,
-            toy,
-        }
-    }
-
-    fn advance(&mut self, out: &mut Vec<Effect>) {
-        if self.trial_limit_reached() {
-            self.finish("the scripted trials ran out".into(), out);
-        } else if self.location + 1 < self.locations {
-            self.location += 1;
-            self.begin_problem_effects(out);
-            self.decide(out);
-        } else if self.round < self.protocol.swap_rounds {
-            let text = self.speech.swap_request.clone();
-            self.say("swap_request", text, Then::AwaitSwap, out);
-        } else {
-            self.finish("every toy has been named".into(), out);
-        }
-    }
-
-    fn finish(&mut self, reason: String, out: &mut Vec<Effect>) {
-        if self.protocol.greet {
-            let text = self.speech.farewell.clone();
-            self.say("farewell", text, Then::Finished(reason), out);
-        } else {
-            self.state = State::Finished;
-            out.push(Effect::Finished { reason });
         }
     }
 }
@@ -931,7 +515,7 @@ mod tests {
             play.count(|e| matches!(e, Effect::Decide { .. })),
             decisions
         );
-        assert_eq!(play.game.state_name(), "paused");
+        assert_eq!(play.game.phase(), Phase::Paused);
         play.feed(Input::Resume, &mut guess);
         assert_eq!(
             play.count(|e| matches!(e, Effect::Decide { .. })),
@@ -953,7 +537,7 @@ mod tests {
         let effects = play.game.handle(Input::Stop);
         assert_eq!(effects, vec![Effect::Stopped]);
         assert!(play.game.is_stopped() && play.game.is_paused());
-        assert_eq!(play.game.state_name(), "stopped");
+        assert_eq!(play.game.phase(), Phase::Stopped);
         for input in [
             Input::Feedback {
                 value: Feedback::Green,
@@ -1010,7 +594,7 @@ mod tests {
         let mut guess = |loc: usize, _: u32| loc;
         play.feed(Input::Start, &mut guess);
         truthful(&mut play, &[0, 1, 2], &mut guess);
-        assert_eq!(play.game.state_name(), "awaiting swap");
+        assert_eq!(play.game.phase(), Phase::AwaitingSwap);
         assert!(play.log.iter().any(|e| matches!(e, Effect::AwaitSwap)));
         play.feed(Input::ToysSwapped, &mut guess);
         assert_eq!(play.game.round(), 1);
@@ -1030,7 +614,7 @@ mod tests {
         let mut guess = |_: usize, _: u32| 0;
         play.feed(Input::Start, &mut guess);
         for loc in 0..3 {
-            assert_eq!(play.game.state_name(), "teaching pointing");
+            assert_eq!(play.game.phase(), Phase::TeachingPointing);
             play.feed(Input::PointTaught { location: loc }, &mut guess);
         }
         assert_eq!(

@@ -10,6 +10,7 @@ pub mod notes;
 
 use std::path::{Path, PathBuf};
 
+use crate::game::Phase;
 use crate::timeline::{Act, Event, EventKind, OperatorAction, Recording, read_timeline};
 use crate::view::{NextView, Snapshot, accumulate};
 
@@ -105,7 +106,7 @@ impl Review {
         replay.view.q = vec![vec![0.0; cfg.toys.len()]; cfg.locations];
         replay.view.p = vec![1.0 / cfg.toys.len().max(1) as f64; cfg.toys.len()];
         replay.view.entropy_bits = replay.view.max_entropy_bits;
-        replay.view.state = "not started".into();
+        replay.view.state = Phase::NotStarted;
         replay.view.round = 1;
         let mut checkpoints = Vec::with_capacity(recording.events.len() / CHECKPOINT_EVERY + 1);
         for (i, e) in recording.events.iter().enumerate() {
@@ -227,7 +228,7 @@ fn apply(r: &mut Replay, e: &Event, rec: &Recording) {
     accumulate(&mut r.view, e);
     let v = &mut r.view;
     match &e.kind {
-        EventKind::Started => v.state = "started".into(),
+        EventKind::Started => v.state = Phase::Started,
         EventKind::Placement { toys, .. } => {
             v.placement = toys.iter().map(|t| cfg.toy_index(t)).collect();
         }
@@ -269,9 +270,9 @@ fn apply(r: &mut Replay, e: &Event, rec: &Recording) {
                 sentence: sentence.join(" "),
                 awaiting_go: false,
             });
-            v.state = "deciding".into();
+            v.state = Phase::Deciding;
         }
-        EventKind::Act(Act::Point { .. }) => v.state = "pointing".into(),
+        EventKind::Act(Act::Point { .. }) => v.state = Phase::Pointing,
         EventKind::Act(Act::Say { sentence, .. }) => {
             if sentence.iter().any(|u| u.key.starts_with("question_")) {
                 if let Some(n) = v.next.as_mut() {
@@ -281,12 +282,12 @@ fn apply(r: &mut Replay, e: &Event, rec: &Recording) {
                         .collect::<Vec<_>>()
                         .join(" ");
                 }
-                v.state = "asking".into();
+                v.state = Phase::Asking;
             } else {
-                v.state = "speaking".into();
+                v.state = Phase::Speaking;
             }
         }
-        EventKind::AwaitFeedback { .. } => v.state = "awaiting feedback".into(),
+        EventKind::AwaitFeedback { .. } => v.state = Phase::AwaitingFeedback,
         EventKind::Trial(t) => {
             let location = (t.location as usize).saturating_sub(1);
             let before = v.q.get(location).cloned().unwrap_or_default();
@@ -304,7 +305,7 @@ fn apply(r: &mut Replay, e: &Event, rec: &Recording) {
                 v.level_index = cfg.speech.level_index(v.entropy_bits);
             }
             v.total_trials += 1;
-            v.state = "reacting".into();
+            v.state = Phase::Reacting;
         }
         EventKind::Undone { .. } => {
             if let Some((location, before, last)) = r.undo.pop() {
@@ -317,17 +318,17 @@ fn apply(r: &mut Replay, e: &Event, rec: &Recording) {
         }
         EventKind::Paused => {
             v.paused = true;
-            v.state = "paused".into();
+            v.state = Phase::Paused;
         }
         EventKind::Resumed => v.paused = false,
         EventKind::Stopped { .. } => {
             v.paused = true;
-            v.state = "stopped".into();
+            v.state = Phase::Stopped;
         }
         EventKind::Operator(OperatorAction::Supervision(s)) => v.supervision = *s,
-        EventKind::AwaitSwap => v.state = "awaiting swap".into(),
+        EventKind::AwaitSwap => v.state = Phase::AwaitingSwap,
         EventKind::Ended { .. } => {
-            v.state = "finished".into();
+            v.state = Phase::Finished;
             v.next = None;
         }
         _ => {}

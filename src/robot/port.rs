@@ -134,6 +134,10 @@ impl Body for RobotBody {
         self.robot.set_pose(&name, full);
     }
 
+    fn any_bus_lost(&self) -> bool {
+        self.robot.status().iter().any(|s| s.lost.is_some())
+    }
+
     fn describe(&self) -> String {
         let status: Vec<String> = self
             .robot

@@ -219,6 +219,11 @@ impl Session {
         self.body.describe()
     }
 
+    /// Whether one of the body's buses is lost.
+    pub fn any_bus_lost(&self) -> bool {
+        self.body.any_bus_lost()
+    }
+
     pub fn is_body_lost(&self) -> bool {
         self.body_lost
     }

@@ -84,6 +84,10 @@ pub trait Body: Send {
     fn store_pointing_pose(&mut self, _location: usize, _pose: &[(String, f64)]) {}
     /// A short description for the status line.
     fn describe(&self) -> String;
+    /// Whether one of its buses is lost (the status line's red).
+    fn any_bus_lost(&self) -> bool {
+        false
+    }
 }
 
 /// One clip of a sentence: its key, the file it came from ("" when there was none and the text's estimate

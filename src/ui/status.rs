@@ -1,6 +1,7 @@
 //! The lines around the console: the status bar (parts, frame times), the stop banner and the footer.
 
 use super::*;
+use crate::view::Part;
 
 impl ConsoleApp {
     pub(super) fn status_bar(&mut self, ui: &mut egui::Ui, snap: Option<&Snapshot>) {
@@ -25,12 +26,12 @@ impl ConsoleApp {
                 for p in &s.parts {
                     let (color, word) = if p.ok {
                         (egui::Color32::from_rgb(40, 160, 60), "ok")
-                    } else if p.name == "robot" {
+                    } else if p.part == Part::Robot {
                         (egui::Color32::RED, "LOST")
                     } else {
                         (egui::Color32::from_rgb(200, 120, 0), "missing")
                     };
-                    ui.colored_label(color, format!("{}: {word}", p.name))
+                    ui.colored_label(color, format!("{}: {word}", p.part))
                         .on_hover_text(&p.detail);
                 }
                 if let Some(state) = self.live.as_ref().and_then(|l| l.stop_switch_state()) {
@@ -92,13 +93,13 @@ impl ConsoleApp {
         }
         self.stop_banner(ui, snap);
         if let Some(s) = snap {
-            for p in s.parts.iter().filter(|p| p.name == "robot" && !p.ok) {
+            for p in s.parts.iter().filter(|p| p.part == Part::Robot && !p.ok) {
                 ui.colored_label(
                     egui::Color32::RED,
                     format!("Robot lost, Kaspar waits: {}", p.detail),
                 );
             }
-            for p in s.parts.iter().filter(|p| p.name == "audio" && !p.ok) {
+            for p in s.parts.iter().filter(|p| p.part == Part::Audio && !p.ok) {
                 ui.colored_label(
                     egui::Color32::from_rgb(200, 120, 0),
                     format!(
