@@ -1,0 +1,136 @@
+//! The review window: one recorded session on a timeline bar with the console's panels at the cursor, or a
+//! folder of sessions with the paper's numbers and figures. Reads recordings; writes only review notes (to a
+//! side file) and reports.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use eframe::egui::{self, Color32, RichText, Sense, Stroke, vec2};
+use egui_plot::{Bar, BarChart, Legend, Line, Plot, PlotPoints};
+
+use crate::live::Snapshot;
+use crate::review::analysis::{Analysis, write_report};
+use crate::review::{Mark, Review, describe};
+use crate::timeline::EventKind;
+
+use super::panels;
+
+mod folder;
+mod session;
+
+pub use folder::FolderReview;
+pub use session::SessionReview;
+
+/// What the review window holds.
+pub enum Opened {
+    Session(Box<SessionReview>),
+    Folder(Box<FolderReview>),
+}
+
+/// Opens a session file or a folder of sessions.
+pub fn open(path: &Path) -> anyhow::Result<Opened> {
+    if path.is_dir() {
+        let (recordings, warnings) =
+            crate::timeline::read_sessions(std::slice::from_ref(&path.to_path_buf()))?;
+        if recordings.is_empty() {
+            anyhow::bail!("no sessions in {}", path.display());
+        }
+        Ok(Opened::Folder(Box::new(FolderReview {
+            dir: path.to_path_buf(),
+            analysis: Analysis::new(recordings),
+            message: (!warnings.is_empty()).then(|| warnings.join("\n")),
+        })))
+    } else {
+        Ok(Opened::Session(Box::new(SessionReview::new(Review::open(
+            path,
+        )?))))
+    }
+}
+
+/// The review window's state: what is open, and an error to show.
+pub struct ReviewApp {
+    pub opened: Option<Opened>,
+    /// The folder a session was opened from, to go back to.
+    back: Option<PathBuf>,
+    error: Option<String>,
+    styled: bool,
+}
+
+impl ReviewApp {
+    pub fn new(opened: Opened) -> Self {
+        Self {
+            opened: Some(opened),
+            back: None,
+            error: None,
+            styled: false,
+        }
+    }
+
+    pub fn session(&mut self) -> Option<&mut SessionReview> {
+        match &mut self.opened {
+            Some(Opened::Session(s)) => Some(s),
+            _ => None,
+        }
+    }
+
+    /// Draws the window (also used by the tests' harness and by the console's File > Open).
+    pub fn draw(&mut self, ui: &mut egui::Ui) {
+        if !self.styled {
+            ui.ctx().set_visuals(egui::Visuals::light());
+            self.styled = true;
+        }
+        if let Some(e) = &self.error {
+            ui.colored_label(Color32::RED, e);
+        }
+        if let Some(dir) = self.back.clone()
+            && ui.button("Back to the folder").clicked()
+        {
+            self.open_path(&dir);
+            self.back = None;
+            return;
+        }
+        let mut chosen = None;
+        match &mut self.opened {
+            Some(Opened::Session(s)) => s.draw(ui),
+            Some(Opened::Folder(f)) => chosen = f.draw(ui).map(|p| (p, f.dir.clone())),
+            None => {}
+        }
+        if let Some((path, dir)) = chosen {
+            self.open_path(&path);
+            self.back = Some(dir);
+        }
+    }
+
+    fn open_path(&mut self, path: &Path) {
+        match open(path) {
+            Ok(o) => {
+                self.opened = Some(o);
+                self.error = None;
+            }
+            Err(e) => self.error = Some(format!("{e:#}")),
+        }
+    }
+}
+
+impl eframe::App for ReviewApp {
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        self.draw(ui);
+    }
+}
+
+/// `kaspar-teach review FILE|DIR`.
+pub fn run(path: &Path) -> anyhow::Result<()> {
+    let opened = open(path)?;
+    let options = eframe::NativeOptions {
+        viewport: egui::ViewportBuilder::default()
+            .with_title(format!("kaspar-teach review: {}", path.display()))
+            .with_inner_size([1280.0, 820.0]),
+        ..Default::default()
+    };
+    eframe::run_native(
+        "kaspar-teach-review",
+        options,
+        Box::new(move |_cc| Ok(Box::new(ReviewApp::new(opened)))),
+    )
+    .map_err(|e| anyhow::anyhow!("the window could not open: {e}"))
+}
