@@ -233,6 +233,22 @@ fn children_teach_where_to_point() {
             Notice::AwaitingPointTeaching { location: l } => {
                 assert_eq!(l, location);
                 let (a, b) = taught[l];
+                // a child moves the arm once it has gone limp: the servos' side has taken the torque off (the
+                // sync write may still be on its way, and a servo with torque on does not give way to a hand)
+                let arm_id = body.joints[body.joint_index("ARM_R_1").unwrap()].id;
+                let deadline = std::time::Instant::now() + Duration::from_secs(5);
+                while !sim
+                    .log()
+                    .torque
+                    .iter()
+                    .any(|&(_, id, on)| id == arm_id && !on)
+                {
+                    assert!(
+                        std::time::Instant::now() < deadline,
+                        "the arm was not released"
+                    );
+                    std::thread::sleep(Duration::from_millis(5));
+                }
                 sim.move_by_hand("ARM_R_1", a);
                 sim.move_by_hand("ARM_R_2", b);
                 std::thread::sleep(Duration::from_millis(400)); // the simulator's bus thread takes it, even on a loaded machine
