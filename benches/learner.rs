@@ -8,7 +8,7 @@ use kaspar_teach::config::Config;
 use kaspar_teach::learner::{Learner, LearnerParams};
 use kaspar_teach::rng::{Stream, stream};
 use kaspar_teach::simulate::Worker;
-use kaspar_teach::timeline::stats::Summary;
+use kaspar_teach::stats::Summary;
 
 fn choose_and_update(c: &mut Criterion) {
     let mut learner = Learner::new(LearnerParams::study(), 3, 6);

@@ -19,6 +19,7 @@ pub mod robot;
 pub mod run;
 pub mod session;
 pub mod simulate;
+pub mod stats;
 pub mod stop;
 pub mod timeline;
 pub mod ui;

@@ -11,7 +11,7 @@ use crate::game::children::answer as children_answer;
 use crate::game::{Outcome, ProblemTracker};
 use crate::learner::Learner;
 use crate::rng::{Stream, choose_distinct_into, stream};
-use crate::timeline::stats::Summary;
+use crate::stats::Summary;
 
 /// Groups per unit of work. Results are merged in chunk order, so they do not depend on the thread count.
 pub const CHUNK_GROUPS: u64 = 2048;

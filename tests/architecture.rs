@@ -10,12 +10,12 @@ use std::path::Path;
 /// The layers, lowest first, and their top-level modules.
 const LAYERS: &[(&str, &[&str])] = &[
     ("base", &["files", "rng", "stop"]),
-    ("core", &["learner", "config", "game"]),
+    ("core", &["learner", "config", "game", "stats", "simulate"]),
     ("records", &["timeline"]),
     ("session", &["session"]),
     ("hardware", &["robot", "audio", "buttons"]),
     ("view", &["view"]),
-    ("run", &["run", "exit", "headless", "live", "simulate"]),
+    ("run", &["run", "exit", "headless", "live"]),
     ("review", &["review"]),
     ("window", &["ui"]),
 ];

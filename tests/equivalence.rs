@@ -4,8 +4,8 @@
 use kaspar_teach::config::Config;
 use kaspar_teach::headless::{self, HeadlessOptions};
 use kaspar_teach::simulate::{SimTrial, Worker};
+use kaspar_teach::stats::Summary;
 use kaspar_teach::timeline::read_timeline;
-use kaspar_teach::timeline::stats::Summary;
 
 fn recorded(config: &Config, seed: u64, dir: &std::path::Path) -> (Vec<SimTrial>, Summary) {
     let out = dir.join(format!("s{seed}.ron"));

@@ -1,0 +1,153 @@
+//! Two groups compared: the Wilcoxon-Mann-Whitney test with the tie-corrected normal approximation, on the
+//! trials per problem of two summaries.
+
+use serde::Serialize;
+
+use crate::stats::Summary;
+
+/// The paper's two-group comparisons (e.g. TD against ASD) of trials per problem, final entropy and final Q
+/// entropy, from summaries that kept their samples.
+pub fn compare_groups(a: &Summary, b: &Summary) -> Option<serde_json::Value> {
+    let (sa, sb) = (a.per_problem.as_ref()?, b.per_problem.as_ref()?);
+    let pick = |s: &[(u32, f64, f64)], k: usize| -> Vec<f64> {
+        s.iter()
+            .map(|v| match k {
+                0 => v.0 as f64,
+                1 => v.1,
+                _ => v.2,
+            })
+            .collect()
+    };
+    let mut out = serde_json::Map::new();
+    for (k, name) in ["trials_per_problem", "final_entropy", "final_q_entropy"]
+        .iter()
+        .enumerate()
+    {
+        if let Some(t) = mann_whitney(&pick(sa, k), &pick(sb, k)) {
+            out.insert(name.to_string(), serde_json::to_value(t).ok()?);
+        }
+    }
+    Some(serde_json::Value::Object(out))
+}
+
+/// The two-sided Wilcoxon-Mann-Whitney rank-sum test with the normal approximation, as the paper reports it
+/// (z and p), ties given average ranks and the tie-corrected variance, no continuity correction.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct MannWhitney {
+    /// U of the first sample.
+    pub u: f64,
+    pub z: f64,
+    pub p: f64,
+}
+
+pub fn mann_whitney(x: &[f64], y: &[f64]) -> Option<MannWhitney> {
+    let (n1, n2) = (x.len(), y.len());
+    if n1 == 0 || n2 == 0 {
+        return None;
+    }
+    let mut all: Vec<(f64, bool)> = x
+        .iter()
+        .map(|v| (*v, true))
+        .chain(y.iter().map(|v| (*v, false)))
+        .collect();
+    if all.iter().any(|(v, _)| !v.is_finite()) {
+        return None;
+    }
+    all.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let n = all.len();
+    let mut rank_sum_x = 0.0;
+    let mut tie_term = 0.0;
+    let mut i = 0;
+    while i < n {
+        let mut j = i;
+        while j + 1 < n && all[j + 1].0 == all[i].0 {
+            j += 1;
+        }
+        // ranks i+1 ..= j+1 share their average
+        let avg = (i + j + 2) as f64 / 2.0;
+        let t = (j - i + 1) as f64;
+        tie_term += t * t * t - t;
+        rank_sum_x += all[i..=j].iter().filter(|(_, from_x)| *from_x).count() as f64 * avg;
+        i = j + 1;
+    }
+    let (n1f, n2f, nf) = (n1 as f64, n2 as f64, n as f64);
+    let u = rank_sum_x - n1f * (n1f + 1.0) / 2.0;
+    let mean = n1f * n2f / 2.0;
+    let var = n1f * n2f / 12.0 * ((nf + 1.0) - tie_term / (nf * (nf - 1.0)));
+    if var <= 0.0 {
+        return Some(MannWhitney { u, z: 0.0, p: 1.0 });
+    }
+    let z = (u - mean) / var.sqrt();
+    Some(MannWhitney {
+        u,
+        z,
+        p: erfc(z.abs() / std::f64::consts::SQRT_2).min(1.0),
+    })
+}
+
+/// The complementary error function (Chebyshev fit, relative error below 1.2e-7).
+fn erfc(x: f64) -> f64 {
+    let z = x.abs();
+    let t = 1.0 / (1.0 + 0.5 * z);
+    let r = t
+        * (-z * z - 1.265_512_23
+            + t * (1.000_023_68
+                + t * (0.374_091_96
+                    + t * (0.096_784_18
+                        + t * (-0.186_288_06
+                            + t * (0.278_868_07
+                                + t * (-1.135_203_98
+                                    + t * (1.488_515_87
+                                        + t * (-0.822_152_23 + t * 0.170_872_77)))))))))
+            .exp();
+    if x >= 0.0 { r } else { 2.0 - r }
+}
+
+#[cfg(test)]
+mod mann_whitney_tests {
+    use super::*;
+
+    #[test]
+    fn separated_samples() {
+        // all of x below all of y: U = 0, z = -12.5 / sqrt(25 * 11 / 12) = -2.611, p = 0.0090
+        let r = mann_whitney(&[1.0, 2.0, 3.0, 4.0, 5.0], &[6.0, 7.0, 8.0, 9.0, 10.0]).unwrap();
+        assert_eq!(r.u, 0.0);
+        assert!((r.z + 2.611_164).abs() < 1e-5, "{r:?}");
+        assert!((r.p - 0.009_023).abs() < 1e-5, "{r:?}");
+    }
+
+    #[test]
+    fn textbook_pulse_rates() {
+        // the textbook exercise of the pulse rates of long-distance runners (60, 65, 68, 70, 75) and of other
+        // athletes (72, 78, 80, 85, 90): R = 39 for the athletes, U = 25 + 15 - 39 = 1 for the runners,
+        // z = (1 - 12.5) / sqrt(25 * 11 / 12) = -2.402, two-sided p = 0.0163
+        let runners = [60.0, 65.0, 68.0, 70.0, 75.0];
+        let athletes = [72.0, 78.0, 80.0, 85.0, 90.0];
+        let r = mann_whitney(&runners, &athletes).unwrap();
+        assert_eq!(r.u, 1.0);
+        assert!((r.z + 2.402_3).abs() < 1e-4, "{r:?}");
+        assert!((r.p - 0.016_3).abs() < 1e-4, "{r:?}");
+    }
+
+    #[test]
+    fn ties_and_symmetry() {
+        // identical samples: no difference at all
+        let r = mann_whitney(&[1.0, 2.0, 2.0, 3.0], &[1.0, 2.0, 2.0, 3.0]).unwrap();
+        assert!(r.z.abs() < 1e-12 && (r.p - 1.0).abs() < 1e-6);
+        // swapping the samples flips z and keeps p
+        let a = mann_whitney(&[3.0, 4.0, 4.0, 7.0], &[1.0, 2.0, 4.0, 5.0, 6.0]).unwrap();
+        let b = mann_whitney(&[1.0, 2.0, 4.0, 5.0, 6.0], &[3.0, 4.0, 4.0, 7.0]).unwrap();
+        assert!((a.z + b.z).abs() < 1e-12);
+        assert!((a.p - b.p).abs() < 1e-12);
+        // U of x counts the pairs where x wins (ties half): 3>1,2; 4>1,2 twice, ties with 4 twice...
+        assert!((a.u - 12.0).abs() < 1e-12, "{a:?}");
+        assert!(mann_whitney(&[], &[1.0]).is_none());
+    }
+
+    #[test]
+    fn erfc_values() {
+        assert!((erfc(0.0) - 1.0).abs() < 1e-7);
+        assert!((erfc(1.0) - 0.157_299_2).abs() < 1e-7);
+        assert!((erfc(-1.0) - 1.842_700_8).abs() < 1e-7);
+    }
+}
