@@ -47,6 +47,13 @@ pub struct Utterance {
     pub text: String,
 }
 
+/// The text of a sentence of utterances, as Kaspar says it: their texts joined by spaces. The one place a
+/// sentence becomes its text (the window, the review, the exports, the narration).
+pub fn sentence_text(sentence: &[Utterance]) -> String {
+    let texts: Vec<&str> = sentence.iter().map(|u| u.text.as_str()).collect();
+    texts.join(" ")
+}
+
 impl Utterance {
     pub fn new(key: impl Into<String>, text: impl Into<String>) -> Self {
         Self {

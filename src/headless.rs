@@ -209,54 +209,28 @@ pub fn create_timeline(
     Ok((path, writer))
 }
 
-/// Prints the spoken sentences and the presses as they are recorded.
+/// Prints what a person following the session wants to see as it is recorded (what Kaspar says, the presses,
+/// the problems, the parts, the stop), in the narrator's words ([`crate::timeline::describe`]).
 struct Narrator<R> {
     inner: R,
 }
 
 impl<R: Recorder> Recorder for Narrator<R> {
     fn record(&mut self, t: Duration, kind: EventKind) -> std::io::Result<()> {
-        let secs = t.as_secs_f64();
-        match &kind {
-            EventKind::Act(crate::timeline::Act::Say { sentence, .. }) => {
-                let text: Vec<&str> = sentence.iter().map(|u| u.text.as_str()).collect();
-                eprintln!("{secs:8.1}s  Kaspar: {}", text.join(" "));
-            }
-            EventKind::Feedback {
-                value,
-                accepted,
-                reason,
-                ..
-            } => {
-                if *accepted {
-                    eprintln!("{secs:8.1}s  children press {value:?}");
-                } else {
-                    eprintln!("{secs:8.1}s  press {value:?} ignored: {reason}");
-                }
-            }
-            EventKind::PartStatus {
-                part,
-                connected,
-                detail,
-            } => eprintln!(
-                "{secs:8.1}s  {part}: {} {detail}",
-                if *connected {
-                    "back:"
-                } else {
-                    "LOST, Kaspar waits:"
-                }
-            ),
-            EventKind::Warning { part, message } => {
-                eprintln!("{secs:8.1}s  warning, {part}: {message}")
-            }
-            EventKind::ProblemEnded(p) => eprintln!(
-                "{secs:8.1}s  problem {} at location {} {} after {} trials",
-                p.problem,
-                p.location,
-                if p.solved { "solved" } else { "unsolved" },
-                p.trials
-            ),
-            _ => {}
+        let told = match &kind {
+            EventKind::Act(crate::timeline::Act::Say { .. }) => Some("Kaspar "),
+            EventKind::Feedback { .. }
+            | EventKind::PartStatus { .. }
+            | EventKind::Warning { .. }
+            | EventKind::ProblemEnded(_)
+            | EventKind::Stopped { .. }
+            | EventKind::Refused { .. }
+            | EventKind::Ended { .. } => Some(""),
+            _ => None,
+        };
+        if let Some(who) = told {
+            let line = crate::timeline::describe::describe(&kind);
+            eprintln!("{:8.1}s  {who}{line}", t.as_secs_f64());
         }
         self.inner.record(t, kind)
     }

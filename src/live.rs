@@ -2,8 +2,6 @@
 //! from the window (or any other caller) through a channel, and publishes a snapshot after each change, so a
 //! minimised or busy window never stalls Kaspar and the window never touches hardware.
 
-use std::cmp::Reverse;
-use std::collections::BinaryHeap;
 use std::path::{Path, PathBuf};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
 use std::sync::{Arc, Mutex};
@@ -15,7 +13,8 @@ use anyhow::Context;
 use crate::config::Config;
 use crate::headless::{BodyHandle, RobotOptions, build_body, create_timeline};
 use crate::robot::StopHandle;
-use crate::run::driver::{Clock, HEALTH_EVERY, RETRY_EVERY, RealClock};
+use crate::run::driver::{Clock, HEALTH_EVERY, RealClock};
+use crate::run::queue::TimedQueue;
 use crate::session::parts::Voice;
 use crate::session::{Command, Notice, Session, Supervision};
 use crate::stop::{StopCause, StopState};
@@ -290,38 +289,6 @@ impl Drop for LiveHandle {
     }
 }
 
-struct Timed {
-    queue: BinaryHeap<Reverse<(Duration, u64, usize)>>,
-    pending: Vec<Option<Command>>,
-    seq: u64,
-}
-
-impl Timed {
-    fn push(&mut self, at: Duration, cmd: Command) {
-        self.pending.push(Some(cmd));
-        self.queue
-            .push(Reverse((at, self.seq, self.pending.len() - 1)));
-        self.seq += 1;
-    }
-
-    fn next_at(&self) -> Option<Duration> {
-        self.queue.peek().map(|Reverse((at, _, _))| *at)
-    }
-
-    fn pop_due(&mut self, now: Duration) -> Option<Command> {
-        while let Some(Reverse((at, _, slot))) = self.queue.peek().copied() {
-            if at > now {
-                return None;
-            }
-            self.queue.pop();
-            if let Some(cmd) = self.pending[slot].take() {
-                return Some(cmd);
-            }
-        }
-        None
-    }
-}
-
 #[allow(clippy::too_many_arguments)]
 fn run_thread(
     opts: LiveOptions,
@@ -352,14 +319,9 @@ fn run_thread(
     .with_pace(opts.speed)
     .with_stopwatch(crate::run::driver::real_stopwatch());
     let clock = RealClock::new(opts.speed);
-    let mut timed = Timed {
-        queue: BinaryHeap::new(),
-        pending: Vec::new(),
-        seq: 0,
-    };
+    let mut timed = TimedQueue::default();
     let mut view = ViewState::new(&opts.config, &path);
     let mut countdown: Option<(Duration, u64)> = None;
-    let mut retry_pending = false;
     let mut error: Option<String> = None;
     let mut notices = Vec::new();
     // false while only quiet commands (the mouth's steps) ran: nothing to show anew
@@ -411,11 +373,7 @@ fn run_thread(
         let now = clock.now();
         for n in notices.drain(..) {
             match n {
-                Notice::After { delay, command } => timed.push(now + delay, command),
-                Notice::PartLost { .. } if !retry_pending => {
-                    retry_pending = true;
-                    timed.push(now + RETRY_EVERY, Command::RetryParts);
-                }
+                n if timed.take_notice(now, &n) => {}
                 Notice::AwaitingGo {
                     countdown: c,
                     token,
@@ -476,9 +434,6 @@ fn run_thread(
             }
             Err(RecvTimeoutError::Timeout) => {
                 while let Some(cmd) = timed.pop_due(clock.now()) {
-                    if cmd == Command::RetryParts {
-                        retry_pending = false;
-                    }
                     if cmd == Command::CheckParts {
                         timed.push(
                             clock.now() + HEALTH_EVERY.mul_f64(opts.speed.max(1e-6)),

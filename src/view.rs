@@ -222,12 +222,7 @@ impl ViewState {
                 toy: n.decision.toy,
                 proposed: n.decision.proposed,
                 overridden: n.decision.overridden,
-                sentence: n
-                    .sentence
-                    .iter()
-                    .map(|u| u.text.as_str())
-                    .collect::<Vec<_>>()
-                    .join(" "),
+                sentence: crate::config::sentence_text(&n.sentence),
                 awaiting_go: n.awaiting_go,
             });
         let body_status = session.body_status();

@@ -256,18 +256,14 @@ fn apply(r: &mut Replay, e: &Event, rec: &Recording) {
             v.entropy_bits = d.entropy_bits;
             v.level_index = cfg.speech.level_index(d.entropy_bits);
             let toy = toy_index(rec, &d.guess).unwrap_or(0);
-            let sentence: Vec<String> = cfg
-                .speech
-                .guess_sentence(d.entropy_bits, &d.guess)
-                .into_iter()
-                .map(|u| u.text)
-                .collect();
+            let sentence =
+                crate::config::sentence_text(&cfg.speech.guess_sentence(d.entropy_bits, &d.guess));
             v.next = Some(NextView {
                 location,
                 toy,
                 proposed: toy_index(rec, &d.proposed).unwrap_or(toy),
                 overridden: d.overridden,
-                sentence: sentence.join(" "),
+                sentence,
                 awaiting_go: false,
             });
             v.state = Phase::Deciding;
@@ -276,11 +272,7 @@ fn apply(r: &mut Replay, e: &Event, rec: &Recording) {
         EventKind::Act(Act::Say { sentence, .. }) => {
             if sentence.iter().any(|u| u.key.starts_with("question_")) {
                 if let Some(n) = v.next.as_mut() {
-                    n.sentence = sentence
-                        .iter()
-                        .map(|u| u.text.as_str())
-                        .collect::<Vec<_>>()
-                        .join(" ");
+                    n.sentence = crate::config::sentence_text(sentence);
                 }
                 v.state = Phase::Asking;
             } else {

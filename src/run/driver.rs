@@ -2,8 +2,6 @@
 //! speed factor) or jumps (`--fast`), and agents that answer Kaspar the way children and a scripted operator
 //! would. Fast runs are discrete-event simulations: their timestamps are the ones a paced run would have had.
 
-use std::cmp::Reverse;
-use std::collections::BinaryHeap;
 use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
@@ -12,6 +10,7 @@ use crate::config::Config;
 use crate::game::children::answer as children_answer;
 use crate::game::{Feedback, FeedbackSource, Input};
 use crate::rng::{SessionRng, Stream, choose_distinct, stream, uniform_f64};
+use crate::run::queue::TimedQueue;
 use crate::session::{Command, Notice, RecordError, Session};
 
 /// Where time comes from.
@@ -122,15 +121,7 @@ pub fn run(
     clock: &mut dyn Clock,
     agent: &mut dyn Agent,
 ) -> Result<(), RecordError> {
-    let mut queue: BinaryHeap<Reverse<(Duration, u64, usize)>> = BinaryHeap::new();
-    let mut pending: Vec<Option<Command>> = Vec::new();
-    let mut seq = 0u64;
-    let mut retry_pending = false;
-    let mut push = |queue: &mut BinaryHeap<_>, pending: &mut Vec<Option<Command>>, at, cmd| {
-        pending.push(Some(cmd));
-        queue.push(Reverse((at, seq, pending.len() - 1)));
-        seq += 1;
-    };
+    let mut queue = TimedQueue::default();
     // what the agent knows before the game starts (the placement, a first override) comes first
     let mut notices = Vec::new();
     for cmd in agent.begin() {
@@ -142,54 +133,37 @@ pub fn run(
     loop {
         let now = clock.now();
         for notice in notices.drain(..) {
-            match &notice {
-                Notice::After { delay, command } => {
-                    push(&mut queue, &mut pending, now + *delay, command.clone())
-                }
-                // nobody supervises a headless run: a held guess goes after its countdown, or at once
-                Notice::AwaitingGo { countdown, token } => push(
-                    &mut queue,
-                    &mut pending,
+            // nobody supervises a headless run: a held guess goes after its countdown, or at once
+            if !queue.take_notice(now, &notice)
+                && let Notice::AwaitingGo { countdown, token } = &notice
+            {
+                queue.push(
                     now + countdown.unwrap_or_default(),
                     Command::Go {
                         token: Some(*token),
                     },
-                ),
-                Notice::PartLost { .. } if !retry_pending => {
-                    retry_pending = true;
-                    push(
-                        &mut queue,
-                        &mut pending,
-                        now + RETRY_EVERY,
-                        Command::RetryParts,
-                    );
-                }
-                _ => {}
+                );
             }
             for (delay, cmd) in agent.on_notice(&notice) {
-                push(&mut queue, &mut pending, now + delay, cmd);
+                queue.push(now + delay, cmd);
             }
         }
         if session.is_finished() {
             return Ok(());
         }
         // the idle health check, between the session's own events (a dead bus shows within about a second)
-        if let (Some(check), Some(e), Some(Reverse((at, _, _)))) = (next_check, every, queue.peek())
-            && check < *at
+        if let (Some(check), Some(e), Some(at)) = (next_check, every, queue.next_at())
+            && check < at
         {
             clock.wait_until(check);
             next_check = Some(check + e);
             notices = session.command(clock.now(), Command::CheckParts)?;
             continue;
         }
-        let Some(Reverse((at, _, slot))) = queue.pop() else {
+        let Some((at, cmd)) = queue.pop_next() else {
             return Ok(());
         };
-        let Some(cmd) = pending[slot].take() else {
-            continue;
-        };
         if cmd == Command::RetryParts {
-            retry_pending = false;
             clock.wait_retry(at);
         } else {
             clock.wait_until(at);

@@ -2,3 +2,4 @@
 //! commands and timed follow-ups, and the scripted or simulated children.
 
 pub mod driver;
+pub mod queue;

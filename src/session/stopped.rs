@@ -91,8 +91,8 @@ impl Session {
                 self.refuse(now, format!("pointing taught at {}", location + 1), why)?
             }
             Command::Say(sentence) => {
-                let text: Vec<&str> = sentence.iter().map(|u| u.text.as_str()).collect();
-                self.refuse(now, format!("say \"{}\"", text.join(" ")), why)?
+                let text = crate::config::sentence_text(&sentence);
+                self.refuse(now, format!("say \"{text}\""), why)?
             }
             Command::Sound(key) => self.refuse(now, format!("sound {key}"), why)?,
             Command::Pose(name) => self.refuse(now, format!("pose {name}"), why)?,

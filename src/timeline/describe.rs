@@ -21,14 +21,9 @@ pub fn describe(kind: &EventKind) -> String {
             d.entropy_bits,
             if d.overridden { ", overridden" } else { "" }
         ),
-        EventKind::Act(Act::Say { sentence, .. }) => format!(
-            "says \"{}\"",
-            sentence
-                .iter()
-                .map(|u| u.text.as_str())
-                .collect::<Vec<_>>()
-                .join(" ")
-        ),
+        EventKind::Act(Act::Say { sentence, .. }) => {
+            format!("says \"{}\"", crate::config::sentence_text(sentence))
+        }
         EventKind::Act(Act::Sound { key, .. }) => format!("plays {key}"),
         EventKind::Act(Act::Point { location, .. }) => format!("points at location {location}"),
         EventKind::Act(Act::Beep) => "beep".into(),

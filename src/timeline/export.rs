@@ -103,8 +103,10 @@ pub fn annotations(rec: &Recording, extra: &[(u64, bool, String)]) -> Vec<Annota
                 for u in sentence {
                     texts.insert(u.key.clone(), u.text.clone());
                 }
-                let text: Vec<&str> = sentence.iter().map(|u| u.text.as_str()).collect();
-                open_acts.insert(*id, (t, "Kaspar says", text.join(" ")));
+                open_acts.insert(
+                    *id,
+                    (t, "Kaspar says", crate::config::sentence_text(sentence)),
+                );
             }
             EventKind::Act(Act::Sound { id, key }) => {
                 open_acts.insert(*id, (t, "Kaspar says", format!("({key})")));
