@@ -1,9 +1,8 @@
 //! The configuration of a game: toys, locations, learner, what Kaspar says, the protocol's options, the simulated
 //! children and the pacing estimates. Read from commented RON (`assets/config.ron` is the default, built in).
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-use anyhow::{Context, bail};
 use serde::{Deserialize, Serialize};
 
 use crate::learner::{LearnerParams, MAX_ACTIONS};
@@ -167,23 +166,20 @@ impl SpeechConfig {
         out
     }
 
-    fn validate(&self) -> anyhow::Result<()> {
+    fn validate(&self) -> Result<(), ConfigError> {
         if self.levels.is_empty() {
-            bail!("speech.levels must name at least one level");
+            return invalid("speech.levels must name at least one level".into());
         }
         for pair in self.levels.windows(2) {
             if pair[0].min_entropy_bits <= pair[1].min_entropy_bits {
-                bail!(
+                return invalid(format!(
                     "speech.levels must go from the highest threshold down: {} ({}) before {} ({})",
-                    pair[0].key,
-                    pair[0].min_entropy_bits,
-                    pair[1].key,
-                    pair[1].min_entropy_bits
-                );
+                    pair[0].key, pair[0].min_entropy_bits, pair[1].key, pair[1].min_entropy_bits
+                ));
             }
         }
         if !self.question.contains("{toy}") {
-            bail!("speech.question must contain {{toy}}");
+            return invalid("speech.question must contain {toy}".into());
         }
         Ok(())
     }
@@ -308,70 +304,106 @@ impl Default for Config {
     }
 }
 
+/// What is wrong with a configuration. The file's errors say which file; a syntax error gives the line and
+/// column.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("reading configuration {}", path.display())]
+    Read {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("in configuration {}", path.display())]
+    In {
+        path: PathBuf,
+        #[source]
+        source: Box<ConfigError>,
+    },
+    #[error("the built-in assets/config.ron")]
+    Builtin(#[source] Box<ConfigError>),
+    /// A syntax error, with its line and column (shown in full, so it is no source of its own).
+    #[error("{0}")]
+    Syntax(ron::error::SpannedError),
+    #[error("{0}")]
+    Invalid(String),
+    #[error(transparent)]
+    Learner(#[from] crate::learner::ParamError),
+}
+
+fn invalid(message: String) -> Result<(), ConfigError> {
+    Err(ConfigError::Invalid(message))
+}
+
 impl Config {
     /// The built-in default (the shipped `assets/config.ron`).
-    pub fn builtin() -> anyhow::Result<Self> {
-        Self::from_ron(DEFAULT_CONFIG_RON).context("the built-in assets/config.ron")
+    pub fn builtin() -> Result<Self, ConfigError> {
+        Self::from_ron(DEFAULT_CONFIG_RON).map_err(|e| ConfigError::Builtin(Box::new(e)))
     }
 
-    pub fn from_ron(text: &str) -> anyhow::Result<Self> {
+    pub fn from_ron(text: &str) -> Result<Self, ConfigError> {
         let cfg: Config = ron::Options::default()
             .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME)
             .from_str(text)
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
+            .map_err(ConfigError::Syntax)?;
         cfg.validate()?;
         Ok(cfg)
     }
 
-    pub fn load(path: &Path) -> anyhow::Result<Self> {
-        let text = crate::files::read_text(path)
-            .with_context(|| format!("reading configuration {}", path.display()))?;
-        Self::from_ron(&text).with_context(|| format!("in configuration {}", path.display()))
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text = crate::files::read_text(path).map_err(|source| ConfigError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_ron(&text).map_err(|e| ConfigError::In {
+            path: path.to_path_buf(),
+            source: Box::new(e),
+        })
     }
 
-    pub fn validate(&self) -> anyhow::Result<()> {
+    pub fn validate(&self) -> Result<(), ConfigError> {
         if self.toys.is_empty() || self.toys.len() > MAX_ACTIONS {
-            bail!(
+            return invalid(format!(
                 "toys must name 1 to {MAX_ACTIONS} toys, got {}",
                 self.toys.len()
-            );
+            ));
         }
         let mut names = self.toys.clone();
         names.sort();
         names.dedup();
         if names.len() != self.toys.len() {
-            bail!("toy names must be distinct");
+            return invalid("toy names must be distinct".into());
         }
         if self
             .toys
             .iter()
             .any(|t| t.is_empty() || !t.chars().all(|c| c.is_alphanumeric() || c == '_'))
         {
-            bail!("toy names must be non-empty words (letters, digits, _)");
+            return invalid("toy names must be non-empty words (letters, digits, _)".into());
         }
         if self.locations == 0 || self.locations > self.toys.len() {
-            bail!(
+            return invalid(format!(
                 "locations must be between 1 and the number of toys ({}), got {}",
                 self.toys.len(),
                 self.locations
-            );
+            ));
         }
-        self.learner.validate().map_err(anyhow::Error::msg)?;
+        self.learner.validate()?;
         self.speech.validate()?;
         if self.protocol.max_trials_per_problem < 1 {
-            bail!("protocol.max_trials_per_problem must be at least 1");
+            return invalid("protocol.max_trials_per_problem must be at least 1".into());
         }
         for (name, p) in [
             ("false_positive", self.children.false_positive),
             ("false_negative", self.children.false_negative),
         ] {
             if !(0.0..=1.0).contains(&p) {
-                bail!("children.{name} must be a probability, got {p}");
+                return invalid(format!("children.{name} must be a probability, got {p}"));
             }
         }
         let (lo, hi) = self.children.think_time_s;
         if !(lo >= 0.0 && hi >= lo && hi.is_finite()) {
-            bail!("children.think_time_s must be (min, max) with 0 <= min <= max");
+            return invalid("children.think_time_s must be (min, max) with 0 <= min <= max".into());
         }
         Ok(())
     }
@@ -421,6 +453,37 @@ impl Config {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn errors_are_typed_and_say_where() {
+        use crate::learner::ParamError;
+        assert!(matches!(
+            Config::from_ron("(learner: (alpha: 3.0))"),
+            Err(ConfigError::Learner(ParamError::Alpha(a))) if a == 3.0
+        ));
+        let Err(ConfigError::Syntax(e)) = Config::from_ron("(toys: 3)") else {
+            panic!("a syntax error");
+        };
+        assert_eq!((e.span.start.line, e.span.start.col), (1, 7));
+        assert!(matches!(
+            Config::from_ron("(locations: 9)"),
+            Err(ConfigError::Invalid(m)) if m.contains("locations")
+        ));
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("c.ron");
+        std::fs::write(&path, "(toys: 3)").unwrap();
+        let e = Config::load(&path).unwrap_err();
+        assert!(matches!(&e, ConfigError::In { path: p, .. } if p == &path));
+        // the chain reads as one line: where, then what
+        let chain = anyhow::Error::from(e);
+        assert_eq!(
+            format!("{chain:#}"),
+            format!(
+                "in configuration {}: 1:7-1:8: Expected opening `[`",
+                path.display()
+            )
+        );
+    }
 
     #[test]
     fn shipped_config_is_the_default() {

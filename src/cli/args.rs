@@ -57,7 +57,7 @@ impl LearnerArgs {
         if self.deduction {
             cfg.protocol.deduction = true;
         }
-        cfg.validate()
+        Ok(cfg.validate()?)
     }
 }
 
@@ -132,8 +132,8 @@ impl std::fmt::Display for Invalid {
 
 impl std::error::Error for Invalid {}
 
-pub fn invalid(e: anyhow::Error) -> anyhow::Error {
-    anyhow::Error::new(Invalid(e))
+pub fn invalid(e: impl Into<anyhow::Error>) -> anyhow::Error {
+    anyhow::Error::new(Invalid(e.into()))
 }
 
 /// The body file given, checked against the game before anything starts.

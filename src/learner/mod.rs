@@ -67,22 +67,35 @@ impl LearnerParams {
         }
     }
 
-    /// Checks the ranges; the message names the parameter.
-    pub fn validate(&self) -> Result<(), String> {
+    /// Checks the ranges; the error names the parameter.
+    pub fn validate(&self) -> Result<(), ParamError> {
         if !(0.0..=1.0).contains(&self.alpha) {
-            return Err(format!("alpha must be in [0, 1], got {}", self.alpha));
+            return Err(ParamError::Alpha(self.alpha));
         }
         if !self.beta.is_finite() || self.beta < 0.0 {
-            return Err(format!("beta must be finite and >= 0, got {}", self.beta));
+            return Err(ParamError::Beta(self.beta));
         }
         if !(0.0..1.0).contains(&self.gamma) {
-            return Err(format!("gamma must be in [0, 1), got {}", self.gamma));
+            return Err(ParamError::Gamma(self.gamma));
         }
         if !self.q_init.is_finite() {
-            return Err(format!("q_init must be finite, got {}", self.q_init));
+            return Err(ParamError::QInit(self.q_init));
         }
         Ok(())
     }
+}
+
+/// A learner parameter out of its range.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum ParamError {
+    #[error("alpha must be in [0, 1], got {0}")]
+    Alpha(f64),
+    #[error("beta must be finite and >= 0, got {0}")]
+    Beta(f64),
+    #[error("gamma must be in [0, 1), got {0}")]
+    Gamma(f64),
+    #[error("q_init must be finite, got {0}")]
+    QInit(f64),
 }
 
 /// One choice: the toy, its probability and the entropy of the distribution it was drawn from.
@@ -594,6 +607,7 @@ mod tests {
             alpha: 1.5,
             ..LearnerParams::study()
         };
-        assert!(bad.validate().unwrap_err().contains("alpha"));
+        assert!(matches!(bad.validate(), Err(ParamError::Alpha(_))));
+        assert!(bad.validate().unwrap_err().to_string().contains("alpha"));
     }
 }
