@@ -5,9 +5,8 @@
 //! table below turns them into the bus's raw units.
 
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-use anyhow::{Context, bail};
 use serde::{Deserialize, Serialize};
 
 /// A serial bus protocol.
@@ -231,35 +230,74 @@ pub const MAX_SPEED_DEG_S: f64 = 1000.0;
 pub const KASPAR_1C_RON: &str = include_str!("../../assets/robots/kaspar-1c.ron");
 pub const KASPAR_3_RON: &str = include_str!("../../assets/robots/kaspar-3.ron");
 
+/// What is wrong with a body file, or with a body for the game it is to play.
+#[derive(Debug, thiserror::Error)]
+pub enum BodyError {
+    #[error("reading body {}", path.display())]
+    Read {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("in body {}", path.display())]
+    In {
+        path: PathBuf,
+        #[source]
+        source: Box<BodyError>,
+    },
+    #[error("the built-in assets/robots/{0}")]
+    Builtin(&'static str, #[source] Box<BodyError>),
+    /// A syntax error, with its line and column.
+    #[error("{0}")]
+    Syntax(ron::error::SpannedError),
+    #[error("writing the body as RON: {0}")]
+    Write(ron::Error),
+    /// The body contradicts itself (a joint's range, a pose's unknown joint, ...).
+    #[error("{0}")]
+    Invalid(String),
+    /// The body lacks what the game will use (a pointing pose, a reaction gesture).
+    #[error("{0}")]
+    Unfit(String),
+}
+
+fn invalid(message: String) -> Result<(), BodyError> {
+    Err(BodyError::Invalid(message))
+}
+
 impl BodyConfig {
-    pub fn from_ron(text: &str) -> anyhow::Result<Self> {
+    pub fn from_ron(text: &str) -> Result<Self, BodyError> {
         let body: BodyConfig = ron::Options::default()
             .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME)
             .from_str(text)
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
+            .map_err(BodyError::Syntax)?;
         body.validate()?;
         Ok(body)
     }
 
-    pub fn load(path: &Path) -> anyhow::Result<Self> {
-        let text = crate::files::read_text(path)
-            .with_context(|| format!("reading body {}", path.display()))?;
-        Self::from_ron(&text).with_context(|| format!("in body {}", path.display()))
+    pub fn load(path: &Path) -> Result<Self, BodyError> {
+        let text = crate::files::read_text(path).map_err(|source| BodyError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_ron(&text).map_err(|e| BodyError::In {
+            path: path.to_path_buf(),
+            source: Box::new(e),
+        })
     }
 
     /// The shipped Kaspar 1C (17 Dynamixel AX-12 on Protocol 1.0).
-    pub fn kaspar_1c() -> anyhow::Result<Self> {
-        Self::from_ron(KASPAR_1C_RON).context("the built-in assets/robots/kaspar-1c.ron")
+    pub fn kaspar_1c() -> Result<Self, BodyError> {
+        Self::from_ron(KASPAR_1C_RON).map_err(|e| BodyError::Builtin("kaspar-1c.ron", Box::new(e)))
     }
 
-    pub fn kaspar_3() -> anyhow::Result<Self> {
-        Self::from_ron(KASPAR_3_RON).context("the built-in assets/robots/kaspar-3.ron")
+    pub fn kaspar_3() -> Result<Self, BodyError> {
+        Self::from_ron(KASPAR_3_RON).map_err(|e| BodyError::Builtin("kaspar-3.ron", Box::new(e)))
     }
 
     /// The body as RON (for saving taught poses back; the comments of a hand-written file are not kept).
-    pub fn to_ron(&self) -> anyhow::Result<String> {
+    pub fn to_ron(&self) -> Result<String, BodyError> {
         let pretty = ron::ser::PrettyConfig::default().struct_names(false);
-        ron::ser::to_string_pretty(self, pretty).map_err(|e| anyhow::anyhow!("{e}"))
+        ron::ser::to_string_pretty(self, pretty).map_err(BodyError::Write)
     }
 
     /// Takes taught pointing poses, in the order they were taught: (location from 1, joint angles); the last
@@ -301,65 +339,62 @@ impl BodyConfig {
     /// Checks the body against the game it will play: a pointing pose for every location, and the reaction
     /// gestures the protocol names. A body without `point_2` used to be taken for a lost bus and retried for
     /// ever; a missing gesture did nothing without a word.
-    pub fn check_against(&self, config: &crate::config::Config) -> anyhow::Result<()> {
+    pub fn check_against(&self, config: &crate::config::Config) -> Result<(), BodyError> {
         let missing: Vec<String> = (0..config.locations)
             .map(Self::point_pose_name)
             .filter(|p| !self.poses.contains_key(p))
             .collect();
         if !missing.is_empty() {
-            bail!(
+            return Err(BodyError::Unfit(format!(
                 "body {} has no pose {} for the game's {} locations",
                 self.name,
                 missing.join(", "),
                 config.locations
-            );
+            )));
         }
         for (what, g) in [
             ("green_gesture", &config.protocol.green_gesture),
             ("red_gesture", &config.protocol.red_gesture),
         ] {
             if !g.is_empty() && !self.gestures.contains_key(g) {
-                bail!(
+                return Err(BodyError::Unfit(format!(
                     "the configuration's protocol.{what} is {g:?}, which body {} does not have (it has {})",
                     self.name,
                     self.gestures.keys().cloned().collect::<Vec<_>>().join(", ")
-                );
+                )));
             }
         }
         Ok(())
     }
 
-    pub fn validate(&self) -> anyhow::Result<()> {
+    pub fn validate(&self) -> Result<(), BodyError> {
         if self.buses.is_empty() {
-            bail!("a body needs at least one bus");
+            return invalid("a body needs at least one bus".into());
         }
         for j in &self.joints {
             if let Some(b) = &j.bus
                 && !self.buses.iter().any(|x| &x.name == b)
             {
-                bail!("joint {} names an unknown bus {b}", j.name);
+                return invalid(format!("joint {} names an unknown bus {b}", j.name));
             }
             let bus = &self.buses[self.bus_of(j)];
             if !j.model.protocol_ok(bus.protocol) {
-                bail!(
+                return invalid(format!(
                     "joint {}: a {:?} servo cannot be on a {:?} bus",
-                    j.name,
-                    j.model,
-                    bus.protocol
-                );
+                    j.name, j.model, bus.protocol
+                ));
             }
             if j.min_deg.partial_cmp(&j.max_deg) != Some(std::cmp::Ordering::Less) {
-                bail!("joint {}: min_deg must be below max_deg", j.name);
+                return invalid(format!("joint {}: min_deg must be below max_deg", j.name));
             }
             if !(j.min_deg..=j.max_deg).contains(&j.rest_deg) {
-                bail!("joint {}: rest_deg is outside its range", j.name);
+                return invalid(format!("joint {}: rest_deg is outside its range", j.name));
             }
             if !(j.speed_limit_deg_s > 0.0 && j.speed_limit_deg_s <= MAX_SPEED_DEG_S) {
-                bail!(
+                return invalid(format!(
                     "joint {}: speed_limit_deg_s is {}; it must be above 0 and at most {MAX_SPEED_DEG_S}",
-                    j.name,
-                    j.speed_limit_deg_s
-                );
+                    j.name, j.speed_limit_deg_s
+                ));
             }
             for (what, v) in [
                 ("min_deg", j.min_deg),
@@ -367,65 +402,64 @@ impl BodyConfig {
                 ("rest_deg", j.rest_deg),
             ] {
                 if !v.is_finite() {
-                    bail!(
+                    return invalid(format!(
                         "joint {}: {what} is {v}; it must be a finite number",
                         j.name
-                    );
+                    ));
                 }
             }
             let (lo, hi) = j.model.raw_limits();
             for deg in [j.min_deg, j.max_deg] {
                 let raw = j.model.centre_raw() as f64 + deg * j.model.steps_per_degree();
                 if raw < lo as f64 || raw > hi as f64 {
-                    bail!(
+                    return invalid(format!(
                         "joint {}: {deg} degrees is beyond what the servo can reach",
                         j.name
-                    );
+                    ));
                 }
             }
         }
         for (i, a) in self.joints.iter().enumerate() {
             for b in &self.joints[i + 1..] {
                 if a.name == b.name {
-                    bail!("joint name {} appears twice", a.name);
+                    return invalid(format!("joint name {} appears twice", a.name));
                 }
                 if a.id == b.id && self.bus_of(a) == self.bus_of(b) {
-                    bail!(
+                    return invalid(format!(
                         "joints {} and {} share id {} on one bus",
-                        a.name,
-                        b.name,
-                        a.id
-                    );
+                        a.name, b.name, a.id
+                    ));
                 }
             }
         }
         for (name, pose) in &self.poses {
             for (joint, deg) in pose {
                 if self.joint_index(joint).is_none() {
-                    bail!("pose {name} names an unknown joint {joint}");
+                    return invalid(format!("pose {name} names an unknown joint {joint}"));
                 }
                 if !deg.is_finite() {
-                    bail!("pose {name}: {joint} is {deg}; it must be a finite number of degrees");
+                    return invalid(format!(
+                        "pose {name}: {joint} is {deg}; it must be a finite number of degrees"
+                    ));
                 }
             }
         }
         for (name, steps) in &self.gestures {
             for s in steps {
                 if !self.poses.contains_key(&s.pose) {
-                    bail!("gesture {name} names an unknown pose {}", s.pose);
+                    return invalid(format!("gesture {name} names an unknown pose {}", s.pose));
                 }
                 if !(0.0..=MAX_HOLD_S).contains(&s.hold_s) {
-                    bail!(
+                    return invalid(format!(
                         "gesture {name}: hold_s of pose {} is {}; it must be between 0 and {MAX_HOLD_S} seconds",
-                        s.pose,
-                        s.hold_s
-                    );
+                        s.pose, s.hold_s
+                    ));
                 }
             }
         }
         for j in self.pointing_arm.iter().chain(self.mouth.iter()) {
             if self.joint_index(j).is_none() {
-                bail!("unknown joint {j}");
+                return invalid(format!("unknown joint {j}"));
             }
         }
         Ok(())
@@ -435,6 +469,23 @@ impl BodyConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn errors_say_what_kind_and_where() {
+        let mut b = BodyConfig::kaspar_1c().unwrap();
+        b.joints[0].rest_deg = 1e3;
+        assert!(matches!(b.validate(), Err(BodyError::Invalid(m)) if m.contains("rest_deg")));
+        let mut b = BodyConfig::kaspar_1c().unwrap();
+        b.poses.remove("point_2");
+        let e = b.check_against(&crate::config::Config::default());
+        assert!(matches!(e, Err(BodyError::Unfit(m)) if m.contains("point_2")));
+        assert!(matches!(
+            BodyConfig::from_ron("(name: 3)"),
+            Err(BodyError::Syntax(_))
+        ));
+        let e = BodyConfig::load(Path::new("/no/such/body.ron")).unwrap_err();
+        assert!(matches!(e, BodyError::Read { .. }));
+    }
 
     #[test]
     fn shipped_bodies_load() {
