@@ -178,6 +178,18 @@ pub fn check_can_create(path: &Path) -> io::Result<()> {
     Ok(())
 }
 
+/// An error and its causes on one line, "what: why: why" (as the command line prints them).
+pub fn chain(e: &dyn std::error::Error) -> String {
+    let mut out = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        out.push_str(": ");
+        out.push_str(&c.to_string());
+        cause = c.source();
+    }
+    out
+}
+
 /// At most `max` characters of a message quoting outside input, so a huge line is never echoed whole.
 pub fn excerpt(text: &str, max: usize) -> String {
     match text.char_indices().nth(max) {

@@ -11,7 +11,6 @@ use std::io::{self, BufRead, BufReader, Read, Write};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use anyhow::{Context, bail};
 pub use schema::*;
 
 /// Where a session's events go.
@@ -306,12 +305,48 @@ impl Recording {
     }
 }
 
+/// Why a file could not be read as a timeline. Each says which file.
+#[derive(Debug, thiserror::Error)]
+pub enum ReadError {
+    #[error("{} is not a timeline", path.display())]
+    NotAFile {
+        path: PathBuf,
+        #[source]
+        source: io::Error,
+    },
+    #[error("{what} {}", path.display())]
+    Io {
+        what: &'static str,
+        path: PathBuf,
+        #[source]
+        source: io::Error,
+    },
+    #[error("{}: line {line} is longer than {MAX_LINE_BYTES} bytes: not a timeline", path.display())]
+    LineTooLong { path: PathBuf, line: usize },
+    #[error("{} is empty: not a timeline", path.display())]
+    Empty { path: PathBuf },
+    #[error("{}: line 1 is not a timeline header: {excerpt}", path.display())]
+    BadHeader { path: PathBuf, excerpt: String },
+    #[error("{}: not a kaspar-teach timeline", path.display())]
+    Foreign { path: PathBuf },
+    #[error(
+        "{}: timeline format version {version} is newer than this program reads ({FORMAT_VERSION})",
+        path.display()
+    )]
+    TooNew { path: PathBuf, version: u32 },
+}
+
 /// Reads a timeline. A last line cut short (the program died while writing it) is dropped with a warning;
 /// an unreadable line elsewhere is skipped with a warning naming it. A missing or foreign header is an error.
-pub fn read_timeline(path: &Path) -> anyhow::Result<Recording> {
+pub fn read_timeline(path: &Path) -> Result<Recording, ReadError> {
+    let at = || path.to_path_buf();
     crate::files::check_regular(path)
-        .with_context(|| format!("{} is not a timeline", path.display()))?;
-    let file = File::open(path).with_context(|| format!("opening {}", path.display()))?;
+        .map_err(|source| ReadError::NotAFile { path: at(), source })?;
+    let file = File::open(path).map_err(|source| ReadError::Io {
+        what: "opening",
+        path: at(),
+        source,
+    })?;
     let mut reader = BufReader::new(file);
     let mut lines = Vec::new();
     loop {
@@ -320,45 +355,43 @@ pub fn read_timeline(path: &Path) -> anyhow::Result<Recording> {
         let n = (&mut reader)
             .take(MAX_LINE_BYTES as u64 + 1)
             .read_until(b'\n', &mut line)
-            .with_context(|| format!("reading {}", path.display()))?;
+            .map_err(|source| ReadError::Io {
+                what: "reading",
+                path: at(),
+                source,
+            })?;
         if n == 0 {
             break;
         }
         if line.last() == Some(&b'\n') {
             line.pop();
         } else if line.len() > MAX_LINE_BYTES {
-            bail!(
-                "{}: line {} is longer than {} bytes: not a timeline",
-                path.display(),
-                lines.len() + 1,
-                MAX_LINE_BYTES
-            );
+            return Err(ReadError::LineTooLong {
+                path: at(),
+                line: lines.len() + 1,
+            });
         }
         lines.push(line);
     }
     // a file ends with '\n' after every complete line; split leaves no empty tail for it
     let Some(first) = lines.first() else {
-        bail!("{} is empty: not a timeline", path.display());
+        return Err(ReadError::Empty { path: at() });
     };
     let first = String::from_utf8_lossy(first);
     // a byte-order mark (an editor's) is not part of the header
     let first = first.strip_prefix('\u{feff}').unwrap_or(&first);
-    let header: Header = ron::from_str(first).map_err(|e| {
-        anyhow::anyhow!(
-            "{}: line 1 is not a timeline header: {}",
-            path.display(),
-            crate::files::excerpt(&e.to_string(), 300)
-        )
+    let header: Header = ron::from_str(first).map_err(|e| ReadError::BadHeader {
+        path: at(),
+        excerpt: crate::files::excerpt(&e.to_string(), 300),
     })?;
     if header.format != FORMAT_NAME {
-        bail!("{}: not a kaspar-teach timeline", path.display());
+        return Err(ReadError::Foreign { path: at() });
     }
     if header.version > FORMAT_VERSION {
-        bail!(
-            "{}: timeline format version {} is newer than this program reads ({FORMAT_VERSION})",
-            path.display(),
-            header.version
-        );
+        return Err(ReadError::TooNew {
+            path: at(),
+            version: header.version,
+        });
     }
     let mut events: Vec<Event> = Vec::with_capacity(lines.len());
     let mut warnings = Vec::new();
@@ -436,10 +469,14 @@ pub const NOTES_SUFFIX: &str = ".notes.ron";
 pub const SIDE_FILE_SUFFIXES: &[&str] = &[NOTES_SUFFIX];
 
 /// The timeline files in a folder (sorted), or the file itself.
-pub fn timeline_files(path: &Path) -> anyhow::Result<Vec<PathBuf>> {
+pub fn timeline_files(path: &Path) -> Result<Vec<PathBuf>, ReadError> {
     if path.is_dir() {
         let mut files: Vec<PathBuf> = std::fs::read_dir(path)
-            .with_context(|| format!("listing {}", path.display()))?
+            .map_err(|source| ReadError::Io {
+                what: "listing",
+                path: path.to_path_buf(),
+                source,
+            })?
             .filter_map(|e| e.ok().map(|e| e.path()))
             .filter(|p| p.extension().is_some_and(|x| x == "ron"))
             // the side files beside a session are not sessions
@@ -459,7 +496,7 @@ pub fn timeline_files(path: &Path) -> anyhow::Result<Vec<PathBuf>> {
 /// error; a file in a folder that cannot be read (an empty file, a config, a link to nowhere) is skipped with
 /// a warning naming it; the same session reached twice (named twice, or as a file and in its folder) is
 /// counted once, with a warning. Returns the recordings and the warnings, in the order met.
-pub fn read_sessions(paths: &[PathBuf]) -> anyhow::Result<(Vec<Recording>, Vec<String>)> {
+pub fn read_sessions(paths: &[PathBuf]) -> Result<(Vec<Recording>, Vec<String>), ReadError> {
     let mut out: Vec<Recording> = Vec::new();
     let mut warnings = Vec::new();
     let mut seen: Vec<(String, String, PathBuf)> = Vec::new();
@@ -469,7 +506,11 @@ pub fn read_sessions(paths: &[PathBuf]) -> anyhow::Result<(Vec<Recording>, Vec<S
             let rec = match read_timeline(&file) {
                 Ok(r) => r,
                 Err(e) if in_folder => {
-                    warnings.push(format!("{}: skipped: {e:#}", file.display()));
+                    warnings.push(format!(
+                        "{}: skipped: {}",
+                        file.display(),
+                        crate::files::chain(&e)
+                    ));
                     continue;
                 }
                 Err(e) => return Err(e),
@@ -508,6 +549,33 @@ pub fn read_sessions(paths: &[PathBuf]) -> anyhow::Result<(Vec<Recording>, Vec<S
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn read_errors_say_what_is_wrong_and_with_which_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let put = |name: &str, text: &str| {
+            let p = dir.path().join(name);
+            std::fs::write(&p, text).unwrap();
+            p
+        };
+        let empty = put("empty.ron", "");
+        assert!(matches!(read_timeline(&empty), Err(ReadError::Empty { path }) if path == empty));
+        let config = put("config.ron", "(toys: [\"cat\"])\n");
+        assert!(matches!(
+            read_timeline(&config),
+            Err(ReadError::BadHeader { .. })
+        ));
+        assert!(matches!(
+            read_timeline(dir.path()),
+            Err(ReadError::NotAFile { .. })
+        ));
+        let e = read_timeline(dir.path()).unwrap_err();
+        // the cause comes with it on one line
+        assert!(
+            crate::files::chain(&e)
+                .starts_with(&format!("{} is not a timeline: ", dir.path().display()))
+        );
+    }
     use crate::config::Config;
 
     fn header() -> Header {
