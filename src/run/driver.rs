@@ -291,24 +291,35 @@ pub struct Script {
     pub trials: Vec<ScriptTrial>,
 }
 
+/// What is wrong with a script.
+#[derive(Debug, thiserror::Error)]
+pub enum ScriptError {
+    /// A syntax error, with its line and column.
+    #[error("{0}")]
+    Syntax(ron::error::SpannedError),
+    #[error("the script places {placed} toys but the game has {locations} locations")]
+    Placement { placed: usize, locations: usize },
+    #[error("the script names an unknown toy {0:?}")]
+    UnknownToy(String),
+}
+
 impl Script {
-    pub fn from_ron(text: &str) -> anyhow::Result<Self> {
-        ron::from_str(text).map_err(|e| anyhow::anyhow!("{e}"))
+    pub fn from_ron(text: &str) -> Result<Self, ScriptError> {
+        ron::from_str(text).map_err(ScriptError::Syntax)
     }
 
     /// Checks the script against the configuration; returns the placement as toy indices.
-    pub fn placement(&self, config: &Config) -> anyhow::Result<Vec<usize>> {
+    pub fn placement(&self, config: &Config) -> Result<Vec<usize>, ScriptError> {
         if self.toys.len() != config.locations {
-            anyhow::bail!(
-                "the script places {} toys but the game has {} locations",
-                self.toys.len(),
-                config.locations
-            );
+            return Err(ScriptError::Placement {
+                placed: self.toys.len(),
+                locations: config.locations,
+            });
         }
         let idx = |name: &str| {
             config
                 .toy_index(name)
-                .ok_or_else(|| anyhow::anyhow!("the script names an unknown toy {name:?}"))
+                .ok_or_else(|| ScriptError::UnknownToy(name.to_string()))
         };
         for t in &self.trials {
             if let Some(g) = &t.guess {
@@ -329,7 +340,7 @@ pub struct ScriptAgent {
 }
 
 impl ScriptAgent {
-    pub fn new(config: &Config, script: &Script) -> anyhow::Result<Self> {
+    pub fn new(config: &Config, script: &Script) -> Result<Self, ScriptError> {
         Ok(Self {
             placement: script.placement(config)?,
             config: config.clone(),
@@ -391,5 +402,38 @@ impl Agent for ScriptAgent {
         )];
         out.extend(self.override_for(self.next));
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn script_errors_say_what_is_wrong() {
+        let config = Config::default();
+        assert!(matches!(
+            Script::from_ron("(toys: 3)"),
+            Err(ScriptError::Syntax(_))
+        ));
+        let script = |toys: &str| Script::from_ron(&format!("(toys: {toys}, trials: [])")).unwrap();
+        assert!(matches!(
+            script(r#"["cat", "dog"]"#).placement(&config),
+            Err(ScriptError::Placement {
+                placed: 2,
+                locations: 3
+            })
+        ));
+        assert!(matches!(
+            ScriptAgent::new(&config, &script(r#"["cat", "dog", "unicorn"]"#)),
+            Err(ScriptError::UnknownToy(t)) if t == "unicorn"
+        ));
+        assert_eq!(
+            script(r#"["cat", "dog", "pig"]"#)
+                .placement(&config)
+                .unwrap()
+                .len(),
+            3
+        );
     }
 }
