@@ -5,8 +5,6 @@
 
 use std::path::Path;
 
-use anyhow::Context;
-
 use crate::config::{Config, Utterance};
 use crate::robot::BodyConfig;
 use crate::session::Command;
@@ -16,6 +14,15 @@ use crate::session::Command;
 pub struct Binding {
     pub sequence: String,
     pub keys: Vec<String>,
+}
+
+/// A key map that could not be read.
+#[derive(Debug, thiserror::Error)]
+#[error("reading key map {}", path.display())]
+pub struct KeyMapError {
+    pub path: std::path::PathBuf,
+    #[source]
+    pub source: std::io::Error,
 }
 
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
@@ -51,9 +58,12 @@ impl KeyMap {
         (Self { bindings }, warnings)
     }
 
-    pub fn load(path: &Path) -> anyhow::Result<(Self, Vec<String>)> {
-        let text = crate::files::read_text(path)
-            .with_context(|| format!("reading key map {}", path.display()))?;
+    /// Reads a key map; lines it cannot read are warnings, not errors (the original tool skipped them too).
+    pub fn load(path: &Path) -> Result<(Self, Vec<String>), KeyMapError> {
+        let text = crate::files::read_text(path).map_err(|source| KeyMapError {
+            path: path.to_path_buf(),
+            source,
+        })?;
         Ok(Self::parse(&text))
     }
 

@@ -6,10 +6,9 @@
 pub mod hid;
 pub mod keymap;
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use anyhow::{Context, bail};
 use serde::{Deserialize, Serialize};
 
 use crate::game::{Feedback, FeedbackSource, Input};
@@ -82,38 +81,91 @@ pub struct BoxRegistry {
     pub boxes: Vec<LearnedBox>,
 }
 
+/// What went wrong with the file of learned boxes.
+#[derive(Debug, thiserror::Error)]
+pub enum BoxFileError {
+    #[error("reading {}", path.display())]
+    Read {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// A syntax error, with the file, line and column.
+    #[error("{}: {error}", path.display())]
+    Syntax {
+        path: PathBuf,
+        error: Box<ron::error::SpannedError>,
+    },
+    #[error("writing {}", path.display())]
+    Write {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error(transparent)]
+    Output(#[from] crate::files::OutputError),
+    #[error("the list of boxes as RON: {0}")]
+    Serialize(ron::Error),
+    #[error(
+        "{} cannot be read, so the new box was not saved there (fix or move the file, then learn again)",
+        path.display()
+    )]
+    NotSaved {
+        path: PathBuf,
+        #[source]
+        source: Box<BoxFileError>,
+    },
+}
+
+/// Why a box (or a stop switch) could not be learned from the reports recorded.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum LearnError {
+    #[error("no report was recorded")]
+    NoReport,
+    #[error("pressing {0} changed no bit of the report: press it again, firmly")]
+    NoChange(&'static str),
+    #[error("green and red changed the same bit: the box does not tell them apart")]
+    SameBit,
+}
+
 impl BoxRegistry {
-    pub fn load(path: &Path) -> anyhow::Result<Self> {
+    pub fn load(path: &Path) -> Result<Self, BoxFileError> {
         if !path.exists() {
             return Ok(Self::default());
         }
-        let text =
-            crate::files::read_text(path).with_context(|| format!("reading {}", path.display()))?;
-        ron::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+        let text = crate::files::read_text(path).map_err(|source| BoxFileError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        ron::from_str(&text).map_err(|error| BoxFileError::Syntax {
+            path: path.to_path_buf(),
+            error: Box::new(error),
+        })
     }
 
-    pub fn save(&self, path: &Path) -> anyhow::Result<()> {
+    pub fn save(&self, path: &Path) -> Result<(), BoxFileError> {
+        let write = |source| BoxFileError::Write {
+            path: path.to_path_buf(),
+            source,
+        };
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir)?;
+            std::fs::create_dir_all(dir).map_err(write)?;
         }
         let text = ron::ser::to_string_pretty(self, ron::ser::PrettyConfig::default())
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
+            .map_err(BoxFileError::Serialize)?;
         // complete or not at all: a temporary file renamed over the old one
         let mut out = crate::files::create(path, &[], true)?;
-        std::io::Write::write_all(&mut out, text.as_bytes())
-            .with_context(|| format!("writing {}", path.display()))?;
+        std::io::Write::write_all(&mut out, text.as_bytes()).map_err(write)?;
         out.commit()?;
         Ok(())
     }
 
     /// Adds a learned box to the file at `path`, keeping every box already there. A file that cannot be
     /// read is left as it is and the box is not saved: learning never replaces a list it could not read.
-    pub fn add_to_file(path: &Path, learned: LearnedBox) -> anyhow::Result<Self> {
-        let mut registry = Self::load(path).with_context(|| {
-            format!(
-                "{} cannot be read, so the new box was not saved there (fix or move the file, then learn again)",
-                path.display()
-            )
+    pub fn add_to_file(path: &Path, learned: LearnedBox) -> Result<Self, BoxFileError> {
+        let mut registry = Self::load(path).map_err(|e| BoxFileError::NotSaved {
+            path: path.to_path_buf(),
+            source: Box::new(e),
         })?;
         registry.insert(learned);
         registry.save(path)?;
@@ -237,7 +289,7 @@ fn check_report(
 
 /// Learns a stop switch from a report with nothing pressed and one with the stop held down: the bit that
 /// changed (either polarity).
-pub fn learn_stop_switch(idle: &[u8], down: &[u8]) -> anyhow::Result<BoxMapping> {
+pub fn learn_stop_switch(idle: &[u8], down: &[u8]) -> Result<BoxMapping, LearnError> {
     let len = idle.len().min(down.len());
     for byte in 0..len {
         let changed = idle[byte] ^ down[byte];
@@ -255,7 +307,7 @@ pub fn learn_stop_switch(idle: &[u8], down: &[u8]) -> anyhow::Result<BoxMapping>
             });
         }
     }
-    bail!("pressing the stop changed no bit of the report: press it again, firmly")
+    Err(LearnError::NoChange("the stop"))
 }
 
 /// Derives a mapping from a report with the green button down and one with the red button down (and, when
@@ -264,10 +316,10 @@ pub fn learn_mapping(
     idle: Option<&[u8]>,
     green_down: &[u8],
     red_down: &[u8],
-) -> anyhow::Result<BoxMapping> {
+) -> Result<BoxMapping, LearnError> {
     let len = green_down.len().min(red_down.len());
     if len == 0 {
-        bail!("no report was recorded");
+        return Err(LearnError::NoReport);
     }
     let find = |pressed: &[u8], other: &[u8]| -> Option<ReportBit> {
         for byte in 0..len {
@@ -289,13 +341,13 @@ pub fn learn_mapping(
         None
     };
     let Some(green) = find(green_down, red_down) else {
-        bail!("pressing green changed no bit of the report: press it again, firmly");
+        return Err(LearnError::NoChange("green"));
     };
     let Some(red) = find(red_down, green_down) else {
-        bail!("pressing red changed no bit of the report: press it again, firmly");
+        return Err(LearnError::NoChange("red"));
     };
     if (green.byte, green.mask) == (red.byte, red.mask) {
-        bail!("green and red changed the same bit: the box does not tell them apart");
+        return Err(LearnError::SameBit);
     }
     // a leading byte that is the same in every report and not a button is the report id
     let report_id =
@@ -457,7 +509,8 @@ mod tests {
         };
         std::fs::write(&path, "(boxes: [ this is not ron").unwrap();
         let e = BoxRegistry::add_to_file(&path, learned(2)).unwrap_err();
-        assert!(format!("{e:#}").contains("was not saved"), "{e:#}");
+        assert!(matches!(&e, BoxFileError::NotSaved { .. }), "{e}");
+        assert!(crate::files::chain(&e).contains("was not saved"), "{e}");
         assert_eq!(
             std::fs::read_to_string(&path).unwrap(),
             "(boxes: [ this is not ron"

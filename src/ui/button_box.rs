@@ -69,7 +69,7 @@ impl ConsoleApp {
                         self.registry = match BoxRegistry::load(&self.boxes_path) {
                             Ok(r) => r,
                             Err(e) => {
-                                self.box_message = Some(format!("{e:#}"));
+                                self.box_message = Some(crate::files::chain(&e));
                                 BoxRegistry::default()
                             }
                         };
@@ -290,7 +290,10 @@ impl ConsoleApp {
                         self.boxes_path.display()
                     )
                 }
-                Err(e) => format!("learned for this session, but not saved: {e:#}"),
+                Err(e) => format!(
+                    "learned for this session, but not saved: {}",
+                    crate::files::chain(&e)
+                ),
             });
             self.use_box(vid, pid, mapping);
         }
