@@ -17,9 +17,9 @@ pub use bank::ClipBank;
 use clips::{BUILTIN, samples_duration};
 pub use clips::{Clip, builtin_keys};
 pub use output::{AudioOutput, NullOutput, OutputStatus, Segment};
+pub use signal::{DecodeError, beep_samples, decode, envelope, resample};
 use signal::{MONO, rate};
-pub use signal::{beep_samples, decode, envelope, resample};
-pub use tape::{Played, RecordingOutput, Tape};
+pub use tape::{Played, RecordingOutput, Tape, WavError};
 
 use std::collections::{HashMap, HashSet};
 use std::io::Cursor;

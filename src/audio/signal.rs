@@ -9,10 +9,25 @@ pub(super) fn rate() -> NonZero<u32> {
     NonZero::new(RATE).unwrap_or(NonZero::<u32>::MIN)
 }
 
+/// Why an audio file's bytes gave no clip.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum DecodeError {
+    /// The decoder could not read the file (its message).
+    #[error("{0}")]
+    Format(String),
+    #[error("the decoder failed on this file")]
+    DecoderPanicked,
+    #[error("the file holds no audio")]
+    Empty,
+    #[error("the file decodes to invalid samples")]
+    NotFinite,
+}
+
 /// Decodes an audio file's bytes to mono samples at [`RATE`]. Never panics on a broken file.
-pub fn decode(bytes: Vec<u8>) -> Result<Vec<f32>, String> {
+pub fn decode(bytes: Vec<u8>) -> Result<Vec<f32>, DecodeError> {
     let decoded = std::panic::catch_unwind(move || {
-        let decoder = rodio::Decoder::new(Cursor::new(bytes)).map_err(|e| e.to_string())?;
+        let decoder = rodio::Decoder::new(Cursor::new(bytes))
+            .map_err(|e| DecodeError::Format(e.to_string()))?;
         let channels = usize::from(decoder.channels().get());
         let from = decoder.sample_rate().get();
         let interleaved: Vec<f32> = decoder.collect();
@@ -20,14 +35,14 @@ pub fn decode(bytes: Vec<u8>) -> Result<Vec<f32>, String> {
             .chunks(channels)
             .map(|frame| frame.iter().sum::<f32>() / frame.len() as f32)
             .collect();
-        Ok::<Vec<f32>, String>(resample(&mono, from, RATE))
+        Ok::<Vec<f32>, DecodeError>(resample(&mono, from, RATE))
     })
-    .map_err(|_| "the decoder failed on this file".to_string())??;
+    .map_err(|_| DecodeError::DecoderPanicked)??;
     if decoded.is_empty() {
-        return Err("the file holds no audio".into());
+        return Err(DecodeError::Empty);
     }
     if decoded.iter().any(|s| !s.is_finite()) {
-        return Err("the file decodes to invalid samples".into());
+        return Err(DecodeError::NotFinite);
     }
     Ok(decoded)
 }
@@ -87,4 +102,33 @@ pub fn beep_samples() -> Arc<[f32]> {
             (0.5 * edge * (2.0 * std::f64::consts::PI * 1200.0 * t).sin()) as f32
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_broken_file_is_a_typed_error_not_a_panic() {
+        assert!(matches!(
+            decode(b"this is not audio".to_vec()),
+            Err(DecodeError::Format(_))
+        ));
+        assert!(matches!(decode(Vec::new()), Err(DecodeError::Format(_))));
+        // a WAV header with no samples holds no audio
+        let mut wav = Vec::new();
+        wav.extend_from_slice(b"RIFF");
+        wav.extend_from_slice(&36u32.to_le_bytes());
+        wav.extend_from_slice(b"WAVEfmt ");
+        wav.extend_from_slice(&16u32.to_le_bytes());
+        wav.extend_from_slice(&1u16.to_le_bytes()); // PCM
+        wav.extend_from_slice(&1u16.to_le_bytes()); // mono
+        wav.extend_from_slice(&44_100u32.to_le_bytes());
+        wav.extend_from_slice(&88_200u32.to_le_bytes());
+        wav.extend_from_slice(&2u16.to_le_bytes());
+        wav.extend_from_slice(&16u16.to_le_bytes());
+        wav.extend_from_slice(b"data");
+        wav.extend_from_slice(&0u32.to_le_bytes());
+        assert!(matches!(decode(wav), Err(DecodeError::Empty)));
+    }
 }

@@ -56,11 +56,13 @@ impl Tape {
     }
 
     /// Writes the rendered track as a 32-bit float mono WAV file.
-    pub fn write_wav(&self, path: &Path, length: Duration) -> anyhow::Result<()> {
+    pub fn write_wav(&self, path: &Path, length: Duration) -> Result<(), WavError> {
         let track = self.render(length);
         let source = rodio::buffer::SamplesBuffer::new(MONO, rate(), track);
-        rodio::wav_to_file(source, path)
-            .map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))
+        rodio::wav_to_file(source, path).map_err(|e| WavError {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })
     }
 }
 
@@ -131,4 +133,12 @@ impl AudioOutput for RecordingOutput {
             detail: "recording what is played".into(),
         }
     }
+}
+
+/// A WAV file that could not be written.
+#[derive(Debug, thiserror::Error)]
+#[error("writing {}: {message}", path.display())]
+pub struct WavError {
+    pub path: std::path::PathBuf,
+    pub message: String,
 }
