@@ -3,6 +3,7 @@
 //! `q_<toy>` per configured toy (the location's Q values after the trial's update).
 
 use std::io::Write;
+use std::path::PathBuf;
 
 use crate::timeline::Recording;
 
@@ -22,18 +23,30 @@ pub const TRIAL_COLUMNS: [&str; 12] = [
     "phrase",
 ];
 
+/// Why an export could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum ExportError {
+    #[error("no recording to export")]
+    Nothing,
+    #[error("{} has other toys than {}: export them separately", other.display(), first.display())]
+    OtherToys { other: PathBuf, first: PathBuf },
+    #[error(transparent)]
+    Csv(#[from] csv::Error),
+    #[error(transparent)]
+    Io(#[from] std::io::Error),
+}
+
 /// Writes one row per trial of the recordings. All recordings must have the same toys.
-pub fn write_trials_csv<W: Write>(out: W, recordings: &[Recording]) -> anyhow::Result<()> {
+pub fn write_trials_csv<W: Write>(out: W, recordings: &[Recording]) -> Result<(), ExportError> {
     let Some(first) = recordings.first() else {
-        anyhow::bail!("no recording to export");
+        return Err(ExportError::Nothing);
     };
     let toys = &first.header.config.toys;
     if let Some(other) = recordings.iter().find(|r| &r.header.config.toys != toys) {
-        anyhow::bail!(
-            "{} has other toys than {}: export them separately",
-            other.path.display(),
-            first.path.display()
-        );
+        return Err(ExportError::OtherToys {
+            other: other.path.clone(),
+            first: first.path.clone(),
+        });
     }
     let mut w = csv::Writer::from_writer(out);
     let mut header: Vec<String> = TRIAL_COLUMNS.iter().map(|c| c.to_string()).collect();
@@ -232,7 +245,7 @@ pub fn annotations(rec: &Recording, extra: &[(u64, bool, String)]) -> Vec<Annota
 
 /// Writes a session's annotations as the tab-delimited text ELAN imports (File > Import > CSV / Tab-delimited
 /// Text): a header line, then `tier`, `begin` and `end` in seconds with milliseconds, and the annotation.
-pub fn write_elan<W: Write>(mut out: W, annotations: &[Annotation]) -> anyhow::Result<()> {
+pub fn write_elan<W: Write>(mut out: W, annotations: &[Annotation]) -> Result<(), ExportError> {
     writeln!(out, "{}", ELAN_COLUMNS.join("\t"))?;
     for a in annotations {
         let clean: String = a
@@ -256,4 +269,19 @@ pub fn write_elan<W: Write>(mut out: W, annotations: &[Annotation]) -> anyhow::R
         )?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nothing_to_export_is_said_so_and_nothing_written() {
+        let mut out = Vec::new();
+        assert!(matches!(
+            write_trials_csv(&mut out, &[]),
+            Err(ExportError::Nothing)
+        ));
+        assert!(out.is_empty());
+    }
 }
