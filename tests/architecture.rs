@@ -159,27 +159,20 @@ fn violations(sources: &[(String, String)], modules: &BTreeSet<String>) -> Vec<S
                 }
                 edges.entry(module.clone()).or_default().insert(dep);
             }
-            if LAYERS[mine].0 != "window" && !pure {
-                for word in WINDOW_ONLY {
-                    if code.contains(word) {
-                        out.push(format!(
-                            "{path}:{}: `{module}` ({}) names `{word}`: only the window draws",
-                            n + 1,
-                            LAYERS[mine].0
-                        ));
-                    }
-                }
-            }
-            if pure {
-                for word in IMPURE {
-                    if code.contains(word) {
-                        out.push(format!(
-                            "{path}:{}: `{module}` is in the pure layer {} but names `{word}`",
-                            n + 1,
-                            LAYERS[mine].0
-                        ));
-                    }
-                }
+            // what the layer may not name, and why
+            let (forbidden, why): (&[&str], &str) = if pure {
+                (IMPURE, "is in a pure layer")
+            } else if LAYERS[mine].0 != "window" {
+                (WINDOW_ONLY, "is not the window")
+            } else {
+                (&[], "")
+            };
+            for word in forbidden.iter().filter(|w| code.contains(*w)) {
+                out.push(format!(
+                    "{path}:{}: `{module}` ({}) {why} but names `{word}`",
+                    n + 1,
+                    LAYERS[mine].0
+                ));
             }
         }
     }

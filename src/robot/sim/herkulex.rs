@@ -16,7 +16,7 @@
 //! pointed at the simulated Kaspar cannot renumber its joints. The temperature (RAM 55) is in the servo's own
 //! ADC units; it reads below the limit (RAM 5) while healthy and above it while overheating.
 
-use super::{ServoEvent, SimBus, SimServo};
+use super::{SimBus, SimServo};
 use crate::robot::herkulex::{self, cmd};
 
 /// The length of the EEP map (0..=53) and of the RAM map (0..=72).
@@ -258,7 +258,6 @@ impl SimBus {
 
     /// What servo `id` does with a packet; returns the data of its answer (before the two status bytes).
     fn herkulex_command(&mut self, id: u8, p: &herkulex::Packet) -> Option<Vec<u8>> {
-        let index = self.index;
         let mut torque_change = None;
         let s = self.servo(id)?;
         let reply = match p.cmd {
@@ -345,16 +344,7 @@ impl SimBus {
             }
         };
         if let Some(on) = torque_change {
-            if let Some(s) = self.servo(id) {
-                s.torque = on;
-                if !on {
-                    s.goal_raw = s.pos_raw;
-                }
-            }
-            self.log().torque.push((index, id, on));
-            self.log()
-                .events
-                .push(ServoEvent::Torque { bus: index, id, on });
+            self.set_torque(id, on);
         }
         Some(reply)
     }
