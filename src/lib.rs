@@ -10,9 +10,7 @@ pub mod config;
 pub mod exit;
 pub mod files;
 pub mod game;
-pub mod headless;
 pub mod learner;
-pub mod live;
 pub mod review;
 pub mod rng;
 pub mod robot;
@@ -24,3 +22,6 @@ pub mod stop;
 pub mod timeline;
 pub mod ui;
 pub mod view;
+
+// the runners' old paths
+pub use run::{headless, live};

@@ -15,7 +15,7 @@ const LAYERS: &[(&str, &[&str])] = &[
     ("session", &["session"]),
     ("hardware", &["robot", "audio", "buttons"]),
     ("view", &["view"]),
-    ("run", &["run", "exit", "headless", "live"]),
+    ("run", &["run", "exit"]),
     ("review", &["review"]),
     ("window", &["ui"]),
 ];

@@ -141,7 +141,7 @@ impl ConsoleApp {
 
     /// Uses a learned device: as the children's box, or as the stop.
     pub(super) fn use_box(&mut self, vendor_id: u16, product_id: u16, mapping: BoxMapping) {
-        let options = crate::live::ButtonBoxOptions {
+        let options = crate::run::live::ButtonBoxOptions {
             vendor_id,
             product_id,
             debounce: Duration::from_millis(30),

@@ -8,9 +8,9 @@ use std::time::Instant;
 use eframe::egui::{self, Color32, RichText, Sense, Stroke, vec2};
 use egui_plot::{Bar, BarChart, Legend, Line, Plot, PlotPoints};
 
-use crate::live::Snapshot;
 use crate::review::analysis::{Analysis, write_report};
 use crate::review::{Mark, Review, describe};
+use crate::run::live::Snapshot;
 use crate::timeline::EventKind;
 
 use super::panels;

@@ -11,9 +11,9 @@ use std::time::Duration;
 use anyhow::Context;
 
 use crate::config::Config;
-use crate::headless::{BodyHandle, RobotOptions, build_body, create_timeline};
 use crate::robot::StopHandle;
 use crate::run::driver::{Clock, HEALTH_EVERY, RealClock};
+use crate::run::headless::{BodyHandle, RobotOptions, build_body, create_timeline};
 use crate::run::queue::TimedQueue;
 use crate::session::parts::Voice;
 use crate::session::{Command, Notice, Session, Supervision};
