@@ -197,6 +197,11 @@ impl Robot {
             .collect()
     }
 
+    /// Whether one of the buses is lost (without building the status lines).
+    pub fn any_bus_lost(&self) -> bool {
+        self.slots.iter().any(|s| lock(s).lost.is_some())
+    }
+
     pub fn is_connected(&self) -> bool {
         self.slots.iter().all(|s| lock(s).conn.is_some())
     }

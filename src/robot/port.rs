@@ -135,7 +135,7 @@ impl Body for RobotBody {
     }
 
     fn any_bus_lost(&self) -> bool {
-        self.robot.status().iter().any(|s| s.lost.is_some())
+        self.robot.any_bus_lost()
     }
 
     fn describe(&self) -> String {
