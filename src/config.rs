@@ -475,9 +475,8 @@ mod tests {
         let e = Config::load(&path).unwrap_err();
         assert!(matches!(&e, ConfigError::In { path: p, .. } if p == &path));
         // the chain reads as one line: where, then what
-        let chain = anyhow::Error::from(e);
         assert_eq!(
-            format!("{chain:#}"),
+            crate::files::chain(&e),
             format!(
                 "in configuration {}: 1:7-1:8: Expected opening `[`",
                 path.display()

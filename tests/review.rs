@@ -17,7 +17,8 @@ use std::time::Duration;
 use eframe::egui;
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
-use kaspar_teach::review::{Review, SideNotes};
+use kaspar_teach::review::Review;
+use kaspar_teach::timeline::notes::SideNotes;
 use kaspar_teach::ui::review::{Opened, ReviewApp, open};
 
 fn fixtures() -> PathBuf {

@@ -17,6 +17,20 @@ pub(super) fn file_in(folder: &Path, key: &str) -> Option<PathBuf> {
         .find(|p| p.is_file())
 }
 
+/// Why a phrase has no usable clip.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ClipError {
+    /// The clip's file could not be read (the reason, as the system gave it).
+    #[error("cannot read {path}: {message}")]
+    Read { path: String, message: String },
+    #[error("cannot play {path}: {source}")]
+    Decode { path: String, source: DecodeError },
+    #[error("no clip {key}.ogg (or .wav, .flac, .mp3) in {} nor in the built-in voice", folder.display())]
+    NotInFolder { key: String, folder: PathBuf },
+    #[error("no clip {0} in the built-in voice")]
+    NotBuiltIn(String),
+}
+
 impl ClipBank {
     /// Loads a clip for each phrase. Returns one message per phrase without a usable clip: a broken file
     /// (named, with the decoder's reason) or no file at all; those phrases are timed from their text.
@@ -41,7 +55,7 @@ impl ClipBank {
     }
 
     /// The message for a phrase without a usable clip.
-    pub(super) fn problem(&self, u: &Utterance, message: &str) -> PartError {
+    pub(super) fn problem(&self, u: &Utterance, message: &dyn std::fmt::Display) -> PartError {
         PartError::new(
             "audio",
             format!(
@@ -51,23 +65,28 @@ impl ClipBank {
         )
     }
 
-    pub(super) fn find(&self, key: &str) -> Result<Clip, String> {
+    pub(super) fn find(&self, key: &str) -> Result<Clip, ClipError> {
         if let Some(path) = self.folder.as_deref().and_then(|f| file_in(f, key)) {
-            let bytes =
-                std::fs::read(&path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-            let samples =
-                decode(bytes).map_err(|e| format!("cannot play {}: {e}", path.display()))?;
-            return Ok(Self::clip(key, path.display().to_string(), samples));
+            let source = path.display().to_string();
+            let bytes = std::fs::read(&path).map_err(|e| ClipError::Read {
+                path: source.clone(),
+                message: e.to_string(),
+            })?;
+            let samples = decode(bytes).map_err(|e| ClipError::Decode {
+                path: source.clone(),
+                source: e,
+            })?;
+            return Ok(Self::clip(key, source, samples));
         }
         if let Some(decoded) = builtin_decoded().get(key) {
             return decoded.clone();
         }
         Err(match &self.folder {
-            Some(f) => format!(
-                "no clip {key}.ogg (or .wav, .flac, .mp3) in {} nor in the built-in voice",
-                f.display()
-            ),
-            None => format!("no clip {key} in the built-in voice"),
+            Some(f) => ClipError::NotInFolder {
+                key: key.to_string(),
+                folder: f.clone(),
+            },
+            None => ClipError::NotBuiltIn(key.to_string()),
         })
     }
 
@@ -94,8 +113,8 @@ impl ClipBank {
 }
 
 /// The built-in voice, decoded once per process (every session of a run shares it).
-pub(super) fn builtin_decoded() -> &'static HashMap<&'static str, Result<Clip, String>> {
-    static DECODED: std::sync::OnceLock<HashMap<&'static str, Result<Clip, String>>> =
+pub(super) fn builtin_decoded() -> &'static HashMap<&'static str, Result<Clip, ClipError>> {
+    static DECODED: std::sync::OnceLock<HashMap<&'static str, Result<Clip, ClipError>>> =
         std::sync::OnceLock::new();
     DECODED.get_or_init(|| {
         BUILTIN
@@ -103,7 +122,10 @@ pub(super) fn builtin_decoded() -> &'static HashMap<&'static str, Result<Clip, S
             .map(|(key, bytes)| {
                 let clip = decode(bytes.to_vec())
                     .map(|samples| ClipBank::clip(key, format!("builtin:{key}.ogg"), samples))
-                    .map_err(|e| format!("cannot play builtin:{key}.ogg: {e}"));
+                    .map_err(|e| ClipError::Decode {
+                        path: format!("builtin:{key}.ogg"),
+                        source: e,
+                    });
                 (*key, clip)
             })
             .collect()

@@ -107,9 +107,14 @@ pub struct DeviceOutput {
     _sink: Option<rodio::MixerDeviceSink>,
 }
 
+/// No sound card could be opened (the first attempt's reason).
+#[derive(Debug, thiserror::Error)]
+#[error("no sound card ({0})")]
+pub struct NoSoundCard(pub rodio::DeviceSinkError);
+
 impl DeviceOutput {
     /// Opens the default sound card with a small buffer (or, failing that, its own settings).
-    pub fn open() -> Result<Self, String> {
+    pub fn open() -> Result<Self, NoSoundCard> {
         // a card that fails while playing (a USB speaker pulled out) is reported, not ignored
         let failed: Arc<std::sync::Mutex<Option<String>>> = Arc::default();
         let report = failed.clone();
@@ -125,7 +130,7 @@ impl DeviceOutput {
             Ok(s) => (s, format!("{BUFFER_FRAMES}-frame buffer")),
             Err(first) => match rodio::DeviceSinkBuilder::open_default_sink() {
                 Ok(s) => (s, "the card's own buffer".to_string()),
-                Err(_) => return Err(format!("no sound card ({first})")),
+                Err(_) => return Err(NoSoundCard(first)),
             },
         };
         sink.log_on_drop(false);

@@ -86,8 +86,12 @@ impl ClipVoice {
             ),
             None => {
                 if self.reported.insert(u.key.clone()) {
-                    let message = self.bank.find(&u.key).err().unwrap_or_default();
-                    self.warnings.push(self.bank.problem(u, &message));
+                    let message = self.bank.find(&u.key).err();
+                    let message: &dyn std::fmt::Display = match &message {
+                        Some(e) => e,
+                        None => &"",
+                    };
+                    self.warnings.push(self.bank.problem(u, message));
                 }
                 let n = (fallback.as_secs_f64() * RATE as f64) as usize;
                 (
@@ -242,9 +246,11 @@ impl AudioOptions {
             }),
             AudioChoice::Device => match device::DeviceOutput::open() {
                 Ok(d) => Box::new(d),
-                Err(reason) => {
-                    tracing::warn!("audio: {reason}; the session runs silently");
-                    Box::new(NullOutput { reason })
+                Err(e) => {
+                    tracing::warn!("audio: {e}; the session runs silently");
+                    Box::new(NullOutput {
+                        reason: e.to_string(),
+                    })
                 }
             },
         };

@@ -19,8 +19,8 @@ pub struct HidDeviceEntry {
 }
 
 /// The HID devices connected now.
-pub fn list_devices() -> Result<Vec<HidDeviceEntry>, String> {
-    let api = hidapi::HidApi::new().map_err(|e| e.to_string())?;
+pub fn list_devices() -> Result<Vec<HidDeviceEntry>, hidapi::HidError> {
+    let api = hidapi::HidApi::new()?;
     let mut out: Vec<HidDeviceEntry> = api
         .device_list()
         .map(|d| HidDeviceEntry {

@@ -113,7 +113,7 @@ pub fn run(config: Config, args: GuiArgs) -> anyhow::Result<()> {
     let button_box = button_box.map(|ids| learned(&ids, false)).transpose()?;
     let stop_switch = stop_switch.map(|ids| learned(&ids, true)).transpose()?;
     kaspar_teach::ui::run(
-        kaspar_teach::live::LiveOptions {
+        kaspar_teach::run::live::LiveOptions {
             config,
             seed,
             meta: SessionMeta::default(),
@@ -131,5 +131,6 @@ pub fn run(config: Config, args: GuiArgs) -> anyhow::Result<()> {
         keymap,
         boxes,
         start,
-    )
+    )?;
+    Ok(())
 }

@@ -77,7 +77,8 @@ pub fn stats(args: StatsArgs) -> anyhow::Result<()> {
 }
 
 pub fn review(args: ReviewArgs) -> anyhow::Result<()> {
-    kaspar_teach::ui::review::run(&args.file)
+    kaspar_teach::ui::review::run(&args.file)?;
+    Ok(())
 }
 
 pub fn save_poses(args: SavePosesArgs) -> anyhow::Result<()> {
@@ -118,7 +119,7 @@ pub fn export(args: ExportArgs) -> anyhow::Result<()> {
     // never onto a session it reads, or its notes
     let notes: Vec<PathBuf> = recordings
         .iter()
-        .map(|r| kaspar_teach::review::SideNotes::path_for(&r.path))
+        .map(|r| kaspar_teach::timeline::notes::SideNotes::path_for(&r.path))
         .collect();
     let inputs: Vec<&std::path::Path> = recordings
         .iter()
@@ -142,15 +143,7 @@ pub fn export(args: ExportArgs) -> anyhow::Result<()> {
                     "--format elan exports one session at a time (ELAN lines it up with one video)"
                 );
             };
-            let notes = kaspar_teach::review::SideNotes::load(
-                &kaspar_teach::review::SideNotes::path_for(&rec.path),
-            )?;
-            let extra: Vec<(u64, bool, String)> = notes
-                .notes
-                .iter()
-                .map(|n| (n.t_us, n.bookmark, n.text.clone()))
-                .collect();
-            export::write_elan(&mut out, &export::annotations(rec, &extra))?;
+            export::write_elan_with_notes(&mut out, rec)?;
         }
     }
     out.flush()?;

@@ -129,10 +129,10 @@ impl Analysis {
     /// The statistics as one JSON object: the whole set's numbers at the top level, `by_condition`,
     /// `comparison` (two groups), `sessions`, `incomplete_sessions`, `reaction_latency_us`, and `final_q_by_toy`
     /// (Fig. 6, per condition).
-    pub fn to_json(&self) -> anyhow::Result<serde_json::Value> {
+    pub fn to_json(&self) -> Result<serde_json::Value, serde_json::Error> {
         let mut value = serde_json::to_value(&self.all.report)?;
         let Some(obj) = value.as_object_mut() else {
-            anyhow::bail!("the report is not an object");
+            return Err(serde::ser::Error::custom("the report is not an object"));
         };
         let mut by = serde_json::Map::new();
         let mut fig6 = serde_json::Map::new();
@@ -203,13 +203,33 @@ pub const REPORT_FILES: [&str; 6] = [
     "trials.csv",
 ];
 
+/// Why a report could not be made or written.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    #[error("the statistics could not be written as JSON")]
+    Json(#[from] serde_json::Error),
+    #[error(transparent)]
+    Export(#[from] crate::timeline::export::ExportError),
+    /// Creating the folder or writing a file failed (`what` is the verb).
+    #[error("{what} {}", path.display())]
+    Io {
+        what: &'static str,
+        path: std::path::PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
 /// Writes the numbers and figures of the sessions into `out` (created if needed), and each session's events
 /// for ELAN under `out/elan/`. Returns the files written.
 pub fn write_report(
     analysis: &Analysis,
     out: &std::path::Path,
-) -> anyhow::Result<Vec<std::path::PathBuf>> {
-    use anyhow::Context;
+) -> Result<Vec<std::path::PathBuf>, ReportError> {
+    let io = |what, path: &std::path::Path| {
+        let path = path.to_path_buf();
+        move |source| ReportError::Io { what, path, source }
+    };
     // everything is made first: a report that cannot be made (sessions with different toys) writes nothing
     let mut files: Vec<(String, Vec<u8>)> = vec![
         (
@@ -236,17 +256,8 @@ pub fn write_report(
     }
     files.push(("trials.csv".into(), csv));
     for rec in &analysis.recordings {
-        let notes = super::SideNotes::load(&super::SideNotes::path_for(&rec.path))?;
-        let extra: Vec<(u64, bool, String)> = notes
-            .notes
-            .iter()
-            .map(|n| (n.t_us, n.bookmark, n.text.clone()))
-            .collect();
         let mut text = Vec::new();
-        crate::timeline::export::write_elan(
-            &mut text,
-            &crate::timeline::export::annotations(rec, &extra),
-        )?;
+        crate::timeline::export::write_elan_with_notes(&mut text, rec)?;
         let stem = rec
             .path
             .file_stem()
@@ -254,12 +265,11 @@ pub fn write_report(
             .unwrap_or_else(|| rec.session_id().to_string());
         files.push((format!("elan/{stem}.txt"), text));
     }
-    std::fs::create_dir_all(out.join("elan"))
-        .with_context(|| format!("creating {}", out.display()))?;
+    std::fs::create_dir_all(out.join("elan")).map_err(io("creating", out))?;
     let mut written = Vec::new();
     for (name, bytes) in files {
         let path = out.join(name);
-        std::fs::write(&path, bytes).with_context(|| format!("writing {}", path.display()))?;
+        std::fs::write(&path, bytes).map_err(io("writing", &path))?;
         written.push(path);
     }
     Ok(written)

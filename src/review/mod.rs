@@ -6,16 +6,24 @@
 
 pub mod analysis;
 pub mod figures;
-pub mod notes;
 
 use std::path::{Path, PathBuf};
 
 use crate::game::Phase;
-use crate::timeline::{Act, Event, EventKind, OperatorAction, Recording, read_timeline};
+use crate::timeline::notes::{NotesError, ReviewNote, SideNotes};
+use crate::timeline::{Act, Event, EventKind, OperatorAction, ReadError, Recording, read_timeline};
 use crate::view::{NextView, Snapshot, accumulate};
 
 pub use crate::timeline::describe::describe;
-pub use notes::{ReviewNote, SideNotes};
+
+/// Why a session could not be opened for review.
+#[derive(Debug, thiserror::Error)]
+pub enum ReviewError {
+    #[error(transparent)]
+    Timeline(#[from] ReadError),
+    #[error(transparent)]
+    Notes(#[from] NotesError),
+}
 
 /// Events between two checkpoints.
 pub const CHECKPOINT_EVERY: usize = 128;
@@ -82,7 +90,7 @@ pub struct Review {
 }
 
 impl Review {
-    pub fn open(path: &Path) -> anyhow::Result<Self> {
+    pub fn open(path: &Path) -> Result<Self, ReviewError> {
         let recording = read_timeline(path)?;
         let notes = SideNotes::load(&SideNotes::path_for(path))?;
         Ok(Self::new(recording, notes))
@@ -201,7 +209,7 @@ impl Review {
     }
 
     /// Adds a note (or bookmark) at `t_us` to the side file; the recording itself is never touched.
-    pub fn add_note(&mut self, t_us: u64, text: &str, bookmark: bool) -> anyhow::Result<()> {
+    pub fn add_note(&mut self, t_us: u64, text: &str, bookmark: bool) -> Result<(), NotesError> {
         let path = SideNotes::path_for(self.path());
         self.notes.add(
             &path,

@@ -396,7 +396,7 @@ impl Robot {
         }
         self.stopper
             .send_stop()
-            .map_err(|e| PartError::new("robot", e))
+            .map_err(|e| PartError::new("robot", e.to_string()))
     }
 
     /// The restart after a released stop (the operator's Resume): reads every joint's present position back,

@@ -3,6 +3,36 @@
 
 use super::*;
 
+/// Why the stop did not reach every bus (the others got it).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct StopError {
+    /// Each bus that did not get the stop: its name, and why.
+    pub failures: Vec<(String, StopFailure)>,
+}
+
+/// Why one bus did not get the stop.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum StopFailure {
+    #[error("held by a thread that does not let go")]
+    Held,
+    #[error(transparent)]
+    Bus(#[from] BusError),
+}
+
+impl std::fmt::Display for StopError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        for (i, (bus, why)) in self.failures.iter().enumerate() {
+            if i > 0 {
+                f.write_str("; ")?;
+            }
+            write!(f, "bus {bus}: {why}")?;
+        }
+        Ok(())
+    }
+}
+
+impl std::error::Error for StopError {}
+
 /// What the stop sends, worked out once from the body.
 #[derive(Debug)]
 pub(super) struct StopPlan {
@@ -76,20 +106,18 @@ impl StopHandle {
 
     /// Engages the latch, then sends the body's stop behaviour to every bus (torque off, or the rest pose
     /// held). Tries every bus even when one fails; returns the failures (a lost bus has nothing to send to).
-    pub fn stop(&self, cause: StopCause) -> Result<(), String> {
+    pub fn stop(&self, cause: StopCause) -> Result<(), StopError> {
         self.latch.engage(cause);
         self.send_stop()
     }
 
     /// Sends the stop behaviour without touching the latch (it is already engaged).
-    pub(super) fn send_stop(&self) -> Result<(), String> {
+    pub(super) fn send_stop(&self) -> Result<(), StopError> {
         let mut failures = Vec::new();
+        let name = |i: usize| self.names.get(i).map_or("?", |n| n).to_string();
         for (i, slot) in self.slots.iter().enumerate() {
             let Some(mut slot) = lock_for_stop(slot) else {
-                failures.push(format!(
-                    "bus {}: held by a thread that does not let go",
-                    self.names.get(i).map_or("?", |n| n)
-                ));
+                failures.push((name(i), StopFailure::Held));
                 continue;
             };
             let result = match slot.conn.as_mut() {
@@ -102,13 +130,13 @@ impl StopHandle {
                 )),
             };
             if let Err(e) = result {
-                failures.push(format!("bus {}: {e}", self.names.get(i).map_or("?", |n| n)));
+                failures.push((name(i), StopFailure::Bus(e)));
             }
         }
         if failures.is_empty() {
             Ok(())
         } else {
-            Err(failures.join("; "))
+            Err(StopError { failures })
         }
     }
 }

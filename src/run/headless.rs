@@ -5,12 +5,11 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::{Duration, SystemTime};
 
-use anyhow::{Context, bail};
-
 use crate::config::Config;
 use crate::robot::body::{BodyConfig, Protocol};
 use crate::robot::sim::SimKaspar;
 use crate::robot::{Robot, RobotBody, StopHandle, serial_opener};
+use crate::run::RunError;
 use crate::run::driver::{
     self, Agent, Clock, RealClock, Script, ScriptAgent, SimulatedChildren, VirtualClock,
 };
@@ -60,7 +59,7 @@ pub struct BodyHandle {
 }
 
 /// Builds the body a run drives.
-pub fn build_body(config: &Config, opts: &RobotOptions) -> anyhow::Result<BodyHandle> {
+pub fn build_body(config: &Config, opts: &RobotOptions) -> Result<BodyHandle, RunError> {
     let latch = Arc::new(StopLatch::new());
     if opts.choice == RobotChoice::None {
         return Ok(BodyHandle {
@@ -184,7 +183,7 @@ pub fn create_timeline(
     seed: u64,
     meta: SessionMeta,
     config: &Config,
-) -> anyhow::Result<(PathBuf, TimelineWriter)> {
+) -> Result<(PathBuf, TimelineWriter), RunError> {
     let start = SystemTime::now();
     let id = session_id(start, seed);
     let path = match out {
@@ -204,8 +203,10 @@ pub fn create_timeline(
         meta,
         config: config.clone(),
     };
-    let writer = TimelineWriter::create(&path, &header)
-        .with_context(|| format!("creating the timeline {}", path.display()))?;
+    let writer = match TimelineWriter::create(&path, &header) {
+        Ok(w) => w,
+        Err(source) => return Err(RunError::CreateTimeline { path, source }),
+    };
     Ok((path, writer))
 }
 
@@ -237,7 +238,7 @@ impl<R: Recorder> Recorder for Narrator<R> {
 }
 
 /// Runs one session and returns the timeline's path.
-pub fn run(opts: HeadlessOptions) -> anyhow::Result<PathBuf> {
+pub fn run(opts: HeadlessOptions) -> Result<PathBuf, RunError> {
     let mut meta = opts.meta.clone();
     if meta.mode.is_empty() {
         meta.mode = if opts.script.is_some() {
@@ -254,14 +255,14 @@ pub fn run(opts: HeadlessOptions) -> anyhow::Result<PathBuf> {
     };
     let trial_limit = opts.script.as_ref().map(|s| s.trials.len() as u32);
     if let Some(wav) = &opts.audio.wav {
-        crate::files::check_can_create(wav).context("--wav")?;
+        crate::files::check_can_create(wav).map_err(RunError::Wav)?;
     }
     let handle = build_body(&opts.config, &opts.robot)?;
     if opts.robot.choice != RobotChoice::Sim
         && let Some(why) = handle.unreachable.as_ref()
     {
         // nobody is there to plug the adapter in: say so rather than wait for ever
-        bail!("the robot cannot be reached: {why}");
+        return Err(RunError::Unreachable(why.clone()));
     }
     let (path, writer) = create_timeline(
         opts.out.as_deref(),
@@ -303,8 +304,11 @@ pub fn run(opts: HeadlessOptions) -> anyhow::Result<PathBuf> {
     } else {
         Box::new(RealClock::new(opts.speed))
     };
-    driver::run(&mut session, clock.as_mut(), agent.as_mut())
-        .with_context(|| format!("recording to {}", path.display()))?;
+    let recording = |source| RunError::Recording {
+        path: path.clone(),
+        source,
+    };
+    driver::run(&mut session, clock.as_mut(), agent.as_mut()).map_err(recording)?;
     if let Some(left) = agent.left_over() {
         eprintln!("warning: {left}");
     }
@@ -312,7 +316,7 @@ pub fn run(opts: HeadlessOptions) -> anyhow::Result<PathBuf> {
     // already; a run whose agent fell silent ends here)
     session
         .exit(clock.now(), crate::timeline::ended::NORMAL, "the run ended")
-        .with_context(|| format!("recording to {}", path.display()))?;
+        .map_err(recording)?;
     if let (Some(tape), Some(wav)) = (tape, &opts.audio.wav) {
         let tape = tape.lock().unwrap_or_else(|e| e.into_inner());
         tape.write_wav(wav, clock.now())?;

@@ -8,8 +8,6 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
-use anyhow::Context;
-
 use crate::config::Config;
 use crate::robot::StopHandle;
 use crate::run::driver::{Clock, HEALTH_EVERY, RealClock};
@@ -113,13 +111,13 @@ impl LiveHandle {
     pub fn start(
         mut opts: LiveOptions,
         repaint: Box<dyn Fn() + Send + Sync>,
-    ) -> anyhow::Result<Self> {
+    ) -> Result<Self, crate::run::RunError> {
         opts.config.validate()?;
         let seed = *opts.seed.get_or_insert_with(crate::run::driver::clock_seed);
         // everything is checked, and the robot's side built, before the recording is created: a start that
         // fails leaves no file behind
         if let Some(wav) = &opts.audio.wav {
-            crate::files::check_can_create(wav).context("--wav")?;
+            crate::files::check_can_create(wav).map_err(crate::run::RunError::Wav)?;
         }
         let handle = build_body(&opts.config, &opts.robot)?;
         let mut meta = opts.meta.clone();
@@ -205,7 +203,7 @@ impl LiveHandle {
                     repaint();
                 }
             })
-            .context("starting the session thread")?;
+            .map_err(crate::run::RunError::Thread)?;
         Ok(Self {
             tx,
             snapshot,

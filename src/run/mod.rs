@@ -7,3 +7,41 @@ pub mod driver;
 pub mod headless;
 pub mod live;
 pub mod queue;
+
+use std::path::PathBuf;
+
+/// Why a session could not start, or how its recording failed.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error(transparent)]
+    Config(#[from] crate::config::ConfigError),
+    #[error(transparent)]
+    Body(#[from] crate::robot::body::BodyError),
+    #[error(transparent)]
+    Simulator(#[from] crate::robot::sim::SimError),
+    #[error(transparent)]
+    Script(#[from] driver::ScriptError),
+    /// The `--wav` file cannot be created.
+    #[error("--wav")]
+    Wav(#[source] std::io::Error),
+    #[error(transparent)]
+    WavWrite(#[from] crate::audio::WavError),
+    /// No bus of a real robot answered, and nobody is there to plug the adapter in.
+    #[error("the robot cannot be reached: {0}")]
+    Unreachable(String),
+    #[error("creating the timeline {}", path.display())]
+    CreateTimeline {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// Writing the recording failed part way.
+    #[error("recording to {}", path.display())]
+    Recording {
+        path: PathBuf,
+        #[source]
+        source: crate::session::RecordError,
+    },
+    #[error("starting the session thread")]
+    Thread(#[source] std::io::Error),
+}

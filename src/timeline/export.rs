@@ -6,6 +6,7 @@ use std::io::Write;
 use std::path::PathBuf;
 
 use crate::timeline::Recording;
+use crate::timeline::notes::{ReviewNote, SideNotes};
 
 /// The fixed columns before the `q_<toy>` ones.
 pub const TRIAL_COLUMNS: [&str; 12] = [
@@ -34,6 +35,8 @@ pub enum ExportError {
     Csv(#[from] csv::Error),
     #[error(transparent)]
     Io(#[from] std::io::Error),
+    #[error(transparent)]
+    Notes(#[from] super::notes::NotesError),
 }
 
 /// Writes one row per trial of the recordings. All recordings must have the same toys.
@@ -93,8 +96,8 @@ const INSTANT_US: u64 = 200_000;
 
 /// A session's events as annotations on tiers: what Kaspar says (each clip), where it points, each guess
 /// (from the decision to the press), the presses, each problem, operator actions, notes and bookmarks (with
-/// `extra` ones, e.g. a review's), and warnings. Times are from the session's start.
-pub fn annotations(rec: &Recording, extra: &[(u64, bool, String)]) -> Vec<Annotation> {
+/// the `review` ones of the side file), and warnings. Times are from the session's start.
+pub fn annotations(rec: &Recording, review: &[ReviewNote]) -> Vec<Annotation> {
     use crate::timeline::{Act, EventKind};
     use std::collections::HashMap;
     let mut out = Vec::new();
@@ -231,16 +234,22 @@ pub fn annotations(rec: &Recording, extra: &[(u64, bool, String)]) -> Vec<Annota
             text: format!("problem {p} at location {location}, cut off"),
         });
     }
-    for (t, bookmark, text) in extra {
-        let tier = if *bookmark {
+    for n in review {
+        let tier = if n.bookmark {
             "Review bookmarks"
         } else {
             "Review notes"
         };
-        out.push(instant(tier, *t, text.clone()));
+        out.push(instant(tier, n.t_us, n.text.clone()));
     }
     out.sort_by_key(|a| (a.begin_us, a.tier));
     out
+}
+
+/// Writes a session's events and the notes of its side file (`X.notes.ron`) for ELAN, as [`write_elan`] does.
+pub fn write_elan_with_notes<W: Write>(out: W, rec: &Recording) -> Result<(), ExportError> {
+    let notes = SideNotes::load(&SideNotes::path_for(&rec.path))?;
+    write_elan(out, &annotations(rec, &notes.notes))
 }
 
 /// Writes a session's annotations as the tab-delimited text ELAN imports (File > Import > CSV / Tab-delimited

@@ -3,6 +3,7 @@
 
 pub mod describe;
 pub mod export;
+pub mod notes;
 pub mod schema;
 pub mod stats;
 

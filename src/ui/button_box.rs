@@ -76,7 +76,7 @@ impl ConsoleApp {
                         self.devices = d;
                         self.device_error = None;
                     }
-                    Err(e) => self.device_error = Some(e),
+                    Err(e) => self.device_error = Some(e.to_string()),
                 }
             }
             if let Some(e) = &self.device_error {

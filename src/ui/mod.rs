@@ -207,7 +207,7 @@ impl ConsoleApp {
                 self.live = Some(h);
                 self.start_error = None;
             }
-            Err(e) => self.start_error = Some(format!("{e:#}")),
+            Err(e) => self.start_error = Some(crate::files::chain(&e)),
         }
     }
 
@@ -331,6 +331,19 @@ impl eframe::App for ConsoleApp {
     }
 }
 
+/// Why a window could not open, or what it was asked to show could not be read.
+#[derive(Debug, thiserror::Error)]
+pub enum WindowError {
+    #[error("the window could not open")]
+    Open(#[from] eframe::Error),
+    #[error("no sessions in {}", .0.display())]
+    NoSessions(std::path::PathBuf),
+    #[error(transparent)]
+    Read(#[from] crate::timeline::ReadError),
+    #[error(transparent)]
+    Review(#[from] crate::review::ReviewError),
+}
+
 /// Opens the console window.
 pub fn run(
     defaults: LiveOptions,
@@ -338,7 +351,7 @@ pub fn run(
     keymap: Option<KeyMap>,
     boxes: std::path::PathBuf,
     start: bool,
-) -> anyhow::Result<()> {
+) -> Result<(), WindowError> {
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
             .with_title("kaspar-teach")
@@ -356,6 +369,6 @@ pub fn run(
             app.autostart = start;
             Ok(Box::new(app))
         }),
-    )
-    .map_err(|e| anyhow::anyhow!("the window could not open: {e}"))
+    )?;
+    Ok(())
 }

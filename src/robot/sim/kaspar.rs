@@ -30,15 +30,52 @@ pub fn link_for(link: &Path, body: &BodyConfig, i: usize) -> PathBuf {
     }
 }
 
-fn open_pty() -> anyhow::Result<(File, OwnedFd, PathBuf)> {
-    let pty = nix::pty::openpty(None, None).context("opening a pseudo-terminal")?;
+/// Why a simulated Kaspar could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// A pseudo-terminal could not be opened or set up (`what` says which step).
+    #[error("{what}")]
+    Terminal {
+        what: &'static str,
+        #[source]
+        source: nix::Error,
+    },
+    #[error("{} exists and is not a simulator's link: choose another --link path", .0.display())]
+    NotALink(PathBuf),
+    #[error("{} is a link to {}, not a simulator's: choose another --link path", link.display(), target.display())]
+    LinksElsewhere { link: PathBuf, target: PathBuf },
+    #[error(
+        "{} is the link of a simulator that may still be running ({}): stop it, or choose another path",
+        link.display(),
+        target.display()
+    )]
+    StillServed { link: PathBuf, target: PathBuf },
+    /// Reading, replacing or making a link failed (`what` is the verb).
+    #[error("{what} {}", path.display())]
+    Link {
+        what: &'static str,
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+fn open_pty() -> Result<(File, OwnedFd, PathBuf), SimError> {
+    let step = |what| move |source| SimError::Terminal { what, source };
+    let pty = nix::pty::openpty(None, None).map_err(step("opening a pseudo-terminal"))?;
     // raw on the servo side too, so nothing is echoed or translated before the driver sets its own modes
-    let mut t = nix::sys::termios::tcgetattr(&pty.slave).context("reading terminal modes")?;
+    let mut t = nix::sys::termios::tcgetattr(&pty.slave).map_err(step("reading terminal modes"))?;
     nix::sys::termios::cfmakeraw(&mut t);
     nix::sys::termios::tcsetattr(&pty.slave, nix::sys::termios::SetArg::TCSANOW, &t)
-        .context("setting raw mode")?;
-    let path = nix::unistd::ttyname(pty.slave.as_fd()).context("naming the pseudo-terminal")?;
+        .map_err(step("setting raw mode"))?;
+    let path =
+        nix::unistd::ttyname(pty.slave.as_fd()).map_err(step("naming the pseudo-terminal"))?;
     Ok((File::from(pty.master), pty.slave, path))
+}
+
+fn link_error(what: &'static str, path: &Path) -> impl FnOnce(std::io::Error) -> SimError {
+    let path = path.to_path_buf();
+    move |source| SimError::Link { what, path, source }
 }
 
 /// Whether a pseudo-terminal still has its server side (a simulator) open: its far end hung up otherwise.
@@ -65,32 +102,22 @@ fn pty_has_a_server(pts: &Path) -> bool {
 /// Makes room for a simulator's link at `link`: nothing there is fine; a link to a pseudo-terminal that is
 /// gone or hung up (a simulator that was killed) is removed; anything else (a file, a device, a live simulator's link,
 /// a link elsewhere) is refused and left alone.
-pub fn clear_stale_link(link: &Path) -> anyhow::Result<()> {
+pub fn clear_stale_link(link: &Path) -> Result<(), SimError> {
     let Ok(meta) = std::fs::symlink_metadata(link) else {
         return Ok(());
     };
     if !meta.file_type().is_symlink() {
-        anyhow::bail!(
-            "{} exists and is not a simulator's link: choose another --link path",
-            link.display()
-        );
+        return Err(SimError::NotALink(link.to_path_buf()));
     }
-    let target = std::fs::read_link(link).with_context(|| format!("reading {}", link.display()))?;
+    let target = std::fs::read_link(link).map_err(link_error("reading", link))?;
+    let (link, target) = (link.to_path_buf(), target);
     if !target.starts_with("/dev/pts") {
-        anyhow::bail!(
-            "{} is a link to {}, not a simulator's: choose another --link path",
-            link.display(),
-            target.display()
-        );
+        return Err(SimError::LinksElsewhere { link, target });
     }
     if pty_has_a_server(&target) {
-        anyhow::bail!(
-            "{} is the link of a simulator that may still be running ({}): stop it, or choose another path",
-            link.display(),
-            target.display()
-        );
+        return Err(SimError::StillServed { link, target });
     }
-    std::fs::remove_file(link).with_context(|| format!("replacing {}", link.display()))
+    std::fs::remove_file(&link).map_err(link_error("replacing", &link))
 }
 
 impl SimKaspar {
@@ -101,7 +128,7 @@ impl SimKaspar {
 
     /// Starts the simulator for a body: one pseudo-terminal per bus, each served by its own thread. With
     /// `link`, bus paths are made symbolic links there (taking over only a dead simulator's link).
-    pub fn start(body: &BodyConfig, link: Option<&Path>) -> anyhow::Result<Self> {
+    pub fn start(body: &BodyConfig, link: Option<&Path>) -> Result<Self, SimError> {
         let stop = Arc::new(AtomicBool::new(false));
         let log = Arc::new(Mutex::new(SimLog::default()));
         let hand = Arc::new(Mutex::new(Vec::new()));
@@ -123,8 +150,7 @@ impl SimKaspar {
             let port = match link {
                 Some(l) => {
                     let l = link_for(l, body, i);
-                    std::os::unix::fs::symlink(&path, &l)
-                        .with_context(|| format!("linking {}", l.display()))?;
+                    std::os::unix::fs::symlink(&path, &l).map_err(link_error("linking", &l))?;
                     links.push(l.clone());
                     l
                 }

@@ -17,7 +17,6 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use anyhow::Context;
 use nix::poll::{PollFd, PollFlags, PollTimeout, poll};
 
 use crate::robot::body::{BodyConfig, JointConfig, Protocol, ServoModel};
@@ -27,7 +26,7 @@ mod herkulex;
 mod kaspar;
 mod maestro;
 
-pub use kaspar::{SimKaspar, clear_stale_link, link_for};
+pub use kaspar::{SimError, SimKaspar, clear_stale_link, link_for};
 
 /// One goal batch as it arrived: time since the simulator started, bus, and (id, raw goal) pairs.
 pub type GoalBatch = (Duration, usize, Vec<(u8, i32)>);

@@ -18,6 +18,8 @@ use super::panels;
 mod folder;
 mod session;
 
+use super::WindowError;
+
 pub use folder::FolderReview;
 pub use session::SessionReview;
 
@@ -28,12 +30,12 @@ pub enum Opened {
 }
 
 /// Opens a session file or a folder of sessions.
-pub fn open(path: &Path) -> anyhow::Result<Opened> {
+pub fn open(path: &Path) -> Result<Opened, WindowError> {
     if path.is_dir() {
         let (recordings, warnings) =
             crate::timeline::read_sessions(std::slice::from_ref(&path.to_path_buf()))?;
         if recordings.is_empty() {
-            anyhow::bail!("no sessions in {}", path.display());
+            return Err(WindowError::NoSessions(path.to_path_buf()));
         }
         Ok(Opened::Folder(Box::new(FolderReview {
             dir: path.to_path_buf(),
@@ -107,7 +109,7 @@ impl ReviewApp {
                 self.opened = Some(o);
                 self.error = None;
             }
-            Err(e) => self.error = Some(format!("{e:#}")),
+            Err(e) => self.error = Some(crate::files::chain(&e)),
         }
     }
 }
@@ -119,7 +121,7 @@ impl eframe::App for ReviewApp {
 }
 
 /// `kaspar-teach review FILE|DIR`.
-pub fn run(path: &Path) -> anyhow::Result<()> {
+pub fn run(path: &Path) -> Result<(), WindowError> {
     let opened = open(path)?;
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
@@ -131,6 +133,6 @@ pub fn run(path: &Path) -> anyhow::Result<()> {
         "kaspar-teach-review",
         options,
         Box::new(move |_cc| Ok(Box::new(ReviewApp::new(opened)))),
-    )
-    .map_err(|e| anyhow::anyhow!("the window could not open: {e}"))
+    )?;
+    Ok(())
 }

@@ -5,8 +5,27 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use anyhow::Context;
 use serde::{Deserialize, Serialize};
+
+/// Why the side file of notes could not be read or added to.
+#[derive(Debug, thiserror::Error)]
+pub enum NotesError {
+    /// Reading, opening or writing the side file failed (`what` is the verb).
+    #[error("{what} {}", path.display())]
+    Io {
+        what: &'static str,
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("a note could not be written as RON")]
+    Encode(#[from] ron::Error),
+}
+
+fn io(what: &'static str, path: &Path) -> impl FnOnce(std::io::Error) -> NotesError {
+    let path = path.to_path_buf();
+    move |source| NotesError::Io { what, path, source }
+}
 
 /// One note or bookmark of a review, at a time of the session.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -25,7 +44,7 @@ pub struct SideNotes {
 }
 
 /// The suffix of side files (they are not timelines).
-pub const SUFFIX: &str = crate::timeline::NOTES_SUFFIX;
+pub const SUFFIX: &str = super::NOTES_SUFFIX;
 
 impl SideNotes {
     /// `sessions/X.ron` gives `sessions/X.notes.ron`.
@@ -38,12 +57,12 @@ impl SideNotes {
     }
 
     /// Reads a side file; none yet is an empty set.
-    pub fn load(path: &Path) -> anyhow::Result<Self> {
+    pub fn load(path: &Path) -> Result<Self, NotesError> {
         // like every text a user's folder holds: a regular file, bounded, a byte-order mark dropped
         let text = match crate::files::read_text(path) {
             Ok(t) => t,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Self::default()),
-            Err(e) => return Err(e).with_context(|| format!("reading {}", path.display())),
+            Err(e) => return Err(io("reading", path)(e)),
         };
         let mut out = Self::default();
         for (i, line) in text.lines().enumerate() {
@@ -65,16 +84,16 @@ impl SideNotes {
     }
 
     /// Appends a note to the side file and keeps it.
-    pub fn add(&mut self, path: &Path, note: ReviewNote) -> anyhow::Result<()> {
+    pub fn add(&mut self, path: &Path, note: ReviewNote) -> Result<(), NotesError> {
         let mut line = ron::to_string(&note)?;
         line.push('\n');
         let mut file = std::fs::OpenOptions::new()
             .create(true)
             .append(true)
             .open(path)
-            .with_context(|| format!("opening {}", path.display()))?;
+            .map_err(io("opening", path))?;
         file.write_all(line.as_bytes())
-            .with_context(|| format!("writing {}", path.display()))?;
+            .map_err(io("writing", path))?;
         let at = self.notes.partition_point(|n| n.t_us <= note.t_us);
         self.notes.insert(at, note);
         Ok(())
@@ -92,7 +111,8 @@ mod tests {
         let side = dir.path().join("S1.notes.ron");
         std::os::unix::fs::symlink("/dev/zero", &side).unwrap();
         let e = SideNotes::load(&side).unwrap_err();
-        assert!(format!("{e:#}").contains("not a regular file"), "{e:#}");
+        let e = crate::files::chain(&e);
+        assert!(e.contains("not a regular file"), "{e}");
     }
 
     #[test]
