@@ -37,6 +37,10 @@ const IMPURE: &[&str] = &[
 /// What only the window layer may name.
 const WINDOW_ONLY: &[&str] = &["egui", "eframe"];
 
+/// What no library module names: the library's errors are typed; `anyhow` is the binary's (`main.rs`,
+/// `cli/`) alone.
+const BINARY_ONLY: &[&str] = &["anyhow"];
+
 fn layer_of(module: &str) -> Option<usize> {
     LAYERS.iter().position(|(_, ms)| ms.contains(&module))
 }
@@ -172,6 +176,12 @@ fn violations(sources: &[(String, String)], modules: &BTreeSet<String>) -> Vec<S
                     "{path}:{}: `{module}` ({}) {why} but names `{word}`",
                     n + 1,
                     LAYERS[mine].0
+                ));
+            }
+            for word in BINARY_ONLY.iter().filter(|w| code.contains(*w)) {
+                out.push(format!(
+                    "{path}:{}: `{module}` is in the library but names `{word}` (give it a typed error)",
+                    n + 1
                 ));
             }
         }
@@ -314,6 +324,15 @@ fn the_rule_catches_what_it_is_meant_to() {
         "pub fn key() -> eframe::egui::Key {}\n",
     )];
     assert_eq!(violations(&keys, &modules).len(), 2);
+
+    // anyhow is the binary's: in the library it is a breach, in cli/ it is not
+    let errors = [
+        src("src/review/mod.rs", "fn open() -> anyhow::Result<()> {}\n"),
+        src("src/cli/records.rs", "fn open() -> anyhow::Result<()> {}\n"),
+    ];
+    let v = violations(&errors, &modules);
+    assert_eq!(v.len(), 1, "{v:?}");
+    assert!(v[0].contains("src/review/mod.rs:1"), "{v:?}");
 
     let cycle = [
         src("src/robot/mod.rs", "use crate::buttons::Box;\n"),
