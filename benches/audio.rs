@@ -14,7 +14,7 @@ use kaspar_teach::audio::device::{BUFFER_FRAMES, DeviceOutput};
 use kaspar_teach::audio::{ClipVoice, RATE};
 use kaspar_teach::config::Config;
 use kaspar_teach::game::{Feedback, FeedbackSource, Input};
-use kaspar_teach::session::parts::TimedBody;
+use kaspar_teach::session::parts::TimingOnlyBody;
 use kaspar_teach::session::{Command, Notice, Session};
 use rodio::mixer::MixerSource;
 
@@ -70,7 +70,7 @@ fn session(dir: &std::path::Path) -> (Session, Arc<Mutex<MixerSource>>) {
         1,
         None,
         Box::new(writer),
-        Box::new(TimedBody::new(&config)),
+        Box::new(TimingOnlyBody::new(&config)),
         Box::new(voice),
     );
     let notices = session.start(Duration::ZERO).unwrap();

@@ -6,8 +6,8 @@ use std::hint::black_box;
 use criterion::{Criterion, criterion_group, criterion_main};
 use kaspar_teach::config::Config;
 use kaspar_teach::learner::{Learner, LearnerParams};
+use kaspar_teach::montecarlo::Worker;
 use kaspar_teach::rng::{Stream, stream};
-use kaspar_teach::simulate::Worker;
 use kaspar_teach::stats::Summary;
 
 fn choose_and_update(c: &mut Criterion) {

@@ -10,7 +10,10 @@ use std::path::Path;
 /// The layers, lowest first, and their top-level modules.
 const LAYERS: &[(&str, &[&str])] = &[
     ("base", &["files", "rng", "stop"]),
-    ("core", &["learner", "config", "game", "stats", "simulate"]),
+    (
+        "core",
+        &["learner", "config", "game", "stats", "montecarlo"],
+    ),
     ("records", &["timeline"]),
     ("session", &["session"]),
     ("hardware", &["robot", "audio", "buttons"]),

@@ -9,7 +9,7 @@ use kaspar_teach::game::{Feedback, FeedbackSource, Input};
 use kaspar_teach::robot::BodyConfig;
 use kaspar_teach::robot::sim::SimKaspar;
 use kaspar_teach::robot::{Robot, RobotBody, serial_opener};
-use kaspar_teach::session::parts::{SilentVoice, TimedBody};
+use kaspar_teach::session::parts::{SilentVoice, TimingOnlyBody};
 use kaspar_teach::session::{Command, Notice, Session};
 use kaspar_teach::timeline::{Act, EventKind, SharedRecorder};
 
@@ -93,7 +93,7 @@ fn session_waiting_for_a_press(recorder: SharedRecorder) -> Session {
         1,
         None,
         Box::new(recorder),
-        Box::new(TimedBody::new(&config)),
+        Box::new(TimingOnlyBody::new(&config)),
         Box::new(SilentVoice::new(&config)),
     );
     let mut notices = session.start(Duration::ZERO).unwrap();

@@ -3,7 +3,7 @@
 
 use kaspar_teach::config::Config;
 use kaspar_teach::headless::{self, HeadlessOptions};
-use kaspar_teach::simulate::{SimTrial, Worker};
+use kaspar_teach::montecarlo::{SimTrial, Worker};
 use kaspar_teach::stats::Summary;
 use kaspar_teach::timeline::read_timeline;
 

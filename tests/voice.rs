@@ -11,7 +11,7 @@ use kaspar_teach::robot::body::BodyConfig;
 use kaspar_teach::robot::sim::SimKaspar;
 use kaspar_teach::robot::{Robot, RobotBody, serial_opener};
 use kaspar_teach::run::driver::{self, Script, ScriptAgent, VirtualClock};
-use kaspar_teach::session::parts::TimedBody;
+use kaspar_teach::session::parts::TimingOnlyBody;
 use kaspar_teach::session::{Command, Session};
 use kaspar_teach::timeline::{Act, Event, EventKind, SharedRecorder, read_timeline};
 
@@ -276,7 +276,7 @@ fn stop_silences_kaspar_mid_sentence_and_the_timeline_says_so() {
         1,
         None,
         Box::new(recorder.clone()),
-        Box::new(TimedBody::new(&config)),
+        Box::new(TimingOnlyBody::new(&config)),
         Box::new(ClipVoice::load(&config, None, Box::new(output))),
     );
     session.start(Duration::ZERO).unwrap();

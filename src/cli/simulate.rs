@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 use clap::Args;
 
 use kaspar_teach::config::Config;
-use kaspar_teach::simulate;
+use kaspar_teach::montecarlo;
 
 use super::args::{LearnerArgs, MAX_GROUPS, clock_seed};
 
@@ -72,7 +72,9 @@ fn run_simulate(
         let progress = &progress;
         scope.spawn(move || {
             // the receiver lives until this scope ends, so the send cannot fail
-            let _ = done_tx.send(simulate::simulate(config, groups, seed, threads, progress));
+            let _ = done_tx.send(montecarlo::simulate(
+                config, groups, seed, threads, progress,
+            ));
         });
         loop {
             match done_rx.recv_timeout(Duration::from_millis(50)) {

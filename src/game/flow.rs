@@ -10,7 +10,7 @@ impl Game {
         id
     }
 
-    pub(super) fn say(&mut self, key: &str, text: String, then: Then, out: &mut Vec<Effect>) {
+    pub(super) fn say(&mut self, key: &str, text: String, then: AfterAct, out: &mut Vec<Effect>) {
         if text.is_empty() {
             self.then(then, out);
             return;
@@ -23,31 +23,31 @@ impl Game {
         });
     }
 
-    pub(super) fn then(&mut self, then: Then, out: &mut Vec<Effect>) {
+    pub(super) fn then(&mut self, then: AfterAct, out: &mut Vec<Effect>) {
         match then {
-            Then::BeginRound => self.begin_round(out),
-            Then::TeachPointing(location) => {
+            AfterAct::BeginRound => self.begin_round(out),
+            AfterAct::TeachPointing(location) => {
                 self.state = State::TeachingPointing { location };
                 out.push(Effect::AwaitPointTeaching { location });
             }
-            Then::Decide => self.decide(out),
-            Then::PlaySolvedSound(toy) => {
+            AfterAct::Decide => self.decide(out),
+            AfterAct::PlaySolvedSound(toy) => {
                 let id = self.take_id();
                 self.state = State::Busy {
                     id,
-                    then: Then::Advance,
+                    then: AfterAct::Advance,
                 };
                 out.push(Effect::PlaySound {
                     id,
                     key: format!("sound_{}", self.toys[toy]),
                 });
             }
-            Then::Advance => self.advance(out),
-            Then::AwaitSwap => {
+            AfterAct::Advance => self.advance(out),
+            AfterAct::AwaitSwap => {
                 self.state = State::AwaitingSwap;
                 out.push(Effect::AwaitSwap);
             }
-            Then::Finished(reason) => {
+            AfterAct::Finished(reason) => {
                 self.state = State::Finished;
                 out.push(Effect::Finished { reason });
             }
@@ -60,7 +60,7 @@ impl Game {
         out.push(Effect::RoundStarted { round: self.round });
         if self.protocol.teach_pointing && self.round == 0 {
             let text = self.speech.teach_pointing.clone();
-            self.say("teach_pointing", text, Then::TeachPointing(0), out);
+            self.say("teach_pointing", text, AfterAct::TeachPointing(0), out);
         } else {
             self.begin_problem_effects(out);
             self.decide(out);
@@ -222,19 +222,19 @@ impl Game {
                 self.confirmed[self.location] = Some(decision.toy);
                 out.push(self.problem_ended(true, Some(decision.toy)));
                 let text = self.speech.solved.clone();
-                self.say("solved", text, Then::PlaySolvedSound(decision.toy), out);
+                self.say("solved", text, AfterAct::PlaySolvedSound(decision.toy), out);
             }
             Outcome::GaveUp => {
                 out.push(self.problem_ended(false, None));
                 let text = self.speech.give_up.clone();
-                self.say("give_up", text, Then::Advance, out);
+                self.say("give_up", text, AfterAct::Advance, out);
             }
             Outcome::Continue => {
                 let (key, text) = match value {
                     Feedback::Green => ("green_reaction", self.speech.green_reaction.clone()),
                     Feedback::Red => ("red_reaction", self.speech.red_reaction.clone()),
                 };
-                self.say(key, text, Then::Decide, out);
+                self.say(key, text, AfterAct::Decide, out);
             }
         }
     }
@@ -259,7 +259,7 @@ impl Game {
             self.decide(out);
         } else if self.round < self.protocol.swap_rounds {
             let text = self.speech.swap_request.clone();
-            self.say("swap_request", text, Then::AwaitSwap, out);
+            self.say("swap_request", text, AfterAct::AwaitSwap, out);
         } else {
             self.finish("every toy has been named".into(), out);
         }
@@ -268,7 +268,7 @@ impl Game {
     pub(super) fn finish(&mut self, reason: String, out: &mut Vec<Effect>) {
         if self.protocol.greet {
             let text = self.speech.farewell.clone();
-            self.say("farewell", text, Then::Finished(reason), out);
+            self.say("farewell", text, AfterAct::Finished(reason), out);
         } else {
             self.state = State::Finished;
             out.push(Effect::Finished { reason });

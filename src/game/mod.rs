@@ -14,7 +14,7 @@ pub use rules::{Feedback, Outcome, ProblemTracker};
 
 /// What to do when the current spoken or played action finishes.
 #[derive(Debug, Clone, PartialEq)]
-enum Then {
+enum AfterAct {
     BeginRound,
     TeachPointing(usize),
     Decide,
@@ -29,7 +29,7 @@ enum State {
     Idle,
     Busy {
         id: u64,
-        then: Then,
+        then: AfterAct,
     },
     Deciding,
     Pointing {
@@ -219,7 +219,7 @@ impl Game {
                 if self.state == State::Idle {
                     if self.protocol.greet {
                         let text = self.speech.greeting.clone();
-                        self.say("greeting", text, Then::BeginRound, out);
+                        self.say("greeting", text, AfterAct::BeginRound, out);
                     } else {
                         self.begin_round(out);
                     }
@@ -262,9 +262,9 @@ impl Game {
                 if self.state == (State::TeachingPointing { location }) {
                     let next = location + 1;
                     let then = if next < self.locations {
-                        Then::TeachPointing(next)
+                        AfterAct::TeachPointing(next)
                     } else {
-                        Then::Decide
+                        AfterAct::Decide
                     };
                     if next >= self.locations {
                         self.location = 0;

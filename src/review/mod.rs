@@ -341,7 +341,7 @@ mod tests {
     use crate::config::Config;
     use crate::run::driver::{self, SimulatedChildren, VirtualClock};
     use crate::session::Session;
-    use crate::session::parts::{SilentVoice, TimedBody};
+    use crate::session::parts::{SilentVoice, TimingOnlyBody};
     use crate::timeline::{FORMAT_NAME, FORMAT_VERSION, Header, SharedRecorder};
 
     fn recorded(seed: u64) -> Recording {
@@ -352,7 +352,7 @@ mod tests {
             seed,
             None,
             Box::new(recorder.clone()),
-            Box::new(TimedBody::new(&config)),
+            Box::new(TimingOnlyBody::new(&config)),
             Box::new(SilentVoice::new(&config)),
         );
         let mut children = SimulatedChildren::new(&config, seed, 0);

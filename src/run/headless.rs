@@ -14,7 +14,7 @@ use crate::run::driver::{
     self, Agent, Clock, RealClock, Script, ScriptAgent, SimulatedChildren, VirtualClock,
 };
 use crate::session::Session;
-use crate::session::parts::{Body, TimedBody};
+use crate::session::parts::{Body, TimingOnlyBody};
 use crate::stop::StopLatch;
 use crate::timeline::{
     EventKind, FORMAT_NAME, FORMAT_VERSION, GuardedRecorder, Header, Recorder, SessionMeta,
@@ -50,7 +50,7 @@ pub struct RobotOptions {
 
 /// A body for a session, the simulator behind it when there is one (kept alive as long as the body), and the
 /// stop path that reaches its servos without the session.
-pub struct BodyHandle {
+pub struct RobotSetup {
     pub body: Box<dyn Body>,
     pub sim: Option<SimKaspar>,
     pub stop: StopHandle,
@@ -59,11 +59,11 @@ pub struct BodyHandle {
 }
 
 /// Builds the body a run drives.
-pub fn build_body(config: &Config, opts: &RobotOptions) -> Result<BodyHandle, RunError> {
+pub fn build_body(config: &Config, opts: &RobotOptions) -> Result<RobotSetup, RunError> {
     let latch = Arc::new(StopLatch::new());
     if opts.choice == RobotChoice::None {
-        return Ok(BodyHandle {
-            body: Box::new(TimedBody::new(config)),
+        return Ok(RobotSetup {
+            body: Box::new(TimingOnlyBody::new(config)),
             sim: None,
             stop: StopHandle::latch_only(latch),
             unreachable: None,
@@ -108,7 +108,7 @@ pub fn build_body(config: &Config, opts: &RobotOptions) -> Result<BodyHandle, Ru
             unreachable.push(format!("bus {} on {}: {why}", s.name, s.port));
         }
     }
-    Ok(BodyHandle {
+    Ok(RobotSetup {
         stop: robot.stop_handle(),
         body: Box::new(RobotBody::new(robot)),
         sim,

@@ -11,7 +11,7 @@ use std::time::Duration;
 use crate::config::Config;
 use crate::robot::StopHandle;
 use crate::run::driver::{Clock, HEALTH_EVERY, RealClock};
-use crate::run::headless::{BodyHandle, RobotOptions, build_body, create_timeline};
+use crate::run::headless::{RobotOptions, RobotSetup, build_body, create_timeline};
 use crate::run::queue::TimedQueue;
 use crate::session::parts::Voice;
 use crate::session::{Command, Notice, Session, Supervision};
@@ -56,12 +56,12 @@ pub struct ButtonBoxOptions {
 }
 
 /// Keeps the events for the snapshot as well as writing them.
-struct Tee {
+struct MirroringRecorder {
     inner: GuardedRecorder,
     mirror: Arc<Mutex<Vec<Event>>>,
 }
 
-impl Recorder for Tee {
+impl Recorder for MirroringRecorder {
     fn record(&mut self, t: Duration, kind: EventKind) -> std::io::Result<()> {
         self.mirror
             .lock()
@@ -131,7 +131,7 @@ impl LiveHandle {
         )?;
         let mirror = Arc::new(Mutex::new(Vec::new()));
         let guarded = GuardedRecorder::for_file(writer);
-        let recorder = Tee {
+        let recorder = MirroringRecorder {
             inner: guarded.clone(),
             mirror: mirror.clone(),
         };
@@ -290,9 +290,9 @@ impl Drop for LiveHandle {
 #[allow(clippy::too_many_arguments)]
 fn run_thread(
     opts: LiveOptions,
-    recorder: Tee,
+    recorder: MirroringRecorder,
     mirror: Arc<Mutex<Vec<Event>>>,
-    handle: BodyHandle,
+    handle: RobotSetup,
     voice: Box<dyn Voice>,
     tape: Option<Arc<Mutex<crate::audio::Tape>>>,
     rx: Receiver<Command>,
@@ -302,7 +302,7 @@ fn run_thread(
     hid: Option<crate::buttons::hid::HidButtonBox>,
     close: CloseReason,
 ) {
-    let BodyHandle {
+    let RobotSetup {
         body, sim, stop, ..
     } = handle;
     let mut session = Session::new(

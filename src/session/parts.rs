@@ -156,13 +156,13 @@ fn secs(s: f64) -> Duration {
 
 /// A body that only takes time: each pointing motion lasts `pacing.point_s`.
 #[derive(Debug, Clone)]
-pub struct TimedBody {
+pub struct TimingOnlyBody {
     pacing: PacingConfig,
     pub stopped: bool,
     pub pointed: Vec<usize>,
 }
 
-impl TimedBody {
+impl TimingOnlyBody {
     pub fn new(config: &Config) -> Self {
         Self {
             pacing: config.pacing.clone(),
@@ -172,7 +172,7 @@ impl TimedBody {
     }
 }
 
-impl Body for TimedBody {
+impl Body for TimingOnlyBody {
     fn point(&mut self, location: usize) -> Result<Duration, PartError> {
         self.pointed.push(location);
         Ok(secs(self.pacing.point_s))

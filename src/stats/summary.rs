@@ -82,7 +82,7 @@ impl Running {
 
 /// One problem in progress.
 #[derive(Debug, Clone, Copy, Default)]
-struct Open {
+struct ProblemInProgress {
     trials: u32,
     prev: Option<(usize, Feedback)>,
     last_entropy: f64,
@@ -114,7 +114,7 @@ pub struct Summary {
     pub entropy_by_trial: Vec<Running>,
     /// Each ended problem's (trials, final entropy, final Q entropy), when kept (for the two-group tests).
     pub per_problem: Option<Vec<(u32, f64, f64)>>,
-    open: Open,
+    open: ProblemInProgress,
 }
 
 impl Summary {
@@ -133,7 +133,7 @@ impl Summary {
     /// Starts a problem.
     #[inline]
     pub fn begin_problem(&mut self) {
-        self.open = Open::default();
+        self.open = ProblemInProgress::default();
     }
 
     /// One trial of the open problem: the guess, the toy really there (if known), the press and the entropy
@@ -208,7 +208,7 @@ impl Summary {
         if let Some(samples) = self.per_problem.as_mut() {
             samples.push((n, o.last_entropy, q_entropy));
         }
-        self.open = Open::default();
+        self.open = ProblemInProgress::default();
     }
 
     /// Adds another summary (of other problems). Merging in a fixed order gives identical results.
