@@ -52,7 +52,7 @@ fn session(dir: &std::path::Path) -> (Session, Arc<Mutex<MixerSource>>) {
     let mut config = Config::default();
     config.protocol.max_trials_per_problem = u32::MAX; // never ends: a red every time
     config.speech.red_reaction = String::new(); // nothing but the beep after the press
-    let (_, writer) = kaspar_teach::headless::create_timeline(
+    let (_, writer) = kaspar_teach::run::headless::create_timeline(
         Some(&dir.join("bench.ron")),
         dir,
         1,

@@ -8,7 +8,7 @@ use eframe::egui;
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
 use kaspar_teach::config::Config;
-use kaspar_teach::live::LiveOptions;
+use kaspar_teach::run::live::LiveOptions;
 use kaspar_teach::ui::ConsoleApp;
 
 fn console_frames(c: &mut Criterion) {

@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use kaspar_teach::config::Config;
-use kaspar_teach::headless::{self, HeadlessOptions, RobotChoice, RobotOptions};
 use kaspar_teach::review::Review;
+use kaspar_teach::run::headless::{self, HeadlessOptions, RobotChoice, RobotOptions};
 
 /// A session of at least an hour: the study's game with as many swap rounds as it takes, with simulated
 /// children, recorded by the real session code (the clips' timing, no robot).

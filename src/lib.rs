@@ -22,6 +22,3 @@ pub mod stop;
 pub mod timeline;
 pub mod ui;
 pub mod view;
-
-// the runners' old paths
-pub use run::{headless, live};

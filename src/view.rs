@@ -7,9 +7,9 @@ use std::time::Duration;
 
 use crate::config::Config;
 use crate::game::{Feedback, FeedbackSource, Phase};
-use crate::session::{Session, Supervision};
+use crate::session::Session;
 use crate::stop::StopState;
-use crate::timeline::{Event, EventKind};
+use crate::timeline::{Event, EventKind, Supervision};
 
 /// How many presses a snapshot carries.
 pub const PRESSES_KEPT: usize = 50;

@@ -11,13 +11,14 @@ use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
 use kaspar_teach::config::Config;
 use kaspar_teach::game::Phase;
-use kaspar_teach::headless::{RobotChoice, RobotOptions};
-use kaspar_teach::live::{LiveOptions, Snapshot};
 use kaspar_teach::robot::BodyConfig;
 use kaspar_teach::robot::sim::SimKaspar;
+use kaspar_teach::run::headless::{RobotChoice, RobotOptions};
+use kaspar_teach::run::live::LiveOptions;
 use kaspar_teach::timeline::{Act, EventKind, read_timeline};
 use kaspar_teach::ui::ConsoleApp;
 use kaspar_teach::view::Part;
+use kaspar_teach::view::Snapshot;
 
 fn options(dir: &std::path::Path, robot: RobotOptions) -> LiveOptions {
     LiveOptions {
@@ -387,7 +388,7 @@ fn supervised_guesses_wait_for_go_or_their_countdown() {
     wait(&mut h, "countdown mode", |s| {
         matches!(
             s.supervision,
-            kaspar_teach::session::Supervision::Countdown { .. }
+            kaspar_teach::timeline::Supervision::Countdown { .. }
         )
     });
     h.get_by_label("Red").click();
@@ -455,7 +456,7 @@ fn a_press_that_contradicts_the_true_toys_is_flagged() {
 fn key_maps_and_keyboard_boxes_work_in_the_window() {
     use kaspar_teach::buttons::BoxMapping;
     use kaspar_teach::buttons::keymap::KeyMap;
-    use kaspar_teach::live::ButtonBoxOptions;
+    use kaspar_teach::run::live::ButtonBoxOptions;
 
     let dir = tempfile::tempdir().unwrap();
     let mut opts = options(dir.path(), RobotOptions::default());
@@ -808,7 +809,7 @@ fn a_physical_stop_stops_like_esc_even_with_the_session_thread_blocked() {
     let body = BodyConfig::kaspar_1c().unwrap();
     let sim = SimKaspar::start(&body, None).unwrap();
     let mut opts = options(dir.path(), on_the_simulator(&sim));
-    opts.stop_switch = Some(kaspar_teach::live::ButtonBoxOptions {
+    opts.stop_switch = Some(kaspar_teach::run::live::ButtonBoxOptions {
         vendor_id: 0x0c45,
         product_id: 0x7403,
         mapping: BoxMapping::StopKey { key: "F12".into() },

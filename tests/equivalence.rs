@@ -2,8 +2,8 @@
 //! exactly the trials that `headless --seed` records through the real session code.
 
 use kaspar_teach::config::Config;
-use kaspar_teach::headless::{self, HeadlessOptions};
 use kaspar_teach::montecarlo::{SimTrial, Worker};
+use kaspar_teach::run::headless::{self, HeadlessOptions};
 use kaspar_teach::stats::Summary;
 use kaspar_teach::timeline::read_timeline;
 

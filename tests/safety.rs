@@ -11,9 +11,9 @@ use kaspar_teach::game::{Feedback, FeedbackSource, Input};
 use kaspar_teach::robot::body::BodyConfig;
 use kaspar_teach::robot::sim::{ServoEvent, SimKaspar};
 use kaspar_teach::robot::{RESUME_SPEED_SCALE, Robot, RobotBody, StopHandle, serial_opener};
-use kaspar_teach::session::{Command, Notice, Session, Supervision};
+use kaspar_teach::session::{Command, Notice, Session};
 use kaspar_teach::stop::{StopCause, StopLatch, StopState};
-use kaspar_teach::timeline::{EventKind, SharedRecorder};
+use kaspar_teach::timeline::{EventKind, SharedRecorder, Supervision};
 use proptest::prelude::*;
 
 #[derive(Debug, Clone)]

@@ -32,11 +32,10 @@ use std::time::Duration;
 
 use crate::config::{Config, Utterance};
 use crate::session::PartError;
-use crate::session::parts::{ClipSpan, Spoken, Voice};
+use crate::session::parts::{ClipSpan, ENVELOPE_HZ, Spoken, Voice};
 
 /// The sample rate of decoded clips and of the beep.
 pub const RATE: u32 = 44_100;
-pub use crate::session::parts::ENVELOPE_HZ;
 /// Extensions tried for a clip file, in order.
 pub const EXTENSIONS: [&str; 4] = ["ogg", "wav", "flac", "mp3"];
 

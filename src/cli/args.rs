@@ -7,7 +7,7 @@ use anyhow::{Context, bail};
 use clap::Args;
 
 use kaspar_teach::config::{Config, Preset};
-use kaspar_teach::headless::{RobotChoice, RobotOptions};
+use kaspar_teach::run::headless::{RobotChoice, RobotOptions};
 
 #[derive(Args, Clone, Default)]
 pub struct LearnerArgs {

@@ -87,29 +87,30 @@ pub fn run(config: Config, args: GuiArgs) -> anyhow::Result<()> {
         None => None,
     };
     // a learned device by its USB ids: the children's box, or the stop
-    let learned = |ids: &str, stop: bool| -> anyhow::Result<kaspar_teach::live::ButtonBoxOptions> {
-        let (vid, pid) = parse_usb_ids(if stop { "--stop-switch" } else { "--box" }, ids)?;
-        let registry = kaspar_teach::buttons::BoxRegistry::load(&boxes)?;
-        let found = if stop {
-            registry.find_stop(vid, pid)
-        } else {
-            registry.find(vid, pid)
+    let learned =
+        |ids: &str, stop: bool| -> anyhow::Result<kaspar_teach::run::live::ButtonBoxOptions> {
+            let (vid, pid) = parse_usb_ids(if stop { "--stop-switch" } else { "--box" }, ids)?;
+            let registry = kaspar_teach::buttons::BoxRegistry::load(&boxes)?;
+            let found = if stop {
+                registry.find_stop(vid, pid)
+            } else {
+                registry.find(vid, pid)
+            };
+            let learned = found.ok_or_else(|| {
+                anyhow::anyhow!(
+                    "{} {ids} is not in {}: learn it first in the window's Button box section{}",
+                    if stop { "the stop switch" } else { "box" },
+                    boxes.display(),
+                    if stop { " (Learn as stop)" } else { "" }
+                )
+            })?;
+            Ok(kaspar_teach::run::live::ButtonBoxOptions {
+                vendor_id: vid,
+                product_id: pid,
+                mapping: learned.mapping.clone(),
+                debounce: Duration::from_millis(debounce_ms),
+            })
         };
-        let learned = found.ok_or_else(|| {
-            anyhow::anyhow!(
-                "{} {ids} is not in {}: learn it first in the window's Button box section{}",
-                if stop { "the stop switch" } else { "box" },
-                boxes.display(),
-                if stop { " (Learn as stop)" } else { "" }
-            )
-        })?;
-        Ok(kaspar_teach::live::ButtonBoxOptions {
-            vendor_id: vid,
-            product_id: pid,
-            mapping: learned.mapping.clone(),
-            debounce: Duration::from_millis(debounce_ms),
-        })
-    };
     let button_box = button_box.map(|ids| learned(&ids, false)).transpose()?;
     let stop_switch = stop_switch.map(|ids| learned(&ids, true)).transpose()?;
     kaspar_teach::ui::run(

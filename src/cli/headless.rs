@@ -7,8 +7,8 @@ use anyhow::Context;
 use clap::Args;
 
 use kaspar_teach::config::Config;
-use kaspar_teach::headless::{self, HeadlessOptions, RobotChoice};
 use kaspar_teach::run::driver::Script;
+use kaspar_teach::run::headless::{self, HeadlessOptions, RobotChoice};
 use kaspar_teach::timeline::SessionMeta;
 
 use super::args::{

@@ -6,7 +6,8 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
-use crate::timeline::stats::{StatsReport, Summary, compare_groups, reaction_latency};
+use crate::stats::{StatsReport, Summary, compare_groups};
+use crate::timeline::stats::reaction_latency;
 use crate::timeline::{EventKind, Recording};
 
 /// The mean final Q row of the problems whose correct toy is each toy (the paper's Fig. 6).

@@ -14,8 +14,6 @@ use crate::timeline::notes::{NotesError, ReviewNote, SideNotes};
 use crate::timeline::{Act, Event, EventKind, OperatorAction, ReadError, Recording, read_timeline};
 use crate::view::{NextView, Snapshot, accumulate};
 
-pub use crate::timeline::describe::describe;
-
 /// Why a session could not be opened for review.
 #[derive(Debug, thiserror::Error)]
 pub enum ReviewError {

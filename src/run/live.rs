@@ -14,11 +14,12 @@ use crate::run::driver::{Clock, HEALTH_EVERY, RealClock};
 use crate::run::headless::{RobotOptions, RobotSetup, build_body, create_timeline};
 use crate::run::queue::TimedQueue;
 use crate::session::parts::Voice;
-use crate::session::{Command, Notice, Session, Supervision};
+use crate::session::{Command, Notice, Session};
 use crate::stop::{StopCause, StopState};
-use crate::timeline::{Event, EventKind, GuardedRecorder, Recorder, SessionMeta, ended};
-use crate::view::ViewState;
-pub use crate::view::{NextView, PRESSES_KEPT, Part, PartState, PressEntry, Snapshot, accumulate};
+use crate::timeline::{
+    Event, EventKind, GuardedRecorder, Recorder, SessionMeta, Supervision, ended,
+};
+use crate::view::{Part, Snapshot, ViewState};
 
 /// What a live session needs to start.
 #[derive(Debug, Clone)]

@@ -20,11 +20,11 @@ use crate::learner::Learner;
 use crate::rng::{SessionRng, Stream, stream};
 use crate::stop::{StopCause, StopLatch, StopState};
 use crate::timeline::{
-    Act, DecisionRecord, EventKind, OperatorAction, ProblemRecord, Recorder, TrialRecord,
+    Act, DecisionRecord, EventKind, OperatorAction, ProblemRecord, Recorder, Supervision,
+    TrialRecord,
 };
 pub use parts::{Body, PartError, Voice};
 
-pub use crate::timeline::Supervision;
 pub use command::*;
 
 /// The state to return to when a press is undone.

@@ -1,11 +1,10 @@
 //! The paper's statistics read from recordings: a recording's problems added to a [`Summary`], and the
 //! reaction latency the sessions measured. The statistics themselves are in [`crate::stats`].
 
-pub use crate::stats::*;
-
 use serde::Serialize;
 
 use crate::game::Feedback;
+use crate::stats::Summary;
 use crate::timeline::{EventKind, Recording};
 
 impl Summary {

@@ -22,9 +22,10 @@ use crate::buttons::{BoxMapping, BoxRegistry, LearnedBox, learn_mapping};
 use crate::config::{Preset, Utterance};
 use crate::game::{Feedback, FeedbackSource, Input};
 use crate::robot::BodyConfig;
-use crate::run::live::{LiveHandle, LiveOptions, Snapshot};
-use crate::session::{Command, Supervision};
-use crate::timeline::SessionMeta;
+use crate::run::live::{LiveHandle, LiveOptions};
+use crate::session::Command;
+use crate::timeline::{SessionMeta, Supervision};
+use crate::view::Snapshot;
 use button_box::Learning;
 
 /// Frame times of the console's own work, for the status line and the README's figure.

@@ -5,7 +5,7 @@ use eframe::egui::{self, Color32, RichText, Sense, Stroke, StrokeKind, vec2};
 use egui_plot::{HLine, Line, Plot, PlotPoints, Points};
 
 use crate::game::Feedback;
-use crate::run::live::Snapshot;
+use crate::view::Snapshot;
 
 pub fn learner_view(ui: &mut egui::Ui, s: &Snapshot) {
     next_panel(ui, s);

@@ -57,40 +57,75 @@ impl FolderReview {
     fn numbers(&self, ui: &mut egui::Ui) {
         let a = &self.analysis;
         ui.heading(format!("{} sessions", a.recordings.len()));
-        egui::Grid::new("group-numbers").striped(true).show(ui, |ui| {
-            ui.strong("");
-            for g in &a.groups {
-                ui.strong(if g.condition.is_empty() { "(none)" } else { &g.condition });
-            }
-            ui.end_row();
-            let reports: Vec<_> = a.groups.iter().map(|g| (g, &g.report)).collect();
-            let row = |ui: &mut egui::Ui, name: &str, f: &dyn Fn(&crate::timeline::stats::StatsReport) -> String| {
-                ui.label(name);
-                for (_, r) in &reports {
-                    ui.label(f(r));
+        egui::Grid::new("group-numbers")
+            .striped(true)
+            .show(ui, |ui| {
+                ui.strong("");
+                for g in &a.groups {
+                    ui.strong(if g.condition.is_empty() {
+                        "(none)"
+                    } else {
+                        &g.condition
+                    });
                 }
                 ui.end_row();
-            };
-            let opt = |x: Option<f64>| x.map(|v| format!("{v:.2}")).unwrap_or_else(|| "-".into());
-            ui.label("sessions");
-            for g in &a.groups {
-                ui.label(g.sessions.to_string());
-            }
-            ui.end_row();
-            row(ui, "problems", &|r| r.problems.to_string());
-            row(ui, "trials per problem", &|r| {
-                let t = &r.trials_per_problem;
-                format!("{} ± {} (min {}, max {})", opt(t.mean), opt(t.sd), t.min, t.max)
+                let reports: Vec<_> = a.groups.iter().map(|g| (g, &g.report)).collect();
+                let row =
+                    |ui: &mut egui::Ui,
+                     name: &str,
+                     f: &dyn Fn(&crate::stats::StatsReport) -> String| {
+                        ui.label(name);
+                        for (_, r) in &reports {
+                            ui.label(f(r));
+                        }
+                        ui.end_row();
+                    };
+                let opt =
+                    |x: Option<f64>| x.map(|v| format!("{v:.2}")).unwrap_or_else(|| "-".into());
+                ui.label("sessions");
+                for g in &a.groups {
+                    ui.label(g.sessions.to_string());
+                }
+                ui.end_row();
+                row(ui, "problems", &|r| r.problems.to_string());
+                row(ui, "trials per problem", &|r| {
+                    let t = &r.trials_per_problem;
+                    format!(
+                        "{} ± {} (min {}, max {})",
+                        opt(t.mean),
+                        opt(t.sd),
+                        t.min,
+                        t.max
+                    )
+                });
+                row(ui, "perseverative errors", &|r| {
+                    r.perseverative_errors.to_string()
+                });
+                row(ui, "win-shifts", &|r| r.win_shifts.to_string());
+                row(ui, "lucky first guesses", &|r| {
+                    r.lucky_first_guesses.to_string()
+                });
+                row(ui, "incorrect feedback", &|r| {
+                    format!(
+                        "{} green, {} red",
+                        r.incorrect_feedback.false_positives, r.incorrect_feedback.false_negatives
+                    )
+                });
+                row(ui, "final entropy (bits)", &|r| {
+                    format!(
+                        "{} ± {}",
+                        opt(r.final_entropy.mean),
+                        opt(r.final_entropy.sd)
+                    )
+                });
+                row(ui, "final Q entropy (bits)", &|r| {
+                    format!(
+                        "{} ± {}",
+                        opt(r.final_q_entropy.mean),
+                        opt(r.final_q_entropy.sd)
+                    )
+                });
             });
-            row(ui, "perseverative errors", &|r| r.perseverative_errors.to_string());
-            row(ui, "win-shifts", &|r| r.win_shifts.to_string());
-            row(ui, "lucky first guesses", &|r| r.lucky_first_guesses.to_string());
-            row(ui, "incorrect feedback", &|r| {
-                format!("{} green, {} red", r.incorrect_feedback.false_positives, r.incorrect_feedback.false_negatives)
-            });
-            row(ui, "final entropy (bits)", &|r| format!("{} ± {}", opt(r.final_entropy.mean), opt(r.final_entropy.sd)));
-            row(ui, "final Q entropy (bits)", &|r| format!("{} ± {}", opt(r.final_q_entropy.mean), opt(r.final_q_entropy.sd)));
-        });
         if let Some(serde_json::Value::Object(c)) = &a.comparison {
             ui.add_space(6.0);
             ui.strong("Wilcoxon-Mann-Whitney between the two groups");

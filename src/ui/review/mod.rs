@@ -9,9 +9,10 @@ use eframe::egui::{self, Color32, RichText, Sense, Stroke, vec2};
 use egui_plot::{Bar, BarChart, Legend, Line, Plot, PlotPoints};
 
 use crate::review::analysis::{Analysis, write_report};
-use crate::review::{Mark, Review, describe};
-use crate::run::live::Snapshot;
+use crate::review::{Mark, Review};
 use crate::timeline::EventKind;
+use crate::timeline::describe::describe;
+use crate::view::Snapshot;
 
 use super::panels;
 
