@@ -67,10 +67,7 @@ impl Recorder for MirroringRecorder {
         self.mirror
             .lock()
             .unwrap_or_else(|p| p.into_inner())
-            .push(Event {
-                t_us: t.as_micros() as u64,
-                kind: kind.clone(),
-            });
+            .push(Event::at(t, kind.clone()));
         self.inner.record(t, kind)
     }
 }

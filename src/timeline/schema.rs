@@ -45,6 +45,16 @@ pub struct Event {
     pub kind: EventKind,
 }
 
+impl Event {
+    /// The event `kind` at `t` since the session started (every recorder builds its events here).
+    pub fn at(t: std::time::Duration, kind: EventKind) -> Self {
+        Self {
+            t_us: u64::try_from(t.as_micros()).unwrap_or(u64::MAX),
+            kind,
+        }
+    }
+}
+
 /// A decision before a guess: the learner's state that led to it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DecisionRecord {

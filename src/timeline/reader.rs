@@ -1,0 +1,310 @@
+//! Reading sessions back: the tolerant reader (bounded lines, a cut last line, warnings for what it cannot
+//! read), and the session files of a folder, each session counted once.
+
+use std::fs::File;
+use std::io::{self, BufRead, BufReader, Read};
+use std::path::{Path, PathBuf};
+
+use super::*;
+
+/// The longest line a timeline may have (a decision or a trial takes a few hundred bytes).
+pub const MAX_LINE_BYTES: usize = 1 << 20;
+
+/// A session read back from its file.
+#[derive(Debug, Clone)]
+pub struct Recording {
+    pub path: PathBuf,
+    pub header: Header,
+    pub events: Vec<Event>,
+    /// Lines that could not be read (a torn last line after a crash, or damage), with their line numbers.
+    pub warnings: Vec<String>,
+}
+
+impl Recording {
+    /// Whether the session ended normally (it has an `Ended` event).
+    pub fn is_complete(&self) -> bool {
+        self.events
+            .iter()
+            .any(|e| matches!(e.kind, EventKind::Ended { .. }))
+    }
+
+    /// The trials that count: an undone press takes its trial (and the problem end it caused) out.
+    pub fn trials(&self) -> impl Iterator<Item = &TrialRecord> {
+        self.effective_events()
+            .into_iter()
+            .filter_map(|e| match &e.kind {
+                EventKind::Trial(t) => Some(t),
+                _ => None,
+            })
+    }
+
+    /// The events without the trials that were undone (and the problem ends they caused). The undo itself
+    /// stays, as an operator action and a deviation.
+    pub fn effective_events(&self) -> Vec<&Event> {
+        let mut kept: Vec<&Event> = Vec::with_capacity(self.events.len());
+        for e in &self.events {
+            if let EventKind::Undone { problem, trial } = &e.kind {
+                let undone = kept.iter().rposition(|k| {
+                    matches!(&k.kind, EventKind::Trial(t) if t.problem == *problem && t.trial == *trial)
+                });
+                if let Some(i) = undone {
+                    kept.remove(i);
+                    let tail_end = kept[i..].iter().position(
+                        |k| matches!(&k.kind, EventKind::ProblemEnded(p) if p.problem == *problem),
+                    );
+                    if let Some(j) = tail_end {
+                        kept.remove(i + j);
+                    }
+                }
+            }
+            kept.push(e);
+        }
+        kept
+    }
+
+    /// The session's name for tables: its id.
+    pub fn session_id(&self) -> &str {
+        &self.header.session_id
+    }
+}
+
+/// Why a file could not be read as a timeline. Each says which file.
+#[derive(Debug, thiserror::Error)]
+pub enum ReadError {
+    #[error("{} is not a timeline", path.display())]
+    NotAFile {
+        path: PathBuf,
+        #[source]
+        source: io::Error,
+    },
+    #[error("{what} {}", path.display())]
+    Io {
+        what: &'static str,
+        path: PathBuf,
+        #[source]
+        source: io::Error,
+    },
+    #[error("{}: line {line} is longer than {MAX_LINE_BYTES} bytes: not a timeline", path.display())]
+    LineTooLong { path: PathBuf, line: usize },
+    #[error("{} is empty: not a timeline", path.display())]
+    Empty { path: PathBuf },
+    #[error("{}: line 1 is not a timeline header: {excerpt}", path.display())]
+    BadHeader { path: PathBuf, excerpt: String },
+    #[error("{}: not a kaspar-teach timeline", path.display())]
+    Foreign { path: PathBuf },
+    #[error(
+        "{}: timeline format version {version} is newer than this program reads ({FORMAT_VERSION})",
+        path.display()
+    )]
+    TooNew { path: PathBuf, version: u32 },
+}
+
+/// Reads a timeline. A last line cut short (the program died while writing it) is dropped with a warning;
+/// an unreadable line elsewhere is skipped with a warning naming it. A missing or foreign header is an error.
+pub fn read_timeline(path: &Path) -> Result<Recording, ReadError> {
+    let at = || path.to_path_buf();
+    crate::files::check_regular(path)
+        .map_err(|source| ReadError::NotAFile { path: at(), source })?;
+    let file = File::open(path).map_err(|source| ReadError::Io {
+        what: "opening",
+        path: at(),
+        source,
+    })?;
+    let mut reader = BufReader::new(file);
+    let mut lines = Vec::new();
+    loop {
+        // one line at a time and at most MAX_LINE_BYTES of it: a huge line is refused, not swallowed
+        let mut line = Vec::new();
+        let n = (&mut reader)
+            .take(MAX_LINE_BYTES as u64 + 1)
+            .read_until(b'\n', &mut line)
+            .map_err(|source| ReadError::Io {
+                what: "reading",
+                path: at(),
+                source,
+            })?;
+        if n == 0 {
+            break;
+        }
+        if line.last() == Some(&b'\n') {
+            line.pop();
+        } else if line.len() > MAX_LINE_BYTES {
+            return Err(ReadError::LineTooLong {
+                path: at(),
+                line: lines.len() + 1,
+            });
+        }
+        lines.push(line);
+    }
+    // a file ends with '\n' after every complete line; split leaves no empty tail for it
+    let Some(first) = lines.first() else {
+        return Err(ReadError::Empty { path: at() });
+    };
+    let first = String::from_utf8_lossy(first);
+    // a byte-order mark (an editor's) is not part of the header
+    let first = first.strip_prefix('\u{feff}').unwrap_or(&first);
+    let header: Header = ron::from_str(first).map_err(|e| ReadError::BadHeader {
+        path: at(),
+        excerpt: crate::files::excerpt(&e.to_string(), 300),
+    })?;
+    if header.format != FORMAT_NAME {
+        return Err(ReadError::Foreign { path: at() });
+    }
+    if header.version > FORMAT_VERSION {
+        return Err(ReadError::TooNew {
+            path: at(),
+            version: header.version,
+        });
+    }
+    let mut events: Vec<Event> = Vec::with_capacity(lines.len());
+    let mut warnings = Vec::new();
+    let (mut backwards, mut bad_clip) = (false, false);
+    let n = lines.len();
+    for (i, raw) in lines.iter().enumerate().skip(1) {
+        let text = String::from_utf8_lossy(raw);
+        if text.trim().is_empty() {
+            continue;
+        }
+        match ron::from_str::<Event>(&text) {
+            Ok(e) => {
+                // what a writer never produces: said once each, the events still read as they are
+                if let Some(last) = events.last()
+                    && e.t_us < last.t_us
+                    && !backwards
+                {
+                    backwards = true;
+                    warnings.push(format!(
+                        "line {}: time goes backwards ({} us after {} us); the times after it are suspect",
+                        i + 1,
+                        e.t_us,
+                        last.t_us
+                    ));
+                }
+                if let EventKind::Clip {
+                    key,
+                    begin_us,
+                    end_us,
+                    ..
+                } = &e.kind
+                    && end_us < begin_us
+                    && !bad_clip
+                {
+                    bad_clip = true;
+                    warnings.push(format!(
+                        "line {}: the clip {key} ends ({end_us} us) before it begins ({begin_us} us)",
+                        i + 1
+                    ));
+                }
+                events.push(e)
+            }
+            Err(e) if i + 1 == n => warnings.push(format!(
+                "line {}: the last line is incomplete (the session was cut off while writing it); dropped ({e})",
+                i + 1
+            )),
+            Err(e) => warnings.push(format!(
+                "line {}: unreadable, skipped ({})",
+                i + 1,
+                crate::files::excerpt(&e.to_string(), 300)
+            )),
+        }
+    }
+    Ok(Recording {
+        path: path.to_path_buf(),
+        header,
+        events,
+        warnings,
+    })
+}
+
+impl Recording {
+    /// The pointing poses taught during the session, in order: (location from 1, joint angles).
+    pub fn taught_poses(&self) -> impl Iterator<Item = (u32, &[(String, f64)])> {
+        self.events.iter().filter_map(|e| match &e.kind {
+            EventKind::PoseTaught { location, joints } => Some((*location, joints.as_slice())),
+            _ => None,
+        })
+    }
+}
+
+/// The suffix of the review's notes beside a session (`X.notes.ron` beside `X.ron`).
+pub const NOTES_SUFFIX: &str = ".notes.ron";
+/// The side files kept beside sessions, which folder listings skip: they are not timelines.
+pub const SIDE_FILE_SUFFIXES: &[&str] = &[NOTES_SUFFIX];
+
+/// The timeline files in a folder (sorted), or the file itself.
+pub fn timeline_files(path: &Path) -> Result<Vec<PathBuf>, ReadError> {
+    if path.is_dir() {
+        let mut files: Vec<PathBuf> = std::fs::read_dir(path)
+            .map_err(|source| ReadError::Io {
+                what: "listing",
+                path: path.to_path_buf(),
+                source,
+            })?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|x| x == "ron"))
+            // the side files beside a session are not sessions
+            .filter(|p| {
+                let name = p.to_string_lossy();
+                !SIDE_FILE_SUFFIXES.iter().any(|s| name.ends_with(s))
+            })
+            .collect();
+        files.sort();
+        Ok(files)
+    } else {
+        Ok(vec![path.to_path_buf()])
+    }
+}
+
+/// The sessions of several files and folders, each once: a file named by the user that cannot be read is an
+/// error; a file in a folder that cannot be read (an empty file, a config, a link to nowhere) is skipped with
+/// a warning naming it; the same session reached twice (named twice, or as a file and in its folder) is
+/// counted once, with a warning. Returns the recordings and the warnings, in the order met.
+pub fn read_sessions(paths: &[PathBuf]) -> Result<(Vec<Recording>, Vec<String>), ReadError> {
+    let mut out: Vec<Recording> = Vec::new();
+    let mut warnings = Vec::new();
+    let mut seen: Vec<(String, String, PathBuf)> = Vec::new();
+    for p in paths {
+        let in_folder = p.is_dir();
+        for file in timeline_files(p)? {
+            let rec = match read_timeline(&file) {
+                Ok(r) => r,
+                Err(e) if in_folder => {
+                    warnings.push(format!(
+                        "{}: skipped: {}",
+                        file.display(),
+                        crate::files::chain(&e)
+                    ));
+                    continue;
+                }
+                Err(e) => return Err(e),
+            };
+            let key = (
+                rec.header.session_id.clone(),
+                rec.header.started_wall.clone(),
+            );
+            if let Some((_, _, first)) =
+                seen.iter().find(|(id, at, _)| (id, at) == (&key.0, &key.1))
+            {
+                warnings.push(format!(
+                    "{}: the same session as {} ({}), counted once",
+                    file.display(),
+                    first.display(),
+                    key.0
+                ));
+                continue;
+            }
+            seen.push((key.0, key.1, file.clone()));
+            for w in &rec.warnings {
+                warnings.push(format!("{}: {w}", file.display()));
+            }
+            if !rec.is_complete() {
+                warnings.push(format!(
+                    "{}: the session did not end normally; reading what it holds",
+                    file.display()
+                ));
+            }
+            out.push(rec);
+        }
+    }
+    Ok((out, warnings))
+}

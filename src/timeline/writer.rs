@@ -1,0 +1,232 @@
+//! Writing a session: the recorder trait, the append-only file writer (one flushed RON line per event, so
+//! nothing is lost when the program dies), the guarded recorder that ends a recording exactly once, and the
+//! in-memory recorders tests and the console use.
+
+use std::fs::{File, OpenOptions};
+use std::io::{self, Write};
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use super::*;
+
+/// Where a session's events go.
+pub trait Recorder {
+    fn record(&mut self, t: Duration, kind: EventKind) -> io::Result<()>;
+}
+
+/// Keeps events in memory (tests, and the simulator's checks).
+#[derive(Debug, Default, Clone)]
+pub struct MemoryRecorder {
+    pub events: Vec<Event>,
+}
+
+impl Recorder for MemoryRecorder {
+    fn record(&mut self, t: Duration, kind: EventKind) -> io::Result<()> {
+        self.events.push(Event::at(t, kind));
+        Ok(())
+    }
+}
+
+/// A recorder whose events stay readable from outside the session (tests, and the window's live view).
+#[derive(Debug, Default, Clone)]
+pub struct SharedRecorder {
+    events: std::sync::Arc<std::sync::Mutex<Vec<Event>>>,
+}
+
+impl SharedRecorder {
+    pub fn events(&self) -> Vec<Event> {
+        self.events
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .clone()
+    }
+}
+
+impl Recorder for SharedRecorder {
+    fn record(&mut self, t: Duration, kind: EventKind) -> io::Result<()> {
+        self.events
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .push(Event::at(t, kind));
+        Ok(())
+    }
+}
+
+/// A recorder shared by the session and the program's last-resort paths (a signal, a panic, the session
+/// thread's death): whichever comes first writes the one `Ended`; a later end is not written twice.
+#[derive(Clone)]
+pub struct GuardedRecorder {
+    inner: std::sync::Arc<parking_lot::Mutex<Guarded>>,
+    /// The file behind it, for the last resort when the recorder is held by a thread that is stuck or
+    /// panicking inside it: the `Ended` line is then appended to the file directly.
+    path: Option<PathBuf>,
+    last_t_us: std::sync::Arc<std::sync::atomic::AtomicU64>,
+}
+
+struct Guarded {
+    out: Box<dyn Recorder + Send>,
+    last_t: Duration,
+    ended: bool,
+}
+
+impl GuardedRecorder {
+    pub fn new(out: Box<dyn Recorder + Send>) -> Self {
+        Self {
+            inner: std::sync::Arc::new(parking_lot::Mutex::new(Guarded {
+                out,
+                last_t: Duration::ZERO,
+                ended: false,
+            })),
+            path: None,
+            last_t_us: Default::default(),
+        }
+    }
+
+    /// A guarded timeline file.
+    pub fn for_file(writer: TimelineWriter) -> Self {
+        let path = writer.path().to_path_buf();
+        Self {
+            path: Some(path),
+            ..Self::new(Box::new(writer))
+        }
+    }
+
+    /// Appends the `Ended` line to the file itself (one write call, in append mode).
+    fn append_end(&self, reason: &str, detail: &str) -> io::Result<bool> {
+        let Some(path) = &self.path else {
+            return Err(io::Error::other("the recorder is held by a stuck thread"));
+        };
+        let line = to_line(&Event {
+            t_us: self.last_t_us.load(std::sync::atomic::Ordering::SeqCst),
+            kind: EventKind::Ended {
+                reason: reason.to_string(),
+                detail: detail.to_string(),
+            },
+        })?;
+        let mut file = OpenOptions::new().append(true).open(path)?;
+        file.write_all(format!("\n{line}\n").as_bytes())?;
+        file.sync_data()?;
+        Ok(true)
+    }
+
+    /// Writes `Ended { reason, detail }` at the time of the last event, unless the recording has ended
+    /// already. Waits at most 200 ms for the recorder (a panic may have left it held); returns whether it
+    /// wrote.
+    pub fn end(&self, reason: &str, detail: &str) -> io::Result<bool> {
+        // parking_lot's lock: a thread that panicked inside the recorder has let it go (no poisoning); one
+        // that is stuck in it, or the panicking thread itself in the panic hook, still holds it
+        let Some(mut guard) = self.inner.try_lock_for(Duration::from_millis(200)) else {
+            return self.append_end(reason, detail);
+        };
+        if guard.ended {
+            return Ok(false);
+        }
+        let t = guard.last_t;
+        guard.ended = true;
+        guard.out.record(
+            t,
+            EventKind::Ended {
+                reason: reason.to_string(),
+                detail: detail.to_string(),
+            },
+        )?;
+        Ok(true)
+    }
+}
+
+impl Recorder for GuardedRecorder {
+    fn record(&mut self, t: Duration, kind: EventKind) -> io::Result<()> {
+        let mut g = self.inner.lock();
+        if matches!(kind, EventKind::Ended { .. }) {
+            if g.ended {
+                return Ok(());
+            }
+            g.ended = true;
+        }
+        g.last_t = g.last_t.max(t);
+        self.last_t_us.store(
+            g.last_t.as_micros() as u64,
+            std::sync::atomic::Ordering::SeqCst,
+        );
+        g.out.record(t, kind)
+    }
+}
+
+/// Appends one RON line per event to a file and hands it to the operating system at once: a process killed at
+/// any point leaves every event written before the kill. `sync` also asks the disk to keep it (power loss).
+pub struct TimelineWriter {
+    file: File,
+    path: PathBuf,
+    line: String,
+    events: u64,
+}
+
+fn to_line<T: serde::Serialize>(value: &T) -> io::Result<String> {
+    ron::to_string(value).map_err(|e| io::Error::other(e.to_string()))
+}
+
+impl TimelineWriter {
+    /// Creates the file (and its folder) and writes the header line. Refuses to overwrite an existing file.
+    /// A recording holds data about children: the file is readable by its owner only (0600), and so is a
+    /// folder created for it (0700).
+    pub fn create(path: &Path, header: &Header) -> io::Result<Self> {
+        use std::os::unix::fs::{DirBuilderExt, OpenOptionsExt};
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::DirBuilder::new()
+                .recursive(true)
+                .mode(0o700)
+                .create(dir)?;
+        }
+        let file = OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .mode(0o600)
+            .open(path)?;
+        let mut writer = Self {
+            file,
+            path: path.to_path_buf(),
+            line: String::new(),
+            events: 0,
+        };
+        let line = to_line(header)?;
+        writer.write_line(&line)?;
+        writer.file.sync_data()?;
+        Ok(writer)
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    pub fn events_written(&self) -> u64 {
+        self.events
+    }
+
+    fn write_line(&mut self, line: &str) -> io::Result<()> {
+        self.line.clear();
+        self.line.push_str(line);
+        self.line.push('\n');
+        // one write call per line, no user-space buffer: what returns Ok is in the kernel's hands
+        self.file.write_all(self.line.as_bytes())
+    }
+
+    /// Asks the disk to keep everything written so far.
+    pub fn sync(&mut self) -> io::Result<()> {
+        self.file.sync_data()
+    }
+}
+
+impl Recorder for TimelineWriter {
+    fn record(&mut self, t: Duration, kind: EventKind) -> io::Result<()> {
+        let line = to_line(&Event::at(t, kind))?;
+        self.write_line(&line)?;
+        self.events += 1;
+        Ok(())
+    }
+}
+
+impl Drop for TimelineWriter {
+    fn drop(&mut self) {
+        let _ = self.file.sync_data();
+    }
+}
