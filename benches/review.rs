@@ -30,6 +30,9 @@ fn one_hour_session(dir: &Path) -> PathBuf {
                 ..Default::default()
             },
             audio: Default::default(),
+            children: Default::default(),
+            iristk: None,
+            debounce: Default::default(),
             inject_panic_after_trials: None,
         })
         .unwrap();

@@ -10,6 +10,7 @@ pub mod config;
 pub mod exit;
 pub mod files;
 pub mod game;
+pub mod iristk;
 pub mod learner;
 pub mod montecarlo;
 pub mod review;

@@ -16,7 +16,7 @@ const LAYERS: &[(&str, &[&str])] = &[
     ),
     ("records", &["timeline"]),
     ("session", &["session"]),
-    ("hardware", &["robot", "audio", "buttons"]),
+    ("hardware", &["robot", "audio", "buttons", "iristk"]),
     ("view", &["view"]),
     ("run", &["run", "exit"]),
     ("review", &["review"]),

@@ -20,6 +20,9 @@ fn recorded(config: &Config, seed: u64, dir: &std::path::Path) -> (Vec<SimTrial>
         narrate: false,
         robot: Default::default(),
         audio: Default::default(),
+        children: Default::default(),
+        iristk: None,
+        debounce: Default::default(),
         inject_panic_after_trials: None,
     })
     .unwrap();

@@ -61,6 +61,45 @@ impl LearnerArgs {
     }
 }
 
+/// Joining an IrisTK system.
+#[derive(Args, Clone, Default)]
+pub struct IristkArgs {
+    /// Join an IrisTK system through its broker at HOST:PORT (IrisTK's default port is 1932): publish what
+    /// Kaspar decides and does, take presses and commands from the other modules.
+    #[arg(long, value_name = "HOST:PORT")]
+    pub iristk: Option<String>,
+    /// The IrisTK system's ticket (only modules with the same ticket hear each other).
+    #[arg(long, value_name = "T", default_value = "kaspar")]
+    pub iristk_ticket: String,
+}
+
+impl IristkArgs {
+    /// The broker's options, checked: HOST:PORT with a port number, a ticket that is one word.
+    pub fn options(&self) -> anyhow::Result<Option<kaspar_teach::iristk::IristkOptions>> {
+        let Some(address) = &self.iristk else {
+            return Ok(None);
+        };
+        let port = address
+            .rsplit_once(':')
+            .map(|(host, port)| (host, port.parse::<u16>()));
+        if !matches!(port, Some((host, Ok(p))) if !host.is_empty() && p > 0) {
+            return Err(invalid(anyhow::anyhow!(
+                "--iristk takes HOST:PORT, e.g. localhost:1932, not {address:?}"
+            )));
+        }
+        let ticket = self.iristk_ticket.trim();
+        if ticket.is_empty() || ticket.contains(char::is_whitespace) {
+            return Err(invalid(anyhow::anyhow!(
+                "--iristk-ticket takes one word, not {:?}",
+                self.iristk_ticket
+            )));
+        }
+        Ok(Some(kaspar_teach::iristk::IristkOptions::new(
+            address, ticket,
+        )))
+    }
+}
+
 #[derive(Args, Clone, Default)]
 pub struct RobotArgs {
     /// What to drive: the built-in simulated Kaspar, a real bus, or nothing.

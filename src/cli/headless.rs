@@ -8,11 +8,11 @@ use clap::Args;
 
 use kaspar_teach::config::Config;
 use kaspar_teach::run::driver::Script;
-use kaspar_teach::run::headless::{self, HeadlessOptions, RobotChoice};
+use kaspar_teach::run::headless::{self, Children, HeadlessOptions, RobotChoice};
 use kaspar_teach::timeline::SessionMeta;
 
 use super::args::{
-    AudioArgs, LearnerArgs, RobotArgs, check_body, check_speed, clock_seed, invalid,
+    AudioArgs, IristkArgs, LearnerArgs, RobotArgs, check_body, check_speed, clock_seed, invalid,
 };
 
 #[derive(Args)]
@@ -41,6 +41,15 @@ pub struct HeadlessArgs {
     /// Print what Kaspar says and what the children press (default on a terminal for paced runs).
     #[arg(long)]
     pub narrate: bool,
+    /// Who presses: simulated children, or nobody simulated (the presses come from the IrisTK broker; with
+    /// --fast, waiting for a press waits in real time).
+    #[arg(long, value_enum, default_value_t = Children::Sim)]
+    pub children: Children,
+    /// Debounce of presses from the broker, milliseconds (as the button box's).
+    #[arg(long, value_name = "MS", default_value_t = 30)]
+    pub debounce_ms: u64,
+    #[command(flatten)]
+    pub iristk: IristkArgs,
     #[command(flatten)]
     pub learner: LearnerArgs,
     #[command(flatten)]
@@ -63,6 +72,9 @@ pub fn run(mut config: Config, args: HeadlessArgs) -> anyhow::Result<()> {
         group_id,
         condition,
         narrate,
+        children,
+        debounce_ms,
+        iristk,
         learner,
         robot,
         audio,
@@ -96,6 +108,17 @@ pub fn run(mut config: Config, args: HeadlessArgs) -> anyhow::Result<()> {
     };
     check_speed(speed)?;
     check_body(&robot, &config)?;
+    let iristk = iristk.options()?;
+    if children == Children::None && iristk.is_none() {
+        return Err(invalid(anyhow::anyhow!(
+            "--children none waits for presses from an IrisTK broker: give --iristk HOST:PORT"
+        )));
+    }
+    if children == Children::None && script.is_some() {
+        return Err(invalid(anyhow::anyhow!(
+            "--children none and --script both say who presses: give one"
+        )));
+    }
     let path = headless::run(HeadlessOptions {
         config,
         seed: seed.unwrap_or_else(clock_seed),
@@ -112,6 +135,9 @@ pub fn run(mut config: Config, args: HeadlessArgs) -> anyhow::Result<()> {
         narrate: narrate || (!fast && std::io::stderr().is_terminal()),
         robot: robot.options(),
         audio: audio.options(kaspar_teach::audio::AudioChoice::None)?,
+        children,
+        iristk,
+        debounce: std::time::Duration::from_millis(debounce_ms),
         inject_panic_after_trials,
     })?;
     writeln!(std::io::stdout(), "{}", path.display())?;

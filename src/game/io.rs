@@ -14,6 +14,8 @@ pub enum FeedbackSource {
     Window,
     Simulated,
     Script,
+    /// A `sense.button` event from another module of an IrisTK system.
+    Broker,
 }
 
 /// The learner's (or the researcher's) choice for one trial.

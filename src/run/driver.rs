@@ -2,6 +2,7 @@
 //! speed factor) or jumps (`--fast`), and agents that answer Kaspar the way children and a scripted operator
 //! would. Fast runs are discrete-event simulations: their timestamps are the ones a paced run would have had.
 
+use std::sync::mpsc::{Receiver, RecvTimeoutError, TryRecvError};
 use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
@@ -28,6 +29,16 @@ pub trait Clock {
     /// nothing happens between its events).
     fn health_every(&self) -> Option<Duration> {
         None
+    }
+    /// How long to wait in real time for `t` to come (nothing for a virtual clock).
+    fn real_wait(&self, t: Duration) -> Duration {
+        let _ = t;
+        Duration::ZERO
+    }
+    /// Real time passed while waiting for a person (a press from another module): a virtual clock moves on
+    /// by as much, so that the recording's times stay true; a real clock saw it pass.
+    fn waited(&mut self, real: Duration) {
+        let _ = real;
     }
 }
 
@@ -80,6 +91,10 @@ impl Clock for RealClock {
     fn health_every(&self) -> Option<Duration> {
         Some(HEALTH_EVERY.mul_f64(self.speed))
     }
+
+    fn real_wait(&self, t: Duration) -> Duration {
+        t.saturating_sub(self.now()).div_f64(self.speed)
+    }
 }
 
 /// Time that jumps to the next event: no waiting at all.
@@ -95,6 +110,10 @@ impl Clock for VirtualClock {
 
     fn wait_until(&mut self, t: Duration) {
         self.now = self.now.max(t);
+    }
+
+    fn waited(&mut self, real: Duration) {
+        self.now += real;
     }
 
     fn wait_retry(&mut self, t: Duration) {
@@ -120,6 +139,18 @@ pub fn run(
     session: &mut Session,
     clock: &mut dyn Clock,
     agent: &mut dyn Agent,
+) -> Result<(), RecordError> {
+    run_with_inputs(session, clock, agent, None)
+}
+
+/// As [`run`], also taking commands from `inputs` as they come (presses from another module, a stop): while
+/// nothing is queued the run waits for them in real time, and it ends when the session finishes or every
+/// sender of `inputs` is gone.
+pub fn run_with_inputs(
+    session: &mut Session,
+    clock: &mut dyn Clock,
+    agent: &mut dyn Agent,
+    inputs: Option<&Receiver<Command>>,
 ) -> Result<(), RecordError> {
     let mut queue = TimedQueue::default();
     // what the agent knows before the game starts (the placement, a first override) comes first
@@ -160,6 +191,41 @@ pub fn run(
             notices = session.command(clock.now(), Command::CheckParts)?;
             continue;
         }
+        if let Some(rx) = inputs {
+            // a command from outside comes before the next queued one if it is there first
+            let wait = match queue.next_at() {
+                Some(at) => clock.real_wait(at),
+                None => every.map_or(Duration::from_secs(1), |e| clock.real_wait(clock.now() + e)),
+            };
+            let before = Instant::now();
+            let got = match rx.try_recv() {
+                Ok(c) => Some(c),
+                Err(TryRecvError::Disconnected) if queue.next_at().is_none() => return Ok(()),
+                Err(_) if wait.is_zero() && queue.next_at().is_some() => None,
+                Err(_) => match rx.recv_timeout(wait.max(Duration::from_millis(1))) {
+                    Ok(c) => Some(c),
+                    Err(RecvTimeoutError::Timeout) => None,
+                    Err(RecvTimeoutError::Disconnected) => {
+                        if queue.next_at().is_none() {
+                            return Ok(());
+                        }
+                        None
+                    }
+                },
+            };
+            if queue.next_at().is_none() || got.is_some() {
+                clock.waited(before.elapsed());
+            }
+            if let Some(cmd) = got {
+                notices = session.command(clock.now(), cmd)?;
+                continue;
+            }
+            if queue.next_at().is_none() {
+                // nothing queued and nothing came: the health check, then wait again
+                notices = session.command(clock.now(), Command::CheckParts)?;
+                continue;
+            }
+        }
         let Some((at, cmd)) = queue.pop_next() else {
             return Ok(());
         };
@@ -169,6 +235,19 @@ pub fn run(
             clock.wait_until(at);
         }
         notices = session.command(clock.now(), cmd)?;
+    }
+}
+
+/// Nobody simulated: every press comes from a real source (another module of an IrisTK system).
+pub struct NoChildren;
+
+impl Agent for NoChildren {
+    fn begin(&mut self) -> Vec<Command> {
+        Vec::new()
+    }
+
+    fn on_notice(&mut self, _notice: &Notice) -> Vec<(Duration, Command)> {
+        Vec::new()
     }
 }
 

@@ -116,6 +116,16 @@ pub fn build_body(config: &Config, opts: &RobotOptions) -> Result<RobotSetup, Ru
     })
 }
 
+/// Who presses the buttons in a headless run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum Children {
+    /// Simulated children who answer every guess.
+    #[default]
+    Sim,
+    /// Nobody simulated: the session waits for presses from the IrisTK broker.
+    None,
+}
+
 /// What `headless` runs.
 #[derive(Debug, Clone)]
 pub struct HeadlessOptions {
@@ -133,6 +143,12 @@ pub struct HeadlessOptions {
     pub narrate: bool,
     pub robot: RobotOptions,
     pub audio: crate::audio::AudioOptions,
+    /// Who presses (ignored with a script, which presses itself).
+    pub children: Children,
+    /// Join an IrisTK system: publish to its broker and take presses and commands from it.
+    pub iristk: Option<crate::iristk::IristkOptions>,
+    /// The debounce of presses that come from the broker (as the button box's).
+    pub debounce: Duration,
     /// Fault injection for the tests of the crash path: the run panics once this many trials are recorded.
     #[doc(hidden)]
     pub inject_panic_after_trials: Option<u32>,
@@ -249,9 +265,10 @@ pub fn run(opts: HeadlessOptions) -> Result<PathBuf, RunError> {
         .into();
     }
     // everything is checked before the recording is created: a start that fails leaves no file behind
-    let mut agent: Box<dyn Agent> = match &opts.script {
-        Some(script) => Box::new(ScriptAgent::new(&opts.config, script)?),
-        None => Box::new(SimulatedChildren::new(&opts.config, opts.seed, 0)),
+    let mut agent: Box<dyn Agent> = match (&opts.script, opts.children) {
+        (Some(script), _) => Box::new(ScriptAgent::new(&opts.config, script)?),
+        (None, Children::Sim) => Box::new(SimulatedChildren::new(&opts.config, opts.seed, 0)),
+        (None, Children::None) => Box::new(driver::NoChildren),
     };
     let trial_limit = opts.script.as_ref().map(|s| s.trials.len() as u32);
     if let Some(wav) = &opts.audio.wav {
@@ -279,6 +296,34 @@ pub fn run(opts: HeadlessOptions) -> Result<PathBuf, RunError> {
     } else {
         Box::new(guarded.clone())
     };
+    // another module's presses and commands come in here; its stop reaches the servos first
+    let (inputs_tx, inputs) = std::sync::mpsc::channel();
+    let link = opts.iristk.clone().map(|o| {
+        let id = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let publisher = crate::iristk::Publisher::new(
+            opts.config.clone(),
+            &id,
+            &opts.meta.group_id,
+            &opts.meta.condition,
+        );
+        crate::iristk::BrokerLink::spawn(
+            o,
+            publisher,
+            opts.debounce,
+            crate::run::live::part_sink_for(
+                inputs_tx.clone(),
+                handle.stop.clone(),
+                "IrisTK action.kaspar.stop",
+            ),
+        )
+    });
+    drop(inputs_tx);
+    if let Some(link) = &link {
+        recorder = Box::new(link.recorder(recorder));
+    }
     if let Some(n) = opts.inject_panic_after_trials {
         recorder = Box::new(PanicAfterTrials {
             inner: recorder,
@@ -308,7 +353,9 @@ pub fn run(opts: HeadlessOptions) -> Result<PathBuf, RunError> {
         path: path.clone(),
         source,
     };
-    driver::run(&mut session, clock.as_mut(), agent.as_mut()).map_err(recording)?;
+    let outside = link.as_ref().map(|_| &inputs);
+    driver::run_with_inputs(&mut session, clock.as_mut(), agent.as_mut(), outside)
+        .map_err(recording)?;
     if let Some(left) = agent.left_over() {
         eprintln!("warning: {left}");
     }
@@ -322,6 +369,7 @@ pub fn run(opts: HeadlessOptions) -> Result<PathBuf, RunError> {
         tape.write_wav(wav, clock.now())?;
     }
     drop(session);
+    drop(link);
     drop(handle.sim);
     Ok(path)
 }

@@ -94,9 +94,18 @@ pub struct LiveHandle {
 /// Where a part's commands go (a button box, a stop switch): a stop reaches the servos from the part's own
 /// thread first, whatever the session thread is doing, and then the session hears of it.
 pub fn part_sink(tx: Sender<Command>, stop: StopHandle) -> Box<dyn Fn(Command) + Send> {
+    part_sink_for(tx, stop, "the stop button")
+}
+
+/// As [`part_sink`], naming who stopped the robot.
+pub fn part_sink_for(
+    tx: Sender<Command>,
+    stop: StopHandle,
+    by: &'static str,
+) -> Box<dyn Fn(Command) + Send> {
     Box::new(move |c| {
         if c == Command::Stop
-            && let Err(e) = stop.stop(StopCause::Operator("the stop button".into()))
+            && let Err(e) = stop.stop(StopCause::Operator(by.into()))
         {
             tracing::warn!("stop: {e}");
         }

@@ -64,6 +64,12 @@ pub enum Command {
         part: String,
         message: String,
     },
+    /// A part connected or lost, for the timeline (the IrisTK broker's client reports it so).
+    PartStatus {
+        part: String,
+        connected: bool,
+        detail: String,
+    },
     /// The loudness of Kaspar's voice, 0 to 1.
     SetVolume(f32),
     /// Lip-sync: open the mouth this much (0 to 1), if the sentence `token` is still the one being said.

@@ -138,6 +138,18 @@ impl Session {
             Command::PartWarning { part, message } => {
                 self.record(now, EventKind::Warning { part, message })?
             }
+            Command::PartStatus {
+                part,
+                connected,
+                detail,
+            } => self.record(
+                now,
+                EventKind::PartStatus {
+                    part,
+                    connected,
+                    detail,
+                },
+            )?,
             Command::Go { token } => {
                 if self.held.is_some() && token.is_none_or(|t| t == self.go_token) {
                     if token.is_none() {

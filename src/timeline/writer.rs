@@ -14,6 +14,12 @@ pub trait Recorder {
     fn record(&mut self, t: Duration, kind: EventKind) -> io::Result<()>;
 }
 
+impl<R: Recorder + ?Sized> Recorder for Box<R> {
+    fn record(&mut self, t: Duration, kind: EventKind) -> io::Result<()> {
+        (**self).record(t, kind)
+    }
+}
+
 /// Keeps events in memory (tests, and the simulator's checks).
 #[derive(Debug, Default, Clone)]
 pub struct MemoryRecorder {

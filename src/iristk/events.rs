@@ -1,0 +1,272 @@
+//! What kaspar-teach says on an IrisTK broker and what it takes from it: the recorded events turned into
+//! IrisTK's `monitor.*` and `action.*` events (names and fields are a contract, listed in the README), and
+//! the accepted `sense.button` and `action.kaspar.*` events turned into session commands.
+
+use serde_json::{Map, Value, json};
+
+use crate::config::Config;
+use crate::game::{Feedback, FeedbackSource, Input};
+use crate::session::Command;
+use crate::timeline::{Act, EventKind, OperatorAction};
+
+/// What the session's events become on the broker.
+#[derive(Debug, Clone)]
+pub struct Publisher {
+    config: Config,
+    session_id: String,
+    group_id: String,
+    condition: String,
+}
+
+/// One event to publish: its name and its parameters.
+pub type Outgoing = (String, Map<String, Value>);
+
+fn params(v: Value) -> Map<String, Value> {
+    match v {
+        Value::Object(m) => m,
+        _ => Map::new(),
+    }
+}
+
+impl Publisher {
+    pub fn new(config: Config, session_id: &str, group_id: &str, condition: &str) -> Self {
+        Self {
+            config,
+            session_id: session_id.to_string(),
+            group_id: group_id.to_string(),
+            condition: condition.to_string(),
+        }
+    }
+
+    /// `monitor.session.started`, also sent again to a broker that comes back.
+    pub fn started(&self) -> Outgoing {
+        (
+            "monitor.session.started".into(),
+            params(json!({
+                "session_id": self.session_id,
+                "group_id": self.group_id,
+                "condition": self.condition,
+            })),
+        )
+    }
+
+    /// The toys' names with a value each, in the configured order.
+    fn by_toy(&self, values: &[f64]) -> Value {
+        let mut m = Map::new();
+        for (toy, v) in self.config.toys.iter().zip(values) {
+            m.insert(toy.clone(), json!(v));
+        }
+        Value::Object(m)
+    }
+
+    /// What a recorded event is on the broker (most events are nothing there).
+    pub fn publish(&self, kind: &EventKind) -> Vec<Outgoing> {
+        let one = |name: &str, v: Value| vec![(name.to_string(), params(v))];
+        match kind {
+            EventKind::Started => vec![self.started()],
+            EventKind::Decision(d) => {
+                let sentence = self.config.speech.guess_sentence(d.entropy_bits, &d.guess);
+                one(
+                    "monitor.kaspar.decision",
+                    json!({
+                        "round": d.round,
+                        "problem": d.problem,
+                        "trial": d.trial,
+                        "location": d.location,
+                        "guess": d.guess,
+                        "entropy_bits": d.entropy_bits,
+                        "level": d.phrase_key,
+                        "text": crate::config::sentence_text(&sentence),
+                        "probabilities": self.by_toy(&d.p),
+                        "q": self.by_toy(&d.q),
+                    }),
+                )
+            }
+            EventKind::Act(Act::Say { sentence, .. }) => one(
+                "action.speech",
+                json!({ "text": crate::config::sentence_text(sentence) }),
+            ),
+            EventKind::Act(Act::Gesture { name }) => one("action.gesture", json!({ "name": name })),
+            EventKind::AwaitFeedback { location, guess } => one(
+                "monitor.kaspar.awaiting",
+                json!({ "location": location, "guess": guess }),
+            ),
+            EventKind::Trial(t) => one(
+                "monitor.kaspar.trial",
+                json!({
+                    "round": t.round,
+                    "problem": t.problem,
+                    "trial": t.trial,
+                    "location": t.location,
+                    "guess": t.guess,
+                    "feedback": t.feedback,
+                    "source": source_name(t.source),
+                    "q": self.by_toy(&t.q_after),
+                }),
+            ),
+            EventKind::ProblemEnded(p) => one(
+                "monitor.kaspar.problem",
+                json!({
+                    "round": p.round,
+                    "problem": p.problem,
+                    "location": p.location,
+                    "solved": p.solved,
+                    "trials": p.trials,
+                }),
+            ),
+            EventKind::Stopped { cause } => {
+                one("monitor.kaspar.stopped", json!({ "cause": cause }))
+            }
+            EventKind::Operator(OperatorAction::ReleaseStop) => {
+                one("monitor.kaspar.released", json!({}))
+            }
+            EventKind::Ended { reason, .. } => {
+                one("monitor.session.ended", json!({ "reason": reason }))
+            }
+            _ => Vec::new(),
+        }
+    }
+}
+
+/// A press's source as published (`button box`, `keyboard`, `window`, `simulated`, `script`, `iristk`).
+pub fn source_name(source: FeedbackSource) -> &'static str {
+    match source {
+        FeedbackSource::ButtonBox => "button box",
+        FeedbackSource::Keyboard => "keyboard",
+        FeedbackSource::Window => "window",
+        FeedbackSource::Simulated => "simulated",
+        FeedbackSource::Script => "script",
+        FeedbackSource::Broker => "iristk",
+    }
+}
+
+/// The events kaspar-teach subscribes to.
+pub const SUBSCRIBES: &str =
+    "sense.button;action.kaspar.stop;action.kaspar.pause;action.kaspar.resume";
+
+/// What an accepted event asks.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Asked {
+    /// A press of the green or the red button (debounced by the client like the box's).
+    Press(Feedback),
+    /// The latched stop, as the STOP button.
+    Stop,
+    Command(Command),
+}
+
+/// What is wrong with an event kaspar-teach takes.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum AskError {
+    #[error("sense.button without \"button\": \"green\" or \"red\" (it has {0})")]
+    NoButton(String),
+}
+
+/// What an event from the broker asks, if it is one kaspar-teach takes (`None` for any other).
+pub fn asked(name: &str, body: &Map<String, Value>) -> Result<Option<Asked>, AskError> {
+    Ok(Some(match name {
+        "sense.button" => match body.get("button").and_then(Value::as_str) {
+            Some(b) if b.eq_ignore_ascii_case("green") => Asked::Press(Feedback::Green),
+            Some(b) if b.eq_ignore_ascii_case("red") => Asked::Press(Feedback::Red),
+            other => {
+                let had = match other {
+                    Some(b) => format!("{b:?}"),
+                    None => crate::files::excerpt(
+                        &body
+                            .get("button")
+                            .map_or("nothing".into(), |v| v.to_string()),
+                        40,
+                    ),
+                };
+                return Err(AskError::NoButton(had));
+            }
+        },
+        "action.kaspar.stop" => Asked::Stop,
+        "action.kaspar.pause" => Asked::Command(Command::Game(Input::Pause)),
+        "action.kaspar.resume" => Asked::Command(Command::Game(Input::Resume)),
+        _ => return Ok(None),
+    }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::timeline::{DecisionRecord, ProblemRecord};
+
+    fn publisher() -> Publisher {
+        Publisher::new(Config::default(), "S1", "G07", "TD")
+    }
+
+    #[test]
+    fn a_decision_names_its_toys_and_the_sentence() {
+        let p = publisher();
+        let toys = p.config.toys.clone();
+        let d = DecisionRecord {
+            round: 1,
+            problem: 2,
+            location: 0,
+            trial: 3,
+            q: vec![0.5; toys.len()],
+            p: vec![1.0 / toys.len() as f64; toys.len()],
+            entropy_bits: 1.58,
+            phrase_key: "no_idea".into(),
+            proposed: toys[1].clone(),
+            guess: toys[1].clone(),
+            overridden: false,
+            excluded: vec![],
+        };
+        let out = p.publish(&EventKind::Decision(d));
+        let [(name, m)] = out.as_slice() else {
+            panic!("{out:?}")
+        };
+        assert_eq!(name, "monitor.kaspar.decision");
+        assert_eq!(m["trial"], 3);
+        assert_eq!(m["guess"], toys[1].as_str());
+        assert_eq!(m["probabilities"].as_object().unwrap().len(), toys.len());
+        assert_eq!(m["q"][toys[0].as_str()], 0.5);
+        assert!(
+            m["text"].as_str().unwrap().contains(toys[1].as_str()),
+            "{m:?}"
+        );
+        let ended = p.publish(&EventKind::Ended {
+            reason: "normal".into(),
+            detail: String::new(),
+        });
+        assert_eq!(ended[0].0, "monitor.session.ended");
+        assert_eq!(ended[0].1["reason"], "normal");
+        let problem = p.publish(&EventKind::ProblemEnded(ProblemRecord {
+            round: 1,
+            problem: 1,
+            location: 2,
+            trials: 4,
+            solved: true,
+            toy: None,
+        }));
+        assert_eq!(problem[0].1["solved"], true);
+        assert!(p.publish(&EventKind::Paused).is_empty());
+    }
+
+    #[test]
+    fn buttons_and_actions_are_asked_the_rest_ignored() {
+        let body = |v: Value| params(v);
+        assert_eq!(
+            asked("sense.button", &body(json!({"button": "green"}))),
+            Ok(Some(Asked::Press(Feedback::Green)))
+        );
+        assert_eq!(
+            asked("sense.button", &body(json!({"button": "RED"}))),
+            Ok(Some(Asked::Press(Feedback::Red)))
+        );
+        assert!(asked("sense.button", &body(json!({"button": "blue"}))).is_err());
+        assert!(asked("sense.button", &body(json!({"button": 3}))).is_err());
+        assert!(asked("sense.button", &body(json!({}))).is_err());
+        assert_eq!(
+            asked("action.kaspar.stop", &Map::new()),
+            Ok(Some(Asked::Stop))
+        );
+        assert_eq!(
+            asked("action.kaspar.pause", &Map::new()),
+            Ok(Some(Asked::Command(Command::Game(Input::Pause))))
+        );
+        assert_eq!(asked("sense.speech", &Map::new()), Ok(None));
+    }
+}

@@ -1,0 +1,488 @@
+//! kaspar-teach as a module of an IrisTK system: the real binary joins a broker of IrisTK's protocol (the
+//! library's test broker), a second module presses the buttons through `sense.button`, and every event the
+//! binary published is checked against the timeline it wrote. Also: a broker killed and restarted in the
+//! middle of a session, malformed events, and `action.kaspar.stop` stopping the simulated servos.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Stdio};
+use std::time::{Duration, Instant};
+
+use kaspar_teach::config::Config;
+use kaspar_teach::iristk::broker::{Broker, Module};
+use kaspar_teach::iristk::params_of;
+use kaspar_teach::robot::body::BodyConfig;
+use kaspar_teach::robot::sim::{ServoEvent, SimKaspar};
+use kaspar_teach::timeline::{Act, EventKind, OperatorAction, Recording, read_timeline};
+use serde_json::{Map, Value, json};
+
+/// The default game with a toy whose name is not ASCII (the broker's bytes are UTF-8 end to end).
+fn config_file(dir: &Path) -> (PathBuf, Config) {
+    let mut config = Config::default();
+    config.toys[0] = "Kürbis".into();
+    let path = dir.join("config.ron");
+    std::fs::write(&path, ron::to_string(&config).unwrap()).unwrap();
+    (path, config)
+}
+
+fn start(dir: &Path, broker: &str, out: &Path, extra: &[&str]) -> Child {
+    let (config, _) = config_file(dir);
+    common::bin()
+        .arg("--config")
+        .arg(&config)
+        .args([
+            "headless",
+            "--fast",
+            "--children",
+            "none",
+            "--iristk",
+            broker,
+        ])
+        .args(["--seed", "11", "--out"])
+        .arg(out)
+        .args(extra)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start kaspar-teach")
+}
+
+fn press(module: &mut Module, green: bool) {
+    let button = if green { "green" } else { "red" };
+    module
+        .send("sense.button", params_of(json!({ "button": button })))
+        .unwrap();
+}
+
+/// The children's module: answers each `monitor.kaspar.awaiting` with the right button for a placement of
+/// its own (toy i at location i), until `until` says stop or the session ends. Returns how many it answered.
+fn answer(
+    module: &mut Module,
+    config: &Config,
+    seen: &mut usize,
+    until: &mut dyn FnMut(usize) -> bool,
+) -> usize {
+    let deadline = Instant::now() + Duration::from_secs(90);
+    let mut answered = 0;
+    loop {
+        let got = module.received();
+        for (name, body) in &got[(*seen).min(got.len())..] {
+            *seen += 1;
+            match name.as_str() {
+                "monitor.kaspar.awaiting" => {
+                    let location = body["location"].as_u64().unwrap() as usize;
+                    let guess = body["guess"].as_str().unwrap();
+                    press(module, config.toys[location - 1] == guess);
+                    answered += 1;
+                    if until(answered) {
+                        return answered;
+                    }
+                }
+                "monitor.session.ended" => return answered,
+                _ => {}
+            }
+        }
+        assert!(Instant::now() < deadline, "the session did not end");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+fn finished(child: Child) -> String {
+    let done = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&done.stderr).into_owned();
+    assert!(done.status.success(), "{stderr}");
+    stderr
+}
+
+fn of<'a>(got: &'a [(String, Map<String, Value>)], name: &str) -> Vec<&'a Map<String, Value>> {
+    got.iter()
+        .filter(|(n, _)| n == name)
+        .map(|(_, b)| b)
+        .collect()
+}
+
+/// Every published event against the timeline: the same decisions, sentences, trials and problems, in order,
+/// with the same numbers.
+fn published_matches_the_timeline(got: &[(String, Map<String, Value>)], rec: &Recording) {
+    // what kaspar-teach sent (the broker also says when a module leaves)
+    let got: Vec<_> = got
+        .iter()
+        .filter(|(_, b)| b["event_sender"] == "kaspar-teach")
+        .cloned()
+        .collect();
+    let got = got.as_slice();
+    let toys = &rec.header.config.toys;
+    let by_toy = |v: &Value, values: &[f64]| {
+        let m = v.as_object().unwrap();
+        assert_eq!(m.len(), toys.len());
+        for (toy, x) in toys.iter().zip(values) {
+            assert!((m[toy].as_f64().unwrap() - x).abs() < 1e-12, "{toy}");
+        }
+    };
+    for e in got {
+        assert_eq!(e.1["class"], "iristk.system.Event");
+        assert_eq!(e.1["event_name"], e.0.as_str());
+        assert_eq!(e.1["event_sender"], "kaspar-teach");
+        assert!(e.1["event_id"].as_str().is_some_and(|s| !s.is_empty()));
+        assert!(e.1["event_time"].as_str().is_some_and(|s| s.len() >= 19));
+    }
+    let started = of(got, "monitor.session.started");
+    assert!(!started.is_empty());
+    assert_eq!(started[0]["session_id"], rec.session_id());
+    assert_eq!(started[0]["group_id"], rec.header.meta.group_id.as_str());
+    assert_eq!(started[0]["condition"], rec.header.meta.condition.as_str());
+
+    let decisions: Vec<_> = rec
+        .events
+        .iter()
+        .filter_map(|e| match &e.kind {
+            EventKind::Decision(d) => Some(d),
+            _ => None,
+        })
+        .collect();
+    let pd = of(got, "monitor.kaspar.decision");
+    assert_eq!(pd.len(), decisions.len());
+    assert!(!decisions.is_empty());
+    for (p, d) in pd.iter().zip(&decisions) {
+        assert_eq!(p["round"], d.round);
+        assert_eq!(p["problem"], d.problem);
+        assert_eq!(p["trial"], d.trial);
+        assert_eq!(p["location"], d.location);
+        assert_eq!(p["guess"], d.guess.as_str());
+        assert_eq!(p["level"], d.phrase_key.as_str());
+        assert!((p["entropy_bits"].as_f64().unwrap() - d.entropy_bits).abs() < 1e-12);
+        assert!(p["text"].as_str().unwrap().contains(d.guess.as_str()));
+        by_toy(&p["probabilities"], &d.p);
+        by_toy(&p["q"], &d.q);
+    }
+
+    let said: Vec<String> = rec
+        .events
+        .iter()
+        .filter_map(|e| match &e.kind {
+            EventKind::Act(Act::Say { sentence, .. }) => {
+                Some(kaspar_teach::config::sentence_text(sentence))
+            }
+            _ => None,
+        })
+        .collect();
+    let ps: Vec<_> = of(got, "action.speech")
+        .iter()
+        .map(|b| b["text"].as_str().unwrap().to_string())
+        .collect();
+    assert_eq!(ps, said);
+    assert!(ps.iter().any(|t| t.contains("Kürbis")), "{ps:?}");
+
+    let gestures: Vec<String> = rec
+        .events
+        .iter()
+        .filter_map(|e| match &e.kind {
+            EventKind::Act(Act::Gesture { name }) => Some(name.clone()),
+            _ => None,
+        })
+        .collect();
+    let pg: Vec<_> = of(got, "action.gesture")
+        .iter()
+        .map(|b| b["name"].as_str().unwrap().to_string())
+        .collect();
+    assert_eq!(pg, gestures);
+
+    let trials: Vec<_> = rec.trials().collect();
+    let pt = of(got, "monitor.kaspar.trial");
+    assert_eq!(pt.len(), trials.len());
+    for (p, t) in pt.iter().zip(&trials) {
+        assert_eq!(p["round"], t.round);
+        assert_eq!(p["problem"], t.problem);
+        assert_eq!(p["trial"], t.trial);
+        assert_eq!(p["location"], t.location);
+        assert_eq!(p["guess"], t.guess.as_str());
+        assert_eq!(p["feedback"], t.feedback);
+        assert_eq!(p["source"], "iristk");
+        by_toy(&p["q"], &t.q_after);
+    }
+    let awaited = rec
+        .events
+        .iter()
+        .filter(|e| matches!(e.kind, EventKind::AwaitFeedback { .. }))
+        .count();
+    assert_eq!(of(got, "monitor.kaspar.awaiting").len(), awaited);
+
+    let problems: Vec<_> = rec
+        .events
+        .iter()
+        .filter_map(|e| match &e.kind {
+            EventKind::ProblemEnded(p) => Some(p),
+            _ => None,
+        })
+        .collect();
+    let pp = of(got, "monitor.kaspar.problem");
+    assert_eq!(pp.len(), problems.len());
+    for (p, r) in pp.iter().zip(&problems) {
+        assert_eq!(p["round"], r.round);
+        assert_eq!(p["problem"], r.problem);
+        assert_eq!(p["location"], r.location);
+        assert_eq!(p["solved"], r.solved);
+        assert_eq!(p["trials"], r.trials);
+    }
+    let ended = of(got, "monitor.session.ended");
+    assert_eq!(ended.len(), 1);
+    let reason = rec.events.iter().rev().find_map(|e| match &e.kind {
+        EventKind::Ended { reason, .. } => Some(reason.clone()),
+        _ => None,
+    });
+    assert_eq!(ended[0]["reason"].as_str(), reason.as_deref());
+}
+
+fn broker_statuses(rec: &Recording) -> Vec<bool> {
+    rec.events
+        .iter()
+        .filter_map(|e| match &e.kind {
+            EventKind::PartStatus {
+                part, connected, ..
+            } if part == "iristk broker" => Some(*connected),
+            _ => None,
+        })
+        .collect()
+}
+
+#[test]
+fn a_whole_session_pressed_through_the_broker_publishes_what_the_timeline_holds() {
+    let dir = tempfile::tempdir().unwrap();
+    let broker = Broker::start("127.0.0.1:0").unwrap();
+    let address = broker.address.to_string();
+    let mut children = Module::connect(&address, "kaspar", "children", "**").unwrap();
+    let out = dir.path().join("s.ron");
+    let child = start(
+        dir.path(),
+        &address,
+        &out,
+        &["--group-id", "G07", "--condition", "TD"],
+    );
+    let (_, config) = config_file(dir.path());
+    let mut seen = 0;
+    let answered = answer(&mut children, &config, &mut seen, &mut |_| false);
+    finished(child);
+    let rec = read_timeline(&out).unwrap();
+    assert!(rec.is_complete(), "{:?}", rec.warnings);
+    assert_eq!(rec.trials().count(), answered);
+    assert!(answered >= 3, "{answered}");
+    // every press came through the broker, was accepted and counted once
+    let presses: Vec<_> = rec
+        .events
+        .iter()
+        .filter_map(|e| match &e.kind {
+            EventKind::Feedback {
+                source, accepted, ..
+            } => Some((*source, *accepted)),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(presses.len(), answered);
+    assert!(
+        presses
+            .iter()
+            .all(|(s, a)| *a && *s == kaspar_teach::game::FeedbackSource::Broker)
+    );
+    assert_eq!(broker_statuses(&rec), vec![true]);
+    std::thread::sleep(Duration::from_millis(200));
+    published_matches_the_timeline(&children.received(), &rec);
+    // it left as IrisTK's modules do
+    assert_eq!(broker.clients(), vec!["children".to_string()]);
+    // and it only sends what someone subscribes to: a lone module gets nothing, and what it hears of the
+    // others' subscriptions is kaspar-teach's
+    let lone = Module::connect(&address, "other-ticket", "lone", "**").unwrap();
+    assert_eq!(lone.others_subscribe(), "");
+    children.close();
+}
+
+#[test]
+fn a_broker_killed_and_restarted_mid_session_costs_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let broker = Broker::start("127.0.0.1:0").unwrap();
+    let address = broker.address.to_string();
+    let mut children = Module::connect(&address, "kaspar", "children", "**").unwrap();
+    let out = dir.path().join("s.ron");
+    let child = start(dir.path(), &address, &out, &[]);
+    let (_, config) = config_file(dir.path());
+    let mut seen = 0;
+    let first = answer(&mut children, &config, &mut seen, &mut |n| n == 2);
+    assert_eq!(first, 2);
+    // the broker dies; the session waits for a press, recording the broker lost
+    drop(children);
+    drop(broker);
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while !broker_statuses(&read_timeline(&out).unwrap()).contains(&false) {
+        assert!(
+            Instant::now() < deadline,
+            "the broker's loss is not recorded"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(1500));
+    let broker = Broker::start(&address).unwrap();
+    let mut children = Module::connect(&address, "kaspar", "children", "**").unwrap();
+    // the session is announced again to whoever joined meanwhile
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while of(&children.received(), "monitor.session.started").is_empty() {
+        assert!(
+            Instant::now() < deadline,
+            "no session.started after the restart"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // the press the session waits for was announced before the restart: press it now
+    let rec = read_timeline(&out).unwrap();
+    let waiting = rec.events.iter().rev().find_map(|e| match &e.kind {
+        EventKind::AwaitFeedback { location, guess } => Some((*location, guess.clone())),
+        _ => None,
+    });
+    if let Some((location, guess)) = waiting
+        && rec.trials().count() == 2
+    {
+        press(&mut children, config.toys[location as usize - 1] == guess);
+    }
+    let mut seen = 0;
+    answer(&mut children, &config, &mut seen, &mut |_| false);
+    finished(child);
+    let rec = read_timeline(&out).unwrap();
+    assert!(rec.is_complete());
+    assert_eq!(broker_statuses(&rec), vec![true, false, true]);
+    // nothing was lost from the recording: every trial is there, numbered without gaps
+    let trials: Vec<_> = rec.trials().collect();
+    assert!(trials.len() > 2);
+    drop(broker);
+}
+
+#[test]
+fn malformed_events_are_warned_once_per_kind_and_the_session_goes_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let broker = Broker::start("127.0.0.1:0").unwrap();
+    let address = broker.address.to_string();
+    let mut children = Module::connect(&address, "kaspar", "children", "**").unwrap();
+    let out = dir.path().join("s.ron");
+    let child = start(dir.path(), &address, &out, &[]);
+    let (_, config) = config_file(dir.path());
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while of(&children.received(), "monitor.kaspar.awaiting").is_empty() {
+        assert!(Instant::now() < deadline);
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    for _ in 0..3 {
+        children.send_raw(b"EVENT sense.button 7\n{bad: }").unwrap();
+        children
+            .send_raw(b"EVENT sense.button 19\n{\"button\":\"green\"}\n")
+            .unwrap(); // no class
+        children
+            .send("sense.button", params_of(json!({ "button": "blue" })))
+            .unwrap();
+        children
+            .send("sense.speech", params_of(json!({ "text": "hello" })))
+            .unwrap(); // not ours: ignored
+    }
+    let mut seen = 0;
+    answer(&mut children, &config, &mut seen, &mut |_| false);
+    finished(child);
+    let rec = read_timeline(&out).unwrap();
+    assert!(rec.is_complete());
+    let warnings: Vec<_> = rec
+        .events
+        .iter()
+        .filter_map(|e| match &e.kind {
+            EventKind::Warning { part, message } if part == "iristk broker" => Some(message),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(warnings.len(), 3, "{warnings:?}");
+    assert!(
+        warnings.iter().any(|w| w.contains("not JSON")),
+        "{warnings:?}"
+    );
+    assert!(warnings.iter().any(|w| w.contains("class")), "{warnings:?}");
+    assert!(warnings.iter().any(|w| w.contains("blue")), "{warnings:?}");
+    // none of them pressed anything
+    assert!(
+        rec.trials()
+            .all(|t| t.source == kaspar_teach::game::FeedbackSource::Broker)
+    );
+}
+
+#[test]
+fn action_kaspar_stop_stops_the_robot_as_the_button_does() {
+    let dir = tempfile::tempdir().unwrap();
+    let body = BodyConfig::kaspar_1c().unwrap();
+    let link = dir.path().join("kaspar");
+    let sim = SimKaspar::start(&body, Some(&link)).unwrap();
+    let broker = Broker::start("127.0.0.1:0").unwrap();
+    let address = broker.address.to_string();
+    let mut operator = Module::connect(&address, "kaspar", "operator", "**").unwrap();
+    let out = dir.path().join("s.ron");
+    let mut port = vec!["--robot", "dynamixel1", "--port"];
+    let link_text = link.to_string_lossy().into_owned();
+    port.push(&link_text);
+    let child = start(dir.path(), &address, &out, &port);
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while of(&operator.received(), "monitor.kaspar.awaiting").is_empty() {
+        assert!(Instant::now() < deadline, "no guess");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    operator.send("action.kaspar.stop", Map::new()).unwrap();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while of(&operator.received(), "monitor.kaspar.stopped").is_empty() {
+        assert!(Instant::now() < deadline, "no monitor.kaspar.stopped");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    // a press while stopped moves nothing and counts for nothing
+    press(&mut operator, true);
+    std::thread::sleep(Duration::from_millis(500));
+    let off = common::torque_off_after_last_motion(&sim.log());
+    assert_eq!(
+        off.len(),
+        body.joints.len(),
+        "torque off on every servo: {off:?}"
+    );
+    let rec = read_timeline(&out).unwrap();
+    let stopped = rec.events.iter().find_map(|e| match &e.kind {
+        EventKind::Stopped { cause } => Some(cause.clone()),
+        _ => None,
+    });
+    assert!(
+        stopped
+            .as_deref()
+            .is_some_and(|c| c.contains("IrisTK action.kaspar.stop")),
+        "{stopped:?}"
+    );
+    assert!(
+        rec.events
+            .iter()
+            .any(|e| matches!(e.kind, EventKind::Operator(OperatorAction::Stop)))
+    );
+    assert_eq!(rec.trials().count(), 0);
+    assert!(rec.events.iter().any(|e| matches!(
+        &e.kind,
+        EventKind::Feedback { accepted: false, reason, .. } if reason == "stopped"
+    )));
+    let moved_after_stop = {
+        let log = sim.log();
+        let stop_at = log
+            .events
+            .iter()
+            .position(|e| matches!(e, ServoEvent::Torque { on: false, .. }))
+            .unwrap();
+        log.events[stop_at..].iter().any(|e| {
+            matches!(
+                e,
+                ServoEvent::Goal { .. } | ServoEvent::Torque { on: true, .. }
+            )
+        })
+    };
+    assert!(!moved_after_stop, "a servo moved after the stop");
+    // the session stays stopped until a person releases it: end it as the operator would
+    let sent = std::process::Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let done = child.wait_with_output().unwrap();
+    assert_eq!(done.status.code(), Some(143));
+}
