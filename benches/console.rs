@@ -26,6 +26,7 @@ fn console_frames(c: &mut Criterion) {
         button_box: None,
         audio: Default::default(),
         stop_switch: None,
+        iristk: None,
     });
     let mut h = Harness::builder()
         .with_size(egui::vec2(1400.0, 900.0))

@@ -30,6 +30,8 @@ pub enum Part {
     Robot,
     Audio,
     ButtonBox,
+    /// The IrisTK broker (`--iristk`).
+    Broker,
 }
 
 impl std::fmt::Display for Part {
@@ -38,6 +40,7 @@ impl std::fmt::Display for Part {
             Part::Robot => "robot",
             Part::Audio => "audio",
             Part::ButtonBox => "button box",
+            Part::Broker => "IrisTK broker",
         })
     }
 }

@@ -35,6 +35,7 @@ fn options(dir: &std::path::Path, robot: RobotOptions) -> LiveOptions {
         button_box: None,
         audio: Default::default(),
         stop_switch: None,
+        iristk: None,
     }
 }
 
@@ -855,4 +856,49 @@ fn a_physical_stop_stops_like_esc_even_with_the_session_thread_blocked() {
     wait(&mut h, "the session's stop", |s| s.stopped.is_some());
     drop(h);
     sim.shutdown();
+}
+
+/// With --iristk the status line names the broker: ok while it is there, missing (with why) when it goes; a
+/// press from another module of the system lands on the guess shown, from the source "iristk".
+#[test]
+fn the_status_line_shows_the_iristk_broker_and_its_presses_count() {
+    use kaspar_teach::iristk::broker::{Broker, Module};
+    let dir = tempfile::tempdir().unwrap();
+    let broker = Broker::start("127.0.0.1:0").unwrap();
+    let address = broker.address.to_string();
+    let mut children = Module::connect(&address, "kaspar", "children", "**").unwrap();
+    let mut opts = options(dir.path(), RobotOptions::default());
+    opts.iristk = Some(kaspar_teach::iristk::IristkOptions::new(&address, "kaspar"));
+    let mut h = harness(ConsoleApp::new(opts));
+    start(&mut h);
+    let broker_ok = |s: &Snapshot| {
+        s.parts
+            .iter()
+            .find(|p| p.part == Part::Broker)
+            .map(|p| p.ok)
+    };
+    wait(&mut h, "the broker connected", |s| {
+        broker_ok(s) == Some(true)
+    });
+    h.get_by_label("IrisTK broker: ok");
+    children
+        .send(
+            "sense.button",
+            kaspar_teach::iristk::params_of(serde_json::json!({ "button": "red" })),
+        )
+        .unwrap();
+    let s = wait(&mut h, "the broker's press", |s| {
+        s.presses.iter().any(|p| p.accepted)
+    });
+    assert!(
+        s.presses
+            .iter()
+            .any(|p| p.source == kaspar_teach::game::FeedbackSource::Broker),
+        "{:?}",
+        s.presses
+    );
+    drop(children);
+    drop(broker);
+    wait(&mut h, "the broker lost", |s| broker_ok(s) == Some(false));
+    h.get_by_label("IrisTK broker: missing");
 }

@@ -486,3 +486,59 @@ fn action_kaspar_stop_stops_the_robot_as_the_button_does() {
     let done = child.wait_with_output().unwrap();
     assert_eq!(done.status.code(), Some(143));
 }
+
+#[test]
+fn wrong_iristk_flags_are_refused_and_a_missing_broker_costs_the_session_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    for args in [
+        vec!["headless", "--fast", "--children", "none"],
+        vec!["headless", "--fast", "--iristk", "localhost"],
+        vec!["headless", "--fast", "--iristk", "localhost:99999"],
+        vec!["headless", "--fast", "--iristk", ":1932"],
+        vec![
+            "headless",
+            "--fast",
+            "--iristk",
+            "localhost:1932",
+            "--iristk-ticket",
+            "a b",
+        ],
+        vec!["gui", "--iristk", "nohost"],
+    ] {
+        let out = common::bin()
+            .current_dir(dir.path())
+            .args(&args)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(
+            stderr.contains("--iristk") || stderr.contains("--children"),
+            "{stderr}"
+        );
+    }
+    assert!(
+        std::fs::read_dir(dir.path()).unwrap().next().is_none(),
+        "a refused start records nothing"
+    );
+    // nobody listens there: the simulated children still play the whole session
+    let unused = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let address = unused.local_addr().unwrap().to_string();
+    drop(unused);
+    let out = dir.path().join("s.ron");
+    let done = common::bin()
+        .args([
+            "headless", "--fast", "--seed", "3", "--iristk", &address, "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        done.status.success(),
+        "{}",
+        String::from_utf8_lossy(&done.stderr)
+    );
+    let rec = read_timeline(&out).unwrap();
+    assert!(rec.is_complete());
+    assert!(rec.trials().count() >= 3);
+}

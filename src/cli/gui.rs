@@ -8,7 +8,9 @@ use clap::{Args, Parser};
 use kaspar_teach::config::Config;
 use kaspar_teach::timeline::SessionMeta;
 
-use super::args::{AudioArgs, RobotArgs, check_body, check_speed, invalid, parse_usb_ids};
+use super::args::{
+    AudioArgs, IristkArgs, RobotArgs, check_body, check_speed, invalid, parse_usb_ids,
+};
 
 #[derive(Args)]
 pub struct GuiArgs {
@@ -44,6 +46,8 @@ pub struct GuiArgs {
     pub debounce_ms: u64,
     #[command(flatten)]
     pub audio: AudioArgs,
+    #[command(flatten)]
+    pub iristk: IristkArgs,
 }
 
 impl Default for GuiArgs {
@@ -71,8 +75,10 @@ pub fn run(config: Config, args: GuiArgs) -> anyhow::Result<()> {
         boxes,
         debounce_ms,
         audio,
+        iristk,
     } = args;
     let audio = audio.options(kaspar_teach::audio::AudioChoice::Device)?;
+    let iristk = iristk.options()?;
     check_speed(speed)?;
     check_body(&robot, &config)?;
     let keymap = match keymap {
@@ -127,6 +133,7 @@ pub fn run(config: Config, args: GuiArgs) -> anyhow::Result<()> {
             button_box,
             audio,
             stop_switch,
+            iristk,
         },
         frame_report,
         keymap,

@@ -19,7 +19,7 @@ use crate::stop::{StopCause, StopState};
 use crate::timeline::{
     Event, EventKind, GuardedRecorder, Recorder, SessionMeta, Supervision, ended,
 };
-use crate::view::{Part, Snapshot, ViewState};
+use crate::view::{Part, PartState, Snapshot, ViewState};
 
 /// What a live session needs to start.
 #[derive(Debug, Clone)]
@@ -45,6 +45,8 @@ pub struct LiveOptions {
     /// A physical stop: a learned HID stop switch (read here) or the stop key of a device that types keys
     /// (read by the window).
     pub stop_switch: Option<ButtonBoxOptions>,
+    /// Join an IrisTK system through its broker.
+    pub iristk: Option<crate::iristk::IristkOptions>,
 }
 
 /// Which HID box to read, and how.
@@ -86,6 +88,9 @@ pub struct LiveHandle {
     /// Set when the session thread panicked: the message.
     died: Arc<Mutex<Option<String>>>,
     close: CloseReason,
+    /// Set when the window lets the session go: the thread ends even while a part (a button box's or the
+    /// broker's reader) still holds a sender of its channel.
+    closing: Arc<std::sync::atomic::AtomicBool>,
     /// The HID stop switch's reader, when one is used.
     stop_switch: Option<crate::buttons::hid::HidButtonBox>,
     _registration: crate::exit::Registration,
@@ -143,6 +148,30 @@ impl LiveHandle {
             mirror: mirror.clone(),
         };
         let stop = handle.stop.clone();
+        let (tx, rx) = mpsc::channel();
+        let broker = opts.iristk.clone().map(|o| {
+            let id = path
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            crate::iristk::BrokerLink::spawn(
+                o,
+                crate::iristk::Publisher::new(
+                    opts.config.clone(),
+                    &id,
+                    &opts.meta.group_id,
+                    &opts.meta.condition,
+                ),
+                opts.button_box
+                    .as_ref()
+                    .map_or(Duration::from_millis(30), |b| b.debounce),
+                part_sink_for(tx.clone(), stop.clone(), "IrisTK action.kaspar.stop"),
+            )
+        });
+        let recorder: Box<dyn Recorder + Send> = match &broker {
+            Some(b) => Box::new(b.recorder(recorder)),
+            None => Box::new(recorder),
+        };
         let registration = crate::exit::register(stop.clone(), guarded.clone());
         let died = Arc::new(Mutex::new(None));
         let close: CloseReason = Arc::new(Mutex::new((
@@ -150,7 +179,6 @@ impl LiveHandle {
             "the console closed the session".to_string(),
         )));
         let snapshot = Arc::new(Mutex::new(Arc::new(Snapshot::default())));
-        let (tx, rx) = mpsc::channel();
         let shared = snapshot.clone();
         let timeline = path.clone();
         // the box's presses come into the same channel as the window's commands; the stop switch stops the
@@ -173,6 +201,8 @@ impl LiveHandle {
         let stop_switch = read(&opts.stop_switch, |m| {
             matches!(m, crate::buttons::BoxMapping::StopSwitch { .. })
         });
+        let closing = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let closing_in = closing.clone();
         let (died_in, close_in, stop_in) = (died.clone(), close.clone(), stop.clone());
         let thread = std::thread::Builder::new()
             .name("session".into())
@@ -194,7 +224,9 @@ impl LiveHandle {
                         Box::new(move || repaint_in()),
                         path,
                         hid,
+                        broker,
                         close_in,
+                        closing_in,
                     )
                 }));
                 if let Err(payload) = ran {
@@ -219,6 +251,7 @@ impl LiveHandle {
             stop,
             died,
             close,
+            closing,
             stop_switch,
             _registration: registration,
         })
@@ -285,8 +318,11 @@ impl LiveHandle {
 
 impl Drop for LiveHandle {
     fn drop(&mut self) {
+        // the thread ends at its next command (this one wakes it) and records the end of the session
+        self.closing
+            .store(true, std::sync::atomic::Ordering::SeqCst);
+        let _ = self.tx.send(Command::CheckParts);
         let (dead_tx, _) = mpsc::channel();
-        // closing the channel ends the thread, which records the end of the session
         drop(std::mem::replace(&mut self.tx, dead_tx));
         if let Some(t) = self.thread.take() {
             let _ = t.join();
@@ -297,7 +333,7 @@ impl Drop for LiveHandle {
 #[allow(clippy::too_many_arguments)]
 fn run_thread(
     opts: LiveOptions,
-    recorder: MirroringRecorder,
+    recorder: Box<dyn Recorder + Send>,
     mirror: Arc<Mutex<Vec<Event>>>,
     handle: RobotSetup,
     voice: Box<dyn Voice>,
@@ -307,7 +343,9 @@ fn run_thread(
     repaint: Box<dyn Fn() + Send>,
     path: PathBuf,
     hid: Option<crate::buttons::hid::HidButtonBox>,
+    broker: Option<crate::iristk::BrokerLink>,
     close: CloseReason,
+    closing: Arc<std::sync::atomic::AtomicBool>,
 ) {
     let RobotSetup {
         body, sim, stop, ..
@@ -316,7 +354,7 @@ fn run_thread(
         opts.config.clone(),
         opts.seed.unwrap_or_default(),
         None,
-        Box::new(recorder),
+        recorder,
         body,
         voice,
     )
@@ -414,6 +452,14 @@ fn run_thread(
                 p.ok = box_state.0;
                 p.detail = box_state.1;
             }
+            if let Some(b) = &broker {
+                let (ok, detail) = b.describe();
+                snap.parts.push(PartState {
+                    part: Part::Broker,
+                    ok,
+                    detail,
+                });
+            }
             publish(&shared, &snap);
             repaint();
         }
@@ -426,7 +472,11 @@ fn run_thread(
         if countdown.is_some() {
             wait = wait.min(Duration::from_millis(100));
         }
-        match rx.recv_timeout(wait) {
+        let got = rx.recv_timeout(wait);
+        if closing.load(std::sync::atomic::Ordering::SeqCst) {
+            break;
+        }
+        match got {
             Ok(cmd) => {
                 if cmd == Command::Veto {
                     countdown = None;
