@@ -13,10 +13,15 @@ use crate::robot::StopHandle;
 use crate::stop::StopCause;
 use crate::timeline::{GuardedRecorder, ended};
 
+/// What a part does when the program goes without its normal end (the IrisTK client says goodbye), with the
+/// recording's end reason.
+pub type Leave = std::sync::Arc<dyn Fn(&str) + Send + Sync>;
+
 struct Active {
     id: u64,
     stop: StopHandle,
     recorder: GuardedRecorder,
+    leave: Vec<Leave>,
 }
 
 static ACTIVE: Mutex<Vec<Active>> = Mutex::new(Vec::new());
@@ -73,9 +78,26 @@ impl Drop for Registration {
 pub fn register(stop: StopHandle, recorder: GuardedRecorder) -> Registration {
     let id = NEXT.fetch_add(1, Ordering::Relaxed);
     if let Some(mut a) = active() {
-        a.push(Active { id, stop, recorder });
+        a.push(Active {
+            id,
+            stop,
+            recorder,
+            leave: Vec::new(),
+        });
     }
     Registration(id)
+}
+
+impl Registration {
+    /// Also calls `leave` when the program ends by a signal or a panic of its main thread (after the robot
+    /// stopped and the recording ended).
+    pub fn also_leave(&self, leave: Leave) {
+        if let Some(mut a) = active()
+            && let Some(s) = a.iter_mut().find(|s| s.id == self.0)
+        {
+            s.leave.push(leave);
+        }
+    }
 }
 
 /// Stops every registered robot (its body's stop behaviour) and, with `end`, ends every recording with
@@ -96,6 +118,11 @@ pub fn stop_all(reason: &str, detail: &str, end: bool) -> usize {
         }
         if end && let Err(e) = s.recorder.end(reason, detail) {
             eprintln!("kaspar-teach: ending the recording failed: {e}");
+        }
+        if end {
+            for leave in &s.leave {
+                leave(reason);
+            }
         }
     }
     a.len()

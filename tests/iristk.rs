@@ -48,6 +48,19 @@ fn start(dir: &Path, broker: &str, out: &Path, extra: &[&str]) -> Child {
         .expect("start kaspar-teach")
 }
 
+/// The broker of a test: the Rust one, or an IrisTK broker already running at `IRISTK_BROKER` (HOST:PORT),
+/// e.g. IrisTK's own Java broker, to check against it.
+fn broker() -> (Option<Broker>, String) {
+    match std::env::var("IRISTK_BROKER") {
+        Ok(address) if !address.is_empty() => (None, address),
+        _ => {
+            let b = Broker::start("127.0.0.1:0").unwrap();
+            let address = b.address.to_string();
+            (Some(b), address)
+        }
+    }
+}
+
 fn press(module: &mut Module, green: bool) {
     let button = if green { "green" } else { "red" };
     module
@@ -108,7 +121,7 @@ fn published_matches_the_timeline(got: &[(String, Map<String, Value>)], rec: &Re
     // what kaspar-teach sent (the broker also says when a module leaves)
     let got: Vec<_> = got
         .iter()
-        .filter(|(_, b)| b["event_sender"] == "kaspar-teach")
+        .filter(|(_, b)| b.get("event_sender").and_then(Value::as_str) == Some("kaspar-teach"))
         .cloned()
         .collect();
     let got = got.as_slice();
@@ -249,8 +262,7 @@ fn broker_statuses(rec: &Recording) -> Vec<bool> {
 #[test]
 fn a_whole_session_pressed_through_the_broker_publishes_what_the_timeline_holds() {
     let dir = tempfile::tempdir().unwrap();
-    let broker = Broker::start("127.0.0.1:0").unwrap();
-    let address = broker.address.to_string();
+    let (broker, address) = broker();
     let mut children = Module::connect(&address, "kaspar", "children", "**").unwrap();
     let out = dir.path().join("s.ron");
     let child = start(
@@ -288,7 +300,9 @@ fn a_whole_session_pressed_through_the_broker_publishes_what_the_timeline_holds(
     std::thread::sleep(Duration::from_millis(200));
     published_matches_the_timeline(&children.received(), &rec);
     // it left as IrisTK's modules do
-    assert_eq!(broker.clients(), vec!["children".to_string()]);
+    if let Some(broker) = &broker {
+        assert_eq!(broker.clients(), vec!["children".to_string()]);
+    }
     // and it only sends what someone subscribes to: a lone module gets nothing, and what it hears of the
     // others' subscriptions is kaspar-teach's
     let lone = Module::connect(&address, "other-ticket", "lone", "**").unwrap();
@@ -357,8 +371,7 @@ fn a_broker_killed_and_restarted_mid_session_costs_nothing() {
 #[test]
 fn malformed_events_are_warned_once_per_kind_and_the_session_goes_on() {
     let dir = tempfile::tempdir().unwrap();
-    let broker = Broker::start("127.0.0.1:0").unwrap();
-    let address = broker.address.to_string();
+    let (_broker, address) = broker();
     let mut children = Module::connect(&address, "kaspar", "children", "**").unwrap();
     let out = dir.path().join("s.ron");
     let child = start(dir.path(), &address, &out, &[]);
@@ -413,8 +426,7 @@ fn action_kaspar_stop_stops_the_robot_as_the_button_does() {
     let body = BodyConfig::kaspar_1c().unwrap();
     let link = dir.path().join("kaspar");
     let sim = SimKaspar::start(&body, Some(&link)).unwrap();
-    let broker = Broker::start("127.0.0.1:0").unwrap();
-    let address = broker.address.to_string();
+    let (_broker, address) = broker();
     let mut operator = Module::connect(&address, "kaspar", "operator", "**").unwrap();
     let out = dir.path().join("s.ron");
     let mut port = vec!["--robot", "dynamixel1", "--port"];
@@ -485,6 +497,30 @@ fn action_kaspar_stop_stops_the_robot_as_the_button_does() {
     assert!(sent.success());
     let done = child.wait_with_output().unwrap();
     assert_eq!(done.status.code(), Some(143));
+    // it said goodbye on its way out: the end with its reason, then CLOSE (IrisTK's Java broker would keep a
+    // thread spinning on a module that vanished)
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while of(&operator.received(), "monitor.session.ended").is_empty() {
+        assert!(
+            Instant::now() < deadline,
+            "no monitor.session.ended on SIGTERM"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    assert_eq!(
+        of(&operator.received(), "monitor.session.ended")[0]["reason"],
+        "interrupted"
+    );
+    if let Some(broker) = &_broker {
+        while broker.clients().len() > 1 {
+            assert!(
+                Instant::now() < deadline,
+                "kaspar-teach is still on the broker"
+            );
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        assert_eq!(broker.clients(), vec!["operator".to_string()]);
+    }
 }
 
 #[test]

@@ -329,8 +329,13 @@ impl Module {
             .clone()
     }
 
-    /// Leaves as IrisTK's modules do.
-    pub fn close(mut self) {
+    /// Leaves as IrisTK's modules do (dropping the module does the same).
+    pub fn close(self) {}
+}
+
+impl Drop for Module {
+    fn drop(&mut self) {
+        // IrisTK's Java broker keeps a thread spinning on a client that vanished without CLOSE
         let _ = self.out.write_all(Header::Close.line().as_bytes());
         let _ = self.out.shutdown(Shutdown::Both);
     }

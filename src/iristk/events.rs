@@ -38,6 +38,19 @@ impl Publisher {
         }
     }
 
+    /// The publisher of the session recorded at `timeline` (its file's stem is the session's id).
+    pub fn for_timeline(
+        config: &Config,
+        timeline: &std::path::Path,
+        meta: &crate::timeline::SessionMeta,
+    ) -> Self {
+        let id = timeline
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        Self::new(config.clone(), &id, &meta.group_id, &meta.condition)
+    }
+
     /// `monitor.session.started`, also sent again to a broker that comes back.
     pub fn started(&self) -> Outgoing {
         (

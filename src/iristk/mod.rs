@@ -95,12 +95,17 @@ enum FromBroker {
 /// The client of one session: its thread, and the queue recorded events reach it by.
 pub struct BrokerLink {
     tx: SyncSender<Input>,
+    current: Current,
     state: Arc<Mutex<LinkState>>,
     stop: Arc<AtomicBool>,
     dropped: Arc<AtomicU64>,
     thread: Option<JoinHandle<()>>,
     address: String,
+    name: String,
 }
+
+/// The connection in use, with the broker's last filter, for the leaver on another thread.
+type Current = Arc<Mutex<Option<(TcpStream, NameFilter)>>>;
 
 impl BrokerLink {
     /// Starts the client: it connects (and reconnects) to the broker, publishes the events given to
@@ -116,7 +121,9 @@ impl BrokerLink {
         let state = Arc::new(Mutex::new(LinkState::Connecting));
         let stop = Arc::new(AtomicBool::new(false));
         let dropped = Arc::new(AtomicU64::new(0));
+        let current: Current = Arc::default();
         let mut client = Client {
+            current: current.clone(),
             opts: opts.clone(),
             publisher,
             debouncer: Debouncer::new(debounce),
@@ -137,12 +144,46 @@ impl BrokerLink {
             .ok();
         Self {
             tx,
+            current,
             state,
             stop,
             dropped,
             thread,
+            name: opts.name.clone(),
             address: opts.address,
         }
+    }
+
+    /// What to do when the program goes without its normal end (a signal, a crash), from any thread: tell
+    /// the broker `monitor.session.ended` with the reason when someone subscribes to it, then `CLOSE`, so that
+    /// neither the other modules nor IrisTK's broker are left waiting on a module that vanished.
+    pub fn leaver(&self) -> Arc<dyn Fn(&str) + Send + Sync> {
+        let current = self.current.clone();
+        let name = self.opts_name();
+        Arc::new(move |reason: &str| {
+            let mut c = current.lock().unwrap_or_else(|p| p.into_inner());
+            if let Some((stream, filter)) = c.as_mut() {
+                if filter.accepts("monitor.session.ended") {
+                    let mut params = Map::new();
+                    params.insert("reason".into(), reason.into());
+                    let json = wire::event_json(
+                        "monitor.session.ended",
+                        &name,
+                        &format!("{name}.end"),
+                        &timestamp(),
+                        params,
+                    );
+                    let _ = stream.write_all(&wire::event_bytes("monitor.session.ended", &json));
+                }
+                let _ = stream.write_all(Header::Close.line().as_bytes());
+                let _ = stream.shutdown(Shutdown::Both);
+            }
+            *c = None;
+        })
+    }
+
+    fn opts_name(&self) -> String {
+        self.name.clone()
     }
 
     /// A recorder that records into `inner` and then hands the event to this client (never waiting).
@@ -218,6 +259,7 @@ impl<R: Recorder> Recorder for PublishingRecorder<R> {
 
 /// The client thread's state.
 struct Client {
+    current: Current,
     opts: IristkOptions,
     publisher: Publisher,
     debouncer: Debouncer,
@@ -330,6 +372,8 @@ impl Client {
                     let reader = stream.try_clone().map_err(|e| format!("{addr}: {e}"))?;
                     self.connection += 1;
                     spawn_reader(reader, self.connection, self.tx.clone());
+                    *self.current.lock().unwrap_or_else(|p| p.into_inner()) =
+                        stream.try_clone().ok().map(|s| (s, NameFilter::default()));
                     return Ok(Connection {
                         stream,
                         filter: NameFilter::default(),
@@ -351,7 +395,17 @@ impl Client {
             return Ok(());
         };
         match message {
-            FromBroker::Subscribe(filter) => c.filter = NameFilter::parse(&filter),
+            FromBroker::Subscribe(filter) => {
+                c.filter = NameFilter::parse(&filter);
+                if let Some((_, f)) = self
+                    .current
+                    .lock()
+                    .unwrap_or_else(|p| p.into_inner())
+                    .as_mut()
+                {
+                    *f = c.filter.clone();
+                }
+            }
             FromBroker::Connected => {
                 c.connected = true;
                 self.set_state(LinkState::Connected);
@@ -430,6 +484,8 @@ impl Client {
                 params,
             );
             self.next_id += 1;
+            // one writer at a time: the leaver of a signal may write on this socket too
+            let _one = self.current.lock().unwrap_or_else(|p| p.into_inner());
             c.stream
                 .write_all(&wire::event_bytes(&name, &json))
                 .map_err(|e| format!("sending {name}: {e}"))?;

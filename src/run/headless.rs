@@ -299,19 +299,9 @@ pub fn run(opts: HeadlessOptions) -> Result<PathBuf, RunError> {
     // another module's presses and commands come in here; its stop reaches the servos first
     let (inputs_tx, inputs) = std::sync::mpsc::channel();
     let link = opts.iristk.clone().map(|o| {
-        let id = path
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        let publisher = crate::iristk::Publisher::new(
-            opts.config.clone(),
-            &id,
-            &opts.meta.group_id,
-            &opts.meta.condition,
-        );
         crate::iristk::BrokerLink::spawn(
             o,
-            publisher,
+            crate::iristk::Publisher::for_timeline(&opts.config, &path, &opts.meta),
             opts.debounce,
             crate::run::live::part_sink_for(
                 inputs_tx.clone(),
@@ -332,6 +322,9 @@ pub fn run(opts: HeadlessOptions) -> Result<PathBuf, RunError> {
     }
     // Ctrl-C, SIGTERM and a panic stop the robot and end the recording (when the binary installed them)
     let _registration = crate::exit::register(handle.stop.clone(), guarded.clone());
+    if let Some(link) = &link {
+        _registration.also_leave(link.leaver());
+    }
     let (voice, tape) = opts.audio.build(&opts.config);
     let mut session = Session::new(
         opts.config.clone(),

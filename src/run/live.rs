@@ -150,18 +150,9 @@ impl LiveHandle {
         let stop = handle.stop.clone();
         let (tx, rx) = mpsc::channel();
         let broker = opts.iristk.clone().map(|o| {
-            let id = path
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default();
             crate::iristk::BrokerLink::spawn(
                 o,
-                crate::iristk::Publisher::new(
-                    opts.config.clone(),
-                    &id,
-                    &opts.meta.group_id,
-                    &opts.meta.condition,
-                ),
+                crate::iristk::Publisher::for_timeline(&opts.config, &path, &opts.meta),
                 opts.button_box
                     .as_ref()
                     .map_or(Duration::from_millis(30), |b| b.debounce),
@@ -173,6 +164,9 @@ impl LiveHandle {
             None => Box::new(recorder),
         };
         let registration = crate::exit::register(stop.clone(), guarded.clone());
+        if let Some(b) = &broker {
+            registration.also_leave(b.leaver());
+        }
         let died = Arc::new(Mutex::new(None));
         let close: CloseReason = Arc::new(Mutex::new((
             ended::WINDOW_CLOSED.to_string(),
