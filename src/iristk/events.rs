@@ -21,12 +21,7 @@ pub struct Publisher {
 /// One event to publish: its name and its parameters.
 pub type Outgoing = (String, Map<String, Value>);
 
-fn params(v: Value) -> Map<String, Value> {
-    match v {
-        Value::Object(m) => m,
-        _ => Map::new(),
-    }
-}
+use super::params_of as params;
 
 impl Publisher {
     pub fn new(config: Config, session_id: &str, group_id: &str, condition: &str) -> Self {

@@ -19,7 +19,7 @@ use std::time::{Duration, Instant};
 
 use serde_json::{Map, Value};
 
-use crate::buttons::{Buttons, Debouncer, Press, press_command};
+use crate::buttons::{Buttons, Debouncer, press_command};
 use crate::game::FeedbackSource;
 use crate::session::Command;
 use crate::timeline::{EventKind, Recorder};
@@ -159,7 +159,7 @@ impl BrokerLink {
     /// neither the other modules nor IrisTK's broker are left waiting on a module that vanished.
     pub fn leaver(&self) -> Arc<dyn Fn(&str) + Send + Sync> {
         let current = self.current.clone();
-        let name = self.opts_name();
+        let name = self.name.clone();
         Arc::new(move |reason: &str| {
             let mut c = current.lock().unwrap_or_else(|p| p.into_inner());
             if let Some((stream, filter)) = c.as_mut() {
@@ -180,10 +180,6 @@ impl BrokerLink {
             }
             *c = None;
         })
-    }
-
-    fn opts_name(&self) -> String {
-        self.name.clone()
     }
 
     /// A recorder that records into `inner` and then hands the event to this client (never waiting).
@@ -452,7 +448,7 @@ impl Client {
                 let mut presses = self.debouncer.update(now, down);
                 presses.extend(self.debouncer.update(now, Buttons::default()));
                 for p in presses {
-                    (self.sink)(with_source(press_command(&p), &p));
+                    (self.sink)(from_broker(press_command(&p)));
                 }
             }
             Ok(Some(Asked::Stop)) => (self.sink)(Command::Stop),
@@ -510,21 +506,21 @@ impl Client {
     }
 }
 
-/// The press command with the broker as its source.
-fn with_source(c: Command, p: &Press) -> Command {
-    match (c, p) {
-        (Command::Game(crate::game::Input::Feedback { value, .. }), _) => {
+/// The box's press command with the broker as its source.
+fn from_broker(c: Command) -> Command {
+    match c {
+        Command::Game(crate::game::Input::Feedback { value, .. }) => {
             Command::Game(crate::game::Input::Feedback {
                 value,
                 source: FeedbackSource::Broker,
             })
         }
-        (Command::PressIgnored { value, reason, .. }, _) => Command::PressIgnored {
+        Command::PressIgnored { value, reason, .. } => Command::PressIgnored {
             value,
             source: FeedbackSource::Broker,
             reason,
         },
-        (c, _) => c,
+        c => c,
     }
 }
 
@@ -611,5 +607,81 @@ pub fn params_of(v: Value) -> Map<String, Value> {
     match v {
         Value::Object(m) => m,
         _ => Map::new(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::game::{Feedback, Input};
+
+    /// Two presses of one button within the debounce window: the first counts, the second is recorded as
+    /// ignored, both from the broker; a stop is passed on as the stop; the broker's state is recorded once.
+    #[test]
+    fn presses_from_the_broker_are_debounced_like_the_boxs() {
+        let broker = broker::Broker::start("127.0.0.1:0").unwrap();
+        let address = broker.address.to_string();
+        let (tx, rx) = std::sync::mpsc::channel();
+        let sink: Box<dyn Fn(Command) + Send> = Box::new(move |c| {
+            let _ = tx.send(c);
+        });
+        let link = BrokerLink::spawn(
+            IristkOptions::new(&address, "kaspar"),
+            Publisher::new(crate::config::Config::default(), "S", "G", "C"),
+            Duration::from_millis(500),
+            sink,
+        );
+        let first = rx.recv_timeout(Duration::from_secs(5)).unwrap();
+        assert!(
+            matches!(&first, Command::PartStatus { part, connected: true, .. } if part == PART),
+            "{first:?}"
+        );
+        assert_eq!(link.state(), LinkState::Connected);
+        let mut module = broker::Module::connect(&address, "kaspar", "box", "").unwrap();
+        for _ in 0..2 {
+            module
+                .send(
+                    "sense.button",
+                    params_of(serde_json::json!({"button": "green"})),
+                )
+                .unwrap();
+        }
+        module.send("action.kaspar.stop", Map::new()).unwrap();
+        let got: Vec<Command> = (0..3)
+            .map(|_| rx.recv_timeout(Duration::from_secs(5)).unwrap())
+            .collect();
+        assert_eq!(
+            got[0],
+            Command::Game(Input::Feedback {
+                value: Feedback::Green,
+                source: FeedbackSource::Broker
+            })
+        );
+        assert!(
+            matches!(
+                &got[1],
+                Command::PressIgnored {
+                    value: Feedback::Green,
+                    source: FeedbackSource::Broker,
+                    ..
+                }
+            ),
+            "{:?}",
+            got[1]
+        );
+        assert_eq!(got[2], Command::Stop);
+        drop(broker);
+        let lost = rx.recv_timeout(Duration::from_secs(5)).unwrap();
+        assert!(
+            matches!(
+                &lost,
+                Command::PartStatus {
+                    connected: false,
+                    ..
+                }
+            ),
+            "{lost:?}"
+        );
+        assert!(matches!(link.state(), LinkState::Lost(_)));
     }
 }
