@@ -81,26 +81,8 @@ pub fn mann_whitney(x: &[f64], y: &[f64]) -> Option<MannWhitney> {
     Some(MannWhitney {
         u,
         z,
-        p: erfc(z.abs() / std::f64::consts::SQRT_2).min(1.0),
+        p: super::distributions::normal_two_sided(z)?,
     })
-}
-
-/// The complementary error function (Chebyshev fit, relative error below 1.2e-7).
-fn erfc(x: f64) -> f64 {
-    let z = x.abs();
-    let t = 1.0 / (1.0 + 0.5 * z);
-    let r = t
-        * (-z * z - 1.265_512_23
-            + t * (1.000_023_68
-                + t * (0.374_091_96
-                    + t * (0.096_784_18
-                        + t * (-0.186_288_06
-                            + t * (0.278_868_07
-                                + t * (-1.135_203_98
-                                    + t * (1.488_515_87
-                                        + t * (-0.822_152_23 + t * 0.170_872_77)))))))))
-            .exp();
-    if x >= 0.0 { r } else { 2.0 - r }
 }
 
 #[cfg(test)]
@@ -142,12 +124,5 @@ mod mann_whitney_tests {
         // U of x counts the pairs where x wins (ties half): 3>1,2; 4>1,2 twice, ties with 4 twice...
         assert!((a.u - 12.0).abs() < 1e-12, "{a:?}");
         assert!(mann_whitney(&[], &[1.0]).is_none());
-    }
-
-    #[test]
-    fn erfc_values() {
-        assert!((erfc(0.0) - 1.0).abs() < 1e-7);
-        assert!((erfc(1.0) - 0.157_299_2).abs() < 1e-7);
-        assert!((erfc(-1.0) - 1.842_700_8).abs() < 1e-7);
     }
 }

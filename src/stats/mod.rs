@@ -1,9 +1,13 @@
 //! The paper's statistics, with no recording in sight: the accumulators the Monte Carlo and the reading of
-//! recorded sessions share (`summary.rs`), and the comparison of two groups (`mann_whitney.rs`). Reading
+//! recorded sessions share (`summary.rs`), the comparison of two groups (`mann_whitney.rs`), paired answers
+//! before and after (`paired.rs`) and the tail probabilities they all use (`distributions.rs`). Reading
 //! them from recordings is `timeline::stats`.
 
+pub mod distributions;
 mod mann_whitney;
+pub mod paired;
 mod summary;
 
 pub use mann_whitney::{MannWhitney, compare_groups, mann_whitney};
+pub use paired::{McNemar, SignedRank, signed_rank};
 pub use summary::*;
