@@ -6,6 +6,7 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
+use crate::stats::anova::{Effect, two_way_type2};
 use crate::stats::{StatsReport, Summary, compare_groups};
 use crate::timeline::stats::reaction_latency;
 use crate::timeline::{EventKind, Recording};
@@ -17,6 +18,27 @@ pub struct FinalQMatrix {
     pub mean: Vec<Vec<Option<f64>>>,
     /// Problems behind each row.
     pub problems: Vec<u64>,
+}
+
+/// The paper's rule for the trials Fig. 5's analysis of variance takes: up to the largest trial number that
+/// at least this many problems of each group reached.
+pub const ANOVA_MIN_PROBLEMS: usize = 11;
+
+/// The two-way analysis of variance of Fig. 5: the entropy before each trial, by trial number (a category)
+/// and group, over the first `trials` trials of each problem, with Type II sums of squares.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EntropyAnova {
+    /// K: the trials taken, 1..=K.
+    pub trials: u32,
+    /// The rule that chose K.
+    pub min_problems: usize,
+    pub groups: Vec<String>,
+    pub trial: Effect,
+    pub group: Effect,
+    pub interaction: Effect,
+    pub residual_df: f64,
+    /// Trials in the analysis.
+    pub n: usize,
 }
 
 /// One group (a condition, or all sessions).
@@ -162,11 +184,55 @@ impl Analysis {
                 .into(),
         );
         obj.insert("toys".into(), serde_json::to_value(&self.toys)?);
+        if let Some(a) = self.entropy_anova(ANOVA_MIN_PROBLEMS) {
+            obj.insert("anova_entropy_by_trial".into(), serde_json::to_value(a)?);
+        }
         obj.insert("final_q_by_toy".into(), fig6.into());
         Ok(value)
     }
 
     /// A plain-text summary: each group's numbers, then the comparison.
+    /// Fig. 5's analysis of variance, when there are at least two groups and every group has `min_problems`
+    /// problems that reached a second trial.
+    pub fn entropy_anova(&self, min_problems: usize) -> Option<EntropyAnova> {
+        if self.groups.len() < 2 {
+            return None;
+        }
+        let names: Vec<String> = self.groups.iter().map(|g| g.condition.clone()).collect();
+        // (group, trial number, entropy before the trial) of every trial that counts
+        let mut rows = Vec::new();
+        for rec in &self.recordings {
+            let Some(g) = names.iter().position(|n| *n == rec.header.meta.condition) else {
+                continue;
+            };
+            rows.extend(rec.trials().map(|t| (g, t.trial, t.entropy_bits)));
+        }
+        let reached = |g: usize, k: u32| rows.iter().filter(|r| r.0 == g && r.1 == k).count();
+        let mut k = 0;
+        while (0..names.len()).all(|g| reached(g, k + 1) >= min_problems) {
+            k += 1;
+        }
+        if k < 2 {
+            return None;
+        }
+        let obs: Vec<(usize, usize, f64)> = rows
+            .iter()
+            .filter(|r| r.1 >= 1 && r.1 <= k)
+            .map(|r| ((r.1 - 1) as usize, r.0, r.2))
+            .collect();
+        let t = two_way_type2(&obs)?;
+        Some(EntropyAnova {
+            trials: k,
+            min_problems,
+            groups: names,
+            trial: t.a,
+            group: t.b,
+            interaction: t.interaction,
+            residual_df: t.residual_df,
+            n: t.n,
+        })
+    }
+
     pub fn to_text(&self) -> String {
         let mut out = format!("sessions            {}\n", self.recordings.len());
         for g in &self.groups {
@@ -188,6 +254,22 @@ impl Analysis {
                 let z = v.get("z").and_then(|x| x.as_f64()).unwrap_or(f64::NAN);
                 let p = v.get("p").and_then(|x| x.as_f64()).unwrap_or(f64::NAN);
                 out.push_str(&format!("{k:<20}z = {z:.3}, p = {p:.4}\n"));
+            }
+        }
+        if let Some(a) = self.entropy_anova(ANOVA_MIN_PROBLEMS) {
+            out.push_str(&format!(
+                "\n== Two-way ANOVA (Type II) of the entropy before each trial, trials 1-{} ({} trials)\n",
+                a.trials, a.n
+            ));
+            for (name, e) in [
+                ("trial number", a.trial),
+                ("group", a.group),
+                ("interaction", a.interaction),
+            ] {
+                out.push_str(&format!(
+                    "{name:<20}F({}, {}) = {:.2}, p = {:.3e}\n",
+                    e.df, a.residual_df, e.f, e.p
+                ));
             }
         }
         out
@@ -274,4 +356,92 @@ pub fn write_report(
         written.push(path);
     }
     Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+    use crate::run::driver::{self, SimulatedChildren, VirtualClock};
+    use crate::session::Session;
+    use crate::session::parts::{SilentVoice, TimingOnlyBody};
+    use crate::timeline::{FORMAT_NAME, FORMAT_VERSION, Header, SessionMeta, SharedRecorder};
+
+    fn session(seed: u64, condition: &str) -> Recording {
+        let config = Config::default();
+        let recorder = SharedRecorder::default();
+        let mut session = Session::new(
+            config.clone(),
+            seed,
+            None,
+            Box::new(recorder.clone()),
+            Box::new(TimingOnlyBody::new(&config)),
+            Box::new(SilentVoice::new(&config)),
+        );
+        let mut children = SimulatedChildren::new(&config, seed, 0);
+        driver::run(&mut session, &mut VirtualClock::default(), &mut children).unwrap();
+        Recording {
+            path: format!("{condition}-{seed}.ron").into(),
+            header: Header {
+                format: FORMAT_NAME.into(),
+                version: FORMAT_VERSION,
+                session_id: format!("{condition}-{seed}"),
+                started_wall: String::new(),
+                seed,
+                software: String::new(),
+                meta: SessionMeta {
+                    condition: condition.into(),
+                    ..Default::default()
+                },
+                config,
+            },
+            events: recorder.events(),
+            warnings: Vec::new(),
+        }
+    }
+
+    /// Fig. 5's analysis over simulated groups: K follows the paper's rule, the degrees of freedom follow K
+    /// and the groups, and the entropy falls with the trial number as the learner learns.
+    #[test]
+    fn the_entropy_anova_takes_the_trials_enough_problems_reached() {
+        let recordings: Vec<Recording> = (0..8)
+            .map(|s| session(s, "ASD"))
+            .chain((100..108).map(|s| session(s, "TD")))
+            .collect();
+        let analysis = Analysis::new(recordings);
+        let a = analysis.entropy_anova(ANOVA_MIN_PROBLEMS).unwrap();
+        assert_eq!(a.groups, vec!["ASD".to_string(), "TD".to_string()]);
+        let reached = |k: u32, c: &str| {
+            analysis
+                .recordings
+                .iter()
+                .filter(|r| r.header.meta.condition == c)
+                .flat_map(|r| r.trials())
+                .filter(|t| t.trial == k)
+                .count()
+        };
+        for c in ["ASD", "TD"] {
+            assert!(reached(a.trials, c) >= ANOVA_MIN_PROBLEMS);
+        }
+        assert!(
+            ["ASD", "TD"]
+                .iter()
+                .any(|c| reached(a.trials + 1, c) < ANOVA_MIN_PROBLEMS)
+        );
+        assert_eq!(a.trial.df, (a.trials - 1) as f64);
+        assert_eq!(a.group.df, 1.0);
+        let taken: usize = (1..=a.trials)
+            .map(|k| reached(k, "ASD") + reached(k, "TD"))
+            .sum();
+        assert_eq!(a.n, taken);
+        assert!(a.trial.p < 1e-3, "{a:?}");
+        for p in [a.trial.p, a.group.p, a.interaction.p] {
+            assert!((0.0..=1.0).contains(&p));
+        }
+        let json = analysis.to_json().unwrap();
+        assert_eq!(json["anova_entropy_by_trial"]["trials"], a.trials);
+        assert!(analysis.to_text().contains("Two-way ANOVA"));
+        // one group, or too few problems: no analysis
+        assert_eq!(analysis.entropy_anova(10_000), None);
+    }
 }

@@ -3,11 +3,13 @@
 //! before and after (`paired.rs`) and the tail probabilities they all use (`distributions.rs`). Reading
 //! them from recordings is `timeline::stats`.
 
+pub mod anova;
 pub mod distributions;
 mod mann_whitney;
 pub mod paired;
 mod summary;
 
+pub use anova::{TwoWay, two_way_type2};
 pub use mann_whitney::{MannWhitney, compare_groups, mann_whitney};
 pub use paired::{McNemar, SignedRank, signed_rank};
 pub use summary::*;

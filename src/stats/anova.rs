@@ -1,0 +1,249 @@
+//! The two-way analysis of variance of Fig. 5 (section 6.1 of the paper): one value per observation, two
+//! categorical factors (trial number and group), Type II sums of squares so that unequal groups are handled
+//! as R's `car::Anova` and statsmodels' `anova_lm(typ=2)` handle them: each main effect adjusted for the
+//! other, the interaction for both. The models are fitted by least squares on dummy-coded factors (a small
+//! dense system, solved here: it has one unknown per level).
+
+use serde::Serialize;
+
+use super::distributions::f_upper;
+
+/// One effect's line of the table.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Effect {
+    pub ss: f64,
+    pub df: f64,
+    pub f: f64,
+    pub p: f64,
+}
+
+/// The table: the two factors, their interaction and the residual.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TwoWay {
+    pub a: Effect,
+    pub b: Effect,
+    pub interaction: Effect,
+    pub residual_ss: f64,
+    pub residual_df: f64,
+    pub n: usize,
+}
+
+/// Observations as (level of A, level of B, value); levels are 0-based. `None` when there are fewer than two
+/// levels of a factor, no residual degree of freedom, or a value is not finite.
+pub fn two_way_type2(obs: &[(usize, usize, f64)]) -> Option<TwoWay> {
+    if obs.iter().any(|o| !o.2.is_finite()) {
+        return None;
+    }
+    let ka = obs.iter().map(|o| o.0).max()? + 1;
+    let kb = obs.iter().map(|o| o.1).max()? + 1;
+    let seen = |f: &dyn Fn(&(usize, usize, f64)) -> usize, k: usize| {
+        (0..k).all(|l| obs.iter().any(|o| f(o) == l))
+    };
+    if ka < 2 || kb < 2 || !seen(&|o| o.0, ka) || !seen(&|o| o.1, kb) {
+        return None;
+    }
+    let n = obs.len();
+    // the interaction model is the cell means: its residual is the spread within each cell
+    let cells = group_rss(obs, |o| o.0 * kb + o.1);
+    let rss_a = group_rss(obs, |o| o.0).0;
+    let rss_b = group_rss(obs, |o| o.1).0;
+    let rss_ab = additive_rss(obs, ka, kb)?;
+    let (rss_full, n_cells) = cells;
+    let residual_df = n as f64 - n_cells as f64;
+    if residual_df <= 0.0 {
+        return None;
+    }
+    let mse = rss_full / residual_df;
+    let effect = |ss: f64, df: f64| {
+        let ss = ss.max(0.0);
+        let f = if mse > 0.0 {
+            ss / df / mse
+        } else {
+            f64::INFINITY
+        };
+        Effect {
+            ss,
+            df,
+            f,
+            p: f_upper(f, df, residual_df).unwrap_or(if f.is_infinite() { 0.0 } else { 1.0 }),
+        }
+    };
+    let df_ab = n_cells as f64 - ka as f64 - kb as f64 + 1.0;
+    Some(TwoWay {
+        a: effect(rss_b - rss_ab, (ka - 1) as f64),
+        b: effect(rss_a - rss_ab, (kb - 1) as f64),
+        interaction: effect(rss_ab - rss_full, df_ab.max(1.0)),
+        residual_ss: rss_full,
+        residual_df,
+        n,
+    })
+}
+
+/// The residual sum of squares around the means of the groups `key` makes, and how many groups there are.
+fn group_rss(
+    obs: &[(usize, usize, f64)],
+    key: impl Fn(&(usize, usize, f64)) -> usize,
+) -> (f64, usize) {
+    let mut sums: std::collections::BTreeMap<usize, (f64, f64)> = Default::default();
+    for o in obs {
+        let e = sums.entry(key(o)).or_default();
+        e.0 += o.2;
+        e.1 += 1.0;
+    }
+    let rss = obs
+        .iter()
+        .map(|o| {
+            let (s, c) = sums[&key(o)];
+            (o.2 - s / c).powi(2)
+        })
+        .sum();
+    (rss, sums.len())
+}
+
+/// The residual sum of squares of the additive model (intercept, A's levels but the first, B's but the
+/// first), by least squares through the normal equations.
+fn additive_rss(obs: &[(usize, usize, f64)], ka: usize, kb: usize) -> Option<f64> {
+    let p = ka + kb - 1;
+    let row = |o: &(usize, usize, f64)| {
+        let mut x = vec![0.0; p];
+        x[0] = 1.0;
+        if o.0 > 0 {
+            x[o.0] = 1.0;
+        }
+        if o.1 > 0 {
+            x[ka - 1 + o.1] = 1.0;
+        }
+        x
+    };
+    let mut xtx = vec![vec![0.0; p]; p];
+    let mut xty = vec![0.0; p];
+    for o in obs {
+        let x = row(o);
+        for i in 0..p {
+            xty[i] += x[i] * o.2;
+            for j in 0..p {
+                xtx[i][j] += x[i] * x[j];
+            }
+        }
+    }
+    let beta = solve(xtx, xty)?;
+    Some(
+        obs.iter()
+            .map(|o| {
+                let fit: f64 = row(o).iter().zip(&beta).map(|(x, b)| x * b).sum();
+                (o.2 - fit).powi(2)
+            })
+            .sum(),
+    )
+}
+
+/// Gaussian elimination with partial pivoting; `None` for a singular system.
+fn solve(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Option<Vec<f64>> {
+    let n = b.len();
+    for col in 0..n {
+        let pivot = (col..n).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))?;
+        if a[pivot][col].abs() < 1e-12 {
+            return None;
+        }
+        a.swap(col, pivot);
+        b.swap(col, pivot);
+        let (top, rest) = a.split_at_mut(col + 1);
+        let pivot_row = &top[col];
+        for (i, row) in rest.iter_mut().enumerate() {
+            let f = row[col] / pivot_row[col];
+            for (x, p) in row[col..].iter_mut().zip(&pivot_row[col..]) {
+                *x -= f * p;
+            }
+            b[col + 1 + i] -= f * b[col];
+        }
+    }
+    let mut x = vec![0.0; n];
+    for r in (0..n).rev() {
+        let s: f64 = (r + 1..n).map(|c| a[r][c] * x[c]).sum();
+        x[r] = (b[r] - s) / a[r][r];
+    }
+    Some(x)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A balanced design, where Type II is the textbook two-way table: the sums of squares from the
+    /// marginal and cell means.
+    #[test]
+    fn balanced_design_gives_the_textbook_sums_of_squares() {
+        // 3 levels of A, 2 of B, 2 observations per cell
+        let data = [
+            [[4.0, 6.0], [5.0, 7.0]],
+            [[8.0, 9.0], [6.0, 6.5]],
+            [[3.0, 2.0], [9.0, 11.0]],
+        ];
+        let mut obs = Vec::new();
+        for (a, row) in data.iter().enumerate() {
+            for (b, cell) in row.iter().enumerate() {
+                for v in cell {
+                    obs.push((a, b, *v));
+                }
+            }
+        }
+        let t = two_way_type2(&obs).unwrap();
+        let mean = |f: &dyn Fn(&(usize, usize, f64)) -> bool| {
+            let v: Vec<f64> = obs.iter().filter(|o| f(o)).map(|o| o.2).collect();
+            v.iter().sum::<f64>() / v.len() as f64
+        };
+        let g = mean(&|_| true);
+        let ss_a: f64 = (0..3)
+            .map(|a| 4.0 * (mean(&|o| o.0 == a) - g).powi(2))
+            .sum();
+        let ss_b: f64 = (0..2)
+            .map(|b| 6.0 * (mean(&|o| o.1 == b) - g).powi(2))
+            .sum();
+        let ss_cells: f64 = (0..3)
+            .flat_map(|a| (0..2).map(move |b| (a, b)))
+            .map(|(a, b)| 2.0 * (mean(&|o| o.0 == a && o.1 == b) - g).powi(2))
+            .sum();
+        let ss_total: f64 = obs.iter().map(|o| (o.2 - g).powi(2)).sum();
+        assert!((t.a.ss - ss_a).abs() < 1e-9, "{} {}", t.a.ss, ss_a);
+        assert!((t.b.ss - ss_b).abs() < 1e-9);
+        assert!((t.interaction.ss - (ss_cells - ss_a - ss_b)).abs() < 1e-9);
+        assert!((t.residual_ss - (ss_total - ss_cells)).abs() < 1e-9);
+        assert_eq!(
+            (t.a.df, t.b.df, t.interaction.df, t.residual_df),
+            (2.0, 1.0, 2.0, 6.0)
+        );
+        let f_a = ss_a / 2.0 / (t.residual_ss / 6.0);
+        assert!((t.a.f - f_a).abs() < 1e-9);
+        assert!(t.a.p > 0.0 && t.a.p < 1.0);
+    }
+
+    /// Unequal cells: each main effect is adjusted for the other. With values that are exactly additive the
+    /// additive model fits perfectly, so A's sum of squares is all that B's model leaves, whatever the cells'
+    /// sizes; with no effect of B at all, B's adjusted sum of squares is zero.
+    #[test]
+    fn unbalanced_main_effects_are_adjusted_for_each_other() {
+        let effect_a = [0.0, 2.0, 5.0];
+        let effect_b = [0.0, 1.5];
+        let sizes = [[1, 4], [3, 2], [5, 1]];
+        let mut obs = Vec::new();
+        for a in 0..3 {
+            for b in 0..2 {
+                for k in 0..sizes[a][b] {
+                    // a little noise that is the same in every cell keeps a residual
+                    let noise = if k % 2 == 0 { 0.1 } else { -0.1 };
+                    obs.push((a, b, 10.0 + effect_a[a] + effect_b[b] + noise));
+                }
+            }
+        }
+        let t = two_way_type2(&obs).unwrap();
+        assert!(t.a.p < 1e-6 && t.b.p < 1e-3, "{t:?}");
+        let no_b: Vec<_> = obs
+            .iter()
+            .map(|&(a, b, v)| (a, b, v - effect_b[b]))
+            .collect();
+        let t = two_way_type2(&no_b).unwrap();
+        assert!(t.b.ss < 0.05, "{t:?}");
+        assert!(t.b.p > 0.05);
+        assert_eq!(two_way_type2(&[(0, 0, 1.0), (1, 0, 2.0)]), None);
+    }
+}
