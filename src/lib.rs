@@ -13,6 +13,7 @@ pub mod game;
 pub mod iristk;
 pub mod learner;
 pub mod montecarlo;
+pub mod questionnaire;
 pub mod review;
 pub mod rng;
 pub mod robot;

@@ -12,7 +12,14 @@ const LAYERS: &[(&str, &[&str])] = &[
     ("base", &["files", "rng", "stop"]),
     (
         "core",
-        &["learner", "config", "game", "stats", "montecarlo"],
+        &[
+            "learner",
+            "config",
+            "game",
+            "stats",
+            "montecarlo",
+            "questionnaire",
+        ],
     ),
     ("records", &["timeline"]),
     ("session", &["session"]),

@@ -62,6 +62,12 @@ pub struct Analysis {
     /// The Wilcoxon-Mann-Whitney comparison when there are exactly two groups.
     pub comparison: Option<serde_json::Value>,
     pub recordings: Vec<Recording>,
+    /// Each recording's questionnaire answers (its `X.answers.ron`), in the recordings' order.
+    pub answers: Vec<crate::timeline::answers::Answers>,
+    /// The questionnaire the answers are read against.
+    pub questionnaire: crate::questionnaire::Questionnaire,
+    /// Side files of answers that could not be read.
+    pub answer_warnings: Vec<String>,
 }
 
 fn final_q(recordings: &[&Recording], toys: usize) -> FinalQMatrix {
@@ -140,13 +146,64 @@ impl Analysis {
             [a, b] => compare_groups(&a.summary, &b.summary),
             _ => None,
         };
+        let mut answer_warnings = Vec::new();
+        let answers = recordings
+            .iter()
+            .map(|r| {
+                let path = crate::timeline::answers::Answers::path_for(&r.path);
+                match crate::timeline::answers::Answers::load(&path) {
+                    Ok(a) => {
+                        answer_warnings.extend(a.warnings.iter().cloned());
+                        a
+                    }
+                    Err(e) => {
+                        answer_warnings.push(crate::files::chain(&e));
+                        Default::default()
+                    }
+                }
+            })
+            .collect();
         Self {
             toys,
             all,
             groups,
             comparison,
             recordings,
+            answers,
+            questionnaire: Default::default(),
+            answer_warnings,
         }
+    }
+
+    /// The questionnaires' numbers of the sessions whose condition is `condition` (all with `None`); `None`
+    /// when none of them has answers.
+    pub fn questionnaire_stats(
+        &self,
+        condition: Option<&str>,
+    ) -> Option<Vec<crate::stats::questionnaire::ItemStats>> {
+        // children are told apart per session: the same code in two sessions is two children
+        let answers: Vec<crate::questionnaire::Answer> = self
+            .recordings
+            .iter()
+            .zip(&self.answers)
+            .filter(|(r, _)| condition.is_none_or(|c| r.header.meta.condition == c))
+            .flat_map(|(r, a)| {
+                a.latest()
+                    .into_iter()
+                    .map(move |x| crate::questionnaire::Answer {
+                        child: format!("{}/{}", r.session_id(), x.child),
+                        ..x.clone()
+                    })
+            })
+            .collect();
+        if answers.is_empty() {
+            return None;
+        }
+        let refs: Vec<&crate::questionnaire::Answer> = answers.iter().collect();
+        Some(crate::stats::questionnaire::item_stats(
+            &self.questionnaire,
+            &refs,
+        ))
     }
 
     /// The statistics as one JSON object: the whole set's numbers at the top level, `by_condition`,
@@ -186,6 +243,18 @@ impl Analysis {
         obj.insert("toys".into(), serde_json::to_value(&self.toys)?);
         if let Some(a) = self.entropy_anova(ANOVA_MIN_PROBLEMS) {
             obj.insert("anova_entropy_by_trial".into(), serde_json::to_value(a)?);
+        }
+        if let Some(all) = self.questionnaire_stats(None) {
+            let mut by = serde_json::Map::new();
+            for g in &self.groups {
+                if let Some(s) = self.questionnaire_stats(Some(&g.condition)) {
+                    by.insert(g.condition.clone(), serde_json::to_value(s)?);
+                }
+            }
+            obj.insert(
+                "questionnaires".into(),
+                serde_json::json!({ "all": all, "by_condition": by }),
+            );
         }
         obj.insert("final_q_by_toy".into(), fig6.into());
         Ok(value)
@@ -270,6 +339,42 @@ impl Analysis {
                     "{name:<20}F({}, {}) = {:.2}, p = {:.3e}\n",
                     e.df, a.residual_df, e.f, e.p
                 ));
+            }
+        }
+        if let Some(items) = self.questionnaire_stats(None) {
+            out.push_str("\n== Questionnaires (all sessions)\n");
+            for i in &items {
+                out.push_str(&format!("{}\n", i.item));
+                for p in &i.phases {
+                    let f = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.2}"));
+                    out.push_str(&format!(
+                        "  {:<5} n = {}, missing {}, mean {}, SD {}, median {}, counts {:?}\n",
+                        format!("{:?}", p.phase).to_lowercase(),
+                        p.n,
+                        p.missing,
+                        f(p.mean),
+                        f(p.sd),
+                        f(p.median),
+                        p.counts
+                    ));
+                }
+                if let Some(w) = &i.signed_rank {
+                    out.push_str(&format!(
+                        "  Wilcoxon signed-rank: {} pairs ({} unchanged), W+ = {}, z = {:.3}, p = {:.4}{}\n",
+                        w.n,
+                        w.zeros,
+                        w.w_plus,
+                        w.z,
+                        w.p,
+                        w.p_exact.map_or(String::new(), |p| format!(", exact p = {p:.4}"))
+                    ));
+                }
+                if let Some(m) = &i.mcnemar {
+                    out.push_str(&format!(
+                        "  McNemar: b = {}, c = {}, exact p = {:.4}\n",
+                        m.b, m.c, m.p
+                    ));
+                }
             }
         }
         out

@@ -7,6 +7,7 @@ pub mod anova;
 pub mod distributions;
 mod mann_whitney;
 pub mod paired;
+pub mod questionnaire;
 mod summary;
 
 pub use anova::{TwoWay, two_way_type2};

@@ -1,6 +1,7 @@
 //! Recorded sessions: the versioned event schema, the append-only writer that loses nothing when the program
 //! dies, the tolerant reader, the statistics and the exports.
 
+pub mod answers;
 pub mod describe;
 pub mod export;
 pub mod notes;

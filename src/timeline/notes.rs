@@ -87,9 +87,11 @@ impl SideNotes {
     pub fn add(&mut self, path: &Path, note: ReviewNote) -> Result<(), NotesError> {
         let mut line = ron::to_string(&note)?;
         line.push('\n');
+        use std::os::unix::fs::OpenOptionsExt;
         let mut file = std::fs::OpenOptions::new()
             .create(true)
             .append(true)
+            .mode(0o600)
             .open(path)
             .map_err(io("opening", path))?;
         file.write_all(line.as_bytes())

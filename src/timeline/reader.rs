@@ -229,7 +229,7 @@ impl Recording {
 /// The suffix of the review's notes beside a session (`X.notes.ron` beside `X.ron`).
 pub const NOTES_SUFFIX: &str = ".notes.ron";
 /// The side files kept beside sessions, which folder listings skip: they are not timelines.
-pub const SIDE_FILE_SUFFIXES: &[&str] = &[NOTES_SUFFIX];
+pub const SIDE_FILE_SUFFIXES: &[&str] = &[NOTES_SUFFIX, super::answers::SUFFIX];
 
 /// The timeline files in a folder (sorted), or the file itself.
 pub fn timeline_files(path: &Path) -> Result<Vec<PathBuf>, ReadError> {

@@ -1,0 +1,108 @@
+//! The questionnaires of section 6.3 through `report`: a session recorded by the real binary, the answers of
+//! three children beside it (`X.answers.ron`, worked out by hand), and the numbers in summary.json and
+//! summary.txt. The answers file is never taken for a session.
+
+mod common;
+
+use kaspar_teach::questionnaire::{Answer, Phase};
+use kaspar_teach::timeline::answers::Answers;
+
+fn answer(child: &str, item: &str, phase: Phase, value: Option<u8>) -> Answer {
+    Answer {
+        child: child.into(),
+        item: item.into(),
+        phase,
+        value,
+        time: "2026-12-15T10:00:00Z".into(),
+    }
+}
+
+#[test]
+fn report_gives_the_questionnaires_numbers_worked_out_by_hand() {
+    let dir = tempfile::tempdir().unwrap();
+    let sessions = dir.path().join("sessions");
+    std::fs::create_dir(&sessions).unwrap();
+    let session = sessions.join("S1.ron");
+    let ran = common::bin()
+        .args([
+            "headless",
+            "--fast",
+            "--seed",
+            "5",
+            "--condition",
+            "TD",
+            "--out",
+        ])
+        .arg(&session)
+        .output()
+        .unwrap();
+    assert!(
+        ran.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ran.stderr)
+    );
+    let path = Answers::path_for(&session);
+    let mut answers = Answers::default();
+    for a in [
+        answer("C1", "fun", Phase::Post, Some(5)),
+        answer("C2", "fun", Phase::Post, Some(4)),
+        answer("C3", "fun", Phase::Post, None),
+        answer("C1", "friend_or_toy", Phase::Pre, Some(1)),
+        answer("C1", "friend_or_toy", Phase::Post, Some(0)),
+        answer("C2", "friend_or_toy", Phase::Pre, Some(0)),
+        answer("C2", "friend_or_toy", Phase::Post, Some(0)),
+        answer("C3", "friend_or_toy", Phase::Pre, Some(1)),
+        answer("C3", "friend_or_toy", Phase::Post, Some(0)),
+        // a corrected tap: the later answer counts
+        answer("C1", "recognise", Phase::Pre, Some(2)),
+        answer("C1", "recognise", Phase::Pre, Some(1)),
+        answer("C1", "recognise", Phase::Post, Some(3)),
+        answer("C2", "recognise", Phase::Pre, Some(2)),
+        answer("C2", "recognise", Phase::Post, Some(2)),
+        answer("C3", "recognise", Phase::Pre, Some(4)),
+        answer("C3", "recognise", Phase::Post, Some(5)),
+    ] {
+        answers.add(&path, a).unwrap();
+    }
+    let out = dir.path().join("report");
+    let done = common::bin()
+        .arg("report")
+        .arg(&sessions)
+        .arg("-o")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        done.status.success(),
+        "{}",
+        String::from_utf8_lossy(&done.stderr)
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(json["sessions"], 1, "the answers file is no session");
+    let items = json["questionnaires"]["all"].as_array().unwrap();
+    let item = |key: &str| items.iter().find(|i| i["item"] == key).unwrap();
+    let fun = &item("fun")["phases"][0];
+    assert_eq!(
+        (fun["n"].as_u64(), fun["missing"].as_u64()),
+        (Some(2), Some(1))
+    );
+    assert_eq!(fun["mean"], 4.5);
+    assert_eq!(fun["counts"], serde_json::json!([0, 0, 0, 1, 1]));
+    let m = &item("friend_or_toy")["mcnemar"];
+    assert_eq!((m["b"].as_u64(), m["c"].as_u64()), (Some(0), Some(2)));
+    assert!((m["p"].as_f64().unwrap() - 0.5).abs() < 1e-9, "{m}");
+    let w = &item("recognise")["signed_rank"];
+    assert_eq!(w["w_plus"], 3.0);
+    assert_eq!(w["zeros"], 1);
+    assert!((w["p_exact"].as_f64().unwrap() - 0.5).abs() < 1e-9, "{w}");
+    assert_eq!(
+        json["questionnaires"]["by_condition"]["TD"],
+        json["questionnaires"]["all"]
+    );
+    let text = std::fs::read_to_string(out.join("summary.txt")).unwrap();
+    assert!(
+        text.contains("McNemar: b = 0, c = 2, exact p = 0.5000"),
+        "{text}"
+    );
+}
