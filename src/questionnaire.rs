@@ -10,8 +10,8 @@ use serde::{Deserialize, Serialize};
 /// What kind of answer an item takes.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Kind {
-    /// 1 to 5, with the words under each of the five faces.
-    Likert5 { anchors: [String; 5] },
+    /// 1 to 5, with the words under each of the five faces (five of them).
+    Likert5 { anchors: Vec<String> },
     /// One of named options (e.g. friend / toy); the answer is the option's index.
     Choice { options: Vec<String> },
 }
@@ -87,8 +87,9 @@ pub enum QuestionnaireError {
         #[source]
         source: std::io::Error,
     },
+    /// The file is not a questionnaire, or not a valid one (`message` says where and why).
     #[error("in questionnaire {}: {message}", path.display())]
-    Syntax {
+    In {
         path: std::path::PathBuf,
         message: String,
     },
@@ -98,7 +99,7 @@ pub enum QuestionnaireError {
 
 fn likert(words: [&str; 5]) -> Kind {
     Kind::Likert5 {
-        anchors: words.map(String::from),
+        anchors: words.map(String::from).to_vec(),
     }
 }
 
@@ -146,11 +147,14 @@ impl Questionnaire {
             path: path.to_path_buf(),
             source,
         })?;
-        let q: Self = ron::from_str(&text).map_err(|e| QuestionnaireError::Syntax {
+        let q: Self = ron::from_str(&text).map_err(|e| QuestionnaireError::In {
             path: path.to_path_buf(),
             message: crate::files::excerpt(&e.to_string(), 300),
         })?;
-        q.validate()?;
+        q.validate().map_err(|e| QuestionnaireError::In {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
         Ok(q)
     }
 
@@ -165,6 +169,9 @@ impl Questionnaire {
                 return bad(&item.key, "is there twice");
             }
             match &item.kind {
+                Kind::Likert5 { anchors } if anchors.len() != 5 => {
+                    return bad(&item.key, "is a 5-point item: give five anchors");
+                }
                 Kind::Likert5 { anchors } if anchors.iter().any(|a| a.trim().is_empty()) => {
                     return bad(&item.key, "has an anchor without words");
                 }
@@ -216,7 +223,7 @@ mod tests {
         std::fs::write(&path, "(items: [(key: 3)])").unwrap();
         assert!(matches!(
             Questionnaire::load(&path),
-            Err(QuestionnaireError::Syntax { .. })
+            Err(QuestionnaireError::In { .. })
         ));
         assert!(is_child_code("C12") && !is_child_code("Anna Smith") && !is_child_code(""));
     }

@@ -106,3 +106,43 @@ fn report_gives_the_questionnaires_numbers_worked_out_by_hand() {
         "{text}"
     );
 }
+
+#[test]
+fn a_questionnaire_file_is_checked_before_the_report() {
+    let dir = tempfile::tempdir().unwrap();
+    let q = dir.path().join("q.ron");
+    std::fs::write(
+        &q,
+        "(items: [(key: \"\", text: \"?\", kind: Choice(options: [\"a\", \"b\"]), asked: Both)])",
+    )
+    .unwrap();
+    let done = common::bin()
+        .args(["report", "tests/data", "--questionnaire"])
+        .arg(&q)
+        .arg("-o")
+        .arg(dir.path().join("out"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&done.stderr);
+    assert_eq!(done.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("has no key") && stderr.contains("q.ron"),
+        "{stderr}"
+    );
+    assert!(!dir.path().join("out").exists());
+}
+
+/// The README's questionnaire file is the default one, and reads as a file would.
+#[test]
+fn the_readmes_questionnaire_is_the_papers_default() {
+    let readme =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap();
+    let start = readme.find("```ron\n(items: [").expect("the example") + "```ron\n".len();
+    let end = start + readme[start..].find("```").unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("q.ron");
+    std::fs::write(&path, &readme[start..end]).unwrap();
+    let q = kaspar_teach::questionnaire::Questionnaire::load(&path).unwrap();
+    assert_eq!(q, kaspar_teach::questionnaire::Questionnaire::default());
+}

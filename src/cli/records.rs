@@ -27,6 +27,9 @@ pub struct ReportArgs {
     /// Where to write (default: DIR/report).
     #[arg(short, long)]
     pub output: Option<PathBuf>,
+    /// The questionnaire the children's answers were given to (default: the paper's items).
+    #[arg(long, value_name = "FILE")]
+    pub questionnaire: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -155,7 +158,15 @@ pub fn export(args: ExportArgs) -> anyhow::Result<()> {
 }
 
 pub fn report(args: ReportArgs) -> anyhow::Result<()> {
-    let ReportArgs { dir, output } = args;
+    let ReportArgs {
+        dir,
+        output,
+        questionnaire,
+    } = args;
+    let questionnaire = match questionnaire {
+        Some(path) => kaspar_teach::questionnaire::Questionnaire::load(&path).map_err(invalid)?,
+        None => Default::default(),
+    };
     let recordings = read_all(&dir)?;
     if recordings.is_empty() {
         bail!("no sessions in {}", dir[0].display());
@@ -167,7 +178,11 @@ pub fn report(args: ReportArgs) -> anyhow::Result<()> {
             PathBuf::from("report")
         }
     });
-    let analysis = kaspar_teach::review::analysis::Analysis::new(recordings);
+    let mut analysis = kaspar_teach::review::analysis::Analysis::new(recordings);
+    analysis.questionnaire = questionnaire;
+    for w in &analysis.answer_warnings {
+        eprintln!("warning: {w}");
+    }
     for path in kaspar_teach::review::analysis::write_report(&analysis, &out)? {
         writeln!(std::io::stdout(), "{}", path.display())?;
     }
