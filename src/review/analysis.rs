@@ -466,43 +466,9 @@ pub fn write_report(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::Config;
-    use crate::run::driver::{self, SimulatedChildren, VirtualClock};
-    use crate::session::Session;
-    use crate::session::parts::{SilentVoice, TimingOnlyBody};
-    use crate::timeline::{FORMAT_NAME, FORMAT_VERSION, Header, SessionMeta, SharedRecorder};
 
     fn session(seed: u64, condition: &str) -> Recording {
-        let config = Config::default();
-        let recorder = SharedRecorder::default();
-        let mut session = Session::new(
-            config.clone(),
-            seed,
-            None,
-            Box::new(recorder.clone()),
-            Box::new(TimingOnlyBody::new(&config)),
-            Box::new(SilentVoice::new(&config)),
-        );
-        let mut children = SimulatedChildren::new(&config, seed, 0);
-        driver::run(&mut session, &mut VirtualClock::default(), &mut children).unwrap();
-        Recording {
-            path: format!("{condition}-{seed}.ron").into(),
-            header: Header {
-                format: FORMAT_NAME.into(),
-                version: FORMAT_VERSION,
-                session_id: format!("{condition}-{seed}"),
-                started_wall: String::new(),
-                seed,
-                software: String::new(),
-                meta: SessionMeta {
-                    condition: condition.into(),
-                    ..Default::default()
-                },
-                config,
-            },
-            events: recorder.events(),
-            warnings: Vec::new(),
-        }
+        super::super::testing::recorded_in(seed, condition)
     }
 
     /// Fig. 5's analysis over simulated groups: K follows the paper's rule, the degrees of freedom follow K

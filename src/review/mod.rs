@@ -333,16 +333,21 @@ fn apply(r: &mut Replay, e: &Event, rec: &Recording) {
     }
 }
 
+/// Sessions played by simulated children in memory, for the tests of the review and the analysis.
 #[cfg(test)]
-mod tests {
-    use super::*;
+pub(crate) mod testing {
+    use std::path::PathBuf;
+
     use crate::config::Config;
     use crate::run::driver::{self, SimulatedChildren, VirtualClock};
     use crate::session::Session;
     use crate::session::parts::{SilentVoice, TimingOnlyBody};
-    use crate::timeline::{FORMAT_NAME, FORMAT_VERSION, Header, SharedRecorder};
+    use crate::timeline::{
+        FORMAT_NAME, FORMAT_VERSION, Header, Recording, SessionMeta, SharedRecorder,
+    };
 
-    fn recorded(seed: u64) -> Recording {
+    /// A whole session of the default game with seed `seed`, recorded in the condition `condition`.
+    pub fn recorded_in(seed: u64, condition: &str) -> Recording {
         let config = Config::default();
         let recorder = SharedRecorder::default();
         let mut session = Session::new(
@@ -354,22 +359,45 @@ mod tests {
             Box::new(SilentVoice::new(&config)),
         );
         let mut children = SimulatedChildren::new(&config, seed, 0);
-        driver::run(&mut session, &mut VirtualClock::default(), &mut children).unwrap();
+        if let Err(e) = driver::run(&mut session, &mut VirtualClock::default(), &mut children) {
+            panic!("the simulated session failed: {e}");
+        }
+        let id = if condition.is_empty() {
+            "s".to_string()
+        } else {
+            format!("{condition}-{seed}")
+        };
         Recording {
-            path: PathBuf::from("memory.ron"),
+            path: PathBuf::from(if condition.is_empty() {
+                "memory.ron".to_string()
+            } else {
+                format!("{id}.ron")
+            }),
             header: Header {
                 format: FORMAT_NAME.into(),
                 version: FORMAT_VERSION,
-                session_id: "s".into(),
+                session_id: id,
                 started_wall: String::new(),
                 seed,
                 software: String::new(),
-                meta: Default::default(),
+                meta: SessionMeta {
+                    condition: condition.into(),
+                    ..Default::default()
+                },
                 config,
             },
             events: recorder.events(),
             warnings: Vec::new(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn recorded(seed: u64) -> Recording {
+        testing::recorded_in(seed, "")
     }
 
     #[test]

@@ -2,7 +2,6 @@
 //! (`X.answers.ron` beside `X.ron`): one RON line per answer, appended with one write and flushed to disk, so
 //! that a crash loses nothing already entered. Readable by its owner only, like the recording.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use crate::questionnaire::Answer;
@@ -36,61 +35,32 @@ pub struct Answers {
 impl Answers {
     /// `sessions/X.ron` gives `sessions/X.answers.ron`.
     pub fn path_for(session: &Path) -> PathBuf {
-        let stem = session
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        session.with_file_name(format!("{stem}{SUFFIX}"))
+        super::side::path_for(session, SUFFIX)
     }
 
     /// Reads a side file; none yet is no answers.
     pub fn load(path: &Path) -> Result<Self, AnswersError> {
-        let text = match crate::files::read_text(path) {
-            Ok(t) => t,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Self::default()),
-            Err(source) => {
-                return Err(AnswersError::Io {
-                    what: "reading",
-                    path: path.to_path_buf(),
-                    source,
-                });
-            }
-        };
-        let mut out = Self::default();
-        for (i, line) in text.lines().enumerate() {
-            if line.trim().is_empty() {
-                continue;
-            }
-            match ron::from_str::<Answer>(line) {
-                Ok(a) => out.answers.push(a),
-                Err(e) => out.warnings.push(format!(
-                    "{} line {}: {}",
-                    path.display(),
-                    i + 1,
-                    crate::files::excerpt(&e.to_string(), 300)
-                )),
-            }
+        match super::side::read::<Answer>(path) {
+            Ok(Some((answers, warnings))) => Ok(Self { answers, warnings }),
+            Ok(None) => Ok(Self::default()),
+            Err(source) => Err(AnswersError::Io {
+                what: "reading",
+                path: path.to_path_buf(),
+                source,
+            }),
         }
-        Ok(out)
     }
 
     /// Appends an answer to the side file (created 0600 if new), flushed to disk, and keeps it.
     pub fn add(&mut self, path: &Path, answer: Answer) -> Result<(), AnswersError> {
-        use std::os::unix::fs::OpenOptionsExt;
-        let io = |what| {
-            let path = path.to_path_buf();
-            move |source| AnswersError::Io { what, path, source }
-        };
-        let mut line = ron::to_string(&answer)?;
-        line.push('\n');
-        let mut file = std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .mode(0o600)
-            .open(path)
-            .map_err(io("opening"))?;
-        file.write_all(line.as_bytes()).map_err(io("writing"))?;
-        file.sync_data().map_err(io("writing"))?;
+        super::side::append(path, &answer).map_err(|e| match e {
+            super::side::AppendError::Encode(e) => AnswersError::Encode(e),
+            super::side::AppendError::Io(open, source) => AnswersError::Io {
+                what: if open { "opening" } else { "writing" },
+                path: path.to_path_buf(),
+                source,
+            },
+        })?;
         self.answers.push(answer);
         Ok(())
     }

@@ -7,6 +7,7 @@ pub mod export;
 pub mod notes;
 mod reader;
 pub mod schema;
+pub mod side;
 pub mod stats;
 mod writer;
 

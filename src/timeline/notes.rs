@@ -2,7 +2,6 @@
 //! (`X.notes.ron` beside `X.ron`), one RON line each, appended with one write: the recording itself is never
 //! opened for writing.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -49,53 +48,28 @@ pub const SUFFIX: &str = super::NOTES_SUFFIX;
 impl SideNotes {
     /// `sessions/X.ron` gives `sessions/X.notes.ron`.
     pub fn path_for(session: &Path) -> PathBuf {
-        let stem = session
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        session.with_file_name(format!("{stem}{SUFFIX}"))
+        super::side::path_for(session, SUFFIX)
     }
 
     /// Reads a side file; none yet is an empty set.
     pub fn load(path: &Path) -> Result<Self, NotesError> {
-        // like every text a user's folder holds: a regular file, bounded, a byte-order mark dropped
-        let text = match crate::files::read_text(path) {
-            Ok(t) => t,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Self::default()),
-            Err(e) => return Err(io("reading", path)(e)),
+        let Some((mut notes, warnings)) =
+            super::side::read::<ReviewNote>(path).map_err(io("reading", path))?
+        else {
+            return Ok(Self::default());
         };
-        let mut out = Self::default();
-        for (i, line) in text.lines().enumerate() {
-            if line.trim().is_empty() {
-                continue;
-            }
-            match ron::from_str::<ReviewNote>(line) {
-                Ok(n) => out.notes.push(n),
-                Err(e) => out.warnings.push(format!(
-                    "{} line {}: {}",
-                    path.display(),
-                    i + 1,
-                    crate::files::excerpt(&e.to_string(), 300)
-                )),
-            }
-        }
-        out.notes.sort_by_key(|n| n.t_us);
-        Ok(out)
+        notes.sort_by_key(|n: &ReviewNote| n.t_us);
+        Ok(Self { notes, warnings })
     }
 
     /// Appends a note to the side file and keeps it.
     pub fn add(&mut self, path: &Path, note: ReviewNote) -> Result<(), NotesError> {
-        let mut line = ron::to_string(&note)?;
-        line.push('\n');
-        use std::os::unix::fs::OpenOptionsExt;
-        let mut file = std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .mode(0o600)
-            .open(path)
-            .map_err(io("opening", path))?;
-        file.write_all(line.as_bytes())
-            .map_err(io("writing", path))?;
+        super::side::append(path, &note).map_err(|e| match e {
+            super::side::AppendError::Encode(e) => NotesError::Encode(e),
+            super::side::AppendError::Io(open, e) => {
+                io(if open { "opening" } else { "writing" }, path)(e)
+            }
+        })?;
         let at = self.notes.partition_point(|n| n.t_us <= note.t_us);
         self.notes.insert(at, note);
         Ok(())

@@ -1,0 +1,68 @@
+//! Side files beside a recording (`X.notes.ron`, `X.answers.ron`): one RON line per entry, appended with one
+//! write and flushed, readable by the owner only; read back tolerantly (a line that cannot be read is a
+//! warning, no file yet is no entries). The recording itself is never opened for writing.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+
+/// `sessions/X.ron` with `suffix` gives `sessions/X<suffix>`.
+pub fn path_for(session: &Path, suffix: &str) -> PathBuf {
+    let stem = session
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    session.with_file_name(format!("{stem}{suffix}"))
+}
+
+/// The entries of a side file and the warnings for its unreadable lines; `Ok(None)` when there is no file.
+pub fn read<T: DeserializeOwned>(path: &Path) -> std::io::Result<Option<(Vec<T>, Vec<String>)>> {
+    // like every text a user's folder holds: a regular file, bounded, a byte-order mark dropped
+    let text = match crate::files::read_text(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(e),
+    };
+    let (mut entries, mut warnings) = (Vec::new(), Vec::new());
+    for (i, line) in text.lines().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        match ron::from_str::<T>(line) {
+            Ok(x) => entries.push(x),
+            Err(e) => warnings.push(format!(
+                "{} line {}: {}",
+                path.display(),
+                i + 1,
+                crate::files::excerpt(&e.to_string(), 300)
+            )),
+        }
+    }
+    Ok(Some((entries, warnings)))
+}
+
+/// Why an entry could not be appended.
+#[derive(Debug)]
+pub enum AppendError {
+    Encode(ron::Error),
+    /// Opening (`true`) or writing failed.
+    Io(bool, std::io::Error),
+}
+
+/// Appends one entry as a line (the file created 0600 if new), flushed to disk.
+pub fn append<T: Serialize>(path: &Path, entry: &T) -> Result<(), AppendError> {
+    use std::os::unix::fs::OpenOptionsExt;
+    let mut line = ron::to_string(entry).map_err(AppendError::Encode)?;
+    line.push('\n');
+    let mut file = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .mode(0o600)
+        .open(path)
+        .map_err(|e| AppendError::Io(true, e))?;
+    file.write_all(line.as_bytes())
+        .and_then(|()| file.sync_data())
+        .map_err(|e| AppendError::Io(false, e))
+}
