@@ -6,7 +6,7 @@
 use serde::Serialize;
 
 use super::paired::{McNemar, SignedRank, signed_rank};
-use crate::questionnaire::{Answer, Asked, Kind, Phase, Questionnaire};
+use crate::questionnaire::{Answer, Asked, Item, Kind, Phase, Questionnaire};
 
 /// One item in one phase.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -33,12 +33,22 @@ pub struct ItemStats {
     pub mcnemar: Option<McNemar>,
 }
 
-fn phase_stats(kind: &Kind, phase: Phase, answers: &[&Answer], key: &str) -> PhaseStats {
+/// An answer's value if the item can take it (a value a file holds that the item cannot take counts as
+/// missing, never in a mean).
+fn valid(item: &Item, a: &Answer) -> Option<u8> {
+    a.value.filter(|v| item.takes(*v))
+}
+
+fn phase_stats(item: &Item, phase: Phase, answers: &[&Answer]) -> PhaseStats {
     let mine: Vec<&&Answer> = answers
         .iter()
-        .filter(|a| a.item == key && a.phase == phase)
+        .filter(|a| a.item == item.key && a.phase == phase)
         .collect();
-    let mut values: Vec<f64> = mine.iter().filter_map(|a| a.value).map(f64::from).collect();
+    let mut values: Vec<f64> = mine
+        .iter()
+        .filter_map(|a| valid(item, a))
+        .map(f64::from)
+        .collect();
     values.sort_by(f64::total_cmp);
     let n = values.len();
     let mean = (n > 0).then(|| values.iter().sum::<f64>() / n as f64);
@@ -52,13 +62,13 @@ fn phase_stats(kind: &Kind, phase: Phase, answers: &[&Answer], key: &str) -> Pha
             (values[n / 2 - 1] + values[n / 2]) / 2.0
         }
     });
-    let (first, slots) = match kind {
+    let (first, slots) = match &item.kind {
         Kind::Likert5 { .. } => (1u8, 5),
         Kind::Choice { options } => (0u8, options.len()),
     };
     let mut counts = vec![0u64; slots];
     for a in &mine {
-        if let Some(v) = a.value
+        if let Some(v) = valid(item, a)
             && let Some(c) = (v.checked_sub(first)).and_then(|i| counts.get_mut(i as usize))
         {
             *c += 1;
@@ -83,7 +93,7 @@ pub fn item_stats(q: &Questionnaire, answers: &[&Answer]) -> Vec<ItemStats> {
             let phases: Vec<PhaseStats> = [Phase::Pre, Phase::Post]
                 .into_iter()
                 .filter(|p| item.asked.includes(*p))
-                .map(|p| phase_stats(&item.kind, p, answers, &item.key))
+                .map(|p| phase_stats(item, p, answers))
                 .collect();
             let mut pairs = Vec::new();
             if item.asked == Asked::Both {
@@ -91,7 +101,7 @@ pub fn item_stats(q: &Questionnaire, answers: &[&Answer]) -> Vec<ItemStats> {
                     answers
                         .iter()
                         .find(|a| a.child == child && a.item == item.key && a.phase == phase)
-                        .and_then(|a| a.value)
+                        .and_then(|a| valid(item, a))
                 };
                 let mut children: Vec<&str> = answers
                     .iter()
@@ -156,6 +166,8 @@ mod tests {
             a("C1", "fun", Phase::Post, Some(5)),
             a("C2", "fun", Phase::Post, Some(4)),
             a("C3", "fun", Phase::Post, None),
+            // a value the item cannot take (a damaged file) is missing, not a 9
+            a("C4", "fun", Phase::Post, Some(9)),
             a("C1", "friend_or_toy", Phase::Pre, Some(1)),
             a("C1", "friend_or_toy", Phase::Post, Some(0)),
             a("C2", "friend_or_toy", Phase::Pre, Some(0)),
@@ -174,7 +186,7 @@ mod tests {
         let fun = s.iter().find(|i| i.item == "fun").unwrap();
         assert_eq!(fun.phases.len(), 1);
         let post = &fun.phases[0];
-        assert_eq!((post.n, post.missing), (2, 1));
+        assert_eq!((post.n, post.missing), (2, 2));
         assert_eq!(post.mean, Some(4.5));
         assert_eq!(post.median, Some(4.5));
         assert!((post.sd.unwrap() - 0.5f64.sqrt()).abs() < 1e-12);
