@@ -78,6 +78,19 @@ pub struct Answer {
     pub time: String,
 }
 
+impl Answer {
+    /// An answer entered now (`time` empty: the caller stamps it if it keeps a wall clock).
+    pub fn new(child: &str, item: &str, phase: Phase, value: Option<u8>) -> Self {
+        Self {
+            child: child.into(),
+            item: item.into(),
+            phase,
+            value,
+            time: String::new(),
+        }
+    }
+}
+
 /// What is wrong with a questionnaire file.
 #[derive(Debug, thiserror::Error)]
 pub enum QuestionnaireError {

@@ -8,13 +8,7 @@ use kaspar_teach::questionnaire::{Answer, Phase};
 use kaspar_teach::timeline::answers::Answers;
 
 fn answer(child: &str, item: &str, phase: Phase, value: Option<u8>) -> Answer {
-    Answer {
-        child: child.into(),
-        item: item.into(),
-        phase,
-        value,
-        time: "2026-12-15T10:00:00Z".into(),
-    }
+    Answer::new(child, item, phase, value)
 }
 
 #[test]

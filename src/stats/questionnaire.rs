@@ -148,13 +148,7 @@ mod tests {
     use super::*;
 
     fn a(child: &str, item: &str, phase: Phase, value: Option<u8>) -> Answer {
-        Answer {
-            child: child.into(),
-            item: item.into(),
-            phase,
-            value,
-            time: String::new(),
-        }
+        Answer::new(child, item, phase, value)
     }
 
     /// Three children worked out by hand: the fun item after (5, 4, missing), the friend item before and

@@ -10,18 +10,7 @@ use crate::questionnaire::Answer;
 pub const SUFFIX: &str = ".answers.ron";
 
 /// Why the answers could not be read or added to.
-#[derive(Debug, thiserror::Error)]
-pub enum AnswersError {
-    #[error("{what} {}", path.display())]
-    Io {
-        what: &'static str,
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
-    #[error("an answer could not be written as RON")]
-    Encode(#[from] ron::Error),
-}
+pub type AnswersError = super::side::SideFileError;
 
 /// The answers of one session, in the order they were entered (a later answer to the same child, item and
 /// phase replaces an earlier one: a corrected tap).
@@ -40,27 +29,15 @@ impl Answers {
 
     /// Reads a side file; none yet is no answers.
     pub fn load(path: &Path) -> Result<Self, AnswersError> {
-        match super::side::read::<Answer>(path) {
-            Ok(Some((answers, warnings))) => Ok(Self { answers, warnings }),
-            Ok(None) => Ok(Self::default()),
-            Err(source) => Err(AnswersError::Io {
-                what: "reading",
-                path: path.to_path_buf(),
-                source,
-            }),
-        }
+        Ok(match super::side::read::<Answer>(path)? {
+            Some((answers, warnings)) => Self { answers, warnings },
+            None => Self::default(),
+        })
     }
 
     /// Appends an answer to the side file (created 0600 if new), flushed to disk, and keeps it.
     pub fn add(&mut self, path: &Path, answer: Answer) -> Result<(), AnswersError> {
-        super::side::append(path, &answer).map_err(|e| match e {
-            super::side::AppendError::Encode(e) => AnswersError::Encode(e),
-            super::side::AppendError::Io(open, source) => AnswersError::Io {
-                what: if open { "opening" } else { "writing" },
-                path: path.to_path_buf(),
-                source,
-            },
-        })?;
+        super::side::append(path, &answer)?;
         self.answers.push(answer);
         Ok(())
     }
@@ -88,13 +65,7 @@ mod tests {
     use std::os::unix::fs::PermissionsExt;
 
     fn answer(child: &str, item: &str, phase: Phase, value: Option<u8>) -> Answer {
-        Answer {
-            child: child.into(),
-            item: item.into(),
-            phase,
-            value,
-            time: String::new(),
-        }
+        Answer::new(child, item, phase, value)
     }
 
     #[test]

@@ -7,24 +7,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 /// Why the side file of notes could not be read or added to.
-#[derive(Debug, thiserror::Error)]
-pub enum NotesError {
-    /// Reading, opening or writing the side file failed (`what` is the verb).
-    #[error("{what} {}", path.display())]
-    Io {
-        what: &'static str,
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
-    #[error("a note could not be written as RON")]
-    Encode(#[from] ron::Error),
-}
-
-fn io(what: &'static str, path: &Path) -> impl FnOnce(std::io::Error) -> NotesError {
-    let path = path.to_path_buf();
-    move |source| NotesError::Io { what, path, source }
-}
+pub type NotesError = super::side::SideFileError;
 
 /// One note or bookmark of a review, at a time of the session.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -53,9 +36,7 @@ impl SideNotes {
 
     /// Reads a side file; none yet is an empty set.
     pub fn load(path: &Path) -> Result<Self, NotesError> {
-        let Some((mut notes, warnings)) =
-            super::side::read::<ReviewNote>(path).map_err(io("reading", path))?
-        else {
+        let Some((mut notes, warnings)) = super::side::read::<ReviewNote>(path)? else {
             return Ok(Self::default());
         };
         notes.sort_by_key(|n: &ReviewNote| n.t_us);
@@ -64,12 +45,7 @@ impl SideNotes {
 
     /// Appends a note to the side file and keeps it.
     pub fn add(&mut self, path: &Path, note: ReviewNote) -> Result<(), NotesError> {
-        super::side::append(path, &note).map_err(|e| match e {
-            super::side::AppendError::Encode(e) => NotesError::Encode(e),
-            super::side::AppendError::Io(open, e) => {
-                io(if open { "opening" } else { "writing" }, path)(e)
-            }
-        })?;
+        super::side::append(path, &note)?;
         let at = self.notes.partition_point(|n| n.t_us <= note.t_us);
         self.notes.insert(at, note);
         Ok(())

@@ -17,13 +17,16 @@ pub fn path_for(session: &Path, suffix: &str) -> PathBuf {
     session.with_file_name(format!("{stem}{suffix}"))
 }
 
+/// A side file's entries, and the warnings for its lines that could not be read.
+pub type Entries<T> = (Vec<T>, Vec<String>);
+
 /// The entries of a side file and the warnings for its unreadable lines; `Ok(None)` when there is no file.
-pub fn read<T: DeserializeOwned>(path: &Path) -> std::io::Result<Option<(Vec<T>, Vec<String>)>> {
+pub fn read<T: DeserializeOwned>(path: &Path) -> Result<Option<Entries<T>>, SideFileError> {
     // like every text a user's folder holds: a regular file, bounded, a byte-order mark dropped
     let text = match crate::files::read_text(path) {
         Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-        Err(e) => return Err(e),
+        Err(e) => return Err(io("reading", path)(e)),
     };
     let (mut entries, mut warnings) = (Vec::new(), Vec::new());
     for (i, line) in text.lines().enumerate() {
@@ -43,26 +46,38 @@ pub fn read<T: DeserializeOwned>(path: &Path) -> std::io::Result<Option<(Vec<T>,
     Ok(Some((entries, warnings)))
 }
 
-/// Why an entry could not be appended.
-#[derive(Debug)]
-pub enum AppendError {
-    Encode(ron::Error),
-    /// Opening (`true`) or writing failed.
-    Io(bool, std::io::Error),
+/// Why a side file could not be read or added to.
+#[derive(Debug, thiserror::Error)]
+pub enum SideFileError {
+    /// Reading, opening or writing the side file failed (`what` is the verb).
+    #[error("{what} {}", path.display())]
+    Io {
+        what: &'static str,
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("an entry could not be written as RON")]
+    Encode(#[from] ron::Error),
+}
+
+fn io(what: &'static str, path: &Path) -> impl FnOnce(std::io::Error) -> SideFileError {
+    let path = path.to_path_buf();
+    move |source| SideFileError::Io { what, path, source }
 }
 
 /// Appends one entry as a line (the file created 0600 if new), flushed to disk.
-pub fn append<T: Serialize>(path: &Path, entry: &T) -> Result<(), AppendError> {
+pub fn append<T: Serialize>(path: &Path, entry: &T) -> Result<(), SideFileError> {
     use std::os::unix::fs::OpenOptionsExt;
-    let mut line = ron::to_string(entry).map_err(AppendError::Encode)?;
+    let mut line = ron::to_string(entry)?;
     line.push('\n');
     let mut file = std::fs::OpenOptions::new()
         .create(true)
         .append(true)
         .mode(0o600)
         .open(path)
-        .map_err(|e| AppendError::Io(true, e))?;
+        .map_err(io("opening", path))?;
     file.write_all(line.as_bytes())
         .and_then(|()| file.sync_data())
-        .map_err(|e| AppendError::Io(false, e))
+        .map_err(io("writing", path))
 }
