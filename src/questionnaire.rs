@@ -205,10 +205,13 @@ impl Questionnaire {
     }
 }
 
-/// Whether `code` is a pseudonymous child code: letters and digits, at most 16 (`C1`), never a name with
-/// spaces.
+/// Whether `code` is a pseudonymous child code: letters and digits with at least one digit, at most 16
+/// (`C1`, `G3C2`); a word without a digit (a first name) or with a space (a full name) is not one.
 pub fn is_child_code(code: &str) -> bool {
-    !code.is_empty() && code.len() <= 16 && code.chars().all(|c| c.is_ascii_alphanumeric())
+    !code.is_empty()
+        && code.len() <= 16
+        && code.chars().all(|c| c.is_ascii_alphanumeric())
+        && code.chars().any(|c| c.is_ascii_digit())
 }
 
 #[cfg(test)]
@@ -238,6 +241,7 @@ mod tests {
             Questionnaire::load(&path),
             Err(QuestionnaireError::In { .. })
         ));
-        assert!(is_child_code("C12") && !is_child_code("Anna Smith") && !is_child_code(""));
+        assert!(is_child_code("C12") && is_child_code("G3C2"));
+        assert!(!is_child_code("Anna Smith") && !is_child_code("Anna") && !is_child_code(""));
     }
 }

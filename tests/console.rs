@@ -902,3 +902,152 @@ fn the_status_line_shows_the_iristk_broker_and_its_presses_count() {
     wait(&mut h, "the broker lost", |s| broker_ok(s) == Some(false));
     h.get_by_label("IrisTK broker: missing");
 }
+
+/// The Questionnaire panel before and after a session, for three children: answers entered by tapping the
+/// faces and the options and by the keys (0 for a child who did not answer), kept beside the recording, and
+/// their numbers in the review opened from the same window.
+#[test]
+fn questionnaires_entered_by_faces_and_keys_before_and_after_come_back_in_review() {
+    use kaspar_teach::questionnaire::Phase as Asked;
+    use kaspar_teach::timeline::answers::Answers;
+    let dir = tempfile::tempdir().unwrap();
+    let mut opts = options(dir.path(), RobotOptions::default());
+    // one trial a problem: three presses end the session
+    opts.config.protocol.max_trials_per_problem = 1;
+    opts.config.protocol.confirmation_trial = false;
+    let mut h = harness(ConsoleApp::new(opts));
+    h.step();
+    h.get_by_label("Questionnaire before playing").click();
+    h.step();
+    h.get_by_label("Children's codes").click();
+    h.step();
+    h.get_by_label("Children's codes").type_text("C1 C2 Anna");
+    h.step();
+    assert!(
+        h.query_by_label_contains("\"Anna\" is not a code")
+            .is_some(),
+        "a name is refused"
+    );
+    let field = h.get_by_label("Children's codes");
+    field.set_text_value_accesskit("C1 C2 C3");
+    h.step();
+    h.step();
+    // C1 by tapping: a little, not at all, friend
+    for label in ["face 2: a little", "face 1: not at all", "friend"] {
+        h.get_by_label(label).click();
+        h.step();
+        h.step();
+    }
+    // C2 and C3 by keys: 3, 2, toy; no answer, 4, friend
+    for key in [
+        egui::Key::Num3,
+        egui::Key::Num2,
+        egui::Key::Num2,
+        egui::Key::Num0,
+        egui::Key::Num4,
+        egui::Key::Num1,
+    ] {
+        h.key_press(key);
+        h.step();
+        h.step();
+    }
+    for shown in [
+        "C1 recognise: 2 a little",
+        "C1 friend_or_toy: friend",
+        "C2 recognise: 3 maybe",
+        "C2 friend_or_toy: toy",
+        "C3 recognise: no answer",
+        "C3 copy_sounds: 4 quite",
+    ] {
+        assert!(h.query_by_label(shown).is_some(), "{shown} is on screen");
+    }
+    let waiting = dir.path().join("unstarted.answers.ron");
+    assert_eq!(Answers::load(&waiting).unwrap().answers.len(), 9);
+    // the session starts: the answers move beside its recording
+    start(&mut h);
+    assert!(!waiting.exists());
+    let kept = Answers::path_for(&dir.path().join("console.ron"));
+    assert_eq!(Answers::load(&kept).unwrap().answers.len(), 9);
+    for _ in 0..3 {
+        let s = wait(&mut h, "a guess or the end", |s| awaiting(s) || s.finished);
+        if s.finished {
+            break;
+        }
+        let before = s.total_trials;
+        h.get_by_label("Red").click();
+        h.step();
+        wait(&mut h, "the press to count", |s| {
+            s.total_trials > before || s.finished
+        });
+    }
+    wait(&mut h, "the end of the session", |s| s.finished);
+    h.get_by_label("Questionnaire after playing").click();
+    h.step();
+    h.step();
+    // the codes are kept; C1 taps, C2 and C3 type
+    for label in [
+        "face 4: quite",
+        "face 3: maybe",
+        "face 5: very fun",
+        "friend",
+    ] {
+        h.get_by_label(label).click();
+        h.step();
+        h.step();
+    }
+    use egui::Key::{Num0, Num1, Num2, Num3, Num4, Num5};
+    for key in [Num5, Num4, Num4, Num1, Num3, Num0, Num2, Num2] {
+        h.key_press(key);
+        h.step();
+        h.step();
+    }
+    assert!(h.query_by_label("C3 copy_sounds: no answer").is_some());
+    let answers = Answers::load(&kept).unwrap();
+    assert_eq!(answers.answers.len(), 21);
+    let post_fun: Vec<Option<u8>> = answers
+        .answers
+        .iter()
+        .filter(|a| a.item == "fun" && a.phase == Asked::Post)
+        .map(|a| a.value)
+        .collect();
+    assert_eq!(post_fun, [Some(5), Some(4), Some(2)]);
+    assert!(
+        answers
+            .answers
+            .iter()
+            .all(|a| a.phase == Asked::Pre || a.item != "fun" || a.value.is_some())
+    );
+    h.get_by_label("Close questionnaire").click();
+    h.step();
+    h.get_by_label("New session").click();
+    h.step();
+    h.step();
+    // reopened in review: the answers and their numbers
+    h.get_by_label("File").click();
+    h.run();
+    h.get_by_label("Open for review...").click();
+    h.step();
+    h.get_by_label("Session or folder")
+        .set_text_value_accesskit(dir.path().join("console.ron").to_str().unwrap());
+    h.step();
+    h.get_by_label("Open").click();
+    h.step();
+    h.step();
+    // recognise: before 2, 3 and missing; after 4, 5, 3
+    assert!(h.query_by_label("recognise before mean 2.50").is_some());
+    assert!(h.query_by_label("recognise after mean 4.00").is_some());
+    assert!(h.query_by_label("fun after mean 3.67").is_some());
+    // recognise and copy_sounds: the two children with both answers rose by 2 each, so W+ = 3 of the tied
+    // ranks 1.5 + 1.5, the tie-corrected variance 1.25 - 6/48 = 1.125 and z = 1.5 / 1.061 = 1.41 (p = 0.157)
+    assert_eq!(
+        h.query_all_by_label("signed-rank: 2 pairs, z = 1.41, p = 0.157")
+            .count(),
+        2,
+        "the paired tests are shown"
+    );
+    // friend or toy: C2 toy to friend, C3 friend to toy
+    assert!(
+        h.query_by_label("McNemar: b = 1, c = 1, p = 1.000")
+            .is_some()
+    );
+}

@@ -99,6 +99,23 @@ fn report_gives_the_questionnaires_numbers_worked_out_by_hand() {
         text.contains("McNemar: b = 0, c = 2, exact p = 0.5000"),
         "{text}"
     );
+    // the figure: fun after playing is one bar of three thirds (4, 5 and no answer in grey) of the 280 px of
+    // a whole bar; the only grey segment in the figure
+    let svg = std::fs::read_to_string(out.join("questionnaire.svg")).unwrap();
+    let rects: Vec<&str> = svg.lines().filter(|l| l.starts_with("<rect x=")).collect();
+    let grey: Vec<&&str> = rects.iter().filter(|l| l.contains("#c8c8c8")).collect();
+    assert_eq!(grey.len(), 1, "{svg}");
+    let x = grey[0].split('"').nth(1).unwrap();
+    let fun_bar: Vec<&&str> = rects
+        .iter()
+        .filter(|l| l.split('"').nth(1) == Some(x))
+        .collect();
+    assert_eq!(fun_bar.len(), 3);
+    assert!(fun_bar.iter().all(|l| l.contains(r#"height="93.3""#)));
+    assert!(fun_bar[0].contains("#bede78") && fun_bar[1].contains("#7dcd7d"));
+    assert!(svg.contains(">McNemar p = 0.500<") && svg.contains(">friend_or_toy<"));
+    // friend or toy before: C1 and C3 toy, C2 friend; after: all three friend
+    assert!(svg.contains(r#"height="186.7""#) && svg.contains(r#"height="280.0""#));
 }
 
 #[test]

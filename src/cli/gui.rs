@@ -48,6 +48,9 @@ pub struct GuiArgs {
     pub audio: AudioArgs,
     #[command(flatten)]
     pub iristk: IristkArgs,
+    /// The children's questionnaire (default: the paper's items).
+    #[arg(long, value_name = "FILE")]
+    pub questionnaire: Option<PathBuf>,
 }
 
 impl Default for GuiArgs {
@@ -76,7 +79,9 @@ pub fn run(config: Config, args: GuiArgs) -> anyhow::Result<()> {
         debounce_ms,
         audio,
         iristk,
+        questionnaire,
     } = args;
+    let questionnaire = super::records::load_questionnaire(questionnaire.as_deref())?;
     let audio = audio.options(kaspar_teach::audio::AudioChoice::Device)?;
     let iristk = iristk.options()?;
     check_speed(speed)?;
@@ -139,6 +144,7 @@ pub fn run(config: Config, args: GuiArgs) -> anyhow::Result<()> {
         keymap,
         boxes,
         start,
+        questionnaire,
     )?;
     Ok(())
 }

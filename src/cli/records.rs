@@ -36,6 +36,9 @@ pub struct ReportArgs {
 pub struct ReviewArgs {
     /// The recorded session (a timeline), or a folder to analyse.
     pub file: PathBuf,
+    /// The questionnaire the children's answers were given to (default: the paper's items).
+    #[arg(long, value_name = "FILE")]
+    pub questionnaire: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -80,7 +83,8 @@ pub fn stats(args: StatsArgs) -> anyhow::Result<()> {
 }
 
 pub fn review(args: ReviewArgs) -> anyhow::Result<()> {
-    kaspar_teach::ui::review::run(&args.file)?;
+    let questionnaire = load_questionnaire(args.questionnaire.as_deref())?;
+    kaspar_teach::ui::review::run(&args.file, questionnaire)?;
     Ok(())
 }
 
@@ -157,16 +161,23 @@ pub fn export(args: ExportArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// `--questionnaire FILE`, checked (exit 2 naming the file), or the paper's items.
+pub fn load_questionnaire(
+    path: Option<&std::path::Path>,
+) -> anyhow::Result<kaspar_teach::questionnaire::Questionnaire> {
+    Ok(match path {
+        Some(path) => kaspar_teach::questionnaire::Questionnaire::load(path).map_err(invalid)?,
+        None => Default::default(),
+    })
+}
+
 pub fn report(args: ReportArgs) -> anyhow::Result<()> {
     let ReportArgs {
         dir,
         output,
         questionnaire,
     } = args;
-    let questionnaire = match questionnaire {
-        Some(path) => kaspar_teach::questionnaire::Questionnaire::load(&path).map_err(invalid)?,
-        None => Default::default(),
-    };
+    let questionnaire = load_questionnaire(questionnaire.as_deref())?;
     let recordings = read_all(&dir)?;
     if recordings.is_empty() {
         bail!("no sessions in {}", dir[0].display());

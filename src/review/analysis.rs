@@ -381,7 +381,10 @@ impl Analysis {
     }
 }
 
-/// What `report` writes into its folder, by file name.
+/// The questionnaires' figure, which `report` writes when any session has answers.
+pub const QUESTIONNAIRE_FIGURE: &str = "questionnaire.svg";
+
+/// What `report` writes into its folder, by file name (and [`QUESTIONNAIRE_FIGURE`] when there are answers).
 pub const REPORT_FILES: [&str; 6] = [
     "summary.json",
     "summary.txt",
@@ -438,6 +441,9 @@ pub fn write_report(
             super::figures::trials_per_problem(analysis).into_bytes(),
         ),
     ];
+    if let Some(svg) = super::figures::questionnaire(analysis) {
+        files.push((QUESTIONNAIRE_FIGURE.into(), svg.into_bytes()));
+    }
     let mut csv = Vec::new();
     if !analysis.recordings.is_empty() {
         crate::timeline::export::write_trials_csv(&mut csv, &analysis.recordings)?;

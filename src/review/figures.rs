@@ -330,3 +330,98 @@ fn heat(q: f64) -> String {
     };
     format!("#{:02x}{:02x}{:02x}", r as u8, g as u8, b as u8)
 }
+
+/// The answers' colours: a Likert item's five values from the unhappiest face to the happiest, a choice's
+/// options in the groups' colours.
+const LIKERT: [&str; 5] = ["#f07869", "#f7af73", "#f8dc6e", "#bede78", "#7dcd7d"];
+const MISSING: &str = "#c8c8c8";
+
+/// The questionnaires (section 6.3): per item a bar before and a bar after playing, each the distribution of
+/// the children's answers stacked from the lowest value up, with those who did not answer in grey on top;
+/// heights are shares of the children asked. `None` when no session has answers.
+pub fn questionnaire(a: &Analysis) -> Option<String> {
+    let items = a.questionnaire_stats(None)?;
+    let bar = 46.0;
+    let pair = 2.0 * bar + 50.0;
+    let w = (LEFT + 40.0 + pair * items.len() as f64 + 40.0).max(480.0);
+    let (h, top, bottom) = (440.0, 50.0, 110.0);
+    let mut svg = Svg::new(
+        w,
+        h,
+        "Questionnaires: answers before and after playing (share of the children asked)",
+    );
+    let y = |share: f64| h - bottom - share * (h - bottom - top);
+    for i in 0..=4 {
+        let share = i as f64 / 4.0;
+        svg.line(LEFT - 4.0, y(share), w - 30.0, y(share), "#e0e0e0");
+        svg.text(LEFT - 8.0, y(share) + 4.0, "end", &format!("{}%", i * 25));
+    }
+    svg.line(LEFT, y(0.0), w - 30.0, y(0.0), "black");
+    for (k, item) in items.iter().enumerate() {
+        let def = a.questionnaire.item(&item.item);
+        let x0 = LEFT + 30.0 + pair * k as f64;
+        for (j, p) in item.phases.iter().enumerate() {
+            let x = x0 + j as f64 * (bar + 10.0);
+            let asked = (p.n + p.missing).max(1) as f64;
+            let mut base = 0.0;
+            let segments = p
+                .counts
+                .iter()
+                .enumerate()
+                .map(|(v, c)| (v, *c as f64))
+                .chain(std::iter::once((usize::MAX, p.missing as f64)));
+            for (v, count) in segments {
+                if count == 0.0 {
+                    continue;
+                }
+                let share = count / asked;
+                let (fill, name) = match (v, def.map(|d| &d.kind)) {
+                    (usize::MAX, _) => (MISSING, "none".to_string()),
+                    (v, Some(crate::questionnaire::Kind::Choice { options })) => (
+                        COLOURS[v % COLOURS.len()],
+                        options.get(v).cloned().unwrap_or_default(),
+                    ),
+                    (v, _) => (LIKERT[v.min(4)], (v + 1).to_string()),
+                };
+                let (top_y, bottom_y) = (y(base + share), y(base));
+                svg.rect(x, top_y, bar, bottom_y - top_y, fill, r#"stroke="white""#);
+                if bottom_y - top_y >= 14.0 {
+                    svg.text(
+                        x + bar / 2.0,
+                        (top_y + bottom_y) / 2.0 + 4.0,
+                        "middle",
+                        &name,
+                    );
+                }
+                base += share;
+            }
+            let phase = match p.phase {
+                crate::questionnaire::Phase::Pre => "before",
+                crate::questionnaire::Phase::Post => "after",
+            };
+            svg.text(x + bar / 2.0, y(0.0) + 16.0, "middle", phase);
+            svg.text(
+                x + bar / 2.0,
+                y(0.0) + 30.0,
+                "middle",
+                &format!("n = {}", p.n),
+            );
+        }
+        svg.text(x0 + bar + 5.0, y(0.0) + 50.0, "middle", &item.item);
+        let test = if let Some(s) = &item.signed_rank {
+            format!("signed-rank p = {:.3}", s.p)
+        } else if let Some(m) = &item.mcnemar {
+            format!("McNemar p = {:.3}", m.p)
+        } else {
+            String::new()
+        };
+        svg.text(x0 + bar + 5.0, y(0.0) + 66.0, "middle", &test);
+    }
+    svg.text(
+        LEFT,
+        h - 14.0,
+        "start",
+        "1-5: the faces from the lowest anchor to the highest; grey: no answer",
+    );
+    Some(svg.finish())
+}

@@ -71,6 +71,7 @@ pub fn append<T: Serialize>(path: &Path, entry: &T) -> Result<(), SideFileError>
     use std::os::unix::fs::OpenOptionsExt;
     let mut line = ron::to_string(entry)?;
     line.push('\n');
+    super::writer::create_parent(path).map_err(io("creating the folder of", path))?;
     let mut file = std::fs::OpenOptions::new()
         .create(true)
         .append(true)

@@ -171,18 +171,25 @@ fn to_line<T: serde::Serialize>(value: &T) -> io::Result<String> {
     ron::to_string(value).map_err(|e| io::Error::other(e.to_string()))
 }
 
+/// Creates the folder `path` is in, if it is not there, readable by its owner only (0700).
+pub fn create_parent(path: &Path) -> io::Result<()> {
+    use std::os::unix::fs::DirBuilderExt;
+    match path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        Some(dir) => std::fs::DirBuilder::new()
+            .recursive(true)
+            .mode(0o700)
+            .create(dir),
+        None => Ok(()),
+    }
+}
+
 impl TimelineWriter {
     /// Creates the file (and its folder) and writes the header line. Refuses to overwrite an existing file.
     /// A recording holds data about children: the file is readable by its owner only (0600), and so is a
     /// folder created for it (0700).
     pub fn create(path: &Path, header: &Header) -> io::Result<Self> {
-        use std::os::unix::fs::{DirBuilderExt, OpenOptionsExt};
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::DirBuilder::new()
-                .recursive(true)
-                .mode(0o700)
-                .create(dir)?;
-        }
+        use std::os::unix::fs::OpenOptionsExt;
+        create_parent(path)?;
         let file = OpenOptions::new()
             .write(true)
             .create_new(true)

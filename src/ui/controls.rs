@@ -38,6 +38,9 @@ impl ConsoleApp {
         ui.separator();
         if s.finished {
             ui.label("The session has ended.");
+            self.questionnaire_buttons(ui, true);
+        } else if let Some(m) = &self.entry_notice {
+            ui.colored_label(egui::Color32::RED, m);
         }
         if ui.button("New session").clicked()
             && let Some(live) = self.live.take()

@@ -69,7 +69,8 @@ impl ConsoleApp {
             (true, Some(_)) => ui.ctx().request_repaint_after(Duration::from_millis(50)),
             (false, _) => self.release_key_since = None,
         }
-        if typing {
+        // the questionnaire's panel takes the digits and the arrows: no Wizard-of-Oz key fires under it
+        if typing || self.entry.is_some() {
             return;
         }
         if pressed(egui::Key::G) {

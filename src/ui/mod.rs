@@ -6,6 +6,7 @@ mod button_box;
 mod controls;
 pub mod keys;
 mod panels;
+pub mod questionnaire;
 pub mod review;
 mod start;
 mod status;
@@ -103,6 +104,16 @@ pub struct ConsoleApp {
     release_key_since: Option<Instant>,
     /// Start a session with the form's defaults at the first frame (`gui --start`).
     pub autostart: bool,
+    /// The children's questionnaire (default: the paper's items).
+    pub questionnaire: crate::questionnaire::Questionnaire,
+    /// The group's children's codes, as typed ("C1 C2 C3").
+    pub children: String,
+    /// The Questionnaire panel, while it is open.
+    pub entry: Option<questionnaire::Entry>,
+    /// The recording of the last session, for its questionnaire after it ended.
+    pub last_session: Option<std::path::PathBuf>,
+    /// What went wrong with the questionnaire's answers outside the panel (shown in the controls).
+    entry_notice: Option<String>,
 }
 
 /// The key that releases the stop when held for [`RELEASE_HOLD`].
@@ -159,7 +170,50 @@ impl ConsoleApp {
             release_armed: None,
             release_key_since: None,
             autostart: false,
+            questionnaire: Default::default(),
+            children: String::new(),
+            entry: None,
+            last_session: None,
+            entry_notice: None,
         }
+    }
+
+    /// Opens the Questionnaire panel: before playing (the answers wait for the next session's recording) or
+    /// after (beside the last session's recording).
+    pub fn open_questionnaire(&mut self, phase: crate::questionnaire::Phase) {
+        let path = match phase {
+            crate::questionnaire::Phase::Pre => {
+                self.defaults.sessions_dir.join(questionnaire::UNSTARTED)
+            }
+            crate::questionnaire::Phase::Post => {
+                match self
+                    .live
+                    .as_ref()
+                    .map(|l| l.timeline().to_path_buf())
+                    .or(self.last_session.clone())
+                {
+                    Some(t) => crate::timeline::answers::Answers::path_for(&t),
+                    None => return,
+                }
+            }
+        };
+        let entry = questionnaire::Entry::open(phase, path);
+        if self.children.trim().is_empty() {
+            // the codes come back from the answers already kept (before playing, for after)
+            let mut known = entry.children_answered();
+            if known.is_empty()
+                && let Some(t) = &self.last_session
+                && phase == crate::questionnaire::Phase::Post
+            {
+                known = questionnaire::Entry::open(
+                    phase,
+                    crate::timeline::answers::Answers::path_for(t),
+                )
+                .children_answered();
+            }
+            self.children = known.join(" ");
+        }
+        self.entry = Some(entry);
     }
 
     /// The running session, if any.
@@ -205,6 +259,29 @@ impl ConsoleApp {
                 if self.volume < 1.0 {
                     h.send(Command::SetVolume(self.volume));
                 }
+                if let Err(e) =
+                    questionnaire::move_unstarted(&self.defaults.sessions_dir, h.timeline())
+                {
+                    tracing::error!(
+                        "the answers before playing stay in {}: {e}",
+                        questionnaire::UNSTARTED
+                    );
+                    self.entry_notice = Some(format!(
+                        "the answers given before playing could not be moved beside the recording; they stay in {} ({e})",
+                        self.defaults
+                            .sessions_dir
+                            .join(questionnaire::UNSTARTED)
+                            .display()
+                    ));
+                }
+                if self
+                    .entry
+                    .as_ref()
+                    .is_some_and(|e| e.phase == crate::questionnaire::Phase::Pre)
+                {
+                    self.entry = None;
+                }
+                self.last_session = Some(h.timeline().to_path_buf());
                 self.live = Some(h);
                 self.start_error = None;
             }
@@ -272,17 +349,19 @@ impl ConsoleApp {
                     None => self.start_form(ui),
                 });
             });
-        egui::CentralPanel::default().show(ui, |ui| match &snap {
-            Some(s) => panels::learner_view(ui, s),
-            None => {
-                ui.heading("No session running");
-                ui.label("Fill in the form on the left and press Start session.");
-                if let Some(e) = &self.start_error {
-                    ui.colored_label(egui::Color32::RED, e);
-                }
-                self.open_panel(ui);
+        if let Some(e) = self.entry.as_mut() {
+            let mut close = false;
+            egui::CentralPanel::default().show(ui, |ui| {
+                egui::ScrollArea::vertical().show(ui, |ui| {
+                    close = questionnaire::draw(ui, e, &self.questionnaire, &mut self.children);
+                });
+            });
+            if close {
+                self.entry = None;
             }
-        });
+        } else {
+            self.central(ui, snap.as_deref());
+        }
         if let Some(s) = &snap
             && s.countdown_s.is_some()
         {
@@ -309,6 +388,23 @@ impl ConsoleApp {
             let (n, p50, p99, max) = self.frames.summary();
             eprintln!("console frames: {n}, p50 {p50:.3} ms, p99 {p99:.3} ms, max {max:.3} ms");
         }
+    }
+}
+
+impl ConsoleApp {
+    /// The central panel: the learner's view during a session, or what there is to do before one.
+    fn central(&mut self, ui: &mut egui::Ui, snap: Option<&Snapshot>) {
+        egui::CentralPanel::default().show(ui, |ui| match snap {
+            Some(s) => panels::learner_view(ui, s),
+            None => {
+                ui.heading("No session running");
+                ui.label("Fill in the form on the left and press Start session.");
+                if let Some(e) = &self.start_error {
+                    ui.colored_label(egui::Color32::RED, e);
+                }
+                self.open_panel(ui);
+            }
+        });
     }
 }
 
@@ -352,6 +448,7 @@ pub fn run(
     keymap: Option<KeyMap>,
     boxes: std::path::PathBuf,
     start: bool,
+    questionnaire: crate::questionnaire::Questionnaire,
 ) -> Result<(), WindowError> {
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
@@ -368,6 +465,7 @@ pub fn run(
             app.keymap = keymap;
             app.boxes_path = boxes;
             app.autostart = start;
+            app.questionnaire = questionnaire;
             Ok(Box::new(app))
         }),
     )?;

@@ -73,9 +73,11 @@ impl ConsoleApp {
             });
         match chosen {
             Some(p) if p.as_os_str().is_empty() => self.open_error = None,
-            Some(p) => match review::open(&p) {
+            Some(p) => match review::open_with(&p, &self.questionnaire) {
                 Ok(o) => {
-                    self.reviewing = Some(review::ReviewApp::new(o));
+                    self.reviewing = Some(
+                        review::ReviewApp::new(o).with_questionnaire(self.questionnaire.clone()),
+                    );
                     self.open_error = None;
                 }
                 Err(e) => {
@@ -85,6 +87,25 @@ impl ConsoleApp {
             },
             None => self.open_dialog = Some((path, files)),
         }
+    }
+
+    /// The buttons that open the Questionnaire panel: before playing (before a session), and after playing
+    /// (once a session has ended, or was ended for a new one).
+    pub(super) fn questionnaire_buttons(&mut self, ui: &mut egui::Ui, ended: bool) {
+        use crate::questionnaire::Phase;
+        if let Some(m) = &self.entry_notice {
+            ui.colored_label(egui::Color32::RED, m);
+        }
+        ui.horizontal_wrapped(|ui| {
+            if !ended && ui.button("Questionnaire before playing").clicked() {
+                self.open_questionnaire(Phase::Pre);
+            }
+            if (ended || self.last_session.is_some())
+                && ui.button("Questionnaire after playing").clicked()
+            {
+                self.open_questionnaire(Phase::Post);
+            }
+        });
     }
 
     pub(super) fn start_form(&mut self, ui: &mut egui::Ui) {
@@ -173,6 +194,8 @@ impl ConsoleApp {
         });
         ui.add_space(8.0);
         self.box_section(ui);
+        ui.add_space(8.0);
+        self.questionnaire_buttons(ui, false);
         ui.add_space(8.0);
         if ui
             .add(

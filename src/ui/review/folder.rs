@@ -10,6 +10,14 @@ pub struct FolderReview {
     pub(super) message: Option<String>,
 }
 
+fn name_of(g: &crate::review::analysis::Group) -> &str {
+    if g.condition.is_empty() {
+        "(none)"
+    } else {
+        &g.condition
+    }
+}
+
 impl FolderReview {
     /// Draws the analysis; returns a session the researcher chose to open.
     pub fn draw(&mut self, ui: &mut egui::Ui) -> Option<PathBuf> {
@@ -133,6 +141,41 @@ impl FolderReview {
                 let z = v.get("z").and_then(|x| x.as_f64()).unwrap_or(f64::NAN);
                 let p = v.get("p").and_then(|x| x.as_f64()).unwrap_or(f64::NAN);
                 ui.label(format!("{k}: z = {z:.3}, p = {p:.4}"));
+            }
+        }
+        if let Some(anova) = a.entropy_anova(crate::review::analysis::ANOVA_MIN_PROBLEMS) {
+            ui.add_space(6.0);
+            ui.strong(format!(
+                "Two-way ANOVA (Type II) of the entropy before each trial, trials 1-{} ({} trials)",
+                anova.trials, anova.n
+            ));
+            for (name, e) in [
+                ("trial number", anova.trial),
+                ("group", anova.group),
+                ("interaction", anova.interaction),
+            ] {
+                ui.label(format!(
+                    "{name}: F({}, {}) = {:.2}, p = {:.3e}",
+                    e.df, anova.residual_df, e.f, e.p
+                ));
+            }
+        }
+        if let Some(all) = a.questionnaire_stats(None) {
+            ui.separator();
+            ui.strong("Questionnaires (all sessions)");
+            crate::ui::questionnaire::stats_table(ui, "folder-questionnaire-all", &all);
+            if a.groups.len() > 1 {
+                for g in &a.groups {
+                    if let Some(items) = a.questionnaire_stats(Some(&g.condition)) {
+                        ui.add_space(4.0);
+                        ui.strong(format!("Questionnaires: {}", name_of(g)));
+                        crate::ui::questionnaire::stats_table(
+                            ui,
+                            &format!("folder-questionnaire-{}", g.condition),
+                            &items,
+                        );
+                    }
+                }
             }
         }
         ui.separator();

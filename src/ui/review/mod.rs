@@ -8,6 +8,7 @@ use std::time::Instant;
 use eframe::egui::{self, Color32, RichText, Sense, Stroke, vec2};
 use egui_plot::{Bar, BarChart, Legend, Line, Plot, PlotPoints};
 
+use crate::questionnaire::Questionnaire;
 use crate::review::analysis::{Analysis, write_report};
 use crate::review::{Mark, Review};
 use crate::timeline::EventKind;
@@ -30,23 +31,34 @@ pub enum Opened {
     Folder(Box<FolderReview>),
 }
 
-/// Opens a session file or a folder of sessions.
+/// Opens a session file or a folder of sessions, with the paper's questionnaire for their answers.
 pub fn open(path: &Path) -> Result<Opened, WindowError> {
+    open_with(path, &Questionnaire::default())
+}
+
+/// Opens a session file or a folder of sessions; their children's answers are read against `questionnaire`.
+pub fn open_with(path: &Path, questionnaire: &Questionnaire) -> Result<Opened, WindowError> {
     if path.is_dir() {
         let (recordings, warnings) =
             crate::timeline::read_sessions(std::slice::from_ref(&path.to_path_buf()))?;
         if recordings.is_empty() {
             return Err(WindowError::NoSessions(path.to_path_buf()));
         }
+        let mut analysis = Analysis::new(recordings);
+        analysis.questionnaire = questionnaire.clone();
+        let warnings: Vec<String> = warnings
+            .into_iter()
+            .chain(analysis.answer_warnings.iter().cloned())
+            .collect();
         Ok(Opened::Folder(Box::new(FolderReview {
             dir: path.to_path_buf(),
-            analysis: Analysis::new(recordings),
+            analysis,
             message: (!warnings.is_empty()).then(|| warnings.join("\n")),
         })))
     } else {
-        Ok(Opened::Session(Box::new(SessionReview::new(Review::open(
-            path,
-        )?))))
+        let mut s = SessionReview::new(Review::open(path)?);
+        s.questionnaire = questionnaire.clone();
+        Ok(Opened::Session(Box::new(s)))
     }
 }
 
@@ -57,6 +69,8 @@ pub struct ReviewApp {
     back: Option<PathBuf>,
     error: Option<String>,
     styled: bool,
+    /// The questionnaire the sessions' answers are read against.
+    pub questionnaire: Questionnaire,
 }
 
 impl ReviewApp {
@@ -66,7 +80,14 @@ impl ReviewApp {
             back: None,
             error: None,
             styled: false,
+            questionnaire: Questionnaire::default(),
         }
+    }
+
+    /// The review reads the children's answers against `questionnaire`.
+    pub fn with_questionnaire(mut self, questionnaire: Questionnaire) -> Self {
+        self.questionnaire = questionnaire;
+        self
     }
 
     pub fn session(&mut self) -> Option<&mut SessionReview> {
@@ -105,7 +126,7 @@ impl ReviewApp {
     }
 
     fn open_path(&mut self, path: &Path) {
-        match open(path) {
+        match open_with(path, &self.questionnaire) {
             Ok(o) => {
                 self.opened = Some(o);
                 self.error = None;
@@ -121,9 +142,9 @@ impl eframe::App for ReviewApp {
     }
 }
 
-/// `kaspar-teach review FILE|DIR`.
-pub fn run(path: &Path) -> Result<(), WindowError> {
-    let opened = open(path)?;
+/// `kaspar-teach review FILE|DIR [--questionnaire FILE]`.
+pub fn run(path: &Path, questionnaire: Questionnaire) -> Result<(), WindowError> {
+    let opened = open_with(path, &questionnaire)?;
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
             .with_title(format!("kaspar-teach review: {}", path.display()))
@@ -133,7 +154,11 @@ pub fn run(path: &Path) -> Result<(), WindowError> {
     eframe::run_native(
         "kaspar-teach-review",
         options,
-        Box::new(move |_cc| Ok(Box::new(ReviewApp::new(opened)))),
+        Box::new(move |_cc| {
+            Ok(Box::new(
+                ReviewApp::new(opened).with_questionnaire(questionnaire),
+            ))
+        }),
     )?;
     Ok(())
 }

@@ -15,11 +15,24 @@ pub struct SessionReview {
     goto: String,
     note: String,
     message: Option<String>,
+    /// The children's answers kept beside the recording, and the questionnaire they answered.
+    pub answers: crate::timeline::answers::Answers,
+    pub questionnaire: Questionnaire,
 }
 
 impl SessionReview {
     pub fn new(review: Review) -> Self {
+        let path = crate::timeline::answers::Answers::path_for(review.path());
+        let (answers, message) = match crate::timeline::answers::Answers::load(&path) {
+            Ok(a) => {
+                let m = (!a.warnings.is_empty()).then(|| a.warnings.join("\n"));
+                (a, m)
+            }
+            Err(e) => (Default::default(), Some(crate::files::chain(&e))),
+        };
         Self {
+            answers,
+            questionnaire: Questionnaire::default(),
             review,
             cursor_us: 0,
             playing: None,
@@ -27,7 +40,7 @@ impl SessionReview {
             view: None,
             goto: String::new(),
             note: String::new(),
-            message: None,
+            message,
         }
     }
 
@@ -88,6 +101,13 @@ impl SessionReview {
             .show(ui, |ui| {
                 egui::ScrollArea::vertical().show(ui, |ui| self.notes_panel(ui));
             });
+        if !self.answers.answers.is_empty() {
+            egui::Panel::bottom("review-questionnaire")
+                .resizable(true)
+                .show(ui, |ui| {
+                    egui::ScrollArea::vertical().show(ui, |ui| self.questionnaire_panel(ui));
+                });
+        }
         let view = self.view();
         egui::CentralPanel::default().show(ui, |ui| panels::learner_view(ui, view));
     }
@@ -311,6 +331,59 @@ impl SessionReview {
         if let Some(t) = seek {
             self.seek(t);
         }
+    }
+
+    /// The children's answers before and after playing, and their numbers.
+    fn questionnaire_panel(&self, ui: &mut egui::Ui) {
+        use crate::questionnaire::Phase;
+        ui.heading("Questionnaire");
+        let latest = self.answers.latest();
+        let mut children: Vec<&str> = Vec::new();
+        for a in &latest {
+            if !children.contains(&a.child.as_str()) {
+                children.push(&a.child);
+            }
+        }
+        egui::Grid::new("review-answers")
+            .striped(true)
+            .show(ui, |ui| {
+                ui.strong("");
+                for item in &self.questionnaire.items {
+                    for phase in [Phase::Pre, Phase::Post] {
+                        if item.asked.includes(phase) {
+                            ui.strong(format!(
+                                "{} {}",
+                                item.key,
+                                if phase == Phase::Pre {
+                                    "before"
+                                } else {
+                                    "after"
+                                }
+                            ));
+                        }
+                    }
+                }
+                ui.end_row();
+                for c in &children {
+                    ui.strong(*c);
+                    for item in &self.questionnaire.items {
+                        for phase in [Phase::Pre, Phase::Post] {
+                            if item.asked.includes(phase) {
+                                let a = latest.iter().find(|a| {
+                                    a.child == *c && a.item == item.key && a.phase == phase
+                                });
+                                ui.label(a.map_or("·".to_string(), |a| {
+                                    super::super::questionnaire::value_text(item, a.value)
+                                }));
+                            }
+                        }
+                    }
+                    ui.end_row();
+                }
+            });
+        ui.add_space(6.0);
+        let stats = crate::stats::questionnaire::item_stats(&self.questionnaire, &latest);
+        super::super::questionnaire::stats_table(ui, "review-questionnaire-stats", &stats);
     }
 
     fn save_note(&mut self, text: &str, bookmark: bool) {
