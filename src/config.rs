@@ -491,7 +491,7 @@ mod tests {
     }
 
     #[test]
-    fn paper_levels() {
+    fn the_spoken_uncertainty_changes_at_2_and_0_5_bits() {
         let s = SpeechConfig::default();
         assert_eq!(s.levels[s.level_index(2.585)].text, "I have no idea.");
         assert_eq!(s.levels[s.level_index(2.0)].text, "I have no idea.");

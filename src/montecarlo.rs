@@ -115,7 +115,7 @@ impl Worker {
                 }
                 if outcome != Outcome::Continue {
                     let solved = outcome == Outcome::Solved;
-                    summary.end_problem(solved, learner.q_row(location));
+                    summary.end_problem(solved, learner.q_row(location), config.learner.beta);
                     if solved && protocol.deduction {
                         confirmed[location] = Some(c.action);
                     }
@@ -192,7 +192,7 @@ mod tests {
     }
 
     #[test]
-    fn study_parameters_behave_like_the_paper() {
+    fn study_parameters_learn_in_about_five_trials_with_one_lucky_guess_in_six() {
         let cfg = Config::default();
         let r = simulate(&cfg, 20000, 1, 2, &AtomicU64::new(0)).report();
         let mean = r.trials_per_problem.mean.unwrap();

@@ -79,6 +79,12 @@ fn table_1_replayed_through_a_script() {
     assert_eq!(stats["trials"], 7);
     assert_eq!(stats["trials_per_problem"]["max"], 7);
     assert_eq!(stats["incorrect_feedback"]["false_positives"], 1);
+    // the cat was first named at trial 6: the entropy spoken there, not at the false green of trial 2
+    let at_six: f64 = rows[5][col("entropy_bits")].parse().unwrap();
+    let first = stats["entropy_at_first_correct"]["mean"].as_f64().unwrap();
+    assert!((first - at_six).abs() < 1e-6, "{first} against {at_six}");
+    let last: f64 = rows[6][col("entropy_bits")].parse().unwrap();
+    assert!((stats["final_entropy"]["mean"].as_f64().unwrap() - last).abs() < 1e-6);
     let timeline = std::fs::read_to_string(dir.path().join("t1.ron")).unwrap();
     assert!(timeline.contains(
         "ProblemEnded((round:1,problem:1,location:1,trials:7,solved:true,toy:Some(\"cat\")))"
@@ -86,7 +92,7 @@ fn table_1_replayed_through_a_script() {
 }
 
 #[test]
-fn simulate_reproduces_the_study_figures() {
+fn simulate_gives_every_key_and_the_readmes_simulated_figures() {
     let dir = tempfile::tempdir().unwrap();
     let started = Instant::now();
     let v = json(&run(
@@ -102,11 +108,18 @@ fn simulate_reproduces_the_study_figures() {
         "win_shifts",
         "lucky_first_guesses",
         "final_entropy",
+        "final_entropy_after_update",
+        "entropy_at_first_correct",
         "final_q_entropy",
         "initial_entropy",
     ] {
         assert!(v.get(key).is_some(), "missing key {key}: {v}");
     }
+    // the three readings of the final entropy (the README: 0.03, 0.16 and 1.69 bits)
+    let mean_of = |key: &str| v[key]["mean"].as_f64().unwrap();
+    assert!((0.02..0.05).contains(&mean_of("final_entropy_after_update")));
+    assert!((0.14..0.19).contains(&mean_of("final_entropy")));
+    assert!((1.6..1.8).contains(&mean_of("entropy_at_first_correct")));
     for key in ["mean", "sd", "min", "max"] {
         assert!(
             v["trials_per_problem"][key].is_number(),

@@ -1,6 +1,7 @@
 //! The questionnaires of section 6.3 through `report`: a session recorded by the real binary, the answers of
 //! three children beside it (`X.answers.ron`, worked out by hand), and the numbers in summary.json and
-//! summary.txt. The answers file is never taken for a session.
+//! summary.txt. The answers file is never taken for a session. And the README's replay of the paper's study
+//! (tools/paper-comparison.sh) on the binary.
 
 mod common;
 
@@ -156,4 +157,31 @@ fn the_readmes_questionnaire_is_the_papers_default() {
     std::fs::write(&path, &readme[start..end]).unwrap();
     let q = kaspar_teach::questionnaire::Questionnaire::load(&path).unwrap();
     assert_eq!(q, kaspar_teach::questionnaire::Questionnaire::default());
+}
+
+/// The README's replay of the paper's study: one replication of 16 TD and 9 ASD sessions through the binary
+/// and `report`, one line with K and the analysis of variance of Fig. 5.
+#[test]
+fn the_paper_comparison_tool_replays_the_studys_25_sessions() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let out = std::process::Command::new("bash")
+        .arg(root.join("tools/paper-comparison.sh"))
+        .args(["1", env!("CARGO_BIN_EXE_kaspar-teach")])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    let lines: Vec<Vec<&str>> = text.lines().map(|l| l.split('\t').collect()).collect();
+    assert_eq!(lines.len(), 2, "{text}");
+    assert_eq!(lines[0][1], "K");
+    let k: u32 = lines[1][1].parse().unwrap();
+    assert!((4..=6).contains(&k), "{text}");
+    let p_trial: f64 = lines[1][3].parse().unwrap();
+    assert!(p_trial < 1e-10, "{text}");
+    let p_group: f64 = lines[1][4].parse().unwrap();
+    assert!((0.0..=1.0).contains(&p_group));
 }

@@ -430,6 +430,18 @@ pub fn entropy_bits(p: &[f64]) -> f64 {
         .sum::<f64>()
 }
 
+/// The entropy in bits of the softmax policy (Eq. 2) of a Q row at inverse temperature `beta` (Eq. 3): what
+/// Kaspar would say at the next trial at that location.
+pub fn softmax_entropy_bits(q: &[f64], beta: f64) -> f64 {
+    let max = q.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if !max.is_finite() {
+        return (q.len().max(1) as f64).log2();
+    }
+    let w: Vec<f64> = q.iter().map(|v| (beta * (v - max)).exp()).collect();
+    let total: f64 = w.iter().sum();
+    entropy_bits(&w.iter().map(|x| x / total).collect::<Vec<f64>>())
+}
+
 /// The paper's contrast measure of a final Q row: shifted by its minimum, normalised to sum 1, entropy in bits.
 /// A flat row (no contrast at all) has the maximal entropy `log2(n)`.
 pub fn q_contrast_entropy_bits(q: &[f64]) -> f64 {

@@ -5,7 +5,10 @@
 //! - a perseverative error names the same toy as the previous trial of the problem after that trial got red;
 //! - a win-shift names a different toy after the previous trial of the problem got green;
 //! - a lucky first guess is a problem whose first trial named the right toy;
-//! - final entropy is the entropy spoken at a problem's last trial;
+//! - final entropy is the entropy spoken at a problem's last trial; two other readings of the paper's "final
+//!   entropy" are kept beside it: the entropy after the last update (the policy of the location's final Q
+//!   values, which Kaspar would speak at one more trial) and the entropy before the first correct guess (the
+//!   trial that first named the true toy, where the truth is known);
 //! - final Q entropy is the contrast of the location's final Q values: shifted by their minimum, normalised to
 //!   sum 1, entropy in bits (a flat row gives log2 of the number of toys);
 //! - standard deviations are sample standard deviations (n - 1).
@@ -13,7 +16,7 @@
 use serde::Serialize;
 
 use crate::game::Feedback;
-use crate::learner::q_contrast_entropy_bits;
+use crate::learner::{q_contrast_entropy_bits, softmax_entropy_bits};
 
 /// Running mean and variance from sums shifted by the first sample (exact for a constant series, free of
 /// the cancellation of plain sums of squares, and without a division per sample); mergeable.
@@ -86,6 +89,8 @@ struct ProblemInProgress {
     trials: u32,
     prev: Option<(usize, Feedback)>,
     last_entropy: f64,
+    /// The entropy before the first trial that named the true toy.
+    first_correct_entropy: Option<f64>,
 }
 
 /// Statistics over any number of problems.
@@ -108,6 +113,10 @@ pub struct Summary {
     pub false_positives: u64,
     pub false_negatives: u64,
     pub final_entropy: Running,
+    /// The entropy of the policy of each ended problem's final Q values (after the last update).
+    pub entropy_after_last_update: Running,
+    /// The entropy before the first trial that named the true toy (problems with a known truth).
+    pub entropy_at_first_correct: Running,
     pub final_q_entropy: Running,
     pub initial_entropy: Running,
     /// Entropy before the guess by trial number within the problem (index 0 = trial 1): the paper's Fig. 5.
@@ -174,11 +183,14 @@ impl Summary {
         self.entropy_by_trial[index].add(entropy_bits);
         o.prev = Some((guess, feedback));
         o.last_entropy = entropy_bits;
+        if o.first_correct_entropy.is_none() && true_toy == Some(guess) {
+            o.first_correct_entropy = Some(entropy_bits);
+        }
     }
 
-    /// Ends the open problem with the location's final Q values.
+    /// Ends the open problem with the location's final Q values and the learner's inverse temperature.
     #[inline]
-    pub fn end_problem(&mut self, solved: bool, final_q: &[f64]) {
+    pub fn end_problem(&mut self, solved: bool, final_q: &[f64], beta: f64) {
         let o = self.open;
         if o.trials == 0 {
             return;
@@ -204,6 +216,11 @@ impl Summary {
         self.tpp_histogram[n as usize] += 1;
         let q_entropy = q_contrast_entropy_bits(final_q);
         self.final_entropy.add(o.last_entropy);
+        self.entropy_after_last_update
+            .add(softmax_entropy_bits(final_q, beta));
+        if let Some(h) = o.first_correct_entropy {
+            self.entropy_at_first_correct.add(h);
+        }
         self.final_q_entropy.add(q_entropy);
         if let Some(samples) = self.per_problem.as_mut() {
             samples.push((n, o.last_entropy, q_entropy));
@@ -234,6 +251,10 @@ impl Summary {
         self.false_positives += other.false_positives;
         self.false_negatives += other.false_negatives;
         self.final_entropy.merge(&other.final_entropy);
+        self.entropy_after_last_update
+            .merge(&other.entropy_after_last_update);
+        self.entropy_at_first_correct
+            .merge(&other.entropy_at_first_correct);
         self.final_q_entropy.merge(&other.final_q_entropy);
         self.initial_entropy.merge(&other.initial_entropy);
         if self.entropy_by_trial.len() < other.entropy_by_trial.len() {
@@ -293,6 +314,8 @@ impl Summary {
                 false_negatives: self.false_negatives,
             },
             final_entropy: MeanSd::of(&self.final_entropy),
+            final_entropy_after_update: MeanSd::of(&self.entropy_after_last_update),
+            entropy_at_first_correct: MeanSd::of(&self.entropy_at_first_correct),
             final_q_entropy: MeanSd::of(&self.final_q_entropy),
             initial_entropy: finite(self.initial_entropy.mean()),
             entropy_by_trial: self
@@ -375,6 +398,10 @@ pub struct StatsReport {
     pub lucky_first_guesses: u64,
     pub incorrect_feedback: IncorrectFeedback,
     pub final_entropy: MeanSd,
+    /// The entropy of the policy of the final Q values (after the problem's last update).
+    pub final_entropy_after_update: MeanSd,
+    /// The entropy before the first trial that named the true toy (problems whose truth is known).
+    pub entropy_at_first_correct: MeanSd,
     pub final_q_entropy: MeanSd,
     /// Mean entropy before the first trial of a problem.
     pub initial_entropy: Option<f64>,
@@ -414,6 +441,13 @@ impl StatsReport {
             f(self.final_entropy.sd),
             f(self.final_q_entropy.mean),
             f(self.final_q_entropy.sd)
+        ));
+        s.push_str(&format!(
+            "  other readings of the final entropy: after the last update {} ± {} bits, before the first correct guess {} ± {} bits\n",
+            f(self.final_entropy_after_update.mean),
+            f(self.final_entropy_after_update.sd),
+            f(self.entropy_at_first_correct.mean),
+            f(self.entropy_at_first_correct.sd)
         ));
         s
     }
@@ -458,7 +492,7 @@ mod tests {
         for (i, (g, f)) in seq.iter().enumerate() {
             s.trial(*g, Some(2), *f, 2.0 - i as f64 * 0.1);
         }
-        s.end_problem(true, &[0.0, -0.36, 0.84, -0.6, -0.6, -0.6]);
+        s.end_problem(true, &[0.0, -0.36, 0.84, -0.6, -0.6, -0.6], 8.0);
         assert_eq!(s.problems, 1);
         assert_eq!(s.trials, 7);
         assert_eq!(s.perseverative_errors, 0);
@@ -479,11 +513,11 @@ mod tests {
         s.trial(0, Some(3), Red, 2.0); // perseverative
         s.trial(3, Some(3), Green, 1.0);
         s.trial(1, Some(3), Red, 0.4); // win-shift
-        s.end_problem(false, &[0.0; 6]);
+        s.end_problem(false, &[0.0; 6], 8.0);
         s.begin_problem();
         s.trial(2, Some(2), Green, 2.5); // lucky
         s.trial(2, Some(2), Green, 0.3);
-        s.end_problem(true, &[0.0, 0.0, 0.84, 0.0, 0.0, 0.0]);
+        s.end_problem(true, &[0.0, 0.0, 0.84, 0.0, 0.0, 0.0], 8.0);
         assert_eq!(s.perseverative_errors, 1);
         assert_eq!(s.win_shifts, 1);
         assert_eq!(s.lucky_first_guesses, 1);

@@ -33,7 +33,7 @@ impl Summary {
                     if let Some((problem, q)) = open.take()
                         && problem == p.problem
                     {
-                        self.end_problem(p.solved, &q);
+                        self.end_problem(p.solved, &q, rec.header.config.learner.beta);
                     }
                 }
                 _ => {}
