@@ -1051,3 +1051,30 @@ fn questionnaires_entered_by_faces_and_keys_before_and_after_come_back_in_review
             .is_some()
     );
 }
+
+/// An answer that cannot be written (here the side file's name is taken by a folder) is said on the panel in
+/// red, and the panel stays on the question, so that nothing is taken as saved that is not.
+#[test]
+fn an_answer_that_cannot_be_saved_is_shown_and_not_skipped() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::create_dir(dir.path().join("unstarted.answers.ron")).unwrap();
+    let mut h = harness(ConsoleApp::new(options(
+        dir.path(),
+        RobotOptions::default(),
+    )));
+    h.step();
+    h.get_by_label("Questionnaire before playing").click();
+    h.step();
+    h.get_by_label("Children's codes")
+        .set_text_value_accesskit("C1 C2");
+    h.step();
+    h.get_by_label("face 3: maybe").click();
+    h.step();
+    h.step();
+    assert!(
+        h.query_by_label_contains("the answer was NOT saved")
+            .is_some()
+    );
+    assert!(h.query_by_label("C1, question 1 of 3").is_some());
+    assert!(h.query_by_label("C1 recognise: ·").is_some());
+}

@@ -407,3 +407,56 @@ fn the_elan_export_puts_each_kind_of_event_on_its_tier() {
         .unwrap();
     assert!(!both.status.success());
 }
+
+/// A folder of twelve sessions, six of each condition, with one session's children's answers: the folder's
+/// review shows Fig. 5's analysis of variance (as the analysis computes it) and the questionnaires' numbers.
+#[test]
+fn a_folder_shows_the_anova_of_fig_5_and_the_questionnaires() {
+    use kaspar_teach::questionnaire::{Answer, Phase};
+    use kaspar_teach::timeline::answers::Answers;
+    let dir = tempfile::tempdir().unwrap();
+    for i in 0..12 {
+        let condition = if i < 6 { "TD" } else { "ASD" };
+        let out = dir.path().join(format!("{condition}-{i}.ron"));
+        run(&[
+            "headless",
+            "--fast",
+            "--seed",
+            &(40 + i).to_string(),
+            "--condition",
+            condition,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+    }
+    let mut answers = Answers::default();
+    let path = Answers::path_for(&dir.path().join("TD-0.ron"));
+    for (child, value) in [("C1", Some(5)), ("C2", Some(4)), ("C3", None)] {
+        answers
+            .add(&path, Answer::new(child, "fun", Phase::Post, value))
+            .unwrap();
+    }
+    let opened = open(dir.path()).unwrap();
+    let Opened::Folder(folder) = &opened else {
+        panic!("a folder opens as a folder");
+    };
+    let anova = folder
+        .analysis
+        .entropy_anova(kaspar_teach::review::analysis::ANOVA_MIN_PROBLEMS)
+        .expect("18 problems a group are enough");
+    let trial_line = format!(
+        "trial number: F({}, {}) = {:.2}, p = {:.3e}",
+        anova.trial.df, anova.residual_df, anova.trial.f, anova.trial.p
+    );
+    let mut h = harness(ReviewApp::new(opened));
+    h.run();
+    assert!(h.query_by_label("12 sessions").is_some());
+    assert!(
+        h.query_by_label_contains("Two-way ANOVA (Type II)")
+            .is_some()
+    );
+    assert!(h.query_by_label(&trial_line).is_some(), "{trial_line}");
+    assert!(h.query_by_label_contains("group: F(1, ").is_some());
+    // two answers and one missing: n 2, mean 4.50, in every table (all sessions and TD)
+    assert_eq!(h.query_all_by_label("fun after mean 4.50").count(), 2);
+}

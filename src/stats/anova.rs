@@ -214,6 +214,19 @@ mod tests {
         );
         let f_a = ss_a / 2.0 / (t.residual_ss / 6.0);
         assert!((t.a.f - f_a).abs() < 1e-9);
+        // by hand: grand mean 76.5 / 12 = 6.375; A's means 5.5, 7.375, 6.25 give 4 x 1.78125 = 7.125; B's
+        // 32 / 6 and 44.5 / 6 lie 25/24 either side, 12 x 625/576 = 13.0208; the cells' means 5, 6, 8.5,
+        // 6.25, 2.5 and 10 give 2 x 34.71875 = 69.4375, so the interaction is 69.4375 - 7.125 - 13.0208 =
+        // 49.2917; within the cells 2 + 2 + 0.5 + 0.125 + 0.5 + 2 = 7.125 on 6 df (mean square 1.1875), so
+        // F = 3.5625 / 1.1875 = 3, 13.0208 / 1.1875 = 10.965 and 24.6458 / 1.1875 = 20.754
+        let near = |x: f64, y: f64| assert!((x - y).abs() < 1e-3, "{x} against {y}");
+        near(t.a.ss, 7.125);
+        near(t.b.ss, 13.0208);
+        near(t.interaction.ss, 49.2917);
+        near(t.residual_ss, 7.125);
+        near(t.a.f, 3.0);
+        near(t.b.f, 10.965);
+        near(t.interaction.f, 20.754);
         assert!(t.a.p > 0.0 && t.a.p < 1.0);
     }
 
@@ -245,5 +258,77 @@ mod tests {
         assert!(t.b.ss < 0.05, "{t:?}");
         assert!(t.b.p > 0.05);
         assert_eq!(two_way_type2(&[(0, 0, 1.0), (1, 0, 2.0)]), None);
+    }
+
+    /// R's warpbreaks data (Tukey's breaks of wool A and B at low, medium and high tension, 9 looms each).
+    fn warpbreaks(keep: impl Fn(usize, usize) -> usize) -> Vec<(usize, usize, f64)> {
+        let breaks: [[[f64; 9]; 3]; 2] = [
+            [
+                [26., 30., 54., 25., 70., 52., 51., 26., 67.],
+                [18., 21., 29., 17., 12., 18., 35., 30., 36.],
+                [36., 21., 24., 18., 10., 43., 28., 15., 26.],
+            ],
+            [
+                [27., 14., 29., 19., 29., 31., 41., 20., 44.],
+                [42., 26., 19., 16., 39., 28., 21., 39., 29.],
+                [20., 21., 24., 17., 13., 15., 15., 16., 28.],
+            ],
+        ];
+        let mut obs = Vec::new();
+        for (wool, by_tension) in breaks.iter().enumerate() {
+            for (tension, looms) in by_tension.iter().enumerate() {
+                for v in &looms[..keep(wool, tension)] {
+                    obs.push((tension, wool, *v));
+                }
+            }
+        }
+        obs
+    }
+
+    /// The textbook two-way example with its published table (`anova(lm(breaks ~ wool * tension))` in R, and
+    /// every statistics text that uses the data): wool F(1, 48) = 3.765, p = 0.0582; tension F(2, 48) =
+    /// 8.498, p = 0.000693; their interaction F(2, 48) = 4.189, p = 0.0210; residual SS 5745.1.
+    #[test]
+    fn warpbreaks_gives_its_published_f_values() {
+        let t = two_way_type2(&warpbreaks(|_, _| 9)).unwrap();
+        let near = |x: f64, y: f64, tol: f64| assert!((x - y).abs() < tol, "{x} against {y}");
+        near(t.b.f, 3.765, 5e-4);
+        near(t.b.p, 0.0582, 5e-5);
+        near(t.a.f, 8.498, 5e-4);
+        near(t.a.p, 0.000693, 5e-7);
+        near(t.interaction.f, 4.189, 5e-4);
+        near(t.interaction.p, 0.0210, 5e-5);
+        near(t.residual_ss, 5745.1, 0.05);
+        assert_eq!(
+            (t.a.df, t.b.df, t.interaction.df, t.residual_df),
+            (2.0, 1.0, 2.0, 48.0)
+        );
+    }
+
+    /// The same data made unbalanced (5 looms of wool A at low tension, 7 of B at medium, 8 of B at high),
+    /// against statsmodels' `anova_lm(ols('breaks ~ C(wool) * C(tension)'), typ=2)`: wool SS 290.218, F =
+    /// 2.63188, p = 0.112403; tension SS 1172.054, F = 5.31446, p = 0.0088667; interaction SS 480.524, F =
+    /// 2.17885, p = 0.126103; residual SS 4521.081 on 41 degrees of freedom.
+    #[test]
+    fn unbalanced_warpbreaks_gives_statsmodels_type_ii_table() {
+        let keep = |wool: usize, tension: usize| match (wool, tension) {
+            (0, 0) => 5,
+            (1, 1) => 7,
+            (1, 2) => 8,
+            _ => 9,
+        };
+        let t = two_way_type2(&warpbreaks(keep)).unwrap();
+        let near = |x: f64, y: f64, tol: f64| assert!((x - y).abs() < tol, "{x} against {y}");
+        near(t.b.ss, 290.2184091, 1e-6);
+        near(t.b.f, 2.6318824757, 1e-8);
+        near(t.b.p, 0.1124031820, 1e-8);
+        near(t.a.ss, 1172.0537748, 1e-6);
+        near(t.a.f, 5.3144592029, 1e-8);
+        near(t.a.p, 0.0088666999, 1e-9);
+        near(t.interaction.ss, 480.5242963, 1e-6);
+        near(t.interaction.f, 2.1788477829, 1e-8);
+        near(t.interaction.p, 0.1261025697, 1e-8);
+        near(t.residual_ss, 4521.0813492, 1e-6);
+        assert_eq!(t.residual_df, 41.0);
     }
 }
