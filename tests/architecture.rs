@@ -363,3 +363,38 @@ fn the_rule_catches_what_it_is_meant_to() {
         "{v:?}"
     );
 }
+
+/// The lines of a source outside its test module (`#[cfg(test)]` followed by `mod`, to its closing brace at
+/// the start of a line).
+fn lines_outside_tests(text: &str) -> usize {
+    let lines: Vec<&str> = text.lines().collect();
+    let (mut n, mut i) = (0, 0);
+    while i < lines.len() {
+        if lines[i].starts_with("#[cfg(test)]")
+            && lines.get(i + 1).is_some_and(|l| l.starts_with("mod "))
+        {
+            while i < lines.len() && lines[i] != "}" {
+                i += 1;
+            }
+        } else {
+            n += 1;
+        }
+        i += 1;
+    }
+    n
+}
+
+/// A room is split by what it owns before it grows past 500 lines of code (its tests do not count).
+#[test]
+fn no_library_file_has_more_than_500_lines_outside_its_tests() {
+    let (sources, _) = the_sources();
+    let big: Vec<String> = sources
+        .iter()
+        .map(|(path, text)| (path, lines_outside_tests(text)))
+        .filter(|(_, n)| *n > 500)
+        .map(|(path, n)| format!("{path}: {n}"))
+        .collect();
+    assert!(big.is_empty(), "{big:?}");
+    let sample = "fn a() {}\n#[cfg(test)]\nmod tests {\n    fn b() {}\n}\nfn c() {}\n";
+    assert_eq!(lines_outside_tests(sample), 2);
+}
