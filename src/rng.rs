@@ -29,6 +29,14 @@ fn splitmix64(mut x: u64) -> u64 {
     x ^ (x >> 31)
 }
 
+/// A seed derived from `seed` and some numbers (a study's index, a group count, a condition), so that
+/// simulated studies draw independent groups that one seed reproduces.
+pub fn derive(seed: u64, parts: &[u64]) -> u64 {
+    parts
+        .iter()
+        .fold(splitmix64(seed), |acc, p| splitmix64(acc ^ splitmix64(*p)))
+}
+
 /// The generator of one stream of group `group` under `seed`. Group 0 of a seed is what `headless --seed` uses.
 pub fn stream(seed: u64, group: u64, which: Stream) -> SessionRng {
     let key = splitmix64(splitmix64(seed ^ splitmix64(group)) ^ (which as u64));

@@ -9,7 +9,7 @@ use std::path::Path;
 
 /// The layers, lowest first, and their top-level modules.
 const LAYERS: &[(&str, &[&str])] = &[
-    ("base", &["files", "rng", "stop"]),
+    ("base", &["files", "rng", "stop", "svg"]),
     (
         "core",
         &[
@@ -18,6 +18,7 @@ const LAYERS: &[(&str, &[&str])] = &[
             "game",
             "stats",
             "montecarlo",
+            "planning",
             "questionnaire",
         ],
     ),

@@ -216,3 +216,40 @@ pub fn check_speed(speed: f64) -> anyhow::Result<()> {
         )))
     }
 }
+
+/// Runs `work` on a thread of its own while a progress bar on the terminal (none when stderr is not one)
+/// is brought up to date by `update` every 50 ms; the bar is cleared at the end.
+pub fn with_bar<T: Send>(
+    total: u64,
+    template: &str,
+    update: impl Fn(&indicatif::ProgressBar),
+    work: impl FnOnce() -> T + Send,
+) -> anyhow::Result<T> {
+    use std::io::IsTerminal;
+    let bar = indicatif::ProgressBar::new(total);
+    if !std::io::stderr().is_terminal() {
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(template)
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let (done_tx, done_rx) = std::sync::mpsc::channel();
+    let result = std::thread::scope(|scope| {
+        scope.spawn(move || {
+            // the receiver lives until this scope ends, so the send cannot fail
+            let _ = done_tx.send(work());
+        });
+        loop {
+            match done_rx.recv_timeout(std::time::Duration::from_millis(50)) {
+                Ok(result) => return Ok(result),
+                Err(std::sync::mpsc::RecvTimeoutError::Timeout) => update(&bar),
+                Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
+                    return Err(anyhow::anyhow!("a simulation thread failed"));
+                }
+            }
+        }
+    });
+    bar.finish_and_clear();
+    result
+}

@@ -4,6 +4,7 @@
 mod args;
 mod gui;
 mod headless;
+mod plan;
 mod records;
 mod sim_robot;
 mod simulate;
@@ -56,6 +57,10 @@ enum Cmd {
     Review(records::ReviewArgs),
     /// Export recorded sessions.
     Export(records::ExportArgs),
+    /// Monte Carlo over every combination of parameter values (common random numbers): sweep.csv and heat maps.
+    Sweep(plan::SweepArgs),
+    /// The statistical power of a two-condition study by the number of groups, from simulated studies.
+    Power(plan::PowerArgs),
 }
 
 /// Runs the command asked for (the console window when none is).
@@ -84,5 +89,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Cmd::Report(args) => records::report(args),
         Cmd::Review(args) => records::review(args),
         Cmd::Export(args) => records::export(args),
+        Cmd::Sweep(args) => plan::sweep(config, args),
+        Cmd::Power(args) => plan::power(config, args),
     }
 }

@@ -1,15 +1,15 @@
 //! `simulate`: the Monte Carlo of many group sessions, with a progress bar and its speed.
 
-use std::io::{IsTerminal, Write};
+use std::io::Write;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use clap::Args;
 
 use kaspar_teach::config::Config;
 use kaspar_teach::montecarlo;
 
-use super::args::{LearnerArgs, MAX_GROUPS, clock_seed};
+use super::args::{LearnerArgs, MAX_GROUPS, clock_seed, with_bar};
 
 #[derive(Args)]
 pub struct SimulateArgs {
@@ -58,37 +58,13 @@ fn run_simulate(
         .or_else(|| std::thread::available_parallelism().ok().map(|n| n.get()))
         .unwrap_or(1);
     let progress = AtomicU64::new(0);
-    let bar = indicatif::ProgressBar::new(groups);
-    if !std::io::stderr().is_terminal() {
-        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
-    }
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} groups {elapsed_precise}")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-    );
     let started = Instant::now();
-    let (done_tx, done_rx) = std::sync::mpsc::channel();
-    let summary = std::thread::scope(|scope| {
-        let progress = &progress;
-        scope.spawn(move || {
-            // the receiver lives until this scope ends, so the send cannot fail
-            let _ = done_tx.send(montecarlo::simulate(
-                config, groups, seed, threads, progress,
-            ));
-        });
-        loop {
-            match done_rx.recv_timeout(Duration::from_millis(50)) {
-                Ok(summary) => return Ok(summary),
-                Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
-                    bar.set_position(progress.load(Ordering::Relaxed))
-                }
-                Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
-                    return Err(anyhow::anyhow!("a simulation thread failed"));
-                }
-            }
-        }
-    })?;
-    bar.finish_and_clear();
+    let summary = with_bar(
+        groups,
+        "{bar:40} {pos}/{len} groups {elapsed_precise}",
+        |bar| bar.set_position(progress.load(Ordering::Relaxed)),
+        || montecarlo::simulate(config, groups, seed, threads, &progress),
+    )?;
     let elapsed = started.elapsed().as_secs_f64();
     let report = summary.report();
     let rate = report.trials as f64 / elapsed.max(1e-9);

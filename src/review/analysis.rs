@@ -41,6 +41,31 @@ pub struct EntropyAnova {
     pub n: usize,
 }
 
+impl EntropyAnova {
+    /// What the analysis is, for a heading.
+    pub fn title(&self) -> String {
+        format!(
+            "Two-way ANOVA (Type II) of the entropy before each trial, trials 1-{} ({} trials)",
+            self.trials, self.n
+        )
+    }
+
+    /// Each effect's name and its "F(df, residual df) = F, p = p".
+    pub fn effects(&self) -> [(&'static str, String); 3] {
+        let line = |e: &Effect| {
+            format!(
+                "F({}, {}) = {:.2}, p = {:.3e}",
+                e.df, self.residual_df, e.f, e.p
+            )
+        };
+        [
+            ("trial number", line(&self.trial)),
+            ("group", line(&self.group)),
+            ("interaction", line(&self.interaction)),
+        ]
+    }
+}
+
 /// One group (a condition, or all sessions).
 #[derive(Debug, Clone)]
 pub struct Group {
@@ -326,19 +351,9 @@ impl Analysis {
             }
         }
         if let Some(a) = self.entropy_anova(ANOVA_MIN_PROBLEMS) {
-            out.push_str(&format!(
-                "\n== Two-way ANOVA (Type II) of the entropy before each trial, trials 1-{} ({} trials)\n",
-                a.trials, a.n
-            ));
-            for (name, e) in [
-                ("trial number", a.trial),
-                ("group", a.group),
-                ("interaction", a.interaction),
-            ] {
-                out.push_str(&format!(
-                    "{name:<20}F({}, {}) = {:.2}, p = {:.3e}\n",
-                    e.df, a.residual_df, e.f, e.p
-                ));
+            out.push_str(&format!("\n== {}\n", a.title()));
+            for (name, line) in a.effects() {
+                out.push_str(&format!("{name:<20}{line}\n"));
             }
         }
         if let Some(items) = self.questionnaire_stats(None) {

@@ -4,6 +4,7 @@
 use std::fmt::Write;
 
 use super::analysis::{Analysis, Group};
+use crate::svg::{Svg, esc};
 
 const W: f64 = 720.0;
 const H: f64 = 420.0;
@@ -20,13 +21,6 @@ const LIGHT: [&str; 6] = [
     "#c7ddee", "#f5c9c9", "#cae8ca", "#e4d9ef", "#ffdfc2", "#e2d4d1",
 ];
 
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
-}
-
 fn name(g: &Group) -> String {
     if g.condition.is_empty() {
         "(no condition)".into()
@@ -35,49 +29,13 @@ fn name(g: &Group) -> String {
     }
 }
 
-struct Svg {
-    out: String,
+/// The figures' own parts: axes with ticks and the legend.
+trait Figure {
+    fn axes(&mut self, xmax: usize, ymax: f64, ystep: f64, xlabel: &str, ylabel: &str);
+    fn legend(&mut self, i: usize, label: &str);
 }
 
-impl Svg {
-    fn new(w: f64, h: f64, title: &str) -> Self {
-        let mut out = String::new();
-        let _ = writeln!(
-            out,
-            r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif" font-size="12">"#
-        );
-        let _ = writeln!(out, r#"<rect width="{w}" height="{h}" fill="white"/>"#);
-        let _ = writeln!(
-            out,
-            r#"<text x="{}" y="22" text-anchor="middle" font-size="15">{}</text>"#,
-            w / 2.0,
-            esc(title)
-        );
-        Self { out }
-    }
-
-    fn line(&mut self, x1: f64, y1: f64, x2: f64, y2: f64, stroke: &str) {
-        let _ = writeln!(
-            self.out,
-            r#"<line x1="{x1:.1}" y1="{y1:.1}" x2="{x2:.1}" y2="{y2:.1}" stroke="{stroke}"/>"#
-        );
-    }
-
-    fn text(&mut self, x: f64, y: f64, anchor: &str, s: &str) {
-        let _ = writeln!(
-            self.out,
-            r#"<text x="{x:.1}" y="{y:.1}" text-anchor="{anchor}">{}</text>"#,
-            esc(s)
-        );
-    }
-
-    fn rect(&mut self, x: f64, y: f64, w: f64, h: f64, fill: &str, extra: &str) {
-        let _ = writeln!(
-            self.out,
-            r#"<rect x="{x:.1}" y="{y:.1}" width="{w:.1}" height="{h:.1}" fill="{fill}" {extra}/>"#
-        );
-    }
-
+impl Figure for Svg {
     /// Axes with ticks: x from 1 to `xmax` (integers), y from 0 to `ymax` every `ystep`.
     fn axes(&mut self, xmax: usize, ymax: f64, ystep: f64, xlabel: &str, ylabel: &str) {
         let (x0, y0, x1, y1) = (LEFT, H - BOTTOM, W - RIGHT, TOP);
@@ -122,11 +80,6 @@ impl Svg {
             "",
         );
         self.text(W - RIGHT + 40.0, y, "start", label);
-    }
-
-    fn finish(mut self) -> String {
-        self.out.push_str("</svg>\n");
-        self.out
     }
 }
 

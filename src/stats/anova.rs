@@ -260,6 +260,10 @@ mod tests {
         assert_eq!(two_way_type2(&[(0, 0, 1.0), (1, 0, 2.0)]), None);
     }
 
+    fn near(x: f64, y: f64, tol: f64) {
+        assert!((x - y).abs() < tol, "{x} against {y}");
+    }
+
     /// R's warpbreaks data (Tukey's breaks of wool A and B at low, medium and high tension, 9 looms each).
     fn warpbreaks(keep: impl Fn(usize, usize) -> usize) -> Vec<(usize, usize, f64)> {
         let breaks: [[[f64; 9]; 3]; 2] = [
@@ -291,7 +295,6 @@ mod tests {
     #[test]
     fn warpbreaks_gives_its_published_f_values() {
         let t = two_way_type2(&warpbreaks(|_, _| 9)).unwrap();
-        let near = |x: f64, y: f64, tol: f64| assert!((x - y).abs() < tol, "{x} against {y}");
         near(t.b.f, 3.765, 5e-4);
         near(t.b.p, 0.0582, 5e-5);
         near(t.a.f, 8.498, 5e-4);
@@ -318,7 +321,6 @@ mod tests {
             _ => 9,
         };
         let t = two_way_type2(&warpbreaks(keep)).unwrap();
-        let near = |x: f64, y: f64, tol: f64| assert!((x - y).abs() < tol, "{x} against {y}");
         near(t.b.ss, 290.2184091, 1e-6);
         near(t.b.f, 2.6318824757, 1e-8);
         near(t.b.p, 0.1124031820, 1e-8);

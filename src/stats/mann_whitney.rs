@@ -9,12 +9,12 @@ use crate::stats::Summary;
 /// entropy, from summaries that kept their samples.
 pub fn compare_groups(a: &Summary, b: &Summary) -> Option<serde_json::Value> {
     let (sa, sb) = (a.per_problem.as_ref()?, b.per_problem.as_ref()?);
-    let pick = |s: &[(u32, f64, f64)], k: usize| -> Vec<f64> {
+    let pick = |s: &[super::ProblemSample], k: usize| -> Vec<f64> {
         s.iter()
             .map(|v| match k {
-                0 => v.0 as f64,
-                1 => v.1,
-                _ => v.2,
+                0 => v.trials as f64,
+                1 => v.final_entropy,
+                _ => v.final_q_entropy,
             })
             .collect()
     };

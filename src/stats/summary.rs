@@ -91,6 +91,19 @@ struct ProblemInProgress {
     last_entropy: f64,
     /// The entropy before the first trial that named the true toy.
     first_correct_entropy: Option<f64>,
+    /// The toy really at the location, when known.
+    truth: Option<usize>,
+}
+
+/// One ended problem's values, kept for comparing groups.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ProblemSample {
+    pub trials: u32,
+    pub final_entropy: f64,
+    pub final_q_entropy: f64,
+    /// Whether the highest final Q value is on a toy other than the one there (a wrong name learned), when
+    /// the true toy is known.
+    pub wrong_toy: Option<bool>,
 }
 
 /// Statistics over any number of problems.
@@ -121,8 +134,8 @@ pub struct Summary {
     pub initial_entropy: Running,
     /// Entropy before the guess by trial number within the problem (index 0 = trial 1): the paper's Fig. 5.
     pub entropy_by_trial: Vec<Running>,
-    /// Each ended problem's (trials, final entropy, final Q entropy), when kept (for the two-group tests).
-    pub per_problem: Option<Vec<(u32, f64, f64)>>,
+    /// Each ended problem's values, when kept (for the two-group tests).
+    pub per_problem: Option<Vec<ProblemSample>>,
     open: ProblemInProgress,
 }
 
@@ -183,6 +196,9 @@ impl Summary {
         self.entropy_by_trial[index].add(entropy_bits);
         o.prev = Some((guess, feedback));
         o.last_entropy = entropy_bits;
+        if true_toy.is_some() {
+            o.truth = true_toy;
+        }
         if o.first_correct_entropy.is_none() && true_toy == Some(guess) {
             o.first_correct_entropy = Some(entropy_bits);
         }
@@ -223,7 +239,17 @@ impl Summary {
         }
         self.final_q_entropy.add(q_entropy);
         if let Some(samples) = self.per_problem.as_mut() {
-            samples.push((n, o.last_entropy, q_entropy));
+            let best = final_q
+                .iter()
+                .enumerate()
+                .max_by(|a, b| a.1.total_cmp(b.1))
+                .map(|(i, _)| i);
+            samples.push(ProblemSample {
+                trials: n,
+                final_entropy: o.last_entropy,
+                final_q_entropy: q_entropy,
+                wrong_toy: o.truth.map(|t| best != Some(t)),
+            });
         }
         self.open = ProblemInProgress::default();
     }

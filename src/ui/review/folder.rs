@@ -145,19 +145,9 @@ impl FolderReview {
         }
         if let Some(anova) = a.entropy_anova(crate::review::analysis::ANOVA_MIN_PROBLEMS) {
             ui.add_space(6.0);
-            ui.strong(format!(
-                "Two-way ANOVA (Type II) of the entropy before each trial, trials 1-{} ({} trials)",
-                anova.trials, anova.n
-            ));
-            for (name, e) in [
-                ("trial number", anova.trial),
-                ("group", anova.group),
-                ("interaction", anova.interaction),
-            ] {
-                ui.label(format!(
-                    "{name}: F({}, {}) = {:.2}, p = {:.3e}",
-                    e.df, anova.residual_df, e.f, e.p
-                ));
+            ui.strong(anova.title());
+            for (name, line) in anova.effects() {
+                ui.label(format!("{name}: {line}"));
             }
         }
         if let Some(all) = a.questionnaire_stats(None) {
