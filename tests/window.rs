@@ -18,6 +18,12 @@ struct Proc(Child);
 
 impl Drop for Proc {
     fn drop(&mut self) {
+        // asked to end first, so that an X server removes its socket and lock file
+        let _ = Command::new("kill").arg(self.0.id().to_string()).status();
+        let deadline = Instant::now() + Duration::from_secs(2);
+        while Instant::now() < deadline && matches!(self.0.try_wait(), Ok(None)) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
         let _ = self.0.kill();
         let _ = self.0.wait();
     }
@@ -126,19 +132,30 @@ fn servo_log(path: &Path) -> Vec<Line> {
 #[test]
 fn after_esc_the_keys_move_nothing_until_release_and_resume_in_the_real_window() {
     let dir = tempfile::tempdir().unwrap();
-    let display = format!(":{}", 40 + std::process::id() % 200);
-    let _xvfb = Proc(
-        tool("Xvfb")
-            .args([&display, "-screen", "0", "1400x900x24", "-nolisten", "tcp"])
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap(),
-    );
-    let socket = format!("/tmp/.X11-unix/X{}", &display[1..]);
-    until("Xvfb", Duration::from_secs(10), || {
-        Path::new(&socket).exists()
-    });
+    // Xvfb picks a free display itself and says which once it accepts connections (a display number of
+    // our own could meet the stale socket of an X server killed earlier, and the window would start before
+    // the server did)
+    let mut xvfb = tool("Xvfb")
+        .args([
+            "-displayfd",
+            "1",
+            "-screen",
+            "0",
+            "1400x900x24",
+            "-nolisten",
+            "tcp",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut number = String::new();
+    BufReader::new(xvfb.stdout.take().unwrap())
+        .read_line(&mut number)
+        .unwrap();
+    let _xvfb = Proc(xvfb);
+    assert!(number.trim().parse::<u32>().is_ok(), "Xvfb said {number:?}");
+    let display = format!(":{}", number.trim());
     let link = dir.path().join("kaspar");
     let log = dir.path().join("servo.log");
     let mut sim = common::bin()

@@ -437,9 +437,14 @@ pub fn softmax_entropy_bits(q: &[f64], beta: f64) -> f64 {
     if !max.is_finite() {
         return (q.len().max(1) as f64).log2();
     }
-    let w: Vec<f64> = q.iter().map(|v| (beta * (v - max)).exp()).collect();
-    let total: f64 = w.iter().sum();
-    entropy_bits(&w.iter().map(|x| x / total).collect::<Vec<f64>>())
+    let weight = |v: f64| (beta * (v - max)).exp();
+    let total: f64 = q.iter().map(|v| weight(*v)).sum();
+    // as entropy_bits of the normalised weights, without a vector for them
+    -q.iter()
+        .map(|v| weight(*v) / total)
+        .filter(|&x| x > 0.0)
+        .map(|x| x * x.log2())
+        .sum::<f64>()
 }
 
 /// The paper's contrast measure of a final Q row: shifted by its minimum, normalised to sum 1, entropy in bits.

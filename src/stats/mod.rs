@@ -8,6 +8,7 @@ pub mod distributions;
 mod mann_whitney;
 pub mod paired;
 pub mod questionnaire;
+mod row_cache;
 mod summary;
 
 pub use anova::{TwoWay, two_way_type2};

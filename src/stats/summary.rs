@@ -15,8 +15,8 @@
 
 use serde::Serialize;
 
+use super::row_cache::RowCache;
 use crate::game::Feedback;
-use crate::learner::{q_contrast_entropy_bits, softmax_entropy_bits};
 
 /// Running mean and variance from sums shifted by the first sample (exact for a constant series, free of
 /// the cancellation of plain sums of squares, and without a division per sample); mergeable.
@@ -137,6 +137,7 @@ pub struct Summary {
     /// Each ended problem's values, when kept (for the two-group tests).
     pub per_problem: Option<Vec<ProblemSample>>,
     open: ProblemInProgress,
+    rows: RowCache,
 }
 
 impl Summary {
@@ -230,10 +231,9 @@ impl Summary {
             self.tpp_histogram.resize(n as usize + 1, 0);
         }
         self.tpp_histogram[n as usize] += 1;
-        let q_entropy = q_contrast_entropy_bits(final_q);
+        let (q_entropy, after_update) = self.rows.entropies(final_q, beta);
         self.final_entropy.add(o.last_entropy);
-        self.entropy_after_last_update
-            .add(softmax_entropy_bits(final_q, beta));
+        self.entropy_after_last_update.add(after_update);
         if let Some(h) = o.first_correct_entropy {
             self.entropy_at_first_correct.add(h);
         }
