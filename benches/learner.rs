@@ -29,18 +29,30 @@ fn choose_and_update(c: &mut Criterion) {
     });
 }
 
+/// One simulated group, side by side: through the table of row states (what `simulate` uses) and through
+/// the learner itself (every trial's exp, ln and divisions, as before the table). Both play the same trials.
 fn one_group(c: &mut Criterion) {
     let config = Config::default();
-    let mut worker = Worker::new(&config);
-    let mut summary = Summary::new();
-    let mut g = 0u64;
-    c.bench_function("simulate one group (3 problems)", |b| {
-        b.iter(|| {
-            worker.group(&config, 1, g, &mut summary, None);
-            g += 1;
-        })
-    });
-    black_box(summary.trials);
+    for (name, mut worker) in [
+        (
+            "simulate one group (3 problems), table of row states",
+            Worker::new(&config),
+        ),
+        (
+            "simulate one group (3 problems), the learner itself",
+            Worker::with_the_learner_only(&config),
+        ),
+    ] {
+        let mut summary = Summary::new();
+        let mut g = 0u64;
+        c.bench_function(name, |b| {
+            b.iter(|| {
+                worker.group(&config, 1, g, &mut summary, None);
+                g += 1;
+            })
+        });
+        black_box(summary.trials);
+    }
 }
 
 criterion_group!(benches, choose_and_update, one_group);

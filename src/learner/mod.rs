@@ -12,6 +12,11 @@ use serde::{Deserialize, Serialize};
 
 use crate::rng::uniform_f64;
 
+mod entropy;
+
+pub use entropy::{entropy_bits, q_contrast_entropy_bits, softmax_entropy_bits};
+use entropy::{entropy_from_sums, sample};
+
 /// The most toys (actions) a learner can have: exclusion masks are one `u64`.
 pub const MAX_ACTIONS: usize = 64;
 
@@ -98,6 +103,16 @@ pub enum ParamError {
     QInit(f64),
 }
 
+/// A row's exact state: see [`Learner::row_state`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct RowState {
+    pub q: Vec<f64>,
+    pub w: Vec<f64>,
+    pub reference: f64,
+    pub total: f64,
+    pub dot: f64,
+}
+
 /// One choice: the toy, its probability and the entropy of the distribution it was drawn from.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Choice {
@@ -180,6 +195,45 @@ impl Learner {
         let s = state.min(self.n_states - 1);
         &self.q[s * self.n_actions..(s + 1) * self.n_actions]
     }
+
+    /// Everything a row's next choice and update depend on: its Q values, its weights, their reference and
+    /// the cached sums (for the Monte Carlo's table of row states).
+    pub fn row_state(&self, state: usize) -> RowState {
+        let s = state.min(self.n_states - 1);
+        let n = self.n_actions;
+        RowState {
+            q: self.q[s * n..(s + 1) * n].to_vec(),
+            w: self.w[s * n..(s + 1) * n].to_vec(),
+            reference: self.reference[s],
+            total: self.row_weight[s],
+            dot: self.row_dot[s],
+        }
+    }
+
+    /// Puts a row back in a state [`Learner::row_state`] gave, exactly.
+    pub fn set_row_state(&mut self, state: usize, row: &RowState) {
+        let s = state.min(self.n_states - 1);
+        let n = self.n_actions;
+        self.q[s * n..(s + 1) * n].copy_from_slice(&row.q[..n]);
+        self.w[s * n..(s + 1) * n].copy_from_slice(&row.w[..n]);
+        self.reference[s] = row.reference;
+        self.row_weight[s] = row.total;
+        self.row_dot[s] = row.dot;
+    }
+
+    /// The entropy a choice over every action reports from a row in state `row` (Eq. 3), exactly as
+    /// [`Learner::choose`] gives it.
+    pub fn entropy_of(row: &RowState, max_bits: f64) -> f64 {
+        entropy_from_sums(row.total, row.dot, max_bits)
+    }
+
+    /// log2 of the number of actions.
+    pub fn max_entropy_bits(&self) -> f64 {
+        self.max_entropy_bits
+    }
+
+    /// Below this total weight a row's choice is computed from scratch.
+    pub const MIN_ROW_WEIGHT: f64 = MIN_ROW_WEIGHT;
 
     /// Sets a whole row (for restoring a recorded table); the cache follows.
     pub fn set_q_row(&mut self, state: usize, values: &[f64]) {
@@ -396,73 +450,6 @@ impl Learner {
             self.refresh_row(s);
         }
     }
-}
-
-/// Entropy in bits from the sums of weights `Z` and of `w * ln w` over a row: `H = (ln Z - dot / Z) / ln 2`.
-#[inline]
-fn entropy_from_sums(total: f64, dot: f64, max_bits: f64) -> f64 {
-    let h = (total.ln() - dot / total) * std::f64::consts::LOG2_E;
-    // rounding can leave a hair below 0 (a certain choice) or above log2(n) (a flat one)
-    h.clamp(0.0, max_bits)
-}
-
-fn sample(p: &[f64], u: f64, allowed: u64) -> usize {
-    let mut acc = 0.0;
-    let mut last = 0;
-    for (a, pa) in p.iter().enumerate() {
-        if allowed & (1 << a) == 0 {
-            continue;
-        }
-        last = a;
-        acc += pa;
-        if u < acc {
-            return a;
-        }
-    }
-    last
-}
-
-/// Entropy in bits of a probability vector (Eq. 3); zero-probability terms count as 0.
-pub fn entropy_bits(p: &[f64]) -> f64 {
-    -p.iter()
-        .filter(|&&x| x > 0.0)
-        .map(|&x| x * x.log2())
-        .sum::<f64>()
-}
-
-/// The entropy in bits of the softmax policy (Eq. 2) of a Q row at inverse temperature `beta` (Eq. 3): what
-/// Kaspar would say at the next trial at that location.
-pub fn softmax_entropy_bits(q: &[f64], beta: f64) -> f64 {
-    let max = q.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    if !max.is_finite() {
-        return (q.len().max(1) as f64).log2();
-    }
-    let weight = |v: f64| (beta * (v - max)).exp();
-    let total: f64 = q.iter().map(|v| weight(*v)).sum();
-    // as entropy_bits of the normalised weights, without a vector for them
-    -q.iter()
-        .map(|v| weight(*v) / total)
-        .filter(|&x| x > 0.0)
-        .map(|x| x * x.log2())
-        .sum::<f64>()
-}
-
-/// The paper's contrast measure of a final Q row: shifted by its minimum, normalised to sum 1, entropy in bits.
-/// A flat row (no contrast at all) has the maximal entropy `log2(n)`.
-pub fn q_contrast_entropy_bits(q: &[f64]) -> f64 {
-    let min = q.iter().copied().fold(f64::INFINITY, f64::min);
-    let total: f64 = q.iter().map(|v| v - min).sum();
-    if !total.is_finite() || total <= 0.0 {
-        return (q.len().max(1) as f64).log2();
-    }
-    // with p = d / T: -sum p log2 p = log2 T - sum d log2 d / T
-    let weighted: f64 = q
-        .iter()
-        .map(|v| v - min)
-        .filter(|d| *d > 0.0)
-        .map(|d| d * d.log2())
-        .sum();
-    (total.log2() - weighted / total).max(0.0)
 }
 
 #[cfg(test)]

@@ -208,6 +208,17 @@ impl Summary {
     /// Ends the open problem with the location's final Q values and the learner's inverse temperature.
     #[inline]
     pub fn end_problem(&mut self, solved: bool, final_q: &[f64], beta: f64) {
+        if self.open.trials == 0 {
+            return;
+        }
+        let entropies = self.rows.entropies(final_q, beta);
+        self.end_problem_with(solved, final_q, entropies);
+    }
+
+    /// [`Summary::end_problem`] with the final row's (contrast entropy, policy entropy) already known, as
+    /// `learner::q_contrast_entropy_bits` and `learner::softmax_entropy_bits` give them.
+    #[inline]
+    pub fn end_problem_with(&mut self, solved: bool, final_q: &[f64], entropies: (f64, f64)) {
         let o = self.open;
         if o.trials == 0 {
             return;
@@ -231,7 +242,7 @@ impl Summary {
             self.tpp_histogram.resize(n as usize + 1, 0);
         }
         self.tpp_histogram[n as usize] += 1;
-        let (q_entropy, after_update) = self.rows.entropies(final_q, beta);
+        let (q_entropy, after_update) = entropies;
         self.final_entropy.add(o.last_entropy);
         self.entropy_after_last_update.add(after_update);
         if let Some(h) = o.first_correct_entropy {

@@ -4,6 +4,8 @@
 //! trials that `headless --seed` records (a test pins this). It skips only what costs time and changes nothing:
 //! the speech, the motions and the recording.
 
+mod rows;
+
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 
 use crate::config::Config;
@@ -30,14 +32,32 @@ pub struct SimTrial {
 pub struct Worker {
     learner: Learner,
     placement: Vec<usize>,
+    /// The table of row states, where it applies (no discount, no deduction, at most 8 toys).
+    rows: Option<rows::Rows>,
 }
 
 impl Worker {
     pub fn new(config: &Config) -> Self {
+        let mut w = Self::with_the_learner_only(config);
+        if !config.protocol.deduction {
+            w.rows = rows::Rows::new(config.learner, config.toys.len());
+        }
+        w
+    }
+
+    /// A worker that plays every trial through the learner itself (what the table of row states must
+    /// equal; for the tests and the benchmark).
+    pub fn with_the_learner_only(config: &Config) -> Self {
         Self {
             learner: Learner::new(config.learner, config.locations, config.toys.len()),
             placement: Vec::with_capacity(config.toys.len()),
+            rows: None,
         }
+    }
+
+    /// Row states the worker's table holds (0 without one).
+    pub fn row_states(&self) -> usize {
+        self.rows.as_ref().map_or(0, |r| r.len())
     }
 
     /// Plays group `group` of `seed` into `summary`; `trace` receives every trial when given.
@@ -60,6 +80,56 @@ impl Worker {
             n_locations,
             &mut self.placement,
         );
+        if self.rows.as_ref().is_some_and(|r| !r.pays()) {
+            // a learner that keeps meeting new row states: the table costs more than it saves
+            self.rows = None;
+        }
+        if let Some(rows) = self.rows.as_mut() {
+            let (fp, fneg) = (
+                config.children.false_positive,
+                config.children.false_negative,
+            );
+            let protocol = &config.protocol;
+            for location in 0..n_locations {
+                let truth = self.placement[location];
+                summary.begin_problem();
+                let mut tracker = ProblemTracker::new();
+                let mut id = rows::Rows::START;
+                loop {
+                    let u = crate::rng::uniform_f64(&mut choice_rng);
+                    let action = rows.choose(id, u);
+                    let entropy_bits = rows.entropy_bits(id);
+                    let feedback = children_answer(action == truth, fp, fneg, &mut children_rng);
+                    let outcome = tracker.record(
+                        action,
+                        feedback,
+                        protocol.confirmation_trial,
+                        protocol.max_trials_per_problem,
+                    );
+                    id = rows.next(id, action, feedback == crate::game::Feedback::Green);
+                    summary.trial(action, Some(truth), feedback, entropy_bits);
+                    if let Some(t) = trace.as_deref_mut() {
+                        t.push(SimTrial {
+                            location,
+                            guess: action,
+                            true_toy: truth,
+                            green: feedback == crate::game::Feedback::Green,
+                            entropy_bits,
+                        });
+                    }
+                    if outcome != Outcome::Continue {
+                        let last = rows.state(id);
+                        summary.end_problem_with(
+                            outcome == Outcome::Solved,
+                            &last.row.q,
+                            last.final_entropies,
+                        );
+                        break;
+                    }
+                }
+            }
+            return;
+        }
         let learner = &mut self.learner;
         learner.reset();
         let protocol = &config.protocol;
@@ -177,6 +247,86 @@ pub fn simulate(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The table of row states plays exactly what the learner plays: every trial (toy, press, entropy to the
+    /// bit) and every statistic, for the study's parameters and for others (noisy children, a fast and a
+    /// slow learner, another initial Q, no confirmation trial, a short problem limit, and a learner that
+    /// explores so widely that the worker gives its table up halfway).
+    #[test]
+    fn the_table_of_row_states_plays_exactly_what_the_learner_plays() {
+        let mut configs = vec![Config::default()];
+        let mut noisy = Config::default();
+        noisy.children.false_positive = 0.3;
+        noisy.children.false_negative = 0.2;
+        configs.push(noisy);
+        for preset in [crate::config::Preset::Fast, crate::config::Preset::Slow] {
+            configs.push(Config {
+                learner: preset.params(),
+                ..Config::default()
+            });
+        }
+        let mut odd = Config::default();
+        odd.learner.q_init = 0.3;
+        odd.learner.beta = 2.5;
+        odd.learner.alpha = 0.37;
+        odd.protocol.confirmation_trial = false;
+        odd.protocol.max_trials_per_problem = 5;
+        configs.push(odd);
+        let mut wide = Config::default();
+        wide.learner.alpha = 0.2;
+        wide.learner.beta = 2.0;
+        configs.push(wide);
+        for (k, cfg) in configs.iter().enumerate() {
+            let mut fast = Worker::new(cfg);
+            let mut exact = Worker::with_the_learner_only(cfg);
+            let (mut a, mut b) = (Summary::with_samples(), Summary::with_samples());
+            for g in 0..3000 {
+                let (mut ta, mut tb) = (Vec::new(), Vec::new());
+                fast.group(cfg, 21, g, &mut a, Some(&mut ta));
+                exact.group(cfg, 21, g, &mut b, Some(&mut tb));
+                assert_eq!(ta.len(), tb.len());
+                for (x, y) in ta.iter().zip(&tb) {
+                    assert_eq!(
+                        (
+                            x.location,
+                            x.guess,
+                            x.true_toy,
+                            x.green,
+                            x.entropy_bits.to_bits()
+                        ),
+                        (
+                            y.location,
+                            y.guess,
+                            y.true_toy,
+                            y.green,
+                            y.entropy_bits.to_bits()
+                        )
+                    );
+                }
+            }
+            if k == 0 {
+                // the study's learner stays with its table: a few thousand states serve 3000 groups
+                assert!(
+                    (100..20_000).contains(&fast.row_states()),
+                    "{}",
+                    fast.row_states()
+                );
+            }
+            if k == configs.len() - 1 {
+                // a learner that explores widely keeps meeting new states: the worker gives the table up
+                assert_eq!(fast.row_states(), 0);
+            }
+            assert_eq!(a.report(), b.report());
+            assert_eq!(a.per_problem, b.per_problem);
+        }
+        // a discount or deduction: the learner itself
+        let mut ded = Config::default();
+        ded.protocol.deduction = true;
+        assert_eq!(Worker::new(&ded).row_states(), 0);
+        let mut gamma = Config::default();
+        gamma.learner.gamma = 0.5;
+        assert_eq!(Worker::new(&gamma).row_states(), 0);
+    }
 
     #[test]
     fn thread_count_does_not_change_the_result() {

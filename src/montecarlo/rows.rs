@@ -1,0 +1,210 @@
+//! The Monte Carlo's table of row states. With no discount (gamma 0, the study's) and every toy allowed, one
+//! location's next choice and update depend on its own row only, and a row's state (its Q values, weights,
+//! their reference and sums, bit for bit) takes far fewer values than there are trials: every problem starts
+//! from the same flat row, and rewards are plus or minus one. So each state met is computed once, by the
+//! learner's own update, and kept with what a choice needs (the cumulative weights and the entropy) and the
+//! state each (toy, press) leads to. A trial is then a draw, a few comparisons and a lookup: no `exp`, no
+//! `ln`, no division, and exactly the numbers the learner gives (the tests compare them).
+
+use std::collections::HashMap;
+
+use crate::learner::{Learner, LearnerParams, RowState};
+
+/// The most toys the table handles (more: the learner is used directly).
+pub const MAX_TOYS: usize = 8;
+/// The most states kept; a state met beyond them is computed each time it is met.
+const MAX_STATES: usize = 1 << 17;
+/// Transitions per window of the miss count.
+const WINDOW: u64 = 1 << 14;
+/// A window in which more than one transition in this many was new: the table does not pay (a learner that
+/// explores widely meets new states all the time) and the worker goes back to the learner itself.
+const MISSES_TOLERATED: u64 = 8;
+/// No transition known yet.
+const UNKNOWN: u32 = u32::MAX;
+
+/// One row state: the row, and its entropies as a problem's final row.
+#[derive(Debug, Clone)]
+pub struct State {
+    pub row: RowState,
+    /// As a problem's final row: its contrast entropy and its policy's entropy (see `Summary::end_problem`).
+    pub final_entropies: (f64, f64),
+}
+
+/// What every trial reads of a state, kept apart and small so that the states a game visits stay in the
+/// processor's cache.
+#[derive(Debug, Clone)]
+struct Hot {
+    /// The weights' running sums in the choice's order (the same additions as `Learner::choose`).
+    prefix: [f64; MAX_TOYS],
+    total: f64,
+    entropy_bits: f64,
+    /// By toy, then red (0) or green (1): the state the press leads to.
+    next: [[u32; 2]; MAX_TOYS],
+}
+
+/// The table, one per worker.
+pub struct Rows {
+    n: usize,
+    max_bits: f64,
+    beta: f64,
+    states: Vec<State>,
+    hot: Vec<Hot>,
+    index: HashMap<Vec<u64>, u32>,
+    /// A learner of one row, to run the real update on a state.
+    scratch: Learner,
+    /// The state met when the table is full (overwritten each time).
+    spare: Option<(State, Hot)>,
+    /// Transitions and new ones in the current window; whether a window had too many new ones.
+    window: (u64, u64),
+    overrun: bool,
+}
+
+/// The id of the spare state.
+const SPARE: u32 = u32::MAX - 1;
+
+impl Rows {
+    /// A table for the learner's parameters and `n` toys, or `None` when it does not apply (a discount, or
+    /// more than [`MAX_TOYS`] toys).
+    pub fn new(params: LearnerParams, n: usize) -> Option<Self> {
+        if params.gamma != 0.0 || n > MAX_TOYS || n == 0 {
+            return None;
+        }
+        let scratch = Learner::new(params, 1, n);
+        let mut rows = Self {
+            n,
+            max_bits: scratch.max_entropy_bits(),
+            beta: params.beta,
+            states: Vec::new(),
+            hot: Vec::new(),
+            index: HashMap::new(),
+            scratch,
+            spare: None,
+            window: (0, 0),
+            overrun: false,
+        };
+        let flat = rows.scratch.row_state(0);
+        rows.intern(flat);
+        Some(rows)
+    }
+
+    /// The flat row every problem starts from.
+    pub const START: u32 = 0;
+
+    fn key(row: &RowState) -> Vec<u64> {
+        row.q
+            .iter()
+            .chain(&row.w)
+            .chain(std::iter::once(&row.reference))
+            .map(|v| v.to_bits())
+            .collect()
+    }
+
+    fn make(&self, row: RowState) -> (State, Hot) {
+        let mut prefix = [f64::INFINITY; MAX_TOYS];
+        let mut acc = 0.0;
+        for (p, w) in prefix.iter_mut().zip(&row.w) {
+            acc += w;
+            *p = acc;
+        }
+        let hot = Hot {
+            prefix,
+            total: row.total,
+            entropy_bits: Learner::entropy_of(&row, self.max_bits),
+            next: [[UNKNOWN; 2]; MAX_TOYS],
+        };
+        let state = State {
+            final_entropies: (
+                crate::learner::q_contrast_entropy_bits(&row.q),
+                crate::learner::softmax_entropy_bits(&row.q, self.beta),
+            ),
+            row,
+        };
+        (state, hot)
+    }
+
+    fn intern(&mut self, row: RowState) -> u32 {
+        let key = Self::key(&row);
+        if let Some(&id) = self.index.get(&key) {
+            return id;
+        }
+        let (state, hot) = self.make(row);
+        if self.states.len() >= MAX_STATES {
+            self.spare = Some((state, hot));
+            return SPARE;
+        }
+        let id = self.states.len() as u32;
+        self.states.push(state);
+        self.hot.push(hot);
+        self.index.insert(key, id);
+        id
+    }
+
+    pub fn state(&self, id: u32) -> &State {
+        match (id, &self.spare) {
+            (SPARE, Some((s, _))) => s,
+            _ => &self.states[id as usize],
+        }
+    }
+
+    #[inline]
+    fn hot(&self, id: u32) -> &Hot {
+        match (id, &self.spare) {
+            (SPARE, Some((_, h))) => h,
+            _ => &self.hot[id as usize],
+        }
+    }
+
+    /// The entropy a choice from state `id` reports.
+    #[inline]
+    pub fn entropy_bits(&self, id: u32) -> f64 {
+        self.hot(id).entropy_bits
+    }
+
+    /// The toy a draw `u` in [0, 1) chooses from state `id`, as `Learner::choose` chooses it.
+    #[inline]
+    pub fn choose(&self, id: u32, u: f64) -> usize {
+        let s = self.hot(id);
+        let target = u * s.total;
+        let action = s.prefix[..self.n]
+            .iter()
+            .map(|p| (*p <= target) as usize)
+            .sum::<usize>();
+        action.min(self.n - 1)
+    }
+
+    /// The state a press after `action` leads to from state `id` (the learner's update, computed once).
+    #[inline]
+    pub fn next(&mut self, id: u32, action: usize, green: bool) -> u32 {
+        self.window.0 += 1;
+        if self.window.0 == WINDOW {
+            self.overrun |= self.window.1 * MISSES_TOLERATED > WINDOW;
+            self.window = (0, 0);
+        }
+        if id != SPARE {
+            let known = self.hot[id as usize].next[action][green as usize];
+            if known != UNKNOWN {
+                return known;
+            }
+        }
+        self.window.1 += 1;
+        let row = self.state(id).row.clone();
+        self.scratch.set_row_state(0, &row);
+        self.scratch
+            .update(0, action, if green { 1.0 } else { -1.0 }, None);
+        let next = self.intern(self.scratch.row_state(0));
+        if id != SPARE && next != SPARE {
+            self.hot[id as usize].next[action][green as usize] = next;
+        }
+        next
+    }
+
+    /// Whether the table still pays: it is not full and no window met too many new states.
+    pub fn pays(&self) -> bool {
+        !self.overrun && self.states.len() < MAX_STATES
+    }
+
+    /// States kept so far.
+    pub fn len(&self) -> usize {
+        self.states.len()
+    }
+}
