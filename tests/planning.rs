@@ -287,4 +287,6 @@ fn power_prints_its_table_as_json_and_writes_its_curve() {
     );
     let w: serde_json::Value = serde_json::from_str(&again).unwrap();
     assert_eq!(w["rows"], v["rows"]);
+    // without -o, into ./power
+    assert!(dir.path().join("power/power.csv").exists());
 }

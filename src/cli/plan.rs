@@ -80,9 +80,9 @@ pub struct PowerArgs {
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
-    /// Also write power.csv and power.svg into DIR.
-    #[arg(short, long, value_name = "DIR")]
-    pub output: Option<PathBuf>,
+    /// Where to write power.csv and power.svg.
+    #[arg(short, long, value_name = "DIR", default_value = "power")]
+    pub output: PathBuf,
     /// Replace files already there.
     #[arg(long)]
     pub force: bool,
@@ -225,9 +225,11 @@ pub fn power(config: Config, args: PowerArgs) -> anyhow::Result<()> {
     let seed = args.seed.unwrap_or_else(clock_seed);
     let plan =
         Plan::new(&config, &a, &b, measure, args.level, args.studies, seed).map_err(invalid)?;
-    if let Some(dir) = &args.output {
-        check_free(dir, &["power.csv".into(), "power.svg".into()], args.force)?;
-    }
+    check_free(
+        &args.output,
+        &["power.csv".into(), "power.svg".into()],
+        args.force,
+    )?;
     let progress = AtomicU64::new(0);
     let total = counts.len() as u64 * args.studies;
     let rows = with_bar(
@@ -271,7 +273,8 @@ pub fn power(config: Config, args: PowerArgs) -> anyhow::Result<()> {
             None => writeln!(out, "none of these group counts reaches 0.8")?,
         }
     }
-    if let Some(dir) = &args.output {
+    {
+        let dir = &args.output;
         let mut csv = String::from("groups,studies,significant,power\n");
         for r in &rows {
             csv.push_str(&format!(
