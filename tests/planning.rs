@@ -189,6 +189,13 @@ fn a_sweep_or_a_study_that_cannot_be_run_is_refused_before_it_starts() {
         d,
         "at most 10000",
     );
+    std::fs::write(d.join("afile"), "keep").unwrap();
+    refused(
+        &["sweep", "--groups", "10", "--alpha", "0.5", "-o", "afile"],
+        d,
+        "afile is not a folder",
+    );
+    assert_eq!(std::fs::read_to_string(d.join("afile")).unwrap(), "keep");
     assert!(!d.join("sweep").exists(), "nothing written");
     refused(&["power", "--groups-range", "1:5"], d, "at least 2 groups");
     refused(

@@ -96,6 +96,12 @@ fn threads(t: Option<u64>) -> usize {
 
 /// Refuses, before a long run, outputs that are already there (unless `force`).
 fn check_free(dir: &Path, names: &[String], force: bool) -> anyhow::Result<()> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(invalid(anyhow::anyhow!(
+            "{} is not a folder: -o takes the folder to write into",
+            dir.display()
+        )));
+    }
     for name in names {
         let path = dir.join(name);
         if path.exists() && !force {
