@@ -166,29 +166,24 @@ fn a_two_by_two_sweep_is_four_simulate_runs_on_common_random_numbers() {
 fn a_sweep_or_a_study_that_cannot_be_run_is_refused_before_it_starts() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    refused(&["sweep", "--groups", "10"], d, "nothing to sweep");
-    refused(
-        &["sweep", "--groups", "10", "--alpha", "0.5:0.1:0.1"],
-        d,
-        "--alpha",
-    );
-    refused(
-        &["sweep", "--groups", "10", "--beta", "two"],
-        d,
-        "not a number",
-    );
-    refused(
-        &["sweep", "--groups", "10", "--alpha", "0.5,3"],
-        d,
-        "alpha = 3",
-    );
-    refused(
-        &[
-            "sweep", "--groups", "10", "--alpha", "0:1:0.01", "--beta", "0:20:0.1",
-        ],
-        d,
-        "at most 10000",
-    );
+    let sweeps: [(&[&str], &str); 5] = [
+        (&[], "nothing to sweep"),
+        (&["--alpha", "0.5:0.1:0.1"], "--alpha"),
+        (&["--beta", "two"], "not a number"),
+        (&["--alpha", "0.5,3"], "alpha = 3"),
+        (
+            &["--alpha", "0:1:0.01", "--beta", "0:20:0.1"],
+            "at most 10000",
+        ),
+    ];
+    for (args, says) in sweeps {
+        let all: Vec<&str> = ["sweep", "--groups", "10"]
+            .iter()
+            .chain(args)
+            .copied()
+            .collect();
+        refused(&all, d, says);
+    }
     std::fs::write(d.join("afile"), "keep").unwrap();
     refused(
         &["sweep", "--groups", "10", "--alpha", "0.5", "-o", "afile"],
@@ -197,34 +192,32 @@ fn a_sweep_or_a_study_that_cannot_be_run_is_refused_before_it_starts() {
     );
     assert_eq!(std::fs::read_to_string(d.join("afile")).unwrap(), "keep");
     assert!(!d.join("sweep").exists(), "nothing written");
-    refused(&["power", "--groups-range", "1:5"], d, "at least 2 groups");
-    refused(
-        &["power", "--groups-range", "2:5", "--a", "delta=1"],
-        d,
-        "\"delta\" is not a parameter",
-    );
-    refused(
-        &["power", "--groups-range", "2:5", "--a", "beta=-1"],
-        d,
-        "beta = -1",
-    );
-    refused(
-        &["power", "--groups-range", "2:5", "--level", "2"],
-        d,
-        "--level 2",
-    );
-    refused(
-        &["power", "--groups-range", "2:5", "--measure", "fun"],
-        d,
-        "--measure \"fun\"",
-    );
+    let studies: [(&[&str], &str); 5] = [
+        (&["--groups-range", "1:5"], "at least 2 groups"),
+        (
+            &["--groups-range", "2:5", "--a", "delta=1"],
+            "\"delta\" is not a parameter",
+        ),
+        (&["--groups-range", "2:5", "--a", "beta=-1"], "beta = -1"),
+        (&["--groups-range", "2:5", "--level", "2"], "--level 2"),
+        (
+            &["--groups-range", "2:5", "--measure", "fun"],
+            "--measure \"fun\"",
+        ),
+    ];
+    for (args, says) in studies {
+        let all: Vec<&str> = std::iter::once("power")
+            .chain(args.iter().copied())
+            .collect();
+        refused(&all, d, says);
+    }
 }
 
 #[test]
 fn power_prints_its_table_as_json_and_writes_its_curve() {
     let dir = tempfile::tempdir().unwrap();
-    let out = ok(
-        &[
+    let study = |extra: &[&str]| -> serde_json::Value {
+        let mut args = vec![
             "power",
             "--groups-range",
             "2:10:4",
@@ -239,12 +232,11 @@ fn power_prints_its_table_as_json_and_writes_its_curve() {
             "--seed",
             "2",
             "--json",
-            "-o",
-            "p",
-        ],
-        dir.path(),
-    );
-    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+        ];
+        args.extend(extra);
+        serde_json::from_str(&ok(&args, dir.path())).unwrap()
+    };
+    let v = study(&["-o", "p"]);
     let rows = v["rows"].as_array().unwrap();
     let groups: Vec<u64> = rows.iter().map(|r| r["groups"].as_u64().unwrap()).collect();
     assert_eq!(groups, [2, 6, 10]);
@@ -273,26 +265,7 @@ fn power_prints_its_table_as_json_and_writes_its_curve() {
             .contains("<polyline")
     );
     // the same seed, the same table
-    let again = ok(
-        &[
-            "power",
-            "--groups-range",
-            "2:10:4",
-            "--a",
-            "false-positive=0",
-            "--b",
-            "false-positive=0.3",
-            "--measure",
-            "wrong_toy",
-            "--studies",
-            "100",
-            "--seed",
-            "2",
-            "--json",
-        ],
-        dir.path(),
-    );
-    let w: serde_json::Value = serde_json::from_str(&again).unwrap();
+    let w = study(&[]);
     assert_eq!(w["rows"], v["rows"]);
     // without -o, into ./power
     assert!(dir.path().join("power/power.csv").exists());
