@@ -6,13 +6,7 @@ mod common;
 use std::path::Path;
 
 fn ok(args: &[&str], dir: &Path) -> String {
-    let out = common::bin().args(args).current_dir(dir).output().unwrap();
-    assert!(
-        out.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout).unwrap()
+    common::stdout(&common::run(args, dir))
 }
 
 fn refused(args: &[&str], dir: &Path, says: &str) {

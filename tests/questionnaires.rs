@@ -18,8 +18,8 @@ fn report_gives_the_questionnaires_numbers_worked_out_by_hand() {
     let sessions = dir.path().join("sessions");
     std::fs::create_dir(&sessions).unwrap();
     let session = sessions.join("S1.ron");
-    let ran = common::bin()
-        .args([
+    common::run(
+        &[
             "headless",
             "--fast",
             "--seed",
@@ -27,14 +27,9 @@ fn report_gives_the_questionnaires_numbers_worked_out_by_hand() {
             "--condition",
             "TD",
             "--out",
-        ])
-        .arg(&session)
-        .output()
-        .unwrap();
-    assert!(
-        ran.status.success(),
-        "{}",
-        String::from_utf8_lossy(&ran.stderr)
+            session.to_str().unwrap(),
+        ],
+        dir.path(),
     );
     let path = Answers::path_for(&session);
     let mut answers = Answers::default();
@@ -60,17 +55,14 @@ fn report_gives_the_questionnaires_numbers_worked_out_by_hand() {
         answers.add(&path, a).unwrap();
     }
     let out = dir.path().join("report");
-    let done = common::bin()
-        .arg("report")
-        .arg(&sessions)
-        .arg("-o")
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(
-        done.status.success(),
-        "{}",
-        String::from_utf8_lossy(&done.stderr)
+    common::run(
+        &[
+            "report",
+            sessions.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ],
+        dir.path(),
     );
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
