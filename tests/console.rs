@@ -1078,3 +1078,35 @@ fn an_answer_that_cannot_be_saved_is_shown_and_not_skipped() {
     assert!(h.query_by_label("C1, question 1 of 3").is_some());
     assert!(h.query_by_label("C1 recognise: ·").is_some());
 }
+
+/// Answers kept before a crash come back when the panel opens again, with the children's codes, and the
+/// panel goes on at the first question not answered.
+#[test]
+fn the_panel_goes_on_where_the_answers_kept_stop() {
+    use kaspar_teach::questionnaire::{Answer, Phase as Asked};
+    use kaspar_teach::timeline::answers::Answers;
+    let dir = tempfile::tempdir().unwrap();
+    let waiting = dir.path().join("unstarted.answers.ron");
+    let mut kept = Answers::default();
+    for (child, item) in [
+        ("C1", "recognise"),
+        ("C1", "copy_sounds"),
+        ("C1", "friend_or_toy"),
+        ("C2", "recognise"),
+    ] {
+        kept.add(&waiting, Answer::new(child, item, Asked::Pre, Some(1)))
+            .unwrap();
+    }
+    let mut h = harness(ConsoleApp::new(options(
+        dir.path(),
+        RobotOptions::default(),
+    )));
+    h.step();
+    h.get_by_label("Questionnaire before playing").click();
+    h.step();
+    h.step();
+    assert_eq!(h.state().children, "C1 C2");
+    assert!(h.query_by_label("C2, question 2 of 3").is_some());
+    // value 1 of a choice is its second option
+    assert!(h.query_by_label("C1 friend_or_toy: toy").is_some());
+}

@@ -37,6 +37,9 @@ pub struct Entry {
     pub child: usize,
     pub item: usize,
     pub message: Option<String>,
+    /// Not drawn yet: the first drawing goes to the first question not answered (after a crash, where the
+    /// entry stopped).
+    fresh: bool,
 }
 
 /// The codes in the children field, in order, and the first entry that is not a code.
@@ -95,6 +98,7 @@ impl Entry {
             child: 0,
             item: 0,
             message,
+            fresh: true,
         }
     }
 
@@ -279,6 +283,17 @@ pub fn draw(ui: &mut egui::Ui, e: &mut Entry, q: &Questionnaire, children: &mut 
             "Enter the children's codes to begin."
         });
         return close;
+    }
+    if std::mem::take(&mut e.fresh) {
+        let open = codes.iter().enumerate().find_map(|(c, code)| {
+            items
+                .iter()
+                .position(|it| e.current(code, &it.key).is_none())
+                .map(|i| (c, i))
+        });
+        if let Some((c, i)) = open {
+            (e.child, e.item) = (c, i);
+        }
     }
     e.child = e.child.min(codes.len() - 1);
     e.item = e.item.min(items.len() - 1);
