@@ -232,9 +232,6 @@ impl Learner {
         self.max_entropy_bits
     }
 
-    /// Below this total weight a row's choice is computed from scratch.
-    pub const MIN_ROW_WEIGHT: f64 = MIN_ROW_WEIGHT;
-
     /// Sets a whole row (for restoring a recorded table); the cache follows.
     pub fn set_q_row(&mut self, state: usize, values: &[f64]) {
         let s = state.min(self.n_states - 1);

@@ -8,6 +8,10 @@ pub struct FolderReview {
     pub dir: PathBuf,
     pub analysis: Analysis,
     pub(super) message: Option<String>,
+    /// Fig. 5's analysis of variance and the questionnaires' tables (heading, numbers), computed once when
+    /// the folder opens, never in a frame.
+    anova: Option<crate::review::analysis::EntropyAnova>,
+    questionnaires: Vec<(String, Vec<crate::stats::questionnaire::ItemStats>)>,
 }
 
 fn name_of(g: &crate::review::analysis::Group) -> &str {
@@ -19,6 +23,28 @@ fn name_of(g: &crate::review::analysis::Group) -> &str {
 }
 
 impl FolderReview {
+    pub fn new(dir: PathBuf, analysis: Analysis, message: Option<String>) -> Self {
+        let anova = analysis.entropy_anova(crate::review::analysis::ANOVA_MIN_PROBLEMS);
+        let mut questionnaires = Vec::new();
+        if let Some(all) = analysis.questionnaire_stats(None) {
+            questionnaires.push(("Questionnaires (all sessions)".to_string(), all));
+            if analysis.groups.len() > 1 {
+                for g in &analysis.groups {
+                    if let Some(items) = analysis.questionnaire_stats(Some(&g.condition)) {
+                        questionnaires.push((format!("Questionnaires: {}", name_of(g)), items));
+                    }
+                }
+            }
+        }
+        Self {
+            dir,
+            analysis,
+            message,
+            anova,
+            questionnaires,
+        }
+    }
+
     /// Draws the analysis; returns a session the researcher chose to open.
     pub fn draw(&mut self, ui: &mut egui::Ui) -> Option<PathBuf> {
         let mut open = None;
@@ -143,30 +169,20 @@ impl FolderReview {
                 ui.label(format!("{k}: z = {z:.3}, p = {p:.4}"));
             }
         }
-        if let Some(anova) = a.entropy_anova(crate::review::analysis::ANOVA_MIN_PROBLEMS) {
+        if let Some(anova) = &self.anova {
             ui.add_space(6.0);
             ui.strong(anova.title());
             for (name, line) in anova.effects() {
                 ui.label(format!("{name}: {line}"));
             }
         }
-        if let Some(all) = a.questionnaire_stats(None) {
+        if !self.questionnaires.is_empty() {
             ui.separator();
-            ui.strong("Questionnaires (all sessions)");
-            crate::ui::questionnaire::stats_table(ui, "folder-questionnaire-all", &all);
-            if a.groups.len() > 1 {
-                for g in &a.groups {
-                    if let Some(items) = a.questionnaire_stats(Some(&g.condition)) {
-                        ui.add_space(4.0);
-                        ui.strong(format!("Questionnaires: {}", name_of(g)));
-                        crate::ui::questionnaire::stats_table(
-                            ui,
-                            &format!("folder-questionnaire-{}", g.condition),
-                            &items,
-                        );
-                    }
-                }
-            }
+        }
+        for (k, (heading, items)) in self.questionnaires.iter().enumerate() {
+            ui.add_space(4.0);
+            ui.strong(heading);
+            crate::ui::questionnaire::stats_table(ui, &format!("folder-questionnaire-{k}"), items);
         }
         ui.separator();
         ui.strong("Entropy by trial number (mean over problems; the paper's Fig. 5)");

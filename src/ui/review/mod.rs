@@ -50,14 +50,14 @@ pub fn open_with(path: &Path, questionnaire: &Questionnaire) -> Result<Opened, W
             .into_iter()
             .chain(analysis.answer_warnings.iter().cloned())
             .collect();
-        Ok(Opened::Folder(Box::new(FolderReview {
-            dir: path.to_path_buf(),
+        Ok(Opened::Folder(Box::new(FolderReview::new(
+            path.to_path_buf(),
             analysis,
-            message: (!warnings.is_empty()).then(|| warnings.join("\n")),
-        })))
+            (!warnings.is_empty()).then(|| warnings.join("\n")),
+        ))))
     } else {
         let mut s = SessionReview::new(Review::open(path)?);
-        s.questionnaire = questionnaire.clone();
+        s.set_questionnaire(questionnaire.clone());
         Ok(Opened::Session(Box::new(s)))
     }
 }

@@ -17,7 +17,9 @@ pub struct SessionReview {
     message: Option<String>,
     /// The children's answers kept beside the recording, and the questionnaire they answered.
     pub answers: crate::timeline::answers::Answers,
-    pub questionnaire: Questionnaire,
+    questionnaire: Questionnaire,
+    /// The answers' numbers, computed when the questionnaire is set (never in a frame).
+    answer_stats: Vec<crate::stats::questionnaire::ItemStats>,
 }
 
 impl SessionReview {
@@ -31,6 +33,10 @@ impl SessionReview {
             Err(e) => (Default::default(), Some(crate::files::chain(&e))),
         };
         Self {
+            answer_stats: crate::stats::questionnaire::item_stats(
+                &Questionnaire::default(),
+                &answers.latest(),
+            ),
             answers,
             questionnaire: Questionnaire::default(),
             review,
@@ -42,6 +48,13 @@ impl SessionReview {
             note: String::new(),
             message,
         }
+    }
+
+    /// The questionnaire the answers are read against (their numbers follow).
+    pub fn set_questionnaire(&mut self, questionnaire: Questionnaire) {
+        self.answer_stats =
+            crate::stats::questionnaire::item_stats(&questionnaire, &self.answers.latest());
+        self.questionnaire = questionnaire;
     }
 
     /// The console's view at the cursor (reconstructed once per cursor position).
@@ -382,8 +395,11 @@ impl SessionReview {
                 }
             });
         ui.add_space(6.0);
-        let stats = crate::stats::questionnaire::item_stats(&self.questionnaire, &latest);
-        super::super::questionnaire::stats_table(ui, "review-questionnaire-stats", &stats);
+        super::super::questionnaire::stats_table(
+            ui,
+            "review-questionnaire-stats",
+            &self.answer_stats,
+        );
     }
 
     fn save_note(&mut self, text: &str, bookmark: bool) {
