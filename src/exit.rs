@@ -1,6 +1,7 @@
 //! A safe robot when the program does not end normally: every running session registers its stop path and
-//! its recorder here, and on Ctrl-C, SIGTERM or a panic the robot goes to its stop behaviour and the recording
-//! gets its `Ended` with the reason, before the process goes.
+//! its recorder here, and on any ending signal (SIGINT, SIGTERM, SIGHUP, SIGQUIT) or a panic the robot goes to
+//! its stop behaviour and the recording gets its one `Ended` with the reason, before the process goes. SIGPIPE
+//! never kills the program (the Rust runtime ignores it; a closed pipe is an error where it is written).
 //!
 //! Installed by the binary only ([`install`]): a test process keeps the default panic behaviour, so one failing
 //! test never stops the robots of the others.
@@ -114,10 +115,10 @@ pub fn stop_all(reason: &str, detail: &str, end: bool) -> usize {
     };
     for s in a.iter() {
         if let Err(e) = s.stop.stop(cause.clone()) {
-            eprintln!("kaspar-teach: stopping the robot failed: {e}");
+            say(&format!("kaspar-teach: stopping the robot failed: {e}"));
         }
         if end && let Err(e) = s.recorder.end(reason, detail) {
-            eprintln!("kaspar-teach: ending the recording failed: {e}");
+            say(&format!("kaspar-teach: ending the recording failed: {e}"));
         }
         if end {
             for leave in &s.leave {
@@ -128,10 +129,31 @@ pub fn stop_all(reason: &str, detail: &str, end: bool) -> usize {
     a.len()
 }
 
-/// Installs the panic hook and the SIGINT/SIGTERM handler. A panic anywhere stops every robot; a panic of
-/// the main thread (the window, a headless run) also ends the recordings as `crashed`, since the process goes
-/// with it (a session thread that panics ends its own recording). A signal ends them as `interrupted` and
-/// exits with 128 + the signal's number.
+/// Writes a line to standard error if it can: a terminal that went away (SIGHUP) must not turn the exit path
+/// into a panic, as `eprintln!` would.
+fn say(line: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "{line}");
+}
+
+/// The signals that end the program, each with the reason its recording ends with.
+pub const ENDING_SIGNALS: [(i32, &str, &str); 4] = [
+    (signal_hook::consts::SIGINT, "SIGINT", ended::INTERRUPTED),
+    (signal_hook::consts::SIGTERM, "SIGTERM", ended::TERMINATED),
+    (signal_hook::consts::SIGHUP, "SIGHUP", ended::HANGUP),
+    (signal_hook::consts::SIGQUIT, "SIGQUIT", ended::QUIT),
+];
+
+/// How long the exit path may take before the process goes regardless (a part that hangs in its goodbye
+/// must not keep a signalled program alive).
+pub const EXIT_DEADLINE: Duration = Duration::from_millis(900);
+
+/// Installs the panic hook and the handler of every ending signal. A panic anywhere stops every robot; a
+/// panic of the main thread (the window, a headless run) also ends the recordings as `crashed`, since the
+/// process goes with it (a session thread that panics ends its own recording). An ending signal takes the
+/// same path whichever it is: the robot stops first, then every recording gets its one `Ended` with the
+/// signal's reason ([`ENDING_SIGNALS`]), and the process exits with 128 + the signal's number within
+/// [`EXIT_DEADLINE`], whatever a part is doing.
 pub fn install() {
     let previous = std::panic::take_hook();
     std::panic::set_hook(Box::new(move |info| {
@@ -150,29 +172,41 @@ pub fn install() {
             remove_files();
         }
     }));
-    use signal_hook::consts::{SIGINT, SIGTERM};
-    match signal_hook::iterator::Signals::new([SIGINT, SIGTERM]) {
+    let numbers: Vec<i32> = ENDING_SIGNALS.iter().map(|(n, _, _)| *n).collect();
+    match signal_hook::iterator::Signals::new(&numbers) {
         Ok(mut signals) => {
             let spawned = std::thread::Builder::new()
                 .name("signals".into())
                 .spawn(move || {
                     if let Some(sig) = signals.forever().next() {
-                        let name = if sig == SIGINT { "SIGINT" } else { "SIGTERM" };
-                        let sessions = stop_all(ended::INTERRUPTED, name, true);
+                        let (_, name, reason) = ENDING_SIGNALS
+                            .iter()
+                            .copied()
+                            .find(|(n, _, _)| *n == sig)
+                            .unwrap_or((sig, "a signal", ended::INTERRUPTED));
+                        // the watchdog: the process goes by the deadline even if a part hangs
+                        let _ = std::thread::Builder::new()
+                            .name("exit deadline".into())
+                            .spawn(move || {
+                                std::thread::sleep(EXIT_DEADLINE);
+                                say(&format!("kaspar-teach: {name}: exiting by the deadline"));
+                                std::process::exit(128 + sig);
+                            });
+                        let sessions = stop_all(reason, name, true);
                         remove_files();
                         if sessions > 0 {
-                            eprintln!(
+                            say(&format!(
                                 "kaspar-teach: {name}: the robot was stopped and the recording ended"
-                            );
+                            ));
                         }
                         std::process::exit(128 + sig);
                     }
                 });
             if let Err(e) = spawned {
-                tracing::warn!("no handler for Ctrl-C and SIGTERM: {e}");
+                tracing::warn!("no handler for the ending signals: {e}");
             }
         }
-        Err(e) => tracing::warn!("no handler for Ctrl-C and SIGTERM: {e}"),
+        Err(e) => tracing::warn!("no handler for the ending signals: {e}"),
     }
 }
 

@@ -91,11 +91,11 @@ fn a_normal_end_leaves_the_robot_in_its_stop_behaviour() {
     assert_eq!(detail, "every toy has been named");
 }
 
-fn signalled(signal: &str, code: i32, name: &str) {
+fn signalled(signal: &str, code: i32, name: &str, reason: &str) {
     let (dir, sim, servos) = rig();
     let out = dir.path().join("signal.ron");
     let child = start(&dir.path().join("kaspar"), &out, &["--speed", "4"]);
-    // in the middle of the game: a guess has been made
+    // in the middle of the game: a guess has been made, and Kaspar moves
     wait_for(&out, "AwaitFeedback");
     let sent = std::process::Command::new("kill")
         .args([signal, &child.id().to_string()])
@@ -110,19 +110,80 @@ fn signalled(signal: &str, code: i32, name: &str) {
         String::from_utf8_lossy(&done.stderr)
     );
     ends_with_torque_off(&sim, servos);
-    let (reason, detail) = ended(&out);
-    assert_eq!(reason, "interrupted");
+    let (got, detail) = ended(&out);
+    assert_eq!(got, reason);
     assert_eq!(detail, name);
 }
 
 #[test]
-fn sigterm_stops_the_robot_and_ends_the_recording_as_interrupted() {
-    signalled("-TERM", 143, "SIGTERM");
+fn sigterm_stops_the_robot_and_ends_the_recording_as_terminated() {
+    signalled("-TERM", 143, "SIGTERM", "terminated");
 }
 
 #[test]
 fn ctrl_c_stops_the_robot_and_ends_the_recording_as_interrupted() {
-    signalled("-INT", 130, "SIGINT");
+    signalled("-INT", 130, "SIGINT", "interrupted");
+}
+
+/// The terminal closed or an SSH session dropped.
+#[test]
+fn sighup_stops_the_robot_and_ends_the_recording_as_hangup() {
+    signalled("-HUP", 129, "SIGHUP", "hangup");
+}
+
+#[test]
+fn sigquit_stops_the_robot_and_ends_the_recording_as_quit() {
+    signalled("-QUIT", 131, "SIGQUIT", "quit");
+}
+
+/// A closed pipe on standard error (the narrator's reader went away) ends nothing: the session runs to its
+/// normal end with the robot stopped.
+#[test]
+fn a_closed_standard_error_does_not_kill_the_session() {
+    let (dir, sim, servos) = rig();
+    let out = dir.path().join("pipe.ron");
+    let mut child = common::bin()
+        .args(["headless", "--robot", "dynamixel1", "--port"])
+        .arg(dir.path().join("kaspar"))
+        .arg("--out")
+        .arg(&out)
+        .args(["--seed", "4", "--fast", "--narrate"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stderr.take()); // the reader goes at once
+    let status = child.wait().unwrap();
+    assert!(status.success(), "{status:?}");
+    ends_with_torque_off(&sim, servos);
+    assert_eq!(ended(&out).0, "normal");
+}
+
+/// A start that fails after the robot was connected (the recording cannot be created) leaves every servo
+/// without torque: nothing energised Kaspar before the exit paths were in place, and the robot's driver stops
+/// it as it goes.
+#[test]
+fn a_start_that_fails_after_connecting_leaves_torque_off() {
+    let (dir, sim, _servos) = rig();
+    // a recording that exists already is never written over: the start fails after the body is built
+    let out = dir.path().join("taken.ron");
+    std::fs::write(&out, "not yours").unwrap();
+    let done = start(&dir.path().join("kaspar"), &out, &["--fast"])
+        .wait_with_output()
+        .unwrap();
+    assert!(!done.status.success());
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), "not yours");
+    std::thread::sleep(Duration::from_millis(100));
+    let log = sim.log();
+    assert!(
+        !log.events.iter().any(|e| matches!(
+            e,
+            kaspar_teach::robot::sim::ServoEvent::Goal { .. }
+                | kaspar_teach::robot::sim::ServoEvent::Torque { on: true, .. }
+        )),
+        "a failed start energised Kaspar: {:?}",
+        log.events
+    );
 }
 
 #[test]

@@ -247,7 +247,11 @@ impl<R: Recorder> Recorder for Narrator<R> {
         };
         if let Some(who) = told {
             let line = crate::timeline::describe::describe(&kind);
-            eprintln!("{:8.1}s  {who}{line}", t.as_secs_f64());
+            // a terminal that went away (SIGHUP) is no reason to stop recording
+            let _ = std::io::Write::write_fmt(
+                &mut std::io::stderr(),
+                format_args!("{:8.1}s  {who}{line}\n", t.as_secs_f64()),
+            );
         }
         self.inner.record(t, kind)
     }

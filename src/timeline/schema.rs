@@ -258,7 +258,8 @@ pub enum EventKind {
         reason: String,
     },
     /// The end of the recording. `reason`: `normal` (the game finished, or the operator ended it),
-    /// `window closed`, `interrupted` (Ctrl-C, SIGTERM), `crashed`; older files carry the game's reason here.
+    /// `window closed`, `interrupted` (Ctrl-C), `terminated` (SIGTERM), `hangup` (SIGHUP), `quit` (SIGQUIT),
+    /// `crashed`; older files carry the game's reason here.
     Ended {
         reason: String,
         /// What lies behind the reason (the game's reason, the signal, the panic message).
@@ -271,7 +272,14 @@ pub enum EventKind {
 pub mod ended {
     pub const NORMAL: &str = "normal";
     pub const WINDOW_CLOSED: &str = "window closed";
+    /// SIGINT (Ctrl-C).
     pub const INTERRUPTED: &str = "interrupted";
+    /// SIGTERM.
+    pub const TERMINATED: &str = "terminated";
+    /// SIGHUP: the terminal closed, an SSH session dropped.
+    pub const HANGUP: &str = "hangup";
+    /// SIGQUIT (Ctrl-\\).
+    pub const QUIT: &str = "quit";
     pub const CRASHED: &str = "crashed";
 }
 

@@ -59,7 +59,8 @@ impl Recorder for SharedRecorder {
 }
 
 /// A recorder shared by the session and the program's last-resort paths (a signal, a panic, the session
-/// thread's death): whichever comes first writes the one `Ended`; a later end is not written twice.
+/// thread's death): whichever comes first writes the one `Ended`; a later end is not written twice, and
+/// nothing is written after it.
 #[derive(Clone)]
 pub struct GuardedRecorder {
     inner: std::sync::Arc<parking_lot::Mutex<Guarded>>,
@@ -67,6 +68,9 @@ pub struct GuardedRecorder {
     /// panicking inside it: the `Ended` line is then appended to the file directly.
     path: Option<PathBuf>,
     last_t_us: std::sync::Arc<std::sync::atomic::AtomicU64>,
+    /// Set when the `Ended` line was appended past a recorder held by a stuck thread: that thread writes
+    /// nothing more when it comes back.
+    ended_past: std::sync::Arc<std::sync::atomic::AtomicBool>,
 }
 
 struct Guarded {
@@ -85,6 +89,7 @@ impl GuardedRecorder {
             })),
             path: None,
             last_t_us: Default::default(),
+            ended_past: Default::default(),
         }
     }
 
@@ -109,6 +114,12 @@ impl GuardedRecorder {
                 detail: detail.to_string(),
             },
         })?;
+        if self
+            .ended_past
+            .swap(true, std::sync::atomic::Ordering::SeqCst)
+        {
+            return Ok(false);
+        }
         let mut file = OpenOptions::new().append(true).open(path)?;
         file.write_all(format!("\n{line}\n").as_bytes())?;
         file.sync_data()?;
@@ -124,7 +135,7 @@ impl GuardedRecorder {
         let Some(mut guard) = self.inner.try_lock_for(Duration::from_millis(200)) else {
             return self.append_end(reason, detail);
         };
-        if guard.ended {
+        if guard.ended || self.ended_past.load(std::sync::atomic::Ordering::SeqCst) {
             return Ok(false);
         }
         let t = guard.last_t;
@@ -143,10 +154,13 @@ impl GuardedRecorder {
 impl Recorder for GuardedRecorder {
     fn record(&mut self, t: Duration, kind: EventKind) -> io::Result<()> {
         let mut g = self.inner.lock();
+        // `Ended` is the last line: whatever a thread still records after it (a session thread that had not
+        // yet heard of a signal's end) is not written
+        if g.ended || self.ended_past.load(std::sync::atomic::Ordering::SeqCst) {
+            g.ended = true;
+            return Ok(());
+        }
         if matches!(kind, EventKind::Ended { .. }) {
-            if g.ended {
-                return Ok(());
-            }
             g.ended = true;
         }
         g.last_t = g.last_t.max(t);
