@@ -495,8 +495,24 @@ fn action_kaspar_stop_stops_the_robot_as_the_button_does() {
         .status()
         .unwrap();
     assert!(sent.success());
+    let killed = Instant::now();
     let done = child.wait_with_output().unwrap();
     assert_eq!(done.status.code(), Some(143));
+    // after a stop from the broker, SIGTERM ends the program at once, and its Ended is the last line
+    assert!(
+        killed.elapsed() < Duration::from_secs(2),
+        "SIGTERM took {:?}",
+        killed.elapsed()
+    );
+    let rec = read_timeline(&out).unwrap();
+    assert!(
+        matches!(
+            &rec.events.last().unwrap().kind,
+            EventKind::Ended { reason, .. } if reason == "terminated"
+        ),
+        "{:?}",
+        rec.events.last()
+    );
     // it said goodbye on its way out: the end with its reason, then CLOSE (IrisTK's Java broker would keep a
     // thread spinning on a module that vanished)
     let deadline = Instant::now() + Duration::from_secs(5);
@@ -509,7 +525,7 @@ fn action_kaspar_stop_stops_the_robot_as_the_button_does() {
     }
     assert_eq!(
         of(&operator.received(), "monitor.session.ended")[0]["reason"],
-        "interrupted"
+        "terminated"
     );
     if let Some(broker) = &_broker {
         while broker.clients().len() > 1 {
@@ -577,4 +593,115 @@ fn wrong_iristk_flags_are_refused_and_a_missing_broker_costs_the_session_nothing
     let rec = read_timeline(&out).unwrap();
     assert!(rec.is_complete());
     assert!(rec.trials().count() >= 3);
+}
+
+/// Only the console restarts after a stop: with the console's live session on the broker, a module's
+/// `action.kaspar.resume` after the stop was released is refused, recorded with its source and published
+/// back as `monitor.kaspar.refused`, and nothing moves; the console's own Resume then restarts Kaspar.
+#[test]
+fn a_remote_resume_after_a_stop_is_refused_and_the_consoles_resume_works() {
+    use kaspar_teach::game::Input;
+    use kaspar_teach::run::headless::{RobotChoice, RobotOptions};
+    use kaspar_teach::run::live::{LiveHandle, LiveOptions};
+    use kaspar_teach::session::Command;
+    use kaspar_teach::stop::StopState;
+
+    let dir = tempfile::tempdir().unwrap();
+    let body = BodyConfig::kaspar_1c().unwrap();
+    let link = dir.path().join("kaspar");
+    let sim = SimKaspar::start(&body, Some(&link)).unwrap();
+    let (_broker, address) = broker();
+    let mut games = Module::connect(&address, "kaspar", "games", "**").unwrap();
+    let out = dir.path().join("live.ron");
+    let live = LiveHandle::start(
+        LiveOptions {
+            config: Config::default(),
+            seed: Some(7),
+            meta: Default::default(),
+            robot: RobotOptions {
+                choice: RobotChoice::Dynamixel1,
+                body: None,
+                port: Some(link.to_string_lossy().into_owned()),
+                baud: None,
+            },
+            out: Some(out.clone()),
+            sessions_dir: dir.path().to_path_buf(),
+            speed: 40.0,
+            placement: None,
+            supervision: Default::default(),
+            button_box: None,
+            audio: Default::default(),
+            stop_switch: None,
+            iristk: Some(kaspar_teach::iristk::IristkOptions {
+                address: address.clone(),
+                ticket: "kaspar".into(),
+                name: "kaspar-teach".into(),
+            }),
+        },
+        Box::new(|| {}),
+    )
+    .unwrap();
+    let wait_for = |games: &Module, name: &str| {
+        let deadline = Instant::now() + Duration::from_secs(30);
+        while of(&games.received(), name).is_empty() {
+            assert!(Instant::now() < deadline, "no {name}");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    };
+    wait_for(&games, "monitor.kaspar.awaiting");
+    games.send("action.kaspar.stop", Map::new()).unwrap();
+    wait_for(&games, "monitor.kaspar.stopped");
+    // the researcher releases the stop at the console; a module then asks for the restart
+    assert!(live.send(Command::ReleaseStop));
+    wait_for(&games, "monitor.kaspar.released");
+    let before = sim.log().events.len();
+    games.send("action.kaspar.resume", Map::new()).unwrap();
+    wait_for(&games, "monitor.kaspar.refused");
+    let refused = of(&games.received(), "monitor.kaspar.refused")[0].clone();
+    assert_eq!(refused["what"], "resume from IrisTK module games");
+    assert!(
+        refused["reason"].as_str().unwrap().contains("console"),
+        "{refused:?}"
+    );
+    std::thread::sleep(Duration::from_millis(300));
+    assert_eq!(live.stop_state(), StopState::Released, "still released");
+    let moved = sim.log().events[before..].iter().any(|e| {
+        matches!(
+            e,
+            ServoEvent::Goal { .. } | ServoEvent::Torque { on: true, .. }
+        )
+    });
+    assert!(!moved, "a remote resume moved Kaspar");
+    let rec = read_timeline(&out).unwrap();
+    assert!(rec.events.iter().any(|e| matches!(
+        &e.kind,
+        EventKind::Refused { what, .. } if what == "resume from IrisTK module games"
+    )));
+    // the console's own Resume restarts Kaspar, gently, and the game goes on
+    assert!(live.send(Command::Game(Input::Resume)));
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while live.stop_state() != StopState::Running {
+        assert!(
+            Instant::now() < deadline,
+            "the console's resume did not restart"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while !read_timeline(&out)
+        .unwrap()
+        .events
+        .iter()
+        .any(|e| matches!(e.kind, EventKind::Resumed))
+    {
+        assert!(Instant::now() < deadline, "the game was not taken up");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert!(
+        sim.log().events[before..]
+            .iter()
+            .any(|e| matches!(e, ServoEvent::Goal { .. })),
+        "the console's resume moved Kaspar back to rest"
+    );
+    live.close("normal", "the test ended");
 }

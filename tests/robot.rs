@@ -440,3 +440,258 @@ fn the_simulated_ax12_answers_as_its_manual_says() {
     assert!(p <= 520, "after the new speed the servo is at {p}");
     sim.shutdown();
 }
+
+/// A teaching session on the simulated Kaspar 1C, up to the point where the children are to show location
+/// `until` (0-based), the locations before it taught by moving the arm to `taught`.
+struct Teaching {
+    sim: SimKaspar,
+    body: BodyConfig,
+    session: Session,
+    recorder: SharedRecorder,
+    notices: Vec<kaspar_teach::session::Notice>,
+}
+
+const TAUGHT: [(f64, f64); 3] = [(-30.0, 20.0), (0.0, 40.0), (30.0, 60.0)];
+
+impl Teaching {
+    fn new() -> Self {
+        let body = BodyConfig::kaspar_1c().unwrap();
+        let sim = SimKaspar::start(&body, None).unwrap();
+        let latch = std::sync::Arc::new(kaspar_teach::stop::StopLatch::new());
+        let robot = Robot::connect_gated(sim.body_on_ports(), serial_opener(), latch.clone());
+        let mut config = Config::default();
+        config.protocol.teach_pointing = true;
+        let recorder = SharedRecorder::default();
+        let mut session = Session::new(
+            config.clone(),
+            1,
+            Some(1),
+            Box::new(recorder.clone()),
+            Box::new(RobotBody::new(robot)),
+            Box::new(SilentVoice::new(&config)),
+        )
+        .with_latch(latch);
+        let notices = session.start(Duration::ZERO).unwrap();
+        Self {
+            sim,
+            body,
+            session,
+            recorder,
+            notices,
+        }
+    }
+
+    fn arm_ids(&self) -> Vec<u8> {
+        self.body
+            .pointing_arm
+            .iter()
+            .map(|n| self.body.joints[self.body.joint_index(n).unwrap()].id)
+            .collect()
+    }
+
+    /// Runs the session's own commands until it waits for the children to show `location`; returns false if
+    /// it waits for something else.
+    fn until_teaching(&mut self, location: usize) -> bool {
+        use kaspar_teach::session::{Command, Notice};
+        for _ in 0..400 {
+            let Some(n) = self.notices.pop() else {
+                return false;
+            };
+            match n {
+                Notice::After { command, .. }
+                    if matches!(command, Command::Game(_) | Command::TakeUp { .. }) =>
+                {
+                    let more = self.session.command(Duration::ZERO, command).unwrap();
+                    self.notices.extend(more);
+                }
+                Notice::AwaitingPointTeaching { location: l } if l == location => return true,
+                Notice::AwaitingPointTeaching { .. } | Notice::AwaitingFeedback { .. } => {
+                    return false;
+                }
+                _ => {}
+            }
+        }
+        false
+    }
+
+    /// The children move the arm (once its torque is off at the servos) and press green.
+    fn teach(&mut self, location: usize) {
+        use kaspar_teach::game::{Feedback, FeedbackSource, Input};
+        use kaspar_teach::session::Command;
+        let ids = self.arm_ids();
+        let deadline = std::time::Instant::now() + Duration::from_secs(5);
+        loop {
+            let log = self.sim.log();
+            let free = ids.iter().all(|id| {
+                log.torque
+                    .iter()
+                    .rev()
+                    .find(|(_, i, _)| i == id)
+                    .is_some_and(|(_, _, on)| !on)
+            });
+            if free {
+                break;
+            }
+            assert!(std::time::Instant::now() < deadline, "the arm is not free");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let (a, b) = TAUGHT[location];
+        self.sim.move_by_hand("ARM_R_1", a);
+        self.sim.move_by_hand("ARM_R_2", b);
+        std::thread::sleep(Duration::from_millis(400));
+        let press = Command::Game(Input::Feedback {
+            value: Feedback::Green,
+            source: FeedbackSource::ButtonBox,
+        });
+        let more = self.session.command(Duration::ZERO, press).unwrap();
+        self.notices.extend(more);
+    }
+
+    /// What the servos of the arm were told since event `from` of the servos' log: goals and torque-on.
+    fn arm_driven_since(&self, from: usize) -> Vec<kaspar_teach::robot::sim::ServoEvent> {
+        use kaspar_teach::robot::sim::ServoEvent;
+        let ids = self.arm_ids();
+        self.sim.log().events[from..]
+            .iter()
+            .filter(|e| match e {
+                ServoEvent::Goal { id, .. } | ServoEvent::Torque { id, on: true, .. } => {
+                    ids.contains(id)
+                }
+                _ => false,
+            })
+            .copied()
+            .collect()
+    }
+}
+
+/// While the pointing arm is free for a child's hand, nothing energises or moves it: a Wizard-of-Oz gesture
+/// and pose, a key-map gesture and an IrisTK module's request that use its joints are refused and recorded,
+/// and the arm's servos receive no goal and no torque-on.
+#[test]
+fn while_the_arm_is_taught_gestures_poses_keys_and_remote_requests_that_move_it_are_refused() {
+    use kaspar_teach::buttons::keymap::{KeyMap, behaviour};
+    use kaspar_teach::session::Command;
+
+    let mut t = Teaching::new();
+    assert!(t.until_teaching(0), "the session teaches location 1 first");
+    t.teach(0);
+    assert!(t.until_teaching(1));
+    std::thread::sleep(Duration::from_millis(100));
+    let from = t.sim.log().events.len();
+    let (keys, _) = KeyMap::parse("Happy,8\n");
+    let key = behaviour(
+        keys.sequence_for("8").unwrap(),
+        t.session.config(),
+        Some(&t.body),
+    );
+    assert_eq!(key, Command::Gesture("happy".into()));
+    for command in [
+        Command::Gesture("happy".into()),
+        Command::Pose("point_3".into()),
+        key,
+        Command::Remote {
+            source: "IrisTK module games".into(),
+            command: Box::new(Command::Gesture("happy".into())),
+        },
+    ] {
+        let more = t.session.command(Duration::ZERO, command).unwrap();
+        t.notices.extend(more);
+    }
+    std::thread::sleep(Duration::from_millis(200));
+    t.session
+        .command(Duration::ZERO, Command::CheckParts)
+        .unwrap();
+    let driven = t.arm_driven_since(from);
+    assert!(
+        driven.is_empty(),
+        "the arm in a child's hand was driven: {driven:?}"
+    );
+    let refused: Vec<String> = t
+        .recorder
+        .events()
+        .iter()
+        .filter_map(|e| match &e.kind {
+            EventKind::Refused { what, reason } if reason.contains("child's hand") => {
+                Some(what.clone())
+            }
+            _ => None,
+        })
+        .collect();
+    assert_eq!(
+        refused,
+        [
+            "gesture happy",
+            "pose point_3",
+            "gesture happy",
+            "gesture happy"
+        ],
+        "each refused and recorded"
+    );
+    // a motion that does not use the arm still goes
+    let from = t.sim.log().events.len();
+    let more = t
+        .session
+        .command(Duration::ZERO, Command::Pose("look_at_children".into()))
+        .unwrap();
+    t.notices.extend(more);
+    std::thread::sleep(Duration::from_millis(100));
+    t.session
+        .command(Duration::ZERO, Command::CheckParts)
+        .unwrap();
+    assert!(
+        t.sim.log().events[from..]
+            .iter()
+            .any(|e| matches!(e, kaspar_teach::robot::sim::ServoEvent::Goal { .. })),
+        "the head still moves"
+    );
+}
+
+/// A stop, its release and the operator's resume while location 2 is being taught: the arm stays free (no
+/// torque-on reaches it), and the pose the children then show is the one stored for location 2, not the rest
+/// pose.
+#[test]
+fn after_a_stop_and_resume_while_teaching_location_2_the_arm_is_free_and_the_moved_pose_is_taught()
+{
+    use kaspar_teach::game::Input;
+    use kaspar_teach::session::Command;
+
+    let mut t = Teaching::new();
+    assert!(t.until_teaching(0));
+    t.teach(0);
+    assert!(t.until_teaching(1));
+    for c in [
+        Command::Stop,
+        Command::ReleaseStop,
+        Command::Game(Input::Resume),
+    ] {
+        let more = t.session.command(Duration::ZERO, c).unwrap();
+        t.notices.extend(more);
+    }
+    let from = t.sim.log().events.len();
+    assert!(
+        t.until_teaching(1),
+        "after the resume the children show location 2 again"
+    );
+    t.teach(1);
+    std::thread::sleep(Duration::from_millis(100));
+    let torque_on: Vec<_> = t
+        .arm_driven_since(from)
+        .into_iter()
+        .filter(|e| matches!(e, kaspar_teach::robot::sim::ServoEvent::Torque { .. }))
+        .collect();
+    assert!(torque_on.is_empty(), "the arm was energised: {torque_on:?}");
+    let taught: Vec<(u32, Vec<(String, f64)>)> = t
+        .recorder
+        .events()
+        .iter()
+        .filter_map(|e| match &e.kind {
+            EventKind::PoseTaught { location, joints } => Some((*location, joints.clone())),
+            _ => None,
+        })
+        .collect();
+    let (location, pose) = taught.last().unwrap();
+    assert_eq!(*location, 2);
+    let get = |n: &str| pose.iter().find(|(j, _)| j == n).unwrap().1;
+    assert!((get("ARM_R_1") - TAUGHT[1].0).abs() < 0.5, "{pose:?}");
+    assert!((get("ARM_R_2") - TAUGHT[1].1).abs() < 0.5, "{pose:?}");
+}

@@ -483,25 +483,25 @@ fn the_latch_refuses_every_motion_at_the_bus_even_without_a_session() {
         sim.log().events.len()
     };
     let before = settle(&mut kaspar);
-    assert!(kaspar.pose("happy").unwrap_err().refused);
-    assert!(kaspar.point(1).unwrap_err().refused);
-    assert!(kaspar.gesture("wave").unwrap_err().refused);
-    assert!(kaspar.mouth(1.0).unwrap_err().refused);
-    assert!(kaspar.release_pointing_arm(false).unwrap_err().refused);
-    assert!(kaspar.robot().rest().unwrap_err().refused);
+    assert!(kaspar.pose("happy").unwrap_err().is_refused());
+    assert!(kaspar.point(1).unwrap_err().is_refused());
+    assert!(kaspar.gesture("wave").unwrap_err().is_refused());
+    assert!(kaspar.mouth(1.0).unwrap_err().is_refused());
+    assert!(kaspar.release_pointing_arm(false).unwrap_err().is_refused());
+    assert!(kaspar.robot().rest().unwrap_err().is_refused());
     assert!(
         kaspar
             .robot()
             .command(&[(3, 10.0)], 1.0)
             .unwrap_err()
-            .refused
+            .is_refused()
     );
     assert!(
         kaspar
             .robot()
             .set_torque(&[0, 1, 2], true)
             .unwrap_err()
-            .refused
+            .is_refused()
     );
     // the supply goes and comes back: the bus is lost and reopened with its torque off
     sim.set_powered(false);
@@ -526,7 +526,7 @@ fn the_latch_refuses_every_motion_at_the_bus_even_without_a_session() {
     drop(log);
     // a release alone still moves nothing; the resume does, gently
     assert!(latch.release());
-    assert!(kaspar.pose("happy").unwrap_err().refused);
+    assert!(kaspar.pose("happy").unwrap_err().is_refused());
     let before = settle(&mut kaspar);
     kaspar.resume_to_rest().unwrap();
     let after = settle(&mut kaspar);

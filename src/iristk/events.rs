@@ -125,6 +125,10 @@ impl Publisher {
             EventKind::Stopped { cause } => {
                 one("monitor.kaspar.stopped", json!({ "cause": cause }))
             }
+            EventKind::Refused { what, reason } => one(
+                "monitor.kaspar.refused",
+                json!({ "what": what, "reason": reason }),
+            ),
             EventKind::Operator(OperatorAction::ReleaseStop) => {
                 one("monitor.kaspar.released", json!({}))
             }
@@ -149,8 +153,8 @@ pub fn source_name(source: FeedbackSource) -> &'static str {
 }
 
 /// The events kaspar-teach subscribes to.
-pub const SUBSCRIBES: &str =
-    "sense.button;action.kaspar.stop;action.kaspar.pause;action.kaspar.resume";
+pub const SUBSCRIBES: &str = "sense.button;action.kaspar.stop;action.kaspar.pause;\
+     action.kaspar.resume;action.kaspar.gesture;action.kaspar.pose";
 
 /// What an accepted event asks.
 #[derive(Debug, Clone, PartialEq)]
@@ -167,6 +171,21 @@ pub enum Asked {
 pub enum AskError {
     #[error("sense.button without \"button\": \"green\" or \"red\" (it has {0})")]
     NoButton(String),
+    #[error("{0} without \"name\": the gesture or pose to play")]
+    NoName(String),
+}
+
+/// A command from the broker, named by the module that sent it.
+fn remote(body: &Map<String, Value>, command: Command) -> Asked {
+    let sender = body
+        .get("event_sender")
+        .and_then(Value::as_str)
+        .map(|s| crate::files::excerpt(s, 40))
+        .unwrap_or_else(|| "?".into());
+    Asked::Command(Command::Remote {
+        source: format!("IrisTK module {sender}"),
+        command: Box::new(command),
+    })
 }
 
 /// What an event from the broker asks, if it is one kaspar-teach takes (`None` for any other).
@@ -189,8 +208,22 @@ pub fn asked(name: &str, body: &Map<String, Value>) -> Result<Option<Asked>, Ask
             }
         },
         "action.kaspar.stop" => Asked::Stop,
-        "action.kaspar.pause" => Asked::Command(Command::Game(Input::Pause)),
-        "action.kaspar.resume" => Asked::Command(Command::Game(Input::Resume)),
+        "action.kaspar.pause" => remote(body, Command::Game(Input::Pause)),
+        "action.kaspar.resume" => remote(body, Command::Game(Input::Resume)),
+        "action.kaspar.gesture" | "action.kaspar.pose" => {
+            let Some(what) = body.get("name").and_then(Value::as_str) else {
+                return Err(AskError::NoName(name.to_string()));
+            };
+            let what = crate::files::excerpt(what, 80);
+            remote(
+                body,
+                if name.ends_with("gesture") {
+                    Command::Gesture(what)
+                } else {
+                    Command::Pose(what)
+                },
+            )
+        }
         _ => return Ok(None),
     }))
 }
@@ -251,6 +284,12 @@ mod tests {
         }));
         assert_eq!(problem[0].1["solved"], true);
         assert!(p.publish(&EventKind::Paused).is_empty());
+        let refused = p.publish(&EventKind::Refused {
+            what: "resume from IrisTK module games".into(),
+            reason: "after a stop only the console restarts Kaspar".into(),
+        });
+        assert_eq!(refused[0].0, "monitor.kaspar.refused");
+        assert_eq!(refused[0].1["what"], "resume from IrisTK module games");
     }
 
     #[test]
@@ -271,10 +310,42 @@ mod tests {
             asked("action.kaspar.stop", &Map::new()),
             Ok(Some(Asked::Stop))
         );
+        let remote = |c: Command| {
+            Ok(Some(Asked::Command(Command::Remote {
+                source: "IrisTK module games".into(),
+                command: Box::new(c),
+            })))
+        };
+        let from = |v: Value| body(v);
         assert_eq!(
-            asked("action.kaspar.pause", &Map::new()),
-            Ok(Some(Asked::Command(Command::Game(Input::Pause))))
+            asked(
+                "action.kaspar.pause",
+                &from(json!({"event_sender": "games"}))
+            ),
+            remote(Command::Game(Input::Pause))
         );
+        assert_eq!(
+            asked(
+                "action.kaspar.resume",
+                &from(json!({"event_sender": "games"}))
+            ),
+            remote(Command::Game(Input::Resume))
+        );
+        assert_eq!(
+            asked(
+                "action.kaspar.gesture",
+                &from(json!({"event_sender": "games", "name": "wave"}))
+            ),
+            remote(Command::Gesture("wave".into()))
+        );
+        assert_eq!(
+            asked(
+                "action.kaspar.pose",
+                &from(json!({"event_sender": "games", "name": "happy"}))
+            ),
+            remote(Command::Pose("happy".into()))
+        );
+        assert!(asked("action.kaspar.gesture", &from(json!({}))).is_err());
         assert_eq!(asked("sense.speech", &Map::new()), Ok(None));
     }
 }

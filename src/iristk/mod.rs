@@ -163,8 +163,23 @@ impl BrokerLink {
         let current = self.current.clone();
         let name = self.name.clone();
         Arc::new(move |reason: &str| {
-            let mut c = current.lock().unwrap_or_else(|p| p.into_inner());
+            // a client thread stuck in a write holds the connection: the program's end waits for it at most
+            // 300 ms, then goes without the goodbye
+            let deadline = std::time::Instant::now() + Duration::from_millis(300);
+            let mut c = loop {
+                match current.try_lock() {
+                    Ok(c) => break c,
+                    Err(std::sync::TryLockError::Poisoned(p)) => break p.into_inner(),
+                    Err(std::sync::TryLockError::WouldBlock) => {
+                        if std::time::Instant::now() > deadline {
+                            return;
+                        }
+                        std::thread::sleep(Duration::from_millis(5));
+                    }
+                }
+            };
             if let Some((stream, filter)) = c.as_mut() {
+                let _ = stream.set_write_timeout(Some(Duration::from_millis(200)));
                 if filter.accepts("monitor.session.ended") {
                     let mut params = Map::new();
                     params.insert("reason".into(), reason.into());
@@ -238,6 +253,7 @@ impl<R: Recorder> Recorder for PublishingRecorder<R> {
                 | EventKind::Trial(_)
                 | EventKind::ProblemEnded(_)
                 | EventKind::Stopped { .. }
+                | EventKind::Refused { .. }
                 | EventKind::Operator(_)
                 | EventKind::Ended { .. }
         )

@@ -14,9 +14,29 @@ impl Robot {
     }
 
     /// Tries to open every lost bus; returns the names of the buses that came back. A bus that opens gets its
-    /// servos pinged (the missing ones are warned about) and its torque on, or, while the robot is stopped,
-    /// its torque off: a reconnect never re-energises a stopped Kaspar.
+    /// servos pinged (the missing ones are warned about). While the robot is stopped its torque goes off: a
+    /// reconnect never re-energises a stopped Kaspar. Otherwise it is woken where its servos stand
+    /// ([`Robot::wake`]): their positions are read back before any goal, since a servo that lost its supply
+    /// may have been moved by gravity or a hand.
     pub fn reconnect(&mut self) -> Vec<String> {
+        let back = self.open_lost(true);
+        for name in &back {
+            let Some(i) = self.body.buses.iter().position(|b| &b.name == name) else {
+                continue;
+            };
+            if self.latch.is_open()
+                && let Err(e) = self.wake(i)
+            {
+                self.warnings
+                    .push(format!("waking bus {name} after it came back: {e}"));
+            }
+        }
+        back
+    }
+
+    /// Opens every lost bus and pings its servos; returns the names of the buses opened. Nothing that moves
+    /// is sent: with `stopped_torque_off`, a bus opened while the robot is stopped gets its torque off.
+    pub(super) fn open_lost(&mut self, stopped_torque_off: bool) -> Vec<String> {
         let mut back = Vec::new();
         for i in 0..self.slots.len() {
             if lock(&self.slots[i]).conn.is_some() {
@@ -59,14 +79,25 @@ impl Robot {
             }
             let ids: Vec<u8> = joints.iter().map(|(id, _)| *id).collect();
             // under the bus's lock, as every write: a stop engaged meanwhile keeps the torque off
-            let on = self.latch.is_open();
-            if let Err(e) = conn.set_torque(&ids, on) {
+            if stopped_torque_off
+                && !self.latch.is_open()
+                && let Err(e) = conn.set_torque(&ids, false)
+            {
                 slot.lost = Some(e.to_string());
                 continue;
             }
             slot.conn = Some(conn);
             slot.lost = None;
+            slot.awake = false;
             back.push(cfg.name.clone());
+        }
+        // where a servo of a bus that was away stands is known only when it is read back
+        for name in &back {
+            if let Some(i) = self.body.buses.iter().position(|b| &b.name == name) {
+                for j in self.joints_on(i) {
+                    self.known[j] = false;
+                }
+            }
         }
         back
     }

@@ -43,6 +43,47 @@ pub const JOG_SET_GREEN: u8 = 0x04;
 /// The play-time unit of a JOG command.
 pub const PLAY_TIME_UNIT: Duration = Duration::from_micros(11_200);
 
+/// A move planned for a HerkuleX servo, which is given a play time rather than a speed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlayTime {
+    /// The play time in [`PLAY_TIME_UNIT`]s (1 to 255).
+    pub units: u32,
+    /// How long the move takes, seconds.
+    pub seconds: f64,
+    /// Where the move ends: the target, or short of it when the longest play time cannot reach it.
+    pub reach_deg: f64,
+}
+
+/// The motion-timing rule of a HerkuleX servo. A JOG gives the servo a time to reach its goal from wherever it
+/// is, so the speed it moves at depends on where it stands: the time is never shorter than `speed` (deg/s)
+/// allows from the farthest point the servo may be at (`span`, the lowest and highest degrees its motions
+/// under way cover; one step of its resolution added, since what it reports is rounded to a step). A move
+/// longer than the longest play time (255 units) goes as far towards `target` as that time allows from the
+/// farthest point, never past the target. `from` is the last goal. Every input must be finite, `speed` and
+/// `step_deg` positive.
+pub fn plan_move(from: f64, span: (f64, f64), target: f64, speed: f64, step_deg: f64) -> PlayTime {
+    let (lo, hi) = span;
+    let unit = PLAY_TIME_UNIT.as_secs_f64();
+    let farthest = |to: f64| (to - lo).abs().max((to - hi).abs()) + step_deg;
+    let seconds = farthest(target) / speed;
+    let units = (seconds / unit).ceil().max(1.0);
+    if units <= 255.0 {
+        return PlayTime {
+            units: units as u32,
+            seconds,
+            reach_deg: target,
+        };
+    }
+    let reach = speed * 255.0 * unit;
+    let behind = (from - lo).abs().max((from - hi).abs()) + step_deg;
+    let go = (reach - behind).clamp(0.0, (target - from).abs());
+    PlayTime {
+        units: 255,
+        seconds: 255.0 * unit,
+        reach_deg: from + (target - from).signum() * go,
+    }
+}
+
 pub fn checksums(size: u8, id: u8, cmd: u8, data: &[u8]) -> (u8, u8) {
     let x = data.iter().fold(size ^ id ^ cmd, |a, b| a ^ b);
     let cs1 = x & 0xFE;
@@ -252,6 +293,25 @@ mod tests {
             encode(0xFD, cmd::I_JOG, &hex("1E 02 08 FD 3C")),
             hex("FF FF 0C FD 05 20 DE 1E 02 08 FD 3C")
         );
+    }
+
+    #[test]
+    fn a_play_time_is_long_enough_from_the_farthest_point_the_servo_may_be_at() {
+        let step = 0.325;
+        // at rest at 0: 30 degrees at 60 deg/s take half a second and one step more
+        let p = plan_move(0.0, (0.0, 0.0), 30.0, 60.0, step);
+        assert_eq!(p.reach_deg, 30.0);
+        assert!((p.seconds - (30.0 + step) / 60.0).abs() < 1e-12);
+        assert_eq!(p.units, ((30.0 + step) / 60.0 / 0.0112f64).ceil() as u32);
+        // still on its way from -40: the time counts from -40
+        let q = plan_move(0.0, (-40.0, 0.0), 30.0, 60.0, step);
+        assert!(q.seconds > p.seconds);
+        assert!(70.0 / (q.units as f64 * 0.0112) <= 60.0);
+        // too far for 255 units (2.856 s) at 10 deg/s: stops short, in the right direction
+        let r = plan_move(0.0, (0.0, 0.0), 100.0, 10.0, step);
+        assert_eq!(r.units, 255);
+        assert!(r.reach_deg > 0.0 && r.reach_deg < 100.0);
+        assert!((r.reach_deg + step) / r.seconds <= 10.0 + 1e-9);
     }
 
     #[test]

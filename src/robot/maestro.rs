@@ -36,6 +36,22 @@ pub mod error {
     pub const SERIAL_TIMEOUT: u16 = 1 << 5;
 }
 
+/// Whether a Get Position answer says where an RC servo is: 0 means the channel sends no pulses, and an RC
+/// servo without pulses tells nothing of where it stands (a hand or gravity may have moved it).
+pub fn position_known(raw: i32) -> bool {
+    raw != 0
+}
+
+/// The motion-timing rule of an RC servo on a Maestro: Set Speed limits how fast the pulse changes from the
+/// pulse the channel sends now, so a move is at most its speed from wherever the controller is. But the first
+/// target of a channel without pulses (after power-up, a stop, a controller that came back) is applied at
+/// once: the servo goes there as fast as it can. The driver therefore sends a channel's first pulse at the
+/// position the servo was last sent to (its rest pose at the start), the nearest to where it stands that
+/// anyone knows, and moves on from there at the speed limit.
+pub fn first_pulse_deg(last_goal_deg: f64) -> f64 {
+    last_goal_deg
+}
+
 pub fn set_target(channel: u8, quarter_us: u16) -> [u8; 4] {
     [
         SET_TARGET,

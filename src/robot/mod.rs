@@ -4,10 +4,12 @@
 
 pub mod body;
 pub mod bus;
+mod control;
 pub mod dynamixel;
 mod health;
 pub mod herkulex;
 pub mod maestro;
+mod motion;
 mod port;
 pub mod sim;
 mod stop_path;
@@ -45,11 +47,15 @@ pub fn serial_opener() -> Opener {
     Box::new(bus::open_bus)
 }
 
-/// One bus: its connection (None while lost) and why it is lost. Behind a lock shared with the stop path, so
-/// that a stop waits for at most the packet in flight (every port has a 30 ms timeout) and then goes first.
+/// One bus: its connection (None while lost), why it is lost, and whether its servos are under control where
+/// they stand. Behind a lock shared with the stop path, so that a stop waits for at most the packet in flight
+/// (every port has a 30 ms timeout) and then goes first.
 struct Slot {
     conn: Option<Box<dyn ServoBus>>,
     lost: Option<String>,
+    /// The servos' present positions were read since the bus (re)connected or the stop last freed them, and
+    /// each was held there with its torque on: only an awake bus takes goals ([`Robot::wake`]).
+    awake: bool,
 }
 
 /// parking_lot's lock: a thread that panicked while holding a bus leaves it usable (no poisoning), it can be
@@ -69,6 +75,18 @@ fn lock_for_stop(slot: &SharedSlot) -> Option<MutexGuard<'_, Slot>> {
 
 fn no_servo_answers(n: usize) -> String {
     format!("none of its {n} servos answers: the adapter is unplugged or the servos' power is off")
+}
+
+/// Whether a raw position read back from a servo of `model` says where it is (an RC servo without pulses
+/// does not).
+fn position_readable(model: body::ServoModel, raw: i32) -> bool {
+    match model {
+        body::ServoModel::Rc => maestro::position_known(raw),
+        _ => {
+            let (lo, hi) = model.raw_limits();
+            (lo..=hi).contains(&raw)
+        }
+    }
 }
 
 /// A bus's state, for the window and the timeline.
@@ -99,7 +117,9 @@ fn span_now(
 
 /// The robot: a body and its buses. Every motion goes through [`Robot::command`], which clamps targets to each
 /// joint's range and speeds to its limit; the buses are private, so no caller can bypass it. Every goal and
-/// every torque-on passes the stop latch, checked under the bus's lock.
+/// every torque-on passes the stop latch, checked under the bus's lock. No goal reaches a bus whose servos
+/// were not read back since it (re)connected or the stop freed them ([`Robot::wake`]), none reaches a joint
+/// whose position is not known, and none reaches a joint held free for a child's hand.
 pub struct Robot {
     body: BodyConfig,
     slots: Vec<SharedSlot>,
@@ -110,6 +130,11 @@ pub struct Robot {
     /// when they are over: a servo moved by play time (HerkuleX) is given the time for the farthest point.
     span_deg: Vec<(f64, f64)>,
     settles: Vec<std::time::Instant>,
+    /// Whether each joint's position is known (read back, or driven since): a joint that is not is not
+    /// driven until it is read.
+    known: Vec<bool>,
+    /// Joints free for a child's hand (teaching a pointing pose): no motion may use them.
+    held: Vec<bool>,
     warnings: Vec<String>,
     latch: Arc<StopLatch>,
     stopper: StopHandle,
@@ -134,10 +159,14 @@ impl Robot {
     }
 
     /// Like [`Robot::connect`], behind a latch shared with a session: while it is engaged, torque stays off.
+    /// Connecting sends nothing that moves: torque goes on only with the first motion (or
+    /// [`Robot::wake_all`]), after the servos were read back, so whoever connects can register the exit
+    /// paths before Kaspar is energised.
     pub fn connect_gated(body: BodyConfig, opener: Opener, latch: Arc<StopLatch>) -> Self {
         let goal_deg: Vec<f64> = body.joints.iter().map(|j| j.rest_deg).collect();
         let span_deg = goal_deg.iter().map(|&d| (d, d)).collect();
-        let settles = vec![std::time::Instant::now(); goal_deg.len()];
+        let n = goal_deg.len();
+        let settles = vec![std::time::Instant::now(); n];
         let slots: Vec<SharedSlot> = body
             .buses
             .iter()
@@ -145,6 +174,7 @@ impl Robot {
                 Arc::new(Mutex::new(Slot {
                     conn: None,
                     lost: Some("not connected yet".into()),
+                    awake: false,
                 }))
             })
             .collect();
@@ -161,13 +191,15 @@ impl Robot {
             goal_deg,
             span_deg,
             settles,
+            known: vec![false; n],
+            held: vec![false; n],
             warnings: Vec::new(),
             latch,
             stopper,
             silent: Vec::new(),
             health: Vec::new(),
         };
-        robot.reconnect();
+        robot.open_lost(false);
         robot
     }
 
@@ -211,6 +243,17 @@ impl Robot {
         std::mem::take(&mut self.warnings)
     }
 
+    /// The joints free for a child's hand (teaching), by name.
+    pub fn held_joints(&self) -> Vec<String> {
+        self.body
+            .joints
+            .iter()
+            .zip(&self.held)
+            .filter(|(_, h)| **h)
+            .map(|(j, _)| j.name.clone())
+            .collect()
+    }
+
     fn bus_label(&self, i: usize) -> String {
         let b = &self.body.buses[i];
         format!("robot bus {} ({})", b.name, b.port)
@@ -219,7 +262,14 @@ impl Robot {
     fn lose(&self, i: usize, slot: &mut Slot, why: String) -> PartError {
         slot.conn = None;
         slot.lost = Some(why.clone());
+        slot.awake = false;
         PartError::new(self.bus_label(i), why)
+    }
+
+    fn joints_on(&self, i: usize) -> Vec<usize> {
+        (0..self.body.joints.len())
+            .filter(|&j| self.body.bus_of(&self.body.joints[j]) == i)
+            .collect()
     }
 
     /// Runs `f` on bus `i`. With `motion` (goals, torque on) only while the latch is open: the check is made
@@ -232,6 +282,16 @@ impl Robot {
         f: impl FnOnce(&mut dyn ServoBus) -> Result<T, BusError>,
     ) -> Result<T, PartError> {
         let mut slot = lock(&self.slots[i]);
+        self.on_slot(i, &mut slot, motion, f)
+    }
+
+    fn on_slot<T>(
+        &self,
+        i: usize,
+        slot: &mut Slot,
+        motion: bool,
+        f: impl FnOnce(&mut dyn ServoBus) -> Result<T, BusError>,
+    ) -> Result<T, PartError> {
         let result = if motion && !self.latch.is_open() {
             Err(WriteError::Refused)
         } else {
@@ -249,105 +309,9 @@ impl Robot {
             Err(WriteError::Lost(why)) => {
                 Err(PartError::new(self.bus_label(i), format!("lost: {why}")))
             }
-            Err(WriteError::Bus(e)) if e.is_lost() => Err(self.lose(i, &mut slot, e.to_string())),
+            Err(WriteError::Bus(e)) if e.is_lost() => Err(self.lose(i, slot, e.to_string())),
             Err(WriteError::Bus(e)) => Err(PartError::new(self.bus_label(i), e.to_string())),
         }
-    }
-
-    /// Moves joints (by index) towards targets in degrees, at `speed_scale` (0 to 1) of their speed limits.
-    /// The one place where motion reaches a bus: every target is clamped to its joint's range (and a warning
-    /// kept), every speed to its limit, and nothing passes while the robot is stopped. Returns how long the
-    /// slowest joint takes.
-    pub fn command(
-        &mut self,
-        targets: &[(usize, f64)],
-        speed_scale: f64,
-    ) -> Result<Duration, PartError> {
-        let scale = if speed_scale.is_finite() {
-            speed_scale.clamp(0.01, 1.0)
-        } else {
-            1.0
-        };
-        let mut per_bus: Vec<Vec<RawGoal>> = vec![Vec::new(); self.slots.len()];
-        let mut longest = 0.0f64;
-        let mut new_goals = Vec::new();
-        for &(j, target) in targets {
-            let Some(joint) = self.body.joints.get(j) else {
-                continue;
-            };
-            if !target.is_finite() {
-                self.warnings.push(format!(
-                    "{}: target {target} is not a number, ignored",
-                    joint.name
-                ));
-                continue;
-            }
-            let mut deg = target.clamp(joint.min_deg, joint.max_deg);
-            if deg != target {
-                self.warnings.push(format!(
-                    "{}: target {target:.1} deg is outside [{:.1}, {:.1}], clamped to {deg:.1}",
-                    joint.name, joint.min_deg, joint.max_deg
-                ));
-            }
-            let speed = joint.speed_limit_deg_s * scale;
-            let model = joint.model;
-            let from = self.goal_deg[j];
-            let mut seconds = (deg - from).abs() / speed;
-            let raw_speed = if model == body::ServoModel::Drs0101 {
-                // HerkuleX moves by play time: never shorter than the speed limit allows from wherever the
-                // servo may still be (a motion under way has not reached its goal), at most 255 units
-                // (plus one step of its resolution: what it reports of its position is rounded to a step)
-                let (lo, hi) = span_now(&mut self.span_deg, &self.settles, &self.goal_deg, j);
-                let step = 1.0 / model.steps_per_degree();
-                seconds = ((deg - lo).abs().max((deg - hi).abs()) + step) / speed;
-                let unit = herkulex::PLAY_TIME_UNIT.as_secs_f64();
-                let units = (seconds / unit).ceil().max(1.0);
-                if units > 255.0 {
-                    // as far towards the target as the longest play time allows from the farthest point:
-                    // never past the target, so never out of the range
-                    let reach = speed * 255.0 * unit;
-                    let behind = (from - lo).abs().max((from - hi).abs()) + step;
-                    let go = (reach - behind).clamp(0.0, (deg - from).abs());
-                    let shortened = from + (deg - from).signum() * go;
-                    self.warnings.push(format!(
-                        "{}: a move from {from:.1} to {deg:.1} deg is too long for one HerkuleX command at \
-                         {speed:.0} deg/s; it stops at {shortened:.1}",
-                        joint.name
-                    ));
-                    deg = shortened;
-                    seconds = 255.0 * unit;
-                }
-                units.min(255.0) as u32
-            } else {
-                model.speed_to_raw(speed)
-            };
-            longest = longest.max(seconds);
-            per_bus[self.body.bus_of(joint)].push(RawGoal {
-                id: joint.id,
-                position: model.degrees_to_raw(deg),
-                speed: raw_speed,
-            });
-            new_goals.push((j, deg));
-        }
-        for (i, goals) in per_bus.iter().enumerate() {
-            if goals.is_empty() {
-                continue;
-            }
-            self.on_bus(i, true, |b| b.write_goals(goals))?;
-        }
-        let now = std::time::Instant::now();
-        for (j, deg) in new_goals {
-            let (lo, hi) = span_now(&mut self.span_deg, &self.settles, &self.goal_deg, j);
-            // the slowest the motion can take: from the farthest point, at the joint's own limit
-            let seconds =
-                (deg - lo).abs().max((deg - hi).abs()) / self.body.joints[j].speed_limit_deg_s;
-            self.span_deg[j] = (lo.min(deg), hi.max(deg));
-            let until =
-                now + Duration::try_from_secs_f64(seconds / scale).unwrap_or(Duration::ZERO);
-            self.settles[j] = self.settles[j].max(until);
-            self.goal_deg[j] = deg;
-        }
-        Ok(Duration::from_secs_f64(longest))
     }
 
     /// Joint `j` is known to be at `deg` (read back from the servo).
@@ -355,6 +319,7 @@ impl Robot {
         self.goal_deg[j] = deg;
         self.span_deg[j] = (deg, deg);
         self.settles[j] = std::time::Instant::now();
+        self.known[j] = true;
     }
 
     /// Moves to a named pose at full permitted speed.
@@ -372,16 +337,25 @@ impl Robot {
         self.command(&targets, 1.0)
     }
 
+    /// The joints a named pose moves (by name), if the body has it.
+    pub fn pose_joints(&self, name: &str) -> Option<Vec<String>> {
+        self.body
+            .poses
+            .get(name)
+            .map(|p| p.keys().cloned().collect())
+    }
+
     fn rest_targets(&self) -> Vec<(usize, f64)> {
         self.body
             .joints
             .iter()
             .enumerate()
+            .filter(|(j, _)| !self.held[*j])
             .map(|(j, joint)| (j, joint.rest_deg))
             .collect()
     }
 
-    /// The rest pose: every joint at its rest position.
+    /// The rest pose: every joint at its rest position (but those free for a child's hand).
     pub fn rest(&mut self) -> Result<Duration, PartError> {
         let targets = self.rest_targets();
         self.command(&targets, 1.0)
@@ -399,10 +373,10 @@ impl Robot {
             .map_err(|e| PartError::new("robot", e.to_string()))
     }
 
-    /// The restart after a released stop (the operator's Resume): reads every joint's present position back,
-    /// opens the latch, holds each joint where it is, switches torque on, and then goes to the rest pose at
-    /// [`RESUME_SPEED_SCALE`] of each speed limit. Refused unless the stop was released. Returns how long the
-    /// rest motion takes.
+    /// The restart after a released stop (the operator's Resume): opens the latch, reads every joint's
+    /// present position back, holds each where it is and switches its torque on ([`Robot::wake`]), and then
+    /// goes to the rest pose at [`RESUME_SPEED_SCALE`] of each speed limit. Joints free for a child's hand stay
+    /// free. Refused unless the stop was released. Returns how long the rest motion takes.
     pub fn resume_to_rest(&mut self) -> Result<Duration, PartError> {
         if self.latch.state() != StopState::Released {
             return Err(PartError::refused(
@@ -410,47 +384,15 @@ impl Robot {
                 "the stop has not been released",
             ));
         }
-        let all: Vec<usize> = (0..self.body.joints.len()).collect();
-        let present = self.read_degrees(&all)?;
-        for (&j, &deg) in all.iter().zip(&present) {
-            let joint = &self.body.joints[j];
-            let raw = joint.model.degrees_to_raw(deg);
-            let (lo, hi) = joint.model.raw_limits();
-            // an RC servo without pulses reads 0: where it is is unknown, so the last goal stands
-            if raw > lo && raw < hi {
-                let deg = deg.clamp(joint.min_deg, joint.max_deg);
-                self.known_at(j, deg);
-            }
-        }
         if !self.latch.open() {
             return Err(PartError::refused(
                 "robot",
                 "stopped again before the restart",
             ));
         }
-        let here: Vec<(usize, f64)> = all.iter().map(|&j| (j, self.goal_deg[j])).collect();
-        self.command(&here, RESUME_SPEED_SCALE)?;
-        self.set_torque(&all, true)?;
+        self.wake_all()?;
         let rest = self.rest_targets();
         self.command(&rest, RESUME_SPEED_SCALE)
-    }
-
-    /// Turns torque on or off for some joints (the pointing arm while children move it). Torque on is motion:
-    /// refused while the robot is stopped.
-    pub fn set_torque(&mut self, joints: &[usize], on: bool) -> Result<(), PartError> {
-        for i in 0..self.slots.len() {
-            let ids: Vec<u8> = joints
-                .iter()
-                .filter_map(|&j| self.body.joints.get(j))
-                .filter(|j| self.body.bus_of(j) == i)
-                .map(|j| j.id)
-                .collect();
-            if ids.is_empty() {
-                continue;
-            }
-            self.on_bus(i, on, |b| b.set_torque(&ids, on))?;
-        }
-        Ok(())
     }
 
     /// Reads the present position of joints, in degrees.
@@ -470,5 +412,23 @@ impl Robot {
     /// Stores a pose (for instance a taught pointing pose) in the body held in memory.
     pub fn set_pose(&mut self, name: &str, pose: Pose) {
         self.body.poses.insert(name.to_string(), pose);
+    }
+}
+
+/// A robot that goes away while connected (the end of a run, a start that failed after connecting, a panic
+/// that unwinds) leaves Kaspar in its stop behaviour: no code path leaves it energised.
+impl Drop for Robot {
+    fn drop(&mut self) {
+        let connected = self.slots.iter().any(|s| {
+            s.try_lock_for(Duration::from_millis(150))
+                .is_some_and(|s| s.conn.is_some())
+        });
+        if connected
+            && let Err(e) = self
+                .stopper
+                .stop(StopCause::Exit("the robot's driver closed".into()))
+        {
+            tracing::warn!("stopping the robot as its driver closed: {e}");
+        }
     }
 }

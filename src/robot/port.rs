@@ -35,6 +35,26 @@ impl Body for RobotBody {
         let Some(first) = steps.first() else {
             return Ok(Vec::new());
         };
+        // a gesture whose any step would move a joint free for a child's hand is refused whole, before its
+        // first step moves anything
+        let held = self.robot.held_joints();
+        let uses: Vec<String> = steps
+            .iter()
+            .filter_map(|s| self.robot.pose_joints(&s.pose))
+            .flatten()
+            .filter(|j| held.contains(j))
+            .collect::<std::collections::BTreeSet<_>>()
+            .into_iter()
+            .collect();
+        if !uses.is_empty() {
+            return Err(PartError::held_by_hand(
+                "robot",
+                format!(
+                    "gesture {name} moves {}, free for a child's hand (teaching a pointing pose)",
+                    uses.join(", ")
+                ),
+            ));
+        }
         let moving = self.robot.pose(&first.pose)?;
         // the later steps, each after the previous one's motion and hold (validated finite at load; a value
         // that is not still cannot panic here)
@@ -81,7 +101,15 @@ impl Body for RobotBody {
             .iter()
             .filter_map(|n| self.robot.body.joint_index(n))
             .collect();
-        self.robot.set_torque(&joints, !release)
+        self.robot.free_for_hand(&joints, release)
+    }
+
+    fn wake(&mut self) -> Result<(), PartError> {
+        self.robot.wake_all()
+    }
+
+    fn held_by_hand(&self) -> Vec<String> {
+        self.robot.held_joints()
     }
 
     fn read_pointing_arm(&mut self) -> Result<Vec<(String, f64)>, PartError> {

@@ -129,6 +129,8 @@ impl StopHandle {
                     slot.lost.clone().unwrap_or_else(|| "not connected".into()),
                 )),
             };
+            // whatever reached the servos, they are read back before they are driven again
+            slot.awake = false;
             if let Err(e) = result {
                 failures.push((name(i), StopFailure::Bus(e)));
             }

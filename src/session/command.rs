@@ -77,6 +77,13 @@ pub enum Command {
         token: u64,
         open: f32,
     },
+    /// A command from a remote peer (an IrisTK module, any later network path), named by `source`. It may
+    /// stop, pause, resume a pause, press and ask for gestures and poses, but never restart after a stop:
+    /// that is the console's alone, and a remote Resume then is refused, recorded with its source.
+    Remote {
+        source: String,
+        command: Box<Command>,
+    },
     /// Fault injection for the tests of the safety paths (debug builds only): the session's thread blocks
     /// or panics.
     #[cfg(debug_assertions)]

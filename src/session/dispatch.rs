@@ -7,6 +7,24 @@ impl Session {
     /// Applies one command.
     pub fn command(&mut self, now: Duration, command: Command) -> Result<Vec<Notice>, RecordError> {
         let mut notices = Vec::new();
+        // a remote peer never restarts after a stop: only the console does
+        let command = match command {
+            Command::Remote { source, command } => {
+                if *command == Command::Game(Input::Resume)
+                    && (!self.latch.is_open() || self.game.is_stopped())
+                {
+                    self.sync_stop(now, &mut notices)?;
+                    self.refuse(
+                        now,
+                        format!("resume from {source}"),
+                        "after a stop only the console restarts Kaspar",
+                    )?;
+                    return Ok(notices);
+                }
+                *command
+            }
+            c => c,
+        };
         // the game's own stop input is the robot's stop: never a stopped game with a moving robot
         let command = match command {
             Command::Game(Input::Stop) => Command::Stop,
@@ -234,6 +252,8 @@ impl Session {
                 }
             }
             Command::Gesture(name) => self.gesture(now, name, &mut notices)?,
+            // unwrapped above
+            Command::Remote { .. } => {}
         }
         Ok(notices)
     }

@@ -123,9 +123,8 @@ impl Session {
                 notices.push(Notice::AwaitingSwap);
             }
             Effect::AwaitPointTeaching { location } => {
-                if location == 0
-                    && let Err(e) = self.body.release_pointing_arm(true)
-                {
+                // at every location: after a stop and a resume the arm is free again where teaching goes on
+                if let Err(e) = self.body.release_pointing_arm(true) {
                     self.body_failed(now, &e, notices)?;
                 }
                 self.record(

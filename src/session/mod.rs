@@ -24,7 +24,7 @@ use crate::timeline::{
     Act, DecisionRecord, EventKind, OperatorAction, ProblemRecord, Recorder, Supervision,
     TrialRecord,
 };
-pub use parts::{Body, PartError, Voice};
+pub use parts::{Body, PartError, PartErrorKind, Voice};
 
 pub use command::*;
 
@@ -259,6 +259,11 @@ impl Session {
         self.record(now, EventKind::Started)?;
         self.voice_warnings(now)?;
         let mut notices = Vec::new();
+        // the servos read back and held where they stand before the first motion
+        if let Err(e) = self.body.wake() {
+            self.body_failed(now, &e, &mut notices)?;
+        }
+        self.body_warnings(now)?;
         self.feed(now, Input::Start, &mut notices)?;
         Ok(notices)
     }

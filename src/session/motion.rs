@@ -11,9 +11,11 @@ impl Session {
         notices: &mut Vec<Notice>,
     ) -> Result<(), RecordError> {
         let result = self.body.pose(&name);
-        self.record(now, EventKind::Act(Act::Pose { name }))?;
-        if let Err(e) = result {
-            self.body_failed(now, &e, notices)?;
+        self.record(now, EventKind::Act(Act::Pose { name: name.clone() }))?;
+        match result {
+            Err(e) if e.is_refused() => self.refuse(now, format!("pose {name}"), &e.message)?,
+            Err(e) => self.body_failed(now, &e, notices)?,
+            Ok(_) => {}
         }
         self.body_warnings(now)
     }
@@ -68,8 +70,9 @@ impl Session {
         if let (Some(start), Some(w)) = (self.press_started.take(), &self.stopwatch) {
             self.reaction_latency = Some(w().saturating_sub(start));
         }
-        self.record(now, EventKind::Act(Act::Gesture { name }))?;
+        self.record(now, EventKind::Act(Act::Gesture { name: name.clone() }))?;
         match result {
+            Err(e) if e.is_refused() => self.refuse(now, format!("gesture {name}"), &e.message)?,
             Ok(steps) => {
                 for (delay, pose) in steps {
                     notices.push(Notice::After {
@@ -109,7 +112,7 @@ impl Session {
         e: &PartError,
         notices: &mut Vec<Notice>,
     ) -> Result<(), RecordError> {
-        if e.refused {
+        if e.is_refused() {
             return self.refuse(now, e.part.clone(), &e.message);
         }
         tracing::warn!("{e}");
@@ -191,7 +194,7 @@ impl Session {
                 command: Command::Game(Input::ActionDone { id }),
             }),
             Err(e) => {
-                if !e.refused {
+                if !e.is_refused() {
                     self.stalled = Some((id, location));
                 }
                 self.body_failed(now, &e, notices)?;

@@ -5,14 +5,25 @@ use std::time::Duration;
 
 use crate::config::{Config, PacingConfig, Utterance};
 
-/// A part that failed: which one and why, for the researcher and the timeline.
+/// A part that failed or refused: which one, what kind of failure, and why, for the researcher and the
+/// timeline.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("{part}: {message}")]
 pub struct PartError {
     pub part: String,
     pub message: String,
-    /// The part works but refused (the robot is stopped): not a lost part.
-    pub refused: bool,
+    pub kind: PartErrorKind,
+}
+
+/// What kind of failure a [`PartError`] is: the part failed (lost, broken), or it works and refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PartErrorKind {
+    /// The part failed: a lost bus, a servo that does not answer, a device error.
+    Failed,
+    /// Refused: the robot is stopped (or stopped again before a restart).
+    Stopped,
+    /// Refused: the motion uses a joint that is torque-free so that a child can move it (teaching).
+    HeldByHand,
 }
 
 impl PartError {
@@ -20,16 +31,29 @@ impl PartError {
         Self {
             part: part.into(),
             message: message.into(),
-            refused: false,
+            kind: PartErrorKind::Failed,
         }
     }
 
     /// A motion refused because the robot is stopped.
     pub fn refused(part: impl Into<String>, message: impl Into<String>) -> Self {
         Self {
-            refused: true,
+            kind: PartErrorKind::Stopped,
             ..Self::new(part, message)
         }
+    }
+
+    /// A motion refused because one of its joints is free for a child's hand.
+    pub fn held_by_hand(part: impl Into<String>, message: impl Into<String>) -> Self {
+        Self {
+            kind: PartErrorKind::HeldByHand,
+            ..Self::new(part, message)
+        }
+    }
+
+    /// Whether the part works and refused (rather than failed): not a lost part.
+    pub fn is_refused(&self) -> bool {
+        self.kind != PartErrorKind::Failed
     }
 }
 
@@ -67,6 +91,15 @@ pub trait Body: Send {
     /// Torque off (release) or on for the arm the children move in the pointing-teaching step.
     fn release_pointing_arm(&mut self, _release: bool) -> Result<(), PartError> {
         Ok(())
+    }
+    /// Brings the body under control where it stands before its first motion (the start of a session):
+    /// every servo read back, held there, its torque on.
+    fn wake(&mut self) -> Result<(), PartError> {
+        Ok(())
+    }
+    /// The joints free for a child's hand (teaching a pointing pose), by name: no motion may use them.
+    fn held_by_hand(&self) -> Vec<String> {
+        Vec::new()
     }
     /// The pointing arm's present joint positions (degrees).
     fn read_pointing_arm(&mut self) -> Result<Vec<(String, f64)>, PartError> {

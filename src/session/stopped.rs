@@ -138,7 +138,7 @@ impl Session {
                 });
                 Ok(())
             }
-            Err(e) if e.refused => self.refuse(now, "resume".into(), &e.message),
+            Err(e) if e.is_refused() => self.refuse(now, "resume".into(), &e.message),
             Err(e) => self.body_failed(now, &e, notices),
         }
     }

@@ -129,6 +129,16 @@ impl SimKaspar {
     /// Starts the simulator for a body: one pseudo-terminal per bus, each served by its own thread. With
     /// `link`, bus paths are made symbolic links there (taking over only a dead simulator's link).
     pub fn start(body: &BodyConfig, link: Option<&Path>) -> Result<Self, SimError> {
+        Self::start_standing(body, link, &[])
+    }
+
+    /// Like [`SimKaspar::start`], with the servos of the joints named in `stand` standing at those degrees
+    /// rather than at rest (a Kaspar whose limp joints were moved while it was off), torque off.
+    pub fn start_standing(
+        body: &BodyConfig,
+        link: Option<&Path>,
+        stand: &[(String, f64)],
+    ) -> Result<Self, SimError> {
         let stop = Arc::new(AtomicBool::new(false));
         let log = Arc::new(Mutex::new(SimLog::default()));
         let hand = Arc::new(Mutex::new(Vec::new()));
@@ -165,6 +175,13 @@ impl SimKaspar {
                 alarms: alarms.clone(),
                 ..SimBus::model(body, i)
             };
+            for (name, deg) in stand {
+                if let Some(j) = body.joint_index(name).map(|j| &body.joints[j])
+                    && body.bus_of(j) == i
+                {
+                    sim.stand(j.id, j.model.degrees_to_raw(*deg));
+                }
+            }
             let stop = stop.clone();
             threads.push(std::thread::spawn(move || {
                 // the servo side keeps the terminal's own end open, so a driver can close and reopen it

@@ -229,6 +229,14 @@ impl SimBus {
         self.handle(bytes)
     }
 
+    /// Puts servo `id` at `raw` without moving it there (where a hand or gravity left it while it was off).
+    pub fn stand(&mut self, id: u8, raw: i32) {
+        if let Some(s) = self.servo(id) {
+            s.pos_raw = raw as f64;
+            s.goal_raw = raw as f64;
+        }
+    }
+
     /// Stops the wall clock for this bus: the servos move only in [`SimBus::run_for`].
     pub fn freeze(&mut self) {
         self.frozen = true;
