@@ -96,6 +96,8 @@ pub struct Snapshot {
     /// The robot is stopped (latched), with the cause; `stop_released` once a person released it.
     pub stopped: Option<String>,
     pub stop_released: bool,
+    /// Joints free for a child's hand (teaching a pointing pose): the window disables what would move them.
+    pub held_by_hand: Vec<String>,
 }
 
 impl Snapshot {
@@ -282,6 +284,7 @@ impl ViewState {
                 ),
             },
             stop_released: session.stop_state() == StopState::Released,
+            held_by_hand: session.held_by_hand(),
             ..self.base.clone()
         }
     }

@@ -1110,3 +1110,46 @@ fn the_panel_goes_on_where_the_answers_kept_stop() {
     // value 1 of a choice is its second option
     assert!(h.query_by_label("C1 friend_or_toy: toy").is_some());
 }
+
+/// While the children move the pointing arm (teaching), the Wizard-of-Oz gestures that would move it are
+/// disabled in the window with the reason shown, and those that do not stay enabled.
+#[test]
+fn while_the_arm_is_taught_the_gestures_that_move_it_are_disabled_with_the_reason() {
+    use egui_kittest::kittest::NodeT;
+
+    let dir = tempfile::tempdir().unwrap();
+    let body = BodyConfig::kaspar_1c().unwrap();
+    let sim = SimKaspar::start(&body, None).unwrap();
+    let robot = RobotOptions {
+        choice: RobotChoice::Dynamixel1,
+        body: None,
+        port: Some(sim.ports[0].to_string_lossy().into_owned()),
+        baud: None,
+    };
+    let mut opts = options(dir.path(), robot);
+    opts.config.protocol.teach_pointing = true;
+    let mut h = harness(ConsoleApp::new(opts));
+    h.get_by_label("Start session").click();
+    h.step();
+    let s = wait(&mut h, "teaching", |s| s.state == Phase::TeachingPointing);
+    assert!(
+        s.held_by_hand.contains(&"ARM_R_1".to_string()),
+        "{:?}",
+        s.held_by_hand
+    );
+    h.step();
+    // happy raises the right arm; nod moves only the head
+    assert!(
+        h.get_by_label("gesture: happy")
+            .accesskit_node()
+            .is_disabled()
+    );
+    assert!(
+        !h.get_by_label("gesture: nod")
+            .accesskit_node()
+            .is_disabled()
+    );
+    h.get_by_label_contains("are off while the children move the arm");
+    drop(h);
+    sim.shutdown();
+}

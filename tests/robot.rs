@@ -695,3 +695,156 @@ fn after_a_stop_and_resume_while_teaching_location_2_the_arm_is_free_and_the_mov
     assert!((get("ARM_R_1") - TAUGHT[1].0).abs() < 0.5, "{pose:?}");
     assert!((get("ARM_R_2") - TAUGHT[1].1).abs() < 0.5, "{pose:?}");
 }
+
+/// The simulated Kaspar 3 (HerkuleX body, Maestro eyes) is killed in the middle of a paced session and a new
+/// one is started whose servos stand elsewhere (a new supply, limp joints moved by gravity or a hand). From the
+/// new simulator's log: no HerkuleX goal after the reconnect implies a speed above its joint's limit (the
+/// play times are planned from the positions read back, not from the last goals sent), and each RC channel's
+/// first pulse is a position it was sent before, every later one within its joint's limit.
+#[test]
+fn after_kaspar_3_is_killed_and_restarted_elsewhere_no_goal_is_faster_than_its_limit() {
+    use kaspar_teach::robot::sim::ServoEvent;
+    use std::collections::BTreeMap;
+
+    let dir = tempfile::tempdir().unwrap();
+    let body = BodyConfig::kaspar_3().unwrap();
+    let body_file = dir.path().join("kaspar-3.ron");
+    std::fs::write(&body_file, body.to_ron().unwrap()).unwrap();
+    let link = dir.path().join("kaspar");
+    let out = dir.path().join("s.ron");
+    let old = SimKaspar::start(&body, Some(&link)).unwrap();
+    let mut child = bin()
+        .args(["headless", "--robot", "herkulex", "--body"])
+        .arg(&body_file)
+        .arg("--port")
+        .arg(&link)
+        .args(["--seed", "3", "--speed", "6", "--out"])
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let deadline = std::time::Instant::now() + Duration::from_secs(60);
+    // the eyes have moved too (their bus is the second)
+    while old.log().batches.len() < 12 || !old.log().batches.iter().any(|(_, bus, _)| *bus == 1) {
+        assert!(std::time::Instant::now() < deadline, "Kaspar does not move");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let before = old.shutdown_with_log(); // killed in the middle of a motion
+    std::thread::sleep(Duration::from_millis(400));
+    // the new Kaspar's joints stand far from where they were sent
+    let stand: Vec<(String, f64)> = body
+        .joints
+        .iter()
+        .enumerate()
+        .map(|(k, j)| {
+            let far = if k % 2 == 0 { j.max_deg } else { j.min_deg };
+            (j.name.clone(), j.rest_deg + 0.8 * (far - j.rest_deg))
+        })
+        .collect();
+    let new = SimKaspar::start_standing(&body, Some(&link), &stand).unwrap();
+    let status = child.wait().unwrap();
+    assert!(status.success());
+    let rec = read_timeline(&out).unwrap();
+    assert!(rec.is_complete(), "{:?}", rec.warnings);
+    assert!(
+        rec.events.iter().any(|e| matches!(
+            e.kind,
+            EventKind::PartStatus {
+                connected: true,
+                ..
+            }
+        )),
+        "the bus came back"
+    );
+    let limit = |bus: usize, id: u8| {
+        body.joints
+            .iter()
+            .find(|j| j.id == id && body.bus_of(j) == bus)
+            .map(|j| j.speed_limit_deg_s)
+            .unwrap()
+    };
+    let mut sent_before: BTreeMap<u8, Vec<i32>> = BTreeMap::new();
+    for e in &before.events {
+        if let ServoEvent::Goal {
+            bus: 1, id, raw, ..
+        } = e
+        {
+            sent_before.entry(*id).or_default().push(*raw);
+        }
+    }
+    let log = new.log();
+    let mut goals = 0;
+    let mut first_pulse_seen: Vec<u8> = Vec::new();
+    for e in &log.events {
+        let ServoEvent::Goal {
+            bus,
+            id,
+            raw,
+            speed_deg_s,
+        } = *e
+        else {
+            continue;
+        };
+        goals += 1;
+        if bus == 1 && !first_pulse_seen.contains(&id) {
+            first_pulse_seen.push(id);
+            let j = body
+                .joints
+                .iter()
+                .find(|j| j.id == id && body.bus_of(j) == 1)
+                .unwrap();
+            // where the program last sent it: what the old simulator took, or a goal of a pose (or the rest)
+            // written to its terminal as it went, which it never read
+            let mut known = sent_before.get(&id).cloned().unwrap_or_default();
+            known.push(j.model.degrees_to_raw(j.rest_deg));
+            known.extend(
+                body.poses
+                    .values()
+                    .filter_map(|p| p.get(&j.name))
+                    .map(|d| j.model.degrees_to_raw(*d)),
+            );
+            assert!(
+                known.contains(&raw),
+                "{}: first pulse {raw}, sent before {known:?}",
+                j.name
+            );
+            continue;
+        }
+        assert!(
+            speed_deg_s <= limit(bus, id) + 1.0,
+            "bus {bus} servo {id} at {speed_deg_s:.1} deg/s, limit {}",
+            limit(bus, id)
+        );
+    }
+    assert!(goals > 50, "{goals} goals after the reconnect");
+    assert!(log.out_of_range.is_empty(), "{:?}", log.out_of_range);
+}
+
+/// A fault on the Maestro's line (a byte that is no command, as a loose wire or another program on the port
+/// sends) is seen by the health check: the Maestro's error register is read and the fault reported once,
+/// then cleared.
+#[test]
+fn the_health_check_reads_the_maestros_errors_and_reports_a_fault() {
+    let body = BodyConfig::kaspar_3().unwrap();
+    let sim = SimKaspar::start(&body, None).unwrap();
+    let mut robot = Robot::connect(sim.body_on_ports(), serial_opener());
+    assert!(robot.is_connected(), "{:?}", robot.status());
+    robot.check().unwrap();
+    assert!(robot.take_warnings().is_empty());
+    // a data byte without a command on the eyes' line
+    sim.line_noise(1, &[0x12]);
+    robot.check().unwrap();
+    let warnings = robot.take_warnings();
+    assert!(
+        warnings
+            .iter()
+            .any(|w| w.contains("controller errors: serial protocol error")),
+        "{warnings:?}"
+    );
+    robot.check().unwrap();
+    assert!(
+        robot.take_warnings().is_empty(),
+        "read and cleared: reported once"
+    );
+}

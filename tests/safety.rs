@@ -36,6 +36,8 @@ enum Op {
     Lose,
     /// The supply back, then the retry.
     Restore,
+    /// A limp joint moved by hand (or gravity) while the supply is off: joint, and where in its range (0-255).
+    MoveLimp(u8, u8),
     Undo,
     Override(u8),
     Supervise(u8),
@@ -60,6 +62,7 @@ fn op() -> impl Strategy<Value = Op> {
         4 => Just(Op::Release),
         1 => Just(Op::Lose),
         2 => Just(Op::Restore),
+        2 => (any::<u8>(), any::<u8>()).prop_map(|(j, at)| Op::MoveLimp(j, at)),
         1 => Just(Op::Undo),
         1 => (0u8..6).prop_map(Op::Override),
         1 => (0u8..3).prop_map(Op::Supervise),
@@ -270,6 +273,16 @@ fn play(seed: u64, body: BodyConfig, ops: &[Op]) -> Result<(), TestCaseError> {
                 rig.sim.set_powered(true);
                 rig.powered = true;
                 rig.send(Command::RetryParts);
+            }
+            Op::MoveLimp(j, at) => {
+                if !rig.powered {
+                    let joint = &rig.body.joints[j as usize % rig.body.joints.len()];
+                    let deg =
+                        joint.min_deg + (joint.max_deg - joint.min_deg) * f64::from(at) / 255.0;
+                    rig.sim.move_by_hand(&joint.name, deg);
+                    // the simulator's bus thread takes it before the supply comes back
+                    std::thread::sleep(Duration::from_millis(120));
+                }
             }
             Op::Undo => rig.send(Command::Undo),
             Op::Override(t) => rig.send(Command::Override(t as usize)),

@@ -14,11 +14,13 @@ pub struct RawGoal {
     pub speed: u32,
 }
 
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[derive(Debug, Clone, thiserror::Error)]
 pub enum BusError {
-    /// The port could not be opened or a read/write failed: the bus is lost.
+    /// The port could not be opened or a read/write failed: the bus is lost. The operating system's error is
+    /// kept as the source (shared, so that the error can be cloned into the status line and the stop's
+    /// report).
     #[error("port error: {0}")]
-    Io(String),
+    Io(#[source] std::sync::Arc<std::io::Error>),
     /// A servo did not answer (or answered garbage).
     #[error("servo {0} did not answer: {1}")]
     NoAnswer(u8, String),
@@ -26,7 +28,41 @@ pub enum BusError {
     UnknownServo(u8),
 }
 
+impl PartialEq for BusError {
+    fn eq(&self, other: &Self) -> bool {
+        match (self, other) {
+            (BusError::Io(a), BusError::Io(b)) => {
+                a.kind() == b.kind() && a.to_string() == b.to_string()
+            }
+            (BusError::NoAnswer(a, x), BusError::NoAnswer(b, y)) => a == b && x == y,
+            (BusError::UnknownServo(a), BusError::UnknownServo(b)) => a == b,
+            _ => false,
+        }
+    }
+}
+
+impl Eq for BusError {}
+
+impl From<std::io::Error> for BusError {
+    fn from(e: std::io::Error) -> Self {
+        BusError::Io(std::sync::Arc::new(e))
+    }
+}
+
 impl BusError {
+    /// A lost port, said in words (no operating-system error behind it: the port closed, not connected).
+    pub fn port(why: impl Into<String>) -> Self {
+        std::io::Error::other(why.into()).into()
+    }
+
+    /// The operating system's error behind a lost port, if there is one.
+    pub fn io_error(&self) -> Option<&std::io::Error> {
+        match self {
+            BusError::Io(e) => Some(e),
+            _ => None,
+        }
+    }
+
     /// Whether the bus itself is gone (rather than one servo).
     pub fn is_lost(&self) -> bool {
         matches!(self, BusError::Io(_))
@@ -40,6 +76,9 @@ pub enum Alarm {
     Overheating,
     InputVoltage,
     AngleLimit,
+    /// A controller's own error register (the Maestro's Get Errors bits): bytes lost or garbled on the line,
+    /// a command it could not take.
+    Controller(u16),
 }
 
 impl Alarm {
@@ -49,12 +88,16 @@ impl Alarm {
         matches!(self, Alarm::Overload | Alarm::Overheating)
     }
 
-    pub fn describe(self) -> &'static str {
+    pub fn describe(self) -> String {
         match self {
-            Alarm::Overload => "overload",
-            Alarm::Overheating => "overheating",
-            Alarm::InputVoltage => "input voltage out of range",
-            Alarm::AngleLimit => "angle limit",
+            Alarm::Overload => "overload".into(),
+            Alarm::Overheating => "overheating".into(),
+            Alarm::InputVoltage => "input voltage out of range".into(),
+            Alarm::AngleLimit => "angle limit".into(),
+            Alarm::Controller(bits) => format!(
+                "controller errors: {}",
+                crate::robot::maestro::describe_errors(bits)
+            ),
         }
     }
 
@@ -115,7 +158,14 @@ pub fn open_port(path: &str, baud: u32) -> Result<Box<dyn serialport::SerialPort
     serialport::new(path, baud)
         .timeout(READ_TIMEOUT)
         .open()
-        .map_err(|e| BusError::Io(format!("{path}: {e}")))
+        .map_err(|e| {
+            let kind = match e.kind {
+                serialport::ErrorKind::Io(k) => k,
+                serialport::ErrorKind::NoDevice => std::io::ErrorKind::NotFound,
+                _ => std::io::ErrorKind::Other,
+            };
+            std::io::Error::new(kind, format!("{path}: {e}")).into()
+        })
 }
 
 /// USB-serial adapters (FTDI) buffer for 16 ms by default, which delays every servo answer: on Linux, set the

@@ -188,8 +188,12 @@ fn le(value: i64, len: u8) -> Vec<u8> {
     (0..len).map(|i| (value >> (8 * i)) as u8).collect()
 }
 
+/// rustypot's error, keeping the operating system's error where it is one.
 fn comm(e: Box<dyn std::error::Error>) -> BusError {
-    BusError::Io(e.to_string())
+    match e.downcast::<std::io::Error>() {
+        Ok(io) => (*io).into(),
+        Err(e) => BusError::port(e.to_string()),
+    }
 }
 
 /// The real Dynamixel bus: rustypot over a serial port.
@@ -248,7 +252,7 @@ impl DynamixelBus {
         self.port
             .write_all(&packet)
             .and_then(|_| self.port.flush())
-            .map_err(|e| BusError::Io(e.to_string()))?;
+            .map_err(BusError::from)?;
         let mut buf = Vec::new();
         let mut chunk = [0u8; 64];
         loop {
@@ -272,12 +276,12 @@ impl DynamixelBus {
                     buf.drain(..n);
                 }
                 Err(Decode::Incomplete) => match self.port.read(&mut chunk) {
-                    Ok(0) => return Err(BusError::Io("the port closed".into())),
+                    Ok(0) => return Err(BusError::port("the port closed")),
                     Ok(n) => buf.extend_from_slice(&chunk[..n]),
                     Err(e) if e.kind() == std::io::ErrorKind::TimedOut => {
                         return Err(BusError::NoAnswer(id, "timed out".into()));
                     }
-                    Err(e) => return Err(BusError::Io(e.to_string())),
+                    Err(e) => return Err(e.into()),
                 },
             }
         }

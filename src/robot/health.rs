@@ -128,7 +128,7 @@ impl Robot {
                     let mut slot = lock(&self.slots[i]);
                     match slot.conn.as_mut() {
                         Some(conn) => conn.health(*id),
-                        None => Err(BusError::Io("not connected".into())),
+                        None => Err(BusError::port("not connected")),
                     }
                 };
                 match answer {

@@ -161,7 +161,7 @@ impl HerkulexBus {
         self.port
             .write_all(packet)
             .and_then(|_| self.port.flush())
-            .map_err(|e| BusError::Io(e.to_string()))
+            .map_err(BusError::from)
     }
 
     /// Waits for the answer of `id` to `cmd`.
@@ -180,12 +180,12 @@ impl HerkulexBus {
                     self.buf.drain(..n);
                 }
                 Err(None) => match self.port.read(&mut chunk) {
-                    Ok(0) => return Err(BusError::Io("the port closed".into())),
+                    Ok(0) => return Err(BusError::port("the port closed")),
                     Ok(n) => self.buf.extend_from_slice(&chunk[..n]),
                     Err(e) if e.kind() == std::io::ErrorKind::TimedOut => {
                         return Err(BusError::NoAnswer(id, "timed out".into()));
                     }
-                    Err(e) => return Err(BusError::Io(e.to_string())),
+                    Err(e) => return Err(e.into()),
                 },
             }
         }

@@ -9,7 +9,7 @@ use std::io::{Read, Write};
 
 use serialport::SerialPort;
 
-use crate::robot::bus::{BusError, RawGoal, ServoBus};
+use crate::robot::bus::{Alarm, BusError, RawGoal, ServoBus, ServoHealth};
 
 pub const SET_TARGET: u8 = 0x84;
 pub const SET_SPEED: u8 = 0x87;
@@ -50,6 +50,32 @@ pub fn position_known(raw: i32) -> bool {
 /// anyone knows, and moves on from there at the speed limit.
 pub fn first_pulse_deg(last_goal_deg: f64) -> f64 {
     last_goal_deg
+}
+
+/// The names of the Get Errors bits that are set (the guide's "Errors" section), joined.
+pub fn describe_errors(bits: u16) -> String {
+    const NAMES: [&str; 9] = [
+        "serial signal error",
+        "serial overrun error",
+        "serial buffer full",
+        "serial CRC error",
+        "serial protocol error",
+        "serial timeout",
+        "script stack error",
+        "script call stack error",
+        "script program counter error",
+    ];
+    let named: Vec<&str> = NAMES
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| bits & (1 << i) != 0)
+        .map(|(_, n)| *n)
+        .collect();
+    if named.is_empty() {
+        format!("0x{bits:04X}")
+    } else {
+        named.join(", ")
+    }
 }
 
 pub fn set_target(channel: u8, quarter_us: u16) -> [u8; 4] {
@@ -212,7 +238,7 @@ impl MaestroBus {
         self.port
             .write_all(bytes)
             .and_then(|_| self.port.flush())
-            .map_err(|e| BusError::Io(e.to_string()))
+            .map_err(BusError::from)
     }
 
     fn read2(&mut self, id: u8) -> Result<[u8; 2], BusError> {
@@ -220,12 +246,12 @@ impl MaestroBus {
         let mut got = 0;
         while got < 2 {
             match self.port.read(&mut answer[got..]) {
-                Ok(0) => return Err(BusError::Io("the port closed".into())),
+                Ok(0) => return Err(BusError::port("the port closed")),
                 Ok(n) => got += n,
                 Err(e) if e.kind() == std::io::ErrorKind::TimedOut => {
                     return Err(BusError::NoAnswer(id, "timed out".into()));
                 }
-                Err(e) => return Err(BusError::Io(e.to_string())),
+                Err(e) => return Err(e.into()),
             }
         }
         Ok(answer)
@@ -240,6 +266,26 @@ impl ServoBus for MaestroBus {
             Err(BusError::NoAnswer(..)) => Ok(false),
             Err(e) => Err(e),
         }
+    }
+
+    /// The channel answers its position, and the controller's error register is read (Get Errors, which
+    /// also clears it): a fault on the line or a command it could not take is reported as the channel's
+    /// alarm, so the health check shows it like a servo's.
+    fn health(&mut self, id: u8) -> Result<ServoHealth, BusError> {
+        if !self.ping(id)? {
+            return Err(BusError::NoAnswer(id, "no answer to Get Position".into()));
+        }
+        let _ = self.port.clear(serialport::ClearBuffer::Input);
+        self.send(&[GET_ERRORS])?;
+        let bits = u16::from_le_bytes(self.read2(id)?);
+        Ok(ServoHealth {
+            alarms: if bits == 0 {
+                Vec::new()
+            } else {
+                vec![Alarm::Controller(bits)]
+            },
+            ..ServoHealth::default()
+        })
     }
 
     fn read_position(&mut self, id: u8) -> Result<i32, BusError> {

@@ -125,7 +125,7 @@ impl StopHandle {
                     StopMode::TorqueOff => conn.set_torque(&self.plan.ids[i], false),
                     StopMode::HoldRest => conn.write_goals(&self.plan.rest[i]),
                 },
-                None => Err(BusError::Io(
+                None => Err(BusError::port(
                     slot.lost.clone().unwrap_or_else(|| "not connected".into()),
                 )),
             };

@@ -220,6 +220,11 @@ impl Session {
         self.body.describe()
     }
 
+    /// The joints free for a child's hand (teaching a pointing pose), by name.
+    pub fn held_by_hand(&self) -> Vec<String> {
+        self.body.held_by_hand()
+    }
+
     /// Whether one of the body's buses is lost.
     pub fn any_bus_lost(&self) -> bool {
         self.body.any_bus_lost()

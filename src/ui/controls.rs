@@ -180,14 +180,47 @@ impl ConsoleApp {
                 }
             }
         });
-        let gestures: Vec<String> = self
+        // a gesture that would move a joint free for a child's hand is off, and says why
+        let gestures: Vec<(String, Vec<String>)> = self
             .body
             .as_ref()
-            .map(|b| b.gestures.keys().cloned().collect())
+            .map(|b| {
+                b.gestures
+                    .iter()
+                    .map(|(name, steps)| {
+                        let mut held: Vec<String> = steps
+                            .iter()
+                            .filter_map(|st| b.poses.get(&st.pose))
+                            .flat_map(|p| p.keys())
+                            .filter(|j| s.held_by_hand.contains(j))
+                            .cloned()
+                            .collect();
+                        held.sort();
+                        held.dedup();
+                        (name.clone(), held)
+                    })
+                    .collect()
+            })
             .unwrap_or_default();
+        if gestures.iter().any(|(_, held)| !held.is_empty()) {
+            ui.label(
+                egui::RichText::new(format!(
+                    "Gestures that move {} are off while the children move the arm",
+                    s.held_by_hand.join(", ")
+                ))
+                .color(egui::Color32::from_rgb(180, 90, 0)),
+            );
+        }
         ui.horizontal_wrapped(|ui| {
-            for g in gestures {
-                if ui.button(format!("gesture: {g}")).clicked() {
+            for (g, held) in gestures {
+                let clicked = ui
+                    .add_enabled(held.is_empty(), egui::Button::new(format!("gesture: {g}")))
+                    .on_disabled_hover_text(format!(
+                        "moves {}, free for a child's hand (teaching a pointing pose)",
+                        held.join(", ")
+                    ))
+                    .clicked();
+                if clicked {
                     self.send(Command::Gesture(g));
                 }
             }

@@ -17,6 +17,7 @@ pub struct SimKaspar {
     hand: Arc<Mutex<Vec<(usize, u8, i32)>>>,
     powered: Arc<AtomicBool>,
     alarms: Arc<Mutex<Vec<(usize, u8, u8)>>>,
+    noise: super::LineNoise,
 }
 
 /// Where bus `i`'s link goes when the first bus's link is `link`: `link` itself, then `link-<bus name>`.
@@ -144,6 +145,7 @@ impl SimKaspar {
         let hand = Arc::new(Mutex::new(Vec::new()));
         let powered = Arc::new(AtomicBool::new(true));
         let alarms = Arc::new(Mutex::new(Vec::new()));
+        let noise = Arc::new(Mutex::new(Vec::new()));
         let started = Instant::now();
         let mut ports = Vec::new();
         let mut links = Vec::new();
@@ -173,6 +175,7 @@ impl SimKaspar {
                 hand: hand.clone(),
                 powered: powered.clone(),
                 alarms: alarms.clone(),
+                noise: noise.clone(),
                 ..SimBus::model(body, i)
             };
             for (name, deg) in stand {
@@ -223,7 +226,17 @@ impl SimKaspar {
             hand,
             powered,
             alarms,
+            noise,
         })
+    }
+
+    /// Bytes that reach bus `bus` from the line itself (a loose wire, another program writing to the port),
+    /// read by the servos before what the driver sends next.
+    pub fn line_noise(&self, bus: usize, bytes: &[u8]) {
+        self.noise
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .push((bus, 0, bytes.to_vec()));
     }
 
     /// Makes a joint's servo raise alarms, or clears them with an empty list: it reports them as its protocol
@@ -239,6 +252,8 @@ impl SimKaspar {
                     Alarm::AngleLimit => 0x02,
                     Alarm::Overheating => 0x04,
                     Alarm::Overload => 0x20,
+                    // a controller's errors come from what it is sent (a malformed command)
+                    Alarm::Controller(_) => 0,
                 }
             });
             self.alarms
@@ -309,6 +324,13 @@ impl SimKaspar {
     /// Stops the threads and removes the links.
     pub fn shutdown(mut self) {
         self.stop_now();
+    }
+
+    /// Stops the threads and removes the links (a Kaspar switched off), and returns everything its servos
+    /// were told up to the end.
+    pub fn shutdown_with_log(mut self) -> SimLog {
+        self.stop_now();
+        self.log()
     }
 
     fn stop_now(&mut self) {

@@ -172,6 +172,9 @@ fn take_mine<T>(shared: &Mutex<Vec<(usize, u8, T)>>, index: usize) -> Vec<(usize
     mine
 }
 
+/// Bytes that reach a bus from the line itself, waiting for the bus thread: (bus, 0, bytes).
+pub(super) type LineNoise = Arc<Mutex<Vec<(usize, u8, Vec<u8>)>>>;
+
 /// One simulated bus: its servos and its byte stream.
 pub struct SimBus {
     index: usize,
@@ -187,6 +190,9 @@ pub struct SimBus {
     was_powered: bool,
     /// Alarms to raise, waiting for the bus thread: (bus, id, Dynamixel 1.0 bits).
     alarms: Arc<Mutex<Vec<(usize, u8, u8)>>>,
+    /// Bytes that reach the bus from the line itself (a loose wire, another program on the port): (bus, 0,
+    /// bytes), taken before what the driver sends next.
+    noise: LineNoise,
     /// The Maestro's error bits since they were last read.
     maestro_errors: u16,
     /// Time stands still but for [`SimBus::run_for`] (tests of the servos' behaviour).
@@ -219,6 +225,7 @@ impl SimBus {
             powered: Arc::new(AtomicBool::new(true)),
             was_powered: true,
             alarms: Arc::new(Mutex::new(Vec::new())),
+            noise: Arc::new(Mutex::new(Vec::new())),
             maestro_errors: 0,
             frozen: false,
         }
@@ -356,6 +363,9 @@ impl SimBus {
             if let Some(s) = self.servo(id) {
                 s.set_alarm(bits);
             }
+        }
+        for (_, _, noise) in take_mine(&self.noise, self.index) {
+            self.input.extend_from_slice(&noise);
         }
         self.input.extend_from_slice(bytes);
         let mut out = Vec::new();
