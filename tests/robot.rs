@@ -848,3 +848,91 @@ fn the_health_check_reads_the_maestros_errors_and_reports_a_fault() {
         "read and cleared: reported once"
     );
 }
+
+/// A port that echoes every byte it is sent (a looped-back cable, a half-duplex adapter with nothing behind
+/// it) hands each request back: that is no servo answering, on every protocol, and `headless` on it is
+/// refused at once, naming the port, with no recording made.
+#[test]
+fn a_port_that_echoes_every_byte_is_no_servo_answering() {
+    use std::io::{Read, Write};
+    use std::os::fd::AsFd;
+
+    let pty = nix::pty::openpty(None, None).unwrap();
+    let mut t = nix::sys::termios::tcgetattr(&pty.slave).unwrap();
+    nix::sys::termios::cfmakeraw(&mut t);
+    nix::sys::termios::tcsetattr(&pty.slave, nix::sys::termios::SetArg::TCSANOW, &t).unwrap();
+    let path = nix::unistd::ttyname(pty.slave.as_fd()).unwrap();
+    let mut master = std::fs::File::from(pty.master);
+    let _slave = pty.slave;
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let echoing = {
+        let stop = stop.clone();
+        std::thread::spawn(move || {
+            let mut buf = [0u8; 256];
+            while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                let ready = {
+                    let mut fds = [nix::poll::PollFd::new(
+                        master.as_fd(),
+                        nix::poll::PollFlags::POLLIN,
+                    )];
+                    nix::poll::poll(&mut fds, nix::poll::PollTimeout::from(20u16)).unwrap_or(0)
+                };
+                if ready > 0 {
+                    match master.read(&mut buf) {
+                        Ok(n) if n > 0 => {
+                            let _ = master.write_all(&buf[..n]);
+                        }
+                        _ => std::thread::sleep(Duration::from_millis(5)),
+                    }
+                }
+            }
+        })
+    };
+    let port = path.to_string_lossy().into_owned();
+    let dir = tempfile::tempdir().unwrap();
+    let out = bin()
+        .args([
+            "headless",
+            "--fast",
+            "--robot",
+            "dynamixel1",
+            "--port",
+            &port,
+        ])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{stderr}");
+    assert!(stderr.contains("servos answers"), "{stderr}");
+    assert_eq!(
+        std::fs::read_dir(dir.path()).unwrap().count(),
+        0,
+        "a recording was made"
+    );
+    for body in [
+        BodyConfig::kaspar_1c().unwrap(),
+        BodyConfig::kaspar_3().unwrap(),
+    ] {
+        for bus in 0..body.buses.len() {
+            let mut one = body.clone();
+            one.buses[bus].port = port.clone();
+            for (i, b) in one.buses.iter_mut().enumerate() {
+                if i != bus {
+                    b.port = "/dev/no-such-port".into();
+                }
+            }
+            let robot = Robot::connect(one, serial_opener());
+            let status = robot.status();
+            let why = status[bus].lost.clone().unwrap_or_default();
+            assert!(
+                why.contains("none of its") && why.contains("servos answers"),
+                "{} bus {}: {status:?}",
+                body.name,
+                body.buses[bus].name
+            );
+        }
+    }
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    echoing.join().unwrap();
+}

@@ -241,6 +241,7 @@ impl DynamixelBus {
         id: u8,
         instruction: u8,
         params: &[u8],
+        answer_len: usize,
     ) -> Result<(u8, Vec<u8>), BusError> {
         let v2 = self.v2;
         let packet = if v2 {
@@ -259,8 +260,19 @@ impl DynamixelBus {
             let decoded = if v2 { decode_v2(&buf) } else { decode_v1(&buf) };
             match decoded {
                 Ok((p, used)) => {
+                    // an adapter that echoes what it sends (some half-duplex circuits do, and a port looped
+                    // back does) hands back the request itself: that is no servo answering
+                    let echo = buf[..used] == packet[..];
                     buf.drain(..used);
-                    if p.id != id {
+                    // a status from the servo asked, with as many parameters as asked for (the 2.0 status
+                    // has its error byte among them)
+                    let params = p.params.len().saturating_sub(usize::from(v2));
+                    if p.id != id
+                        || echo
+                        || (v2 && p.inst != inst::STATUS_V2)
+                        || (v2 && p.params.is_empty())
+                        || params != answer_len
+                    {
                         continue;
                     }
                     return Ok(if v2 {
@@ -301,7 +313,7 @@ impl ServoBus for DynamixelBus {
         } else {
             vec![addr, len]
         };
-        let (err, data) = self.exchange(id, inst::READ, &read)?;
+        let (err, data) = self.exchange(id, inst::READ, &read, len as usize)?;
         let (voltage, temperature) = match (v2, data.as_slice()) {
             (false, [v, t, ..]) => (Some(*v as f64 / 10.0), Some(*t as f64)),
             (true, [v0, v1, t, ..]) => (
@@ -313,7 +325,7 @@ impl ServoBus for DynamixelBus {
         let alarms = match (v2, regs.hardware_error) {
             // the alert bit: the hardware error status says which
             (true, Some(hw)) if err & 0x80 != 0 => {
-                let (_, bits) = self.exchange(id, inst::READ, &[hw, 0, 1, 0])?;
+                let (_, bits) = self.exchange(id, inst::READ, &[hw, 0, 1, 0], 1)?;
                 Alarm::from_dxl_bits(bits.first().copied().unwrap_or(0))
             }
             (true, _) => Vec::new(),
@@ -326,8 +338,16 @@ impl ServoBus for DynamixelBus {
         })
     }
 
+    /// A ping answered by a status packet from the servo asked (its id, a valid length and checksum, and not
+    /// the request echoed back).
     fn ping(&mut self, id: u8) -> Result<bool, BusError> {
-        self.dph.ping(self.port.as_mut(), id).map_err(comm)
+        // a 2.0 ping's status carries the model number and firmware version
+        let answer = if self.v2 { 3 } else { 0 };
+        match self.exchange(id, inst::PING, &[], answer) {
+            Ok(_) => Ok(true),
+            Err(BusError::NoAnswer(..)) => Ok(false),
+            Err(e) => Err(e),
+        }
     }
 
     fn read_position(&mut self, id: u8) -> Result<i32, BusError> {
@@ -336,10 +356,18 @@ impl ServoBus for DynamixelBus {
             .dxl_registers()
             .ok_or(BusError::UnknownServo(id))?;
         let (addr, len) = regs.present_position;
-        let bytes = self
-            .dph
-            .read(self.port.as_mut(), id, addr, len)
-            .map_err(|e| BusError::NoAnswer(id, e.to_string()))?;
+        let read = if self.v2 {
+            vec![addr, 0, len, 0]
+        } else {
+            vec![addr, len]
+        };
+        let (_, bytes) = self.exchange(id, inst::READ, &read, len as usize)?;
+        if bytes.len() != len as usize {
+            return Err(BusError::NoAnswer(
+                id,
+                format!("{} bytes of position, {len} asked", bytes.len()),
+            ));
+        }
         let mut v: i64 = 0;
         for (i, b) in bytes.iter().enumerate() {
             v |= (*b as i64) << (8 * i);

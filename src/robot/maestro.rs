@@ -262,6 +262,17 @@ impl ServoBus for MaestroBus {
     /// The controller answers for all its channels: a ping asks for the channel's position.
     fn ping(&mut self, id: u8) -> Result<bool, BusError> {
         match self.read_position(id) {
+            // the request's own bytes came back: an echoing line, or by chance a position of that value; Get
+            // Errors (one byte out, two back) tells them apart
+            Ok(raw) if (raw as u16).to_le_bytes() == get_position(id) => {
+                let _ = self.port.clear(serialport::ClearBuffer::Input);
+                self.send(&[GET_ERRORS])?;
+                match self.read2(id) {
+                    Ok(a) if a != [GET_ERRORS, GET_ERRORS] => Ok(true),
+                    Ok(_) | Err(BusError::NoAnswer(..)) => Ok(false),
+                    Err(e) => Err(e),
+                }
+            }
             Ok(_) => Ok(true),
             Err(BusError::NoAnswer(..)) => Ok(false),
             Err(e) => Err(e),
