@@ -322,3 +322,46 @@ fn robotis_sdk_drives_simulated_xm430s_on_protocol_2() {
     );
     assert_eq!(v["moving"], 1, "{v}");
 }
+
+/// A simulator killed with SIGKILL (no time to remove its link) leaves a link that names its own process's
+/// terminal: it dangles at once, and never names the terminal another simulator later gets with the same
+/// number. A new simulator takes the dead one's link over.
+#[test]
+fn a_killed_simulators_link_never_points_at_another_simulator() {
+    let _one = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("kaspar");
+    let mut first = sim_robot(&link);
+    let target = std::fs::read_link(&link).unwrap();
+    assert!(
+        target.starts_with(format!("/proc/{}/fd", first.id())),
+        "{}",
+        target.display()
+    );
+    first.kill().unwrap(); // SIGKILL
+    first.wait().unwrap();
+    assert!(std::fs::symlink_metadata(&link).is_ok(), "the link is left");
+    // other simulators take terminals now, the lowest free numbers first (the dead one's among them)
+    let others: Vec<_> = (0..3)
+        .map(|_| {
+            kaspar_teach::robot::sim::SimKaspar::start(&BodyConfig::kaspar_1c().unwrap(), None)
+                .unwrap()
+        })
+        .collect();
+    assert!(
+        std::fs::metadata(&link).is_err(),
+        "the dead simulator's link leads to a live terminal"
+    );
+    assert!(
+        serialport::new(link.to_string_lossy(), 115_200)
+            .open()
+            .is_err(),
+        "the dead simulator's link opens"
+    );
+    // a new simulator takes it over
+    let mut again = sim_robot(&link);
+    assert!(std::fs::metadata(&link).is_ok());
+    again.kill().unwrap();
+    again.wait().unwrap();
+    drop(others);
+}

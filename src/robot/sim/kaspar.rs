@@ -112,13 +112,33 @@ pub fn clear_stale_link(link: &Path) -> Result<(), SimError> {
     }
     let target = std::fs::read_link(link).map_err(link_error("reading", link))?;
     let (link, target) = (link.to_path_buf(), target);
-    if !target.starts_with("/dev/pts") {
+    if !target.starts_with("/dev/pts") && !is_process_terminal(&target) {
         return Err(SimError::LinksElsewhere { link, target });
     }
-    if pty_has_a_server(&target) {
+    // a simulator's link names its own process's end of the terminal: gone with the process
+    if target.exists() && pty_has_a_server(&target) {
         return Err(SimError::StillServed { link, target });
     }
     std::fs::remove_file(&link).map_err(link_error("replacing", &link))
+}
+
+/// Whether `path` is a process's open terminal as a simulator links it: `/proc/<pid>/fd/<n>`.
+fn is_process_terminal(path: &Path) -> bool {
+    let parts: Vec<&str> = path.to_str().unwrap_or_default().split('/').collect();
+    matches!(parts.as_slice(), ["", "proc", pid, "fd", n]
+        if pid.parse::<u32>().is_ok() && n.parse::<u32>().is_ok())
+}
+
+/// What a simulator's link points at: this process's own descriptor of the terminal (`/proc/<pid>/fd/<n>`),
+/// which vanishes with the process, so a link a killed simulator left behind dangles rather than naming
+/// whatever terminal later gets the same number (another simulator's).
+fn process_terminal(slave: &OwnedFd) -> PathBuf {
+    use std::os::fd::AsRawFd;
+    PathBuf::from(format!(
+        "/proc/{}/fd/{}",
+        std::process::id(),
+        slave.as_raw_fd()
+    ))
 }
 
 impl SimKaspar {
@@ -162,7 +182,8 @@ impl SimKaspar {
             let port = match link {
                 Some(l) => {
                     let l = link_for(l, body, i);
-                    std::os::unix::fs::symlink(&path, &l).map_err(link_error("linking", &l))?;
+                    std::os::unix::fs::symlink(process_terminal(&slave), &l)
+                        .map_err(link_error("linking", &l))?;
                     links.push(l.clone());
                     l
                 }
