@@ -1,7 +1,12 @@
-//! Writing an output without clobbering anything: an existing file is replaced only when asked (`--force`),
-//! an input is never an output (compared by canonical path, so a link or `./` does not hide it), and the
-//! output is written to a temporary file beside it and renamed into place only once it is complete, so an
-//! interrupted or failed write leaves the old file as it was.
+//! The one output guard: every file the program writes (outside the recording's own append-only writer and
+//! its side files, which create theirs new and 0600) goes through [`create`], [`create_all`] or [`check`]. An
+//! existing file is replaced only when asked (`--force`); an input is never an output (compared by canonical
+//! path, so a link or `./` does not hide it); a side file's name (`X.notes.ron`, `X.answers.ron`) is never
+//! taken by another output; a link is never followed out of the folder asked for (a destination that is a
+//! link is refused); the output is written to a temporary file beside it, created 0600 whatever the umask
+//! (folders 0700), and renamed into place only once it is complete, so an interrupted or failed write
+//! leaves the old file as it was. [`check`] does all of it before any work, so a run never finds out at its
+//! end that its output cannot be written.
 
 use std::fs::{File, OpenOptions};
 use std::io::{self, Write};
@@ -15,8 +20,22 @@ pub enum OutputError {
     IsInput(PathBuf),
     #[error("{0} is not a regular file: write the output to a file")]
     NotAFile(PathBuf),
+    #[error("{0} is a link: write the output to the file itself, or elsewhere")]
+    IsLink(PathBuf),
+    #[error("{0} is a recorded session: no output is ever written over one, not even with --force")]
+    IsRecording(PathBuf),
+    #[error("{0} is the name of a recording's side file ({1}): write the output elsewhere")]
+    SideFileName(PathBuf, &'static str),
     #[error("cannot write {path}: {error}")]
     Io { path: PathBuf, error: io::Error },
+}
+
+impl OutputError {
+    /// Whether the output was refused (an input, an existing file, a side file's name, a link, not a file): a
+    /// usage error, as a bad flag is, rather than a failure of the disk.
+    pub fn is_refusal(&self) -> bool {
+        !matches!(self, OutputError::Io { .. })
+    }
 }
 
 /// An output being written: a temporary file until [`Output::commit`] renames it into place. Dropped without
@@ -27,22 +46,69 @@ pub struct Output {
     file: Option<File>,
 }
 
+/// The endings of a recording's side files (its review notes, its questionnaire answers): names no other
+/// output may take (the records layer's readers skip them as side files).
+pub const SIDE_FILE_SUFFIXES: [&str; 2] = [".notes.ron", ".answers.ron"];
+
+/// Where a path is, for comparing outputs with inputs: its canonical path when it exists, else its folder's
+/// canonical path and its name (an input that is still to be written, such as the recording).
+fn whereabouts(path: &Path) -> Option<PathBuf> {
+    if let Ok(real) = std::fs::canonicalize(path) {
+        return Some(real);
+    }
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    Some(std::fs::canonicalize(dir).ok()?.join(path.file_name()?))
+}
+
+/// Whether a file is a recorded session: its first line is a timeline's header.
+fn is_recording(path: &Path) -> bool {
+    use std::io::Read;
+    let mut head = [0u8; 256];
+    let n = File::open(path)
+        .and_then(|mut f| f.read(&mut head))
+        .unwrap_or(0);
+    String::from_utf8_lossy(&head[..n]).contains("format:\"kaspar-teach timeline\"")
+}
+
+fn is_input(path: &Path, inputs: &[&Path]) -> bool {
+    let Some(at) = whereabouts(path) else {
+        return false;
+    };
+    inputs
+        .iter()
+        .any(|i| whereabouts(i).is_some_and(|c| c == at))
+}
+
 /// Checks that `path` may be written (see the module) and opens its temporary file.
 pub fn create(path: &Path, inputs: &[&Path], force: bool) -> Result<Output, OutputError> {
+    use std::os::unix::fs::OpenOptionsExt;
     let io = |error| OutputError::Io {
         path: path.to_path_buf(),
         error,
     };
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "output".into());
+    if let Some(suffix) = SIDE_FILE_SUFFIXES.iter().find(|s| name.ends_with(*s)) {
+        return Err(OutputError::SideFileName(path.to_path_buf(), suffix));
+    }
+    // an input (an existing one, or one still to be written, as the recording), also behind a link
+    if is_input(path, inputs) {
+        return Err(OutputError::IsInput(path.to_path_buf()));
+    }
+    if std::fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_symlink()) {
+        return Err(OutputError::IsLink(path.to_path_buf()));
+    }
     if let Ok(meta) = std::fs::metadata(path) {
         if !meta.is_file() {
             return Err(OutputError::NotAFile(path.to_path_buf()));
         }
-        let real = std::fs::canonicalize(path).map_err(io)?;
-        if inputs
-            .iter()
-            .any(|i| std::fs::canonicalize(i).is_ok_and(|c| c == real))
-        {
-            return Err(OutputError::IsInput(path.to_path_buf()));
+        if is_recording(path) {
+            return Err(OutputError::IsRecording(path.to_path_buf()));
         }
         if !force {
             return Err(OutputError::Exists(path.to_path_buf()));
@@ -52,14 +118,11 @@ pub fn create(path: &Path, inputs: &[&Path], force: bool) -> Result<Output, Outp
         .parent()
         .filter(|d| !d.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "output".into());
     let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
     let file = OpenOptions::new()
         .write(true)
         .create_new(true)
+        .mode(0o600)
         .open(&tmp)
         .map_err(io)?;
     Ok(Output {
@@ -67,6 +130,126 @@ pub fn create(path: &Path, inputs: &[&Path], force: bool) -> Result<Output, Outp
         tmp,
         file: Some(file),
     })
+}
+
+/// Opens a log to append to (created 0600 if new), through the same checks as [`create`] but for the file
+/// existing already, which a log is appended to: never an input, a side file's name, a link or a
+/// non-regular file.
+pub fn append_log(path: &Path, inputs: &[&Path]) -> Result<File, OutputError> {
+    use std::os::unix::fs::OpenOptionsExt;
+    match create(path, inputs, true) {
+        Ok(probe) => drop(probe),
+        Err(e) => return Err(e),
+    }
+    OpenOptions::new()
+        .create(true)
+        .append(true)
+        .mode(0o600)
+        .open(path)
+        .map_err(|error| OutputError::Io {
+            path: path.to_path_buf(),
+            error,
+        })
+}
+
+/// Checks before any work that `path` may be written as [`create`] would (its temporary file is made and
+/// removed again), so that a long run does not find out only at its end.
+pub fn check(path: &Path, inputs: &[&Path], force: bool) -> Result<(), OutputError> {
+    create(path, inputs, force).map(drop)
+}
+
+/// Checks before any work that a folder for outputs could be made (or is there) and written into, without
+/// making it: its nearest existing folder must be a folder in which a file can be created.
+pub fn check_dir(dir: &Path) -> Result<(), OutputError> {
+    let fail = |error| OutputError::Io {
+        path: dir.to_path_buf(),
+        error,
+    };
+    if std::fs::symlink_metadata(dir).is_ok_and(|m| m.file_type().is_symlink()) {
+        return Err(OutputError::IsLink(dir.to_path_buf()));
+    }
+    let mut at = dir;
+    loop {
+        match std::fs::metadata(at) {
+            Ok(m) if m.is_dir() => break,
+            Ok(_) => {
+                return Err(fail(io::Error::new(
+                    io::ErrorKind::InvalidInput,
+                    format!("{} is not a folder", at.display()),
+                )));
+            }
+            Err(_) => match at.parent().filter(|p| !p.as_os_str().is_empty()) {
+                Some(p) => at = p,
+                None => {
+                    at = Path::new(".");
+                    break;
+                }
+            },
+        }
+    }
+    let probe = at.join(format!(".kaspar-teach-probe.{}", std::process::id()));
+    OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)
+        .map_err(fail)?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
+}
+
+/// Creates a folder for outputs (and the folders above it) readable by its owner only (0700); a folder that
+/// exists is used as it is.
+pub fn create_dir(dir: &Path) -> Result<(), OutputError> {
+    use std::os::unix::fs::DirBuilderExt;
+    if std::fs::symlink_metadata(dir).is_ok_and(|m| m.file_type().is_symlink()) {
+        return Err(OutputError::IsLink(dir.to_path_buf()));
+    }
+    if std::fs::metadata(dir).is_ok_and(|m| !m.is_dir()) {
+        return Err(OutputError::Io {
+            path: dir.to_path_buf(),
+            error: io::Error::new(io::ErrorKind::InvalidInput, "it is not a folder"),
+        });
+    }
+    std::fs::DirBuilder::new()
+        .recursive(true)
+        .mode(0o700)
+        .create(dir)
+        .map_err(|error| OutputError::Io {
+            path: dir.to_path_buf(),
+            error,
+        })
+}
+
+/// Writes a set of files into `dir` (created 0700 if needed, with the folders the names hold): every file is
+/// checked and opened before the first is written, so a refused one leaves the folder as it was; then each
+/// is written and renamed into place. Returns the paths written.
+pub fn create_all(
+    dir: &Path,
+    files: &[(String, Vec<u8>)],
+    inputs: &[&Path],
+    force: bool,
+) -> Result<Vec<PathBuf>, OutputError> {
+    let mut outputs = Vec::with_capacity(files.len());
+    // the folders first, then every file checked, before anything is written
+    for (name, _) in files {
+        let path = dir.join(name);
+        if let Some(parent) = path.parent() {
+            create_dir(parent)?;
+        }
+    }
+    for (name, _) in files {
+        outputs.push(create(&dir.join(name), inputs, force)?);
+    }
+    for ((_, bytes), out) in files.iter().zip(outputs.iter_mut()) {
+        out.write_all(bytes).map_err(|error| OutputError::Io {
+            path: out.path.clone(),
+            error,
+        })?;
+    }
+    for out in outputs {
+        out.commit()?;
+    }
+    Ok(files.iter().map(|(name, _)| dir.join(name)).collect())
 }
 
 impl Output {
@@ -145,37 +328,6 @@ pub fn check_regular(path: &Path) -> io::Result<()> {
             "it is not a regular file (a device or a pipe)",
         ))
     }
-}
-
-/// Checks early that a file can be created at `path` (its folder exists and is a folder), so an output
-/// written at the end of a session (a WAV) does not fail only then.
-pub fn check_can_create(path: &Path) -> io::Result<()> {
-    let dir = path
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    match std::fs::metadata(dir) {
-        Ok(m) if m.is_dir() => {}
-        Ok(_) => {
-            return Err(io::Error::new(
-                io::ErrorKind::InvalidInput,
-                format!("{} is not a folder", dir.display()),
-            ));
-        }
-        Err(e) => {
-            return Err(io::Error::new(
-                e.kind(),
-                format!("the folder {} for {}: {e}", dir.display(), path.display()),
-            ));
-        }
-    }
-    if std::fs::metadata(path).is_ok_and(|m| !m.is_file()) {
-        return Err(io::Error::new(
-            io::ErrorKind::InvalidInput,
-            format!("{} is not a regular file", path.display()),
-        ));
-    }
-    Ok(())
 }
 
 /// An error and its causes on one line, "what: why: why" (as the command line prints them).

@@ -18,8 +18,15 @@ fn main() -> std::process::ExitCode {
     kaspar_teach::exit::install();
     match cli::run(Cli::parse()) {
         Ok(()) => std::process::ExitCode::SUCCESS,
-        // a file or a value the user gave is wrong: like a usage error, exit status 2
-        Err(e) if e.downcast_ref::<Invalid>().is_some() => {
+        // a file or a value the user gave is wrong, or an output the guard refused: like a usage error, exit
+        // status 2
+        Err(e)
+            if e.downcast_ref::<Invalid>().is_some()
+                || e.chain().any(|c| {
+                    c.downcast_ref::<kaspar_teach::files::OutputError>()
+                        .is_some_and(kaspar_teach::files::OutputError::is_refusal)
+                }) =>
+        {
             eprintln!("kaspar-teach: {e:#}");
             std::process::ExitCode::from(2)
         }

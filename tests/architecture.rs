@@ -399,3 +399,101 @@ fn no_library_file_has_more_than_500_lines_outside_its_tests() {
     let sample = "fn a() {}\n#[cfg(test)]\nmod tests {\n    fn b() {}\n}\nfn c() {}\n";
     assert_eq!(lines_outside_tests(sample), 2);
 }
+
+/// The code of a source outside its test module, line by line (see [`lines_outside_tests`]).
+fn code_outside_tests(text: &str) -> Vec<(usize, String)> {
+    let lines: Vec<&str> = text.lines().collect();
+    let (mut out, mut i) = (Vec::new(), 0);
+    while i < lines.len() {
+        if lines[i].starts_with("#[cfg(test)]")
+            && lines.get(i + 1).is_some_and(|l| l.starts_with("mod "))
+        {
+            while i < lines.len() && lines[i] != "}" {
+                i += 1;
+            }
+        } else {
+            out.push((i + 1, code_of(lines[i])));
+        }
+        i += 1;
+    }
+    out
+}
+
+/// The ways a source can write a file, create a folder or move one.
+const WRITERS: [&str; 9] = [
+    "File::create(",
+    "OpenOptions::new(",
+    "fs::write(",
+    "fs::copy(",
+    "fs::rename(",
+    "create_dir_all(",
+    "create_dir(",
+    "DirBuilder::new(",
+    "wav_to_file(",
+];
+
+/// The few places that may write without the output guard, and why.
+const UNGUARDED: [(&str, &str); 5] = [
+    ("src/files.rs", "the output guard itself"),
+    (
+        "src/timeline/writer.rs",
+        "the recording: created new (never over a file), 0600, in a folder made 0700",
+    ),
+    (
+        "src/timeline/side.rs",
+        "a recording's side files (notes, answers): appended, 0600",
+    ),
+    (
+        "src/robot/bus.rs",
+        "the USB adapter's latency knob in /sys, no file of the program's",
+    ),
+    (
+        "src/ui/questionnaire.rs",
+        "moves the answers given before a start onto its recording's side-file name, never over one",
+    ),
+];
+
+/// Where a source writes outside the guard: (path:line, the code).
+fn unguarded_writes(sources: &[(String, String)]) -> Vec<String> {
+    let mut out = Vec::new();
+    for (path, text) in sources {
+        if UNGUARDED.iter().any(|(p, _)| p == path) {
+            continue;
+        }
+        for (n, code) in code_outside_tests(text) {
+            // `files::create_dir(` is the guard's own folder maker
+            let code = code.replace("files::create_dir(", "files::guarded_dir(");
+            if WRITERS.iter().any(|w| code.contains(w)) {
+                out.push(format!("{path}:{n}: {}", code.trim()));
+            }
+        }
+    }
+    out
+}
+
+/// Every file the program writes goes through the output guard (`kaspar_teach::files`: never an input, an
+/// existing file only with --force, never a side file's name or a link, complete or not at all, 0600): a new
+/// writer that bypasses it fails here.
+#[test]
+fn every_file_the_program_writes_goes_through_the_output_guard() {
+    let (sources, _) = the_sources();
+    let found = unguarded_writes(&sources);
+    assert!(
+        found.is_empty(),
+        "writes outside the output guard: {found:#?}"
+    );
+    // the check catches each way of writing, and not the guard's own calls, comments, strings or tests
+    let sample = |code: &str| vec![("src/review/x.rs".to_string(), code.to_string())];
+    for w in WRITERS {
+        let line = format!("    let f = std::{w}path);\n");
+        assert_eq!(unguarded_writes(&sample(&line)).len(), 1, "{w}");
+    }
+    for fine in [
+        "    crate::files::create_dir(dir)?;\n",
+        "    // std::fs::write(path, bytes)\n",
+        "    let s = \"fs::write(\";\n",
+        "#[cfg(test)]\nmod tests {\n    fn t() { std::fs::write(p, b).unwrap(); }\n}\n",
+    ] {
+        assert!(unguarded_writes(&sample(fine)).is_empty(), "{fine}");
+    }
+}

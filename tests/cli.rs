@@ -381,7 +381,7 @@ fn stop_switch_and_servo_log_refuse_clearly() {
         .output()
         .unwrap();
     assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("is the body file"));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("is one of the inputs"));
     assert_eq!(std::fs::read_to_string(&body).unwrap(), original);
 }
 

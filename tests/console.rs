@@ -515,7 +515,7 @@ fn the_window_shows_a_silent_voice_a_broken_clip_and_sets_the_volume() {
     opts.audio = kaspar_teach::audio::AudioOptions {
         output: kaspar_teach::audio::AudioChoice::None,
         voice: Some(voice.clone()),
-        wav: None,
+        ..Default::default()
     };
     let mut h = harness(ConsoleApp::new(opts));
     h.step();

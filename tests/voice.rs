@@ -147,7 +147,8 @@ fn a_scripted_session_plays_its_clips_in_order_and_writes_a_wav_of_them() {
     let end = clock_end(&events);
     let dir = tempfile::tempdir().unwrap();
     let wav = dir.path().join("session.wav");
-    tape.write_wav(&wav, Duration::from_micros(end)).unwrap();
+    tape.write_wav(&wav, Duration::from_micros(end), &[], false)
+        .unwrap();
     let track = decode_wav(&wav);
     assert_eq!(
         track.len(),

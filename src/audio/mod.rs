@@ -222,6 +222,10 @@ pub struct AudioOptions {
     pub voice: Option<PathBuf>,
     /// Record what is played and write it to this WAV file when the session ends (instead of a sound card).
     pub wav: Option<PathBuf>,
+    /// Replace an existing WAV file (never one of `inputs`).
+    pub force: bool,
+    /// Files the WAV file must never be written over (the recording, the configuration, the body, a script).
+    pub inputs: Vec<PathBuf>,
 }
 
 impl AudioOptions {

@@ -55,14 +55,23 @@ impl Tape {
         track
     }
 
-    /// Writes the rendered track as a 32-bit float mono WAV file.
-    pub fn write_wav(&self, path: &Path, length: Duration) -> Result<(), WavError> {
+    /// Writes the rendered track as a 32-bit float mono WAV file, through the output guard: never over one of
+    /// `inputs`, over an existing file only with `force`, complete or not at all, 0600.
+    pub fn write_wav(
+        &self,
+        path: &Path,
+        length: Duration,
+        inputs: &[&Path],
+        force: bool,
+    ) -> Result<(), WavError> {
         let track = self.render(length);
-        let source = rodio::buffer::SamplesBuffer::new(MONO, rate(), track);
-        rodio::wav_to_file(source, path).map_err(|e| WavError {
+        let fail = |message: String| WavError {
             path: path.to_path_buf(),
-            message: e.to_string(),
-        })
+            message,
+        };
+        let mut out = crate::files::create(path, inputs, force).map_err(|e| fail(e.to_string()))?;
+        write_float_wav(&mut out, &track, rate().get()).map_err(|e| fail(e.to_string()))?;
+        out.commit().map_err(|e| fail(e.to_string()))
     }
 }
 
@@ -133,6 +142,36 @@ impl AudioOutput for RecordingOutput {
             detail: "recording what is played".into(),
         }
     }
+}
+
+/// A mono WAV file of 32-bit float samples (RIFF, format 3), written by hand: the header is 44 bytes of
+/// fixed fields, simpler than routing a guarded file through an encoder that wants a path.
+pub fn write_float_wav(
+    out: &mut impl std::io::Write,
+    samples: &[f32],
+    rate: u32,
+) -> std::io::Result<()> {
+    let data = u32::try_from(samples.len() * 4)
+        .map_err(|_| std::io::Error::other("the track is too long for a WAV file"))?;
+    let mut h = Vec::with_capacity(44);
+    h.extend_from_slice(b"RIFF");
+    h.extend_from_slice(&(36 + data).to_le_bytes());
+    h.extend_from_slice(b"WAVEfmt ");
+    h.extend_from_slice(&16u32.to_le_bytes());
+    h.extend_from_slice(&3u16.to_le_bytes()); // IEEE float
+    h.extend_from_slice(&1u16.to_le_bytes()); // mono
+    h.extend_from_slice(&rate.to_le_bytes());
+    h.extend_from_slice(&(rate * 4).to_le_bytes());
+    h.extend_from_slice(&4u16.to_le_bytes());
+    h.extend_from_slice(&32u16.to_le_bytes());
+    h.extend_from_slice(b"data");
+    h.extend_from_slice(&data.to_le_bytes());
+    out.write_all(&h)?;
+    let mut bytes = Vec::with_capacity(samples.len() * 4);
+    for s in samples {
+        bytes.extend_from_slice(&s.to_le_bytes());
+    }
+    out.write_all(&bytes)
 }
 
 /// A WAV file that could not be written.

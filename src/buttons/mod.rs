@@ -149,7 +149,7 @@ impl BoxRegistry {
             source,
         };
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).map_err(write)?;
+            crate::files::create_dir(dir)?;
         }
         let text = ron::ser::to_string_pretty(self, ron::ser::PrettyConfig::default())
             .map_err(BoxFileError::Serialize)?;

@@ -138,12 +138,18 @@ pub struct AudioArgs {
     /// Record what Kaspar plays and write it to this WAV file at the end (instead of the sound card).
     #[arg(long, value_name = "FILE")]
     pub wav: Option<PathBuf>,
+    /// Replace an existing --wav file (never the recording or another input).
+    #[arg(long)]
+    pub force: bool,
 }
 
 impl AudioArgs {
+    /// The voice's options; `inputs` are the files the `--wav` file may never be written over (the
+    /// configuration, the body, a script, the recording), checked here before anything starts.
     pub fn options(
         &self,
         default: kaspar_teach::audio::AudioChoice,
+        inputs: Vec<PathBuf>,
     ) -> anyhow::Result<kaspar_teach::audio::AudioOptions> {
         if let Some(dir) = &self.voice
             && !dir.is_dir()
@@ -154,6 +160,17 @@ impl AudioArgs {
             output: self.audio.unwrap_or(default),
             voice: self.voice.clone(),
             wav: self.wav.clone(),
+            force: self.force,
+            inputs,
+        })
+        .and_then(|o| {
+            if let Some(wav) = &o.wav {
+                let inputs: Vec<&std::path::Path> = o.inputs.iter().map(PathBuf::as_path).collect();
+                kaspar_teach::files::check(wav, &inputs, o.force)
+                    .with_context(|| "--wav".to_string())
+                    .map_err(invalid)?;
+            }
+            Ok(o)
         })
     }
 }

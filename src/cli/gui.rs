@@ -65,7 +65,11 @@ impl Default for GuiArgs {
     }
 }
 
-pub fn run(config: Config, args: GuiArgs) -> anyhow::Result<()> {
+pub fn run(
+    config: Config,
+    config_path: Option<&std::path::Path>,
+    args: GuiArgs,
+) -> anyhow::Result<()> {
     let GuiArgs {
         robot,
         seed,
@@ -81,8 +85,16 @@ pub fn run(config: Config, args: GuiArgs) -> anyhow::Result<()> {
         iristk,
         questionnaire,
     } = args;
+    let inputs: Vec<std::path::PathBuf> =
+        [config_path, robot.body.as_deref(), questionnaire.as_deref()]
+            .into_iter()
+            .flatten()
+            .chain(keymap.as_deref())
+            .chain(Some(boxes.as_path()))
+            .map(std::path::Path::to_path_buf)
+            .collect();
     let questionnaire = super::records::load_questionnaire(questionnaire.as_deref())?;
-    let audio = audio.options(kaspar_teach::audio::AudioChoice::Device)?;
+    let audio = audio.options(kaspar_teach::audio::AudioChoice::Device, inputs)?;
     let iristk = iristk.options()?;
     check_speed(speed)?;
     check_body(&robot, &config)?;

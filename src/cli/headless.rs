@@ -62,7 +62,11 @@ pub struct HeadlessArgs {
     pub inject_panic_after_trials: Option<u32>,
 }
 
-pub fn run(mut config: Config, args: HeadlessArgs) -> anyhow::Result<()> {
+pub fn run(
+    mut config: Config,
+    config_path: Option<&std::path::Path>,
+    args: HeadlessArgs,
+) -> anyhow::Result<()> {
     let HeadlessArgs {
         script,
         seed,
@@ -90,6 +94,18 @@ pub fn run(mut config: Config, args: HeadlessArgs) -> anyhow::Result<()> {
             robot.robot
         )));
     }
+    // what the --wav file may never be written over
+    let inputs: Vec<PathBuf> = [
+        config_path,
+        robot.body.as_deref(),
+        script.as_deref(),
+        out.as_deref(),
+    ]
+    .into_iter()
+    .flatten()
+    .map(std::path::Path::to_path_buf)
+    .collect();
+    let audio = audio.options(kaspar_teach::audio::AudioChoice::None, inputs)?;
     let script = match script {
         Some(path) => {
             let text = kaspar_teach::files::read_text(&path)
@@ -134,7 +150,7 @@ pub fn run(mut config: Config, args: HeadlessArgs) -> anyhow::Result<()> {
         },
         narrate: narrate || (!fast && std::io::stderr().is_terminal()),
         robot: robot.options(),
-        audio: audio.options(kaspar_teach::audio::AudioChoice::None)?,
+        audio,
         children,
         iristk,
         debounce: std::time::Duration::from_millis(debounce_ms),

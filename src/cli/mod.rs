@@ -80,9 +80,9 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             }
             Ok(())
         }
-        Cmd::Gui(args) => gui::run(config, args),
+        Cmd::Gui(args) => gui::run(config, cli.config.as_deref(), args),
         Cmd::Simulate(args) => simulate::run(config, args),
-        Cmd::Headless(args) => headless::run(config, args),
+        Cmd::Headless(args) => headless::run(config, cli.config.as_deref(), args),
         Cmd::SimRobot(args) => sim_robot::run(args),
         Cmd::SavePoses(args) => records::save_poses(args),
         Cmd::Stats(args) => records::stats(args),

@@ -95,6 +95,10 @@ fn threads(t: Option<u64>) -> usize {
 }
 
 /// Refuses, before a long run, outputs that are already there (unless `force`).
+/// Before the run: the folder can be made and written into, and every file of the output already there is
+/// checked as the output guard will write it (not a side file's name, not a link, not a recording, an
+/// existing one only with `--force`), so a long run never finds out at its end that its output cannot be
+/// written. Nothing is created yet.
 fn check_free(dir: &Path, names: &[String], force: bool) -> anyhow::Result<()> {
     if dir.exists() && !dir.is_dir() {
         return Err(invalid(anyhow::anyhow!(
@@ -102,13 +106,10 @@ fn check_free(dir: &Path, names: &[String], force: bool) -> anyhow::Result<()> {
             dir.display()
         )));
     }
-    for name in names {
-        let path = dir.join(name);
-        if path.exists() && !force {
-            return Err(anyhow::anyhow!(
-                "{} exists: add --force to replace it",
-                path.display()
-            ));
+    kaspar_teach::files::check_dir(dir).map_err(invalid)?;
+    if dir.is_dir() {
+        for name in names {
+            kaspar_teach::files::check(&dir.join(name), &[], force).map_err(invalid)?;
         }
     }
     Ok(())
@@ -136,21 +137,14 @@ fn heatmap_names(axes: &[Axis]) -> Vec<(usize, usize, &'static str, String)> {
     out
 }
 
-/// Writes each (name, text) into `dir` (created if needed), every file checked before the first is written;
-/// returns the paths written.
+/// Writes each (name, text) into `dir` through the output guard, every file checked before the first is
+/// written; returns the paths written.
 fn write_all(dir: &Path, files: &[(String, String)], force: bool) -> anyhow::Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(dir)
-        .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", dir.display()))?;
-    let mut outputs = Vec::new();
-    for (name, text) in files {
-        let mut out = kaspar_teach::files::create(&dir.join(name), &[], force)?;
-        out.write_all(text.as_bytes())?;
-        outputs.push(out);
-    }
-    for out in outputs {
-        out.commit()?;
-    }
-    Ok(files.iter().map(|(name, _)| dir.join(name)).collect())
+    let files: Vec<(String, Vec<u8>)> = files
+        .iter()
+        .map(|(n, t)| (n.clone(), t.clone().into_bytes()))
+        .collect();
+    kaspar_teach::files::create_all(dir, &files, &[], force).map_err(invalid)
 }
 
 pub fn sweep(config: Config, args: SweepArgs) -> anyhow::Result<()> {

@@ -30,6 +30,9 @@ pub struct ReportArgs {
     /// The questionnaire the children's answers were given to (default: the paper's items).
     #[arg(long, value_name = "FILE")]
     pub questionnaire: Option<PathBuf>,
+    /// Replace a report's files already in the folder (never a recording or an input).
+    #[arg(long)]
+    pub force: bool,
 }
 
 #[derive(Args)]
@@ -176,6 +179,7 @@ pub fn report(args: ReportArgs) -> anyhow::Result<()> {
         dir,
         output,
         questionnaire,
+        force,
     } = args;
     let questionnaire = load_questionnaire(questionnaire.as_deref())?;
     let recordings = read_all(&dir)?;
@@ -194,7 +198,12 @@ pub fn report(args: ReportArgs) -> anyhow::Result<()> {
     for w in &analysis.answer_warnings {
         eprintln!("warning: {w}");
     }
-    for path in kaspar_teach::review::analysis::write_report(&analysis, &out)? {
+    for path in kaspar_teach::review::analysis::write_report(&analysis, &out, force).map_err(
+        |e| match e {
+            kaspar_teach::review::analysis::ReportError::Output(o) => invalid(o),
+            e => anyhow::Error::from(e),
+        },
+    )? {
         writeln!(std::io::stdout(), "{}", path.display())?;
     }
     Ok(())

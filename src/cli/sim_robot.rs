@@ -4,7 +4,7 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::time::Duration;
 
-use anyhow::{Context, bail};
+use anyhow::Context;
 use clap::Args;
 
 use super::args::invalid;
@@ -25,26 +25,15 @@ pub struct SimRobotArgs {
 
 pub fn run(args: SimRobotArgs) -> anyhow::Result<()> {
     let SimRobotArgs { body, link, log } = args;
-    if let Some(l) = &log
-        && std::fs::canonicalize(l).ok() == std::fs::canonicalize(&body).ok()
-        && l.exists()
-    {
-        bail!(
-            "--log {} is the body file: the log goes elsewhere",
-            l.display()
-        );
-    }
-    let body = kaspar_teach::robot::BodyConfig::load(&body).map_err(invalid)?;
     let mut log_file = match &log {
         Some(path) => Some(
-            std::fs::OpenOptions::new()
-                .create(true)
-                .append(true)
-                .open(path)
-                .with_context(|| format!("opening the servo log {}", path.display()))?,
+            kaspar_teach::files::append_log(path, &[&body, &link])
+                .with_context(|| format!("--log {}", path.display()))
+                .map_err(invalid)?,
         ),
         None => None,
     };
+    let body = kaspar_teach::robot::BodyConfig::load(&body).map_err(invalid)?;
     let sim = kaspar_teach::robot::sim::SimKaspar::start(&body, Some(&link))?;
     // killed with Ctrl-C or SIGTERM, it leaves no dangling link behind
     for l in sim.links() {

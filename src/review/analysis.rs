@@ -416,26 +416,21 @@ pub enum ReportError {
     Json(#[from] serde_json::Error),
     #[error(transparent)]
     Export(#[from] crate::timeline::export::ExportError),
-    /// Creating the folder or writing a file failed (`what` is the verb).
-    #[error("{what} {}", path.display())]
-    Io {
-        what: &'static str,
-        path: std::path::PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
+    /// A file of the report was refused or could not be written (nothing of the report was written then,
+    /// unless the failure came in the middle of renaming them into place).
+    #[error(transparent)]
+    Output(#[from] crate::files::OutputError),
 }
 
-/// Writes the numbers and figures of the sessions into `out` (created if needed), and each session's events
-/// for ELAN under `out/elan/`. Returns the files written.
+/// Writes the numbers and figures of the sessions into `out` (created 0700 if needed), and each session's
+/// events for ELAN under `out/elan/`, through the output guard: if any of the report's files is already
+/// there, nothing is written unless `force`, and no recording or side file is ever written over. Returns the
+/// files written.
 pub fn write_report(
     analysis: &Analysis,
     out: &std::path::Path,
+    force: bool,
 ) -> Result<Vec<std::path::PathBuf>, ReportError> {
-    let io = |what, path: &std::path::Path| {
-        let path = path.to_path_buf();
-        move |source| ReportError::Io { what, path, source }
-    };
     // everything is made first: a report that cannot be made (sessions with different toys) writes nothing
     let mut files: Vec<(String, Vec<u8>)> = vec![
         (
@@ -474,14 +469,19 @@ pub fn write_report(
             .unwrap_or_else(|| rec.session_id().to_string());
         files.push((format!("elan/{stem}.txt"), text));
     }
-    std::fs::create_dir_all(out.join("elan")).map_err(io("creating", out))?;
-    let mut written = Vec::new();
-    for (name, bytes) in files {
-        let path = out.join(name);
-        std::fs::write(&path, bytes).map_err(io("writing", &path))?;
-        written.push(path);
-    }
-    Ok(written)
+    let mut inputs: Vec<&std::path::Path> = Vec::new();
+    let side: Vec<std::path::PathBuf> = analysis
+        .recordings
+        .iter()
+        .flat_map(|r| {
+            crate::files::SIDE_FILE_SUFFIXES
+                .iter()
+                .map(|suffix| crate::timeline::side::path_for(&r.path, suffix))
+        })
+        .collect();
+    inputs.extend(analysis.recordings.iter().map(|r| r.path.as_path()));
+    inputs.extend(side.iter().map(|p| p.as_path()));
+    Ok(crate::files::create_all(out, &files, &inputs, force)?)
 }
 
 #[cfg(test)]

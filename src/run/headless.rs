@@ -257,6 +257,19 @@ impl<R: Recorder> Recorder for Narrator<R> {
     }
 }
 
+/// What a `--wav` file may never be written over: the files given as inputs, and the recording.
+pub fn wav_inputs<'a>(
+    audio: &'a crate::audio::AudioOptions,
+    out: Option<&'a Path>,
+) -> Vec<&'a Path> {
+    audio
+        .inputs
+        .iter()
+        .map(PathBuf::as_path)
+        .chain(out)
+        .collect()
+}
+
 /// Runs one session and returns the timeline's path.
 pub fn run(opts: HeadlessOptions) -> Result<PathBuf, RunError> {
     let mut meta = opts.meta.clone();
@@ -276,7 +289,12 @@ pub fn run(opts: HeadlessOptions) -> Result<PathBuf, RunError> {
     };
     let trial_limit = opts.script.as_ref().map(|s| s.trials.len() as u32);
     if let Some(wav) = &opts.audio.wav {
-        crate::files::check_can_create(wav).map_err(RunError::Wav)?;
+        crate::files::check(
+            wav,
+            &wav_inputs(&opts.audio, opts.out.as_deref()),
+            opts.audio.force,
+        )
+        .map_err(RunError::Wav)?;
     }
     let handle = build_body(&opts.config, &opts.robot)?;
     if opts.robot.choice != RobotChoice::Sim
@@ -363,7 +381,12 @@ pub fn run(opts: HeadlessOptions) -> Result<PathBuf, RunError> {
         .map_err(recording)?;
     if let (Some(tape), Some(wav)) = (tape, &opts.audio.wav) {
         let tape = tape.lock().unwrap_or_else(|e| e.into_inner());
-        tape.write_wav(wav, clock.now())?;
+        tape.write_wav(
+            wav,
+            clock.now(),
+            &wav_inputs(&opts.audio, Some(&path)),
+            opts.audio.force,
+        )?;
     }
     drop(session);
     drop(link);

@@ -21,9 +21,9 @@ pub enum RunError {
     Simulator(#[from] crate::robot::sim::SimError),
     #[error(transparent)]
     Script(#[from] driver::ScriptError),
-    /// The `--wav` file cannot be created.
+    /// The `--wav` file cannot be written (refused by the output guard, or its folder is missing).
     #[error("--wav")]
-    Wav(#[source] std::io::Error),
+    Wav(#[source] crate::files::OutputError),
     #[error(transparent)]
     WavWrite(#[from] crate::audio::WavError),
     /// No bus of a real robot answered, and nobody is there to plug the adapter in.

@@ -229,7 +229,7 @@ impl Recording {
 /// The suffix of the review's notes beside a session (`X.notes.ron` beside `X.ron`).
 pub const NOTES_SUFFIX: &str = ".notes.ron";
 /// The side files kept beside sessions, which folder listings skip: they are not timelines.
-pub const SIDE_FILE_SUFFIXES: &[&str] = &[NOTES_SUFFIX, super::answers::SUFFIX];
+pub const SIDE_FILE_SUFFIXES: &[&str] = &crate::files::SIDE_FILE_SUFFIXES;
 
 /// The timeline files in a folder (sorted), or the file itself.
 pub fn timeline_files(path: &Path) -> Result<Vec<PathBuf>, ReadError> {
@@ -307,4 +307,16 @@ pub fn read_sessions(paths: &[PathBuf]) -> Result<(Vec<Recording>, Vec<String>),
         }
     }
     Ok((out, warnings))
+}
+
+#[cfg(test)]
+mod side_file_names {
+    /// The side files the readers skip are the names the output guard keeps for them.
+    #[test]
+    fn the_side_files_are_the_names_the_output_guard_keeps() {
+        assert_eq!(
+            super::SIDE_FILE_SUFFIXES,
+            [super::NOTES_SUFFIX, crate::timeline::answers::SUFFIX]
+        );
+    }
 }

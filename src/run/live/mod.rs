@@ -131,7 +131,12 @@ impl LiveHandle {
         // everything is checked, and the robot's side built, before the recording is created: a start that
         // fails leaves no file behind
         if let Some(wav) = &opts.audio.wav {
-            crate::files::check_can_create(wav).map_err(crate::run::RunError::Wav)?;
+            crate::files::check(
+                wav,
+                &crate::run::headless::wav_inputs(&opts.audio, opts.out.as_deref()),
+                opts.audio.force,
+            )
+            .map_err(crate::run::RunError::Wav)?;
         }
         let handle = build_body(&opts.config, &opts.robot)?;
         let mut meta = opts.meta.clone();

@@ -186,7 +186,8 @@ pub(super) fn run_thread(
     }
     if let (Some(tape), Some(wav)) = (tape, &opts.audio.wav) {
         let tape = tape.lock().unwrap_or_else(|e| e.into_inner());
-        if let Err(e) = tape.write_wav(wav, clock.now()) {
+        let inputs = crate::run::headless::wav_inputs(&opts.audio, Some(&path));
+        if let Err(e) = tape.write_wav(wav, clock.now(), &inputs, opts.audio.force) {
             tracing::error!("{e:#}");
         }
     }

@@ -55,8 +55,15 @@ impl FolderReview {
                 ui.heading("Sessions");
                 ui.label(self.dir.display().to_string());
                 if ui.button("Write report").clicked() {
-                    let out = self.dir.join("report");
-                    self.message = Some(match write_report(&self.analysis, &out) {
+                    // a report written before is kept: the next goes to report-2, report-3, ...
+                    let out = (1..1000)
+                        .map(|k| match k {
+                            1 => self.dir.join("report"),
+                            k => self.dir.join(format!("report-{k}")),
+                        })
+                        .find(|p| !p.exists())
+                        .unwrap_or_else(|| self.dir.join("report"));
+                    self.message = Some(match write_report(&self.analysis, &out, false) {
                         Ok(files) => format!("wrote {} files to {}", files.len(), out.display()),
                         Err(e) => format!("the report was not written: {e:#}"),
                     });
