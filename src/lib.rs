@@ -5,6 +5,7 @@
 //! [`session::parts`].
 
 pub mod audio;
+pub mod bounds;
 pub mod buttons;
 pub mod config;
 pub mod exit;

@@ -9,7 +9,7 @@ use std::path::Path;
 
 /// The layers, lowest first, and their top-level modules.
 const LAYERS: &[(&str, &[&str])] = &[
-    ("base", &["files", "rng", "stop", "svg"]),
+    ("base", &["bounds", "files", "rng", "stop", "svg"]),
     (
         "core",
         &[
