@@ -10,6 +10,7 @@
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
+use crate::bounds::{Range, show};
 use crate::rng::uniform_f64;
 
 mod entropy;
@@ -74,33 +75,56 @@ impl LearnerParams {
 
     /// Checks the ranges; the error names the parameter.
     pub fn validate(&self) -> Result<(), ParamError> {
-        if !(0.0..=1.0).contains(&self.alpha) {
+        if !ALPHA.contains(self.alpha) {
             return Err(ParamError::Alpha(self.alpha));
         }
-        if !self.beta.is_finite() || self.beta < 0.0 {
+        if !BETA.contains(self.beta) {
             return Err(ParamError::Beta(self.beta));
         }
-        if !(0.0..1.0).contains(&self.gamma) {
+        if !GAMMA.contains(self.gamma) {
             return Err(ParamError::Gamma(self.gamma));
         }
-        if !self.q_init.is_finite() {
+        if !Q_INIT.contains(self.q_init) {
             return Err(ParamError::QInit(self.q_init));
         }
         Ok(())
     }
 }
 
-/// A learner parameter out of its range.
+/// The learning rate's range.
+pub const ALPHA: Range = Range::new(0.0, 1.0, "");
+/// The inverse temperature's range: far above any learner worth studying (the paper's 8; a sweep's 2 to 12),
+/// and low enough that `beta` times any difference of Q values the other bounds allow stays finite.
+pub const BETA: Range = Range::new(0.0, 1000.0, "");
+/// The discount's range.
+pub const GAMMA: Range = Range::below(0.0, 1.0, "");
+/// The initial Q value's range: rewards are plus or minus 1, so a start beyond a thousand is no setting.
+pub const Q_INIT: Range = Range::new(-1000.0, 1000.0, "");
+
+/// A learner parameter out of its range (finite, not subnormal, within [`ALPHA`], [`BETA`], [`GAMMA`],
+/// [`Q_INIT`]).
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum ParamError {
-    #[error("alpha must be in [0, 1], got {0}")]
+    #[error("alpha must be in [0, 1], got {}", show(*.0))]
     Alpha(f64),
-    #[error("beta must be finite and >= 0, got {0}")]
+    #[error("beta must be in [0, 1000], got {}", show(*.0))]
     Beta(f64),
-    #[error("gamma must be in [0, 1), got {0}")]
+    #[error("gamma must be in [0, 1), got {}", show(*.0))]
     Gamma(f64),
-    #[error("q_init must be finite, got {0}")]
+    #[error("q_init must be in [-1000, 1000], got {}", show(*.0))]
     QInit(f64),
+}
+
+impl ParamError {
+    /// The parameter's name, as the configuration's `learner` section spells it.
+    pub fn field(&self) -> &'static str {
+        match self {
+            ParamError::Alpha(_) => "alpha",
+            ParamError::Beta(_) => "beta",
+            ParamError::Gamma(_) => "gamma",
+            ParamError::QInit(_) => "q_init",
+        }
+    }
 }
 
 /// A row's exact state: see [`Learner::row_state`].
@@ -610,5 +634,70 @@ mod tests {
         };
         assert!(matches!(bad.validate(), Err(ParamError::Alpha(_))));
         assert!(bad.validate().unwrap_err().to_string().contains("alpha"));
+    }
+
+    /// Every parameter refuses the numbers no study sets (tiny, huge, not a number) and takes -0 as 0.
+    #[test]
+    fn params_are_bounded_on_both_sides() {
+        type Set = fn(&mut LearnerParams, f64);
+        let fields: [(&str, Set); 4] = [
+            ("alpha", |p, v| p.alpha = v),
+            ("beta", |p, v| p.beta = v),
+            ("gamma", |p, v| p.gamma = v),
+            ("q_init", |p, v| p.q_init = v),
+        ];
+        for (name, set) in fields {
+            for bad in [
+                1e-320,
+                1e308,
+                2f64.powi(64),
+                f64::NAN,
+                f64::INFINITY,
+                -2000.0,
+            ] {
+                let mut p = LearnerParams::study();
+                set(&mut p, bad);
+                let e = p.validate().unwrap_err();
+                assert_eq!(e.field(), name);
+                assert!(e.to_string().starts_with(name), "{e}");
+            }
+            let mut p = LearnerParams::study();
+            set(&mut p, -0.0);
+            assert!(p.validate().is_ok(), "{name} = -0");
+        }
+        assert!(
+            ParamError::Alpha(1e-320)
+                .to_string()
+                .ends_with("got 1e-320")
+        );
+    }
+
+    /// At the edges of the bounds the softmax and its entropy stay finite.
+    #[test]
+    fn the_bounds_keep_the_softmax_finite() {
+        for (beta, q_init, gamma) in [
+            (1000.0, 1000.0, 0.999_999),
+            (1000.0, -1000.0, 0.0),
+            (0.0, 1000.0, 0.5),
+        ] {
+            let params = LearnerParams {
+                alpha: 1.0,
+                beta,
+                gamma,
+                q_init,
+            };
+            params.validate().unwrap();
+            let mut l = Learner::new(params, 3, 6);
+            let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
+            for t in 0..300 {
+                let c = l.choose(t % 3, 0, &mut rng);
+                assert!(
+                    c.entropy_bits.is_finite() && c.p_action.is_finite(),
+                    "{params:?} {c:?}"
+                );
+                let reward = if t % 2 == 0 { 1.0 } else { -1.0 };
+                l.update(t % 3, c.action, reward, Some((t + 1) % 3));
+            }
+        }
     }
 }
