@@ -5,7 +5,12 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::learner::{LearnerParams, MAX_ACTIONS};
+use crate::bounds::{OutOfRange, Place, spans};
+use crate::learner::LearnerParams;
+
+mod check;
+
+pub use check::ranges;
 
 /// The default configuration, as shipped and documented.
 pub const DEFAULT_CONFIG_RON: &str = include_str!("../assets/config.ron");
@@ -165,24 +170,6 @@ impl SpeechConfig {
         out.push(self.question_for(toy));
         out
     }
-
-    fn validate(&self) -> Result<(), ConfigError> {
-        if self.levels.is_empty() {
-            return invalid("speech.levels must name at least one level".into());
-        }
-        for pair in self.levels.windows(2) {
-            if pair[0].min_entropy_bits <= pair[1].min_entropy_bits {
-                return invalid(format!(
-                    "speech.levels must go from the highest threshold down: {} ({}) before {} ({})",
-                    pair[0].key, pair[0].min_entropy_bits, pair[1].key, pair[1].min_entropy_bits
-                ));
-            }
-        }
-        if !self.question.contains("{toy}") {
-            return invalid("speech.question must contain {toy}".into());
-        }
-        Ok(())
-    }
 }
 
 /// The game protocol's options (the paper's section 2).
@@ -314,9 +301,11 @@ pub enum ConfigError {
         #[source]
         source: std::io::Error,
     },
-    #[error("in configuration {}", path.display())]
+    /// An error in a file: `place` says where (a line and column, or the field of a number ron refused).
+    #[error("in configuration {}{place}", path.display())]
     In {
         path: PathBuf,
+        place: Place,
         #[source]
         source: Box<ConfigError>,
     },
@@ -329,10 +318,9 @@ pub enum ConfigError {
     Invalid(String),
     #[error(transparent)]
     Learner(#[from] crate::learner::ParamError),
-}
-
-fn invalid(message: String) -> Result<(), ConfigError> {
-    Err(ConfigError::Invalid(message))
+    /// A number outside the range [`ranges`] gives it.
+    #[error(transparent)]
+    Range(#[from] OutOfRange),
 }
 
 impl Config {
@@ -342,11 +330,22 @@ impl Config {
     }
 
     pub fn from_ron(text: &str) -> Result<Self, ConfigError> {
+        Self::parse(text).map_err(|r| r.0)
+    }
+
+    /// Reads and checks a configuration; an error comes with its place in `text`.
+    fn parse(text: &str) -> Result<Self, Box<(ConfigError, Place)>> {
         let cfg: Config = ron::Options::default()
             .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME)
             .from_str(text)
-            .map_err(ConfigError::Syntax)?;
-        cfg.validate()?;
+            .map_err(|e| {
+                let place = spans::syntax_place(text, &e);
+                Box::new((ConfigError::Syntax(e), place))
+            })?;
+        cfg.check().map_err(|r| {
+            let (e, at) = *r;
+            Box::new((e, spans::value_place(text, at.as_ref())))
+        })?;
         Ok(cfg)
     }
 
@@ -355,57 +354,19 @@ impl Config {
             path: path.to_path_buf(),
             source,
         })?;
-        Self::from_ron(&text).map_err(|e| ConfigError::In {
-            path: path.to_path_buf(),
-            source: Box::new(e),
+        Self::parse(&text).map_err(|r| {
+            let (e, place) = *r;
+            ConfigError::In {
+                path: path.to_path_buf(),
+                place,
+                source: Box::new(e),
+            }
         })
     }
 
+    /// Checks every value and every number's range ([`ranges`]); the error names the field.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        if self.toys.is_empty() || self.toys.len() > MAX_ACTIONS {
-            return invalid(format!(
-                "toys must name 1 to {MAX_ACTIONS} toys, got {}",
-                self.toys.len()
-            ));
-        }
-        let mut names = self.toys.clone();
-        names.sort();
-        names.dedup();
-        if names.len() != self.toys.len() {
-            return invalid("toy names must be distinct".into());
-        }
-        if self
-            .toys
-            .iter()
-            .any(|t| t.is_empty() || !t.chars().all(|c| c.is_alphanumeric() || c == '_'))
-        {
-            return invalid("toy names must be non-empty words (letters, digits, _)".into());
-        }
-        if self.locations == 0 || self.locations > self.toys.len() {
-            return invalid(format!(
-                "locations must be between 1 and the number of toys ({}), got {}",
-                self.toys.len(),
-                self.locations
-            ));
-        }
-        self.learner.validate()?;
-        self.speech.validate()?;
-        if self.protocol.max_trials_per_problem < 1 {
-            return invalid("protocol.max_trials_per_problem must be at least 1".into());
-        }
-        for (name, p) in [
-            ("false_positive", self.children.false_positive),
-            ("false_negative", self.children.false_negative),
-        ] {
-            if !(0.0..=1.0).contains(&p) {
-                return invalid(format!("children.{name} must be a probability, got {p}"));
-            }
-        }
-        let (lo, hi) = self.children.think_time_s;
-        if !(lo >= 0.0 && hi >= lo && hi.is_finite()) {
-            return invalid("children.think_time_s must be (min, max) with 0 <= min <= max".into());
-        }
-        Ok(())
+        self.check().map_err(|r| r.0)
     }
 
     /// Every phrase and sound the game can play, in a stable order: the key that names its clip and the text
