@@ -9,6 +9,10 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::bounds::{OutOfRange, Place, spans};
+
+mod check;
+
 /// A serial bus protocol.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Protocol {
@@ -239,9 +243,11 @@ pub enum BodyError {
         #[source]
         source: std::io::Error,
     },
-    #[error("in body {}", path.display())]
+    /// An error in a file: `place` says where (a line and column, or the field of a number ron refused).
+    #[error("in body {}{place}", path.display())]
     In {
         path: PathBuf,
+        place: Place,
         #[source]
         source: Box<BodyError>,
     },
@@ -258,19 +264,43 @@ pub enum BodyError {
     /// The body lacks what the game will use (a pointing pose, a reaction gesture).
     #[error("{0}")]
     Unfit(String),
-}
-
-fn invalid(message: String) -> Result<(), BodyError> {
-    Err(BodyError::Invalid(message))
+    /// A number outside its range, in a joint, a bus, a pose or a gesture (`owner`).
+    #[error("{owner}: {error}")]
+    Range { owner: String, error: OutOfRange },
+    /// A joint at an id its bus's protocol keeps for itself (a broadcast id reaches every servo) or does not
+    /// have.
+    #[error(
+        "joint {joint}: id {id} is {what} on a {protocol:?} bus; a servo there takes an id from {} to {}",
+        ids.start(),
+        ids.end()
+    )]
+    ReservedId {
+        joint: String,
+        id: u8,
+        protocol: Protocol,
+        what: &'static str,
+        ids: std::ops::RangeInclusive<u8>,
+    },
 }
 
 impl BodyConfig {
     pub fn from_ron(text: &str) -> Result<Self, BodyError> {
+        Self::parse(text).map_err(|r| r.0)
+    }
+
+    /// Reads and checks a body; an error comes with its place in `text`.
+    fn parse(text: &str) -> Result<Self, Box<(BodyError, Place)>> {
         let body: BodyConfig = ron::Options::default()
             .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME)
             .from_str(text)
-            .map_err(BodyError::Syntax)?;
-        body.validate()?;
+            .map_err(|e| {
+                let place = spans::syntax_place(text, &e);
+                Box::new((BodyError::Syntax(e), place))
+            })?;
+        body.check().map_err(|r| {
+            let (e, at) = *r;
+            Box::new((e, spans::value_place(text, at.as_ref())))
+        })?;
         Ok(body)
     }
 
@@ -279,9 +309,13 @@ impl BodyConfig {
             path: path.to_path_buf(),
             source,
         })?;
-        Self::from_ron(&text).map_err(|e| BodyError::In {
-            path: path.to_path_buf(),
-            source: Box::new(e),
+        Self::parse(&text).map_err(|r| {
+            let (e, place) = *r;
+            BodyError::In {
+                path: path.to_path_buf(),
+                place,
+                source: Box::new(e),
+            }
         })
     }
 
@@ -367,102 +401,10 @@ impl BodyConfig {
         Ok(())
     }
 
+    /// Checks every value and every number's range (finite, within what the servo and a session need);
+    /// the error names the joint, pose or gesture.
     pub fn validate(&self) -> Result<(), BodyError> {
-        if self.buses.is_empty() {
-            return invalid("a body needs at least one bus".into());
-        }
-        for j in &self.joints {
-            if let Some(b) = &j.bus
-                && !self.buses.iter().any(|x| &x.name == b)
-            {
-                return invalid(format!("joint {} names an unknown bus {b}", j.name));
-            }
-            let bus = &self.buses[self.bus_of(j)];
-            if !j.model.protocol_ok(bus.protocol) {
-                return invalid(format!(
-                    "joint {}: a {:?} servo cannot be on a {:?} bus",
-                    j.name, j.model, bus.protocol
-                ));
-            }
-            if j.min_deg.partial_cmp(&j.max_deg) != Some(std::cmp::Ordering::Less) {
-                return invalid(format!("joint {}: min_deg must be below max_deg", j.name));
-            }
-            if !(j.min_deg..=j.max_deg).contains(&j.rest_deg) {
-                return invalid(format!("joint {}: rest_deg is outside its range", j.name));
-            }
-            if !(j.speed_limit_deg_s > 0.0 && j.speed_limit_deg_s <= MAX_SPEED_DEG_S) {
-                return invalid(format!(
-                    "joint {}: speed_limit_deg_s is {}; it must be above 0 and at most {MAX_SPEED_DEG_S}",
-                    j.name, j.speed_limit_deg_s
-                ));
-            }
-            for (what, v) in [
-                ("min_deg", j.min_deg),
-                ("max_deg", j.max_deg),
-                ("rest_deg", j.rest_deg),
-            ] {
-                if !v.is_finite() {
-                    return invalid(format!(
-                        "joint {}: {what} is {v}; it must be a finite number",
-                        j.name
-                    ));
-                }
-            }
-            let (lo, hi) = j.model.raw_limits();
-            for deg in [j.min_deg, j.max_deg] {
-                let raw = j.model.centre_raw() as f64 + deg * j.model.steps_per_degree();
-                if raw < lo as f64 || raw > hi as f64 {
-                    return invalid(format!(
-                        "joint {}: {deg} degrees is beyond what the servo can reach",
-                        j.name
-                    ));
-                }
-            }
-        }
-        for (i, a) in self.joints.iter().enumerate() {
-            for b in &self.joints[i + 1..] {
-                if a.name == b.name {
-                    return invalid(format!("joint name {} appears twice", a.name));
-                }
-                if a.id == b.id && self.bus_of(a) == self.bus_of(b) {
-                    return invalid(format!(
-                        "joints {} and {} share id {} on one bus",
-                        a.name, b.name, a.id
-                    ));
-                }
-            }
-        }
-        for (name, pose) in &self.poses {
-            for (joint, deg) in pose {
-                if self.joint_index(joint).is_none() {
-                    return invalid(format!("pose {name} names an unknown joint {joint}"));
-                }
-                if !deg.is_finite() {
-                    return invalid(format!(
-                        "pose {name}: {joint} is {deg}; it must be a finite number of degrees"
-                    ));
-                }
-            }
-        }
-        for (name, steps) in &self.gestures {
-            for s in steps {
-                if !self.poses.contains_key(&s.pose) {
-                    return invalid(format!("gesture {name} names an unknown pose {}", s.pose));
-                }
-                if !(0.0..=MAX_HOLD_S).contains(&s.hold_s) {
-                    return invalid(format!(
-                        "gesture {name}: hold_s of pose {} is {}; it must be between 0 and {MAX_HOLD_S} seconds",
-                        s.pose, s.hold_s
-                    ));
-                }
-            }
-        }
-        for j in self.pointing_arm.iter().chain(self.mouth.iter()) {
-            if self.joint_index(j).is_none() {
-                return invalid(format!("unknown joint {j}"));
-            }
-        }
-        Ok(())
+        self.check().map_err(|r| r.0)
     }
 }
 
