@@ -117,5 +117,5 @@ impl Clip {
 }
 
 pub(super) fn samples_duration(n: usize) -> Duration {
-    Duration::from_secs_f64(n as f64 / RATE as f64)
+    crate::bounds::seconds(n as f64 / RATE as f64)
 }

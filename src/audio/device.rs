@@ -91,7 +91,7 @@ impl Source for SentenceSource {
 
     fn total_duration(&self) -> Option<Duration> {
         let n: usize = self.segments.iter().map(|s| s.len()).sum();
-        Some(Duration::from_secs_f64(n as f64 / super::RATE as f64))
+        Some(crate::bounds::seconds(n as f64 / super::RATE as f64))
     }
 }
 

@@ -120,7 +120,7 @@ impl ClipVoice {
                         key: u.key.clone(),
                         file: c.source.clone(),
                         start: at,
-                        end: at + length,
+                        end: at.saturating_add(length),
                     });
                     mouth.extend(
                         c.envelope
@@ -135,12 +135,12 @@ impl ClipVoice {
                         key: u.key.clone(),
                         file: String::new(),
                         start: at,
-                        end: at + length,
+                        end: at.saturating_add(length),
                     });
                     mouth.extend(std::iter::repeat_n(0.0, frames));
                 }
             }
-            at += length;
+            at = at.saturating_add(length);
             segments.push(segment);
         }
         self.output.play(now, &segments);
@@ -158,7 +158,7 @@ impl Voice for ClipVoice {
             .iter()
             .map(|u| {
                 let estimate = self.config.speech_duration_s(std::slice::from_ref(u));
-                (u.clone(), Duration::from_secs_f64(estimate.max(0.0)))
+                (u.clone(), crate::bounds::seconds(estimate))
             })
             .collect();
         Ok(self.speak(now, &parts))
@@ -167,7 +167,7 @@ impl Voice for ClipVoice {
     fn play(&mut self, now: Duration, key: &str) -> Result<Spoken, PartError> {
         let toy = key.strip_prefix("sound_").unwrap_or(key);
         let u = Utterance::new(key, format!("the {toy}'s sound"));
-        let fallback = Duration::from_secs_f64(self.config.pacing.sound_s.max(0.0));
+        let fallback = crate::bounds::seconds(self.config.pacing.sound_s);
         Ok(self.speak(now, &[(u, fallback)]))
     }
 

@@ -45,7 +45,7 @@ impl Tape {
                 .min()
                 .unwrap_or(usize::MAX);
             for (i, s) in p.samples.iter().enumerate() {
-                let at = start + i;
+                let at = start.saturating_add(i);
                 if at >= n || at >= cut {
                     break;
                 }
@@ -101,7 +101,7 @@ impl AudioOutput for RecordingOutput {
                 volume: self.volume,
                 samples: s.samples.clone(),
             });
-            at += samples_duration(s.samples.len());
+            at = at.saturating_add(samples_duration(s.samples.len()));
         }
     }
 

@@ -7,6 +7,7 @@ use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
 
+use crate::bounds;
 use crate::config::Config;
 use crate::game::children::answer as children_answer;
 use crate::game::{Feedback, FeedbackSource, Input};
@@ -14,113 +15,9 @@ use crate::rng::{SessionRng, Stream, choose_distinct, stream, uniform_f64};
 use crate::run::queue::TimedQueue;
 use crate::session::{Command, Notice, RecordError, Session};
 
-/// Where time comes from.
-pub trait Clock {
-    /// Time since the session started.
-    fn now(&self) -> Duration;
-    /// Returns when `t` has come (at once for a virtual clock).
-    fn wait_until(&mut self, t: Duration);
-    /// Waits before retrying a lost part: real time passes even on a virtual clock, since the part comes back
-    /// in real time.
-    fn wait_retry(&mut self, t: Duration) {
-        self.wait_until(t);
-    }
-    /// How often, in session time, the robot's health is checked while waiting (none for a virtual clock:
-    /// nothing happens between its events).
-    fn health_every(&self) -> Option<Duration> {
-        None
-    }
-    /// How long to wait in real time for `t` to come (nothing for a virtual clock).
-    fn real_wait(&self, t: Duration) -> Duration {
-        let _ = t;
-        Duration::ZERO
-    }
-    /// Real time passed while waiting for a person (a press from another module): a virtual clock moves on
-    /// by as much, so that the recording's times stay true; a real clock saw it pass.
-    fn waited(&mut self, real: Duration) {
-        let _ = real;
-    }
-}
-
-/// How often a lost part is retried.
-pub const RETRY_EVERY: Duration = Duration::from_millis(250);
-
-/// How often the robot's buses are checked while the session runs (real time).
-pub const HEALTH_EVERY: Duration = Duration::from_secs(1);
-
-/// A seed from the clock, for a session or a simulation given none (it is recorded or reported with it).
-pub fn clock_seed() -> u64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_micros() as u64 % 1_000_000_000)
-}
-
-/// The wall clock's stopwatch for the reaction latency ([`crate::session::Session::with_stopwatch`]).
-pub fn real_stopwatch() -> Box<dyn Fn() -> Duration + Send> {
-    let start = Instant::now();
-    Box::new(move || start.elapsed())
-}
-
-/// Real time, optionally sped up (`speed` 10 makes a 5 s motion take 0.5 s).
-pub struct RealClock {
-    start: Instant,
-    speed: f64,
-}
-
-impl RealClock {
-    pub fn new(speed: f64) -> Self {
-        Self {
-            start: Instant::now(),
-            speed: if speed > 0.0 { speed } else { 1.0 },
-        }
-    }
-}
-
-impl Clock for RealClock {
-    fn now(&self) -> Duration {
-        self.start.elapsed().mul_f64(self.speed)
-    }
-
-    fn wait_until(&mut self, t: Duration) {
-        let now = self.now();
-        if t > now {
-            std::thread::sleep((t - now).div_f64(self.speed));
-        }
-    }
-
-    fn health_every(&self) -> Option<Duration> {
-        Some(HEALTH_EVERY.mul_f64(self.speed))
-    }
-
-    fn real_wait(&self, t: Duration) -> Duration {
-        t.saturating_sub(self.now()).div_f64(self.speed)
-    }
-}
-
-/// Time that jumps to the next event: no waiting at all.
-#[derive(Debug, Default)]
-pub struct VirtualClock {
-    now: Duration,
-}
-
-impl Clock for VirtualClock {
-    fn now(&self) -> Duration {
-        self.now
-    }
-
-    fn wait_until(&mut self, t: Duration) {
-        self.now = self.now.max(t);
-    }
-
-    fn waited(&mut self, real: Duration) {
-        self.now += real;
-    }
-
-    fn wait_retry(&mut self, t: Duration) {
-        std::thread::sleep(RETRY_EVERY);
-        self.wait_until(t);
-    }
-}
+pub use super::clock::{
+    Clock, HEALTH_EVERY, RETRY_EVERY, RealClock, SPEED, VirtualClock, clock_seed, real_stopwatch,
+};
 
 /// Someone who answers Kaspar: simulated children, a script.
 pub trait Agent {
@@ -160,7 +57,7 @@ pub fn run_with_inputs(
     }
     notices.extend(session.start(clock.now())?);
     let every = clock.health_every();
-    let mut next_check = every.map(|e| clock.now() + e);
+    let mut next_check = every.map(|e| clock.now().saturating_add(e));
     loop {
         let now = clock.now();
         for notice in notices.drain(..) {
@@ -169,14 +66,14 @@ pub fn run_with_inputs(
                 && let Notice::AwaitingGo { countdown, token } = &notice
             {
                 queue.push(
-                    now + countdown.unwrap_or_default(),
+                    now.saturating_add(countdown.unwrap_or_default()),
                     Command::Go {
                         token: Some(*token),
                     },
                 );
             }
             for (delay, cmd) in agent.on_notice(&notice) {
-                queue.push(now + delay, cmd);
+                queue.push(now.saturating_add(delay), cmd);
             }
         }
         if session.is_finished() {
@@ -187,7 +84,7 @@ pub fn run_with_inputs(
             && check < at
         {
             clock.wait_until(check);
-            next_check = Some(check + e);
+            next_check = Some(check.saturating_add(e));
             notices = session.command(clock.now(), Command::CheckParts)?;
             continue;
         }
@@ -195,7 +92,9 @@ pub fn run_with_inputs(
             // a command from outside comes before the next queued one if it is there first
             let wait = match queue.next_at() {
                 Some(at) => clock.real_wait(at),
-                None => every.map_or(Duration::from_secs(1), |e| clock.real_wait(clock.now() + e)),
+                None => every.map_or(Duration::from_secs(1), |e| {
+                    clock.real_wait(clock.now().saturating_add(e))
+                }),
             };
             let before = Instant::now();
             let got = match rx.try_recv() {
@@ -280,7 +179,7 @@ impl SimulatedChildren {
 
     fn think_time(&mut self) -> Duration {
         let (lo, hi) = self.config.children.think_time_s;
-        Duration::from_secs_f64(lo + (hi - lo) * uniform_f64(&mut self.pacing_rng))
+        bounds::seconds(lo + (hi - lo) * uniform_f64(&mut self.pacing_rng))
     }
 }
 
@@ -317,7 +216,7 @@ impl Agent for SimulatedChildren {
                     self.placement.len(),
                 );
                 self.placement = order.iter().map(|&i| self.placement[i]).collect();
-                let delay = self.think_time() * 3;
+                let delay = self.think_time().saturating_mul(3);
                 vec![
                     (delay, Command::SetPlacement(self.placement.clone())),
                     (delay, Command::Game(Input::ToysSwapped)),
@@ -325,7 +224,7 @@ impl Agent for SimulatedChildren {
             }
             Notice::AwaitingPointTeaching { .. } => {
                 // one child moves the arm (nobody moves a simulated arm), another presses green
-                let delay = self.think_time() * 2;
+                let delay = self.think_time().saturating_mul(2);
                 vec![(
                     delay,
                     Command::Game(Input::Feedback {
@@ -425,7 +324,7 @@ impl ScriptAgent {
             config: config.clone(),
             trials: script.trials.clone(),
             next: 0,
-            think: Duration::from_secs_f64(config.children.think_time_s.0),
+            think: bounds::seconds(config.children.think_time_s.0),
         })
     }
 
@@ -487,6 +386,17 @@ impl Agent for ScriptAgent {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Simulated children with the longest think times the configuration takes wait without overflow.
+    #[test]
+    fn think_times_at_the_bounds_are_finite() {
+        let mut config = Config::default();
+        config.children.think_time_s = (600.0, 600.0);
+        let mut children = SimulatedChildren::new(&config, 1, 0);
+        assert_eq!(children.think_time(), Duration::from_secs(600));
+        let swap = children.on_notice(&Notice::AwaitingSwap);
+        assert_eq!(swap[0].0, Duration::from_secs(1800));
+    }
 
     #[test]
     fn script_errors_say_what_is_wrong() {

@@ -89,13 +89,13 @@ impl TimedQueue {
     pub fn take_notice(&mut self, now: Duration, notice: &Notice) -> bool {
         match notice {
             Notice::After { delay, command } => {
-                self.push(now + *delay, command.clone());
+                self.push(now.saturating_add(*delay), command.clone());
                 true
             }
             Notice::PartLost { .. } => {
                 if !self.retry_pending {
                     self.retry_pending = true;
-                    self.push(now + RETRY_EVERY, Command::RetryParts);
+                    self.push(now.saturating_add(RETRY_EVERY), Command::RetryParts);
                 }
                 true
             }

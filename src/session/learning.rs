@@ -71,9 +71,7 @@ impl Session {
         self.held = Some(next);
         notices.push(Notice::AwaitingGo {
             countdown: match self.supervision {
-                Supervision::Countdown { seconds } => {
-                    Some(Duration::from_secs_f64(seconds.max(0.0)))
-                }
+                Supervision::Countdown { seconds } => Some(crate::bounds::seconds(seconds)),
                 _ => None,
             },
             token: self.go_token,

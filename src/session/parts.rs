@@ -151,7 +151,7 @@ pub trait Voice: Send {
 }
 
 fn secs(s: f64) -> Duration {
-    Duration::from_secs_f64(s.max(0.0))
+    crate::bounds::seconds(s)
 }
 
 /// A body that only takes time: each pointing motion lasts `pacing.point_s`.

@@ -30,7 +30,7 @@ impl Session {
             }
         };
         self.voice_warnings(now)?;
-        let us = |d: Duration| (now + d).as_micros() as u64;
+        let us = |d: Duration| now.saturating_add(d).as_micros() as u64;
         for c in &spoken.clips {
             self.record(
                 now,
@@ -53,7 +53,7 @@ impl Session {
                 if (open - last).abs() >= 0.05 || (open == 0.0 && last != 0.0) {
                     last = open;
                     notices.push(Notice::After {
-                        delay: frame * i as u32,
+                        delay: frame.saturating_mul(u32::try_from(i).unwrap_or(u32::MAX)),
                         command: Command::Mouth { token, open },
                     });
                 }

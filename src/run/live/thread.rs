@@ -28,6 +28,7 @@ pub(super) fn run_thread(
     let RobotSetup {
         body, sim, stop, ..
     } = handle;
+    let clock = RealClock::new(opts.speed);
     let mut session = Session::new(
         opts.config.clone(),
         opts.seed.unwrap_or_default(),
@@ -37,9 +38,8 @@ pub(super) fn run_thread(
         voice,
     )
     .with_latch(stop.latch().clone())
-    .with_pace(opts.speed)
+    .with_pace(clock.speed())
     .with_stopwatch(crate::run::driver::real_stopwatch());
-    let clock = RealClock::new(opts.speed);
     let mut timed = TimedQueue::default();
     let mut view = ViewState::new(&opts.config, &path);
     let mut countdown: Option<(Duration, u64)> = None;
@@ -66,8 +66,9 @@ pub(super) fn run_thread(
         }
     };
     // the idle health check: a dead bus shows within about a second, not at the next motion
+    let health_every = clock.session(HEALTH_EVERY);
     timed.push(
-        clock.now() + HEALTH_EVERY.mul_f64(opts.speed.max(1e-6)),
+        clock.now().saturating_add(health_every),
         Command::CheckParts,
     );
     run(
@@ -101,8 +102,9 @@ pub(super) fn run_thread(
                 } => {
                     countdown = None;
                     if let Some(d) = c {
-                        countdown = Some((now + d, token));
-                        timed.push(now + d, Command::Go { token: Some(token) });
+                        let at = now.saturating_add(d);
+                        countdown = Some((at, token));
+                        timed.push(at, Command::Go { token: Some(token) });
                     }
                 }
                 _ => {}
@@ -145,7 +147,7 @@ pub(super) fn run_thread(
         // wait for a command, the next timed input, or a countdown tick for the window
         let mut wait = timed
             .next_at()
-            .map(|at| at.saturating_sub(now).div_f64(opts.speed.max(1e-6)))
+            .map(|at| clock.real(at.saturating_sub(now)))
             .unwrap_or(Duration::from_secs(3600));
         if countdown.is_some() {
             wait = wait.min(Duration::from_millis(100));
@@ -169,7 +171,7 @@ pub(super) fn run_thread(
                 while let Some(cmd) = timed.pop_due(clock.now()) {
                     if cmd == Command::CheckParts {
                         timed.push(
-                            clock.now() + HEALTH_EVERY.mul_f64(opts.speed.max(1e-6)),
+                            clock.now().saturating_add(health_every),
                             Command::CheckParts,
                         );
                     }
