@@ -206,15 +206,12 @@ pub fn clock_seed() -> u64 {
     kaspar_teach::run::driver::clock_seed()
 }
 
-/// A positive, finite speed factor, or the usage error.
+/// A speed factor within `run::driver::SPEED`, or the usage error.
 pub fn check_speed(speed: f64) -> anyhow::Result<()> {
-    if speed > 0.0 && speed.is_finite() {
-        Ok(())
-    } else {
-        Err(invalid(anyhow::anyhow!(
-            "--speed must be a positive number"
-        )))
-    }
+    kaspar_teach::run::driver::SPEED
+        .check("--speed", speed)
+        .map(|_| ())
+        .map_err(|e| invalid(anyhow::anyhow!(e)))
 }
 
 /// Runs `work` on a thread of its own while a progress bar on the terminal (none when stderr is not one)

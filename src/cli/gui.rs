@@ -42,7 +42,7 @@ pub struct GuiArgs {
     #[arg(long, value_name = "FILE", default_value = "boxes.ron")]
     pub boxes: PathBuf,
     /// Debounce of the box's buttons, milliseconds.
-    #[arg(long, value_name = "MS", default_value_t = 30)]
+    #[arg(long, value_name = "MS", default_value_t = 30, value_parser = clap::value_parser!(u64).range(0..=1000))]
     pub debounce_ms: u64,
     #[command(flatten)]
     pub audio: AudioArgs,

@@ -46,7 +46,7 @@ pub struct HeadlessArgs {
     #[arg(long, value_enum, default_value_t = Children::Sim)]
     pub children: Children,
     /// Debounce of presses from the broker, milliseconds (as the button box's).
-    #[arg(long, value_name = "MS", default_value_t = 30)]
+    #[arg(long, value_name = "MS", default_value_t = 30, value_parser = clap::value_parser!(u64).range(0..=1000))]
     pub debounce_ms: u64,
     #[command(flatten)]
     pub iristk: IristkArgs,
