@@ -747,7 +747,7 @@ fn every_bad_input_is_refused_with_status_2_naming_the_file() {
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
     names.sort();
-    assert!(names.len() >= 15, "{names:?}");
+    assert!(names.len() >= 23, "{names:?}");
     for name in names {
         let file = bad.join(&name);
         let before = std::fs::read(&file).unwrap();
@@ -759,6 +759,8 @@ fn every_bad_input_is_refused_with_status_2_naming_the_file() {
             "script" => vec!["headless", "--fast", "--script", f],
             "timeline" => vec!["stats", f],
             "keymap" => vec!["gui", "--keymap", f],
+            // the questionnaire is read before the folder, which is empty
+            "questionnaire" => vec!["report", ".", "--questionnaire", f],
             other => panic!("{name}: no command reads a {other}"),
         };
         let out = common::bin()
@@ -774,16 +776,42 @@ fn every_bad_input_is_refused_with_status_2_naming_the_file() {
             "{name}: the message does not name the file: {err}"
         );
         assert!(err.len() < 2000, "{name}: {} bytes of message", err.len());
-        // a syntax error says where: line:column
-        if ["not-ron", "truncated", "garbage", "unknown-field"]
-            .iter()
-            .any(|k| name.contains(k))
+        // a syntax error, and a value out of its range, says where: line:column
+        if [
+            "not-ron",
+            "truncated",
+            "garbage",
+            "unknown-field",
+            "number-for",
+            "speed-",
+            "hold-",
+            "alpha-",
+            "speech-lead",
+            "-id-",
+            "channel-",
+        ]
+        .iter()
+        .any(|k| name.contains(k))
         {
             let b = err.as_bytes();
             let at = (1..b.len().saturating_sub(1))
                 .any(|i| b[i] == b':' && b[i - 1].is_ascii_digit() && b[i + 1].is_ascii_digit());
             assert!(at, "{name}: no line:column in {err}");
         }
+        // a number out of its range names its field, a reserved id its joint
+        let says = match name.as_str() {
+            "config-speech-lead-2-64.ron" => "pacing.speech_lead_s must be",
+            "config-alpha-7.ron" => "alpha must be",
+            "body-speed-1e-320.ron" => "joint HEAD_TLT: speed_limit_deg_s must be",
+            "body-speed-nan.ron" => "joint EYES_LR: speed_limit_deg_s must be",
+            "body-hold-inf.ron" => "gesture happy: hold_s of step 1",
+            "body-dynamixel1-id-254.ron" => "joint TORSO: id 254 is the broadcast id",
+            "body-dynamixel2-id-253.ron" => "joint TORSO: id 253 is reserved",
+            "body-herkulex-id-254.ron" => "joint HEAD_ROLL: id 254 is the broadcast id",
+            "body-maestro-channel-24.ron" => "joint EYEBROW_R: id 24 is a channel",
+            _ => "",
+        };
+        assert!(err.contains(says), "{name}: {err}");
         assert_eq!(std::fs::read(&file).unwrap(), before, "{name} was changed");
         assert_eq!(
             std::fs::read_dir(dir.path()).unwrap().count(),
