@@ -140,13 +140,14 @@ impl Robot {
                 let seconds = (p.deg - lo).abs().max((p.deg - hi).abs())
                     / self.body.joints[j].speed_limit_deg_s;
                 self.span_deg[j] = (lo.min(p.deg), hi.max(p.deg));
-                let until =
-                    now + Duration::try_from_secs_f64(seconds / scale).unwrap_or(Duration::ZERO);
+                let until = now
+                    .checked_add(crate::bounds::seconds(seconds / scale))
+                    .unwrap_or(now);
                 self.settles[j] = self.settles[j].max(until);
                 self.goal_deg[j] = p.deg;
                 self.known[j] = true;
             }
         }
-        Ok(Duration::try_from_secs_f64(longest).unwrap_or(Duration::ZERO))
+        Ok(crate::bounds::seconds(longest))
     }
 }

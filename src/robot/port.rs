@@ -58,12 +58,12 @@ impl Body for RobotBody {
         let moving = self.robot.pose(&first.pose)?;
         // the later steps, each after the previous one's motion and hold (validated finite at load; a value
         // that is not still cannot panic here)
-        let hold = |s: f64| Duration::try_from_secs_f64(s).unwrap_or(Duration::ZERO);
-        let mut at = moving + hold(first.hold_s);
+        let hold = crate::bounds::seconds;
+        let mut at = moving.saturating_add(hold(first.hold_s));
         let mut later = Vec::new();
         for s in &steps[1..] {
             later.push((at, s.pose.clone()));
-            at += hold(s.hold_s);
+            at = at.saturating_add(hold(s.hold_s));
         }
         Ok(later)
     }
