@@ -4,6 +4,7 @@
 
 mod common;
 
+use common::Signal;
 use std::path::Path;
 use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
@@ -91,17 +92,13 @@ fn a_normal_end_leaves_the_robot_in_its_stop_behaviour() {
     assert_eq!(detail, "every toy has been named");
 }
 
-fn signalled(signal: &str, code: i32, name: &str, reason: &str) {
+fn signalled(signal: Signal, code: i32, name: &str, reason: &str) {
     let (dir, sim, servos) = rig();
     let out = dir.path().join("signal.ron");
     let child = start(&dir.path().join("kaspar"), &out, &["--speed", "4"]);
     // in the middle of the game: a guess has been made, and Kaspar moves
     wait_for(&out, "AwaitFeedback");
-    let sent = std::process::Command::new("kill")
-        .args([signal, &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(sent.success());
+    common::signal(&child, signal).unwrap();
     let done = child.wait_with_output().unwrap();
     assert_eq!(
         done.status.code(),
@@ -117,23 +114,23 @@ fn signalled(signal: &str, code: i32, name: &str, reason: &str) {
 
 #[test]
 fn sigterm_stops_the_robot_and_ends_the_recording_as_terminated() {
-    signalled("-TERM", 143, "SIGTERM", "terminated");
+    signalled(Signal::SIGTERM, 143, "SIGTERM", "terminated");
 }
 
 #[test]
 fn ctrl_c_stops_the_robot_and_ends_the_recording_as_interrupted() {
-    signalled("-INT", 130, "SIGINT", "interrupted");
+    signalled(Signal::SIGINT, 130, "SIGINT", "interrupted");
 }
 
 /// The terminal closed or an SSH session dropped.
 #[test]
 fn sighup_stops_the_robot_and_ends_the_recording_as_hangup() {
-    signalled("-HUP", 129, "SIGHUP", "hangup");
+    signalled(Signal::SIGHUP, 129, "SIGHUP", "hangup");
 }
 
 #[test]
 fn sigquit_stops_the_robot_and_ends_the_recording_as_quit() {
-    signalled("-QUIT", 131, "SIGQUIT", "quit");
+    signalled(Signal::SIGQUIT, 131, "SIGQUIT", "quit");
 }
 
 /// A closed pipe on standard error (the narrator's reader went away) ends nothing: the session runs to its

@@ -490,11 +490,7 @@ fn action_kaspar_stop_stops_the_robot_as_the_button_does() {
     };
     assert!(!moved_after_stop, "a servo moved after the stop");
     // the session stays stopped until a person releases it: end it as the operator would
-    let sent = std::process::Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(sent.success());
+    common::signal(&child, common::Signal::SIGTERM).unwrap();
     let killed = Instant::now();
     let done = child.wait_with_output().unwrap();
     assert_eq!(done.status.code(), Some(143));

@@ -203,11 +203,7 @@ fn sim_robot_takes_only_a_dead_simulators_link_and_removes_its_own() {
         target,
         "the first keeps its link"
     );
-    let killed = std::process::Command::new("kill")
-        .args(["-TERM", &first.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(killed.success());
+    signal(&first, Signal::SIGTERM).unwrap();
     first.wait().unwrap();
     assert!(
         std::fs::symlink_metadata(&link).is_err(),

@@ -19,7 +19,7 @@ struct Proc(Child);
 impl Drop for Proc {
     fn drop(&mut self) {
         // asked to end first, so that an X server removes its socket and lock file
-        let _ = Command::new("kill").arg(self.0.id().to_string()).status();
+        let _ = common::signal(&self.0, common::Signal::SIGTERM);
         let deadline = Instant::now() + Duration::from_secs(2);
         while Instant::now() < deadline && matches!(self.0.try_wait(), Ok(None)) {
             std::thread::sleep(Duration::from_millis(20));

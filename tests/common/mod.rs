@@ -2,7 +2,15 @@
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::{Child, Command, Output};
+
+pub use nix::sys::signal::Signal;
+
+/// Sends `signal` to a child process (a system call: a minimal system has no `kill` program).
+pub fn signal(child: &Child, signal: Signal) -> nix::Result<()> {
+    let pid = i32::try_from(child.id()).expect("a process id fits an i32");
+    nix::sys::signal::kill(nix::unistd::Pid::from_raw(pid), signal)
+}
 
 pub fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_kaspar-teach"))
