@@ -1,12 +1,24 @@
 #!/usr/bin/env bash
 # Installs what a bare Debian 12 (or Ubuntu) needs to build kaspar-teach, run its tests and open its window:
-# a C toolchain, pkg-config and the ALSA headers for the build; Xvfb, xdotool, ImageMagick and the software
-# Vulkan driver for the real-window test; Python with ROBOTIS's Dynamixel SDK (in .venv-sdk/) for the test
-# that drives the simulated Kaspar with it. Rust itself comes from rustup (see the README). Run as root, or it
-# uses sudo. What is already there is skipped, so it is quick the second time.
+# - the build: a C toolchain, pkg-config and the ALSA headers; ca-certificates (crates.io and PyPI over TLS)
+#   and curl (rustup's installer);
+# - the window's run-time libraries, which winit and wgpu open with dlopen when the window opens, so that no
+#   build step notices them missing: Xlib with its XCB glue, Xcursor, XInput2 and xkbcommon's X11 part (winit),
+#   the Vulkan loader with Mesa's software driver and EGL with Mesa's software GL (wgpu);
+# - the programs the tests run: Xvfb, xdotool and ImageMagick for the real-window test, Python with ROBOTIS's
+#   Dynamixel SDK (in .venv-sdk/) for the test that drives the simulated Kaspar with it (and for
+#   tools/paper-comparison.sh). Signals are sent by the tests themselves, so procps is not needed.
+# Rust itself comes from rustup (see the README). Run as root, or it uses sudo. What is already there is
+# skipped, so it is quick the second time. tools/minimal-debian-check.sh proves the list complete on a fresh
+# debootstrap of Debian 12.
 set -euo pipefail
 
-packages=(build-essential pkg-config libasound2-dev xvfb xdotool imagemagick mesa-vulkan-drivers python3 python3-venv)
+packages=(
+  build-essential pkg-config libasound2-dev ca-certificates curl
+  libx11-6 libx11-xcb1 libxcursor1 libxi6 libxkbcommon-x11-0
+  libvulkan1 mesa-vulkan-drivers libegl1 libegl-mesa0 libgl1-mesa-dri
+  xvfb xdotool imagemagick python3 python3-venv
+)
 
 need=()
 for pkg in "${packages[@]}"; do
@@ -28,6 +40,5 @@ if [ ! -x .venv-sdk/bin/python ] || ! .venv-sdk/bin/python -c 'import dynamixel_
 fi
 
 if ! command -v cargo >/dev/null 2>&1; then
-  echo "Rust is not installed: get it from https://rustup.rs (curl --proto '=https' --tlsv1.2 -sSf https://sh.rustup.rs | sh), version 1.95 or newer" >&2
-  exit 1
+  echo "The system packages are installed; Rust is not yet: get it from https://rustup.rs (curl --proto '=https' --tlsv1.2 -sSf https://sh.rustup.rs | sh), version 1.95 or newer" >&2
 fi
