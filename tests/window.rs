@@ -174,7 +174,9 @@ fn after_esc_the_keys_move_nothing_until_release_and_resume_in_the_real_window()
         .unwrap();
     assert!(first.starts_with("serving"), "{first}");
     let _sim = Proc(sim);
-    let gui = Proc(
+    // what the console says goes to a file, for the failure's message (a library it cannot load, for one)
+    let said = dir.path().join("gui.stderr");
+    let mut gui = Proc(
         common::bin()
             .args(["gui", "--robot", "dynamixel1", "--port"])
             .arg(&link)
@@ -183,13 +185,21 @@ fn after_esc_the_keys_move_nothing_until_release_and_resume_in_the_real_window()
             .env("DISPLAY", &display)
             .env("XDG_RUNTIME_DIR", dir.path())
             .stdout(Stdio::null())
-            .stderr(Stdio::null())
+            .stderr(std::fs::File::create(&said).unwrap())
             .spawn()
             .unwrap(),
     );
-    until("the first guess", Duration::from_secs(60), || {
-        timeline(dir.path()).is_some_and(|t| text(&t).contains("AwaitFeedback"))
-    });
+    let started = Instant::now();
+    while !timeline(dir.path()).is_some_and(|t| text(&t).contains("AwaitFeedback")) {
+        let ended = gui.0.try_wait().unwrap();
+        assert!(
+            ended.is_none() && started.elapsed() < Duration::from_secs(60),
+            "no first guess in the window ({}; tools/setup-debian.sh installs what it needs); the console said:\n{}",
+            ended.map_or("timed out".to_string(), |s| format!("it ended, {s}")),
+            text(&said)
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
     let rec = timeline(dir.path()).unwrap();
     let window = x(&display, &["search", "--sync", "--name", "kaspar-teach"]);
     let window = window.lines().next().unwrap().to_string();

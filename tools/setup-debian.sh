@@ -10,7 +10,7 @@
 #   tools/paper-comparison.sh). Signals are sent by the tests themselves, so procps is not needed.
 # Rust itself comes from rustup (see the README). Run as root, or it uses sudo. What is already there is
 # skipped, so it is quick the second time. tools/minimal-debian-check.sh proves the list complete on a fresh
-# debootstrap of Debian 12.
+# debootstrap of Debian 12; tests/setup.rs checks that it names what the tests are known to need.
 set -euo pipefail
 
 packages=(
