@@ -7,8 +7,8 @@
 #   sudo bash tools/minimal-debian-check.sh [DIR]
 #
 # DIR (default /var/tmp/kaspar-debian12) holds the chroot, DIR/root, and the run's log, DIR/test.log. Needs
-# root, debootstrap (apt-get install debootstrap), Debian's package mirror, crates.io and PyPI, about 15 GB and,
-# on 2 cores, about half an hour. Rust comes from the host, not from rustup's server: the host's rustup
+# root, debootstrap (apt-get install debootstrap), Debian's package mirror, crates.io and PyPI, about 5 GB and,
+# on 2 cores, about 20 minutes (15 of them the build). Rust comes from the host, not from rustup's server: the host's rustup
 # folder is mounted read-only at the chroot's /root/.rustup and its cargo/bin (rustup's proxies) at
 # /root/.cargo/bin, where rustup's installer would have put them. Only committed work is checked.
 #
