@@ -8,9 +8,9 @@
 #
 # DIR (default /var/tmp/kaspar-debian12) holds the chroot, DIR/root, and the run's log, DIR/test.log. Needs
 # root, debootstrap (apt-get install debootstrap), Debian's package mirror, crates.io and PyPI, about 5 GB and,
-# on 2 cores, about 20 minutes (15 of them the build). Rust comes from the host, not from rustup's server: the host's rustup
-# folder is mounted read-only at the chroot's /root/.rustup and its cargo/bin (rustup's proxies) at
-# /root/.cargo/bin, where rustup's installer would have put them. Only committed work is checked.
+# on 2 cores, about 20 minutes (15 of them the build). Rust comes from the host, not from rustup's server:
+# the host's rustup folder is mounted read-only at the chroot's /root/.rustup and its cargo/bin (rustup's
+# proxies) at /root/.cargo/bin, where rustup's installer would have put them. Only committed work is checked.
 #
 # Of the host the chroot also gets what a new machine on the same network would be given: /etc/resolv.conf,
 # the certificate authorities added under /usr/local/share/ca-certificates (a company's proxy; taken in when
