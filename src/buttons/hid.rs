@@ -1,6 +1,7 @@
 //! The USB HID reader: a thread that opens the box by vendor and product id, reads its input reports with a
-//! timeout, turns them into presses, and reopens the box by itself when it is unplugged. Its state is shared
-//! for the window; its presses go to the session as commands.
+//! timeout (100 ms, so it never blocks for long), turns them into presses within the rate limit, and reopens
+//! the box by itself when it is unplugged. Its state is shared for the window; its presses, and once a second
+//! the count of presses the limit dropped, go to the session as commands.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
@@ -54,7 +55,8 @@ pub struct HidButtonBox {
 }
 
 impl HidButtonBox {
-    /// Starts reading the box; every press (and every malformed report, as a warning) goes to `sink`.
+    /// Starts reading the box; every press within the rate limit (and every malformed report and once a
+    /// second the count of dropped presses, as warnings) goes to `sink`.
     pub fn spawn(
         vendor_id: u16,
         product_id: u16,
@@ -107,6 +109,10 @@ impl HidButtonBox {
                                 });
                                 break;
                             }
+                        }
+                        // a stuck or chattering box: what the rate limit dropped, once a second
+                        for cmd in processor.tick(started.elapsed()) {
+                            sink(cmd);
                         }
                     }
                 }

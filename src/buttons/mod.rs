@@ -1,18 +1,20 @@
 //! The children's button box: HID input reports turned into green and red presses (a learned mapping of
-//! report bits), a debounce that turns contact bounce into recorded-and-ignored presses, boxes that are
-//! keyboards, the original Kaspar software's key-map files, and the USB HID reader that reconnects by itself.
-//! The parsing and the debounce are plain functions of bytes and an injected time, so recorded reports test them.
+//! report bits), boxes that are keyboards, and the learned boxes' file. Its rooms: the debounce that turns
+//! contact bounce into recorded-and-ignored presses (`debounce.rs`), the rate limit (`rate.rs`), the original
+//! Kaspar software's key-map files (`keymap.rs`), and the USB HID reader that reconnects by itself (`hid.rs`).
+//! The parsing, the debounce and the rate limit are plain functions of bytes and an injected time, so recorded
+//! reports test them.
 
+mod debounce;
 pub mod hid;
 pub mod keymap;
+pub mod rate;
+
+pub use debounce::{Debouncer, Press, ReportProcessor, press_command};
 
 use std::path::{Path, PathBuf};
-use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
-
-use crate::game::{Feedback, FeedbackSource, Input};
-use crate::session::Command;
 
 /// One bit of an input report.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -361,123 +363,6 @@ pub fn learn_mapping(
     })
 }
 
-/// What the debouncer makes of a report.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Press {
-    /// A press to pass on as feedback.
-    Accepted(Feedback),
-    /// A press inside the debounce window of the last one: recorded, not applied.
-    Bounce(Feedback),
-    /// The stop button went down: never debounced (a second stop only stops again).
-    Stop,
-}
-
-/// Turns the buttons' state over time into presses: a press is a button going down; one that comes within the
-/// debounce window of the previous press of that button is contact bounce (or a nervous double press).
-#[derive(Debug, Clone)]
-pub struct Debouncer {
-    window: Duration,
-    last_state: Buttons,
-    last_press: [Option<Duration>; 2],
-}
-
-impl Debouncer {
-    pub fn new(window: Duration) -> Self {
-        Self {
-            window,
-            last_state: Buttons::default(),
-            last_press: [None, None],
-        }
-    }
-
-    /// The presses in a new state of the buttons at time `now`. Both buttons at once give two presses, green
-    /// first; the game takes the first and ignores the other.
-    pub fn update(&mut self, now: Duration, state: Buttons) -> Vec<Press> {
-        let mut out = Vec::new();
-        for (i, (down, was, value)) in [
-            (state.green, self.last_state.green, Feedback::Green),
-            (state.red, self.last_state.red, Feedback::Red),
-        ]
-        .into_iter()
-        .enumerate()
-        {
-            if down && !was {
-                let bounce =
-                    self.last_press[i].is_some_and(|t| now.saturating_sub(t) < self.window);
-                out.push(if bounce {
-                    Press::Bounce(value)
-                } else {
-                    Press::Accepted(value)
-                });
-                self.last_press[i] = Some(now);
-            }
-        }
-        if state.stop && !self.last_state.stop {
-            out.push(Press::Stop);
-        }
-        self.last_state = state;
-        out
-    }
-}
-
-/// The session command for a press from the box.
-pub fn press_command(press: &Press) -> Command {
-    match press {
-        Press::Accepted(value) => Command::Game(Input::Feedback {
-            value: *value,
-            source: FeedbackSource::ButtonBox,
-        }),
-        Press::Bounce(value) => Command::PressIgnored {
-            value: *value,
-            source: FeedbackSource::ButtonBox,
-            reason: "within the debounce window of the previous press".into(),
-        },
-        Press::Stop => Command::Stop,
-    }
-}
-
-/// Reports in, session commands out: parsing, debounce, and one warning for malformed reports (a box that
-/// sends garbage keeps sending it; the timeline needs to hear it once, not a thousand times).
-#[derive(Debug, Clone)]
-pub struct ReportProcessor {
-    mapping: BoxMapping,
-    debouncer: Debouncer,
-    warned: bool,
-}
-
-impl ReportProcessor {
-    pub fn new(mapping: BoxMapping, debounce: Duration) -> Self {
-        Self {
-            mapping,
-            debouncer: Debouncer::new(debounce),
-            warned: false,
-        }
-    }
-
-    /// One input report at time `now` (from any monotonic clock).
-    pub fn on_report(&mut self, now: Duration, report: &[u8]) -> Vec<Command> {
-        match parse_report(&self.mapping, report) {
-            Ok(buttons) => self
-                .debouncer
-                .update(now, buttons)
-                .iter()
-                .map(press_command)
-                .collect(),
-            Err(e) => {
-                tracing::warn!("button box: {e}");
-                if std::mem::replace(&mut self.warned, true) {
-                    Vec::new()
-                } else {
-                    vec![Command::PartWarning {
-                        part: "button box".into(),
-                        message: format!("report ignored: {e}"),
-                    }]
-                }
-            }
-        }
-    }
-}
-
 /// A udev rule that lets the logged-in user read a HID box without root (vendor and product in hex).
 pub fn udev_rule(vendor_id: u16, product_id: u16) -> String {
     format!(
@@ -489,6 +374,9 @@ pub fn udev_rule(vendor_id: u16, product_id: u16) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::game::Feedback;
+    use crate::session::Command;
+    use std::time::Duration;
 
     /// A box with report id 1, green on byte 1 bit 0, red on byte 1 bit 1 (active high).
     fn mapping() -> BoxMapping {
