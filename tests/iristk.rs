@@ -1,7 +1,8 @@
 //! kaspar-teach as a module of an IrisTK system: the real binary joins a broker of IrisTK's protocol (the
 //! library's test broker), a second module presses the buttons through `sense.button`, and every event the
 //! binary published is checked against the timeline it wrote. Also: a broker killed and restarted in the
-//! middle of a session, malformed events, and `action.kaspar.stop` stopping the simulated servos.
+//! middle of a session, malformed events, `action.kaspar.stop` stopping the simulated servos, a module that
+//! floods the session with presses, and brokers that stall mid-message or never say CONNECTED.
 
 mod common;
 
@@ -704,4 +705,237 @@ fn a_remote_resume_after_a_stop_is_refused_and_the_consoles_resume_works() {
         "the console's resume moved Kaspar back to rest"
     );
     live.close("normal", "the test ended");
+}
+
+/// A paced session with simulated children (at 40 times live pace, a few seconds) on the broker at `broker`.
+fn start_paced(dir: &Path, broker: &str, out: &Path) -> Child {
+    let (config, _) = config_file(dir);
+    common::bin()
+        .arg("--config")
+        .arg(&config)
+        .args(["headless", "--speed", "40", "--iristk", broker])
+        .args(["--seed", "11", "--out"])
+        .arg(out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start kaspar-teach")
+}
+
+/// One paced session, calm or flooded with `sense.button` by another module as fast as it can send for
+/// `flood_for`: how long the session took, its recording, and how many presses the flood sent.
+fn paced_session(dir: &Path, flood_for: Option<Duration>) -> (Duration, PathBuf, u64) {
+    let broker = Broker::start("127.0.0.1:0").unwrap();
+    let address = broker.address.to_string();
+    let out = dir.join(if flood_for.is_some() {
+        "flooded.ron"
+    } else {
+        "calm.ron"
+    });
+    let started = Instant::now();
+    let child = start_paced(dir, &address, &out);
+    let flood = flood_for.map(|flood_for| {
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while !broker.clients().iter().any(|c| c == "kaspar-teach") {
+            assert!(Instant::now() < deadline, "kaspar-teach did not join");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        // it hears nothing (a filter nobody publishes to), it only presses
+        let mut module = Module::connect(&address, "kaspar", "flood", "nothing.at.all").unwrap();
+        std::thread::spawn(move || {
+            let until = Instant::now() + flood_for;
+            let mut sent = 0u64;
+            while Instant::now() < until {
+                press(&mut module, sent.is_multiple_of(2));
+                sent += 1;
+            }
+            sent
+        })
+    });
+    finished(child);
+    let took = started.elapsed();
+    let sent = flood.map_or(0, |f| f.join().unwrap());
+    (took, out, sent)
+}
+
+/// A module that sends `sense.button` as fast as it can for 5 s (tens of thousands a second): the session takes about as long as
+/// a calm one, its recording stays small, and the dropped presses are told once a second with their count.
+#[test]
+fn a_flooding_module_costs_the_session_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let (calm, calm_out, _) = paced_session(dir.path(), None);
+    let (flooded, out, sent) = paced_session(dir.path(), Some(Duration::from_secs(5)));
+    let size = std::fs::metadata(&out).unwrap().len();
+    let calm_size = std::fs::metadata(&calm_out).unwrap().len();
+    let figures = format!(
+        "calm {calm:.2?} ({calm_size} bytes), flooded {flooded:.2?} ({size} bytes, {sent} presses sent)"
+    );
+    assert!(sent > 1000, "not a flood: {figures}");
+    let ratio = flooded.as_secs_f64() / calm.as_secs_f64();
+    assert!((0.7..=1.3).contains(&ratio), "{figures}");
+    assert!(size < 2_000_000, "{figures}");
+    let rec = read_timeline(&out).unwrap();
+    assert!(rec.is_complete(), "{:?}", rec.warnings);
+    let told: Vec<u64> = rec
+        .events
+        .iter()
+        .filter_map(|e| match &e.kind {
+            EventKind::Warning { part, message }
+                if part == "iristk broker"
+                    && message.ends_with(
+                        "presses from the broker dropped in the last second: more than 5 a second",
+                    ) =>
+            {
+                message.split(' ').next()?.parse().ok()
+            }
+            _ => None,
+        })
+        .collect();
+    // one warning a second while the flood lasts (the session's clock runs 40 times faster)
+    assert!(told.len() >= 2, "{told:?}: {figures}");
+    assert!(
+        told.len() as f64 <= flooded.as_secs_f64() + 1.0,
+        "{told:?}: {figures}"
+    );
+    assert!(told.iter().all(|n| *n > 0), "{told:?}");
+    // what reached the session: the burst and 5 a second, each recorded once
+    let from_broker = rec
+        .events
+        .iter()
+        .filter(|e| {
+            matches!(
+                &e.kind,
+                EventKind::Feedback {
+                    source: kaspar_teach::game::FeedbackSource::Broker,
+                    ..
+                }
+            )
+        })
+        .count();
+    assert!(
+        from_broker as f64 <= 10.0 + 5.0 * flooded.as_secs_f64() + 1.0,
+        "{from_broker} presses from the broker recorded: {figures}"
+    );
+    assert!(rec.trials().count() >= 3);
+}
+
+/// The next connection to `listener` within 10 s, after its CONNECT and SUBSCRIBE lines.
+fn accept_module(listener: &std::net::TcpListener) -> std::net::TcpStream {
+    use std::io::BufRead;
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let stream = loop {
+        match listener.accept() {
+            Ok((s, _)) => break s,
+            Err(_) => {
+                assert!(Instant::now() < deadline, "kaspar-teach did not connect");
+                std::thread::sleep(Duration::from_millis(5));
+            }
+        }
+    };
+    stream.set_nonblocking(false).unwrap();
+    stream
+        .set_read_timeout(Some(Duration::from_secs(10)))
+        .unwrap();
+    let mut lines = std::io::BufReader::new(stream.try_clone().unwrap());
+    let mut hello = String::new();
+    for _ in 0..2 {
+        lines.read_line(&mut hello).unwrap();
+    }
+    assert!(
+        hello.starts_with("CONNECT kaspar kaspar-teach\nSUBSCRIBE sense.button;"),
+        "{hello:?}"
+    );
+    stream
+}
+
+/// How long until kaspar-teach closes `stream` (at most 10 s).
+fn closed_after(stream: &mut std::net::TcpStream) -> Duration {
+    use std::io::Read;
+    let since = Instant::now();
+    let mut buf = [0u8; 4096];
+    loop {
+        match stream.read(&mut buf) {
+            Ok(0) => return since.elapsed(),
+            Ok(_) => {}
+            Err(e) => panic!("the link was not dropped within 10 s: {e}"),
+        }
+    }
+}
+
+/// A broker that takes the connection and says nothing, then one that sends `EVENT sense.button 1000000` and
+/// half its body: each time the link is dropped (a deadline), recorded lost with the reason, and made again.
+#[test]
+fn a_silent_handshake_and_a_half_sent_event_drop_the_link_and_it_reconnects() {
+    use std::io::Write;
+    let dir = tempfile::tempdir().unwrap();
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    listener.set_nonblocking(true).unwrap();
+    let address = listener.local_addr().unwrap().to_string();
+    let out = dir.path().join("s.ron");
+    let child = start(dir.path(), &address, &out, &[]);
+    // 1: the connection taken, and no CONNECTED
+    let mut silent = accept_module(&listener);
+    let handshake = closed_after(&mut silent);
+    // 2: CONNECTED, then half an event, and the connection kept open
+    let mut half = accept_module(&listener);
+    half.write_all(
+        b"CONNECTED\nEVENT sense.button 1000000\n{\"class\":\"iristk.system.Event\",\"x\":\"",
+    )
+    .unwrap();
+    half.write_all(&[b'x'; 500_000]).unwrap();
+    let dropped = closed_after(&mut half);
+    // 3: a broker that works
+    let since = Instant::now();
+    let mut good = accept_module(&listener);
+    let reconnected = since.elapsed();
+    good.write_all(b"CONNECTED\n").unwrap();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while broker_statuses(&read_timeline(&out).unwrap()) != [false, true, false, true] {
+        assert!(
+            Instant::now() < deadline,
+            "{:?}",
+            broker_statuses(&read_timeline(&out).unwrap())
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(
+        handshake > Duration::from_secs(4) && handshake < Duration::from_secs(10),
+        "{handshake:?}"
+    );
+    assert!(dropped < Duration::from_secs(10), "{dropped:?}");
+    assert!(reconnected < Duration::from_secs(5), "{reconnected:?}");
+    let sent = std::process::Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let done = child.wait_with_output().unwrap();
+    assert_eq!(done.status.code(), Some(143));
+    let rec = read_timeline(&out).unwrap();
+    assert!(rec.is_complete());
+    let details: Vec<&str> = rec
+        .events
+        .iter()
+        .filter_map(|e| match &e.kind {
+            EventKind::PartStatus {
+                part,
+                connected: false,
+                detail,
+            } if part == "iristk broker" => Some(detail.as_str()),
+            _ => None,
+        })
+        .collect();
+    assert!(details[0].contains("did not say CONNECTED"), "{details:?}");
+    assert!(
+        details[1].contains("half an event from the broker")
+            && details[1].contains("of the 1000000 bytes of sense.button"),
+        "{details:?}"
+    );
+    assert!(
+        details
+            .iter()
+            .all(|d| d.ends_with("trying again every second"))
+    );
+    // nothing of the half event was taken as a press
+    assert_eq!(rec.trials().count(), 0);
 }

@@ -1,6 +1,7 @@
-//! The client thread of the broker link: connecting and reconnecting, subscribing, writing the published
-//! events, and reading what the broker sends (presses, commands, malformed lines) into the session's
-//! commands.
+//! The client thread of the broker link: connecting and reconnecting (a broker that does not say CONNECTED in
+//! time is dropped), subscribing, writing the published events, turning what the readers pass on (presses,
+//! commands, malformed lines) into the session's commands, and saying once a second what the rate limits
+//! dropped.
 
 use super::*;
 
@@ -17,6 +18,8 @@ pub(super) struct Client {
     pub(super) tx: SyncSender<Input>,
     /// The kinds of malformed input already recorded (each is recorded once).
     pub(super) warned: HashSet<String>,
+    /// The allowances of presses, stops and commands, shared with the connections' readers.
+    pub(super) limits: Arc<Mutex<reader::Limits>>,
     /// What the timeline last heard of the broker (connected or not), to record changes only.
     pub(super) recorded_connected: Option<bool>,
     pub(super) session_started: bool,
@@ -29,6 +32,8 @@ pub(super) struct Connection {
     pub(super) stream: TcpStream,
     pub(super) filter: NameFilter,
     pub(super) connected: bool,
+    /// When the connection was made, for the broker's CONNECTED.
+    pub(super) opened: Instant,
 }
 
 impl Client {
@@ -36,6 +41,18 @@ impl Client {
         let mut conn: Option<Connection> = None;
         let mut next_try = Instant::now();
         while !self.stop.load(Ordering::SeqCst) {
+            self.tell_dropped(false);
+            if let Some(c) = &conn
+                && !c.connected
+                && c.opened.elapsed() > HANDSHAKE_DEADLINE
+            {
+                drop_connection(&mut conn);
+                self.set_lost(format!(
+                    "{} took the connection but did not say CONNECTED within {} s",
+                    self.opts.address,
+                    HANDSHAKE_DEADLINE.as_secs()
+                ));
+            }
             if conn.is_none() && Instant::now() >= next_try {
                 next_try = Instant::now() + RECONNECT_EVERY;
                 match self.connect() {
@@ -50,8 +67,15 @@ impl Client {
             };
             match input {
                 Input::Recorded(kind) => {
-                    if matches!(kind, EventKind::Started) {
-                        self.session_started = true;
+                    match kind {
+                        EventKind::Started => self.session_started = true,
+                        // before it is published: the module that answers it finds its press allowed
+                        EventKind::AwaitFeedback { .. } => self
+                            .limits
+                            .lock()
+                            .unwrap_or_else(|p| p.into_inner())
+                            .grant_press(self.started.elapsed()),
+                        _ => {}
                     }
                     let out = self.publisher.publish(&kind);
                     if let Some(c) = conn.as_mut()
@@ -74,6 +98,7 @@ impl Client {
                 Input::Broker { .. } => {} // from a connection already replaced
             }
         }
+        self.tell_dropped(true);
         // what the session recorded last (its end) still goes out, then leave as IrisTK's own modules do
         while let Ok(Input::Recorded(kind)) = rx.try_recv() {
             let out = self.publisher.publish(&kind);
@@ -118,13 +143,20 @@ impl Client {
                         .map_err(|e| format!("{addr}: {e}"))?;
                     let reader = stream.try_clone().map_err(|e| format!("{addr}: {e}"))?;
                     self.connection += 1;
-                    spawn_reader(reader, self.connection, self.tx.clone());
+                    reader::Reader::new(
+                        self.connection,
+                        self.tx.clone(),
+                        self.limits.clone(),
+                        self.started,
+                    )
+                    .spawn(reader);
                     *self.current.lock().unwrap_or_else(|p| p.into_inner()) =
                         stream.try_clone().ok().map(|s| (s, NameFilter::default()));
                     return Ok(Connection {
                         stream,
                         filter: NameFilter::default(),
                         connected: false,
+                        opened: Instant::now(),
                     });
                 }
                 Err(e) => last = format!("{addr}: {e}"),
@@ -153,6 +185,7 @@ impl Client {
                     *f = c.filter.clone();
                 }
             }
+            FromBroker::Connected if c.connected => {} // said again: nothing new
             FromBroker::Connected => {
                 c.connected = true;
                 self.set_state(LinkState::Connected);
@@ -205,6 +238,23 @@ impl Client {
             Ok(Some(Asked::Stop)) => (self.sink)(Command::Stop),
             Ok(Some(Asked::Command(c))) => (self.sink)(c),
             Err(e) => self.warn_once(&format!("{name}: fields"), e.to_string()),
+        }
+    }
+
+    /// What the rate limits dropped, as one warning a second for each kind (`all`: whatever is left, at the
+    /// end).
+    fn tell_dropped(&mut self, all: bool) {
+        let now = (!all).then(|| self.started.elapsed());
+        let told = self
+            .limits
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .dropped(now);
+        for message in told {
+            (self.sink)(Command::PartWarning {
+                part: PART.into(),
+                message,
+            });
         }
     }
 
@@ -285,70 +335,4 @@ fn drop_connection(conn: &mut Option<Connection>) {
 pub(super) fn timestamp() -> String {
     let t = humantime::format_rfc3339_millis(std::time::SystemTime::now()).to_string();
     t.replacen('T', " ", 1).trim_end_matches('Z').to_string()
-}
-
-/// Reads one connection's messages on its own thread until the broker goes.
-fn spawn_reader(stream: TcpStream, connection: u64, tx: SyncSender<Input>) {
-    let _ = std::thread::Builder::new()
-        .name("iristk reader".into())
-        .spawn(move || {
-            let mut reader = BufReader::new(stream);
-            let send = |message| {
-                tx.send(Input::Broker {
-                    connection,
-                    message,
-                })
-                .is_ok()
-            };
-            loop {
-                let message = match read_message(&mut reader) {
-                    Ok(m) => m,
-                    Err(why) => {
-                        let _ = send(FromBroker::Gone(why));
-                        return;
-                    }
-                };
-                if !send(message) {
-                    return;
-                }
-            }
-        });
-}
-
-/// One message from a broker: a header line and, for an event, its body. A line that cannot be read is a
-/// `Malformed` message; only the connection's end (or an unreadable stream) is an error.
-fn read_message(reader: &mut impl BufRead) -> Result<FromBroker, String> {
-    let mut line = Vec::new();
-    let n = reader
-        .by_ref()
-        .take(wire::MAX_LINE_BYTES as u64)
-        .read_until(b'\n', &mut line)
-        .map_err(|e| format!("the broker's connection failed: {e}"))?;
-    if n == 0 {
-        return Err("the broker closed the connection".into());
-    }
-    if line.last() != Some(&b'\n') {
-        return Err(format!(
-            "a line of more than {} bytes from the broker",
-            wire::MAX_LINE_BYTES
-        ));
-    }
-    line.pop();
-    let text = String::from_utf8_lossy(&line);
-    Ok(match Header::parse(&text) {
-        Ok(Header::Subscribe(f)) => FromBroker::Subscribe(f),
-        Ok(Header::Connected) => FromBroker::Connected,
-        Ok(Header::Event { name, length }) => {
-            let mut body = vec![0; length];
-            reader
-                .read_exact(&mut body)
-                .map_err(|e| format!("the broker's connection ended inside {name}: {e}"))?;
-            FromBroker::Event(name, body)
-        }
-        Ok(other) => FromBroker::Malformed(
-            "an unexpected line".into(),
-            format!("the broker sent {:?}", other.line().trim_end()),
-        ),
-        Err(e) => FromBroker::Malformed("a broker line".into(), e.to_string()),
-    })
 }

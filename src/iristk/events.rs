@@ -156,6 +156,28 @@ pub fn source_name(source: FeedbackSource) -> &'static str {
 pub const SUBSCRIBES: &str = "sense.button;action.kaspar.stop;action.kaspar.pause;\
      action.kaspar.resume;action.kaspar.gesture;action.kaspar.pose";
 
+/// Which allowance of the link an accepted event draws on: presses, stops and the other commands are each
+/// held to a few a second, apart from one another, so that a flood of one kind never holds back another.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Taken {
+    Press,
+    Stop,
+    Command,
+}
+
+/// Whether kaspar-teach takes events of this name, and as what (`None`: ignored, its body not even read).
+pub fn taken(name: &str) -> Option<Taken> {
+    match name {
+        "sense.button" => Some(Taken::Press),
+        "action.kaspar.stop" => Some(Taken::Stop),
+        "action.kaspar.pause"
+        | "action.kaspar.resume"
+        | "action.kaspar.gesture"
+        | "action.kaspar.pose" => Some(Taken::Command),
+        _ => None,
+    }
+}
+
 /// What an accepted event asks.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Asked {
@@ -347,5 +369,30 @@ mod tests {
         );
         assert!(asked("action.kaspar.gesture", &from(json!({}))).is_err());
         assert_eq!(asked("sense.speech", &Map::new()), Ok(None));
+    }
+
+    /// Every event subscribed to is taken, and as what `asked` makes of it; nothing else is.
+    #[test]
+    fn what_is_subscribed_is_what_is_taken() {
+        let body = params(json!({"button": "green", "name": "wave", "event_sender": "m"}));
+        for name in SUBSCRIBES.split(';') {
+            let kind = taken(name);
+            let asked = asked(name, &body).unwrap();
+            match kind {
+                Some(Taken::Press) => assert!(matches!(asked, Some(Asked::Press(_)))),
+                Some(Taken::Stop) => assert_eq!(asked, Some(Asked::Stop)),
+                Some(Taken::Command) => assert!(matches!(asked, Some(Asked::Command(_)))),
+                None => panic!("{name} is subscribed to and not taken"),
+            }
+        }
+        for name in [
+            "sense.speech",
+            "action.kaspar",
+            "action.kaspar.stop.now",
+            "",
+        ] {
+            assert_eq!(taken(name), None, "{name}");
+            assert_eq!(asked(name, &body), Ok(None), "{name}");
+        }
     }
 }

@@ -1,16 +1,18 @@
 //! kaspar-teach as a module of an IrisTK system: a client of the IrisTK broker that publishes what the session
 //! decides and does, and passes on the presses and commands other modules send. The session never waits for
 //! the broker: recorded events reach the client through a bounded queue, the client has its own thread,
-//! reconnects every second, and records the broker's state as it does a robot's. `broker.rs` is a broker of
-//! the same protocol for tests and for a machine without IrisTK.
+//! reconnects every second, and records the broker's state as it does a robot's. What the broker sends is
+//! bounded in rate, size and time before it reaches the session (`reader.rs`). `broker.rs` is a broker of the
+//! same protocol for tests and for a machine without IrisTK.
 
 pub mod broker;
 mod client;
 pub mod events;
+mod reader;
 pub mod wire;
 
 use std::collections::HashSet;
-use std::io::{BufRead, BufReader, Read, Write};
+use std::io::{Read, Write};
 use std::net::{Shutdown, TcpStream, ToSocketAddrs};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError};
@@ -33,6 +35,11 @@ pub const PART: &str = "iristk broker";
 
 /// How often a broker that is not there is tried again.
 pub const RECONNECT_EVERY: Duration = Duration::from_secs(1);
+
+/// How long a broker that took the connection has to say CONNECTED before the link is dropped and tried again.
+pub const HANDSHAKE_DEADLINE: Duration = Duration::from_secs(5);
+
+pub use reader::MESSAGE_DEADLINE;
 
 /// How many recorded events wait for the client at most; more are dropped (and counted), never waited for.
 const QUEUE: usize = 4096;
@@ -85,6 +92,7 @@ enum Input {
     },
 }
 
+#[derive(Debug)]
 enum FromBroker {
     Subscribe(String),
     Connected,
@@ -112,7 +120,8 @@ type Current = Arc<Mutex<Option<(TcpStream, NameFilter)>>>;
 impl BrokerLink {
     /// Starts the client: it connects (and reconnects) to the broker, publishes the events given to
     /// [`BrokerLink::recorder`], and sends what other modules ask to `sink` (a press debounced like the box's,
-    /// `debounce`; the broker's state and malformed events as parts' messages).
+    /// `debounce`; the broker's state, malformed events and the count of what the rate limits dropped as
+    /// parts' messages).
     pub fn spawn(
         opts: IristkOptions,
         publisher: Publisher,
@@ -135,6 +144,7 @@ impl BrokerLink {
             stop: stop.clone(),
             tx: tx.clone(),
             warned: HashSet::new(),
+            limits: Arc::default(),
             recorded_connected: None,
             session_started: false,
             next_id: 0,

@@ -1,0 +1,390 @@
+//! One broker connection's reader: its thread cuts the broker's bytes into messages, gives every message a
+//! deadline (begun, it must arrive whole within [`MESSAGE_DEADLINE`], or the link is dropped), and holds the
+//! events kaspar-teach takes to the link's allowances before they reach the client's queue, so that a peer
+//! that floods, stalls or sends half an event costs the session nothing.
+
+use super::*;
+use crate::buttons::rate::{RateLimit, dropped_message};
+use events::Taken;
+
+/// A message begun (its first byte came) must be whole this long after: a header line and, for an event, its
+/// body of the length announced. A broker silent between messages is never timed out.
+pub const MESSAGE_DEADLINE: Duration = Duration::from_secs(2);
+
+/// How often a reader waiting for bytes looks at its deadline.
+const POLL: Duration = Duration::from_millis(100);
+
+/// The link's allowances, shared by its readers (which spend them) and the client thread (which grants the
+/// presses the session announced it awaits and says once a second what was dropped).
+#[derive(Debug, Default)]
+pub(super) struct Limits {
+    presses: RateLimit,
+    stops: RateLimit,
+    commands: RateLimit,
+}
+
+impl Limits {
+    /// Whether one more event of this kind may pass at `now`.
+    fn admit(&mut self, taken: Taken, now: Duration) -> bool {
+        match taken {
+            Taken::Press => self.presses.admit(now),
+            Taken::Stop => self.stops.admit(now),
+            Taken::Command => self.commands.admit(now),
+        }
+    }
+
+    /// The session waits for a press: one more may pass, unless the peer floods.
+    pub(super) fn grant_press(&mut self, now: Duration) {
+        self.presses.grant(now);
+    }
+
+    /// The warnings due at `now` (at most one a second for each kind), or, with `now` `None`, everything not
+    /// yet told.
+    pub(super) fn dropped(&mut self, now: Option<Duration>) -> Vec<String> {
+        [
+            ("presses", &mut self.presses),
+            ("stops (action.kaspar.stop)", &mut self.stops),
+            (
+                "commands (action.kaspar.pause, resume, gesture, pose)",
+                &mut self.commands,
+            ),
+        ]
+        .into_iter()
+        .filter_map(|(what, limit)| {
+            let n = match now {
+                Some(now) => limit.summary(now),
+                None => limit.rest(),
+            }?;
+            Some(dropped_message(n, what, "the broker", limit.per_second()))
+        })
+        .collect()
+    }
+}
+
+/// A connection's bytes as they come, cut into messages.
+#[derive(Debug, Default)]
+pub(super) struct Framer {
+    buf: Vec<u8>,
+    /// Where the first message not yet read starts in `buf`.
+    pos: usize,
+    /// When its first byte came.
+    since: Option<Duration>,
+}
+
+impl Framer {
+    /// Bytes that came at `now`.
+    pub(super) fn push(&mut self, now: Duration, bytes: &[u8]) {
+        self.buf.drain(..self.pos);
+        self.pos = 0;
+        if self.buf.is_empty() && !bytes.is_empty() {
+            self.since = Some(now);
+        }
+        self.buf.extend_from_slice(bytes);
+    }
+
+    /// The next whole message, if one is there; an error is a stream that cannot be read on (a line or an
+    /// event longer than the wire allows).
+    pub(super) fn next(&mut self, now: Duration) -> Result<Option<FromBroker>, String> {
+        let rest = &self.buf[self.pos..];
+        let Some(end) = rest
+            .iter()
+            .take(wire::MAX_LINE_BYTES)
+            .position(|&b| b == b'\n')
+        else {
+            if rest.len() >= wire::MAX_LINE_BYTES {
+                return Err(format!(
+                    "a line of more than {} bytes from the broker",
+                    wire::MAX_LINE_BYTES
+                ));
+            }
+            return Ok(None);
+        };
+        let text = String::from_utf8_lossy(&rest[..end]);
+        let (message, used) = match Header::parse(&text) {
+            Ok(Header::Event { name, length }) => {
+                let Some(body) = rest.get(end + 1..end + 1 + length) else {
+                    return Ok(None);
+                };
+                (FromBroker::Event(name, body.to_vec()), end + 1 + length)
+            }
+            Ok(Header::Subscribe(f)) => (FromBroker::Subscribe(f), end + 1),
+            Ok(Header::Connected) => (FromBroker::Connected, end + 1),
+            Ok(other) => (
+                FromBroker::Malformed(
+                    "an unexpected line".into(),
+                    format!("the broker sent {:?}", other.line().trim_end()),
+                ),
+                end + 1,
+            ),
+            // the body that follows cannot be told from the next lines
+            Err(e @ wire::HeaderError::TooLong(_)) => return Err(format!("the broker sent {e}")),
+            Err(e) => (
+                FromBroker::Malformed("a broker line".into(), e.to_string()),
+                end + 1,
+            ),
+        };
+        self.pos += used;
+        // what is left came with the bytes that completed this message: the next one begins now
+        self.since = (self.pos < self.buf.len()).then_some(now);
+        Ok(Some(message))
+    }
+
+    /// Why the link is to be dropped at `now`: a message begun more than [`MESSAGE_DEADLINE`] ago and not whole.
+    pub(super) fn overdue(&self, now: Duration) -> Option<String> {
+        let since = self.since?;
+        if now.saturating_sub(since) <= MESSAGE_DEADLINE {
+            return None;
+        }
+        let rest = &self.buf[self.pos..];
+        let deadline = MESSAGE_DEADLINE.as_secs_f64();
+        let header = rest.iter().position(|&b| b == b'\n').and_then(|end| {
+            match Header::parse(&String::from_utf8_lossy(&rest[..end])) {
+                Ok(Header::Event { name, length }) => Some((name, length, rest.len() - end - 1)),
+                _ => None,
+            }
+        });
+        Some(match header {
+            Some((name, length, got)) => format!(
+                "half an event from the broker: {} of the {length} bytes of {} came, and no more within \
+                 {deadline} s",
+                got,
+                crate::files::excerpt(&name, 80)
+            ),
+            None => format!(
+                "half a line from the broker: {} bytes without its end, and no more within {deadline} s",
+                rest.len()
+            ),
+        })
+    }
+}
+
+/// What one connection's reader thread needs.
+pub(super) struct Reader {
+    pub(super) connection: u64,
+    pub(super) tx: SyncSender<Input>,
+    pub(super) limits: Arc<Mutex<Limits>>,
+    pub(super) started: Instant,
+    /// What was passed on already, to pass on a repeat at most once: the kinds of malformed input, the
+    /// broker's CONNECTED, its last SUBSCRIBE.
+    warned: HashSet<String>,
+    connected: bool,
+    subscribe: Option<String>,
+}
+
+impl Reader {
+    pub(super) fn new(
+        connection: u64,
+        tx: SyncSender<Input>,
+        limits: Arc<Mutex<Limits>>,
+        started: Instant,
+    ) -> Self {
+        Self {
+            connection,
+            tx,
+            limits,
+            started,
+            warned: HashSet::new(),
+            connected: false,
+            subscribe: None,
+        }
+    }
+
+    /// Reads `stream` on its own thread until the broker goes, the link is dropped or a deadline passes.
+    pub(super) fn spawn(self, stream: TcpStream) {
+        let _ = std::thread::Builder::new()
+            .name("iristk reader".into())
+            .spawn(move || self.run(stream));
+    }
+
+    fn run(mut self, mut stream: TcpStream) {
+        let mut framer = Framer::default();
+        let mut chunk = vec![0u8; 64 * 1024];
+        let why = match stream.set_read_timeout(Some(POLL)) {
+            Ok(()) => loop {
+                let gone = match stream.read(&mut chunk) {
+                    Ok(0) => Some("the broker closed the connection".to_string()),
+                    Ok(n) => {
+                        framer.push(self.started.elapsed(), &chunk[..n]);
+                        match self.pass_on(&mut framer) {
+                            Ok(true) => None,
+                            Ok(false) => return, // the client went
+                            Err(why) => Some(why),
+                        }
+                    }
+                    Err(e)
+                        if matches!(
+                            e.kind(),
+                            std::io::ErrorKind::WouldBlock
+                                | std::io::ErrorKind::TimedOut
+                                | std::io::ErrorKind::Interrupted
+                        ) =>
+                    {
+                        None
+                    }
+                    Err(e) => Some(format!("the broker's connection failed: {e}")),
+                };
+                if let Some(why) = gone.or_else(|| framer.overdue(self.started.elapsed())) {
+                    break why;
+                }
+            },
+            Err(e) => format!("the broker's connection: {e}"),
+        };
+        let _ = self.send(FromBroker::Gone(why));
+    }
+
+    /// Every whole message in `framer`, within the allowances, to the client; `false` once it went.
+    fn pass_on(&mut self, framer: &mut Framer) -> Result<bool, String> {
+        while let Some(message) = framer.next(self.started.elapsed())? {
+            let pass = match &message {
+                FromBroker::Event(name, _) => match events::taken(name) {
+                    Some(taken) => self
+                        .limits
+                        .lock()
+                        .unwrap_or_else(|p| p.into_inner())
+                        .admit(taken, self.started.elapsed()),
+                    None => false, // not one kaspar-teach takes: ignored
+                },
+                FromBroker::Malformed(kind, _) => self.warned.insert(kind.clone()),
+                FromBroker::Connected => !std::mem::replace(&mut self.connected, true),
+                FromBroker::Subscribe(f) => {
+                    self.subscribe.as_ref() != Some(f) && {
+                        self.subscribe = Some(f.clone());
+                        true
+                    }
+                }
+                FromBroker::Gone(_) => true,
+            };
+            if pass && !self.send(message) {
+                return Ok(false);
+            }
+        }
+        Ok(true)
+    }
+
+    fn send(&self, message: FromBroker) -> bool {
+        self.tx
+            .send(Input::Broker {
+                connection: self.connection,
+                message,
+            })
+            .is_ok()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ms(n: u64) -> Duration {
+        Duration::from_millis(n)
+    }
+
+    fn event(f: &mut Framer, now: Duration) -> Option<(String, Vec<u8>)> {
+        match f.next(now).unwrap() {
+            Some(FromBroker::Event(name, body)) => Some((name, body)),
+            None => None,
+            Some(_) => panic!("not an event"),
+        }
+    }
+
+    #[test]
+    fn messages_come_whole_however_the_bytes_are_cut() {
+        let mut f = Framer::default();
+        let bytes = b"CONNECTED\nSUBSCRIBE a;b\nEVENT sense.button 5\nhelloEVENT x 0\n";
+        // one byte at a time
+        let mut got = Vec::new();
+        for (i, b) in bytes.iter().enumerate() {
+            f.push(ms(i as u64), &[*b]);
+            while let Some(m) = f.next(ms(i as u64)).unwrap() {
+                got.push(m);
+            }
+        }
+        assert_eq!(got.len(), 4);
+        assert!(matches!(&got[0], FromBroker::Connected));
+        assert!(matches!(&got[1], FromBroker::Subscribe(s) if s == "a;b"));
+        assert!(matches!(&got[2], FromBroker::Event(n, b) if n == "sense.button" && b == b"hello"));
+        assert!(matches!(&got[3], FromBroker::Event(n, b) if n == "x" && b.is_empty()));
+        assert_eq!(f.overdue(ms(60_000)), None, "nothing is pending");
+        // all at once
+        let mut f = Framer::default();
+        f.push(ms(0), bytes);
+        let mut n = 0;
+        while f.next(ms(0)).unwrap().is_some() {
+            n += 1;
+        }
+        assert_eq!(n, 4);
+        assert!(f.since.is_none());
+    }
+
+    #[test]
+    fn half_an_event_is_overdue_after_the_deadline_and_silence_never_is() {
+        let mut f = Framer::default();
+        assert_eq!(f.overdue(ms(1_000_000)), None, "a silent broker is fine");
+        f.push(ms(10_000), b"EVENT sense.button 1000000\n");
+        f.push(ms(10_500), &[b'{'; 500_000]);
+        assert_eq!(event(&mut f, ms(10_500)), None);
+        assert_eq!(f.overdue(ms(12_000)), None, "within the deadline");
+        let why = f.overdue(ms(12_001)).unwrap();
+        assert!(
+            why.contains("500000 of the 1000000 bytes of sense.button"),
+            "{why}"
+        );
+        // half a line
+        let mut f = Framer::default();
+        f.push(ms(0), b"EVENT sense.but");
+        assert!(f.next(ms(0)).unwrap().is_none());
+        assert!(f.overdue(ms(2001)).unwrap().contains("half a line"));
+        // a message that completes resets the deadline for the next one, which begins when its bytes came
+        let mut f = Framer::default();
+        f.push(ms(0), b"EVENT a 3\nab");
+        f.push(ms(1900), b"cEVENT b 3\nx");
+        assert!(event(&mut f, ms(1900)).is_some());
+        assert_eq!(event(&mut f, ms(1900)), None);
+        assert_eq!(f.overdue(ms(3800)), None);
+        assert!(f.overdue(ms(3901)).is_some());
+        f.push(ms(3000), b"yz");
+        assert_eq!(event(&mut f, ms(3000)), Some(("b".into(), b"xyz".to_vec())));
+        assert_eq!(f.overdue(ms(100_000)), None);
+    }
+
+    #[test]
+    fn what_the_wire_does_not_allow_drops_the_link() {
+        let mut f = Framer::default();
+        f.push(ms(0), &vec![b'x'; wire::MAX_LINE_BYTES]);
+        assert!(f.next(ms(0)).unwrap_err().contains("a line of more than"));
+        let mut f = Framer::default();
+        f.push(ms(0), b"EVENT sense.button 99999999\n{}");
+        assert!(f.next(ms(0)).unwrap_err().contains("99999999 bytes"));
+        // a line that is no header is a malformed message, and reading goes on
+        let mut f = Framer::default();
+        f.push(ms(0), b"HELLO\nCLOSE\nCONNECTED\n");
+        assert!(matches!(f.next(ms(0)), Ok(Some(FromBroker::Malformed(..)))));
+        assert!(matches!(f.next(ms(0)), Ok(Some(FromBroker::Malformed(..)))));
+        assert!(matches!(f.next(ms(0)), Ok(Some(FromBroker::Connected))));
+    }
+
+    #[test]
+    fn the_allowances_are_kept_apart_and_told_once_a_second() {
+        let mut l = Limits::default();
+        let presses = (0..1000).filter(|_| l.admit(Taken::Press, ms(0))).count();
+        assert_eq!(presses, 10);
+        // a flood of presses holds back no stop and no command
+        assert!(l.admit(Taken::Stop, ms(1)));
+        assert!(l.admit(Taken::Command, ms(1)));
+        assert!(l.dropped(Some(ms(999))).is_empty());
+        let told = l.dropped(Some(ms(1000)));
+        assert_eq!(
+            told,
+            vec![
+                "990 presses from the broker dropped in the last second: more than 5 a second"
+                    .to_string()
+            ]
+        );
+        assert!(l.dropped(Some(ms(5000))).is_empty());
+        let stops = (0..20).filter(|_| l.admit(Taken::Stop, ms(5000))).count();
+        assert_eq!(stops, 10);
+        let rest = l.dropped(None);
+        assert_eq!(rest.len(), 1);
+        assert!(rest[0].starts_with("10 stops (action.kaspar.stop) from the broker"));
+    }
+}
