@@ -18,6 +18,13 @@ use kaspar_teach::robot::sim::{ServoEvent, SimKaspar};
 use kaspar_teach::timeline::{Act, EventKind, OperatorAction, Recording, read_timeline};
 use serde_json::{Map, Value, json};
 
+/// The tests of this file one at a time: each runs whole sessions against a broker, and the flood test's
+/// comparison of durations holds only when no other session competes for the two cores.
+fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    static ONE: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    ONE.lock().unwrap_or_else(|p| p.into_inner())
+}
+
 /// The default game with a toy whose name is not ASCII (the broker's bytes are UTF-8 end to end).
 fn config_file(dir: &Path) -> (PathBuf, Config) {
     let mut config = Config::default();
@@ -262,6 +269,7 @@ fn broker_statuses(rec: &Recording) -> Vec<bool> {
 
 #[test]
 fn a_whole_session_pressed_through_the_broker_publishes_what_the_timeline_holds() {
+    let _one = one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
     let (broker, address) = broker();
     let mut children = Module::connect(&address, "kaspar", "children", "**").unwrap();
@@ -313,6 +321,7 @@ fn a_whole_session_pressed_through_the_broker_publishes_what_the_timeline_holds(
 
 #[test]
 fn a_broker_killed_and_restarted_mid_session_costs_nothing() {
+    let _one = one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
     let broker = Broker::start("127.0.0.1:0").unwrap();
     let address = broker.address.to_string();
@@ -371,6 +380,7 @@ fn a_broker_killed_and_restarted_mid_session_costs_nothing() {
 
 #[test]
 fn malformed_events_are_warned_once_per_kind_and_the_session_goes_on() {
+    let _one = one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
     let (_broker, address) = broker();
     let mut children = Module::connect(&address, "kaspar", "children", "**").unwrap();
@@ -423,6 +433,7 @@ fn malformed_events_are_warned_once_per_kind_and_the_session_goes_on() {
 
 #[test]
 fn action_kaspar_stop_stops_the_robot_as_the_button_does() {
+    let _one = one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
     let body = BodyConfig::kaspar_1c().unwrap();
     let link = dir.path().join("kaspar");
@@ -538,6 +549,7 @@ fn action_kaspar_stop_stops_the_robot_as_the_button_does() {
 
 #[test]
 fn wrong_iristk_flags_are_refused_and_a_missing_broker_costs_the_session_nothing() {
+    let _one = one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
     for args in [
         vec!["headless", "--fast", "--children", "none"],
@@ -597,6 +609,7 @@ fn wrong_iristk_flags_are_refused_and_a_missing_broker_costs_the_session_nothing
 /// back as `monitor.kaspar.refused`, and nothing moves; the console's own Resume then restarts Kaspar.
 #[test]
 fn a_remote_resume_after_a_stop_is_refused_and_the_consoles_resume_works() {
+    let _one = one_at_a_time();
     use kaspar_teach::game::Input;
     use kaspar_teach::run::headless::{RobotChoice, RobotOptions};
     use kaspar_teach::run::live::{LiveHandle, LiveOptions};
@@ -758,6 +771,7 @@ fn paced_session(dir: &Path, flood_for: Option<Duration>) -> (Duration, PathBuf,
 /// a calm one, its recording stays small, and the dropped presses are told once a second with their count.
 #[test]
 fn a_flooding_module_costs_the_session_nothing() {
+    let _one = one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
     let (calm, calm_out, _) = paced_session(dir.path(), None);
     let (flooded, out, sent) = paced_session(dir.path(), Some(Duration::from_secs(5)));
@@ -862,6 +876,7 @@ fn closed_after(stream: &mut std::net::TcpStream) -> Duration {
 /// half its body: each time the link is dropped (a deadline), recorded lost with the reason, and made again.
 #[test]
 fn a_silent_handshake_and_a_half_sent_event_drop_the_link_and_it_reconnects() {
+    let _one = one_at_a_time();
     use std::io::Write;
     let dir = tempfile::tempdir().unwrap();
     let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
@@ -900,11 +915,7 @@ fn a_silent_handshake_and_a_half_sent_event_drop_the_link_and_it_reconnects() {
     );
     assert!(dropped < Duration::from_secs(10), "{dropped:?}");
     assert!(reconnected < Duration::from_secs(5), "{reconnected:?}");
-    let sent = std::process::Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(sent.success());
+    common::signal(&child, common::Signal::SIGTERM).unwrap();
     let done = child.wait_with_output().unwrap();
     assert_eq!(done.status.code(), Some(143));
     let rec = read_timeline(&out).unwrap();
