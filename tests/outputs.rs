@@ -259,3 +259,48 @@ fn outputs_are_readable_by_their_owner_only_whatever_the_umask() {
         assert_eq!(mode, 0o700, "{f}: {mode:o}");
     }
 }
+
+/// Values that used to make results wrong without a word, given as flags, are refused with status 2 and the
+/// range: a duplicate key in a condition, an infinite learning rate, a negative count, a device given for a
+/// recording, and a phrase too long for the recording's header.
+#[test]
+fn flag_values_that_mean_nothing_are_refused_with_status_2_and_the_range() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    refused(
+        d,
+        &[
+            "power",
+            "--groups-range",
+            "2:4",
+            "--a",
+            "beta=8,beta=3",
+            "--b",
+            "beta=3",
+        ],
+        "beta is given twice",
+    );
+    refused(
+        d,
+        &["simulate", "--groups", "10", "--alpha", "inf"],
+        "alpha",
+    );
+    refused(
+        d,
+        &["simulate", "--groups", "-1"],
+        "-1 is not in 1..=100000000",
+    );
+    refused(
+        d,
+        &["headless", "--fast", "--debounce-ms", "-5"],
+        "-5 is not in 0..=1000",
+    );
+    refused(d, &["review", "/dev/zero"], "not a regular file");
+    let phrase = format!("(speech: (greeting: \"{}\"))", "a".repeat(1_300_000));
+    std::fs::write(d.join("long.ron"), phrase).unwrap();
+    refused(
+        d,
+        &["--config", "long.ron", "headless", "--fast"],
+        "speech.greeting is 1300000 bytes: a phrase is at most 1024 bytes",
+    );
+}

@@ -1,6 +1,7 @@
 //! What several commands share: the learner's, the robot's and the audio's flags, the seed from the clock,
 //! the check of a body file, and the error that exits with status 2.
 
+use clap::builder::TypedValueParser as _;
 use std::path::PathBuf;
 
 use anyhow::{Context, bail};
@@ -57,7 +58,8 @@ impl LearnerArgs {
         if self.deduction {
             cfg.protocol.deduction = true;
         }
-        Ok(cfg.validate()?)
+        // a value out of its range is the user's, as a bad file is: exit status 2
+        cfg.validate().map_err(invalid)
     }
 }
 
@@ -112,7 +114,7 @@ pub struct RobotArgs {
     #[arg(long, value_name = "PATH")]
     pub port: Option<String>,
     /// The baud rate of the first bus (1200 to 4500000; 0 would mean "hang up" on a real port).
-    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1200..=4_500_000))]
+    #[arg(long, value_name = "N", allow_negative_numbers = true, value_parser = clap::value_parser!(i64).range(1200 as i64..=4_500_000 as i64).map(|v| v as u32))]
     pub baud: Option<u32>,
 }
 

@@ -1,5 +1,6 @@
 //! `gui`: the operator console window (the default command).
 
+use clap::builder::TypedValueParser as _;
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -42,7 +43,7 @@ pub struct GuiArgs {
     #[arg(long, value_name = "FILE", default_value = "boxes.ron")]
     pub boxes: PathBuf,
     /// Debounce of the box's buttons, milliseconds.
-    #[arg(long, value_name = "MS", default_value_t = 30, value_parser = clap::value_parser!(u64).range(0..=1000))]
+    #[arg(long, value_name = "MS", default_value_t = 30, allow_negative_numbers = true, value_parser = clap::value_parser!(i64).range(0 as i64..=1000 as i64).map(|v| v as u64))]
     pub debounce_ms: u64,
     #[command(flatten)]
     pub audio: AudioArgs,

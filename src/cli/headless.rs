@@ -1,5 +1,6 @@
 //! `headless`: one whole session through the real session code, with simulated children or a script.
 
+use clap::builder::TypedValueParser as _;
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 
@@ -46,7 +47,7 @@ pub struct HeadlessArgs {
     #[arg(long, value_enum, default_value_t = Children::Sim)]
     pub children: Children,
     /// Debounce of presses from the broker, milliseconds (as the button box's).
-    #[arg(long, value_name = "MS", default_value_t = 30, value_parser = clap::value_parser!(u64).range(0..=1000))]
+    #[arg(long, value_name = "MS", default_value_t = 30, allow_negative_numbers = true, value_parser = clap::value_parser!(i64).range(0 as i64..=1000 as i64).map(|v| v as u64))]
     pub debounce_ms: u64,
     #[command(flatten)]
     pub iristk: IristkArgs,

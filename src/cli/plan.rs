@@ -1,5 +1,6 @@
 //! `sweep` and `power`: planning a study by simulation (see `kaspar_teach::planning`).
 
+use clap::builder::TypedValueParser as _;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -18,7 +19,7 @@ use super::args::{MAX_GROUPS, clock_seed, invalid, with_bar};
 #[derive(Args)]
 pub struct SweepArgs {
     /// Groups per cell, 1 to 100 million.
-    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=MAX_GROUPS))]
+    #[arg(long, allow_negative_numbers = true, value_parser = clap::value_parser!(i64).range(1 as i64..=MAX_GROUPS as i64).map(|v| v as u64))]
     pub groups: u64,
     /// Seed, the same for every cell (default: from the clock, and printed).
     #[arg(long)]
@@ -39,7 +40,7 @@ pub struct SweepArgs {
     #[arg(long, value_name = "LIST|A:B:STEP", allow_hyphen_values = true)]
     pub false_negative: Option<String>,
     /// Worker threads (default: every core), 1 to 1024.
-    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
+    #[arg(long, allow_negative_numbers = true, value_parser = clap::value_parser!(i64).range(1 as i64..=1024 as i64).map(|v| v as u64))]
     pub threads: Option<u64>,
     /// Where to write sweep.csv and the heat maps.
     #[arg(short, long, value_name = "DIR", default_value = "sweep")]
@@ -62,7 +63,7 @@ pub struct PowerArgs {
     #[arg(long = "b", value_name = "KEY=V,...", default_value = "")]
     pub b: String,
     /// Simulated studies per group count, 1 to 1 million.
-    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
+    #[arg(long, default_value_t = 1000, allow_negative_numbers = true, value_parser = clap::value_parser!(i64).range(1 as i64..=1_000_000 as i64).map(|v| v as u64))]
     pub studies: u64,
     /// What the studies compare per problem: trials_per_problem, final_entropy, final_q_entropy, or
     /// wrong_toy (the highest final Q value on a toy that is not the one there).
@@ -75,7 +76,7 @@ pub struct PowerArgs {
     #[arg(long)]
     pub seed: Option<u64>,
     /// Worker threads (default: every core), 1 to 1024.
-    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
+    #[arg(long, allow_negative_numbers = true, value_parser = clap::value_parser!(i64).range(1 as i64..=1024 as i64).map(|v| v as u64))]
     pub threads: Option<u64>,
     /// Print one JSON object.
     #[arg(long)]

@@ -87,6 +87,12 @@ pub fn stats(args: StatsArgs) -> anyhow::Result<()> {
 
 pub fn review(args: ReviewArgs) -> anyhow::Result<()> {
     let questionnaire = load_questionnaire(args.questionnaire.as_deref())?;
+    // a file that is no recording (a device, a config, garbage) is refused before the window opens
+    if args.file.is_dir() {
+        read_all(std::slice::from_ref(&args.file))?;
+    } else {
+        read_timeline(&args.file).map_err(invalid)?;
+    }
     kaspar_teach::ui::review::run(&args.file, questionnaire)?;
     Ok(())
 }
@@ -101,7 +107,7 @@ pub fn save_poses(args: SavePosesArgs) -> anyhow::Result<()> {
     // refused before anything is read or written
     let out = kaspar_teach::files::create(&output, &[&session, &body], force)?;
     let mut b = kaspar_teach::robot::BodyConfig::load(&body).map_err(invalid)?;
-    let n = b.take_taught_poses(read_timeline(&session)?.taught_poses());
+    let n = b.take_taught_poses(read_timeline(&session).map_err(invalid)?.taught_poses());
     if n == 0 {
         bail!("{} holds no taught pointing pose", session.display());
     }

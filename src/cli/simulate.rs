@@ -1,5 +1,6 @@
 //! `simulate`: the Monte Carlo of many group sessions, with a progress bar and its speed.
 
+use clap::builder::TypedValueParser as _;
 use std::io::Write;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
@@ -14,7 +15,7 @@ use super::args::{LearnerArgs, MAX_GROUPS, clock_seed, with_bar};
 #[derive(Args)]
 pub struct SimulateArgs {
     /// How many group sessions (3 problems each), 1 to 100 million.
-    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=MAX_GROUPS))]
+    #[arg(long, allow_negative_numbers = true, value_parser = clap::value_parser!(i64).range(1 as i64..=MAX_GROUPS as i64).map(|v| v as u64))]
     pub groups: u64,
     /// Seed (default: from the clock, and reported).
     #[arg(long)]
@@ -22,7 +23,7 @@ pub struct SimulateArgs {
     #[command(flatten)]
     pub learner: LearnerArgs,
     /// Worker threads (default: every core), 1 to 1024.
-    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
+    #[arg(long, allow_negative_numbers = true, value_parser = clap::value_parser!(i64).range(1 as i64..=1024 as i64).map(|v| v as u64))]
     pub threads: Option<u64>,
     /// Print one JSON object.
     #[arg(long)]

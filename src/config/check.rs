@@ -18,7 +18,10 @@ pub mod ranges {
     /// `protocol.max_trials_per_problem`.
     pub const MAX_TRIALS: Range = Range::whole(1.0, 1000.0, "trials");
     /// `protocol.swap_rounds`.
-    pub const SWAP_ROUNDS: Range = Range::whole(0.0, 100.0, "rounds");
+    pub const SWAP_ROUNDS: Range = Range::whole(0.0, 10.0, "rounds");
+    /// Every sentence and phrase of `speech`: at most 1 KiB, so that a recording's header (which holds the
+    /// configuration) always fits the line the reader accepts.
+    pub const MAX_PHRASE_BYTES: usize = 1024;
     /// Each end of `children.think_time_s`: ten minutes before a press.
     pub const THINK_TIME_S: Range = Range::new(0.0, 600.0, "s");
     /// `pacing.point_s`, `pacing.speech_lead_s` and `pacing.sound_s`: a minute each.
@@ -169,6 +172,19 @@ impl Config {
                 );
             }
         }
+        let speech = || root().field("speech");
+        for (field, text) in s.texts() {
+            if text.len() > ranges::MAX_PHRASE_BYTES {
+                return invalid(
+                    format!(
+                        "speech.{field} is {} bytes: a phrase is at most {} bytes",
+                        text.len(),
+                        ranges::MAX_PHRASE_BYTES
+                    ),
+                    speech().field(&field),
+                );
+            }
+        }
         if !s.question.contains("{toy}") {
             return invalid(
                 "speech.question must contain {toy}".into(),
@@ -176,6 +192,33 @@ impl Config {
             );
         }
         Ok(())
+    }
+}
+
+impl super::SpeechConfig {
+    /// Every sentence and phrase, with its field's name (`levels[0].text`, `question`, ...).
+    fn texts(&self) -> Vec<(String, &str)> {
+        let mut out: Vec<(String, &str)> = self
+            .levels
+            .iter()
+            .enumerate()
+            .map(|(i, l)| (format!("levels[{i}].text"), l.text.as_str()))
+            .collect();
+        for (name, text) in [
+            ("question", &self.question),
+            ("solved", &self.solved),
+            ("green_reaction", &self.green_reaction),
+            ("red_reaction", &self.red_reaction),
+            ("give_up", &self.give_up),
+            ("greeting", &self.greeting),
+            ("swap_request", &self.swap_request),
+            ("farewell", &self.farewell),
+            ("teach_pointing", &self.teach_pointing),
+            ("pointing_logged", &self.pointing_logged),
+        ] {
+            out.push((name.to_string(), text.as_str()));
+        }
+        out
     }
 }
 

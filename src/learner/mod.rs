@@ -99,7 +99,7 @@ pub const BETA: Range = Range::new(0.0, 1000.0, "");
 /// The discount's range.
 pub const GAMMA: Range = Range::below(0.0, 1.0, "");
 /// The initial Q value's range: rewards are plus or minus 1, so a start beyond a thousand is no setting.
-pub const Q_INIT: Range = Range::new(-1000.0, 1000.0, "");
+pub const Q_INIT: Range = Range::new(-10.0, 10.0, "");
 
 /// A learner parameter out of its range (finite, not subnormal, within [`ALPHA`], [`BETA`], [`GAMMA`],
 /// [`Q_INIT`]).
@@ -111,7 +111,7 @@ pub enum ParamError {
     Beta(f64),
     #[error("gamma must be in [0, 1), got {}", show(*.0))]
     Gamma(f64),
-    #[error("q_init must be in [-1000, 1000], got {}", show(*.0))]
+    #[error("q_init must be in [-10, 10], got {}", show(*.0))]
     QInit(f64),
 }
 
@@ -676,9 +676,9 @@ mod tests {
     #[test]
     fn the_bounds_keep_the_softmax_finite() {
         for (beta, q_init, gamma) in [
-            (1000.0, 1000.0, 0.999_999),
-            (1000.0, -1000.0, 0.0),
-            (0.0, 1000.0, 0.5),
+            (1000.0, Q_INIT.max, 0.999_999),
+            (1000.0, Q_INIT.min, 0.0),
+            (0.0, Q_INIT.max, 0.5),
         ] {
             let params = LearnerParams {
                 alpha: 1.0,

@@ -77,6 +77,13 @@ pub fn parse_condition(text: &str) -> Result<Vec<(Param, f64)>, PlanError> {
                 why: "a condition takes one value".into(),
             });
         };
+        if out.iter().any(|(p, _)| *p == param) {
+            return Err(PlanError::Values {
+                what: "a condition".into(),
+                text: text.into(),
+                why: format!("{} is given twice", param.name()),
+            });
+        }
         out.push((param, v));
     }
     Ok(out)

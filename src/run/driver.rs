@@ -279,6 +279,9 @@ pub enum ScriptError {
     Placement { placed: usize, locations: usize },
     #[error("the script names an unknown toy {0:?}")]
     UnknownToy(String),
+    /// One toy at two locations: the game's problems at the later ones could never be solved.
+    #[error("the script places {0:?} at two locations: each location holds a toy of its own")]
+    SameToyTwice(String),
 }
 
 impl Script {
@@ -304,7 +307,13 @@ impl Script {
                 idx(g)?;
             }
         }
-        self.toys.iter().map(|t| idx(t)).collect()
+        let placement: Vec<usize> = self.toys.iter().map(|t| idx(t)).collect::<Result<_, _>>()?;
+        for (i, t) in placement.iter().enumerate() {
+            if placement[..i].contains(t) {
+                return Err(ScriptError::SameToyTwice(self.toys[i].clone()));
+            }
+        }
+        Ok(placement)
     }
 }
 

@@ -126,7 +126,17 @@ impl BodyConfig {
                 let Some(j) = self.joint_index(joint).map(|i| &self.joints[i]) else {
                     return invalid(format!("pose {name} names an unknown joint {joint}"), at);
                 };
-                bounded(&j.model.reach(), format!("pose {name}"), joint, *deg, at)?;
+                bounded(
+                    &j.model.reach(),
+                    format!("pose {name}"),
+                    joint,
+                    *deg,
+                    at.clone(),
+                )?;
+                // a pose's target is within its joint's own limits: refused here, never clamped in a session
+                let limits = Range::new(j.min_deg, j.max_deg, "deg");
+                let within = format!("{joint} (within the joint's min_deg and max_deg)");
+                bounded(&limits, format!("pose {name}"), &within, *deg, at)?;
             }
         }
         for (name, steps) in &self.gestures {
