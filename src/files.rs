@@ -291,6 +291,27 @@ impl Drop for Output {
 /// The largest configuration-like file read (a config, a body, a script, a key map, `boxes.ron`).
 pub const MAX_TEXT_BYTES: u64 = 8 << 20;
 
+/// Reads a small file's bytes as [`read_text`] does (a regular file, at most [`MAX_TEXT_BYTES`]), without
+/// asking it to be UTF-8 as a whole: for readers that go line by line and keep what they can.
+pub fn read_bytes(path: &Path) -> io::Result<Vec<u8>> {
+    check_regular(path)?;
+    let meta = std::fs::metadata(path)?;
+    if meta.len() > MAX_TEXT_BYTES {
+        return Err(io::Error::new(
+            io::ErrorKind::InvalidData,
+            format!(
+                "it is {} bytes; a file of this kind is at most {MAX_TEXT_BYTES}",
+                meta.len()
+            ),
+        ));
+    }
+    let bytes = std::fs::read(path)?;
+    Ok(match bytes.strip_prefix("\u{feff}".as_bytes()) {
+        Some(rest) => rest.to_vec(),
+        None => bytes,
+    })
+}
+
 /// Reads a small text file an operator gave: a regular file (not a device, a pipe or a folder), at most
 /// [`MAX_TEXT_BYTES`], UTF-8, with a byte-order mark (as some Windows editors write) dropped.
 pub fn read_text(path: &Path) -> io::Result<String> {

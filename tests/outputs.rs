@@ -304,3 +304,73 @@ fn flag_values_that_mean_nothing_are_refused_with_status_2_and_the_range() {
         "speech.greeting is 1300000 bytes: a phrase is at most 1024 bytes",
     );
 }
+
+/// `simulate`, `sweep` and `power` play one round; a configuration with swap rounds (which `headless` plays)
+/// is refused, so that the Monte Carlo and a session never disagree for a seed.
+#[test]
+fn the_monte_carlo_refuses_a_configuration_it_would_play_otherwise_than_headless() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("swap.ron"), "(protocol: (swap_rounds: 1))").unwrap();
+    for args in [
+        vec!["--config", "swap.ron", "simulate", "--groups", "10"],
+        vec![
+            "--config", "swap.ron", "sweep", "--groups", "10", "--alpha", "0.5",
+        ],
+        vec![
+            "--config",
+            "swap.ron",
+            "power",
+            "--groups-range",
+            "2:3",
+            "--a",
+            "beta=8",
+            "--b",
+            "beta=3",
+        ],
+    ] {
+        refused(d, &args, "swap_rounds is 1");
+    }
+}
+
+/// Nothing the analysis cannot use is dropped without a word: an answer out of its item's range, a line of
+/// answers that is not UTF-8, a notes line that cannot be read and a trial naming a toy the header does not
+/// have each give a warning on stderr and in summary.json's `warnings`, and the rest is read.
+#[test]
+fn what_the_analysis_cannot_use_is_warned_and_counted() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    common::run(
+        &["headless", "--fast", "--seed", "5", "--out", "s/a.ron"],
+        d,
+    );
+    let text = std::fs::read_to_string(d.join("s/a.ron")).unwrap();
+    let at = text.find("kind:Trial(").unwrap();
+    let guess = text[at..].find("guess:\"").unwrap() + at + "guess:\"".len();
+    let end = text[guess..].find('"').unwrap() + guess;
+    let mut broken = text.clone();
+    broken.replace_range(guess..end, "unicorn");
+    std::fs::write(d.join("s/a.ron"), broken).unwrap();
+    let mut answers = b"(child:\"C1\",item:\"fun\",phase:Post,value:Some(99))\n".to_vec();
+    answers.extend_from_slice(b"(child:\"C2\",item:\"\xff\xfe\",phase:Post,value:Some(3))\n");
+    answers.extend_from_slice(b"(child:\"C3\",item:\"fun\",phase:Post,value:Some(4))\n");
+    std::fs::write(d.join("s/a.answers.ron"), answers).unwrap();
+    std::fs::write(d.join("s/a.notes.ron"), "this is not a note\n").unwrap();
+    let out = common::run(&["stats", "s", "--json"], d);
+    let err = String::from_utf8_lossy(&out.stderr);
+    let json = common::json(&out);
+    for says in [
+        "names the toy \"unicorn\", which its header does not have",
+        "answered 99 to \"fun\", which it cannot take: counted as missing",
+        "line 2: not UTF-8",
+        "a.notes.ron line 1",
+    ] {
+        assert!(err.contains(says), "no {says:?} in {err}");
+    }
+    assert!(
+        json["warnings"].as_u64().unwrap() >= 4,
+        "{}",
+        json["warnings"]
+    );
+    assert!(json["warning_lines"].as_array().unwrap().len() >= 4);
+}

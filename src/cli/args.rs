@@ -177,6 +177,20 @@ impl AudioArgs {
     }
 }
 
+/// The Monte Carlo (`simulate`, `sweep`, `power`) plays the study's game: one round of three problems. A
+/// configuration with swap rounds is refused rather than played otherwise than `headless` plays it, so the
+/// two never disagree for a seed.
+pub fn check_monte_carlo(config: &Config) -> anyhow::Result<()> {
+    if config.protocol.swap_rounds > 0 {
+        return Err(invalid(anyhow::anyhow!(
+            "protocol.swap_rounds is {}: the Monte Carlo plays one round (the study's game) and would not \
+             play the swaps that headless plays; set swap_rounds: 0 to simulate, or run headless sessions",
+            config.protocol.swap_rounds
+        )));
+    }
+    Ok(())
+}
+
 /// A file or a value the user gave that is wrong (a bad configuration, body, script or key map): the
 /// program exits with status 2, as for a usage error.
 #[derive(Debug)]

@@ -149,6 +149,7 @@ fn write_all(dir: &Path, files: &[(String, String)], force: bool) -> anyhow::Res
 }
 
 pub fn sweep(config: Config, args: SweepArgs) -> anyhow::Result<()> {
+    super::args::check_monte_carlo(&config)?;
     let given = [
         (Param::Alpha, &args.alpha),
         (Param::Beta, &args.beta),
@@ -208,6 +209,7 @@ pub fn sweep(config: Config, args: SweepArgs) -> anyhow::Result<()> {
 }
 
 pub fn power(config: Config, args: PowerArgs) -> anyhow::Result<()> {
+    super::args::check_monte_carlo(&config)?;
     let counts = parse_counts(&args.groups_range).map_err(invalid)?;
     let a = parse_condition(&args.a).map_err(invalid)?;
     let b = parse_condition(&args.b).map_err(invalid)?;

@@ -159,7 +159,9 @@ pub fn export(args: ExportArgs) -> anyhow::Result<()> {
                     "--format elan exports one session at a time (ELAN lines it up with one video)"
                 );
             };
-            export::write_elan_with_notes(&mut out, rec)?;
+            for w in export::write_elan_with_notes(&mut out, rec)? {
+                eprintln!("warning: {w}");
+            }
         }
     }
     out.flush()?;
@@ -201,7 +203,7 @@ pub fn report(args: ReportArgs) -> anyhow::Result<()> {
     });
     let mut analysis = kaspar_teach::review::analysis::Analysis::new(recordings);
     analysis.questionnaire = questionnaire;
-    for w in &analysis.answer_warnings {
+    for w in analysis.warnings() {
         eprintln!("warning: {w}");
     }
     for path in kaspar_teach::review::analysis::write_report(&analysis, &out, force).map_err(
@@ -229,6 +231,9 @@ fn read_all(paths: &[PathBuf]) -> anyhow::Result<Vec<kaspar_teach::timeline::Rec
 fn run_stats(files: &[PathBuf], json: bool) -> anyhow::Result<()> {
     let recordings = read_all(files)?;
     let analysis = kaspar_teach::review::analysis::Analysis::new(recordings);
+    for w in analysis.warnings() {
+        eprintln!("warning: {w}");
+    }
     if json {
         writeln!(std::io::stdout(), "{}", analysis.to_json()?)?;
     } else {

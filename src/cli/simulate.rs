@@ -39,6 +39,7 @@ pub fn run(mut config: Config, args: SimulateArgs) -> anyhow::Result<()> {
         json,
     } = args;
     learner.apply(&mut config)?;
+    super::args::check_monte_carlo(&config)?;
     run_simulate(
         &config,
         groups,

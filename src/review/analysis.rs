@@ -254,6 +254,9 @@ impl Analysis {
             );
         }
         obj.insert("sessions".into(), self.recordings.len().into());
+        let warnings = self.warnings();
+        obj.insert("warnings".into(), warnings.len().into());
+        obj.insert("warning_lines".into(), warnings.into());
         if let Some(lat) = reaction_latency(&self.recordings) {
             obj.insert("reaction_latency_us".into(), serde_json::to_value(lat)?);
         }
@@ -329,6 +332,16 @@ impl Analysis {
 
     pub fn to_text(&self) -> String {
         let mut out = format!("sessions            {}\n", self.recordings.len());
+        let warnings = self.warnings();
+        if !warnings.is_empty() {
+            out.push_str(&format!(
+                "warnings            {} (what the numbers below do not use)\n",
+                warnings.len()
+            ));
+            for w in &warnings {
+                out.push_str(&format!("  - {w}\n"));
+            }
+        }
         for g in &self.groups {
             let name = if g.condition.is_empty() {
                 "(no condition)"

@@ -6,6 +6,7 @@
 
 pub mod analysis;
 pub mod figures;
+mod warnings;
 
 use std::path::{Path, PathBuf};
 

@@ -247,9 +247,14 @@ pub fn annotations(rec: &Recording, review: &[ReviewNote]) -> Vec<Annotation> {
 }
 
 /// Writes a session's events and the notes of its side file (`X.notes.ron`) for ELAN, as [`write_elan`] does.
-pub fn write_elan_with_notes<W: Write>(out: W, rec: &Recording) -> Result<(), ExportError> {
+/// Returns the warnings for the notes' lines that could not be read (they are not written, and are said).
+pub fn write_elan_with_notes<W: Write>(
+    out: W,
+    rec: &Recording,
+) -> Result<Vec<String>, ExportError> {
     let notes = SideNotes::load(&SideNotes::path_for(&rec.path))?;
-    write_elan(out, &annotations(rec, &notes.notes))
+    write_elan(out, &annotations(rec, &notes.notes))?;
+    Ok(notes.warnings)
 }
 
 /// Writes a session's annotations as the tab-delimited text ELAN imports (File > Import > CSV / Tab-delimited

@@ -9,6 +9,9 @@ use super::*;
 
 /// The longest line a timeline may have (a decision or a trial takes a few hundred bytes).
 pub const MAX_LINE_BYTES: usize = 1 << 20;
+/// The largest timeline read: a session of three hours writes a few megabytes, so a file past this is no
+/// session of this program's, and reading it would hold gigabytes.
+pub const MAX_TIMELINE_BYTES: u64 = 256 << 20;
 
 /// A session read back from its file.
 #[derive(Debug, Clone)]
@@ -86,6 +89,11 @@ pub enum ReadError {
     },
     #[error("{}: line {line} is longer than {MAX_LINE_BYTES} bytes: not a timeline", path.display())]
     LineTooLong { path: PathBuf, line: usize },
+    #[error(
+        "{}: {bytes} bytes, more than a timeline's {MAX_TIMELINE_BYTES} (a three-hour session writes a few MB): not read",
+        path.display()
+    )]
+    TooBig { path: PathBuf, bytes: u64 },
     #[error("{} is empty: not a timeline", path.display())]
     Empty { path: PathBuf },
     #[error("{}: line 1 is not a timeline header: {excerpt}", path.display())]
@@ -110,6 +118,14 @@ pub fn read_timeline(path: &Path) -> Result<Recording, ReadError> {
         path: at(),
         source,
     })?;
+    if let Ok(meta) = file.metadata()
+        && meta.len() > MAX_TIMELINE_BYTES
+    {
+        return Err(ReadError::TooBig {
+            path: at(),
+            bytes: meta.len(),
+        });
+    }
     let mut reader = BufReader::new(file);
     let mut lines = Vec::new();
     loop {
@@ -317,6 +333,23 @@ mod side_file_names {
         assert_eq!(
             super::SIDE_FILE_SUFFIXES,
             [super::NOTES_SUFFIX, crate::timeline::answers::SUFFIX]
+        );
+    }
+}
+
+#[cfg(test)]
+mod size_bound {
+    /// A file past the size bound is refused before it is read, naming it and the bound.
+    #[test]
+    fn a_timeline_past_the_size_bound_is_refused_before_it_is_read() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("huge.ron");
+        let f = std::fs::File::create(&path).unwrap();
+        f.set_len(super::MAX_TIMELINE_BYTES + 1).unwrap(); // sparse: no disk used
+        let e = super::read_timeline(&path).unwrap_err().to_string();
+        assert!(
+            e.contains("huge.ron") && e.contains("more than a timeline's"),
+            "{e}"
         );
     }
 }

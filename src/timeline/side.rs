@@ -23,13 +23,22 @@ pub type Entries<T> = (Vec<T>, Vec<String>);
 /// The entries of a side file and the warnings for its unreadable lines; `Ok(None)` when there is no file.
 pub fn read<T: DeserializeOwned>(path: &Path) -> Result<Option<Entries<T>>, SideFileError> {
     // like every text a user's folder holds: a regular file, bounded, a byte-order mark dropped
-    let text = match crate::files::read_text(path) {
+    // line by line: one line that is not UTF-8 (a stray byte, a cut write) costs that line, with a warning
+    let bytes = match crate::files::read_bytes(path) {
         Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
         Err(e) => return Err(io("reading", path)(e)),
     };
     let (mut entries, mut warnings) = (Vec::new(), Vec::new());
-    for (i, line) in text.lines().enumerate() {
+    for (i, line) in bytes.split(|b| *b == b'\n').enumerate() {
+        let Ok(line) = std::str::from_utf8(line) else {
+            warnings.push(format!(
+                "{} line {}: not UTF-8 text, skipped",
+                path.display(),
+                i + 1
+            ));
+            continue;
+        };
         if line.trim().is_empty() {
             continue;
         }
@@ -81,4 +90,19 @@ pub fn append<T: Serialize>(path: &Path, entry: &T) -> Result<(), SideFileError>
     file.write_all(line.as_bytes())
         .and_then(|()| file.sync_data())
         .map_err(io("writing", path))
+}
+
+#[cfg(test)]
+mod tests {
+    /// A line that is not UTF-8 costs that line alone, with a warning naming it; the others are read.
+    #[test]
+    fn a_line_that_is_not_utf8_costs_that_line_alone() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("s.notes.ron");
+        std::fs::write(&path, b"(1)\n(\xff\xfe)\n(3)\n").unwrap();
+        let (entries, warnings) = super::read::<(u32,)>(&path).unwrap().unwrap();
+        assert_eq!(entries, [(1,), (3,)]);
+        assert_eq!(warnings.len(), 1);
+        assert!(warnings[0].contains("line 2: not UTF-8"), "{warnings:?}");
+    }
 }

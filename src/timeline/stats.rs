@@ -42,6 +42,50 @@ impl Summary {
     }
 }
 
+/// What the statistics of a recording cannot use and would otherwise drop without a word: trials that name
+/// a toy its header does not have or a press that is neither +1 nor -1 (not counted), and entropies that are
+/// not numbers (counted, without their entropy). One line each, naming the session, problem and trial.
+pub fn data_warnings(rec: &Recording) -> Vec<String> {
+    let toys = &rec.header.config.toys;
+    let name = rec.path.file_name().map_or_else(
+        || rec.session_id().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    );
+    let mut out = Vec::new();
+    for e in rec.effective_events() {
+        let EventKind::Trial(t) = &e.kind else {
+            continue;
+        };
+        let at = format!("{name}: trial {} of problem {}", t.trial, t.problem);
+        if !toys.contains(&t.guess) {
+            out.push(format!(
+                "{at} names the toy {:?}, which its header does not have: not counted",
+                crate::files::excerpt(&t.guess, 40)
+            ));
+        } else if Feedback::from_sign(t.feedback).is_none() {
+            out.push(format!(
+                "{at} has the press {}, neither +1 nor -1: not counted",
+                t.feedback
+            ));
+        }
+        if let Some(truth) = &t.true_toy
+            && !toys.contains(truth)
+        {
+            out.push(format!(
+                "{at} names the true toy {:?}, which its header does not have: counted without it",
+                crate::files::excerpt(truth, 40)
+            ));
+        }
+        if !t.entropy_bits.is_finite() {
+            out.push(format!(
+                "{at} has an entropy of {}: counted without its entropy",
+                t.entropy_bits
+            ));
+        }
+    }
+    out
+}
+
 /// Percentiles of the reaction latency (press to the reaction's bytes on the serial port), microseconds.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct LatencyReport {
