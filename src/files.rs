@@ -315,22 +315,7 @@ pub fn read_bytes(path: &Path) -> io::Result<Vec<u8>> {
 /// Reads a small text file an operator gave: a regular file (not a device, a pipe or a folder), at most
 /// [`MAX_TEXT_BYTES`], UTF-8, with a byte-order mark (as some Windows editors write) dropped.
 pub fn read_text(path: &Path) -> io::Result<String> {
-    check_regular(path)?;
-    let meta = std::fs::metadata(path)?;
-    if meta.len() > MAX_TEXT_BYTES {
-        return Err(io::Error::new(
-            io::ErrorKind::InvalidData,
-            format!(
-                "it is {} bytes; a file of this kind is at most {MAX_TEXT_BYTES}",
-                meta.len()
-            ),
-        ));
-    }
-    let text = std::fs::read_to_string(path)?;
-    Ok(match text.strip_prefix('\u{feff}') {
-        Some(rest) => rest.to_string(),
-        None => text,
-    })
+    String::from_utf8(read_bytes(path)?).map_err(|e| io::Error::new(io::ErrorKind::InvalidData, e))
 }
 
 /// Refuses what is not a regular file (`/dev/zero` would never end, a FIFO would block).

@@ -368,21 +368,7 @@ fn the_rule_catches_what_it_is_meant_to() {
 /// The lines of a source outside its test module (`#[cfg(test)]` followed by `mod`, to its closing brace at
 /// the start of a line).
 fn lines_outside_tests(text: &str) -> usize {
-    let lines: Vec<&str> = text.lines().collect();
-    let (mut n, mut i) = (0, 0);
-    while i < lines.len() {
-        if lines[i].starts_with("#[cfg(test)]")
-            && lines.get(i + 1).is_some_and(|l| l.starts_with("mod "))
-        {
-            while i < lines.len() && lines[i] != "}" {
-                i += 1;
-            }
-        } else {
-            n += 1;
-        }
-        i += 1;
-    }
-    n
+    code_outside_tests(text).len()
 }
 
 /// A room is split by what it owns before it grows past 500 lines of code (its tests do not count).

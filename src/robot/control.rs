@@ -3,7 +3,30 @@
 
 use super::*;
 
+/// Holds servos where they stand, then switches their torque on: the gentle way back to power.
+fn energise(b: &mut dyn ServoBus, holds: &[RawGoal], ids: &[u8]) -> Result<(), BusError> {
+    if !holds.is_empty() {
+        b.write_goals(holds)?;
+    }
+    if !ids.is_empty() {
+        b.set_torque(ids, true)?;
+    }
+    Ok(())
+}
+
 impl Robot {
+    /// For joints whose positions are known: the goals that hold each where it is (an RC servo's pulse
+    /// already holds it) and the ids whose torque goes on.
+    fn holding(&self, known: &[usize]) -> (Vec<RawGoal>, Vec<u8>) {
+        let holds = known
+            .iter()
+            .filter(|&&j| self.body.joints[j].model != body::ServoModel::Rc)
+            .map(|&j| self.hold_goal(j))
+            .collect();
+        let ids = known.iter().map(|&j| self.body.joints[j].id).collect();
+        (holds, ids)
+    }
+
     /// Reads joint `j`'s present position back; true when it says where the joint is (it is then the known
     /// position). A lost bus is an error; a servo that does not answer is not known.
     pub(super) fn read_back(&mut self, j: usize) -> Result<bool, PartError> {
@@ -88,24 +111,11 @@ impl Robot {
             }
         }
         let known: Vec<usize> = joints.iter().copied().filter(|&j| self.known[j]).collect();
-        let holds: Vec<RawGoal> = known
-            .iter()
-            .filter(|&&j| self.body.joints[j].model != body::ServoModel::Rc)
-            .map(|&j| self.hold_goal(j))
-            .collect();
-        let ids: Vec<u8> = known.iter().map(|&j| self.body.joints[j].id).collect();
+        let (holds, ids) = self.holding(&known);
         let slot = self.slots[i].clone();
         let mut slot = lock(&slot);
         // the latch checked again under the lock: a stop engaged while the servos were read wins
-        self.on_slot(i, &mut slot, true, |b| {
-            if !holds.is_empty() {
-                b.write_goals(&holds)?;
-            }
-            if !ids.is_empty() {
-                b.set_torque(&ids, true)?;
-            }
-            Ok(())
-        })?;
+        self.on_slot(i, &mut slot, true, |b| energise(b, &holds, &ids))?;
         slot.awake = true;
         Ok(())
     }
@@ -119,6 +129,20 @@ impl Robot {
         Ok(())
     }
 
+    /// Those of `joints` that are on bus `i`.
+    fn on_bus_of(&self, joints: &[usize], i: usize) -> Vec<usize> {
+        joints
+            .iter()
+            .copied()
+            .filter(|&j| {
+                self.body
+                    .joints
+                    .get(j)
+                    .is_some_and(|jc| self.body.bus_of(jc) == i)
+            })
+            .collect()
+    }
+
     /// Turns torque off for some joints, or takes them back: their positions are read back, each is held
     /// where it is and its torque goes on (a joint that cannot be read stays free). Torque on is motion:
     /// refused while the robot is stopped.
@@ -127,16 +151,7 @@ impl Robot {
             return self.take_back(joints);
         }
         for i in 0..self.slots.len() {
-            let on_bus: Vec<usize> = joints
-                .iter()
-                .copied()
-                .filter(|&j| {
-                    self.body
-                        .joints
-                        .get(j)
-                        .is_some_and(|jc| self.body.bus_of(jc) == i)
-                })
-                .collect();
+            let on_bus = self.on_bus_of(joints, i);
             if on_bus.is_empty() {
                 continue;
             }
@@ -183,16 +198,7 @@ impl Robot {
             return Err(PartError::refused("robot", "the robot is stopped"));
         }
         for i in 0..self.slots.len() {
-            let on_bus: Vec<usize> = joints
-                .iter()
-                .copied()
-                .filter(|&j| {
-                    self.body
-                        .joints
-                        .get(j)
-                        .is_some_and(|jc| self.body.bus_of(jc) == i)
-                })
-                .collect();
+            let on_bus = self.on_bus_of(joints, i);
             if on_bus.is_empty() {
                 continue;
             }
@@ -208,21 +214,8 @@ impl Robot {
                     ));
                 }
             }
-            let holds: Vec<RawGoal> = known
-                .iter()
-                .filter(|&&j| self.body.joints[j].model != body::ServoModel::Rc)
-                .map(|&j| self.hold_goal(j))
-                .collect();
-            let ids: Vec<u8> = known.iter().map(|&j| self.body.joints[j].id).collect();
-            self.on_bus(i, true, |b| {
-                if !holds.is_empty() {
-                    b.write_goals(&holds)?;
-                }
-                if !ids.is_empty() {
-                    b.set_torque(&ids, true)?;
-                }
-                Ok(())
-            })?;
+            let (holds, ids) = self.holding(&known);
+            self.on_bus(i, true, |b| energise(b, &holds, &ids))?;
         }
         Ok(())
     }
