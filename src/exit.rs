@@ -102,10 +102,11 @@ impl Registration {
 }
 
 /// Stops every registered robot (its body's stop behaviour) and, with `end`, ends every recording with
-/// `reason` and `detail`. Returns how many sessions were reached.
-pub fn stop_all(reason: &str, detail: &str, end: bool) -> usize {
+/// `reason` and `detail`; a stop that did not reach every bus is recorded as a warning before the end.
+/// Returns how many sessions were reached, and whether every stop reached every bus.
+pub fn stop_all(reason: &str, detail: &str, end: bool) -> (usize, bool) {
     let Some(a) = active() else {
-        return 0;
+        return (0, false);
     };
     // the program goes on after a panic of a thread that is not the main one: that is a fault, not an exit
     let cause = if end {
@@ -113,9 +114,17 @@ pub fn stop_all(reason: &str, detail: &str, end: bool) -> usize {
     } else {
         StopCause::Fault(format!("a thread {reason}: {detail}"))
     };
+    let mut all_stopped = true;
     for s in a.iter() {
         if let Err(e) = s.stop.stop(cause.clone()) {
+            all_stopped = false;
             say(&format!("kaspar-teach: stopping the robot failed: {e}"));
+            if end {
+                let _ = s.recorder.warn_before_end(
+                    "robot",
+                    &format!("the stop as the program ends did not reach every bus: {e}"),
+                );
+            }
         }
         if end && let Err(e) = s.recorder.end(reason, detail) {
             say(&format!("kaspar-teach: ending the recording failed: {e}"));
@@ -126,7 +135,7 @@ pub fn stop_all(reason: &str, detail: &str, end: bool) -> usize {
             }
         }
     }
-    a.len()
+    (a.len(), all_stopped)
 }
 
 /// Writes a line to standard error if it can: a terminal that went away (SIGHUP) must not turn the exit path
@@ -143,6 +152,39 @@ pub const ENDING_SIGNALS: [(i32, &str, &str); 4] = [
     (signal_hook::consts::SIGHUP, "SIGHUP", ended::HANGUP),
     (signal_hook::consts::SIGQUIT, "SIGQUIT", ended::QUIT),
 ];
+
+/// Every other signal whose default is to end the process (or, for SIGTSTP, to stop it), with its name:
+/// they take the same path as the four above, with the reason `signalled`. SIGKILL and SIGSTOP cannot be
+/// caught; SIGILL, SIGFPE and SIGSEGV are a fault of the program's own (a panic's path covers Rust's).
+fn other_signals() -> Vec<(i32, String)> {
+    use signal_hook::consts::signal::*;
+    let mut out: Vec<(i32, String)> = [
+        (SIGUSR1, "SIGUSR1"),
+        (SIGUSR2, "SIGUSR2"),
+        (SIGALRM, "SIGALRM"),
+        (SIGVTALRM, "SIGVTALRM"),
+        (SIGPROF, "SIGPROF"),
+        (SIGIO, "SIGIO"),
+        (nix::libc::SIGPWR, "SIGPWR"),
+        (SIGXCPU, "SIGXCPU"),
+        (SIGXFSZ, "SIGXFSZ"),
+        (nix::libc::SIGSTKFLT, "SIGSTKFLT"),
+        (SIGABRT, "SIGABRT"),
+        (SIGTRAP, "SIGTRAP"),
+        (SIGSYS, "SIGSYS"),
+        (SIGBUS, "SIGBUS"),
+        (SIGTSTP, "SIGTSTP"),
+        (SIGTTIN, "SIGTTIN"),
+        (SIGTTOU, "SIGTTOU"),
+    ]
+    .into_iter()
+    .map(|(n, s)| (n, s.to_string()))
+    .collect();
+    for n in nix::libc::SIGRTMIN()..=nix::libc::SIGRTMAX() {
+        out.push((n, format!("SIGRT{n}")));
+    }
+    out
+}
 
 /// How long the exit path may take before the process goes regardless (a part that hangs in its goodbye
 /// must not keep a signalled program alive).
@@ -172,31 +214,52 @@ pub fn install() {
             remove_files();
         }
     }));
-    let numbers: Vec<i32> = ENDING_SIGNALS.iter().map(|(n, _, _)| *n).collect();
+    let mut signals_named: Vec<(i32, String, &'static str)> = ENDING_SIGNALS
+        .iter()
+        .map(|(n, name, reason)| (*n, name.to_string(), *reason))
+        .collect();
+    signals_named.extend(
+        other_signals()
+            .into_iter()
+            .map(|(n, name)| (n, name, ended::SIGNALLED)),
+    );
+    // those the platform will not let a handler take (none of the above on Linux) are left out
+    let numbers: Vec<i32> = signals_named
+        .iter()
+        .map(|(n, _, _)| *n)
+        .filter(|n| !signal_hook::consts::FORBIDDEN.contains(n))
+        .collect();
     match signal_hook::iterator::Signals::new(&numbers) {
         Ok(mut signals) => {
             let spawned = std::thread::Builder::new()
                 .name("signals".into())
                 .spawn(move || {
                     if let Some(sig) = signals.forever().next() {
-                        let (_, name, reason) = ENDING_SIGNALS
+                        let (name, reason) = signals_named
                             .iter()
-                            .copied()
                             .find(|(n, _, _)| *n == sig)
-                            .unwrap_or((sig, "a signal", ended::INTERRUPTED));
+                            .map_or(("a signal".to_string(), ended::SIGNALLED), |(_, n, r)| {
+                                (n.clone(), *r)
+                            });
                         // the watchdog: the process goes by the deadline even if a part hangs
+                        let late = name.clone();
                         let _ = std::thread::Builder::new()
                             .name("exit deadline".into())
                             .spawn(move || {
                                 std::thread::sleep(EXIT_DEADLINE);
-                                say(&format!("kaspar-teach: {name}: exiting by the deadline"));
+                                say(&format!("kaspar-teach: {late}: exiting by the deadline"));
                                 std::process::exit(128 + sig);
                             });
-                        let sessions = stop_all(reason, name, true);
+                        let (sessions, stopped) = stop_all(reason, &name, true);
                         remove_files();
                         if sessions > 0 {
                             say(&format!(
-                                "kaspar-teach: {name}: the robot was stopped and the recording ended"
+                                "kaspar-teach: {name}: {} and the recording ended",
+                                if stopped {
+                                    "the robot was stopped"
+                                } else {
+                                    "the stop did NOT reach every bus (see above; switch the servos' supply off)"
+                                }
                             ));
                         }
                         std::process::exit(128 + sig);

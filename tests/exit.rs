@@ -210,3 +210,24 @@ fn a_panic_stops_the_robot_and_ends_the_recording_as_crashed() {
         1
     );
 }
+
+/// Every other signal whose default would end the program or suspend it with Kaspar energised (SIGUSR1, a
+/// CPU-time limit's SIGXCPU, Ctrl-Z's SIGTSTP, a real-time signal) takes the same path: the stop first, one
+/// `Ended` as `signalled` naming the signal, 128 + its number.
+#[test]
+fn any_other_ending_signal_stops_the_robot_and_ends_the_recording_as_signalled() {
+    signalled(Signal::SIGUSR1, 138, "SIGUSR1", "signalled");
+    signalled(Signal::SIGXCPU, 152, "SIGXCPU", "signalled");
+    signalled(Signal::SIGTSTP, 148, "SIGTSTP", "signalled");
+    // a real-time signal, which nix has no name for
+    let (dir, sim, servos) = rig();
+    let out = dir.path().join("rt.ron");
+    let child = start(&dir.path().join("kaspar"), &out, &["--speed", "4"]);
+    wait_for(&out, "AwaitFeedback");
+    let rt = nix::libc::SIGRTMIN() + 3;
+    assert_eq!(unsafe { nix::libc::kill(child.id() as i32, rt) }, 0);
+    let done = child.wait_with_output().unwrap();
+    assert_eq!(done.status.code(), Some(128 + rt));
+    ends_with_torque_off(&sim, servos);
+    assert_eq!(ended(&out), ("signalled".to_string(), format!("SIGRT{rt}")));
+}

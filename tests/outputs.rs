@@ -374,3 +374,58 @@ fn what_the_analysis_cannot_use_is_warned_and_counted() {
     );
     assert!(json["warning_lines"].as_array().unwrap().len() >= 4);
 }
+
+/// The recording itself goes through the guard: `--out` onto a side file's name, an existing file (a
+/// config, another recording) or a link is refused with status 2, and names that would make a recording's
+/// lines longer than its reader takes (a toy of 400 000 letters) are refused when the file is read.
+#[test]
+fn the_recording_is_never_written_over_anything_nor_made_unreadable() {
+    let dir = study();
+    let d = dir.path();
+    refused(
+        d,
+        &[
+            "headless",
+            "--robot",
+            "none",
+            "--fast",
+            "--out",
+            "A.notes.ron",
+        ],
+        "side file",
+    );
+    refused(
+        d,
+        &[
+            "headless",
+            "--robot",
+            "none",
+            "--fast",
+            "--out",
+            "config.ron",
+        ],
+        "config.ron exists",
+    );
+    refused(
+        d,
+        &["headless", "--robot", "none", "--fast", "--out", "link.wav"],
+        "link.wav is a link",
+    );
+    let toys = format!(
+        "(toys: [\"{}\", \"tiger\", \"cat\", \"elephant\", \"pig\", \"dog\"])",
+        "m".repeat(400_000)
+    );
+    std::fs::write(d.join("long-toy.ron"), toys).unwrap();
+    refused(
+        d,
+        &[
+            "--config",
+            "long-toy.ron",
+            "headless",
+            "--robot",
+            "none",
+            "--fast",
+        ],
+        "toy names must be words of 1 to 64 bytes",
+    );
+}

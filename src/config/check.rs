@@ -67,13 +67,11 @@ impl Config {
         if names.len() != self.toys.len() {
             return invalid("toy names must be distinct".into(), toys());
         }
-        if let Some(i) = self
-            .toys
-            .iter()
-            .position(|t| t.is_empty() || !t.chars().all(|c| c.is_alphanumeric() || c == '_'))
-        {
+        if let Some(i) = self.toys.iter().position(|t| {
+            t.is_empty() || t.len() > 64 || !t.chars().all(|c| c.is_alphanumeric() || c == '_')
+        }) {
             return invalid(
-                "toy names must be non-empty words (letters, digits, _)".into(),
+                "toy names must be words of 1 to 64 bytes (letters, digits, _)".into(),
                 toys().index(i),
             );
         }

@@ -325,7 +325,7 @@ impl Robot {
     /// Moves to a named pose at full permitted speed.
     pub fn pose(&mut self, name: &str) -> Result<Duration, PartError> {
         let Some(pose) = self.body.poses.get(name) else {
-            return Err(PartError::new(
+            return Err(PartError::no_such_motion(
                 "robot",
                 format!("the body has no pose {name:?}"),
             ));

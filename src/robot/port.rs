@@ -30,7 +30,13 @@ impl Body for RobotBody {
 
     fn gesture(&mut self, name: &str) -> Result<Vec<(Duration, String)>, PartError> {
         let Some(steps) = self.robot.body.gestures.get(name).cloned() else {
-            return Ok(Vec::new());
+            return Err(PartError::no_such_motion(
+                "robot",
+                format!(
+                    "the body has no gesture {:?}",
+                    crate::files::excerpt(name, 60)
+                ),
+            ));
         };
         let Some(first) = steps.first() else {
             return Ok(Vec::new());

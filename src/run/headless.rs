@@ -219,6 +219,13 @@ pub fn create_timeline(
         meta,
         config: config.clone(),
     };
+    // the output guard's refusals (an existing file, a side file's name, a link) before the file is made
+    if path
+        .parent()
+        .is_none_or(|d| d.as_os_str().is_empty() || d.is_dir())
+    {
+        crate::files::check(&path, &[], false).map_err(RunError::Out)?;
+    }
     let writer = match TimelineWriter::create(&path, &header) {
         Ok(w) => w,
         Err(source) => return Err(RunError::CreateTimeline { path, source }),

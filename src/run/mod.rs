@@ -27,6 +27,9 @@ pub enum RunError {
     Wav(#[source] crate::files::OutputError),
     #[error(transparent)]
     WavWrite(#[from] crate::audio::WavError),
+    /// The recording's path is refused by the output guard (an existing file, a side file's name, a link).
+    #[error("the recording")]
+    Out(#[source] crate::files::OutputError),
     /// No bus of a real robot answered, and nobody is there to plug the adapter in.
     #[error("the robot cannot be reached: {0}")]
     Unreachable(String),

@@ -24,6 +24,8 @@ pub enum PartErrorKind {
     Stopped,
     /// Refused: the motion uses a joint that is torque-free so that a child can move it (teaching).
     HeldByHand,
+    /// Refused: the body has no gesture or pose of that name (a remote request, a key map's sequence).
+    NoSuchMotion,
 }
 
 impl PartError {
@@ -47,6 +49,14 @@ impl PartError {
     pub fn held_by_hand(part: impl Into<String>, message: impl Into<String>) -> Self {
         Self {
             kind: PartErrorKind::HeldByHand,
+            ..Self::new(part, message)
+        }
+    }
+
+    /// A gesture or pose the body does not have.
+    pub fn no_such_motion(part: impl Into<String>, message: impl Into<String>) -> Self {
+        Self {
+            kind: PartErrorKind::NoSuchMotion,
             ..Self::new(part, message)
         }
     }

@@ -280,6 +280,9 @@ pub mod ended {
     pub const HANGUP: &str = "hangup";
     /// SIGQUIT (Ctrl-\\).
     pub const QUIT: &str = "quit";
+    /// Any other signal that would end the program (SIGUSR1, SIGALRM, SIGXCPU, a real-time signal, ...): the
+    /// detail names it.
+    pub const SIGNALLED: &str = "signalled";
     pub const CRASHED: &str = "crashed";
 }
 

@@ -126,6 +126,26 @@ impl GuardedRecorder {
         Ok(true)
     }
 
+    /// Records a part's warning just before the end (a stop that did not reach every bus as the program
+    /// goes), unless the recording has ended; waits at most 200 ms for the recorder and skips the warning
+    /// past a stuck thread (the `Ended` line still goes in, by [`GuardedRecorder::end`]).
+    pub fn warn_before_end(&self, part: &str, message: &str) -> io::Result<()> {
+        let Some(mut guard) = self.inner.try_lock_for(Duration::from_millis(200)) else {
+            return Ok(());
+        };
+        if guard.ended || self.ended_past.load(std::sync::atomic::Ordering::SeqCst) {
+            return Ok(());
+        }
+        let t = guard.last_t;
+        guard.out.record(
+            t,
+            EventKind::Warning {
+                part: part.to_string(),
+                message: message.to_string(),
+            },
+        )
+    }
+
     /// Writes `Ended { reason, detail }` at the time of the last event, unless the recording has ended
     /// already. Waits at most 200 ms for the recorder (a panic may have left it held); returns whether it
     /// wrote.

@@ -7,6 +7,9 @@ use std::ops::RangeInclusive;
 use super::{BodyConfig, BodyError, MAX_HOLD_S, MAX_SPEED_DEG_S, Protocol, ServoModel};
 use crate::bounds::{FieldPath, Range, show};
 
+/// The longest name of a bus, joint, pose or gesture.
+pub const MAX_NAME_BYTES: usize = 64;
+
 /// A bus's baud rate: what the serial adapters and every protocol here can do (as `--baud`).
 pub const BAUD: Range = Range::whole(1200.0, 4_500_000.0, "baud");
 /// A gesture's hold of one pose.
@@ -96,6 +99,27 @@ impl BodyConfig {
                 "a body needs at least one bus".into(),
                 root().field("buses"),
             );
+        }
+        // names go into every recording's lines (a taught pose names its joints): short enough that a line
+        // always fits what the reader takes
+        let names = self
+            .buses
+            .iter()
+            .map(|b| ("bus", &b.name))
+            .chain(self.joints.iter().map(|j| ("joint", &j.name)))
+            .chain(self.poses.keys().map(|p| ("pose", p)))
+            .chain(self.gestures.keys().map(|g| ("gesture", g)));
+        for (what, name) in names {
+            if name.is_empty() || name.len() > MAX_NAME_BYTES {
+                return invalid(
+                    format!(
+                        "a {what} name is 1 to {MAX_NAME_BYTES} bytes: {:?} has {}",
+                        crate::files::excerpt(name, 40),
+                        name.len()
+                    ),
+                    root(),
+                );
+            }
         }
         for (i, b) in self.buses.iter().enumerate() {
             let at = root().field("buses").index(i).field("baud");
