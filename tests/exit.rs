@@ -231,3 +231,46 @@ fn any_other_ending_signal_stops_the_robot_and_ends_the_recording_as_signalled()
     ends_with_torque_off(&sim, servos);
     assert_eq!(ended(&out), ("signalled".to_string(), format!("SIGRT{rt}")));
 }
+
+/// A paced session ended by a signal while it waits is stamped when the signal came, not at its last event.
+#[test]
+fn a_signals_end_is_stamped_when_it_came() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("wait.ron");
+    // nobody presses (no broker answers there): Kaspar waits for ever
+    let unused = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let address = unused.local_addr().unwrap().to_string();
+    drop(unused);
+    let child = common::bin()
+        .args([
+            "headless",
+            "--robot",
+            "none",
+            "--children",
+            "none",
+            "--iristk",
+        ])
+        .arg(&address)
+        .arg("--out")
+        .arg(&out)
+        .args(["--seed", "4", "--speed", "4"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    wait_for(&out, "AwaitFeedback");
+    std::thread::sleep(Duration::from_millis(1500));
+    common::signal(&child, Signal::SIGTERM).unwrap();
+    child.wait_with_output().unwrap();
+    let rec = read_timeline(&out).unwrap();
+    let n = rec.events.len();
+    let (last, before) = (&rec.events[n - 1], &rec.events[n - 2]);
+    assert!(matches!(last.kind, EventKind::Ended { .. }));
+    // 1.5 s of waiting at four times live pace: about 6 s of session time after the last event
+    assert!(
+        last.t_us >= before.t_us + 4_000_000,
+        "Ended at {} us, the event before at {} us",
+        last.t_us,
+        before.t_us
+    );
+}

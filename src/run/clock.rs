@@ -57,6 +57,7 @@ pub fn real_stopwatch() -> Box<dyn Fn() -> Duration + Send> {
 pub const SPEED: Range = Range::new(0.01, 1000.0, "times live pace");
 
 /// Real time, optionally sped up (`speed` 10 makes a 5 s motion take 0.5 s).
+#[derive(Debug, Clone, Copy)]
 pub struct RealClock {
     start: Instant,
     speed: f64,

@@ -369,7 +369,10 @@ pub fn run(opts: HeadlessOptions) -> Result<PathBuf, RunError> {
     let mut clock: Box<dyn Clock> = if opts.fast {
         Box::new(VirtualClock::default())
     } else {
-        Box::new(RealClock::new(opts.speed))
+        let real = RealClock::new(opts.speed);
+        // a signal's end is stamped when it came
+        guarded.set_clock(std::sync::Arc::new(move || real.now()));
+        Box::new(real)
     };
     let recording = |source| RunError::Recording {
         path: path.clone(),

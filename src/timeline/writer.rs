@@ -71,7 +71,13 @@ pub struct GuardedRecorder {
     /// Set when the `Ended` line was appended past a recorder held by a stuck thread: that thread writes
     /// nothing more when it comes back.
     ended_past: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    /// The session's clock, where it runs in real time: an end by a signal or a crash is stamped when it
+    /// came, not at the last event.
+    clock: std::sync::Arc<std::sync::Mutex<Option<SessionClock>>>,
 }
+
+/// A session's time now, for the last-resort end.
+pub type SessionClock = std::sync::Arc<dyn Fn() -> Duration + Send + Sync>;
 
 struct Guarded {
     out: Box<dyn Recorder + Send>,
@@ -90,6 +96,7 @@ impl GuardedRecorder {
             path: None,
             last_t_us: Default::default(),
             ended_past: Default::default(),
+            clock: Default::default(),
         }
     }
 
@@ -102,13 +109,30 @@ impl GuardedRecorder {
         }
     }
 
+    /// Gives the session's clock (a session paced in real time): [`GuardedRecorder::end`] then stamps the end
+    /// when it comes, never before the last event.
+    pub fn set_clock(&self, clock: SessionClock) {
+        *self.clock.lock().unwrap_or_else(|p| p.into_inner()) = Some(clock);
+    }
+
+    /// The time to stamp an end with: now on the session's clock, never before `last`.
+    fn end_time(&self, last: Duration) -> Duration {
+        let now = self
+            .clock
+            .try_lock()
+            .ok()
+            .and_then(|c| c.as_ref().map(|f| f()));
+        now.map_or(last, |n| n.max(last))
+    }
+
     /// Appends the `Ended` line to the file itself (one write call, in append mode).
     fn append_end(&self, reason: &str, detail: &str) -> io::Result<bool> {
         let Some(path) = &self.path else {
             return Err(io::Error::other("the recorder is held by a stuck thread"));
         };
+        let last = Duration::from_micros(self.last_t_us.load(std::sync::atomic::Ordering::SeqCst));
         let line = to_line(&Event {
-            t_us: self.last_t_us.load(std::sync::atomic::Ordering::SeqCst),
+            t_us: u64::try_from(self.end_time(last).as_micros()).unwrap_or(u64::MAX),
             kind: EventKind::Ended {
                 reason: reason.to_string(),
                 detail: detail.to_string(),
@@ -158,7 +182,7 @@ impl GuardedRecorder {
         if guard.ended || self.ended_past.load(std::sync::atomic::Ordering::SeqCst) {
             return Ok(false);
         }
-        let t = guard.last_t;
+        let t = self.end_time(guard.last_t);
         guard.ended = true;
         guard.out.record(
             t,

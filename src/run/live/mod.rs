@@ -150,6 +150,9 @@ impl LiveHandle {
         )?;
         let mirror = Arc::new(Mutex::new(Vec::new()));
         let guarded = GuardedRecorder::for_file(writer);
+        // a signal's or a crash's end is stamped when it came (the session thread's clock starts with it)
+        let real = crate::run::clock::RealClock::new(opts.speed);
+        guarded.set_clock(Arc::new(move || crate::run::clock::Clock::now(&real)));
         let recorder = MirroringRecorder {
             inner: guarded.clone(),
             mirror: mirror.clone(),
