@@ -767,8 +767,9 @@ fn paced_session(dir: &Path, flood_for: Option<Duration>) -> (Duration, PathBuf,
     (took, out, sent)
 }
 
-/// A module that sends `sense.button` as fast as it can for 5 s (tens of thousands a second): the session takes about as long as
-/// a calm one, its recording stays small, and the dropped presses are told once a second with their count.
+/// A module that sends `sense.button` as fast as it can for 5 s (tens of thousands a second): a trial takes
+/// about as long as in a calm session, the recording stays small, and the dropped presses are told once a
+/// second with their count.
 #[test]
 fn a_flooding_module_costs_the_session_nothing() {
     let _one = one_at_a_time();
@@ -781,10 +782,18 @@ fn a_flooding_module_costs_the_session_nothing() {
         "calm {calm:.2?} ({calm_size} bytes), flooded {flooded:.2?} ({size} bytes, {sent} presses sent)"
     );
     assert!(sent > 1000, "not a flood: {figures}");
-    let ratio = flooded.as_secs_f64() / calm.as_secs_f64();
-    assert!((0.7..=1.3).contains(&ratio), "{figures}");
     assert!(size < 2_000_000, "{figures}");
     let rec = read_timeline(&out).unwrap();
+    // the presses the allowance lets through are real presses (a red on a right guess asks again), so the
+    // flooded game may play more trials than the calm one: the time per trial is what a stalled session
+    // would show (before the bound, 4.2 s became 14.5 s for the same game)
+    let calm_trials = read_timeline(&calm_out).unwrap().trials().count() as f64;
+    let flooded_trials = rec.trials().count() as f64;
+    let ratio = (flooded.as_secs_f64() / flooded_trials) / (calm.as_secs_f64() / calm_trials);
+    assert!(
+        (0.7..=1.3).contains(&ratio),
+        "{figures}; {flooded_trials} trials against {calm_trials}: {ratio:.2} the time a trial"
+    );
     assert!(rec.is_complete(), "{:?}", rec.warnings);
     let told: Vec<u64> = rec
         .events
