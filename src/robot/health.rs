@@ -20,23 +20,23 @@ impl Robot {
     /// may have been moved by gravity or a hand.
     pub fn reconnect(&mut self) -> Vec<String> {
         let back = self.open_lost(true);
-        for name in &back {
-            let Some(i) = self.body.buses.iter().position(|b| &b.name == name) else {
-                continue;
-            };
+        for &i in &back {
             if self.latch.is_open()
                 && let Err(e) = self.wake(i)
             {
+                let name = &self.body.buses[i].name;
                 self.warnings
                     .push(format!("waking bus {name} after it came back: {e}"));
             }
         }
-        back
+        back.iter()
+            .map(|&i| self.body.buses[i].name.clone())
+            .collect()
     }
 
-    /// Opens every lost bus and pings its servos; returns the names of the buses opened. Nothing that moves
+    /// Opens every lost bus and pings its servos; returns the indices of the buses opened. Nothing that moves
     /// is sent: with `stopped_torque_off`, a bus opened while the robot is stopped gets its torque off.
-    pub(super) fn open_lost(&mut self, stopped_torque_off: bool) -> Vec<String> {
+    pub(super) fn open_lost(&mut self, stopped_torque_off: bool) -> Vec<usize> {
         let mut back = Vec::new();
         for i in 0..self.slots.len() {
             if lock(&self.slots[i]).conn.is_some() {
@@ -89,14 +89,12 @@ impl Robot {
             slot.conn = Some(conn);
             slot.lost = None;
             slot.awake = false;
-            back.push(cfg.name.clone());
+            back.push(i);
         }
         // where a servo of a bus that was away stands is known only when it is read back
-        for name in &back {
-            if let Some(i) = self.body.buses.iter().position(|b| &b.name == name) {
-                for j in self.joints_on(i) {
-                    self.known[j] = false;
-                }
+        for &i in &back {
+            for j in self.joints_on(i) {
+                self.known[j] = false;
             }
         }
         back
