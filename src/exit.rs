@@ -6,13 +6,13 @@
 //! Installed by the binary only ([`install`]): a test process keeps the default panic behaviour, so one failing
 //! test never stops the robots of the others.
 
+use parking_lot::{Mutex, MutexGuard};
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Mutex, MutexGuard};
 use std::time::Duration;
 
 use crate::robot::StopHandle;
 use crate::stop::StopCause;
-use crate::timeline::{GuardedRecorder, ended};
+use crate::timeline::{EndReason, GuardedRecorder};
 
 /// What a part does when the program goes without its normal end (the IrisTK client says goodbye), with the
 /// recording's end reason.
@@ -31,14 +31,11 @@ static REMOVE: Mutex<Vec<std::path::PathBuf>> = Mutex::new(Vec::new());
 
 /// Removes `path` when the program is interrupted or panics (a normal end removes it itself).
 pub fn remove_on_exit(path: &std::path::Path) {
-    REMOVE
-        .lock()
-        .unwrap_or_else(|p| p.into_inner())
-        .push(path.to_path_buf());
+    REMOVE.lock().push(path.to_path_buf());
 }
 
 fn remove_files() {
-    if let Ok(paths) = REMOVE.try_lock() {
+    if let Some(paths) = REMOVE.try_lock() {
         for p in paths.iter() {
             let _ = std::fs::remove_file(p);
         }
@@ -48,19 +45,7 @@ static NEXT: AtomicU64 = AtomicU64::new(1);
 
 /// Locks the registry, waiting at most 200 ms (a panic hook must never hang on it).
 fn active() -> Option<MutexGuard<'static, Vec<Active>>> {
-    let deadline = std::time::Instant::now() + Duration::from_millis(200);
-    loop {
-        match ACTIVE.try_lock() {
-            Ok(g) => return Some(g),
-            Err(std::sync::TryLockError::Poisoned(p)) => return Some(p.into_inner()),
-            Err(std::sync::TryLockError::WouldBlock) => {
-                if std::time::Instant::now() > deadline {
-                    return None;
-                }
-                std::thread::sleep(Duration::from_millis(2));
-            }
-        }
-    }
+    ACTIVE.try_lock_for(Duration::from_millis(200))
 }
 
 /// A session's place in the registry; dropping it takes the session out.
@@ -104,7 +89,7 @@ impl Registration {
 /// Stops every registered robot (its body's stop behaviour) and, with `end`, ends every recording with
 /// `reason` and `detail`; a stop that did not reach every bus is recorded as a warning before the end.
 /// Returns how many sessions were reached, and whether every stop reached every bus.
-pub fn stop_all(reason: &str, detail: &str, end: bool) -> (usize, bool) {
+pub fn stop_all(reason: EndReason, detail: &str, end: bool) -> (usize, bool) {
     let Some(a) = active() else {
         return (0, false);
     };
@@ -131,7 +116,7 @@ pub fn stop_all(reason: &str, detail: &str, end: bool) -> (usize, bool) {
         }
         if end {
             for leave in &s.leave {
-                leave(reason);
+                leave(reason.as_str());
             }
         }
     }
@@ -146,11 +131,19 @@ fn say(line: &str) {
 }
 
 /// The signals that end the program, each with the reason its recording ends with.
-pub const ENDING_SIGNALS: [(i32, &str, &str); 4] = [
-    (signal_hook::consts::SIGINT, "SIGINT", ended::INTERRUPTED),
-    (signal_hook::consts::SIGTERM, "SIGTERM", ended::TERMINATED),
-    (signal_hook::consts::SIGHUP, "SIGHUP", ended::HANGUP),
-    (signal_hook::consts::SIGQUIT, "SIGQUIT", ended::QUIT),
+pub const ENDING_SIGNALS: [(i32, &str, EndReason); 4] = [
+    (
+        signal_hook::consts::SIGINT,
+        "SIGINT",
+        EndReason::Interrupted,
+    ),
+    (
+        signal_hook::consts::SIGTERM,
+        "SIGTERM",
+        EndReason::Terminated,
+    ),
+    (signal_hook::consts::SIGHUP, "SIGHUP", EndReason::Hangup),
+    (signal_hook::consts::SIGQUIT, "SIGQUIT", EndReason::Quit),
 ];
 
 /// Every other signal whose default is to end the process (or, for SIGTSTP, to stop it), with its name:
@@ -203,10 +196,11 @@ pub fn install() {
         let message = panic_message(info.payload());
         let main = std::thread::current().name() == Some("main");
         stop_all(
-            ended::CRASHED,
+            EndReason::Crashed,
             &format!(
                 "{message} ({})",
-                info.location().map_or_else(String::new, |l| l.to_string())
+                info.location()
+                    .map_or_else(String::new, std::string::ToString::to_string)
             ),
             main,
         );
@@ -214,14 +208,14 @@ pub fn install() {
             remove_files();
         }
     }));
-    let mut signals_named: Vec<(i32, String, &'static str)> = ENDING_SIGNALS
+    let mut signals_named: Vec<(i32, String, EndReason)> = ENDING_SIGNALS
         .iter()
         .map(|(n, name, reason)| (*n, name.to_string(), *reason))
         .collect();
     signals_named.extend(
         other_signals()
             .into_iter()
-            .map(|(n, name)| (n, name, ended::SIGNALLED)),
+            .map(|(n, name)| (n, name, EndReason::Signalled)),
     );
     // those the platform will not let a handler take (none of the above on Linux) are left out
     let numbers: Vec<i32> = signals_named
@@ -238,7 +232,7 @@ pub fn install() {
                         let (name, reason) = signals_named
                             .iter()
                             .find(|(n, _, _)| *n == sig)
-                            .map_or(("a signal".to_string(), ended::SIGNALLED), |(_, n, r)| {
+                            .map_or(("a signal".to_string(), EndReason::Signalled), |(_, n, r)| {
                                 (n.clone(), *r)
                             });
                         // the watchdog: the process goes by the deadline even if a part hangs
@@ -277,7 +271,7 @@ pub fn install() {
 pub fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
     payload
         .downcast_ref::<&str>()
-        .map(|s| s.to_string())
+        .map(std::string::ToString::to_string)
         .or_else(|| payload.downcast_ref::<String>().cloned())
         .unwrap_or_else(|| "a panic".into())
 }

@@ -276,7 +276,7 @@ impl Write for Output {
     }
 
     fn flush(&mut self) -> io::Result<()> {
-        self.file.as_mut().map_or(Ok(()), |f| f.flush())
+        self.file.as_mut().map_or(Ok(()), std::io::Write::flush)
     }
 }
 

@@ -7,7 +7,7 @@
 //! not open, [`crate::robot::Robot`] refuses every goal and every torque-on under each bus's lock, so a path
 //! to a servo added later cannot forget the check: there is no other way to a bus.
 
-use std::sync::Mutex;
+use parking_lot::Mutex;
 use std::sync::atomic::{AtomicU8, AtomicU64, Ordering};
 
 /// Where the latch stands.
@@ -77,7 +77,7 @@ impl StopLatch {
     pub fn engage(&self, cause: StopCause) -> bool {
         let before = self.state.swap(STOPPED, Ordering::SeqCst);
         self.engaged.fetch_add(1, Ordering::SeqCst);
-        *self.cause.lock().unwrap_or_else(|p| p.into_inner()) = Some(cause);
+        *self.cause.lock() = Some(cause);
         before == RUNNING
     }
 
@@ -103,7 +103,7 @@ impl StopLatch {
 
     /// The cause of the last engagement.
     pub fn cause(&self) -> Option<StopCause> {
-        self.cause.lock().unwrap_or_else(|p| p.into_inner()).clone()
+        self.cause.lock().clone()
     }
 }
 

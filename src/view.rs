@@ -1,8 +1,9 @@
 //! The console's view model: the snapshot the window draws (the live session's and the review's alike), built
 //! from a session's state and the events it recorded. The window only reads it.
 
+use parking_lot::Mutex;
 use std::path::Path;
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 use std::time::Duration;
 
 use crate::config::Config;
@@ -207,7 +208,7 @@ impl ViewState {
         now: Duration,
         error: &Option<String>,
     ) -> Snapshot {
-        let events = mirror.lock().unwrap_or_else(|p| p.into_inner());
+        let events = mirror.lock();
         for e in &events[self.seen..] {
             accumulate(&mut self.base, e);
         }
@@ -255,11 +256,11 @@ impl ViewState {
                     detail: body_status,
                 },
                 {
-                    let (ok, detail) = session.voice_status();
+                    let health = session.voice_status();
                     PartState {
                         part: Part::Audio,
-                        ok,
-                        detail,
+                        ok: health.ok,
+                        detail: health.detail,
                     }
                 },
                 PartState {
@@ -271,7 +272,7 @@ impl ViewState {
             can_undo: session.can_undo(),
             supervision: session.supervision(),
             pending_override: session.pending_override(),
-            placement: session.placement().map(|p| p.to_vec()),
+            placement: session.placement().map(<[usize]>::to_vec),
             countdown_s: countdown.map(|(at, _)| at.saturating_sub(now).as_secs_f64()),
             error: error.clone(),
             stopped: match session.stop_state() {

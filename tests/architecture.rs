@@ -288,7 +288,7 @@ fn every_layer_named_here_exists() {
 fn the_rule_catches_what_it_is_meant_to() {
     let modules: BTreeSet<String> = LAYERS
         .iter()
-        .flat_map(|(_, ms)| ms.iter().map(|m| m.to_string()))
+        .flat_map(|(_, ms)| ms.iter().map(std::string::ToString::to_string))
         .collect();
     let src = |path: &str, text: &str| (path.to_string(), text.to_string());
     let clean = [

@@ -214,7 +214,7 @@ fn run(case: &Case, dir: &Path) -> Option<String> {
 /// Runs the cases on every core, each worker in its own folder; returns the failures.
 fn run_all(cases: &[Case]) -> Vec<String> {
     let next = AtomicUsize::new(0);
-    let workers = std::thread::available_parallelism().map_or(2, |n| n.get());
+    let workers = std::thread::available_parallelism().map_or(2, std::num::NonZero::get);
     let failures = std::sync::Mutex::new(Vec::new());
     std::thread::scope(|s| {
         for _ in 0..workers {

@@ -329,7 +329,7 @@ fn stats_compare_two_conditions() {
     }
     let files: Vec<String> = (1..=5).map(|s| format!("s{s}.ron")).collect();
     let mut args = vec!["stats", "--json"];
-    args.extend(files.iter().map(|s| s.as_str()));
+    args.extend(files.iter().map(std::string::String::as_str));
     let v = json(&run(&args, dir.path()));
     assert_eq!(v["by_condition"]["TD"]["problems"], 9);
     assert_eq!(v["by_condition"]["ASD"]["problems"], 6);

@@ -20,9 +20,9 @@ use serde_json::{Map, Value, json};
 
 /// The tests of this file one at a time: each runs whole sessions against a broker, and the flood test's
 /// comparison of durations holds only when no other session competes for the two cores.
-fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
-    static ONE: std::sync::Mutex<()> = std::sync::Mutex::new(());
-    ONE.lock().unwrap_or_else(|p| p.into_inner())
+fn one_at_a_time() -> parking_lot::MutexGuard<'static, ()> {
+    static ONE: parking_lot::Mutex<()> = parking_lot::Mutex::new(());
+    ONE.lock()
 }
 
 /// The default game with a toy whose name is not ASCII (the broker's bytes are UTF-8 end to end).
@@ -713,7 +713,7 @@ fn a_remote_resume_after_a_stop_is_refused_and_the_consoles_resume_works() {
             .any(|e| matches!(e, ServoEvent::Goal { .. })),
         "the console's resume moved Kaspar back to rest"
     );
-    live.close("normal", "the test ended");
+    live.close(kaspar_teach::timeline::EndReason::Normal, "the test ended");
 }
 
 /// A paced session with simulated children (at 40 times live pace, a few seconds) on the broker at `broker`.

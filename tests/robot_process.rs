@@ -13,10 +13,10 @@ use std::time::{Duration, Instant};
 use common::*;
 
 /// One test at a time in this binary: see the module comment.
-static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+static ONE_AT_A_TIME: parking_lot::Mutex<()> = parking_lot::Mutex::new(());
 
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner())
+fn serial() -> parking_lot::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock()
 }
 use kaspar_teach::robot::body::BodyConfig;
 use kaspar_teach::timeline::{EventKind, read_timeline};

@@ -101,7 +101,7 @@ fn a_scripted_session_plays_its_clips_in_order_and_writes_a_wav_of_them() {
     let events = recorder.events();
 
     // the exact clips, in order, as the output received them
-    let tape = tape.lock().unwrap();
+    let tape = tape.lock();
     assert_eq!(tape.keys(), TABLE1_CLIPS);
     // and as the timeline records them, each with its file and its begin and end
     let clips: Vec<(&str, &str, u64, u64)> = events
@@ -322,7 +322,7 @@ fn stop_silences_kaspar_mid_sentence_and_the_timeline_says_so() {
             )]),
         )
         .unwrap();
-    let tape = tape.lock().unwrap();
+    let tape = tape.lock();
     assert_eq!(tape.keys(), ["greeting", "farewell"]);
     assert_eq!(tape.silenced_at, [stop]);
     let track = tape.render(Duration::from_secs(12));

@@ -102,7 +102,7 @@ pub struct DeviceOutput {
     beep: Arc<[f32]>,
     detail: String,
     /// The card's last error while playing, if any.
-    failed: Arc<std::sync::Mutex<Option<String>>>,
+    failed: Arc<parking_lot::Mutex<Option<String>>>,
     /// Keeps the card's stream open; `None` when playing into a mixer given by the caller.
     _sink: Option<rodio::MixerDeviceSink>,
 }
@@ -116,16 +116,16 @@ impl DeviceOutput {
     /// Opens the default sound card with a small buffer (or, failing that, its own settings).
     pub fn open() -> Result<Self, NoSoundCard> {
         // a card that fails while playing (a USB speaker pulled out) is reported, not ignored
-        let failed: Arc<std::sync::Mutex<Option<String>>> = Arc::default();
+        let failed: Arc<parking_lot::Mutex<Option<String>>> = Arc::default();
         let report = failed.clone();
         let small = rodio::DeviceSinkBuilder::from_default_device()
             .map(|b| {
                 b.with_buffer_size(rodio::cpal::BufferSize::Fixed(BUFFER_FRAMES))
                     .with_error_callback(move |e| {
-                        *report.lock().unwrap_or_else(|p| p.into_inner()) = Some(e.to_string());
+                        *report.lock() = Some(e.to_string());
                     })
             })
-            .and_then(|b| b.open_stream());
+            .and_then(rodio::DeviceSinkBuilder::open_stream);
         let (mut sink, buffer) = match small {
             Ok(s) => (s, format!("{BUFFER_FRAMES}-frame buffer")),
             Err(first) => match rodio::DeviceSinkBuilder::open_default_sink() {
@@ -197,12 +197,7 @@ impl AudioOutput for DeviceOutput {
     }
 
     fn status(&self) -> OutputStatus {
-        match self
-            .failed
-            .lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .as_ref()
-        {
+        match self.failed.lock().as_ref() {
             Some(e) => OutputStatus {
                 ok: false,
                 detail: format!(
@@ -252,7 +247,7 @@ mod tests {
     fn a_card_that_fails_while_playing_is_reported() {
         let (out, _mix) = mixer();
         assert!(out.status().ok);
-        *out.failed.lock().unwrap() = Some("device unplugged".into());
+        *out.failed.lock() = Some("device unplugged".into());
         let s = out.status();
         assert!(!s.ok);
         assert!(s.detail.contains("device unplugged"), "{}", s.detail);

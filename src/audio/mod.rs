@@ -21,18 +21,19 @@ pub use signal::{DecodeError, beep_samples, decode, envelope, resample};
 use signal::{MONO, rate};
 pub use tape::{Played, RecordingOutput, Tape, WavError};
 
+use parking_lot::Mutex;
 use std::collections::{HashMap, HashSet};
 use std::io::Cursor;
 use std::num::NonZero;
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
 use rodio::Source;
 use std::time::Duration;
 
 use crate::config::{Config, Utterance};
 use crate::session::PartError;
-use crate::session::parts::{ClipSpan, ENVELOPE_HZ, Spoken, Voice};
+use crate::session::parts::{ClipSpan, ENVELOPE_HZ, PartHealth, Spoken, Voice};
 
 /// The sample rate of decoded clips and of the beep.
 pub const RATE: u32 = 44_100;
@@ -188,17 +189,20 @@ impl Voice for ClipVoice {
         std::mem::take(&mut self.warnings)
     }
 
-    fn status(&self) -> (bool, String) {
+    fn status(&self) -> PartHealth {
         let s = self.output.status();
         let voice = match &self.bank.folder {
             Some(f) => format!("{} clips ({} first)", self.bank.len(), f.display()),
             None => format!("{} built-in clips", self.bank.len()),
         };
-        (s.ok, format!("{}; {voice}", s.detail))
+        PartHealth {
+            ok: s.ok,
+            detail: format!("{}; {voice}", s.detail),
+        }
     }
 
     fn describe(&self) -> String {
-        self.status().1
+        self.status().detail
     }
 }
 
@@ -397,10 +401,7 @@ mod tests {
             .unwrap();
         assert!(voice.take_warnings().is_empty());
         voice.beep(Duration::from_secs(10)).unwrap();
-        assert_eq!(
-            tape.lock().unwrap().keys(),
-            ["no_idea", "question_cat", "beep"]
-        );
+        assert_eq!(tape.lock().keys(), ["no_idea", "question_cat", "beep"]);
     }
 
     #[test]

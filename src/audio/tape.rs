@@ -91,11 +91,7 @@ impl RecordingOutput {
     }
 
     fn push(&self, p: Played) {
-        self.tape
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .played
-            .push(p);
+        self.tape.lock().played.push(p);
     }
 }
 
@@ -129,11 +125,7 @@ impl AudioOutput for RecordingOutput {
     }
 
     fn silence(&mut self, now: Duration) {
-        self.tape
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .silenced_at
-            .push(now);
+        self.tape.lock().silenced_at.push(now);
     }
 
     fn status(&self) -> OutputStatus {

@@ -3,8 +3,9 @@
 //! the box by itself when it is unplugged. Its state is shared for the window; its presses, and once a second
 //! the count of presses the limit dropped, go to the session as commands.
 
+use parking_lot::Mutex;
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -72,7 +73,7 @@ impl HidButtonBox {
             .spawn(move || {
                 let started = Instant::now();
                 let mut processor = ReportProcessor::new(mapping, debounce);
-                let set = |s: BoxState| *st.lock().unwrap_or_else(|p| p.into_inner()) = s;
+                let set = |s: BoxState| *st.lock() = s;
                 while !sp.load(Ordering::Relaxed) {
                     let device =
                         hidapi::HidApi::new().and_then(|api| api.open(vendor_id, product_id));
@@ -126,7 +127,7 @@ impl HidButtonBox {
     }
 
     pub fn state(&self) -> BoxState {
-        self.state.lock().unwrap_or_else(|p| p.into_inner()).clone()
+        self.state.lock().clone()
     }
 }
 
@@ -157,7 +158,7 @@ impl ReportTap {
         let thread = std::thread::Builder::new()
             .name("box learning".into())
             .spawn(move || {
-                let set_err = |e: String| l.lock().unwrap_or_else(|p| p.into_inner()).2 = Some(e);
+                let set_err = |e: String| l.lock().2 = Some(e);
                 let device =
                     match hidapi::HidApi::new().and_then(|api| api.open(vendor_id, product_id)) {
                         Ok(d) => d,
@@ -168,7 +169,7 @@ impl ReportTap {
                     match device.read_timeout(&mut buf, 100) {
                         Ok(0) => {}
                         Ok(n) => {
-                            let mut g = l.lock().unwrap_or_else(|p| p.into_inner());
+                            let mut g = l.lock();
                             g.0 += 1;
                             g.1 = buf[..n].to_vec();
                         }
@@ -186,10 +187,7 @@ impl ReportTap {
 
     /// (reports seen, the newest report, an error that ended the reading).
     pub fn latest(&self) -> Tapped {
-        self.latest
-            .lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .clone()
+        self.latest.lock().clone()
     }
 }
 

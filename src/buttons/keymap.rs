@@ -44,7 +44,7 @@ impl KeyMap {
             let sequence = parts.next().unwrap_or_default().to_string();
             let keys: Vec<String> = parts
                 .filter(|k| !k.is_empty())
-                .map(|k| k.to_uppercase())
+                .map(str::to_uppercase)
                 .collect();
             if sequence.is_empty() || keys.is_empty() {
                 warnings.push(format!(

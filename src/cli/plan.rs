@@ -91,7 +91,11 @@ pub struct PowerArgs {
 
 fn threads(t: Option<u64>) -> usize {
     t.map(|t| t as usize)
-        .or_else(|| std::thread::available_parallelism().ok().map(|n| n.get()))
+        .or_else(|| {
+            std::thread::available_parallelism()
+                .ok()
+                .map(std::num::NonZero::get)
+        })
         .unwrap_or(1)
 }
 

@@ -140,8 +140,8 @@ pub fn export(args: ExportArgs) -> anyhow::Result<()> {
     let inputs: Vec<&std::path::Path> = recordings
         .iter()
         .map(|r| r.path.as_path())
-        .chain(files.iter().map(|f| f.as_path()))
-        .chain(notes.iter().map(|n| n.as_path()))
+        .chain(files.iter().map(std::path::PathBuf::as_path))
+        .chain(notes.iter().map(std::path::PathBuf::as_path))
         .collect();
     let mut file = match &output {
         Some(path) => Some(kaspar_teach::files::create(path, &inputs, force)?),

@@ -57,7 +57,11 @@ fn run_simulate(
     json: bool,
 ) -> anyhow::Result<()> {
     let threads = threads
-        .or_else(|| std::thread::available_parallelism().ok().map(|n| n.get()))
+        .or_else(|| {
+            std::thread::available_parallelism()
+                .ok()
+                .map(std::num::NonZero::get)
+        })
         .unwrap_or(1);
     let progress = AtomicU64::new(0);
     let started = Instant::now();

@@ -3,10 +3,11 @@
 //! ticket that subscribe to it (the length plus one, a newline after the body), tells each client the union of
 //! what the others subscribe to whenever that changes, and forgets a client that closes or vanishes.
 
+use parking_lot::Mutex;
 use std::io::{BufReader, Read, Write};
 use std::net::{Shutdown, SocketAddr, TcpListener, TcpStream};
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -122,7 +123,7 @@ impl Broker {
                             let cl = cl.clone();
                             let _ = std::thread::Builder::new()
                                 .name("broker client".into())
-                                .spawn(move || serve(stream, cl));
+                                .spawn(move || serve(stream, &cl));
                         }
                         Err(_) => std::thread::sleep(Duration::from_millis(10)),
                     }
@@ -138,7 +139,7 @@ impl Broker {
 
     /// The names of the clients connected now.
     pub fn clients(&self) -> Vec<String> {
-        let c = self.clients.lock().unwrap_or_else(|p| p.into_inner());
+        let c = self.clients.lock();
         c.all.iter().map(|c| c.name.clone()).collect()
     }
 }
@@ -149,20 +150,20 @@ impl Drop for Broker {
         if let Some(t) = self.thread.take() {
             let _ = t.join();
         }
-        let mut c = self.clients.lock().unwrap_or_else(|p| p.into_inner());
+        let mut c = self.clients.lock();
         for client in c.all.drain(..) {
             let _ = client.out.shutdown(Shutdown::Both);
         }
     }
 }
 
-fn serve(stream: TcpStream, clients: Arc<Mutex<Clients>>) {
+fn serve(stream: TcpStream, clients: &Mutex<Clients>) {
     let Ok(out) = stream.try_clone() else {
         return;
     };
     let mut reader = BufReader::new(stream);
     let mut me: Option<u64> = None;
-    let lock = || clients.lock().unwrap_or_else(|p| p.into_inner());
+    let lock = || clients.lock();
     loop {
         let mut line = Vec::new();
         match std::io::BufRead::read_until(&mut reader, b'\n', &mut line) {
@@ -268,16 +269,14 @@ impl Module {
                 let text = String::from_utf8_lossy(&line);
                 match Header::parse(text.trim_end_matches('\n')) {
                     Ok(Header::Connected) => c.store(true, Ordering::SeqCst),
-                    Ok(Header::Subscribe(f)) => *s.lock().unwrap_or_else(|p| p.into_inner()) = f,
+                    Ok(Header::Subscribe(f)) => *s.lock() = f,
                     Ok(Header::Event { name, length }) => {
                         let mut body = vec![0; length];
                         if reader.read_exact(&mut body).is_err() {
                             return;
                         }
                         if let Ok(obj) = wire::parse_event_body(&name, &body) {
-                            r.lock()
-                                .unwrap_or_else(|p| p.into_inner())
-                                .push((name, obj));
+                            r.lock().push((name, obj));
                         }
                     }
                     _ => {}
@@ -315,18 +314,12 @@ impl Module {
 
     /// What the broker relayed so far.
     pub fn received(&self) -> Received {
-        self.received
-            .lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .clone()
+        self.received.lock().clone()
     }
 
     /// What the broker last said the other modules subscribe to.
     pub fn others_subscribe(&self) -> String {
-        self.subscribed
-            .lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .clone()
+        self.subscribed.lock().clone()
     }
 
     /// Leaves as IrisTK's modules do (dropping the module does the same).

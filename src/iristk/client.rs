@@ -37,7 +37,7 @@ pub(super) struct Connection {
 }
 
 impl Client {
-    pub(super) fn run(&mut self, rx: Receiver<Input>) {
+    pub(super) fn run(&mut self, rx: &Receiver<Input>) {
         let mut conn: Option<Connection> = None;
         let mut next_try = Instant::now();
         while !self.stop.load(Ordering::SeqCst) {
@@ -47,7 +47,7 @@ impl Client {
                 && c.opened.elapsed() > HANDSHAKE_DEADLINE
             {
                 drop_connection(&mut conn);
-                self.set_lost(format!(
+                self.set_lost(&format!(
                     "{} took the connection but did not say CONNECTED within {} s",
                     self.opts.address,
                     HANDSHAKE_DEADLINE.as_secs()
@@ -57,7 +57,7 @@ impl Client {
                 next_try = Instant::now() + RECONNECT_EVERY;
                 match self.connect() {
                     Ok(c) => conn = Some(c),
-                    Err(why) => self.set_lost(why),
+                    Err(why) => self.set_lost(&why),
                 }
             }
             let input = match rx.recv_timeout(Duration::from_millis(100)) {
@@ -70,11 +70,9 @@ impl Client {
                     match kind {
                         EventKind::Started => self.session_started = true,
                         // before it is published: the module that answers it finds its press allowed
-                        EventKind::AwaitFeedback { .. } => self
-                            .limits
-                            .lock()
-                            .unwrap_or_else(|p| p.into_inner())
-                            .grant_press(self.started.elapsed()),
+                        EventKind::AwaitFeedback { .. } => {
+                            self.limits.lock().grant_press(self.started.elapsed())
+                        }
                         _ => {}
                     }
                     let out = self.publisher.publish(&kind);
@@ -83,7 +81,7 @@ impl Client {
                         && let Err(why) = self.send_all(c, out)
                     {
                         drop_connection(&mut conn);
-                        self.set_lost(why);
+                        self.set_lost(&why);
                     }
                 }
                 Input::Broker {
@@ -92,7 +90,7 @@ impl Client {
                 } if connection == self.connection => {
                     if let Err(why) = self.on_broker(&mut conn, message) {
                         drop_connection(&mut conn);
-                        self.set_lost(why);
+                        self.set_lost(&why);
                     }
                 }
                 Input::Broker { .. } => {} // from a connection already replaced
@@ -150,7 +148,7 @@ impl Client {
                         self.started,
                     )
                     .spawn(reader);
-                    *self.current.lock().unwrap_or_else(|p| p.into_inner()) =
+                    *self.current.lock() =
                         stream.try_clone().ok().map(|s| (s, NameFilter::default()));
                     return Ok(Connection {
                         stream,
@@ -176,12 +174,7 @@ impl Client {
         match message {
             FromBroker::Subscribe(filter) => {
                 c.filter = NameFilter::parse(&filter);
-                if let Some((_, f)) = self
-                    .current
-                    .lock()
-                    .unwrap_or_else(|p| p.into_inner())
-                    .as_mut()
-                {
+                if let Some((_, f)) = self.current.lock().as_mut() {
                     *f = c.filter.clone();
                 }
             }
@@ -203,7 +196,7 @@ impl Client {
                 }
             }
             FromBroker::Event(name, body) => self.on_event(&name, &body),
-            FromBroker::Malformed(kind, message) => self.warn_once(&kind, message),
+            FromBroker::Malformed(kind, message) => self.warn_once(&kind, &message),
             FromBroker::Gone(why) => return Err(why),
         }
         Ok(())
@@ -212,7 +205,7 @@ impl Client {
     fn on_event(&mut self, name: &str, body: &[u8]) {
         let obj = match wire::parse_event_body(name, body) {
             Ok(o) => o,
-            Err(e) => return self.warn_once(&format!("{name}: {}", e.kind()), e.to_string()),
+            Err(e) => return self.warn_once(&format!("{name}: {}", e.kind()), &e.to_string()),
         };
         match events::asked(name, &obj) {
             Ok(None) => {}
@@ -237,7 +230,7 @@ impl Client {
             }
             Ok(Some(Asked::Stop)) => (self.sink)(Command::Stop),
             Ok(Some(Asked::Command(c))) => (self.sink)(c),
-            Err(e) => self.warn_once(&format!("{name}: fields"), e.to_string()),
+            Err(e) => self.warn_once(&format!("{name}: fields"), &e.to_string()),
         }
     }
 
@@ -245,11 +238,7 @@ impl Client {
     /// end).
     fn tell_dropped(&mut self, all: bool) {
         let now = (!all).then(|| self.started.elapsed());
-        let told = self
-            .limits
-            .lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .dropped(now);
+        let told = self.limits.lock().dropped(now);
         for message in told {
             (self.sink)(Command::PartWarning {
                 part: PART.into(),
@@ -258,7 +247,7 @@ impl Client {
         }
     }
 
-    fn warn_once(&mut self, kind: &str, message: String) {
+    fn warn_once(&mut self, kind: &str, message: &str) {
         if self.warned.insert(kind.to_string()) {
             (self.sink)(Command::PartWarning {
                 part: PART.into(),
@@ -282,7 +271,7 @@ impl Client {
             );
             self.next_id += 1;
             // one writer at a time: the leaver of a signal may write on this socket too
-            let _one = self.current.lock().unwrap_or_else(|p| p.into_inner());
+            let _one = self.current.lock();
             c.stream
                 .write_all(&wire::event_bytes(&name, &json))
                 .map_err(|e| format!("sending {name}: {e}"))?;
@@ -291,11 +280,11 @@ impl Client {
     }
 
     fn set_state(&self, s: LinkState) {
-        *self.state.lock().unwrap_or_else(|p| p.into_inner()) = s;
+        *self.state.lock() = s;
     }
 
-    fn set_lost(&mut self, why: String) {
-        self.set_state(LinkState::Lost(why.clone()));
+    fn set_lost(&mut self, why: &str) {
+        self.set_state(LinkState::Lost(why.to_string()));
         if self.recorded_connected != Some(false) {
             self.recorded_connected = Some(false);
             (self.sink)(Command::PartStatus {

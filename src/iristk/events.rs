@@ -222,7 +222,7 @@ pub fn asked(name: &str, body: &Map<String, Value>) -> Result<Option<Asked>, Ask
                     None => crate::files::excerpt(
                         &body
                             .get("button")
-                            .map_or("nothing".into(), |v| v.to_string()),
+                            .map_or("nothing".into(), std::string::ToString::to_string),
                         40,
                     ),
                 };

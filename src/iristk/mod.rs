@@ -11,12 +11,13 @@ pub mod events;
 mod reader;
 pub mod wire;
 
+use parking_lot::Mutex;
 use std::collections::HashSet;
 use std::io::{Read, Write};
 use std::net::{Shutdown, TcpStream, ToSocketAddrs};
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError};
-use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -25,6 +26,7 @@ use serde_json::{Map, Value};
 use crate::buttons::{Buttons, Debouncer, press_command};
 use crate::game::FeedbackSource;
 use crate::session::Command;
+use crate::session::parts::PartHealth;
 use crate::timeline::{EventKind, Recorder};
 use client::{Client, timestamp};
 pub use events::{Asked, Publisher, SUBSCRIBES};
@@ -152,7 +154,7 @@ impl BrokerLink {
         };
         let thread = std::thread::Builder::new()
             .name("iristk".into())
-            .spawn(move || client.run(rx))
+            .spawn(move || client.run(&rx))
             .ok();
         Self {
             tx,
@@ -175,18 +177,8 @@ impl BrokerLink {
         Arc::new(move |reason: &str| {
             // a client thread stuck in a write holds the connection: the program's end waits for it at most
             // 300 ms, then goes without the goodbye
-            let deadline = std::time::Instant::now() + Duration::from_millis(300);
-            let mut c = loop {
-                match current.try_lock() {
-                    Ok(c) => break c,
-                    Err(std::sync::TryLockError::Poisoned(p)) => break p.into_inner(),
-                    Err(std::sync::TryLockError::WouldBlock) => {
-                        if std::time::Instant::now() > deadline {
-                            return;
-                        }
-                        std::thread::sleep(Duration::from_millis(5));
-                    }
-                }
+            let Some(mut c) = current.try_lock_for(Duration::from_millis(300)) else {
+                return;
             };
             if let Some((stream, filter)) = c.as_mut() {
                 let _ = stream.set_write_timeout(Some(Duration::from_millis(200)));
@@ -219,11 +211,11 @@ impl BrokerLink {
     }
 
     pub fn state(&self) -> LinkState {
-        self.state.lock().unwrap_or_else(|p| p.into_inner()).clone()
+        self.state.lock().clone()
     }
 
     /// The status line's words for the broker.
-    pub fn describe(&self) -> (bool, String) {
+    pub fn describe(&self) -> PartHealth {
         let state = self.state();
         let dropped = self.dropped.load(Ordering::Relaxed);
         let mut detail = format!("{} {state}", self.address);
@@ -232,7 +224,10 @@ impl BrokerLink {
                 " ({dropped} events not published: the queue was full)"
             ));
         }
-        (state == LinkState::Connected, detail)
+        PartHealth {
+            ok: state == LinkState::Connected,
+            detail,
+        }
     }
 }
 

@@ -237,11 +237,7 @@ impl Reader {
         while let Some(message) = framer.next(self.started.elapsed())? {
             let pass = match &message {
                 FromBroker::Event(name, _) => match events::taken(name) {
-                    Some(taken) => self
-                        .limits
-                        .lock()
-                        .unwrap_or_else(|p| p.into_inner())
-                        .admit(taken, self.started.elapsed()),
+                    Some(taken) => self.limits.lock().admit(taken, self.started.elapsed()),
                     None => false, // not one kaspar-teach takes: ignored
                 },
                 FromBroker::Malformed(kind, _) => self.warned.insert(kind.clone()),

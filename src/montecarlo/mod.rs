@@ -57,7 +57,7 @@ impl Worker {
 
     /// Row states the worker's table holds (0 without one).
     pub fn row_states(&self) -> usize {
-        self.rows.as_ref().map_or(0, |r| r.len())
+        self.rows.as_ref().map_or(0, rows::Rows::len)
     }
 
     /// Plays group `group` of `seed` into `summary`; `trace` receives every trial when given.

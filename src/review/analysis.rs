@@ -85,7 +85,7 @@ pub struct Analysis {
     /// By condition, in name order (a session without one is in the group "").
     pub groups: Vec<Group>,
     /// The Wilcoxon-Mann-Whitney comparison when there are exactly two groups.
-    pub comparison: Option<serde_json::Value>,
+    pub comparison: Option<crate::stats::GroupComparison>,
     pub recordings: Vec<Recording>,
     /// Each recording's questionnaire answers (its `X.answers.ron`), in the recordings' order.
     pub answers: Vec<crate::timeline::answers::Answers>,
@@ -351,16 +351,13 @@ impl Analysis {
             out.push_str(&format!("\n== {name}: {} sessions\n", g.sessions));
             out.push_str(&g.report.to_text());
         }
-        if let Some(serde_json::Value::Object(c)) = &self.comparison {
-            let names: Vec<&str> = self.groups.iter().map(|g| g.condition.as_str()).collect();
+        if let (Some(c), [a, b]) = (&self.comparison, self.groups.as_slice()) {
             out.push_str(&format!(
                 "\n== Wilcoxon-Mann-Whitney, {} against {}\n",
-                names[0], names[1]
+                a.condition, b.condition
             ));
-            for (k, v) in c {
-                let z = v.get("z").and_then(|x| x.as_f64()).unwrap_or(f64::NAN);
-                let p = v.get("p").and_then(|x| x.as_f64()).unwrap_or(f64::NAN);
-                out.push_str(&format!("{k:<20}z = {z:.3}, p = {p:.4}\n"));
+            for (k, t) in c.measures() {
+                out.push_str(&format!("{k:<20}{}\n", t.describe()));
             }
         }
         if let Some(a) = self.entropy_anova(ANOVA_MIN_PROBLEMS) {
@@ -493,7 +490,7 @@ pub fn write_report(
         })
         .collect();
     inputs.extend(analysis.recordings.iter().map(|r| r.path.as_path()));
-    inputs.extend(side.iter().map(|p| p.as_path()));
+    inputs.extend(side.iter().map(std::path::PathBuf::as_path));
     Ok(crate::files::create_all(out, &files, &inputs, force)?)
 }
 
@@ -521,7 +518,7 @@ mod tests {
                 .recordings
                 .iter()
                 .filter(|r| r.header.meta.condition == c)
-                .flat_map(|r| r.trials())
+                .flat_map(crate::timeline::Recording::trials)
                 .filter(|t| t.trial == k)
                 .count()
         };

@@ -387,10 +387,14 @@ pub fn run(opts: HeadlessOptions) -> Result<PathBuf, RunError> {
     // the normal end: the robot in its stop behaviour before the process goes (the game's end did it
     // already; a run whose agent fell silent ends here)
     session
-        .exit(clock.now(), crate::timeline::ended::NORMAL, "the run ended")
+        .exit(
+            clock.now(),
+            crate::timeline::EndReason::Normal,
+            "the run ended",
+        )
         .map_err(recording)?;
     if let (Some(tape), Some(wav)) = (tape, &opts.audio.wav) {
-        let tape = tape.lock().unwrap_or_else(|e| e.into_inner());
+        let tape = tape.lock();
         tape.write_wav(
             wav,
             clock.now(),

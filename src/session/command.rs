@@ -84,8 +84,8 @@ pub enum Command {
         source: String,
         command: Box<Command>,
     },
-    /// Fault injection for the tests of the safety paths (debug builds only): the session's thread blocks
-    /// or panics.
+    /// Fault injection for the tests of the safety paths (debug builds only): the runner's thread
+    /// blocks or panics as if the session did (the session itself never sees it).
     #[cfg(debug_assertions)]
     InjectFault(InjectedFault),
 }

@@ -35,12 +35,12 @@ impl Session {
             } => return self.decide(now, location, trial, excluded, notices),
             Effect::Point { id, location } => self.point(now, id, location, notices)?,
             Effect::Gesture { name } => {
-                if !self.body_lost {
-                    self.gesture(now, name, notices)?;
+                if !self.guard.is_lost() {
+                    self.gesture(now, &name, notices)?;
                 }
             }
             Effect::Say { id, sentence } => {
-                let result = self.voice.say(now, &sentence);
+                let result = self.ports.voice.say(now, &sentence);
                 self.record(now, EventKind::Act(Act::Say { id, sentence }))?;
                 let delay = self.spoken(now, id, result, notices)?;
                 notices.push(Notice::After {
@@ -49,7 +49,7 @@ impl Session {
                 });
             }
             Effect::PlaySound { id, key } => {
-                let result = self.voice.play(now, &key);
+                let result = self.ports.voice.play(now, &key);
                 self.record(now, EventKind::Act(Act::Sound { id, key }))?;
                 let delay = self.spoken(now, id, result, notices)?;
                 notices.push(Notice::After {
@@ -69,7 +69,7 @@ impl Session {
                 notices.push(Notice::AwaitingFeedback { location, guess });
             }
             Effect::Beep => {
-                if let Err(e) = self.voice.beep(now) {
+                if let Err(e) = self.ports.voice.beep(now) {
                     self.warn(now, &e)?;
                 }
                 self.record(now, EventKind::Act(Act::Beep))?;
@@ -124,7 +124,7 @@ impl Session {
             }
             Effect::AwaitPointTeaching { location } => {
                 // at every location: after a stop and a resume the arm is free again where teaching goes on
-                if let Err(e) = self.body.release_pointing_arm(true) {
+                if let Err(e) = self.ports.body.release_pointing_arm(true) {
                     self.body_failed(now, &e, notices)?;
                 }
                 self.record(
@@ -139,31 +139,37 @@ impl Session {
             Effect::Resumed => self.record(now, EventKind::Resumed)?,
             // recorded by sync_stop, which sent the game its stop
             Effect::Stopped => {}
-            Effect::Finished { reason } => {
-                self.finished = true;
-                // the session is over: the robot goes to its stop behaviour and stays there
-                if self.latch.is_open() {
-                    self.latch
-                        .engage(StopCause::Exit("the session ended".into()));
-                    self.stops_seen = self.latch.engagements();
-                    if let Err(e) = self.body.stop() {
-                        self.warn(now, &e)?;
-                    }
-                }
-                let end = self
-                    .end_reason
-                    .take()
-                    .unwrap_or_else(|| crate::timeline::ended::NORMAL.to_string());
-                self.record(
-                    now,
-                    EventKind::Ended {
-                        reason: end,
-                        detail: reason.clone(),
-                    },
-                )?;
-                notices.push(Notice::Finished { reason });
-            }
+            Effect::Finished { reason } => self.finish(now, reason, notices)?,
         }
         Ok(None)
+    }
+
+    /// The session is over: the robot goes to its stop behaviour and stays there, and the recording ends.
+    fn finish(
+        &mut self,
+        now: Duration,
+        reason: String,
+        notices: &mut Vec<Notice>,
+    ) -> Result<(), RecordError> {
+        self.ending.finished = true;
+        if self.guard.latch().is_open() {
+            self.guard
+                .latch()
+                .engage(StopCause::Exit("the session ended".into()));
+            self.guard.all_seen();
+            if let Err(e) = self.ports.body.stop() {
+                self.warn(now, &e)?;
+            }
+        }
+        let end = self.ending.reason.take().unwrap_or(EndReason::Normal);
+        self.record(
+            now,
+            EventKind::Ended {
+                reason: end.as_str().to_string(),
+                detail: reason.clone(),
+            },
+        )?;
+        notices.push(Notice::Finished { reason });
+        Ok(())
     }
 }

@@ -15,7 +15,7 @@ impl Session {
         let allowed = self.learner.all_actions() & !excluded;
         let p = self.learner.policy(location, allowed);
         let choice = self.learner.choose(location, allowed, &mut self.choice_rng);
-        let (toy, overridden) = match self.pending_override.take() {
+        let (toy, overridden) = match self.supervisor.take_override() {
             Some(t) => (t, t != choice.action),
             None => (choice.action, false),
         };
@@ -60,23 +60,19 @@ impl Session {
             decision,
             p: record.p.clone(),
             sentence,
-            awaiting_go: self.supervision != Supervision::Off,
+            awaiting_go: false,
         };
         self.record(now, EventKind::Decision(record))?;
-        if self.supervision == Supervision::Off {
-            self.next = Some(next);
-            return Ok(Some(Input::Decided(decision)));
+        match self.supervisor.propose(next) {
+            None => Ok(Some(Input::Decided(decision))),
+            Some(held) => {
+                notices.push(Notice::AwaitingGo {
+                    countdown: held.countdown,
+                    token: held.token,
+                });
+                Ok(None)
+            }
         }
-        self.go_token += 1;
-        self.held = Some(next);
-        notices.push(Notice::AwaitingGo {
-            countdown: match self.supervision {
-                Supervision::Countdown { seconds } => Some(crate::bounds::seconds(seconds)),
-                _ => None,
-            },
-            token: self.go_token,
-        });
-        Ok(None)
     }
 
     pub(super) fn learn(&mut self, now: Duration, o: TrialOutcome) -> Result<(), RecordError> {
@@ -95,7 +91,7 @@ impl Session {
         } = o;
         self.learner
             .update(location, decision.toy, feedback.reward(), next_location);
-        self.last_update = Some((location, decision.toy));
+        self.undo.updated((location, decision.toy));
         let true_toy = self
             .placement
             .as_ref()
@@ -116,9 +112,8 @@ impl Session {
             phrase,
             q_after: self.learner.q_row(location).to_vec(),
             outcome: format!("{outcome:?}"),
-            reaction_latency_us: self.reaction_latency.take().map(|d| d.as_micros() as u64),
+            reaction_latency_us: self.latency.take().map(|d| d.as_micros() as u64),
         };
-        self.press_started = None;
         let flag = record.true_toy.as_ref().and_then(|truth| {
             let right = *truth == record.guess;
             match (right, feedback) {

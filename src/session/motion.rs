@@ -7,11 +7,16 @@ impl Session {
     pub(super) fn pose(
         &mut self,
         now: Duration,
-        name: String,
+        name: &str,
         notices: &mut Vec<Notice>,
     ) -> Result<(), RecordError> {
-        let result = self.body.pose(&name);
-        self.record(now, EventKind::Act(Act::Pose { name: name.clone() }))?;
+        let result = self.ports.body.pose(name);
+        self.record(
+            now,
+            EventKind::Act(Act::Pose {
+                name: name.to_string(),
+            }),
+        )?;
         match result {
             Err(e) if e.is_refused() => self.refuse(now, format!("pose {name}"), &e.message)?,
             Err(e) => self.body_failed(now, &e, notices)?,
@@ -39,9 +44,9 @@ impl Session {
                 reason: "stores the pointing pose".into(),
             },
         )?;
-        match self.body.read_pointing_arm() {
+        match self.ports.body.read_pointing_arm() {
             Ok(joints) => {
-                self.body.store_pointing_pose(location, &joints);
+                self.ports.body.store_pointing_pose(location, &joints);
                 self.record(
                     now,
                     EventKind::PoseTaught {
@@ -50,7 +55,7 @@ impl Session {
                     },
                 )?;
                 if location + 1 >= self.config.locations
-                    && let Err(e) = self.body.release_pointing_arm(false)
+                    && let Err(e) = self.ports.body.release_pointing_arm(false)
                 {
                     self.body_failed(now, &e, notices)?;
                 }
@@ -63,14 +68,17 @@ impl Session {
     pub(super) fn gesture(
         &mut self,
         now: Duration,
-        name: String,
+        name: &str,
         notices: &mut Vec<Notice>,
     ) -> Result<(), RecordError> {
-        let result = self.body.gesture(&name);
-        if let (Some(start), Some(w)) = (self.press_started.take(), &self.stopwatch) {
-            self.reaction_latency = Some(w().saturating_sub(start));
-        }
-        self.record(now, EventKind::Act(Act::Gesture { name: name.clone() }))?;
+        let result = self.ports.body.gesture(name);
+        self.latency.reacted();
+        self.record(
+            now,
+            EventKind::Act(Act::Gesture {
+                name: name.to_string(),
+            }),
+        )?;
         match result {
             Err(e) if e.is_refused() => self.refuse(now, format!("gesture {name}"), &e.message)?,
             Ok(steps) => {
@@ -78,7 +86,7 @@ impl Session {
                     notices.push(Notice::After {
                         delay,
                         command: Command::GestureStep {
-                            epoch: self.motion_epoch,
+                            epoch: self.guard.epoch(),
                             pose,
                         },
                     });
@@ -91,7 +99,7 @@ impl Session {
 
     /// Records the body's warnings (clamped targets and the like).
     pub(super) fn body_warnings(&mut self, now: Duration) -> Result<(), RecordError> {
-        for message in self.body.take_warnings() {
+        for message in self.ports.body.take_warnings() {
             tracing::warn!("robot: {message}");
             self.record(
                 now,
@@ -116,8 +124,7 @@ impl Session {
             return self.refuse(now, e.part.clone(), &e.message);
         }
         tracing::warn!("{e}");
-        if !self.body_lost {
-            self.body_lost = true;
+        if self.guard.lose() {
             self.record(
                 now,
                 EventKind::PartStatus {
@@ -139,28 +146,28 @@ impl Session {
         now: Duration,
         notices: &mut Vec<Notice>,
     ) -> Result<(), RecordError> {
-        if !self.body_lost {
+        if !self.guard.is_lost() {
             return Ok(());
         }
-        match self.body.reconnect() {
+        match self.ports.body.reconnect() {
             Ok(true) => {
-                self.body_lost = false;
+                self.guard.found();
                 self.record(
                     now,
                     EventKind::PartStatus {
                         part: "robot".into(),
                         connected: true,
-                        detail: self.body.describe(),
+                        detail: self.ports.body.describe(),
                     },
                 )?;
                 self.body_warnings(now)?;
-                if let Some((id, location)) = self.stalled.take() {
+                if let Some((id, location)) = self.guard.take_stalled() {
                     self.point(now, id, location, notices)?;
                 }
             }
             Ok(false) => notices.push(Notice::PartLost {
                 part: "robot".into(),
-                reason: self.body.describe(),
+                reason: self.ports.body.describe(),
             }),
             Err(e) => self.body_failed(now, &e, notices)?,
         }
@@ -182,10 +189,10 @@ impl Session {
                 location: location as u32 + 1,
             }),
         )?;
-        let result = if self.body_lost {
+        let result = if self.guard.is_lost() {
             Err(PartError::new("robot", "lost"))
         } else {
-            self.body.point(location)
+            self.ports.body.point(location)
         };
         self.body_warnings(now)?;
         match result {
@@ -195,7 +202,7 @@ impl Session {
             }),
             Err(e) => {
                 if !e.is_refused() {
-                    self.stalled = Some((id, location));
+                    self.guard.stall(id, location);
                 }
                 self.body_failed(now, &e, notices)?;
             }

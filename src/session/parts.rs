@@ -67,6 +67,20 @@ impl PartError {
     }
 }
 
+/// Whether a part works, and its line for the window's status.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PartHealth {
+    pub ok: bool,
+    pub detail: String,
+}
+
+/// The session's ports: where its events go, and Kaspar's body and voice.
+pub struct Ports {
+    pub recorder: Box<dyn crate::timeline::Recorder + Send>,
+    pub body: Box<dyn Body>,
+    pub voice: Box<dyn Voice>,
+}
+
 /// Kaspar's body. Each call starts a motion and returns how long it will take.
 pub trait Body: Send {
     /// Point at a location (0-based).
@@ -187,8 +201,11 @@ pub trait Voice: Send {
         Vec::new()
     }
     /// Whether sound is heard, and a line for the window.
-    fn status(&self) -> (bool, String) {
-        (false, self.describe())
+    fn status(&self) -> PartHealth {
+        PartHealth {
+            ok: false,
+            detail: self.describe(),
+        }
     }
     fn describe(&self) -> String;
 }

@@ -43,31 +43,14 @@ impl Session {
                 },
             )?;
         }
-        if self.body.has_mouth() && !spoken.mouth.is_empty() && self.latch.is_open() {
-            self.mouth_token += 1;
-            let token = self.mouth_token;
-            let frame = Duration::from_secs(1) / parts::ENVELOPE_HZ;
-            let mut last = f32::NAN;
-            for (i, &open) in spoken.mouth.iter().enumerate().step_by(self.mouth_every) {
-                // only the changes the servo would show
-                if (open - last).abs() >= 0.05 || (open == 0.0 && last != 0.0) {
-                    last = open;
-                    notices.push(Notice::After {
-                        delay: frame.saturating_mul(u32::try_from(i).unwrap_or(u32::MAX)),
-                        command: Command::Mouth { token, open },
-                    });
-                }
-            }
-            notices.push(Notice::After {
-                delay: spoken.duration,
-                command: Command::Mouth { token, open: 0.0 },
-            });
+        if self.ports.body.has_mouth() && !spoken.mouth.is_empty() && self.guard.latch().is_open() {
+            notices.extend(self.lips.follow(&spoken.mouth, spoken.duration));
         }
         Ok(spoken.duration)
     }
 
     pub(super) fn voice_warnings(&mut self, now: Duration) -> Result<(), RecordError> {
-        for e in self.voice.take_warnings() {
+        for e in self.ports.voice.take_warnings() {
             self.warn(now, &e)?;
         }
         Ok(())

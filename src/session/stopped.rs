@@ -12,28 +12,24 @@ impl Session {
         now: Duration,
         notices: &mut Vec<Notice>,
     ) -> Result<(), RecordError> {
-        let engaged = self.latch.engagements();
-        if engaged == self.stops_seen {
+        if !self.guard.new_stop() {
             return Ok(());
         }
-        self.stops_seen = engaged;
         let cause = self
-            .latch
+            .guard
+            .latch()
             .cause()
             .map_or_else(|| "stopped".to_string(), |c| c.describe());
         self.record(now, EventKind::Stopped { cause })?;
-        self.motion_epoch += 1;
-        self.mouth_token += 1;
-        self.stalled = None;
-        self.press_started = None;
-        if self.held.take().is_some() {
-            self.go_token += 1; // a countdown's go no longer counts
-        }
+        self.lips.cut();
+        self.latency.cancel();
+        // a countdown's go no longer counts
+        self.supervisor.drop_held();
         // the servos were sent the stop by whoever engaged the latch (this session, the window's stop path,
         // the health check)
-        self.voice.silence(now);
+        self.ports.voice.silence(now);
         self.record(now, EventKind::Act(Act::Silence))?;
-        if !self.finished {
+        if !self.ending.finished {
             self.feed(now, Input::Stop, notices)?;
         }
         Ok(())
@@ -65,7 +61,7 @@ impl Session {
         notices: &mut Vec<Notice>,
     ) -> Result<Option<Command>, RecordError> {
         // after a resume the latch is open, but the game waits for Kaspar to reach rest
-        let resuming = self.latch.is_open();
+        let resuming = self.guard.latch().is_open();
         let why: &str = if resuming { "resuming" } else { "stopped" };
         match command {
             Command::Game(Input::Feedback { value, source }) => {
@@ -76,7 +72,7 @@ impl Session {
                 self.record(now, EventKind::Operator(OperatorAction::Resume))?;
                 if resuming {
                     self.refuse(now, "resume".into(), "already going back to rest")?;
-                } else if self.latch.state() == StopState::Stopped {
+                } else if self.guard.latch().state() == StopState::Stopped {
                     self.refuse(now, "resume".into(), "the stop has not been released")?;
                 } else {
                     self.resume_after_stop(now, notices)?;
@@ -117,10 +113,10 @@ impl Session {
         now: Duration,
         notices: &mut Vec<Notice>,
     ) -> Result<(), RecordError> {
-        match self.body.resume_to_rest() {
+        match self.ports.body.resume_to_rest() {
             Ok(delay) => {
                 // a body without servos has no gate of its own to open
-                if !self.latch.is_open() && !self.latch.open() {
+                if !self.guard.latch().is_open() && !self.guard.latch().open() {
                     return self.refuse(now, "resume".into(), "stopped again");
                 }
                 self.body_warnings(now)?;
@@ -133,7 +129,7 @@ impl Session {
                 notices.push(Notice::After {
                     delay,
                     command: Command::TakeUp {
-                        epoch: self.motion_epoch,
+                        epoch: self.guard.epoch(),
                     },
                 });
                 Ok(())

@@ -6,28 +6,42 @@ use serde::Serialize;
 use crate::stats::Summary;
 
 /// The paper's two-group comparisons (e.g. TD against ASD) of trials per problem, final entropy and final Q
-/// entropy, from summaries that kept their samples.
-pub fn compare_groups(a: &Summary, b: &Summary) -> Option<serde_json::Value> {
-    let (sa, sb) = (a.per_problem.as_ref()?, b.per_problem.as_ref()?);
-    let pick = |s: &[super::ProblemSample], k: usize| -> Vec<f64> {
-        s.iter()
-            .map(|v| match k {
-                0 => v.trials as f64,
-                1 => v.final_entropy,
-                _ => v.final_q_entropy,
-            })
-            .collect()
-    };
-    let mut out = serde_json::Map::new();
-    for (k, name) in ["trials_per_problem", "final_entropy", "final_q_entropy"]
-        .iter()
-        .enumerate()
-    {
-        if let Some(t) = mann_whitney(&pick(sa, k), &pick(sb, k)) {
-            out.insert(name.to_string(), serde_json::to_value(t).ok()?);
-        }
+/// entropy. A measure either sample cannot be compared on is absent (and left out of the JSON).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct GroupComparison {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub final_entropy: Option<MannWhitney>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub final_q_entropy: Option<MannWhitney>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub trials_per_problem: Option<MannWhitney>,
+}
+
+impl GroupComparison {
+    /// The measures compared, each with its name, in the report's order.
+    pub fn measures(&self) -> impl Iterator<Item = (&'static str, MannWhitney)> {
+        [
+            ("final_entropy", self.final_entropy),
+            ("final_q_entropy", self.final_q_entropy),
+            ("trials_per_problem", self.trials_per_problem),
+        ]
+        .into_iter()
+        .filter_map(|(name, t)| Some((name, t?)))
     }
-    Some(serde_json::Value::Object(out))
+}
+
+/// The two-group comparison of two summaries that kept their samples (none when either did not).
+pub fn compare_groups(a: &Summary, b: &Summary) -> Option<GroupComparison> {
+    let (sa, sb) = (a.per_problem.as_ref()?, b.per_problem.as_ref()?);
+    let test = |measure: fn(&super::ProblemSample) -> f64| {
+        let pick = |s: &[super::ProblemSample]| s.iter().map(measure).collect::<Vec<f64>>();
+        mann_whitney(&pick(sa), &pick(sb))
+    };
+    Some(GroupComparison {
+        final_entropy: test(|v| v.final_entropy),
+        final_q_entropy: test(|v| v.final_q_entropy),
+        trials_per_problem: test(|v| f64::from(v.trials)),
+    })
 }
 
 /// The two-sided Wilcoxon-Mann-Whitney rank-sum test with the normal approximation, as the paper reports it
@@ -38,6 +52,13 @@ pub struct MannWhitney {
     pub u: f64,
     pub z: f64,
     pub p: f64,
+}
+
+impl MannWhitney {
+    /// The test's result as the report and the window show it.
+    pub fn describe(&self) -> String {
+        format!("z = {:.3}, p = {:.4}", self.z, self.p)
+    }
 }
 
 pub fn mann_whitney(x: &[f64], y: &[f64]) -> Option<MannWhitney> {

@@ -12,6 +12,6 @@ mod row_cache;
 mod summary;
 
 pub use anova::{TwoWay, two_way_type2};
-pub use mann_whitney::{MannWhitney, compare_groups, mann_whitney};
+pub use mann_whitney::{GroupComparison, MannWhitney, compare_groups, mann_whitney};
 pub use paired::{McNemar, SignedRank, signed_rank};
 pub use summary::*;

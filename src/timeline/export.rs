@@ -52,7 +52,10 @@ pub fn write_trials_csv<W: Write>(out: W, recordings: &[Recording]) -> Result<()
         });
     }
     let mut w = csv::Writer::from_writer(out);
-    let mut header: Vec<String> = TRIAL_COLUMNS.iter().map(|c| c.to_string()).collect();
+    let mut header: Vec<String> = TRIAL_COLUMNS
+        .iter()
+        .map(std::string::ToString::to_string)
+        .collect();
     header.extend(toys.iter().map(|t| format!("q_{t}")));
     w.write_record(&header)?;
     for rec in recordings {

@@ -268,22 +268,62 @@ pub enum EventKind {
     },
 }
 
-/// The reasons a recording ends.
-pub mod ended {
-    pub const NORMAL: &str = "normal";
-    pub const WINDOW_CLOSED: &str = "window closed";
+/// Why a recording ends: the `reason` of its `Ended` (written as the words of [`EndReason::as_str`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EndReason {
+    /// The game finished, or the operator ended it.
+    Normal,
+    WindowClosed,
     /// SIGINT (Ctrl-C).
-    pub const INTERRUPTED: &str = "interrupted";
+    Interrupted,
     /// SIGTERM.
-    pub const TERMINATED: &str = "terminated";
+    Terminated,
     /// SIGHUP: the terminal closed, an SSH session dropped.
-    pub const HANGUP: &str = "hangup";
+    Hangup,
     /// SIGQUIT (Ctrl-\\).
-    pub const QUIT: &str = "quit";
+    Quit,
     /// Any other signal that would end the program (SIGUSR1, SIGALRM, SIGXCPU, a real-time signal, ...): the
     /// detail names it.
-    pub const SIGNALLED: &str = "signalled";
-    pub const CRASHED: &str = "crashed";
+    Signalled,
+    Crashed,
+}
+
+impl EndReason {
+    pub const ALL: [EndReason; 8] = [
+        EndReason::Normal,
+        EndReason::WindowClosed,
+        EndReason::Interrupted,
+        EndReason::Terminated,
+        EndReason::Hangup,
+        EndReason::Quit,
+        EndReason::Signalled,
+        EndReason::Crashed,
+    ];
+
+    /// The words in the recording.
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            EndReason::Normal => "normal",
+            EndReason::WindowClosed => "window closed",
+            EndReason::Interrupted => "interrupted",
+            EndReason::Terminated => "terminated",
+            EndReason::Hangup => "hangup",
+            EndReason::Quit => "quit",
+            EndReason::Signalled => "signalled",
+            EndReason::Crashed => "crashed",
+        }
+    }
+
+    /// The reason a recording's words name (none: an older file's game reason).
+    pub fn parse(words: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|r| r.as_str() == words)
+    }
+}
+
+impl std::fmt::Display for EndReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
 }
 
 /// How a proposed guess reaches Kaspar.

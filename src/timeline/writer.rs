@@ -36,24 +36,18 @@ impl Recorder for MemoryRecorder {
 /// A recorder whose events stay readable from outside the session (tests, and the window's live view).
 #[derive(Debug, Default, Clone)]
 pub struct SharedRecorder {
-    events: std::sync::Arc<std::sync::Mutex<Vec<Event>>>,
+    events: std::sync::Arc<parking_lot::Mutex<Vec<Event>>>,
 }
 
 impl SharedRecorder {
     pub fn events(&self) -> Vec<Event> {
-        self.events
-            .lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .clone()
+        self.events.lock().clone()
     }
 }
 
 impl Recorder for SharedRecorder {
     fn record(&mut self, t: Duration, kind: EventKind) -> io::Result<()> {
-        self.events
-            .lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .push(Event::at(t, kind));
+        self.events.lock().push(Event::at(t, kind));
         Ok(())
     }
 }
@@ -73,7 +67,7 @@ pub struct GuardedRecorder {
     ended_past: std::sync::Arc<std::sync::atomic::AtomicBool>,
     /// The session's clock, where it runs in real time: an end by a signal or a crash is stamped when it
     /// came, not at the last event.
-    clock: std::sync::Arc<std::sync::Mutex<Option<SessionClock>>>,
+    clock: std::sync::Arc<parking_lot::Mutex<Option<SessionClock>>>,
 }
 
 /// A session's time now, for the last-resort end.
@@ -112,21 +106,20 @@ impl GuardedRecorder {
     /// Gives the session's clock (a session paced in real time): [`GuardedRecorder::end`] then stamps the end
     /// when it comes, never before the last event.
     pub fn set_clock(&self, clock: SessionClock) {
-        *self.clock.lock().unwrap_or_else(|p| p.into_inner()) = Some(clock);
+        *self.clock.lock() = Some(clock);
     }
 
     /// The time to stamp an end with: now on the session's clock, never before `last`.
     fn end_time(&self, last: Duration) -> Duration {
         let now = self
             .clock
-            .try_lock()
-            .ok()
+            .try_lock_for(Duration::from_millis(50))
             .and_then(|c| c.as_ref().map(|f| f()));
         now.map_or(last, |n| n.max(last))
     }
 
     /// Appends the `Ended` line to the file itself (one write call, in append mode).
-    fn append_end(&self, reason: &str, detail: &str) -> io::Result<bool> {
+    fn append_end(&self, reason: EndReason, detail: &str) -> io::Result<bool> {
         let Some(path) = &self.path else {
             return Err(io::Error::other("the recorder is held by a stuck thread"));
         };
@@ -134,7 +127,7 @@ impl GuardedRecorder {
         let line = to_line(&Event {
             t_us: u64::try_from(self.end_time(last).as_micros()).unwrap_or(u64::MAX),
             kind: EventKind::Ended {
-                reason: reason.to_string(),
+                reason: reason.as_str().to_string(),
                 detail: detail.to_string(),
             },
         })?;
@@ -173,7 +166,7 @@ impl GuardedRecorder {
     /// Writes `Ended { reason, detail }` at the time of the last event, unless the recording has ended
     /// already. Waits at most 200 ms for the recorder (a panic may have left it held); returns whether it
     /// wrote.
-    pub fn end(&self, reason: &str, detail: &str) -> io::Result<bool> {
+    pub fn end(&self, reason: EndReason, detail: &str) -> io::Result<bool> {
         // parking_lot's lock: a thread that panicked inside the recorder has let it go (no poisoning); one
         // that is stuck in it, or the panicking thread itself in the panic hook, still holds it
         let Some(mut guard) = self.inner.try_lock_for(Duration::from_millis(200)) else {
@@ -187,7 +180,7 @@ impl GuardedRecorder {
         guard.out.record(
             t,
             EventKind::Ended {
-                reason: reason.to_string(),
+                reason: reason.as_str().to_string(),
                 detail: detail.to_string(),
             },
         )?;

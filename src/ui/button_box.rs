@@ -158,7 +158,11 @@ impl ConsoleApp {
         let Some(l) = self.learning.as_mut() else {
             return;
         };
-        let (seen, latest, error) = l.tap.as_ref().map(|t| t.latest()).unwrap_or_default();
+        let (seen, latest, error) = l
+            .tap
+            .as_ref()
+            .map(super::super::buttons::hid::ReportTap::latest)
+            .unwrap_or_default();
         if let Some(e) = error {
             ui.colored_label(egui::Color32::RED, format!("the box cannot be read: {e}"));
         }

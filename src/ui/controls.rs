@@ -46,7 +46,7 @@ impl ConsoleApp {
             && let Some(live) = self.live.take()
         {
             live.close(
-                crate::timeline::ended::NORMAL,
+                crate::timeline::EndReason::Normal,
                 "the operator started a new session",
             );
         }

@@ -252,7 +252,10 @@ impl ConsoleApp {
         let ctx = ctx.clone();
         // the old session (if any) ends and records its end
         if let Some(old) = self.live.take() {
-            old.close(crate::timeline::ended::NORMAL, "a new session was started");
+            old.close(
+                crate::timeline::EndReason::Normal,
+                "a new session was started",
+            );
         }
         match LiveHandle::start(opts, Box::new(move || ctx.request_repaint())) {
             Ok(h) => {
@@ -336,7 +339,10 @@ impl ConsoleApp {
             let ctx = ui.ctx().clone();
             self.start_session(&ctx);
         }
-        let snap = self.live.as_ref().map(|l| l.snapshot());
+        let snap = self
+            .live
+            .as_ref()
+            .map(super::run::live::LiveHandle::snapshot);
         self.keys(ui, snap.as_deref());
         egui::Panel::top("status").show(ui, |ui| self.status_bar(ui, snap.as_deref()));
         egui::Panel::bottom("footer").show(ui, |ui| self.footer(ui));
@@ -417,7 +423,7 @@ impl eframe::App for ConsoleApp {
         // the robot goes to its stop behaviour and the recording ends as "window closed"
         if let Some(live) = self.live.take() {
             live.close(
-                crate::timeline::ended::WINDOW_CLOSED,
+                crate::timeline::EndReason::WindowClosed,
                 "the console window was closed",
             );
         }

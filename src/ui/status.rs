@@ -34,7 +34,11 @@ impl ConsoleApp {
                     ui.colored_label(color, format!("{}: {word}", p.part))
                         .on_hover_text(&p.detail);
                 }
-                if let Some(state) = self.live.as_ref().and_then(|l| l.stop_switch_state()) {
+                if let Some(state) = self
+                    .live
+                    .as_ref()
+                    .and_then(super::super::run::live::LiveHandle::stop_switch_state)
+                {
                     match state {
                         crate::buttons::hid::BoxState::Connected => ui
                             .colored_label(egui::Color32::from_rgb(40, 160, 60), "stop switch: ok"),
@@ -76,7 +80,11 @@ impl ConsoleApp {
                 }
             });
         });
-        if let Some(died) = self.live.as_ref().and_then(|l| l.died()) {
+        if let Some(died) = self
+            .live
+            .as_ref()
+            .and_then(super::super::run::live::LiveHandle::died)
+        {
             let path = self
                 .live
                 .as_ref()

@@ -254,10 +254,7 @@ impl SimKaspar {
     /// Bytes that reach bus `bus` from the line itself (a loose wire, another program writing to the port),
     /// read by the servos before what the driver sends next.
     pub fn line_noise(&self, bus: usize, bytes: &[u8]) {
-        self.noise
-            .lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .push((bus, 0, bytes.to_vec()));
+        self.noise.lock().push((bus, 0, bytes.to_vec()));
     }
 
     /// Makes a joint's servo raise alarms, or clears them with an empty list: it reports them as its protocol
@@ -277,10 +274,7 @@ impl SimKaspar {
                     Alarm::Controller(_) => 0,
                 }
             });
-            self.alarms
-                .lock()
-                .unwrap_or_else(|p| p.into_inner())
-                .push((b.bus_of(j), j.id, bits));
+            self.alarms.lock().push((b.bus_of(j), j.id, bits));
         }
     }
 
@@ -294,17 +288,15 @@ impl SimKaspar {
     pub fn move_by_hand(&self, joint: &str, degrees: f64) {
         let b = &self.body;
         if let Some(j) = b.joint_index(joint).map(|i| &b.joints[i]) {
-            self.hand.lock().unwrap_or_else(|p| p.into_inner()).push((
-                b.bus_of(j),
-                j.id,
-                j.model.degrees_to_raw(degrees),
-            ));
+            self.hand
+                .lock()
+                .push((b.bus_of(j), j.id, j.model.degrees_to_raw(degrees)));
         }
     }
 
     /// A copy of everything the servos were told so far.
     pub fn log(&self) -> SimLog {
-        self.log.lock().unwrap_or_else(|p| p.into_inner()).clone()
+        self.log.lock().clone()
     }
 
     pub fn body(&self) -> &BodyConfig {

@@ -90,7 +90,7 @@ impl SimBus {
                 None => self.maestro_errors |= error::SERIAL_PROTOCOL,
             },
             Command::GetMovingState => {
-                let moving = self.servos.iter().any(|s| s.moving());
+                let moving = self.servos.iter().any(super::SimServo::moving);
                 out.push(moving as u8);
             }
             Command::GetErrors => {

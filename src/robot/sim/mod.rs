@@ -8,12 +8,13 @@
 //! servos' side of it (`dynamixel.rs`, `herkulex.rs`, `maestro.rs`, each after its manual); `kaspar.rs` runs
 //! the buses of a body on pseudo-terminals.
 
+use parking_lot::Mutex;
 use std::fs::File;
 use std::io::{Read, Write};
 use std::os::fd::{AsFd, OwnedFd};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -166,7 +167,7 @@ impl SimServo {
 
 /// Takes the requests for bus `index` out of a list shared by every bus thread: (bus, id, value).
 fn take_mine<T>(shared: &Mutex<Vec<(usize, u8, T)>>, index: usize) -> Vec<(usize, u8, T)> {
-    let mut all = shared.lock().unwrap_or_else(|p| p.into_inner());
+    let mut all = shared.lock();
     let (mine, others): (Vec<_>, Vec<_>) = all.drain(..).partition(|(bus, _, _)| *bus == index);
     *all = others;
     mine
@@ -300,8 +301,8 @@ impl SimBus {
         }
     }
 
-    fn log(&self) -> std::sync::MutexGuard<'_, SimLog> {
-        self.log.lock().unwrap_or_else(|p| p.into_inner())
+    fn log(&self) -> parking_lot::MutexGuard<'_, SimLog> {
+        self.log.lock()
     }
 
     fn set_goal(&mut self, id: u8, raw: i32, speed_raw_s: f64, batch: &mut Vec<(u8, i32)>) {

@@ -5,9 +5,10 @@
 mod thread;
 use thread::run_thread;
 
+use parking_lot::Mutex;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::sync::mpsc::{self, Sender};
-use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
@@ -19,7 +20,7 @@ use crate::session::parts::Voice;
 use crate::session::{Command, Notice, Session};
 use crate::stop::{StopCause, StopState};
 use crate::timeline::{
-    Event, EventKind, GuardedRecorder, Recorder, SessionMeta, Supervision, ended,
+    EndReason, Event, EventKind, GuardedRecorder, Recorder, SessionMeta, Supervision,
 };
 use crate::view::{Part, PartState, Snapshot, ViewState};
 
@@ -68,16 +69,13 @@ struct MirroringRecorder {
 
 impl Recorder for MirroringRecorder {
     fn record(&mut self, t: Duration, kind: EventKind) -> std::io::Result<()> {
-        self.mirror
-            .lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .push(Event::at(t, kind.clone()));
+        self.mirror.lock().push(Event::at(t, kind.clone()));
         self.inner.record(t, kind)
     }
 }
 
 /// Why a session's recording ends when its handle goes: the reason and what lies behind it.
-type CloseReason = Arc<Mutex<(String, String)>>;
+type CloseReason = Arc<Mutex<(EndReason, String)>>;
 
 /// The window's handle on a running session.
 pub struct LiveHandle {
@@ -179,7 +177,7 @@ impl LiveHandle {
         }
         let died = Arc::new(Mutex::new(None));
         let close: CloseReason = Arc::new(Mutex::new((
-            ended::WINDOW_CLOSED.to_string(),
+            EndReason::WindowClosed,
             "the console closed the session".to_string(),
         )));
         let snapshot = Arc::new(Mutex::new(Arc::new(Snapshot::default())));
@@ -239,10 +237,10 @@ impl LiveHandle {
                     let _ = stop_in.stop(StopCause::Fault(format!(
                         "the session thread crashed: {message}"
                     )));
-                    if let Err(e) = guarded.end(ended::CRASHED, &message) {
+                    if let Err(e) = guarded.end(EndReason::Crashed, &message) {
                         tracing::error!("ending the recording after the crash failed: {e}");
                     }
-                    *died_in.lock().unwrap_or_else(|p| p.into_inner()) = Some(message);
+                    *died_in.lock() = Some(message);
                     repaint();
                 }
             })
@@ -268,7 +266,9 @@ impl LiveHandle {
 
     /// The HID stop switch: None when none is used, else whether it is connected and why not.
     pub fn stop_switch_state(&self) -> Option<crate::buttons::hid::BoxState> {
-        self.stop_switch.as_ref().map(|s| s.state())
+        self.stop_switch
+            .as_ref()
+            .map(super::super::buttons::hid::HidButtonBox::state)
     }
 
     /// STOP: engages the latch and sends the stop behaviour to every bus from the caller's thread, then
@@ -288,7 +288,7 @@ impl LiveHandle {
     /// Why the session thread ended while the session was still open, if it did: its panic, or that it
     /// ended without a word.
     pub fn died(&self) -> Option<String> {
-        if let Some(m) = self.died.lock().unwrap_or_else(|p| p.into_inner()).clone() {
+        if let Some(m) = self.died.lock().clone() {
             return Some(m);
         }
         self.thread
@@ -297,10 +297,9 @@ impl LiveHandle {
             .map(|_| "the session thread ended unexpectedly".to_string())
     }
 
-    /// Ends the session with this reason (one of [`crate::timeline::ended`]) and detail.
-    pub fn close(self, reason: &str, detail: &str) {
-        *self.close.lock().unwrap_or_else(|p| p.into_inner()) =
-            (reason.to_string(), detail.to_string());
+    /// Ends the session with this reason and detail.
+    pub fn close(self, reason: EndReason, detail: &str) {
+        *self.close.lock() = (reason, detail.to_string());
     }
 
     /// Sends a command; returns false when the session thread is gone.
@@ -309,10 +308,7 @@ impl LiveHandle {
     }
 
     pub fn snapshot(&self) -> Arc<Snapshot> {
-        self.snapshot
-            .lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .clone()
+        self.snapshot.lock().clone()
     }
 
     pub fn timeline(&self) -> &Path {

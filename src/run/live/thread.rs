@@ -52,6 +52,11 @@ pub(super) fn run_thread(
                notices: &mut Vec<Notice>,
                error: &mut Option<String>,
                changed: &mut bool| {
+        #[cfg(debug_assertions)]
+        if let Command::InjectFault(fault) = &cmd {
+            inject(fault);
+            return;
+        }
         let quiet = cmd.is_quiet();
         let stops = session.latch().engagements();
         match session.command(clock.now(), cmd) {
@@ -133,11 +138,11 @@ pub(super) fn run_thread(
                 p.detail = box_state.1;
             }
             if let Some(b) = &broker {
-                let (ok, detail) = b.describe();
+                let health = b.describe();
                 snap.parts.push(PartState {
                     part: Part::Broker,
-                    ok,
-                    detail,
+                    ok: health.ok,
+                    detail: health.detail,
                 });
             }
             publish(&shared, &snap);
@@ -182,12 +187,12 @@ pub(super) fn run_thread(
             Err(RecvTimeoutError::Disconnected) => break,
         }
     }
-    let (reason, detail) = close.lock().unwrap_or_else(|p| p.into_inner()).clone();
-    if let Err(e) = session.exit(clock.now(), &reason, &detail) {
+    let (reason, detail) = close.lock().clone();
+    if let Err(e) = session.exit(clock.now(), reason, &detail) {
         tracing::error!("recording the end of the session failed: {e}");
     }
     if let (Some(tape), Some(wav)) = (tape, &opts.audio.wav) {
-        let tape = tape.lock().unwrap_or_else(|e| e.into_inner());
+        let tape = tape.lock();
         let inputs = crate::run::headless::wav_inputs(&opts.audio, Some(&path));
         if let Err(e) = tape.write_wav(wav, clock.now(), &inputs, opts.audio.force) {
             tracing::error!("{e:#}");
@@ -199,5 +204,14 @@ pub(super) fn run_thread(
 }
 
 fn publish(shared: &Arc<Mutex<Arc<Snapshot>>>, snapshot: &Snapshot) {
-    *shared.lock().unwrap_or_else(|p| p.into_inner()) = Arc::new(snapshot.clone());
+    *shared.lock() = Arc::new(snapshot.clone());
+}
+
+/// A test's fault, in the session's thread as if the session had it: a block or a panic.
+#[cfg(debug_assertions)]
+fn inject(fault: &crate::session::InjectedFault) {
+    match fault {
+        crate::session::InjectedFault::Block(d) => std::thread::sleep(*d),
+        crate::session::InjectedFault::Panic => panic!("injected fault: the session panics"),
+    }
 }

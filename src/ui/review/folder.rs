@@ -167,13 +167,11 @@ impl FolderReview {
                     )
                 });
             });
-        if let Some(serde_json::Value::Object(c)) = &a.comparison {
+        if let Some(c) = &a.comparison {
             ui.add_space(6.0);
             ui.strong("Wilcoxon-Mann-Whitney between the two groups");
-            for (k, v) in c {
-                let z = v.get("z").and_then(|x| x.as_f64()).unwrap_or(f64::NAN);
-                let p = v.get("p").and_then(|x| x.as_f64()).unwrap_or(f64::NAN);
-                ui.label(format!("{k}: z = {z:.3}, p = {p:.4}"));
+            for (k, t) in c.measures() {
+                ui.label(format!("{k}: {}", t.describe()));
             }
         }
         if let Some(anova) = &self.anova {
