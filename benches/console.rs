@@ -57,8 +57,11 @@ fn console_frames(c: &mut Criterion) {
             total
         })
     });
-    let (n, p50, p99, max) = h.state().frames.summary();
-    eprintln!("console draw over {n} frames: p50 {p50:.3} ms, p99 {p99:.3} ms, max {max:.3} ms");
+    let s = h.state().frames.summary();
+    eprintln!(
+        "console draw over {} frames: p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms",
+        s.frames, s.p50_ms, s.p99_ms, s.max_ms
+    );
 }
 
 criterion_group!(benches, console_frames);

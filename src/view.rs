@@ -46,6 +46,51 @@ impl std::fmt::Display for Part {
     }
 }
 
+/// What the window knows of Kaspar's body: its gestures, each with the joints it moves (a key map names
+/// them; the window disables those that would move a joint free for a child's hand), and whether a stop
+/// holds the rest pose rather than switching torque off.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct BodyView {
+    pub gestures: Vec<GestureView>,
+    pub holds_rest: bool,
+}
+
+/// A gesture and the joints its steps move.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GestureView {
+    pub name: String,
+    pub joints: Vec<String>,
+}
+
+impl BodyView {
+    pub fn of(body: &crate::robot::BodyConfig) -> Self {
+        let gestures = body
+            .gestures
+            .iter()
+            .map(|(name, steps)| {
+                let joints: std::collections::BTreeSet<String> = steps
+                    .iter()
+                    .filter_map(|st| body.poses.get(&st.pose))
+                    .flat_map(|p| p.keys().cloned())
+                    .collect();
+                GestureView {
+                    name: name.clone(),
+                    joints: joints.into_iter().collect(),
+                }
+            })
+            .collect();
+        Self {
+            gestures,
+            holds_rest: body.stop == crate::robot::StopMode::HoldRest,
+        }
+    }
+
+    /// The gestures' names.
+    pub fn gesture_names(&self) -> impl Iterator<Item = &str> {
+        self.gestures.iter().map(|g| g.name.as_str())
+    }
+}
+
 /// The state of a part for the status line.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PartState {
@@ -99,6 +144,7 @@ pub struct Snapshot {
     pub stop_released: bool,
     /// Joints free for a child's hand (teaching a pointing pose): the window disables what would move them.
     pub held_by_hand: Vec<String>,
+    pub body: BodyView,
 }
 
 impl Snapshot {
@@ -197,6 +243,12 @@ impl ViewState {
             base: Snapshot::for_config(cfg, &path.display().to_string()),
             seen: 0,
         }
+    }
+
+    /// What the view shows of the body the session drives.
+    pub fn with_body(mut self, body: BodyView) -> Self {
+        self.base.body = body;
+        self
     }
 
     /// The view as of now: the session's state, and the events recorded since the last call added in.

@@ -213,7 +213,10 @@ fn an_imported_key_map_drives_the_named_behaviours() {
     for key in ["8", "ENTER", "3", "2", "0"] {
         let seq = map.sequence_for(key).expect("bound");
         session
-            .command(Duration::ZERO, behaviour(seq, &config, Some(&body)))
+            .command(
+                Duration::ZERO,
+                behaviour(seq, &config, body.gestures.keys().map(String::as_str)),
+            )
             .unwrap();
     }
     std::thread::sleep(Duration::from_millis(60));

@@ -472,7 +472,7 @@ fn key_maps_and_keyboard_boxes_work_in_the_window() {
         debounce: Duration::from_millis(30),
     });
     let mut app = ConsoleApp::new(opts);
-    app.keymap = Some(KeyMap::parse("Happy,8\nwell done,ENTER\n").0);
+    app.wizard.keymap = Some(KeyMap::parse("Happy,8\nwell done,ENTER\n").0);
     let mut h = harness(app);
     start(&mut h);
     h.key_press(egui::Key::Num8);
@@ -1105,7 +1105,7 @@ fn the_panel_goes_on_where_the_answers_kept_stop() {
     h.get_by_label("Questionnaire before playing").click();
     h.step();
     h.step();
-    assert_eq!(h.state().children, "C1 C2");
+    assert_eq!(h.state().questions.children, "C1 C2");
     assert!(h.query_by_label("C2, question 2 of 3").is_some());
     // value 1 of a choice is its second option
     assert!(h.query_by_label("C1 friend_or_toy: toy").is_some());

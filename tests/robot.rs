@@ -582,7 +582,7 @@ fn while_the_arm_is_taught_gestures_poses_keys_and_remote_requests_that_move_it_
     let key = behaviour(
         keys.sequence_for("8").unwrap(),
         t.session.config(),
-        Some(&t.body),
+        t.body.gestures.keys().map(String::as_str),
     );
     assert_eq!(key, Command::Gesture("happy".into()));
     for command in [

@@ -141,7 +141,13 @@ impl Drop for HidButtonBox {
 }
 
 /// What a tap has seen: how many reports, the newest, and an error that ended the reading.
-pub type Tapped = (u64, Vec<u8>, Option<String>);
+/// What a [`ReportTap`] has read: how many reports came, the newest, and an error that ended the reading.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Tapped {
+    pub seen: u64,
+    pub latest: Vec<u8>,
+    pub error: Option<String>,
+}
 
 /// Reads a device's raw reports for the learning step in the window: the newest report and how many came.
 pub struct ReportTap {
@@ -152,13 +158,13 @@ pub struct ReportTap {
 
 impl ReportTap {
     pub fn open(vendor_id: u16, product_id: u16) -> Self {
-        let latest = Arc::new(Mutex::new((0u64, Vec::new(), None)));
+        let latest = Arc::new(Mutex::new(Tapped::default()));
         let stop = Arc::new(AtomicBool::new(false));
         let (l, s) = (latest.clone(), stop.clone());
         let thread = std::thread::Builder::new()
             .name("box learning".into())
             .spawn(move || {
-                let set_err = |e: String| l.lock().2 = Some(e);
+                let set_err = |e: String| l.lock().error = Some(e);
                 let device =
                     match hidapi::HidApi::new().and_then(|api| api.open(vendor_id, product_id)) {
                         Ok(d) => d,
@@ -170,8 +176,8 @@ impl ReportTap {
                         Ok(0) => {}
                         Ok(n) => {
                             let mut g = l.lock();
-                            g.0 += 1;
-                            g.1 = buf[..n].to_vec();
+                            g.seen += 1;
+                            g.latest = buf[..n].to_vec();
                         }
                         Err(e) => return set_err(e.to_string()),
                     }
@@ -185,7 +191,7 @@ impl ReportTap {
         }
     }
 
-    /// (reports seen, the newest report, an error that ended the reading).
+    /// What was read so far.
     pub fn latest(&self) -> Tapped {
         self.latest.lock().clone()
     }

@@ -6,7 +6,6 @@
 use std::path::Path;
 
 use crate::config::{Config, Utterance};
-use crate::robot::BodyConfig;
 use crate::session::Command;
 
 /// One binding: the sequence's name and its keys (as written in the file, upper-cased).
@@ -79,13 +78,15 @@ impl KeyMap {
 
 /// What a sequence does: a gesture of the body, a phrase of the configuration (by key or by its text), a
 /// toy's sound (`sound_cat` or `cat`), or else the sequence's name said aloud.
-pub fn behaviour(sequence: &str, config: &Config, body: Option<&BodyConfig>) -> Command {
+pub fn behaviour<'a>(
+    sequence: &str,
+    config: &Config,
+    mut gestures: impl Iterator<Item = &'a str>,
+) -> Command {
     let s = sequence.trim();
     let lower = s.to_lowercase();
-    if let Some(b) = body
-        && let Some(g) = b.gestures.keys().find(|g| g.to_lowercase() == lower)
-    {
-        return Command::Gesture(g.clone());
+    if let Some(g) = gestures.find(|g| g.to_lowercase() == lower) {
+        return Command::Gesture(g.to_string());
     }
     for (key, text) in config.speech.hand_phrases() {
         if key == lower || text.to_lowercase() == lower {
@@ -123,20 +124,21 @@ mod tests {
     #[test]
     fn sequences_resolve_to_behaviours() {
         let cfg = Config::default();
-        let body = BodyConfig::kaspar_1c().unwrap();
+        let body = crate::robot::BodyConfig::kaspar_1c().unwrap();
+        let gestures = || body.gestures.keys().map(String::as_str);
         assert_eq!(
-            behaviour("Happy", &cfg, Some(&body)),
+            behaviour("Happy", &cfg, gestures()),
             Command::Gesture("happy".into())
         );
         assert_eq!(
-            behaviour("cat", &cfg, Some(&body)),
+            behaviour("cat", &cfg, gestures()),
             Command::Sound("sound_cat".into())
         );
         assert!(
-            matches!(behaviour("farewell", &cfg, Some(&body)), Command::Say(s) if s[0].key == "farewell")
+            matches!(behaviour("farewell", &cfg, gestures()), Command::Say(s) if s[0].key == "farewell")
         );
         assert!(
-            matches!(behaviour("well done", &cfg, None), Command::Say(s) if s[0].text == "well done" && s[0].key == "well_done")
+            matches!(behaviour("well done", &cfg, std::iter::empty()), Command::Say(s) if s[0].text == "well done" && s[0].key == "well_done")
         );
     }
 }

@@ -2,119 +2,19 @@
 //! or a script, paced like a live session or as fast as possible.
 
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 use std::time::{Duration, SystemTime};
 
 use crate::config::Config;
-use crate::robot::body::{BodyConfig, Protocol};
-use crate::robot::sim::SimKaspar;
-use crate::robot::{Robot, RobotBody, StopHandle, serial_opener};
 use crate::run::RunError;
 use crate::run::driver::{
     self, Agent, Clock, RealClock, Script, ScriptAgent, SimulatedChildren, VirtualClock,
 };
+pub use crate::run::setup::{RobotChoice, RobotOptions, RobotSetup, build_body};
 use crate::session::Session;
-use crate::session::parts::{Body, TimingOnlyBody};
-use crate::stop::StopLatch;
 use crate::timeline::{
     EventKind, FORMAT_NAME, FORMAT_VERSION, GuardedRecorder, Header, Recorder, SessionMeta,
     TimelineWriter,
 };
-
-/// Which body `headless` (and the window) drive.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
-pub enum RobotChoice {
-    /// A simulated Kaspar started in-process on pseudo-terminals, driven through the real serial driver.
-    #[default]
-    Sim,
-    /// A Dynamixel Protocol 1.0 bus on --port.
-    Dynamixel1,
-    /// A Dynamixel Protocol 2.0 bus on --port.
-    Dynamixel2,
-    /// A HerkuleX bus on --port.
-    Herkulex,
-    /// No servos at all: motions only take time.
-    None,
-}
-
-/// The robot side of a run.
-#[derive(Debug, Clone, Default)]
-pub struct RobotOptions {
-    pub choice: RobotChoice,
-    /// The body file (default: the built-in Kaspar 1C).
-    pub body: Option<PathBuf>,
-    /// The first bus's port; further buses use `<port>-<bus name>`.
-    pub port: Option<String>,
-    pub baud: Option<u32>,
-}
-
-/// A body for a session, the simulator behind it when there is one (kept alive as long as the body), and the
-/// stop path that reaches its servos without the session.
-pub struct RobotSetup {
-    pub body: Box<dyn Body>,
-    pub sim: Option<SimKaspar>,
-    pub stop: StopHandle,
-    /// Why a bus could not be opened at the start, if one could not.
-    pub unreachable: Option<String>,
-}
-
-/// Builds the body a run drives.
-pub fn build_body(config: &Config, opts: &RobotOptions) -> Result<RobotSetup, RunError> {
-    let latch = Arc::new(StopLatch::new());
-    if opts.choice == RobotChoice::None {
-        return Ok(RobotSetup {
-            body: Box::new(TimingOnlyBody::new(config)),
-            sim: None,
-            stop: StopHandle::latch_only(latch),
-            unreachable: None,
-        });
-    }
-    let mut body = match &opts.body {
-        Some(path) => BodyConfig::load(path)?,
-        None => BodyConfig::kaspar_1c()?,
-    };
-    body.check_against(config)?;
-    let mut sim = None;
-    match opts.choice {
-        RobotChoice::Sim => {
-            let s = SimKaspar::start(&body, None)?;
-            body = s.body_on_ports();
-            sim = Some(s);
-        }
-        choice => {
-            let protocol = match choice {
-                RobotChoice::Dynamixel2 => Protocol::Dynamixel2,
-                RobotChoice::Herkulex => Protocol::Herkulex,
-                _ => Protocol::Dynamixel1,
-            };
-            body.buses[0].protocol = protocol;
-            if let Some(port) = &opts.port {
-                for i in 0..body.buses.len() {
-                    let p = crate::robot::sim::link_for(Path::new(port), &body, i);
-                    body.buses[i].port = p.to_string_lossy().into_owned();
-                }
-            }
-            if let Some(baud) = opts.baud {
-                body.buses[0].baud = baud;
-            }
-            body.validate()?;
-        }
-    }
-    let robot = Robot::connect_gated(body, serial_opener(), latch);
-    let mut unreachable = Vec::new();
-    for s in robot.status() {
-        if let Some(why) = &s.lost {
-            tracing::warn!("robot bus {} ({}) is not connected: {why}", s.name, s.port);
-            unreachable.push(format!("bus {} on {}: {why}", s.name, s.port));
-        }
-    }
-    Ok(RobotSetup {
-        stop: robot.stop_handle(),
-        body: Box::new(RobotBody::new(robot)),
-        sim,
-        unreachable: (!unreachable.is_empty()).then(|| unreachable.join("; ")),
-    })
-}
 
 /// Who presses the buttons in a headless run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]

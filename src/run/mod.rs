@@ -1,13 +1,15 @@
 //! Running sessions in time: the clocks (real, sped up, simulated: `clock.rs`), the driver loop that feeds a
 //! session its commands and timed follow-ups, and the scripted or simulated children (`driver.rs`); the one
-//! queue of timed commands (`queue.rs`); a whole session without a window (`headless.rs`) and the console's
-//! session thread (`live/`).
+//! queue of timed commands (`queue.rs`); the robot's set-up (`setup.rs`); a whole session without a window
+//! (`headless.rs`) and the console's session thread (`live/`).
 
 pub mod clock;
+pub mod devices;
 pub mod driver;
 pub mod headless;
 pub mod live;
 pub mod queue;
+pub mod setup;
 
 use std::path::PathBuf;
 

@@ -1,15 +1,43 @@
-//! The children's button box in the console: choosing a known box and learning a new one step by step.
+//! The children's button box in the console: choosing a known box and learning a new one step by step. The
+//! devices are found and read through [`DeviceFinder`], never opened by a frame.
 
 use super::*;
+use crate::buttons::hid::HidDeviceEntry;
+use crate::run::devices::DeviceFinder;
+use crate::run::live::ButtonBoxOptions;
 
 /// The learning step of a new button box.
 pub(super) struct Learning {
     vendor_id: u16,
     product_id: u16,
     name: String,
-    /// None for a box that appears as a keyboard.
-    tap: Option<crate::buttons::hid::ReportTap>,
     step: LearnStep,
+}
+
+/// The Button box section: the devices found, the boxes learned before, and a box being learned.
+pub(super) struct BoxPanel {
+    /// Where learned boxes are saved.
+    pub path: std::path::PathBuf,
+    finder: DeviceFinder,
+    devices: Vec<HidDeviceEntry>,
+    registry: BoxRegistry,
+    device_error: Option<String>,
+    learning: Option<Learning>,
+    message: Option<String>,
+}
+
+impl Default for BoxPanel {
+    fn default() -> Self {
+        Self {
+            path: std::path::PathBuf::from("boxes.ron"),
+            finder: DeviceFinder::default(),
+            devices: Vec::new(),
+            registry: BoxRegistry::default(),
+            device_error: None,
+            learning: None,
+            message: None,
+        }
+    }
 }
 
 pub(super) enum LearnStep {
@@ -36,48 +64,47 @@ pub(super) enum LearnStep {
     StopKey,
 }
 
-impl ConsoleApp {
-    /// Choosing and learning the children's button box.
-    pub(super) fn box_section(&mut self, ui: &mut egui::Ui) {
+impl BoxPanel {
+    /// Choosing and learning the children's button box (or a stop switch): the device chosen, to use from
+    /// the next session on.
+    pub fn ui(
+        &mut self,
+        ui: &mut egui::Ui,
+        button_box: Option<&ButtonBoxOptions>,
+        stop_switch: Option<&ButtonBoxOptions>,
+    ) -> Option<ButtonBoxOptions> {
+        let mut used = None;
         ui.collapsing("Button box", |ui| {
-            match &self.defaults.button_box {
+            match button_box {
                 Some(b) => ui.label(format!("using {:04x}:{:04x}", b.vendor_id, b.product_id)),
                 None => ui.label("none: the window's buttons and keys give the feedback"),
             };
-            match &self.defaults.stop_switch {
+            match stop_switch {
                 Some(b) => ui.label(format!(
                     "stop switch {:04x}:{:04x}",
                     b.vendor_id, b.product_id
                 )),
                 None => ui.label("no stop switch: Esc and STOP ROBOT stop Kaspar"),
             };
-            if let Some(m) = &self.box_message {
+            if let Some(m) = &self.message {
                 ui.label(m);
             }
             if self.learning.is_some() {
-                self.learning_ui(ui);
+                used = self.learning_ui(ui);
                 return;
             }
-            if ui.button("Find boxes").clicked() {
-                match crate::buttons::hid::list_devices() {
-                    Ok(d) => {
-                        // read from disk here, once, not in every frame the list is shown
-                        self.box_message = d.is_empty().then(|| {
-                            "No HID device found: is the box plugged in, and readable (see the udev rule in the README)?"
-                                .to_string()
-                        });
-                        self.registry = match BoxRegistry::load(&self.boxes_path) {
-                            Ok(r) => r,
-                            Err(e) => {
-                                self.box_message = Some(crate::files::chain(&e));
-                                BoxRegistry::default()
-                            }
-                        };
-                        self.devices = d;
-                        self.device_error = None;
-                    }
-                    Err(e) => self.device_error = Some(e.to_string()),
-                }
+            if ui
+                .add_enabled(!self.finder.is_searching(), egui::Button::new("Find boxes"))
+                .clicked()
+            {
+                self.finder.find();
+            }
+            if self.finder.is_searching() {
+                ui.label("looking for devices...");
+                ui.ctx().request_repaint_after(Duration::from_millis(50));
+            }
+            if let Some(found) = self.finder.take_found() {
+                self.found(found);
             }
             if let Some(e) = &self.device_error {
                 ui.colored_label(egui::Color32::RED, e);
@@ -120,49 +147,55 @@ impl ConsoleApp {
             }
             if let Some((d, known, step)) = chosen {
                 match (known, step) {
-                    (Some(mapping), _) => self.use_box(d.vendor_id, d.product_id, mapping),
+                    (Some(mapping), _) => used = Some(use_box(d.vendor_id, d.product_id, mapping)),
                     (None, Some(step)) => {
                         let keys = matches!(step, LearnStep::GreenKey | LearnStep::StopKey);
+                        self.finder
+                            .tap((!keys).then_some((d.vendor_id, d.product_id)));
                         self.learning = Some(Learning {
                             vendor_id: d.vendor_id,
                             product_id: d.product_id,
                             name: d.name.clone(),
-                            tap: (!keys).then(|| {
-                                crate::buttons::hid::ReportTap::open(d.vendor_id, d.product_id)
-                            }),
                             step,
-                        })
+                        });
                     }
                     (None, None) => {}
                 }
             }
         });
+        used
     }
 
-    /// Uses a learned device: as the children's box, or as the stop.
-    pub(super) fn use_box(&mut self, vendor_id: u16, product_id: u16, mapping: BoxMapping) {
-        let options = crate::run::live::ButtonBoxOptions {
-            vendor_id,
-            product_id,
-            debounce: Duration::from_millis(30),
-            mapping,
-        };
-        if options.mapping.is_stop() {
-            self.defaults.stop_switch = Some(options);
-        } else {
-            self.defaults.button_box = Some(options);
+    /// The search's answer: the devices, and the boxes learned before (read from disk here, once, not in
+    /// every frame the list is shown).
+    fn found(&mut self, found: crate::run::devices::Found) {
+        match found {
+            Ok(d) => {
+                self.message = d.is_empty().then(|| {
+                    "No HID device found: is the box plugged in, and readable (see the udev rule in the README)?"
+                        .to_string()
+                });
+                self.registry = match BoxRegistry::load(&self.path) {
+                    Ok(r) => r,
+                    Err(e) => {
+                        self.message = Some(crate::files::chain(&e));
+                        BoxRegistry::default()
+                    }
+                };
+                self.devices = d;
+                self.device_error = None;
+            }
+            Err(e) => self.device_error = Some(e),
         }
     }
 
-    pub(super) fn learning_ui(&mut self, ui: &mut egui::Ui) {
-        let Some(l) = self.learning.as_mut() else {
-            return;
-        };
-        let (seen, latest, error) = l
-            .tap
-            .as_ref()
-            .map(super::super::buttons::hid::ReportTap::latest)
-            .unwrap_or_default();
+    fn learning_ui(&mut self, ui: &mut egui::Ui) -> Option<ButtonBoxOptions> {
+        let crate::buttons::hid::Tapped {
+            seen,
+            latest,
+            error,
+        } = self.finder.tapped();
+        let l = self.learning.as_mut()?;
         if let Some(e) = error {
             ui.colored_label(egui::Color32::RED, format!("the box cannot be read: {e}"));
         }
@@ -275,32 +308,43 @@ impl ConsoleApp {
         }
         if ui.button("Cancel").clicked() {
             self.learning = None;
-            return;
-        }
-        if let Some(mapping) = done {
-            let (vid, pid, name) = (l.vendor_id, l.product_id, l.name.clone());
-            self.learning = None;
-            let learned = LearnedBox {
-                vendor_id: vid,
-                product_id: pid,
-                name,
-                mapping: mapping.clone(),
-            };
-            self.box_message = Some(match BoxRegistry::add_to_file(&self.boxes_path, learned) {
-                Ok(registry) => {
-                    self.registry = registry;
-                    format!(
-                        "learned {vid:04x}:{pid:04x}, saved to {}",
-                        self.boxes_path.display()
-                    )
-                }
-                Err(e) => format!(
-                    "learned for this session, but not saved: {}",
-                    crate::files::chain(&e)
-                ),
-            });
-            self.use_box(vid, pid, mapping);
+            self.finder.tap(None);
+            return None;
         }
         ui.ctx().request_repaint_after(Duration::from_millis(50));
+        let mapping = done?;
+        let (vid, pid, name) = (l.vendor_id, l.product_id, l.name.clone());
+        self.learning = None;
+        self.finder.tap(None);
+        let learned = LearnedBox {
+            vendor_id: vid,
+            product_id: pid,
+            name,
+            mapping: mapping.clone(),
+        };
+        self.message = Some(match BoxRegistry::add_to_file(&self.path, learned) {
+            Ok(registry) => {
+                self.registry = registry;
+                format!(
+                    "learned {vid:04x}:{pid:04x}, saved to {}",
+                    self.path.display()
+                )
+            }
+            Err(e) => format!(
+                "learned for this session, but not saved: {}",
+                crate::files::chain(&e)
+            ),
+        });
+        Some(use_box(vid, pid, mapping))
+    }
+}
+
+/// A learned device's options: as the children's box, or as the stop (its mapping says which).
+fn use_box(vendor_id: u16, product_id: u16, mapping: BoxMapping) -> ButtonBoxOptions {
+    ButtonBoxOptions {
+        vendor_id,
+        product_id,
+        debounce: Duration::from_millis(30),
+        mapping,
     }
 }

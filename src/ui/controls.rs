@@ -38,8 +38,10 @@ impl ConsoleApp {
         ui.separator();
         if s.finished {
             ui.label("The session has ended.");
-            self.questionnaire_buttons(ui, true);
-        } else if let Some(m) = &self.entry_notice {
+            let timeline = self.live.as_ref().map(LiveHandle::timeline);
+            self.questions
+                .buttons_ui(ui, true, &self.defaults.sessions_dir, timeline);
+        } else if let Some(m) = self.questions.notice() {
             ui.colored_label(egui::Color32::RED, m);
         }
         if ui.button("New session").clicked()
@@ -141,13 +143,13 @@ impl ConsoleApp {
         let notes = ui.heading("Notes");
         ui.horizontal(|ui| {
             ui.add(
-                egui::TextEdit::singleline(&mut self.note)
+                egui::TextEdit::singleline(&mut self.wizard.note)
                     .hint_text("a note for the timeline")
                     .desired_width(200.0),
             )
             .labelled_by(notes.id);
-            if ui.button("Add note").clicked() && !self.note.trim().is_empty() {
-                let text = std::mem::take(&mut self.note);
+            if ui.button("Add note").clicked() && !self.wizard.note.trim().is_empty() {
+                let text = std::mem::take(&mut self.wizard.note);
                 self.send(Command::Note(text.trim().to_string()));
             }
         });
@@ -181,27 +183,20 @@ impl ConsoleApp {
             }
         });
         // a gesture that would move a joint free for a child's hand is off, and says why
-        let gestures: Vec<(String, Vec<String>)> = self
+        let gestures: Vec<(String, Vec<String>)> = s
             .body
-            .as_ref()
-            .map(|b| {
-                b.gestures
+            .gestures
+            .iter()
+            .map(|g| {
+                let held = g
+                    .joints
                     .iter()
-                    .map(|(name, steps)| {
-                        let mut held: Vec<String> = steps
-                            .iter()
-                            .filter_map(|st| b.poses.get(&st.pose))
-                            .flat_map(|p| p.keys())
-                            .filter(|j| s.held_by_hand.contains(j))
-                            .cloned()
-                            .collect();
-                        held.sort();
-                        held.dedup();
-                        (name.clone(), held)
-                    })
-                    .collect()
+                    .filter(|j| s.held_by_hand.contains(j))
+                    .cloned()
+                    .collect();
+                (g.name.clone(), held)
             })
-            .unwrap_or_default();
+            .collect();
         if gestures.iter().any(|(_, held)| !held.is_empty()) {
             ui.label(
                 egui::RichText::new(format!(

@@ -53,24 +53,15 @@ impl ConsoleApp {
             self.stop_now("the stop key");
         }
         // the release key must be held: a brush against it releases nothing
-        let held = ui.input(|i| i.key_down(RELEASE_KEY));
-        match (held, self.release_key_since) {
-            (true, None) => self.release_key_since = Some(Instant::now()),
-            (true, Some(since)) if since.elapsed() >= RELEASE_HOLD => {
-                if self
-                    .live
-                    .as_ref()
-                    .is_some_and(|l| l.stop_state() == crate::stop::StopState::Stopped)
-                {
-                    self.send(Command::ReleaseStop);
-                }
-                self.release_key_since = Some(Instant::now() + Duration::from_secs(3600));
-            }
-            (true, Some(_)) => ui.ctx().request_repaint_after(Duration::from_millis(50)),
-            (false, _) => self.release_key_since = None,
+        let stopped = self
+            .live
+            .as_ref()
+            .is_some_and(|l| l.stop_state() == crate::stop::StopState::Stopped);
+        if self.release.key_ui(ui, stopped) {
+            self.send(Command::ReleaseStop);
         }
         // the questionnaire's panel takes the digits and the arrows: no Wizard-of-Oz key fires under it
-        if typing || self.entry.is_some() {
+        if typing || self.questions.is_open() {
             return;
         }
         if pressed(egui::Key::G) {
@@ -109,14 +100,15 @@ impl ConsoleApp {
                 self.feedback(Feedback::Red, FeedbackSource::ButtonBox);
             }
         }
-        if let Some(map) = &self.keymap {
+        if let Some(map) = &self.wizard.keymap {
             let mut fired = Vec::new();
             for b in &map.bindings {
                 if b.keys.iter().filter_map(|k| egui_key(k)).any(pressed) {
+                    let gestures = snap.map(|s| &s.body);
                     fired.push(behaviour(
                         &b.sequence,
                         &self.defaults.config,
-                        self.body.as_ref(),
+                        gestures.into_iter().flat_map(BodyView::gesture_names),
                     ));
                 }
             }

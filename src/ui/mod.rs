@@ -4,16 +4,20 @@
 
 mod button_box;
 mod controls;
+mod frames;
 pub mod keys;
+mod open_dialog;
 mod panels;
 pub mod questionnaire;
+pub mod questionnaire_panel;
+mod release;
 pub mod review;
 mod start;
 mod status;
 
+pub use frames::{FrameStats, FrameSummary};
 pub use start::{StartForm, SupervisionChoice};
 
-use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
 use eframe::egui;
@@ -22,98 +26,60 @@ use crate::buttons::keymap::{KeyMap, behaviour};
 use crate::buttons::{BoxMapping, BoxRegistry, LearnedBox, learn_mapping};
 use crate::config::{Preset, Utterance};
 use crate::game::{Feedback, FeedbackSource, Input};
-use crate::robot::BodyConfig;
 use crate::run::live::{LiveHandle, LiveOptions};
 use crate::session::Command;
 use crate::timeline::{SessionMeta, Supervision};
-use crate::view::Snapshot;
-use button_box::Learning;
-
-/// Frame times of the console's own work, for the status line and the README's figure.
-#[derive(Debug, Default)]
-pub struct FrameStats {
-    recent: VecDeque<f64>,
-    all: Vec<f64>,
-}
-
-impl FrameStats {
-    fn push(&mut self, ms: f64) {
-        if self.recent.len() == 600 {
-            self.recent.pop_front();
-        }
-        self.recent.push_back(ms);
-        if self.all.len() < 1_000_000 {
-            self.all.push(ms);
-        }
-    }
-
-    fn percentile(values: &[f64], q: f64) -> f64 {
-        if values.is_empty() {
-            return 0.0;
-        }
-        let mut v = values.to_vec();
-        v.sort_by(f64::total_cmp);
-        v[((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1]
-    }
-
-    /// (frames, p50 ms, p99 ms, max ms) over the whole run.
-    pub fn summary(&self) -> (usize, f64, f64, f64) {
-        let max = self.all.iter().copied().fold(0.0, f64::max);
-        (
-            self.all.len(),
-            Self::percentile(&self.all, 0.5),
-            Self::percentile(&self.all, 0.99),
-            max,
-        )
-    }
-}
+use crate::view::{BodyView, Snapshot};
 
 /// The console.
 pub struct ConsoleApp {
     defaults: LiveOptions,
     pub form: StartForm,
+    /// Why the last start failed, and whether to start at the first frame.
+    pub start: Starting,
     live: Option<LiveHandle>,
-    body: Option<BodyConfig>,
-    note: String,
-    start_error: Option<String>,
-    pub frames: FrameStats,
+    /// The commands of this frame, sent at its end.
     commands: Vec<Command>,
-    /// Print the frame statistics when the window closes (and every 10 s).
-    pub report_frames: bool,
-    last_report: Option<Instant>,
-    styled: bool,
-    /// Wizard-of-Oz keys from a key-map file.
-    pub keymap: Option<KeyMap>,
-    /// Where learned boxes are saved.
-    pub boxes_path: std::path::PathBuf,
-    devices: Vec<crate::buttons::hid::HidDeviceEntry>,
-    registry: BoxRegistry,
-    device_error: Option<String>,
-    learning: Option<Learning>,
-    box_message: Option<String>,
-    /// Kaspar's loudness, 0 to 1, kept across sessions.
-    volume: f32,
+    pub frames: FrameStats,
+    /// The researcher's own inputs: the key map, the note being typed, the voice's loudness.
+    pub wizard: Wizard,
+    boxes: button_box::BoxPanel,
     /// File > Open: a recorded session (or folder) reviewed in this window while no session runs.
     pub reviewing: Option<review::ReviewApp>,
     /// The open dialog: the path typed in it, and the recorded sessions listed when it opened.
-    open_dialog: Option<(String, Vec<std::path::PathBuf>)>,
-    open_error: Option<String>,
-    /// The Release stop button was clicked once: a second click before this time releases.
-    release_armed: Option<Instant>,
-    /// Since when the release key has been held.
-    release_key_since: Option<Instant>,
+    open: open_dialog::OpenDialog,
+    release: release::ReleaseStop,
+    /// The children's questionnaire, its codes and its panel.
+    pub questions: questionnaire_panel::QuestionnairePanel,
+}
+
+/// Starting a session from the window.
+#[derive(Debug, Default)]
+pub struct Starting {
     /// Start a session with the form's defaults at the first frame (`gui --start`).
     pub autostart: bool,
-    /// The children's questionnaire (default: the paper's items).
-    pub questionnaire: crate::questionnaire::Questionnaire,
-    /// The group's children's codes, as typed ("C1 C2 C3").
-    pub children: String,
-    /// The Questionnaire panel, while it is open.
-    pub entry: Option<questionnaire::Entry>,
-    /// The recording of the last session, for its questionnaire after it ended.
-    pub last_session: Option<std::path::PathBuf>,
-    /// What went wrong with the questionnaire's answers outside the panel (shown in the controls).
-    entry_notice: Option<String>,
+    error: Option<String>,
+}
+
+/// What the researcher brings to a session besides the game: Wizard-of-Oz keys, notes and the loudness.
+#[derive(Debug)]
+pub struct Wizard {
+    /// Wizard-of-Oz keys from a key-map file.
+    pub keymap: Option<KeyMap>,
+    /// The note being typed.
+    note: String,
+    /// Kaspar's loudness, 0 to 1, kept across sessions.
+    volume: f32,
+}
+
+impl Default for Wizard {
+    fn default() -> Self {
+        Self {
+            keymap: None,
+            note: String::new(),
+            volume: 1.0,
+        }
+    }
 }
 
 /// The key that releases the stop when held for [`RELEASE_HOLD`].
@@ -140,80 +106,28 @@ impl ConsoleApp {
             supervision: SupervisionChoice::Off,
             countdown_s: 3.0,
         };
-        let body = match &defaults.robot.body {
-            Some(p) => BodyConfig::load(p).ok(),
-            None => BodyConfig::kaspar_1c().ok(),
-        };
         Self {
             defaults,
             form,
+            start: Starting::default(),
             live: None,
-            body,
-            note: String::new(),
-            start_error: None,
-            frames: FrameStats::default(),
             commands: Vec::new(),
-            report_frames: false,
-            last_report: None,
-            styled: false,
-            keymap: None,
-            boxes_path: std::path::PathBuf::from("boxes.ron"),
-            devices: Vec::new(),
-            registry: BoxRegistry::default(),
-            device_error: None,
-            learning: None,
-            box_message: None,
-            volume: 1.0,
+            frames: FrameStats::default(),
+            wizard: Wizard::default(),
+            boxes: button_box::BoxPanel::default(),
             reviewing: None,
-            open_dialog: None,
-            open_error: None,
-            release_armed: None,
-            release_key_since: None,
-            autostart: false,
-            questionnaire: Default::default(),
-            children: String::new(),
-            entry: None,
-            last_session: None,
-            entry_notice: None,
+            open: open_dialog::OpenDialog::default(),
+            release: release::ReleaseStop::default(),
+            questions: Default::default(),
         }
     }
 
     /// Opens the Questionnaire panel: before playing (the answers wait for the next session's recording) or
     /// after (beside the last session's recording).
     pub fn open_questionnaire(&mut self, phase: crate::questionnaire::Phase) {
-        let path = match phase {
-            crate::questionnaire::Phase::Pre => {
-                self.defaults.sessions_dir.join(questionnaire::UNSTARTED)
-            }
-            crate::questionnaire::Phase::Post => {
-                match self
-                    .live
-                    .as_ref()
-                    .map(|l| l.timeline().to_path_buf())
-                    .or(self.last_session.clone())
-                {
-                    Some(t) => crate::timeline::answers::Answers::path_for(&t),
-                    None => return,
-                }
-            }
-        };
-        let entry = questionnaire::Entry::open(phase, path);
-        if self.children.trim().is_empty() {
-            // the codes come back from the answers already kept (before playing, for after)
-            let mut known = entry.children_answered();
-            if known.is_empty()
-                && let Some(t) = &self.last_session
-                && phase == crate::questionnaire::Phase::Post
-            {
-                known = questionnaire::Entry::open(
-                    phase,
-                    crate::timeline::answers::Answers::path_for(t),
-                )
-                .children_answered();
-            }
-            self.children = known.join(" ");
-        }
-        self.entry = Some(entry);
+        let timeline = self.live.as_ref().map(LiveHandle::timeline);
+        self.questions
+            .open(phase, &self.defaults.sessions_dir, timeline);
     }
 
     /// The running session, if any.
@@ -259,36 +173,15 @@ impl ConsoleApp {
         }
         match LiveHandle::start(opts, Box::new(move || ctx.request_repaint())) {
             Ok(h) => {
-                if self.volume < 1.0 {
-                    h.send(Command::SetVolume(self.volume));
+                if self.wizard.volume < 1.0 {
+                    h.send(Command::SetVolume(self.wizard.volume));
                 }
-                if let Err(e) =
-                    questionnaire::move_unstarted(&self.defaults.sessions_dir, h.timeline())
-                {
-                    tracing::error!(
-                        "the answers before playing stay in {}: {e}",
-                        questionnaire::UNSTARTED
-                    );
-                    self.entry_notice = Some(format!(
-                        "the answers given before playing could not be moved beside the recording; they stay in {} ({e})",
-                        self.defaults
-                            .sessions_dir
-                            .join(questionnaire::UNSTARTED)
-                            .display()
-                    ));
-                }
-                if self
-                    .entry
-                    .as_ref()
-                    .is_some_and(|e| e.phase == crate::questionnaire::Phase::Pre)
-                {
-                    self.entry = None;
-                }
-                self.last_session = Some(h.timeline().to_path_buf());
+                self.questions
+                    .session_started(&self.defaults.sessions_dir, h.timeline());
                 self.live = Some(h);
-                self.start_error = None;
+                self.start.error = None;
             }
-            Err(e) => self.start_error = Some(crate::files::chain(&e)),
+            Err(e) => self.start.error = Some(crate::files::chain(&e)),
         }
     }
 
@@ -302,7 +195,7 @@ impl ConsoleApp {
         if let Some(live) = &self.live {
             live.stop(by);
         }
-        self.release_armed = None;
+        self.release.disarm();
     }
 
     /// Whether the robot is stopped, from the latch itself.
@@ -319,10 +212,9 @@ impl ConsoleApp {
     /// Draws the whole window (also used by the tests' harness).
     pub fn draw(&mut self, ui: &mut egui::Ui) {
         let started = Instant::now();
-        if !self.styled {
+        if ui.visuals().dark_mode {
             // a light theme reads better in a bright classroom
             ui.ctx().set_visuals(egui::Visuals::light());
-            self.styled = true;
         }
         if let Some(r) = self.reviewing.as_mut() {
             let mut back = false;
@@ -335,7 +227,7 @@ impl ConsoleApp {
             }
             return;
         }
-        if std::mem::take(&mut self.autostart) {
+        if std::mem::take(&mut self.start.autostart) {
             let ctx = ui.ctx().clone();
             self.start_session(&ctx);
         }
@@ -355,16 +247,8 @@ impl ConsoleApp {
                     None => self.start_form(ui),
                 });
             });
-        if let Some(e) = self.entry.as_mut() {
-            let mut close = false;
-            egui::CentralPanel::default().show(ui, |ui| {
-                egui::ScrollArea::vertical().show(ui, |ui| {
-                    close = questionnaire::draw(ui, e, &self.questionnaire, &mut self.children);
-                });
-            });
-            if close {
-                self.entry = None;
-            }
+        if self.questions.is_open() {
+            egui::CentralPanel::default().show(ui, |ui| self.questions.ui(ui));
         } else {
             self.central(ui, snap.as_deref());
         }
@@ -380,20 +264,7 @@ impl ConsoleApp {
         } else {
             self.commands.clear();
         }
-        let ms = started.elapsed().as_secs_f64() * 1e3;
-        if self.report_frames && ms > 2.0 {
-            eprintln!("slow frame {}: {ms:.2} ms", self.frames.all.len());
-        }
-        self.frames.push(ms);
-        if self.report_frames
-            && self
-                .last_report
-                .is_none_or(|t| t.elapsed() > Duration::from_secs(10))
-        {
-            self.last_report = Some(Instant::now());
-            let (n, p50, p99, max) = self.frames.summary();
-            eprintln!("console frames: {n}, p50 {p50:.3} ms, p99 {p99:.3} ms, max {max:.3} ms");
-        }
+        self.frames.push(started.elapsed().as_secs_f64() * 1e3);
     }
 }
 
@@ -405,10 +276,16 @@ impl ConsoleApp {
             None => {
                 ui.heading("No session running");
                 ui.label("Fill in the form on the left and press Start session.");
-                if let Some(e) = &self.start_error {
+                if let Some(e) = &self.start.error {
                     ui.colored_label(egui::Color32::RED, e);
                 }
-                self.open_panel(ui);
+                if let Some(r) = self.open.ui(
+                    ui,
+                    &self.defaults.sessions_dir,
+                    &self.questions.questionnaire,
+                ) {
+                    self.reviewing = Some(r);
+                }
             }
         });
     }
@@ -427,9 +304,8 @@ impl eframe::App for ConsoleApp {
                 "the console window was closed",
             );
         }
-        if self.report_frames {
-            let (n, p50, p99, max) = self.frames.summary();
-            eprintln!("console frames: {n}, p50 {p50:.3} ms, p99 {p99:.3} ms, max {max:.3} ms");
+        if self.frames.report {
+            self.frames.print();
         }
     }
 }
@@ -467,11 +343,11 @@ pub fn run(
         options,
         Box::new(move |_cc| {
             let mut app = ConsoleApp::new(defaults);
-            app.report_frames = report_frames;
-            app.keymap = keymap;
-            app.boxes_path = boxes;
-            app.autostart = start;
-            app.questionnaire = questionnaire;
+            app.frames.report = report_frames;
+            app.wizard.keymap = keymap;
+            app.boxes.path = boxes;
+            app.start.autostart = start;
+            app.questions.questionnaire = questionnaire;
             Ok(Box::new(app))
         }),
     )?;

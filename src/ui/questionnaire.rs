@@ -239,7 +239,14 @@ fn option(ui: &mut egui::Ui, name: &str, chosen: bool) -> egui::Response {
 }
 
 /// Draws the panel; returns true when the researcher closes it.
-pub fn draw(ui: &mut egui::Ui, e: &mut Entry, q: &Questionnaire, children: &mut String) -> bool {
+/// The Questionnaire panel: the children's codes, then one question at a time for each child, and every
+/// answer so far in a table. True when the researcher closes it.
+pub fn entry_ui(
+    ui: &mut egui::Ui,
+    e: &mut Entry,
+    q: &Questionnaire,
+    children: &mut String,
+) -> bool {
     let mut close = false;
     ui.horizontal(|ui| {
         ui.heading(match e.phase {
@@ -297,6 +304,21 @@ pub fn draw(ui: &mut egui::Ui, e: &mut Entry, q: &Questionnaire, children: &mut 
     }
     e.child = e.child.min(codes.len() - 1);
     e.item = e.item.min(items.len() - 1);
+    if let Some(v) = question_ui(ui, e, &codes, &items) {
+        e.answer(&codes, &items, v);
+    }
+    answers_ui(ui, e, &codes, &items);
+    close
+}
+
+/// The child tabs and the question of the child chosen, with its buttons and keys; the answer given, if
+/// one was (`Some(None)`: no answer).
+fn question_ui(
+    ui: &mut egui::Ui,
+    e: &mut Entry,
+    codes: &[String],
+    items: &[&Item],
+) -> Option<Option<u8>> {
     ui.horizontal(|ui| {
         ui.label("Child");
         for (i, c) in codes.iter().enumerate() {
@@ -364,38 +386,47 @@ pub fn draw(ui: &mut egui::Ui, e: &mut Entry, q: &Questionnaire, children: &mut 
         }
     });
     ui.small("Keys: 1-5 answer (1 is the first option of a choice), 0 no answer, the left and right arrows move between the questions");
-    if !ui.ctx().egui_wants_keyboard_input() {
-        let keys = [Key::Num1, Key::Num2, Key::Num3, Key::Num4, Key::Num5];
-        for (k, key) in keys.into_iter().enumerate() {
-            if ui.input(|i| i.key_pressed(key)) {
-                let v = match item.kind {
-                    Kind::Likert5 { .. } => k as u8 + 1,
-                    Kind::Choice { .. } => k as u8,
-                };
-                if item.takes(v) {
-                    chosen = Some(Some(v));
-                }
+    question_keys(ui, e, item, items.len()).or(chosen)
+}
+
+/// The question's keys (unless a text field has them): 1-5 answer, 0 no answer, the arrows move.
+fn question_keys(ui: &egui::Ui, e: &mut Entry, item: &Item, items: usize) -> Option<Option<u8>> {
+    if ui.ctx().egui_wants_keyboard_input() {
+        return None;
+    }
+    let mut chosen = None;
+    let keys = [Key::Num1, Key::Num2, Key::Num3, Key::Num4, Key::Num5];
+    for (k, key) in keys.into_iter().enumerate() {
+        if ui.input(|i| i.key_pressed(key)) {
+            let v = match item.kind {
+                Kind::Likert5 { .. } => k as u8 + 1,
+                Kind::Choice { .. } => k as u8,
+            };
+            if item.takes(v) {
+                chosen = Some(Some(v));
             }
         }
-        if ui.input(|i| i.key_pressed(Key::Num0)) {
-            chosen = Some(None);
-        }
-        if ui.input(|i| i.key_pressed(Key::ArrowLeft)) && e.item > 0 {
-            e.item -= 1;
-        }
-        if ui.input(|i| i.key_pressed(Key::ArrowRight)) && e.item + 1 < items.len() {
-            e.item += 1;
-        }
     }
-    if let Some(v) = chosen {
-        e.answer(&codes, &items, v);
+    if ui.input(|i| i.key_pressed(Key::Num0)) {
+        chosen = Some(None);
     }
+    if ui.input(|i| i.key_pressed(Key::ArrowLeft)) && e.item > 0 {
+        e.item -= 1;
+    }
+    if ui.input(|i| i.key_pressed(Key::ArrowRight)) && e.item + 1 < items {
+        e.item += 1;
+    }
+    chosen
+}
+
+/// Every answer so far: a row per child, a column per item; a cell chooses that question.
+fn answers_ui(ui: &mut egui::Ui, e: &mut Entry, codes: &[String], items: &[&Item]) {
     ui.separator();
     egui::Grid::new("questionnaire-answers")
         .striped(true)
         .show(ui, |ui| {
             ui.strong("");
-            for it in &items {
+            for it in items {
                 ui.strong(&it.key);
             }
             ui.end_row();
@@ -421,7 +452,6 @@ pub fn draw(ui: &mut egui::Ui, e: &mut Entry, q: &Questionnaire, children: &mut 
                 ui.end_row();
             }
         });
-    close
 }
 
 /// The questionnaires' numbers as a table: per item and phase n, missing, mean, SD and median, and the

@@ -28,86 +28,6 @@ pub enum SupervisionChoice {
 }
 
 impl ConsoleApp {
-    /// File > Open: a path to type (a session or a folder of them) and the recorded sessions to pick from.
-    pub(super) fn open_panel(&mut self, ui: &mut egui::Ui) {
-        let Some((mut path, files)) = self.open_dialog.take() else {
-            return;
-        };
-        ui.separator();
-        ui.heading("Review a recorded session");
-        let mut chosen = None;
-        ui.horizontal(|ui| {
-            let label = ui.label("Session or folder");
-            ui.add(egui::TextEdit::singleline(&mut path).desired_width(420.0))
-                .labelled_by(label.id);
-            if ui.button("Open").clicked() {
-                chosen = Some(std::path::PathBuf::from(path.trim()));
-            }
-            if ui.button("Cancel").clicked() {
-                chosen = Some(std::path::PathBuf::new());
-            }
-        });
-        if let Some(e) = &self.open_error {
-            ui.colored_label(egui::Color32::RED, e);
-        }
-        let dir = &self.defaults.sessions_dir;
-        if !files.is_empty()
-            && ui
-                .link(format!("the whole folder {}", dir.display()))
-                .clicked()
-        {
-            chosen = Some(dir.clone());
-        }
-        egui::ScrollArea::vertical()
-            .max_height(300.0)
-            .show(ui, |ui| {
-                for f in files.iter().rev() {
-                    let name = f
-                        .file_name()
-                        .map(|n| n.to_string_lossy().into_owned())
-                        .unwrap_or_default();
-                    if ui.link(name).clicked() {
-                        chosen = Some(f.clone());
-                    }
-                }
-            });
-        match chosen {
-            Some(p) if p.as_os_str().is_empty() => self.open_error = None,
-            Some(p) => match review::open_with(&p, &self.questionnaire) {
-                Ok(o) => {
-                    self.reviewing = Some(
-                        review::ReviewApp::new(o).with_questionnaire(self.questionnaire.clone()),
-                    );
-                    self.open_error = None;
-                }
-                Err(e) => {
-                    self.open_error = Some(format!("{e:#}"));
-                    self.open_dialog = Some((path, files));
-                }
-            },
-            None => self.open_dialog = Some((path, files)),
-        }
-    }
-
-    /// The buttons that open the Questionnaire panel: before playing (before a session), and after playing
-    /// (once a session has ended, or was ended for a new one).
-    pub(super) fn questionnaire_buttons(&mut self, ui: &mut egui::Ui, ended: bool) {
-        use crate::questionnaire::Phase;
-        if let Some(m) = &self.entry_notice {
-            ui.colored_label(egui::Color32::RED, m);
-        }
-        ui.horizontal_wrapped(|ui| {
-            if !ended && ui.button("Questionnaire before playing").clicked() {
-                self.open_questionnaire(Phase::Pre);
-            }
-            if (ended || self.last_session.is_some())
-                && ui.button("Questionnaire after playing").clicked()
-            {
-                self.open_questionnaire(Phase::Post);
-            }
-        });
-    }
-
     pub(super) fn start_form(&mut self, ui: &mut egui::Ui) {
         let toys = self.defaults.config.toys.clone();
         let f = &mut self.form;
@@ -193,9 +113,22 @@ impl ConsoleApp {
             }
         });
         ui.add_space(8.0);
-        self.box_section(ui);
+        let defaults = &mut self.defaults;
+        if let Some(used) = self.boxes.ui(
+            ui,
+            defaults.button_box.as_ref(),
+            defaults.stop_switch.as_ref(),
+        ) {
+            if used.mapping.is_stop() {
+                defaults.stop_switch = Some(used);
+            } else {
+                defaults.button_box = Some(used);
+            }
+        }
         ui.add_space(8.0);
-        self.questionnaire_buttons(ui, false);
+        let timeline = self.live.as_ref().map(LiveHandle::timeline);
+        self.questions
+            .buttons_ui(ui, false, &self.defaults.sessions_dir, timeline);
         ui.add_space(8.0);
         if ui
             .add(
@@ -207,7 +140,7 @@ impl ConsoleApp {
             let ctx = ui.ctx().clone();
             self.start_session(&ctx);
         }
-        if let Some(e) = &self.start_error {
+        if let Some(e) = &self.start.error {
             ui.colored_label(egui::Color32::RED, e);
         }
     }

@@ -13,10 +13,7 @@ impl ConsoleApp {
                     .on_disabled_hover_text("end the running session first")
                     .clicked()
                 {
-                    // listed once, when the dialog opens, never in every frame
-                    let dir = &self.defaults.sessions_dir;
-                    let files = crate::timeline::timeline_files(dir).unwrap_or_default();
-                    self.open_dialog = Some((dir.display().to_string(), files));
+                    self.open.open(&self.defaults.sessions_dir);
                     ui.close();
                 }
             });
@@ -53,14 +50,14 @@ impl ConsoleApp {
             ui.separator();
             let volume = ui
                 .add(
-                    egui::Slider::new(&mut self.volume, 0.0..=1.0)
+                    egui::Slider::new(&mut self.wizard.volume, 0.0..=1.0)
                         .text("Volume")
                         .custom_formatter(|v, _| format!("{:.0} %", v * 100.0)),
                 )
                 .on_hover_text("Kaspar's loudness");
             // one command when the researcher lets go (or steps it by key), not one per frame of a drag
             if volume.drag_stopped() || (volume.changed() && !volume.dragged()) {
-                self.send(Command::SetVolume(self.volume));
+                self.send(Command::SetVolume(self.wizard.volume));
             }
             ui.with_layout(egui::Layout::right_to_left(egui::Align::Center), |ui| {
                 let stop = egui::Button::new(
@@ -132,10 +129,7 @@ impl ConsoleApp {
         if state == crate::stop::StopState::Running || snap.is_some_and(|s| s.finished) {
             return;
         }
-        let holding = self
-            .body
-            .as_ref()
-            .is_some_and(|b| b.stop == crate::robot::StopMode::HoldRest);
+        let holding = snap.is_some_and(|s| s.body.holds_rest);
         let cause = snap.and_then(|s| s.stopped.clone()).unwrap_or_default();
         let mut release = false;
         let released = state == crate::stop::StopState::Released;
@@ -167,34 +161,13 @@ impl ConsoleApp {
                         ui.label(egui::RichText::new(&cause).color(egui::Color32::WHITE));
                     }
                     if state == crate::stop::StopState::Stopped {
-                        let armed = self
-                            .release_armed
-                            .is_some_and(|t| t.elapsed() < RELEASE_CONFIRM);
-                        let text = if armed {
-                            "Click again to release the stop"
-                        } else {
-                            "Release stop"
-                        };
-                        let button = egui::Button::new(egui::RichText::new(text).size(16.0).strong());
-                        if ui
-                            .add(button)
-                            .on_hover_text("two clicks, or hold F8 for a second; nothing moves until Resume")
-                            .clicked()
-                        {
-                            if armed {
-                                release = true;
-                            } else {
-                                self.release_armed = Some(Instant::now());
-                                ui.ctx().request_repaint_after(RELEASE_CONFIRM);
-                            }
-                        }
+                        release = self.release.button_ui(ui);
                     } else if ui.button(egui::RichText::new("Resume").size(16.0).strong()).clicked() {
                         self.commands.push(Command::Game(Input::Resume));
                     }
                 });
             });
         if release {
-            self.release_armed = None;
             self.send(Command::ReleaseStop);
         }
     }
@@ -206,11 +179,10 @@ impl ConsoleApp {
                  F8 (hold 1 s) release the stop",
             );
             ui.with_layout(egui::Layout::right_to_left(egui::Align::Center), |ui| {
-                let recent: Vec<f64> = self.frames.recent.iter().copied().collect();
+                let recent = self.frames.recent();
                 ui.small(format!(
                     "frame {:.2} ms (p99 {:.2} ms)",
-                    FrameStats::percentile(&recent, 0.5),
-                    FrameStats::percentile(&recent, 0.99)
+                    recent.p50_ms, recent.p99_ms
                 ));
                 if let Some(l) = &self.live {
                     ui.small(format!("recording to {}", l.timeline().display()));

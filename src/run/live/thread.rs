@@ -26,7 +26,11 @@ pub(super) fn run_thread(
     closing: Arc<std::sync::atomic::AtomicBool>,
 ) {
     let RobotSetup {
-        body, sim, stop, ..
+        body,
+        sim,
+        stop,
+        view: body_view,
+        ..
     } = handle;
     let clock = RealClock::new(opts.speed);
     let mut session = Session::new(
@@ -41,7 +45,7 @@ pub(super) fn run_thread(
     .with_pace(clock.speed())
     .with_stopwatch(crate::run::driver::real_stopwatch());
     let mut timed = TimedQueue::default();
-    let mut view = ViewState::new(&opts.config, &path);
+    let mut view = ViewState::new(&opts.config, &path).with_body(body_view);
     let mut countdown: Option<(Duration, u64)> = None;
     let mut error: Option<String> = None;
     let mut notices = Vec::new();
