@@ -2,8 +2,8 @@
 //! speed factor) or jumps (`--fast`), and agents that answer Kaspar the way children and a scripted operator
 //! would. Fast runs are discrete-event simulations: their timestamps are the ones a paced run would have had.
 
-use std::sync::mpsc::{Receiver, RecvTimeoutError, TryRecvError};
-use std::time::{Duration, Instant};
+use std::sync::mpsc::Receiver;
+use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
 
@@ -12,7 +12,6 @@ use crate::config::Config;
 use crate::game::children::answer as children_answer;
 use crate::game::{Feedback, FeedbackSource, Input};
 use crate::rng::{SessionRng, Stream, choose_distinct, stream, uniform_f64};
-use crate::run::queue::TimedQueue;
 use crate::session::{Command, Notice, RecordError, Session};
 
 pub use super::clock::{
@@ -49,92 +48,7 @@ pub fn run_with_inputs(
     agent: &mut dyn Agent,
     inputs: Option<&Receiver<Command>>,
 ) -> Result<(), RecordError> {
-    let mut queue = TimedQueue::default();
-    // what the agent knows before the game starts (the placement, a first override) comes first
-    let mut notices = Vec::new();
-    for cmd in agent.begin() {
-        notices.extend(session.command(clock.now(), cmd)?);
-    }
-    notices.extend(session.start(clock.now())?);
-    let every = clock.health_every();
-    let mut next_check = every.map(|e| clock.now().saturating_add(e));
-    loop {
-        let now = clock.now();
-        for notice in notices.drain(..) {
-            // nobody supervises a headless run: a held guess goes after its countdown, or at once
-            if !queue.take_notice(now, &notice)
-                && let Notice::AwaitingGo { countdown, token } = &notice
-            {
-                queue.push(
-                    now.saturating_add(countdown.unwrap_or_default()),
-                    Command::Go {
-                        token: Some(*token),
-                    },
-                );
-            }
-            for (delay, cmd) in agent.on_notice(&notice) {
-                queue.push(now.saturating_add(delay), cmd);
-            }
-        }
-        if session.is_finished() {
-            return Ok(());
-        }
-        // the idle health check, between the session's own events (a dead bus shows within about a second)
-        if let (Some(check), Some(e), Some(at)) = (next_check, every, queue.next_at())
-            && check < at
-        {
-            clock.wait_until(check);
-            next_check = Some(check.saturating_add(e));
-            notices = session.command(clock.now(), Command::CheckParts)?;
-            continue;
-        }
-        if let Some(rx) = inputs {
-            // a command from outside comes before the next queued one if it is there first
-            let wait = match queue.next_at() {
-                Some(at) => clock.real_wait(at),
-                None => every.map_or(Duration::from_secs(1), |e| {
-                    clock.real_wait(clock.now().saturating_add(e))
-                }),
-            };
-            let before = Instant::now();
-            let got = match rx.try_recv() {
-                Ok(c) => Some(c),
-                Err(TryRecvError::Disconnected) if queue.next_at().is_none() => return Ok(()),
-                Err(_) if wait.is_zero() && queue.next_at().is_some() => None,
-                Err(_) => match rx.recv_timeout(wait.max(Duration::from_millis(1))) {
-                    Ok(c) => Some(c),
-                    Err(RecvTimeoutError::Timeout) => None,
-                    Err(RecvTimeoutError::Disconnected) => {
-                        if queue.next_at().is_none() {
-                            return Ok(());
-                        }
-                        None
-                    }
-                },
-            };
-            if queue.next_at().is_none() || got.is_some() {
-                clock.waited(before.elapsed());
-            }
-            if let Some(cmd) = got {
-                notices = session.command(clock.now(), cmd)?;
-                continue;
-            }
-            if queue.next_at().is_none() {
-                // nothing queued and nothing came: the health check, then wait again
-                notices = session.command(clock.now(), Command::CheckParts)?;
-                continue;
-            }
-        }
-        let Some((at, cmd)) = queue.pop_next() else {
-            return Ok(());
-        };
-        if cmd == Command::RetryParts {
-            clock.wait_retry(at);
-        } else {
-            clock.wait_until(at);
-        }
-        notices = session.command(clock.now(), cmd)?;
-    }
+    super::runner::Runner::new(clock, agent, inputs, &mut super::runner::Headless).run(session)
 }
 
 /// Nobody simulated: every press comes from a real source (another module of an IrisTK system).

@@ -9,6 +9,7 @@ pub mod driver;
 pub mod headless;
 pub mod live;
 pub mod queue;
+pub mod runner;
 pub mod setup;
 
 use std::path::PathBuf;

@@ -3,7 +3,7 @@
 //! minimised or busy window never stalls Kaspar and the window never touches hardware.
 
 mod thread;
-use thread::run_thread;
+use thread::SessionThread;
 
 use parking_lot::Mutex;
 use std::path::{Path, PathBuf};
@@ -16,7 +16,6 @@ use crate::config::Config;
 use crate::robot::StopHandle;
 use crate::run::driver::Clock;
 use crate::run::headless::{RobotOptions, build_body, create_timeline};
-use crate::session::parts::Voice;
 use crate::session::{Command, Notice, Session};
 use crate::stop::{StopCause, StopState};
 use crate::timeline::{
@@ -212,24 +211,21 @@ impl LiveHandle {
                 let repaint: Arc<dyn Fn() + Send + Sync> = Arc::from(repaint);
                 let repaint_in = repaint.clone();
                 let ran = std::panic::catch_unwind(std::panic::AssertUnwindSafe(move || {
-                    // the clips are decoded and the sound card opened here, never in a frame of the window
-                    let (voice, tape) = opts.audio.build(&opts.config);
-                    run_thread(
+                    SessionThread {
                         opts,
                         recorder,
-                        mirror,
                         handle,
-                        voice,
-                        tape,
                         rx,
-                        shared,
-                        Box::new(move || repaint_in()),
                         path,
+                        mirror,
+                        shared,
+                        repaint: Box::new(move || repaint_in()),
                         hid,
                         broker,
-                        close_in,
-                        closing_in,
-                    )
+                        close: close_in,
+                        closing: closing_in,
+                    }
+                    .run();
                 }));
                 if let Err(payload) = ran {
                     // the session is gone: the robot is stopped and the recording ends, what it holds stays
