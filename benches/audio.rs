@@ -94,7 +94,7 @@ fn press_to_mixer(c: &mut Criterion) {
                 until_waiting(&mut session, notices);
             }
             total
-        })
+        });
     });
 }
 
@@ -116,7 +116,7 @@ fn press_to_card(c: &mut Criterion) {
             while running.load(std::sync::atomic::Ordering::SeqCst) {
                 {
                     let mut mix = mix.lock().unwrap();
-                    for s in buffer.iter_mut() {
+                    for s in &mut buffer {
                         *s = mix.next().unwrap_or(0.0);
                     }
                 }
@@ -155,7 +155,7 @@ fn press_to_card(c: &mut Criterion) {
                     until_waiting(&mut session, notices);
                 }
                 total
-            })
+            });
         },
     );
     all.sort();

@@ -55,7 +55,7 @@ fn console_frames(c: &mut Criterion) {
                 total += started.elapsed();
             }
             total
-        })
+        });
     });
     let s = h.state().frames.summary();
     eprintln!(

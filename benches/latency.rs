@@ -76,7 +76,7 @@ fn press_to_serial(c: &mut Criterion) {
                     until_waiting(&mut session, notices);
                 }
                 total
-            })
+            });
         },
     );
     drop(session);

@@ -25,7 +25,7 @@ fn choose_and_update(c: &mut Criterion) {
                 learner.reset();
             }
             black_box(choice.entropy_bits)
-        })
+        });
     });
 }
 
@@ -49,7 +49,7 @@ fn one_group(c: &mut Criterion) {
             b.iter(|| {
                 worker.group(&config, 1, g, &mut summary, None);
                 g += 1;
-            })
+            });
         });
         black_box(summary.trials);
     }

@@ -16,7 +16,7 @@ fn one_hour_session(dir: &Path) -> PathBuf {
         let mut config = Config::default();
         config.protocol.swap_rounds = rounds;
         let out = dir.join(format!("hour-{rounds}.ron"));
-        headless::run(HeadlessOptions {
+        headless::run(&HeadlessOptions {
             config,
             seed: 1,
             script: None,
@@ -57,7 +57,7 @@ fn review(c: &mut Criterion) {
     let mut group = c.benchmark_group("review");
     group.sample_size(20);
     group.bench_function("open a one-hour session", |b| {
-        b.iter(|| Review::open(&path).unwrap())
+        b.iter(|| Review::open(&path).unwrap());
     });
     let review = Review::open(&path).unwrap();
     let duration = review.duration_us();
@@ -68,7 +68,7 @@ fn review(c: &mut Criterion) {
                 .wrapping_mul(6364136223846793005)
                 .wrapping_add(1442695040888963407);
             review.view_at((x >> 11) % duration)
-        })
+        });
     });
     group.finish();
 }

@@ -80,7 +80,7 @@ fn stop_to_bytes(c: &mut Criterion) {
     latch.open();
     let _ = busy.join();
     c.bench_function("stop to torque-off bytes (Kaspar 1C, pty, idle)", |b| {
-        b.iter(|| stop_once(&stop))
+        b.iter(|| stop_once(&stop));
     });
     sim.shutdown();
 }

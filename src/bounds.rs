@@ -156,7 +156,7 @@ pub fn show(v: f64) -> String {
 
 /// The longest time [`seconds`] gives: a day, far beyond anything a session waits for, and far enough from
 /// `Duration::MAX` that adding it to a session's time cannot overflow.
-pub const LONGEST: Duration = Duration::from_secs(86_400);
+pub const LONGEST: Duration = Duration::from_hours(24);
 
 /// A number of seconds as a `Duration`, for a value that passed its bound or was computed from such values:
 /// a negative time or NaN is zero and a time beyond [`LONGEST`] is [`LONGEST`], so that no number, however it

@@ -172,7 +172,9 @@ impl SpeechConfig {
     }
 }
 
-/// The game protocol's options (the paper's section 2).
+/// The game protocol's options (the paper's section 2). Its switches are the configuration file's keys, so
+/// they stay flat (a file format, not state to fold into enums).
+#[allow(clippy::struct_excessive_bools)]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ProtocolConfig {

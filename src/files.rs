@@ -91,8 +91,7 @@ pub fn create(path: &Path, inputs: &[&Path], force: bool) -> Result<Output, Outp
     };
     let name = path
         .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "output".into());
+        .map_or_else(|| "output".into(), |n| n.to_string_lossy().into_owned());
     if let Some(suffix) = SIDE_FILE_SUFFIXES.iter().find(|s| name.ends_with(*s)) {
         return Err(OutputError::SideFileName(path.to_path_buf(), suffix));
     }
@@ -178,13 +177,14 @@ pub fn check_dir(dir: &Path) -> Result<(), OutputError> {
                     format!("{} is not a folder", at.display()),
                 )));
             }
-            Err(_) => match at.parent().filter(|p| !p.as_os_str().is_empty()) {
-                Some(p) => at = p,
-                None => {
+            Err(_) => {
+                if let Some(p) = at.parent().filter(|p| !p.as_os_str().is_empty()) {
+                    at = p;
+                } else {
                     at = Path::new(".");
                     break;
                 }
-            },
+            }
         }
     }
     let probe = at.join(format!(".kaspar-teach-probe.{}", std::process::id()));

@@ -109,7 +109,7 @@ mod tests {
         for _ in 0..1000 {
             let mut v = choose_distinct(&mut r, 6, 3);
             assert_eq!(v.len(), 3);
-            v.sort();
+            v.sort_unstable();
             v.dedup();
             assert_eq!(v.len(), 3);
             assert!(v.iter().all(|&x| x < 6));

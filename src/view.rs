@@ -91,6 +91,13 @@ impl BodyView {
     }
 }
 
+/// A stop the robot is in: its cause, and whether a person released it (nothing moves until Resume).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StopView {
+    pub cause: String,
+    pub released: bool,
+}
+
 /// The state of a part for the status line.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PartState {
@@ -139,9 +146,8 @@ pub struct Snapshot {
     /// Seconds left of a supervised countdown.
     pub countdown_s: Option<f64>,
     pub error: Option<String>,
-    /// The robot is stopped (latched), with the cause; `stop_released` once a person released it.
-    pub stopped: Option<String>,
-    pub stop_released: bool,
+    /// The robot is stopped (latched), or released and not yet resumed.
+    pub stopped: Option<StopView>,
     /// Joints free for a child's hand (teaching a pointing pose): the window disables what would move them.
     pub held_by_hand: Vec<String>,
     pub body: BodyView,
@@ -206,7 +212,7 @@ pub fn accumulate(base: &mut Snapshot, e: &Event) {
                 source: *source,
                 accepted: *accepted,
                 note: reason.clone(),
-            })
+            });
         }
         EventKind::Trial(t) => base.entropy_history.push(t.entropy_bits),
         EventKind::Undone { .. } => {
@@ -219,12 +225,12 @@ pub fn accumulate(base: &mut Snapshot, e: &Event) {
             if what.starts_with("probable incorrect")
                 && let Some(p) = base.presses.iter_mut().rev().find(|p| p.accepted)
             {
-                p.note = what.clone();
+                p.note.clone_from(what);
             }
             push_bounded(&mut base.deviations, format!("{t_s:.1}s {what}"));
         }
         EventKind::Warning { part, message } => {
-            base.warnings.push(format!("{t_s:.1}s {part}: {message}"))
+            base.warnings.push(format!("{t_s:.1}s {part}: {message}"));
         }
         _ => {}
     }
@@ -329,14 +335,14 @@ impl ViewState {
             error: error.clone(),
             stopped: match session.stop_state() {
                 StopState::Running => None,
-                _ => Some(
-                    session
+                state => Some(StopView {
+                    cause: session
                         .latch()
                         .cause()
                         .map_or_else(|| "stopped".to_string(), |c| c.describe()),
-                ),
+                    released: state == StopState::Released,
+                }),
             },
-            stop_released: session.stop_state() == StopState::Released,
             held_by_hand: session.held_by_hand(),
             ..self.base.clone()
         }

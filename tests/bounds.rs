@@ -127,12 +127,12 @@ fn library_takes(kind: Kind, text: &str) -> bool {
 /// Every value of the kind `what` in `text` replaced: the first of each field name (`speed_limit_deg_s`,
 /// `hold_s`, a pose's `TORSO`) by each extreme number, and each later one by the next extreme in turn, so
 /// that every value meets one of them and every field all of them, in a few hundred runs of the binary.
-fn cases(kind: Kind, file: &'static str, text: &str, what: Tok) -> Vec<Case> {
+fn cases(kind: Kind, file: &'static str, text: &str, what: &Tok) -> Vec<Case> {
     let toks = tokens(text);
     let mut out = Vec::new();
     let mut seen = std::collections::HashMap::<String, usize>::new();
     for (k, (tok, range)) in toks.iter().enumerate() {
-        if *tok != what {
+        if tok != what {
             continue;
         }
         let field = field_of(text, &toks, k);
@@ -255,13 +255,13 @@ fn numbers() -> Vec<Case> {
         Kind::Config,
         "config.ron",
         kaspar_teach::config::DEFAULT_CONFIG_RON,
-        Tok::Number,
+        &Tok::Number,
     );
     for (file, text) in [
         ("kaspar-1c.ron", kaspar_teach::robot::body::KASPAR_1C_RON),
         ("kaspar-3.ron", kaspar_teach::robot::body::KASPAR_3_RON),
     ] {
-        all.extend(cases(Kind::Body, file, text, Tok::Number));
+        all.extend(cases(Kind::Body, file, text, &Tok::Number));
     }
     all
 }
@@ -297,12 +297,12 @@ fn numbers_where_the_script_and_the_questionnaire_have_strings_are_refused() {
         ron::ser::PrettyConfig::default(),
     )
     .unwrap();
-    let mut all = cases(Kind::Script, "table1.ron", &table1, Tok::Str);
+    let mut all = cases(Kind::Script, "table1.ron", &table1, &Tok::Str);
     all.extend(cases(
         Kind::Questionnaire,
         "questionnaire.ron",
         &questionnaire,
-        Tok::Str,
+        &Tok::Str,
     ));
     // 10 strings of 2 fields in the script, 25 of 4 in the questionnaire
     assert_eq!(all.len(), 2 * 6 + 8 + 4 * 6 + 21);

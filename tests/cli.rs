@@ -154,7 +154,7 @@ fn simulate_gives_every_key_and_the_readmes_simulated_figures() {
     assert_eq!(v["trials"], again["trials"]);
     assert_eq!(v["final_q_entropy"], again["final_q_entropy"]);
     // "a few seconds", even for an unoptimised test build
-    assert!(took < Duration::from_secs(60), "{took:?}");
+    assert!(took < Duration::from_mins(1), "{took:?}");
 }
 
 #[test]
@@ -247,11 +247,11 @@ fn a_killed_session_keeps_every_trial_before_the_kill() {
         .spawn()
         .unwrap();
     let count_trials = || {
-        std::fs::read_to_string(&out)
-            .map(|t| t.lines().filter(|l| l.contains("kind:Trial(")).count())
-            .unwrap_or(0)
+        std::fs::read_to_string(&out).map_or(0, |t| {
+            t.lines().filter(|l| l.contains("kind:Trial(")).count()
+        })
     };
-    let deadline = Instant::now() + Duration::from_secs(60);
+    let deadline = Instant::now() + Duration::from_mins(1);
     while count_trials() < 4 && Instant::now() < deadline {
         std::thread::sleep(Duration::from_millis(5));
     }

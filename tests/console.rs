@@ -1,6 +1,9 @@
 //! The console window, driven the way a researcher drives it: widgets found by their labels, clicked, and the
 //! effect checked on the screen, in the recorded timeline and on the simulated Kaspar's servos.
 
+// a test here is one scenario told from start to end: its length is the story's, not a function's
+#![allow(clippy::too_many_lines, clippy::cognitive_complexity)]
+
 mod common;
 
 use std::sync::Arc;
@@ -310,7 +313,9 @@ fn release_and_resume(h: &mut Harness<'_, ConsoleApp>) {
     h.step();
     h.get_by_label("Click again to release the stop").click();
     h.step();
-    wait(h, "the release", |s| s.stop_released);
+    wait(h, "the release", |s| {
+        s.stopped.as_ref().is_some_and(|s| s.released)
+    });
     h.get_by_label_contains("STOP RELEASED");
     h.get_by_label("Resume").click();
     h.step();
@@ -747,7 +752,7 @@ fn an_overheating_servo_stops_the_robot_with_the_reason_shown() {
     let before = sim.log().torque.iter().filter(|(_, _, on)| !on).count();
     sim.set_alarms("HEAD_ROT", &[Alarm::Overheating]);
     let s = wait(&mut h, "the fault's stop", |s| s.stopped.is_some());
-    let cause = s.stopped.clone().unwrap();
+    let cause = s.stopped.clone().unwrap().cause;
     assert!(
         cause.contains("servo 8 (HEAD_ROT) reports overheating"),
         "{cause}"
@@ -832,7 +837,7 @@ fn a_physical_stop_stops_like_esc_even_with_the_session_thread_blocked() {
     );
     let s = wait(&mut h, "the stop", |s| s.stopped.is_some());
     assert!(
-        s.stopped.as_ref().unwrap().contains("the stop key"),
+        s.stopped.as_ref().unwrap().cause.contains("the stop key"),
         "{:?}",
         s.stopped
     );

@@ -9,7 +9,7 @@ use kaspar_teach::timeline::read_timeline;
 
 fn recorded(config: &Config, seed: u64, dir: &std::path::Path) -> (Vec<SimTrial>, Summary) {
     let out = dir.join(format!("s{seed}.ron"));
-    headless::run(HeadlessOptions {
+    headless::run(&HeadlessOptions {
         config: config.clone(),
         seed,
         script: None,

@@ -29,7 +29,7 @@ fn start(sim_link: &Path, out: &Path, extra: &[&str]) -> Child {
 
 /// Waits until the recording holds `what`.
 fn wait_for(out: &Path, what: &str) {
-    let deadline = Instant::now() + Duration::from_secs(60);
+    let deadline = Instant::now() + Duration::from_mins(1);
     loop {
         if std::fs::read_to_string(out).is_ok_and(|t| t.contains(what)) {
             return;

@@ -4,6 +4,9 @@
 //! middle of a session, malformed events, `action.kaspar.stop` stopping the simulated servos, a module that
 //! floods the session with presses, and brokers that stall mid-message or never say CONNECTED.
 
+// a test here is one scenario told from start to end: its length is the story's, not a function's
+#![allow(clippy::too_many_lines, clippy::cognitive_complexity)]
+
 mod common;
 
 use std::path::{Path, PathBuf};
@@ -843,13 +846,11 @@ fn accept_module(listener: &std::net::TcpListener) -> std::net::TcpStream {
     use std::io::BufRead;
     let deadline = Instant::now() + Duration::from_secs(10);
     let stream = loop {
-        match listener.accept() {
-            Ok((s, _)) => break s,
-            Err(_) => {
-                assert!(Instant::now() < deadline, "kaspar-teach did not connect");
-                std::thread::sleep(Duration::from_millis(5));
-            }
+        if let Ok((s, _)) = listener.accept() {
+            break s;
         }
+        assert!(Instant::now() < deadline, "kaspar-teach did not connect");
+        std::thread::sleep(Duration::from_millis(5));
     };
     stream.set_nonblocking(false).unwrap();
     stream
@@ -902,7 +903,7 @@ fn a_silent_handshake_and_a_half_sent_event_drop_the_link_and_it_reconnects() {
         b"CONNECTED\nEVENT sense.button 1000000\n{\"class\":\"iristk.system.Event\",\"x\":\"",
     )
     .unwrap();
-    half.write_all(&[b'x'; 500_000]).unwrap();
+    half.write_all(&vec![b'x'; 500_000]).unwrap();
     let dropped = closed_after(&mut half);
     // 3: a broker that works
     let since = Instant::now();

@@ -1,6 +1,9 @@
 //! Planning a study through the binary: `sweep` cells against `simulate` runs, common random numbers across
 //! cells, the heat maps, `power`'s table and files, and the flags a clumsy hand gets wrong.
 
+// a test here is one scenario told from start to end: its length is the story's, not a function's
+#![allow(clippy::too_many_lines, clippy::cognitive_complexity)]
+
 mod common;
 
 use std::path::Path;

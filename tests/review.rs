@@ -10,6 +10,9 @@
 //! tie-corrected variance 3 * (13 - 156/132) = 35.45, so z(ASD) = (27 - 18) / 5.954 = 1.5115 and
 //! p = 0.1307 (two-sided, normal approximation).
 
+// a test here is one scenario told from start to end: its length is the story's, not a function's
+#![allow(clippy::too_many_lines, clippy::cognitive_complexity)]
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;

@@ -1,6 +1,9 @@
 //! Kaspar's body against the simulated Kaspar over pseudo-terminals: what the servos received, the safety
 //! clamp, the lost bus, and a simulator in another process.
 
+// a test here is one scenario told from start to end: its length is the story's, not a function's
+#![allow(clippy::too_many_lines, clippy::cognitive_complexity)]
+
 mod common;
 
 use std::path::Path;
@@ -17,8 +20,8 @@ use kaspar_teach::session::parts::SilentVoice;
 use kaspar_teach::timeline::{Act, EventKind, SharedRecorder, read_timeline};
 
 /// Runs a whole session on `body` against an in-process simulated Kaspar and checks the servos' side.
-fn whole_session_against_the_simulator(body: BodyConfig, seed: u64) {
-    let sim = SimKaspar::start(&body, None).unwrap();
+fn whole_session_against_the_simulator(body: &BodyConfig, seed: u64) {
+    let sim = SimKaspar::start(body, None).unwrap();
     let robot = Robot::connect(sim.body_on_ports(), serial_opener());
     assert!(robot.is_connected(), "{:?}", robot.status());
     let config = Config::default();
@@ -90,13 +93,13 @@ fn whole_session_against_the_simulator(body: BodyConfig, seed: u64) {
 #[test]
 fn kaspar_1c_dynamixel_session_points_before_every_guess() {
     for seed in [1, 2] {
-        whole_session_against_the_simulator(BodyConfig::kaspar_1c().unwrap(), seed);
+        whole_session_against_the_simulator(&BodyConfig::kaspar_1c().unwrap(), seed);
     }
 }
 
 #[test]
 fn kaspar_3_herkulex_and_maestro_session() {
-    whole_session_against_the_simulator(BodyConfig::kaspar_3().unwrap(), 3);
+    whole_session_against_the_simulator(&BodyConfig::kaspar_3().unwrap(), 3);
 }
 
 #[test]
@@ -106,7 +109,7 @@ fn dynamixel_2_body_session() {
     for j in &mut body.joints {
         j.model = kaspar_teach::robot::body::ServoModel::Xm430;
     }
-    whole_session_against_the_simulator(body, 4);
+    whole_session_against_the_simulator(&body, 4);
 }
 
 #[test]
@@ -228,7 +231,7 @@ fn children_teach_where_to_point() {
         let Some(n) = notices.pop() else { break };
         match n {
             Notice::After { command, .. } if matches!(command, Command::Game(_)) => {
-                notices.extend(session.command(Duration::ZERO, command).unwrap())
+                notices.extend(session.command(Duration::ZERO, command).unwrap());
             }
             Notice::AwaitingPointTeaching { location: l } => {
                 assert_eq!(l, location);
@@ -724,7 +727,7 @@ fn after_kaspar_3_is_killed_and_restarted_elsewhere_no_goal_is_faster_than_its_l
         .stderr(std::process::Stdio::null())
         .spawn()
         .unwrap();
-    let deadline = std::time::Instant::now() + Duration::from_secs(60);
+    let deadline = std::time::Instant::now() + Duration::from_mins(1);
     // the eyes have moved too (their bus is the second)
     while old.log().batches.len() < 12 || !old.log().batches.iter().any(|(_, bus, _)| *bus == 1) {
         assert!(std::time::Instant::now() < deadline, "Kaspar does not move");

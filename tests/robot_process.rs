@@ -107,7 +107,7 @@ fn a_lost_bus_pauses_the_session_until_the_robot_is_back() {
         .unwrap();
     let text = || std::fs::read_to_string(&timeline).unwrap_or_default();
     let wait = |what: &str, pred: &dyn Fn(&str) -> bool| {
-        let deadline = Instant::now() + Duration::from_secs(60);
+        let deadline = Instant::now() + Duration::from_mins(1);
         while !pred(&text()) {
             assert!(Instant::now() < deadline, "timed out waiting for {what}");
             std::thread::sleep(Duration::from_millis(10));

@@ -2,6 +2,9 @@
 //! parts and the clock can do, against the simulated Kaspar on pseudo-terminals through the real drivers. What
 //! is checked is what the simulated servos received, not what the session believes it sent.
 
+// a test here is one scenario told from start to end: its length is the story's, not a function's
+#![allow(clippy::too_many_lines, clippy::cognitive_complexity)]
+
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -215,8 +218,7 @@ fn play(seed: u64, body: BodyConfig, ops: &[Op]) -> Result<(), TestCaseError> {
         body.joints
             .iter()
             .find(|j| j.id == id && body.bus_of(j) == bus)
-            .map(|j| j.speed_limit_deg_s)
-            .unwrap_or(0.0)
+            .map_or(0.0, |j| j.speed_limit_deg_s)
     };
     // one raw AX-12 speed unit (0.666 deg/s) of rounding above a limit is the servo's own resolution
     let slack = 0.7;
@@ -234,11 +236,11 @@ fn play(seed: u64, body: BodyConfig, ops: &[Op]) -> Result<(), TestCaseError> {
             })),
             Op::Gesture(i) => {
                 let g = rig.gesture_name(i);
-                rig.send(Command::Gesture(g))
+                rig.send(Command::Gesture(g));
             }
             Op::Pose(i) => {
                 let p = rig.pose_name(i);
-                rig.send(Command::Pose(p))
+                rig.send(Command::Pose(p));
             }
             Op::Say => rig.send(Command::Say(vec![Utterance::new(
                 "greeting",
@@ -246,7 +248,7 @@ fn play(seed: u64, body: BodyConfig, ops: &[Op]) -> Result<(), TestCaseError> {
             )])),
             Op::Sound(t) => {
                 let toy = Config::default().toys[t as usize % 6].clone();
-                rig.send(Command::Sound(format!("sound_{toy}")))
+                rig.send(Command::Sound(format!("sound_{toy}")));
             }
             Op::Pause => rig.send(Command::Game(Input::Pause)),
             Op::Resume => rig.send(Command::Game(Input::Resume)),
@@ -350,7 +352,7 @@ fn play(seed: u64, body: BodyConfig, ops: &[Op]) -> Result<(), TestCaseError> {
             EventKind::Stopped { .. } => stopped = true,
             EventKind::Resumed => stopped = false,
             EventKind::Feedback { accepted, .. } if stopped => {
-                prop_assert!(!accepted, "a press was applied while stopped at {}", e.t_us)
+                prop_assert!(!accepted, "a press was applied while stopped at {}", e.t_us);
             }
             _ => {}
         }

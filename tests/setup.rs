@@ -109,13 +109,11 @@ fn setup_debian_installs_every_program_the_tests_start() {
         }
         let package = PROGRAMS
             .iter()
-            .find(|(p, _)| p == program)
-            .map(|(_, pkg)| *pkg)
-            .unwrap_or_else(|| {
+            .find(|(p, _)| p == program).map_or_else(|| {
                 panic!(
                     "{file} starts {program}: name its Debian package in PROGRAMS here and in tools/setup-debian.sh"
                 )
-            });
+            }, |(_, pkg)| *pkg);
         assert!(
             setup.contains(package),
             "{file} starts {program}, from {package}, which tools/setup-debian.sh does not install"

@@ -1,6 +1,9 @@
 //! Kaspar's voice through the real session: the clips a scripted session plays, the WAV of it, lip-sync on
 //! the simulated servos, a broken clip, and the stop button silencing speech.
 
+// a test here is one scenario told from start to end: its length is the story's, not a function's
+#![allow(clippy::too_many_lines, clippy::cognitive_complexity)]
+
 use std::path::Path;
 use std::process::Command as Process;
 use std::time::Duration;

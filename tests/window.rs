@@ -3,6 +3,9 @@
 //! nothing; the red banner is on the screen; holding F8 releases the stop and P resumes: Kaspar goes gently
 //! to rest and the game goes on.
 
+// a test here is one scenario told from start to end: its length is the story's, not a function's
+#![allow(clippy::too_many_lines, clippy::cognitive_complexity)]
+
 mod common;
 
 use std::io::{BufRead, BufReader};
@@ -193,7 +196,7 @@ fn after_esc_the_keys_move_nothing_until_release_and_resume_in_the_real_window()
     while !timeline(dir.path()).is_some_and(|t| text(&t).contains("AwaitFeedback")) {
         let ended = gui.0.try_wait().unwrap();
         assert!(
-            ended.is_none() && started.elapsed() < Duration::from_secs(60),
+            ended.is_none() && started.elapsed() < Duration::from_mins(1),
             "no first guess in the window ({}; tools/setup-debian.sh installs what it needs); the console said:\n{}",
             ended.map_or("timed out".to_string(), |s| format!("it ended, {s}")),
             text(&said)

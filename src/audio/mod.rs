@@ -75,34 +75,33 @@ impl ClipVoice {
     }
 
     fn segment(&mut self, u: &Utterance, fallback: Duration) -> (Segment, Option<&Clip>) {
-        match self.bank.clips.get(&u.key) {
-            Some(clip) => (
+        if let Some(clip) = self.bank.clips.get(&u.key) {
+            (
                 Segment {
                     key: u.key.clone(),
                     samples: clip.samples.clone(),
                     silent: false,
                 },
                 Some(clip),
-            ),
-            None => {
-                if self.reported.insert(u.key.clone()) {
-                    let message = self.bank.find(&u.key).err();
-                    let message: &dyn std::fmt::Display = match &message {
-                        Some(e) => e,
-                        None => &"",
-                    };
-                    self.warnings.push(self.bank.problem(u, message));
-                }
-                let n = (fallback.as_secs_f64() * RATE as f64) as usize;
-                (
-                    Segment {
-                        key: u.key.clone(),
-                        samples: vec![0.0; n].into(),
-                        silent: true,
-                    },
-                    None,
-                )
+            )
+        } else {
+            if self.reported.insert(u.key.clone()) {
+                let message = self.bank.find(&u.key).err();
+                let message: &dyn std::fmt::Display = match &message {
+                    Some(e) => e,
+                    None => &"",
+                };
+                self.warnings.push(self.bank.problem(u, message));
             }
+            let n = (fallback.as_secs_f64() * RATE as f64) as usize;
+            (
+                Segment {
+                    key: u.key.clone(),
+                    samples: vec![0.0; n].into(),
+                    silent: true,
+                },
+                None,
+            )
         }
     }
 
@@ -115,31 +114,28 @@ impl ClipVoice {
             let (segment, clip) = self.segment(u, *fallback);
             let length = samples_duration(segment.samples.len());
             let frames = (length.as_secs_f64() * ENVELOPE_HZ as f64).round() as usize;
-            match clip {
-                Some(c) => {
-                    spans.push(ClipSpan {
-                        key: u.key.clone(),
-                        file: c.source.clone(),
-                        start: at,
-                        end: at.saturating_add(length),
-                    });
-                    mouth.extend(
-                        c.envelope
-                            .iter()
-                            .copied()
-                            .chain(std::iter::repeat(0.0))
-                            .take(frames),
-                    );
-                }
-                None => {
-                    spans.push(ClipSpan {
-                        key: u.key.clone(),
-                        file: String::new(),
-                        start: at,
-                        end: at.saturating_add(length),
-                    });
-                    mouth.extend(std::iter::repeat_n(0.0, frames));
-                }
+            if let Some(c) = clip {
+                spans.push(ClipSpan {
+                    key: u.key.clone(),
+                    file: c.source.clone(),
+                    start: at,
+                    end: at.saturating_add(length),
+                });
+                mouth.extend(
+                    c.envelope
+                        .iter()
+                        .copied()
+                        .chain(std::iter::repeat(0.0))
+                        .take(frames),
+                );
+            } else {
+                spans.push(ClipSpan {
+                    key: u.key.clone(),
+                    file: String::new(),
+                    start: at,
+                    end: at.saturating_add(length),
+                });
+                mouth.extend(std::iter::repeat_n(0.0, frames));
             }
             at = at.saturating_add(length);
             segments.push(segment);
@@ -349,7 +345,7 @@ mod tests {
         let r = resample(&s, 22050, RATE);
         assert_eq!(r.len(), 44100);
         assert!((r[2000] - s[1000]).abs() < 1e-6);
-        assert!((r[2001] - (s[1000] + s[1001]) / 2.0).abs() < 1e-6);
+        assert!((r[2001] - f32::midpoint(s[1000], s[1001])).abs() < 1e-6);
     }
 
     #[test]

@@ -136,7 +136,7 @@ pub fn run(
             "--children none and --script both say who presses: give one"
         )));
     }
-    let path = headless::run(HeadlessOptions {
+    let path = headless::run(&HeadlessOptions {
         config,
         seed: seed.unwrap_or_else(clock_seed),
         script,

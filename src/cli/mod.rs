@@ -85,11 +85,11 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Cmd::Headless(args) => headless::run(config, cli.config.as_deref(), args),
         Cmd::SimRobot(args) => sim_robot::run(args),
         Cmd::SavePoses(args) => records::save_poses(args),
-        Cmd::Stats(args) => records::stats(args),
+        Cmd::Stats(args) => records::stats(&args),
         Cmd::Report(args) => records::report(args),
-        Cmd::Review(args) => records::review(args),
+        Cmd::Review(args) => records::review(&args),
         Cmd::Export(args) => records::export(args),
-        Cmd::Sweep(args) => plan::sweep(config, args),
-        Cmd::Power(args) => plan::power(config, args),
+        Cmd::Sweep(args) => plan::sweep(&config, &args),
+        Cmd::Power(args) => plan::power(&config, &args),
     }
 }

@@ -152,8 +152,8 @@ fn write_all(dir: &Path, files: &[(String, String)], force: bool) -> anyhow::Res
     kaspar_teach::files::create_all(dir, &files, &[], force).map_err(invalid)
 }
 
-pub fn sweep(config: Config, args: SweepArgs) -> anyhow::Result<()> {
-    super::args::check_monte_carlo(&config)?;
+pub fn sweep(config: &Config, args: &SweepArgs) -> anyhow::Result<()> {
+    super::args::check_monte_carlo(config)?;
     let given = [
         (Param::Alpha, &args.alpha),
         (Param::Beta, &args.beta),
@@ -199,7 +199,7 @@ pub fn sweep(config: Config, args: SweepArgs) -> anyhow::Result<()> {
             bar.set_position(progress.load(Ordering::Relaxed));
             bar.set_message(format!("cell {}/{total}", done.load(Ordering::Relaxed)));
         },
-        || sweep::run(&config, &axes, args.groups, seed, threads, &progress, &done),
+        || sweep::run(config, &axes, args.groups, seed, threads, &progress, &done),
     )?;
     let cells = result.map_err(invalid)?;
     let mut files = vec![("sweep.csv".to_string(), sweep::csv(&axes, &cells))];
@@ -212,8 +212,8 @@ pub fn sweep(config: Config, args: SweepArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-pub fn power(config: Config, args: PowerArgs) -> anyhow::Result<()> {
-    super::args::check_monte_carlo(&config)?;
+pub fn power(config: &Config, args: &PowerArgs) -> anyhow::Result<()> {
+    super::args::check_monte_carlo(config)?;
     let counts = parse_counts(&args.groups_range).map_err(invalid)?;
     let a = parse_condition(&args.a).map_err(invalid)?;
     let b = parse_condition(&args.b).map_err(invalid)?;
@@ -231,7 +231,7 @@ pub fn power(config: Config, args: PowerArgs) -> anyhow::Result<()> {
     }
     let seed = args.seed.unwrap_or_else(clock_seed);
     let plan =
-        Plan::new(&config, &a, &b, measure, args.level, args.studies, seed).map_err(invalid)?;
+        Plan::new(config, &a, &b, measure, args.level, args.studies, seed).map_err(invalid)?;
     check_free(
         &args.output,
         &["power.csv".into(), "power.svg".into()],
@@ -259,26 +259,7 @@ pub fn power(config: Config, args: PowerArgs) -> anyhow::Result<()> {
         });
         println!("{value}");
     } else {
-        let mut out = std::io::stdout().lock();
-        writeln!(
-            out,
-            "power of {} studies per group count to find a difference in {} at p < {} (seed {seed})",
-            args.studies,
-            measure.name(),
-            args.level
-        )?;
-        writeln!(out, "groups  power  significant")?;
-        for r in &rows {
-            writeln!(
-                out,
-                "{:>6}  {:.3}  {}/{}",
-                r.groups, r.power, r.significant, r.studies
-            )?;
-        }
-        match smallest {
-            Some(n) => writeln!(out, "the smallest group count reaching 0.8: {n}")?,
-            None => writeln!(out, "none of these group counts reaches 0.8")?,
-        }
+        print_power(args, measure, seed, &rows, smallest)?;
     }
     {
         let dir = &args.output;
@@ -314,6 +295,37 @@ pub fn power(config: Config, args: PowerArgs) -> anyhow::Result<()> {
         for path in write_all(dir, &files, args.force)? {
             eprintln!("{}", path.display());
         }
+    }
+    Ok(())
+}
+
+/// The power table as text on standard output.
+fn print_power(
+    args: &PowerArgs,
+    measure: Measure,
+    seed: u64,
+    rows: &[kaspar_teach::planning::power::PowerRow],
+    smallest: Option<u64>,
+) -> std::io::Result<()> {
+    let mut out = std::io::stdout().lock();
+    writeln!(
+        out,
+        "power of {} studies per group count to find a difference in {} at p < {} (seed {seed})",
+        args.studies,
+        measure.name(),
+        args.level
+    )?;
+    writeln!(out, "groups  power  significant")?;
+    for r in rows {
+        writeln!(
+            out,
+            "{:>6}  {:.3}  {}/{}",
+            r.groups, r.power, r.significant, r.studies
+        )?;
+    }
+    match smallest {
+        Some(n) => writeln!(out, "the smallest group count reaching 0.8: {n}")?,
+        None => writeln!(out, "none of these group counts reaches 0.8")?,
     }
     Ok(())
 }

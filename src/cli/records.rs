@@ -81,11 +81,11 @@ pub enum ExportFormat {
     Elan,
 }
 
-pub fn stats(args: StatsArgs) -> anyhow::Result<()> {
+pub fn stats(args: &StatsArgs) -> anyhow::Result<()> {
     run_stats(&args.files, args.json)
 }
 
-pub fn review(args: ReviewArgs) -> anyhow::Result<()> {
+pub fn review(args: &ReviewArgs) -> anyhow::Result<()> {
     let questionnaire = load_questionnaire(args.questionnaire.as_deref())?;
     // a file that is no recording (a device, a config, garbage) is refused before the window opens
     if args.file.is_dir() {

@@ -368,7 +368,7 @@ mod tests {
                                 overridden: false,
                                 entropy_bits: 2.5,
                                 p_guess: 0.2,
-                            }))
+                            }));
                         }
                         Effect::Point { id, .. }
                         | Effect::Say { id, .. }

@@ -71,7 +71,7 @@ impl Client {
                         EventKind::Started => self.session_started = true,
                         // before it is published: the module that answers it finds its press allowed
                         EventKind::AwaitFeedback { .. } => {
-                            self.limits.lock().grant_press(self.started.elapsed())
+                            self.limits.lock().grant_press(self.started.elapsed());
                         }
                         _ => {}
                     }

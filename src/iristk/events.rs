@@ -202,8 +202,7 @@ fn remote(body: &Map<String, Value>, command: Command) -> Asked {
     let sender = body
         .get("event_sender")
         .and_then(Value::as_str)
-        .map(|s| crate::files::excerpt(s, 40))
-        .unwrap_or_else(|| "?".into());
+        .map_or_else(|| "?".into(), |s| crate::files::excerpt(s, 40));
     Asked::Command(Command::Remote {
         source: format!("IrisTK module {sender}"),
         command: Box::new(command),

@@ -317,7 +317,7 @@ mod tests {
         let mut f = Framer::default();
         assert_eq!(f.overdue(ms(1_000_000)), None, "a silent broker is fine");
         f.push(ms(10_000), b"EVENT sense.button 1000000\n");
-        f.push(ms(10_500), &[b'{'; 500_000]);
+        f.push(ms(10_500), &vec![b'{'; 500_000]);
         assert_eq!(event(&mut f, ms(10_500)), None);
         assert_eq!(f.overdue(ms(12_000)), None, "within the deadline");
         let why = f.overdue(ms(12_001)).unwrap();

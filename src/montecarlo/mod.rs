@@ -68,11 +68,11 @@ impl Worker {
         seed: u64,
         group: u64,
         summary: &mut Summary,
-        mut trace: Option<&mut Vec<SimTrial>>,
+        trace: Option<&mut Vec<SimTrial>>,
     ) {
         let mut placement_rng = stream(seed, group, Stream::Placement);
-        let mut choice_rng = stream(seed, group, Stream::Choice);
-        let mut children_rng = stream(seed, group, Stream::Children);
+        let choice_rng = stream(seed, group, Stream::Choice);
+        let children_rng = stream(seed, group, Stream::Children);
         let n_locations = config.locations;
         choose_distinct_into(
             &mut placement_rng,
@@ -84,113 +84,152 @@ impl Worker {
             // a learner that keeps meeting new row states: the table costs more than it saves
             self.rows = None;
         }
-        if let Some(rows) = self.rows.as_mut() {
-            let (fp, fneg) = (
-                config.children.false_positive,
-                config.children.false_negative,
-            );
-            let protocol = &config.protocol;
-            for location in 0..n_locations {
-                let truth = self.placement[location];
-                summary.begin_problem();
-                let mut tracker = ProblemTracker::new();
-                let mut id = rows::Rows::START;
-                loop {
-                    let u = crate::rng::uniform_f64(&mut choice_rng);
-                    let action = rows.choose(id, u);
-                    let entropy_bits = rows.entropy_bits(id);
-                    let feedback = children_answer(action == truth, fp, fneg, &mut children_rng);
-                    let outcome = tracker.record(
-                        action,
-                        feedback,
-                        protocol.confirmation_trial,
-                        protocol.max_trials_per_problem,
-                    );
-                    id = rows.next(id, action, feedback == crate::game::Feedback::Green);
-                    summary.trial(action, Some(truth), feedback, entropy_bits);
-                    if let Some(t) = trace.as_deref_mut() {
-                        t.push(SimTrial {
-                            location,
-                            guess: action,
-                            true_toy: truth,
-                            green: feedback == crate::game::Feedback::Green,
-                            entropy_bits,
-                        });
-                    }
-                    if outcome != Outcome::Continue {
-                        let last = rows.state(id);
-                        summary.end_problem_with(
-                            outcome == Outcome::Solved,
-                            &last.row.q,
-                            last.final_entropies,
-                        );
-                        break;
-                    }
-                }
-            }
-            return;
-        }
-        let learner = &mut self.learner;
-        learner.reset();
-        let protocol = &config.protocol;
-        let (fp, fneg) = (
-            config.children.false_positive,
-            config.children.false_negative,
-        );
-        let all = learner.all_actions();
-        let mut confirmed: Vec<Option<usize>> = if protocol.deduction {
-            vec![None; n_locations]
-        } else {
-            Vec::new()
+        let mut draws = Draws {
+            choice: choice_rng,
+            children: children_rng,
         };
-        for location in 0..n_locations {
-            let truth = self.placement[location];
-            let excluded = if protocol.deduction {
-                confirmed
-                    .iter()
-                    .enumerate()
-                    .filter(|(l, _)| *l != location)
-                    .filter_map(|(_, t)| *t)
-                    .fold(0u64, |m, t| m | (1 << t))
-            } else {
-                0
-            };
-            let allowed = all & !excluded;
-            summary.begin_problem();
-            let mut tracker = ProblemTracker::new();
-            loop {
-                let c = learner.choose(location, allowed, &mut choice_rng);
-                let feedback = children_answer(c.action == truth, fp, fneg, &mut children_rng);
-                let outcome = tracker.record(
-                    c.action,
-                    feedback,
-                    protocol.confirmation_trial,
-                    protocol.max_trials_per_problem,
+        match self.rows.as_mut() {
+            Some(rows) => play_rows(rows, &self.placement, config, &mut draws, summary, trace),
+            None => play_learner(
+                &mut self.learner,
+                &self.placement,
+                config,
+                &mut draws,
+                summary,
+                trace,
+            ),
+        }
+    }
+}
+
+/// The random streams a group's trials draw from.
+struct Draws {
+    choice: crate::rng::SessionRng,
+    children: crate::rng::SessionRng,
+}
+
+/// A group played through the table of row states: a trial is a draw, a few comparisons and a lookup.
+fn play_rows(
+    rows: &mut rows::Rows,
+    placement: &[usize],
+    config: &Config,
+    draws: &mut Draws,
+    summary: &mut Summary,
+    mut trace: Option<&mut Vec<SimTrial>>,
+) {
+    let (fp, fneg) = (
+        config.children.false_positive,
+        config.children.false_negative,
+    );
+    let protocol = &config.protocol;
+    for (location, &truth) in placement.iter().enumerate().take(config.locations) {
+        summary.begin_problem();
+        let mut tracker = ProblemTracker::new();
+        let mut id = rows::Rows::START;
+        loop {
+            let u = crate::rng::uniform_f64(&mut draws.choice);
+            let action = rows.choose(id, u);
+            let entropy_bits = rows.entropy_bits(id);
+            let feedback = children_answer(action == truth, fp, fneg, &mut draws.children);
+            let outcome = tracker.record(
+                action,
+                feedback,
+                protocol.confirmation_trial,
+                protocol.max_trials_per_problem,
+            );
+            id = rows.next(id, action, feedback == crate::game::Feedback::Green);
+            summary.trial(action, Some(truth), feedback, entropy_bits);
+            if let Some(t) = trace.as_deref_mut() {
+                t.push(SimTrial {
+                    location,
+                    guess: action,
+                    true_toy: truth,
+                    green: feedback == crate::game::Feedback::Green,
+                    entropy_bits,
+                });
+            }
+            if outcome != Outcome::Continue {
+                let last = rows.state(id);
+                summary.end_problem_with(
+                    outcome == Outcome::Solved,
+                    &last.row.q,
+                    last.final_entropies,
                 );
-                let next = match outcome {
-                    Outcome::Continue => Some(location),
-                    _ if location + 1 < n_locations => Some(location + 1),
-                    _ => None,
-                };
-                learner.update(location, c.action, feedback.reward(), next);
-                summary.trial(c.action, Some(truth), feedback, c.entropy_bits);
-                if let Some(t) = trace.as_deref_mut() {
-                    t.push(SimTrial {
-                        location,
-                        guess: c.action,
-                        true_toy: truth,
-                        green: feedback == crate::game::Feedback::Green,
-                        entropy_bits: c.entropy_bits,
-                    });
+                break;
+            }
+        }
+    }
+}
+
+/// A group played through the learner itself (a learner whose row states the table cannot hold).
+fn play_learner(
+    learner: &mut Learner,
+    placement: &[usize],
+    config: &Config,
+    draws: &mut Draws,
+    summary: &mut Summary,
+    mut trace: Option<&mut Vec<SimTrial>>,
+) {
+    let n_locations = config.locations;
+    learner.reset();
+    let protocol = &config.protocol;
+    let (fp, fneg) = (
+        config.children.false_positive,
+        config.children.false_negative,
+    );
+    let all = learner.all_actions();
+    let mut confirmed: Vec<Option<usize>> = if protocol.deduction {
+        vec![None; n_locations]
+    } else {
+        Vec::new()
+    };
+    for location in 0..n_locations {
+        let truth = placement[location];
+        let excluded = if protocol.deduction {
+            confirmed
+                .iter()
+                .enumerate()
+                .filter(|(l, _)| *l != location)
+                .filter_map(|(_, t)| *t)
+                .fold(0u64, |m, t| m | (1 << t))
+        } else {
+            0
+        };
+        let allowed = all & !excluded;
+        summary.begin_problem();
+        let mut tracker = ProblemTracker::new();
+        loop {
+            let c = learner.choose(location, allowed, &mut draws.choice);
+            let feedback = children_answer(c.action == truth, fp, fneg, &mut draws.children);
+            let outcome = tracker.record(
+                c.action,
+                feedback,
+                protocol.confirmation_trial,
+                protocol.max_trials_per_problem,
+            );
+            let next = match outcome {
+                Outcome::Continue => Some(location),
+                _ if location + 1 < n_locations => Some(location + 1),
+                _ => None,
+            };
+            learner.update(location, c.action, feedback.reward(), next);
+            summary.trial(c.action, Some(truth), feedback, c.entropy_bits);
+            if let Some(t) = trace.as_deref_mut() {
+                t.push(SimTrial {
+                    location,
+                    guess: c.action,
+                    true_toy: truth,
+                    green: feedback == crate::game::Feedback::Green,
+                    entropy_bits: c.entropy_bits,
+                });
+            }
+            if outcome != Outcome::Continue {
+                let solved = outcome == Outcome::Solved;
+                summary.end_problem(solved, learner.q_row(location), config.learner.beta);
+                if solved && protocol.deduction {
+                    confirmed[location] = Some(c.action);
                 }
-                if outcome != Outcome::Continue {
-                    let solved = outcome == Outcome::Solved;
-                    summary.end_problem(solved, learner.q_row(location), config.learner.beta);
-                    if solved && protocol.deduction {
-                        confirmed[location] = Some(c.action);
-                    }
-                    break;
-                }
+                break;
             }
         }
     }

@@ -472,11 +472,10 @@ pub fn write_report(
     for rec in &analysis.recordings {
         let mut text = Vec::new();
         crate::timeline::export::write_elan_with_notes(&mut text, rec)?;
-        let stem = rec
-            .path
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_else(|| rec.session_id().to_string());
+        let stem = rec.path.file_stem().map_or_else(
+            || rec.session_id().to_string(),
+            |s| s.to_string_lossy().into_owned(),
+        );
         files.push((format!("elan/{stem}.txt"), text));
     }
     let mut inputs: Vec<&std::path::Path> = Vec::new();

@@ -60,11 +60,11 @@ impl Figure for Svg {
             };
             self.text(x0 - 8.0, y + 4.0, "end", &label);
         }
-        self.text((x0 + x1) / 2.0, H - 18.0, "middle", xlabel);
+        self.text(f64::midpoint(x0, x1), H - 18.0, "middle", xlabel);
         let _ = writeln!(
             self.out,
             r#"<text transform="translate(18 {:.1}) rotate(-90)" text-anchor="middle">{}</text>"#,
-            (y0 + y1) / 2.0,
+            f64::midpoint(y0, y1),
             esc(ylabel)
         );
     }
@@ -341,7 +341,7 @@ pub fn questionnaire(a: &Analysis) -> Option<String> {
                 if bottom_y - top_y >= 14.0 {
                     svg.text(
                         x + bar / 2.0,
-                        (top_y + bottom_y) / 2.0 + 4.0,
+                        f64::midpoint(top_y, bottom_y) + 4.0,
                         "middle",
                         &name,
                     );

@@ -138,9 +138,10 @@ pub trait ServoBus: Send {
     /// The health check of one servo: does it answer, which alarms it raises, its temperature and supply
     /// voltage where the protocol reports them. A servo that does not answer is `NoAnswer`.
     fn health(&mut self, id: u8) -> Result<ServoHealth, BusError> {
-        match self.ping(id)? {
-            true => Ok(ServoHealth::default()),
-            false => Err(BusError::NoAnswer(id, "no answer to the ping".into())),
+        if self.ping(id)? {
+            Ok(ServoHealth::default())
+        } else {
+            Err(BusError::NoAnswer(id, "no answer to the ping".into()))
         }
     }
     fn read_position(&mut self, id: u8) -> Result<i32, BusError>;

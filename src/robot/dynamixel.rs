@@ -252,7 +252,7 @@ impl DynamixelBus {
         let _ = self.port.clear(serialport::ClearBuffer::Input);
         self.port
             .write_all(&packet)
-            .and_then(|_| self.port.flush())
+            .and_then(|()| self.port.flush())
             .map_err(BusError::from)?;
         let mut buf = Vec::new();
         let mut chunk = [0u8; 64];

@@ -134,11 +134,11 @@ impl Robot {
                         answered += 1;
                         health.push((*id, h));
                     }
-                    Err(BusError::NoAnswer(..)) | Err(BusError::UnknownServo(_)) => {
+                    Err(BusError::NoAnswer(..) | BusError::UnknownServo(_)) => {
                         if !self.silent.contains(id) {
                             newly_silent_run += 1;
                         }
-                        silent.push(*id)
+                        silent.push(*id);
                     }
                     Err(e) => {
                         let mut slot = lock(&self.slots[i]);

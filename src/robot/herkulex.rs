@@ -160,7 +160,7 @@ impl HerkulexBus {
     fn send(&mut self, packet: &[u8]) -> Result<(), BusError> {
         self.port
             .write_all(packet)
-            .and_then(|_| self.port.flush())
+            .and_then(|()| self.port.flush())
             .map_err(BusError::from)
     }
 

@@ -237,7 +237,7 @@ impl MaestroBus {
     fn send(&mut self, bytes: &[u8]) -> Result<(), BusError> {
         self.port
             .write_all(bytes)
-            .and_then(|_| self.port.flush())
+            .and_then(|()| self.port.flush())
             .map_err(BusError::from)
     }
 

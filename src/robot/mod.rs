@@ -80,12 +80,11 @@ fn no_servo_answers(n: usize) -> String {
 /// Whether a raw position read back from a servo of `model` says where it is (an RC servo without pulses
 /// does not).
 fn position_readable(model: body::ServoModel, raw: i32) -> bool {
-    match model {
-        body::ServoModel::Rc => maestro::position_known(raw),
-        _ => {
-            let (lo, hi) = model.raw_limits();
-            (lo..=hi).contains(&raw)
-        }
+    if model == body::ServoModel::Rc {
+        maestro::position_known(raw)
+    } else {
+        let (lo, hi) = model.raw_limits();
+        (lo..=hi).contains(&raw)
     }
 }
 

@@ -101,7 +101,7 @@ impl Clock for RealClock {
     fn wait_until(&mut self, t: Duration) {
         let now = self.now();
         if t > now {
-            std::thread::sleep(self.real(t - now));
+            std::thread::sleep(self.real(t.checked_sub(now).unwrap()));
         }
     }
 
@@ -163,7 +163,7 @@ mod tests {
             let _ = clock.health_every();
             let _ = clock.real_wait(Duration::MAX);
             clock.wait_until(now);
-            assert!(clock.real(Duration::from_secs(3600)) <= Duration::from_secs(360_000));
+            assert!(clock.real(Duration::from_hours(1)) <= Duration::from_hours(100));
         }
     }
 }

@@ -316,9 +316,9 @@ mod tests {
         let mut config = Config::default();
         config.children.think_time_s = (600.0, 600.0);
         let mut children = SimulatedChildren::new(&config, 1, 0);
-        assert_eq!(children.think_time(), Duration::from_secs(600));
+        assert_eq!(children.think_time(), Duration::from_mins(10));
         let swap = children.on_notice(&Notice::AwaitingSwap);
-        assert_eq!(swap[0].0, Duration::from_secs(1800));
+        assert_eq!(swap[0].0, Duration::from_mins(30));
     }
 
     #[test]

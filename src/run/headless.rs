@@ -66,9 +66,10 @@ impl Recorder for PanicAfterTrials {
         self.inner.record(t, kind)?;
         if trial {
             self.left = self.left.saturating_sub(1);
-            if self.left == 0 {
-                panic!("injected fault: a panic after a recorded trial");
-            }
+            assert!(
+                self.left != 0,
+                "injected fault: a panic after a recorded trial"
+            );
         }
         Ok(())
     }
@@ -177,8 +178,53 @@ pub fn wav_inputs<'a>(
         .collect()
 }
 
+/// The run's recorder: the guarded file, narrated with `--narrate`, published to the broker, and with the
+/// crash tests' fault when asked.
+fn recorder_for(
+    opts: &HeadlessOptions,
+    guarded: &GuardedRecorder,
+    link: Option<&crate::iristk::BrokerLink>,
+) -> Box<dyn Recorder + Send> {
+    let mut recorder: Box<dyn Recorder + Send> = if opts.narrate {
+        Box::new(Narrator {
+            inner: guarded.clone(),
+        })
+    } else {
+        Box::new(guarded.clone())
+    };
+    if let Some(link) = link {
+        recorder = Box::new(link.recorder(recorder));
+    }
+    if let Some(n) = opts.inject_panic_after_trials {
+        recorder = Box::new(PanicAfterTrials {
+            inner: recorder,
+            left: n,
+        });
+    }
+    recorder
+}
+
+/// The voice's `--wav` file is one the output guard lets the run write (checked before anything is made).
+pub fn check_wav(audio: &crate::audio::AudioOptions, out: Option<&Path>) -> Result<(), RunError> {
+    match &audio.wav {
+        Some(wav) => {
+            crate::files::check(wav, &wav_inputs(audio, out), audio.force).map_err(RunError::Wav)
+        }
+        None => Ok(()),
+    }
+}
+
+/// Who answers Kaspar in the run: a script, simulated children, or nobody (another module presses).
+fn agent_for(opts: &HeadlessOptions) -> Result<Box<dyn Agent>, RunError> {
+    Ok(match (&opts.script, opts.children) {
+        (Some(script), _) => Box::new(ScriptAgent::new(&opts.config, script)?),
+        (None, Children::Sim) => Box::new(SimulatedChildren::new(&opts.config, opts.seed, 0)),
+        (None, Children::None) => Box::new(driver::NoChildren),
+    })
+}
+
 /// Runs one session and returns the timeline's path.
-pub fn run(opts: HeadlessOptions) -> Result<PathBuf, RunError> {
+pub fn run(opts: &HeadlessOptions) -> Result<PathBuf, RunError> {
     let mut meta = opts.meta.clone();
     if meta.mode.is_empty() {
         meta.mode = if opts.script.is_some() {
@@ -189,20 +235,9 @@ pub fn run(opts: HeadlessOptions) -> Result<PathBuf, RunError> {
         .into();
     }
     // everything is checked before the recording is created: a start that fails leaves no file behind
-    let mut agent: Box<dyn Agent> = match (&opts.script, opts.children) {
-        (Some(script), _) => Box::new(ScriptAgent::new(&opts.config, script)?),
-        (None, Children::Sim) => Box::new(SimulatedChildren::new(&opts.config, opts.seed, 0)),
-        (None, Children::None) => Box::new(driver::NoChildren),
-    };
+    let mut agent = agent_for(opts)?;
     let trial_limit = opts.script.as_ref().map(|s| s.trials.len() as u32);
-    if let Some(wav) = &opts.audio.wav {
-        crate::files::check(
-            wav,
-            &wav_inputs(&opts.audio, opts.out.as_deref()),
-            opts.audio.force,
-        )
-        .map_err(RunError::Wav)?;
-    }
+    check_wav(&opts.audio, opts.out.as_deref())?;
     let handle = build_body(&opts.config, &opts.robot)?;
     if opts.robot.choice != RobotChoice::Sim
         && let Some(why) = handle.unreachable.as_ref()
@@ -218,13 +253,6 @@ pub fn run(opts: HeadlessOptions) -> Result<PathBuf, RunError> {
         &opts.config,
     )?;
     let guarded = GuardedRecorder::for_file(writer);
-    let mut recorder: Box<dyn Recorder + Send> = if opts.narrate {
-        Box::new(Narrator {
-            inner: guarded.clone(),
-        })
-    } else {
-        Box::new(guarded.clone())
-    };
     // another module's presses and commands come in here; its stop reaches the servos first
     let (inputs_tx, inputs) = std::sync::mpsc::channel();
     let link = opts.iristk.clone().map(|o| {
@@ -240,19 +268,11 @@ pub fn run(opts: HeadlessOptions) -> Result<PathBuf, RunError> {
         )
     });
     drop(inputs_tx);
-    if let Some(link) = &link {
-        recorder = Box::new(link.recorder(recorder));
-    }
-    if let Some(n) = opts.inject_panic_after_trials {
-        recorder = Box::new(PanicAfterTrials {
-            inner: recorder,
-            left: n,
-        });
-    }
+    let recorder = recorder_for(opts, &guarded, link.as_ref());
     // Ctrl-C, SIGTERM and a panic stop the robot and end the recording (when the binary installed them)
-    let _registration = crate::exit::register(handle.stop.clone(), guarded.clone());
+    let registration = crate::exit::register(handle.stop.clone(), guarded.clone());
     if let Some(link) = &link {
-        _registration.also_leave(link.leaver());
+        registration.also_leave(link.leaver());
     }
     let (voice, tape) = opts.audio.build(&opts.config);
     let mut session = Session::new(

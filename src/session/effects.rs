@@ -75,47 +75,12 @@ impl Session {
                 self.record(now, EventKind::Act(Act::Beep))?;
             }
             Effect::Learn(outcome) => self.learn(now, outcome)?,
-            Effect::FeedbackIgnored {
-                value,
-                source,
-                reason,
-            } => self.record_ignored(now, value, source, reason)?,
-            Effect::ProblemStarted {
-                round,
-                problem,
-                location,
-            } => self.record(
-                now,
-                EventKind::ProblemStarted {
-                    round: round + 1,
-                    problem,
-                    location: location as u32 + 1,
-                },
-            )?,
-            Effect::ProblemEnded {
-                round,
-                problem,
-                location,
-                trials,
-                solved,
-                toy,
-            } => {
-                let toy = toy.map(|t| self.toy(t));
-                self.record(
-                    now,
-                    EventKind::ProblemEnded(ProblemRecord {
-                        round: round + 1,
-                        problem,
-                        location: location as u32 + 1,
-                        trials,
-                        solved,
-                        toy,
-                    }),
-                )?
-            }
-            Effect::RoundStarted { round } => {
-                self.record(now, EventKind::RoundStarted { round: round + 1 })?
-            }
+            Effect::FeedbackIgnored { .. }
+            | Effect::ProblemStarted { .. }
+            | Effect::ProblemEnded { .. }
+            | Effect::RoundStarted { .. }
+            | Effect::Paused
+            | Effect::Resumed => self.record_effect(now, effect)?,
             Effect::AwaitSwap => {
                 // the old placement no longer holds until the new one is entered
                 self.placement = None;
@@ -135,13 +100,61 @@ impl Session {
                 )?;
                 notices.push(Notice::AwaitingPointTeaching { location });
             }
-            Effect::Paused => self.record(now, EventKind::Paused)?,
-            Effect::Resumed => self.record(now, EventKind::Resumed)?,
             // recorded by sync_stop, which sent the game its stop
             Effect::Stopped => {}
             Effect::Finished { reason } => self.finish(now, reason, notices)?,
         }
         Ok(None)
+    }
+
+    /// The effects that only become events of the timeline.
+    fn record_effect(&mut self, now: Duration, effect: Effect) -> Result<(), RecordError> {
+        match effect {
+            Effect::FeedbackIgnored {
+                value,
+                source,
+                reason,
+            } => self.record_ignored(now, value, source, reason),
+            Effect::ProblemStarted {
+                round,
+                problem,
+                location,
+            } => self.record(
+                now,
+                EventKind::ProblemStarted {
+                    round: round + 1,
+                    problem,
+                    location: location as u32 + 1,
+                },
+            ),
+            Effect::ProblemEnded {
+                round,
+                problem,
+                location,
+                trials,
+                solved,
+                toy,
+            } => {
+                let toy = toy.map(|t| self.toy(t));
+                self.record(
+                    now,
+                    EventKind::ProblemEnded(ProblemRecord {
+                        round: round + 1,
+                        problem,
+                        location: location as u32 + 1,
+                        trials,
+                        solved,
+                        toy,
+                    }),
+                )
+            }
+            Effect::RoundStarted { round } => {
+                self.record(now, EventKind::RoundStarted { round: round + 1 })
+            }
+            Effect::Paused => self.record(now, EventKind::Paused),
+            Effect::Resumed => self.record(now, EventKind::Resumed),
+            _ => Ok(()),
+        }
     }
 
     /// The session is over: the robot goes to its stop behaviour and stays there, and the recording ends.

@@ -65,7 +65,7 @@ impl Session {
         let why: &str = if resuming { "resuming" } else { "stopped" };
         match command {
             Command::Game(Input::Feedback { value, source }) => {
-                self.record_ignored(now, value, source, why.into())?
+                self.record_ignored(now, value, source, why.into())?;
             }
             Command::TakeUp { .. } if resuming => return Ok(Some(command)),
             Command::Game(Input::Resume) => {
@@ -81,14 +81,14 @@ impl Session {
             // a completion of something the stop cut short
             Command::Game(Input::ActionDone { .. }) | Command::Mouth { .. } => {}
             Command::Game(input @ (Input::Start | Input::ToysSwapped | Input::Decided(_))) => {
-                self.refuse(now, format!("{input:?}"), why)?
+                self.refuse(now, format!("{input:?}"), why)?;
             }
             Command::Game(Input::PointTaught { location }) => {
-                self.refuse(now, format!("pointing taught at {}", location + 1), why)?
+                self.refuse(now, format!("pointing taught at {}", location + 1), why)?;
             }
             Command::Say(sentence) => {
                 let text = crate::config::sentence_text(&sentence);
-                self.refuse(now, format!("say \"{text}\""), why)?
+                self.refuse(now, format!("say \"{text}\""), why)?;
             }
             Command::Sound(key) => self.refuse(now, format!("sound {key}"), why)?,
             Command::Pose(name) => self.refuse(now, format!("pose {name}"), why)?,

@@ -59,7 +59,7 @@ fn phase_stats(item: &Item, phase: Phase, answers: &[&Answer]) -> PhaseStats {
         if n % 2 == 1 {
             values[n / 2]
         } else {
-            (values[n / 2 - 1] + values[n / 2]) / 2.0
+            f64::midpoint(values[n / 2 - 1], values[n / 2])
         }
     });
     let (first, slots) = match &item.kind {
@@ -108,7 +108,7 @@ pub fn item_stats(q: &Questionnaire, answers: &[&Answer]) -> Vec<ItemStats> {
                     .filter(|a| a.item == item.key)
                     .map(|a| a.child.as_str())
                     .collect();
-                children.sort();
+                children.sort_unstable();
                 children.dedup();
                 for c in children {
                     if let (Some(pre), Some(post)) = (of(c, Phase::Pre), of(c, Phase::Post)) {

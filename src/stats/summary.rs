@@ -499,7 +499,9 @@ mod tests {
     fn running_matches_two_pass() {
         let xs = [1.0, 4.0, 2.5, 7.0, 3.0, 3.0];
         let mut r = Running::default();
-        xs.iter().for_each(|x| r.add(*x));
+        for x in &xs {
+            r.add(*x);
+        }
         let mean = xs.iter().sum::<f64>() / 6.0;
         let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / 5.0;
         assert!((r.mean() - mean).abs() < 1e-12);

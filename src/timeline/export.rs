@@ -101,133 +101,16 @@ const INSTANT_US: u64 = 200_000;
 /// (from the decision to the press), the presses, each problem, operator actions, notes and bookmarks (with
 /// the `review` ones of the side file), and warnings. Times are from the session's start.
 pub fn annotations(rec: &Recording, review: &[ReviewNote]) -> Vec<Annotation> {
-    use crate::timeline::{Act, EventKind};
-    use std::collections::HashMap;
-    let mut out = Vec::new();
-    let mut open_acts: HashMap<u64, (u64, &'static str, String)> = HashMap::new();
-    let mut texts: HashMap<String, String> = HashMap::new();
-    let mut guess: Option<(u64, String)> = None;
-    let mut problem: Option<(u64, u32, u32)> = None;
-    let end_of_session = rec.events.last().map(|e| e.t_us).unwrap_or(0);
-    let instant = |tier, t: u64, text: String| Annotation {
-        tier,
-        begin_us: t,
-        end_us: t + INSTANT_US,
-        text,
-    };
+    let end_of_session = rec.events.last().map_or(0, |e| e.t_us);
+    let mut tiers = Tiers::default();
     for e in rec.effective_events() {
-        let t = e.t_us;
-        match &e.kind {
-            EventKind::Act(Act::Say { id, sentence }) => {
-                for u in sentence {
-                    texts.insert(u.key.clone(), u.text.clone());
-                }
-                open_acts.insert(
-                    *id,
-                    (t, "Kaspar says", crate::config::sentence_text(sentence)),
-                );
-            }
-            EventKind::Act(Act::Sound { id, key }) => {
-                open_acts.insert(*id, (t, "Kaspar says", format!("({key})")));
-            }
-            EventKind::Clip {
-                id,
-                key,
-                begin_us,
-                end_us,
-                ..
-            } => {
-                // clips replace the whole-sentence span of their act
-                open_acts.remove(id);
-                let text = texts
-                    .get(key)
-                    .cloned()
-                    .unwrap_or_else(|| format!("({key})"));
-                out.push(Annotation {
-                    tier: "Kaspar says",
-                    begin_us: *begin_us,
-                    end_us: *end_us,
-                    text,
-                });
-            }
-            EventKind::Act(Act::Point { id, location }) => {
-                open_acts.insert(*id, (t, "Kaspar points", format!("location {location}")));
-            }
-            EventKind::Act(Act::Gesture { name }) => {
-                out.push(instant("Kaspar moves", t, name.clone()))
-            }
-            EventKind::Act(Act::Beep) => out.push(instant("Beep", t, "beep".into())),
-            EventKind::ActDone { id } => {
-                if let Some((begin, tier, text)) = open_acts.remove(id) {
-                    out.push(Annotation {
-                        tier,
-                        begin_us: begin,
-                        end_us: t.max(begin + 1),
-                        text,
-                    });
-                }
-            }
-            EventKind::Decision(d) => {
-                guess = Some((
-                    t,
-                    format!(
-                        "location {}, trial {}: {} ({:.2} bits{})",
-                        d.location,
-                        d.trial,
-                        d.guess,
-                        d.entropy_bits,
-                        if d.overridden { ", overridden" } else { "" }
-                    ),
-                ));
-            }
-            EventKind::Trial(tr) => {
-                if let Some((begin, text)) = guess.take() {
-                    let fb = if tr.feedback > 0 { "green" } else { "red" };
-                    out.push(Annotation {
-                        tier: "Guess",
-                        begin_us: begin,
-                        end_us: t.max(begin + 1),
-                        text: format!("{text}: {fb}"),
-                    });
-                }
-            }
-            EventKind::Feedback { .. } => out.push(instant(
-                "Press",
-                t,
-                crate::timeline::describe::describe(&e.kind),
-            )),
-            EventKind::ProblemStarted {
-                problem: p,
-                location,
-                ..
-            } => problem = Some((t, *p, *location)),
-            EventKind::ProblemEnded(p) => {
-                if let Some((begin, _, location)) = problem.take() {
-                    let what = match (&p.toy, p.solved) {
-                        (Some(toy), true) => format!("solved: {toy}"),
-                        _ => "unsolved".into(),
-                    };
-                    out.push(Annotation {
-                        tier: "Problem",
-                        begin_us: begin,
-                        end_us: t.max(begin + 1),
-                        text: format!(
-                            "problem {} at location {location}, {what}, {} trials",
-                            p.problem, p.trials
-                        ),
-                    });
-                }
-            }
-            EventKind::Operator(a) => out.push(instant("Operator", t, format!("{a:?}"))),
-            EventKind::Note { text } => out.push(instant("Notes", t, text.clone())),
-            EventKind::Bookmark { label } => out.push(instant("Bookmarks", t, label.clone())),
-            EventKind::Warning { part, message } => {
-                out.push(instant("Warnings", t, format!("{part}: {message}")))
-            }
-            EventKind::Deviation { what } => out.push(instant("Warnings", t, what.clone())),
-            _ => {}
+        if !tiers.kaspar(e.t_us, &e.kind) {
+            tiers.game(e.t_us, &e.kind);
         }
     }
+    let Tiers {
+        mut out, problem, ..
+    } = tiers;
     // a problem or an action the session never finished (a crash) lasts to the end of the recording
     if let Some((begin, p, location)) = problem {
         out.push(Annotation {
@@ -243,7 +126,7 @@ pub fn annotations(rec: &Recording, review: &[ReviewNote]) -> Vec<Annotation> {
         } else {
             "Review notes"
         };
-        out.push(instant(tier, n.t_us, n.text.clone()));
+        out.push(Tiers::instant(tier, n.t_us, n.text.clone()));
     }
     out.sort_by_key(|a| (a.begin_us, a.tier));
     out
@@ -286,6 +169,163 @@ pub fn write_elan<W: Write>(mut out: W, annotations: &[Annotation]) -> Result<()
         )?;
     }
     Ok(())
+}
+
+/// The annotations so far, and what is still open: Kaspar's acts by id (begin, tier, text), the phrases'
+/// texts by key, the guess waiting for its press, the problem under way.
+#[derive(Default)]
+struct Tiers {
+    out: Vec<Annotation>,
+    open_acts: std::collections::HashMap<u64, (u64, &'static str, String)>,
+    texts: std::collections::HashMap<String, String>,
+    guess: Option<(u64, String)>,
+    problem: Option<(u64, u32, u32)>,
+}
+
+impl Tiers {
+    fn instant(tier: &'static str, t: u64, text: String) -> Annotation {
+        Annotation {
+            tier,
+            begin_us: t,
+            end_us: t + INSTANT_US,
+            text,
+        }
+    }
+
+    /// What Kaspar says, points at and does; false for every other event.
+    fn kaspar(&mut self, t: u64, kind: &crate::timeline::EventKind) -> bool {
+        use crate::timeline::{Act, EventKind};
+        match kind {
+            EventKind::Act(Act::Say { id, sentence }) => {
+                for u in sentence {
+                    self.texts.insert(u.key.clone(), u.text.clone());
+                }
+                self.open_acts.insert(
+                    *id,
+                    (t, "Kaspar says", crate::config::sentence_text(sentence)),
+                );
+            }
+            EventKind::Act(Act::Sound { id, key }) => {
+                self.open_acts
+                    .insert(*id, (t, "Kaspar says", format!("({key})")));
+            }
+            EventKind::Clip {
+                id,
+                key,
+                begin_us,
+                end_us,
+                ..
+            } => {
+                // clips replace the whole-sentence span of their act
+                self.open_acts.remove(id);
+                let text = self
+                    .texts
+                    .get(key)
+                    .cloned()
+                    .unwrap_or_else(|| format!("({key})"));
+                self.out.push(Annotation {
+                    tier: "Kaspar says",
+                    begin_us: *begin_us,
+                    end_us: *end_us,
+                    text,
+                });
+            }
+            EventKind::Act(Act::Point { id, location }) => {
+                self.open_acts
+                    .insert(*id, (t, "Kaspar points", format!("location {location}")));
+            }
+            EventKind::Act(Act::Gesture { name }) => {
+                self.out
+                    .push(Self::instant("Kaspar moves", t, name.clone()));
+            }
+            EventKind::Act(Act::Beep) => self.out.push(Self::instant("Beep", t, "beep".into())),
+            EventKind::ActDone { id } => {
+                if let Some((begin, tier, text)) = self.open_acts.remove(id) {
+                    self.out.push(Annotation {
+                        tier,
+                        begin_us: begin,
+                        end_us: t.max(begin + 1),
+                        text,
+                    });
+                }
+            }
+            _ => return false,
+        }
+        true
+    }
+
+    /// The game's events, the operator's and the researcher's.
+    fn game(&mut self, t: u64, kind: &crate::timeline::EventKind) {
+        use crate::timeline::EventKind;
+        match kind {
+            EventKind::Decision(d) => {
+                self.guess = Some((
+                    t,
+                    format!(
+                        "location {}, trial {}: {} ({:.2} bits{})",
+                        d.location,
+                        d.trial,
+                        d.guess,
+                        d.entropy_bits,
+                        if d.overridden { ", overridden" } else { "" }
+                    ),
+                ));
+            }
+            EventKind::Trial(tr) => {
+                if let Some((begin, text)) = self.guess.take() {
+                    let fb = if tr.feedback > 0 { "green" } else { "red" };
+                    self.out.push(Annotation {
+                        tier: "Guess",
+                        begin_us: begin,
+                        end_us: t.max(begin + 1),
+                        text: format!("{text}: {fb}"),
+                    });
+                }
+            }
+            EventKind::Feedback { .. } => self.out.push(Self::instant(
+                "Press",
+                t,
+                crate::timeline::describe::describe(kind),
+            )),
+            EventKind::ProblemStarted {
+                problem: p,
+                location,
+                ..
+            } => self.problem = Some((t, *p, *location)),
+            EventKind::ProblemEnded(p) => {
+                if let Some((begin, _, location)) = self.problem.take() {
+                    let what = match (&p.toy, p.solved) {
+                        (Some(toy), true) => format!("solved: {toy}"),
+                        _ => "unsolved".into(),
+                    };
+                    self.out.push(Annotation {
+                        tier: "Problem",
+                        begin_us: begin,
+                        end_us: t.max(begin + 1),
+                        text: format!(
+                            "problem {} at location {location}, {what}, {} trials",
+                            p.problem, p.trials
+                        ),
+                    });
+                }
+            }
+            EventKind::Operator(a) => self
+                .out
+                .push(Self::instant("Operator", t, format!("{a:?}"))),
+            EventKind::Note { text } => self.out.push(Self::instant("Notes", t, text.clone())),
+            EventKind::Bookmark { label } => {
+                self.out.push(Self::instant("Bookmarks", t, label.clone()));
+            }
+            EventKind::Warning { part, message } => {
+                self.out
+                    .push(Self::instant("Warnings", t, format!("{part}: {message}")));
+            }
+            EventKind::Deviation { what } => {
+                self.out.push(Self::instant("Warnings", t, what.clone()));
+            }
+            _ => {}
+        }
+    }
 }
 
 #[cfg(test)]

@@ -126,7 +126,40 @@ pub fn read_timeline(path: &Path) -> Result<Recording, ReadError> {
             bytes: meta.len(),
         });
     }
-    let mut reader = BufReader::new(file);
+    let lines = read_lines(BufReader::new(file), path)?;
+    // a file ends with '\n' after every complete line; split leaves no empty tail for it
+    let Some(first) = lines.first() else {
+        return Err(ReadError::Empty { path: at() });
+    };
+    let first = String::from_utf8_lossy(first);
+    // a byte-order mark (an editor's) is not part of the header
+    let first = first.strip_prefix('\u{feff}').unwrap_or(&first);
+    let header: Header = ron::from_str(first).map_err(|e| ReadError::BadHeader {
+        path: at(),
+        excerpt: crate::files::excerpt(&e.to_string(), 300),
+    })?;
+    if header.format != FORMAT_NAME {
+        return Err(ReadError::Foreign { path: at() });
+    }
+    if header.version > FORMAT_VERSION {
+        return Err(ReadError::TooNew {
+            path: at(),
+            version: header.version,
+        });
+    }
+    let (events, warnings) = parse_events(&lines);
+    Ok(Recording {
+        path: path.to_path_buf(),
+        header,
+        events,
+        warnings,
+    })
+}
+
+/// The file's lines (without their `\n`), each at most [`MAX_LINE_BYTES`]: a huge line is refused, not
+/// swallowed.
+fn read_lines(mut reader: BufReader<File>, path: &Path) -> Result<Vec<Vec<u8>>, ReadError> {
+    let at = || path.to_path_buf();
     let mut lines = Vec::new();
     loop {
         // one line at a time and at most MAX_LINE_BYTES of it: a huge line is refused, not swallowed
@@ -152,26 +185,12 @@ pub fn read_timeline(path: &Path) -> Result<Recording, ReadError> {
         }
         lines.push(line);
     }
-    // a file ends with '\n' after every complete line; split leaves no empty tail for it
-    let Some(first) = lines.first() else {
-        return Err(ReadError::Empty { path: at() });
-    };
-    let first = String::from_utf8_lossy(first);
-    // a byte-order mark (an editor's) is not part of the header
-    let first = first.strip_prefix('\u{feff}').unwrap_or(&first);
-    let header: Header = ron::from_str(first).map_err(|e| ReadError::BadHeader {
-        path: at(),
-        excerpt: crate::files::excerpt(&e.to_string(), 300),
-    })?;
-    if header.format != FORMAT_NAME {
-        return Err(ReadError::Foreign { path: at() });
-    }
-    if header.version > FORMAT_VERSION {
-        return Err(ReadError::TooNew {
-            path: at(),
-            version: header.version,
-        });
-    }
+    Ok(lines)
+}
+
+/// The events of the lines after the header; what a writer never produces is said once each, a last
+/// line cut short is dropped and an unreadable line elsewhere skipped, each with a warning.
+fn parse_events(lines: &[Vec<u8>]) -> (Vec<Event>, Vec<String>) {
     let mut events: Vec<Event> = Vec::with_capacity(lines.len());
     let mut warnings = Vec::new();
     let (mut backwards, mut bad_clip) = (false, false);
@@ -211,7 +230,7 @@ pub fn read_timeline(path: &Path) -> Result<Recording, ReadError> {
                         i + 1
                     ));
                 }
-                events.push(e)
+                events.push(e);
             }
             Err(e) if i + 1 == n => warnings.push(format!(
                 "line {}: the last line is incomplete (the session was cut off while writing it); dropped ({e})",
@@ -224,12 +243,7 @@ pub fn read_timeline(path: &Path) -> Result<Recording, ReadError> {
             )),
         }
     }
-    Ok(Recording {
-        path: path.to_path_buf(),
-        header,
-        events,
-        warnings,
-    })
+    (events, warnings)
 }
 
 impl Recording {

@@ -207,12 +207,59 @@ impl BoxPanel {
                 _ => None,
             })
         });
+        let (next, done) = l.step.ui(ui, &latest, seen, key_pressed);
+        if let Some(n) = next {
+            l.step = n;
+        }
+        if ui.button("Cancel").clicked() {
+            self.learning = None;
+            self.finder.tap(None);
+            return None;
+        }
+        ui.ctx().request_repaint_after(Duration::from_millis(50));
+        let mapping = done?;
+        let (vid, pid, name) = (l.vendor_id, l.product_id, l.name.clone());
+        self.learning = None;
+        self.finder.tap(None);
+        let learned = LearnedBox {
+            vendor_id: vid,
+            product_id: pid,
+            name,
+            mapping: mapping.clone(),
+        };
+        self.message = Some(match BoxRegistry::add_to_file(&self.path, learned) {
+            Ok(registry) => {
+                self.registry = registry;
+                format!(
+                    "learned {vid:04x}:{pid:04x}, saved to {}",
+                    self.path.display()
+                )
+            }
+            Err(e) => format!(
+                "learned for this session, but not saved: {}",
+                crate::files::chain(&e)
+            ),
+        });
+        Some(use_box(vid, pid, mapping))
+    }
+}
+
+impl LearnStep {
+    /// The step's instruction; the step that follows (a press was seen, Next clicked) and the mapping once
+    /// learned.
+    fn ui(
+        &self,
+        ui: &mut egui::Ui,
+        latest: &[u8],
+        seen: u64,
+        key_pressed: Option<String>,
+    ) -> (Option<LearnStep>, Option<BoxMapping>) {
         let mut done: Option<BoxMapping> = None;
-        let next = match &l.step {
+        let next = match self {
             LearnStep::Release => {
                 ui.label(egui::RichText::new("Release both buttons, then press Next.").size(16.0));
                 ui.button("Next").clicked().then(|| LearnStep::Green {
-                    idle: latest.clone(),
+                    idle: latest.to_vec(),
                     seen,
                 })
             }
@@ -222,9 +269,11 @@ impl BoxPanel {
                         .size(18.0)
                         .strong(),
                 );
-                (seen > *before && !latest.is_empty() && latest != *idle).then(|| LearnStep::Red {
-                    idle: idle.clone(),
-                    green: latest.clone(),
+                (seen > *before && !latest.is_empty() && latest != idle.as_slice()).then(|| {
+                    LearnStep::Red {
+                        idle: idle.clone(),
+                        green: latest.to_vec(),
+                    }
                 })
             }
             LearnStep::Red { idle, green } => {
@@ -233,9 +282,9 @@ impl BoxPanel {
                         .size(18.0)
                         .strong(),
                 );
-                if !latest.is_empty() && latest != *idle && latest != *green {
+                if !latest.is_empty() && latest != idle.as_slice() && latest != green.as_slice() {
                     let idle_ref = (!idle.is_empty()).then_some(idle.as_slice());
-                    match learn_mapping(idle_ref, green, &latest) {
+                    match learn_mapping(idle_ref, green, latest) {
                         Ok(m) => done = Some(m),
                         Err(e) => {
                             ui.colored_label(egui::Color32::RED, e.to_string());
@@ -271,7 +320,7 @@ impl BoxPanel {
                     egui::RichText::new("Leave the stop button up, then press Next.").size(16.0),
                 );
                 ui.button("Next").clicked().then(|| LearnStep::StopPress {
-                    idle: latest.clone(),
+                    idle: latest.to_vec(),
                     seen,
                 })
             }
@@ -281,8 +330,8 @@ impl BoxPanel {
                         .size(18.0)
                         .strong(),
                 );
-                if seen > *before && !latest.is_empty() && latest != *idle {
-                    match crate::buttons::learn_stop_switch(idle, &latest) {
+                if seen > *before && !latest.is_empty() && latest != idle.as_slice() {
+                    match crate::buttons::learn_stop_switch(idle, latest) {
                         Ok(m) => done = Some(m),
                         Err(e) => {
                             ui.colored_label(egui::Color32::RED, e.to_string());
@@ -303,39 +352,7 @@ impl BoxPanel {
                 None
             }
         };
-        if let Some(n) = next {
-            l.step = n;
-        }
-        if ui.button("Cancel").clicked() {
-            self.learning = None;
-            self.finder.tap(None);
-            return None;
-        }
-        ui.ctx().request_repaint_after(Duration::from_millis(50));
-        let mapping = done?;
-        let (vid, pid, name) = (l.vendor_id, l.product_id, l.name.clone());
-        self.learning = None;
-        self.finder.tap(None);
-        let learned = LearnedBox {
-            vendor_id: vid,
-            product_id: pid,
-            name,
-            mapping: mapping.clone(),
-        };
-        self.message = Some(match BoxRegistry::add_to_file(&self.path, learned) {
-            Ok(registry) => {
-                self.registry = registry;
-                format!(
-                    "learned {vid:04x}:{pid:04x}, saved to {}",
-                    self.path.display()
-                )
-            }
-            Err(e) => format!(
-                "learned for this session, but not saved: {}",
-                crate::files::chain(&e)
-            ),
-        });
-        Some(use_box(vid, pid, mapping))
+        (next, done)
     }
 }
 

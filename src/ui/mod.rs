@@ -271,9 +271,10 @@ impl ConsoleApp {
 impl ConsoleApp {
     /// The central panel: the learner's view during a session, or what there is to do before one.
     fn central(&mut self, ui: &mut egui::Ui, snap: Option<&Snapshot>) {
-        egui::CentralPanel::default().show(ui, |ui| match snap {
-            Some(s) => panels::learner_view(ui, s),
-            None => {
+        egui::CentralPanel::default().show(ui, |ui| {
+            if let Some(s) = snap {
+                panels::learner_view(ui, s);
+            } else {
                 ui.heading("No session running");
                 ui.label("Fill in the form on the left and press Start session.");
                 if let Some(e) = &self.start.error {

@@ -154,7 +154,7 @@ fn probabilities(ui: &mut egui::Ui, s: &Snapshot) {
             let mut bar = rect;
             bar.set_width(rect.width() * *p as f32);
             painter.rect_filled(bar, 2.0, Color32::from_rgb(70, 120, 200));
-            ui.label(format!("{:.3}", p));
+            ui.label(format!("{p:.3}"));
         });
     }
 }

@@ -149,7 +149,7 @@ impl Entry {
                 self.message = Some(format!(
                     "the answer was NOT saved: {}",
                     crate::files::chain(&e)
-                ))
+                ));
             }
         }
     }

@@ -30,7 +30,7 @@ impl ReleaseStop {
             (true, None) => self.key_since = Some(Instant::now()),
             (true, Some(since)) if since.elapsed() >= RELEASE_HOLD => {
                 // one release per hold
-                self.key_since = Some(Instant::now() + Duration::from_secs(3600));
+                self.key_since = Some(Instant::now() + Duration::from_hours(1));
                 return stopped;
             }
             (true, Some(_)) => ui.ctx().request_repaint_after(Duration::from_millis(50)),

@@ -27,11 +27,10 @@ pub enum SupervisionChoice {
     Countdown,
 }
 
-impl ConsoleApp {
-    pub(super) fn start_form(&mut self, ui: &mut egui::Ui) {
-        let toys = self.defaults.config.toys.clone();
-        let f = &mut self.form;
-        ui.heading("New session");
+impl StartForm {
+    /// The form's fields; `toys` are the configuration's, for the true toys at the locations.
+    pub fn ui(&mut self, ui: &mut egui::Ui, toys: &[String]) {
+        let f = self;
         egui::Grid::new("form").num_columns(2).show(ui, |ui| {
             let l = ui.label("Group id");
             ui.text_edit_singleline(&mut f.group_id).labelled_by(l.id);
@@ -71,31 +70,7 @@ impl ConsoleApp {
             });
             ui.end_row();
             ui.label("Supervision");
-            ui.vertical(|ui| {
-                ui.radio_value(
-                    &mut f.supervision,
-                    SupervisionChoice::Off,
-                    "guesses go at once",
-                );
-                ui.radio_value(
-                    &mut f.supervision,
-                    SupervisionChoice::WaitForGo,
-                    "each guess waits for Go",
-                );
-                ui.horizontal(|ui| {
-                    let l = ui.radio_value(
-                        &mut f.supervision,
-                        SupervisionChoice::Countdown,
-                        "goes after",
-                    );
-                    ui.add(
-                        egui::DragValue::new(&mut f.countdown_s)
-                            .range(0.5..=30.0)
-                            .suffix(" s"),
-                    )
-                    .labelled_by(l.id);
-                });
-            });
+            f.supervision_ui(ui);
             ui.end_row();
             for (l, truth) in f.true_toys.iter_mut().enumerate() {
                 let label = ui.label(format!("True toy at {}", l + 1));
@@ -112,6 +87,41 @@ impl ConsoleApp {
                 ui.end_row();
             }
         });
+    }
+
+    fn supervision_ui(&mut self, ui: &mut egui::Ui) {
+        ui.vertical(|ui| {
+            ui.radio_value(
+                &mut self.supervision,
+                SupervisionChoice::Off,
+                "guesses go at once",
+            );
+            ui.radio_value(
+                &mut self.supervision,
+                SupervisionChoice::WaitForGo,
+                "each guess waits for Go",
+            );
+            ui.horizontal(|ui| {
+                let l = ui.radio_value(
+                    &mut self.supervision,
+                    SupervisionChoice::Countdown,
+                    "goes after",
+                );
+                ui.add(
+                    egui::DragValue::new(&mut self.countdown_s)
+                        .range(0.5..=30.0)
+                        .suffix(" s"),
+                )
+                .labelled_by(l.id);
+            });
+        });
+    }
+}
+
+impl ConsoleApp {
+    pub(super) fn start_form(&mut self, ui: &mut egui::Ui) {
+        ui.heading("New session");
+        self.form.ui(ui, &self.defaults.config.toys);
         ui.add_space(8.0);
         let defaults = &mut self.defaults;
         if let Some(used) = self.boxes.ui(

@@ -4,6 +4,35 @@ use super::*;
 use crate::view::Part;
 
 impl ConsoleApp {
+    /// Each part's state (and the stop switch's), green when it works.
+    fn parts_ui(&self, ui: &mut egui::Ui, s: &Snapshot) {
+        for p in &s.parts {
+            let (color, word) = if p.ok {
+                (egui::Color32::from_rgb(40, 160, 60), "ok")
+            } else if p.part == Part::Robot {
+                (egui::Color32::RED, "LOST")
+            } else {
+                (egui::Color32::from_rgb(200, 120, 0), "missing")
+            };
+            ui.colored_label(color, format!("{}: {word}", p.part))
+                .on_hover_text(&p.detail);
+        }
+        if let Some(state) = self
+            .live
+            .as_ref()
+            .and_then(super::super::run::live::LiveHandle::stop_switch_state)
+        {
+            match state {
+                crate::buttons::hid::BoxState::Connected => {
+                    ui.colored_label(egui::Color32::from_rgb(40, 160, 60), "stop switch: ok")
+                }
+                crate::buttons::hid::BoxState::Lost(why) => ui
+                    .colored_label(egui::Color32::RED, "stop switch: LOST")
+                    .on_hover_text(why),
+            };
+        }
+    }
+
     pub(super) fn status_bar(&mut self, ui: &mut egui::Ui, snap: Option<&Snapshot>) {
         ui.horizontal(|ui| {
             ui.menu_button("File", |ui| {
@@ -20,30 +49,7 @@ impl ConsoleApp {
             ui.heading("kaspar-teach");
             ui.separator();
             if let Some(s) = snap {
-                for p in &s.parts {
-                    let (color, word) = if p.ok {
-                        (egui::Color32::from_rgb(40, 160, 60), "ok")
-                    } else if p.part == Part::Robot {
-                        (egui::Color32::RED, "LOST")
-                    } else {
-                        (egui::Color32::from_rgb(200, 120, 0), "missing")
-                    };
-                    ui.colored_label(color, format!("{}: {word}", p.part))
-                        .on_hover_text(&p.detail);
-                }
-                if let Some(state) = self
-                    .live
-                    .as_ref()
-                    .and_then(super::super::run::live::LiveHandle::stop_switch_state)
-                {
-                    match state {
-                        crate::buttons::hid::BoxState::Connected => ui
-                            .colored_label(egui::Color32::from_rgb(40, 160, 60), "stop switch: ok"),
-                        crate::buttons::hid::BoxState::Lost(why) => ui
-                            .colored_label(egui::Color32::RED, "stop switch: LOST")
-                            .on_hover_text(why),
-                    };
-                }
+                self.parts_ui(ui, s);
             } else {
                 ui.label("robot, audio, button box: connected when a session starts");
             }
@@ -130,7 +136,9 @@ impl ConsoleApp {
             return;
         }
         let holding = snap.is_some_and(|s| s.body.holds_rest);
-        let cause = snap.and_then(|s| s.stopped.clone()).unwrap_or_default();
+        let cause = snap
+            .and_then(|s| s.stopped.as_ref().map(|s| s.cause.clone()))
+            .unwrap_or_default();
         let mut release = false;
         let released = state == crate::stop::StopState::Released;
         egui::Frame::new()

@@ -97,7 +97,7 @@ pub fn torque_off_after_last_motion(log: &kaspar_teach::robot::sim::SimLog) -> V
             _ => None,
         })
         .collect();
-    off.sort();
+    off.sort_unstable();
     off.dedup();
     off
 }

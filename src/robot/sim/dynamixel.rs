@@ -90,7 +90,41 @@ pub(super) fn show_alarm(s: &mut SimServo) {
     }
 }
 
+/// A Sync Write's (start address, data length per servo, the servos' blocks), when its parameters hold them.
+fn sync_write_header(v2: bool, params: &[u8]) -> Option<(usize, usize, &[u8])> {
+    if v2 {
+        (params.len() >= 4).then(|| {
+            (
+                params[0] as usize | (params[1] as usize) << 8,
+                params[2] as usize | (params[3] as usize) << 8,
+                &params[4..],
+            )
+        })
+    } else {
+        (params.len() >= 2).then(|| (params[0] as usize, params[1] as usize, &params[2..]))
+    }
+}
+
 impl SimBus {
+    /// The registers `addr..addr + len` of servo `id`, with its present position and Moving registers made
+    /// current first.
+    fn read_dxl(&mut self, id: u8, addr: usize, len: usize) -> Option<Vec<u8>> {
+        let s = self.servo(id)?;
+        if let Some(r) = s.joint.model.dxl_registers() {
+            let (pa, pl) = r.present_position;
+            let v = s.pos_raw.round() as i64;
+            for k in 0..pl as usize {
+                s.regs[pa as usize + k] = (v >> (8 * k)) as u8;
+            }
+            // the Moving register: 1 while the goal is not reached
+            let moving = s.torque && (s.goal_raw - s.pos_raw).abs() >= 0.5;
+            let at = if r.hardware_error.is_some() { 122 } else { 46 };
+            s.regs[at] = moving as u8;
+        }
+        let end = (addr + len).min(s.regs.len());
+        Some(s.regs[addr.min(end)..end].to_vec())
+    }
+
     /// Handles one Dynamixel packet; returns true when more bytes are needed.
     pub(super) fn step_dxl(&mut self, v2: bool, out: &mut Vec<u8>) -> bool {
         let decoded = if v2 {
@@ -149,22 +183,7 @@ impl SimBus {
                 } else {
                     p.params.get(hdr).copied().unwrap_or(0) as usize
                 };
-                if let Some(s) = self.servo(p.id) {
-                    let regs = s.joint.model.dxl_registers();
-                    // keep the present position register current
-                    if let Some(r) = regs {
-                        let (pa, pl) = r.present_position;
-                        let v = s.pos_raw.round() as i64;
-                        for k in 0..pl as usize {
-                            s.regs[pa as usize + k] = (v >> (8 * k)) as u8;
-                        }
-                        // the Moving register: 1 while the goal is not reached
-                        let moving = s.torque && (s.goal_raw - s.pos_raw).abs() >= 0.5;
-                        let at = if r.hardware_error.is_some() { 122 } else { 46 };
-                        s.regs[at] = moving as u8;
-                    }
-                    let end = (addr + len).min(s.regs.len());
-                    let data = s.regs[addr.min(end)..end].to_vec();
+                if let Some(data) = self.read_dxl(p.id, addr, len) {
                     out.extend(status(p.id, &data));
                 }
             }
@@ -188,20 +207,8 @@ impl SimBus {
                 }
             }
             dynamixel::inst::SYNC_WRITE => {
-                let (addr, len, rest) = if v2 {
-                    if p.params.len() < 4 {
-                        return false;
-                    }
-                    (
-                        p.params[0] as usize | (p.params[1] as usize) << 8,
-                        p.params[2] as usize | (p.params[3] as usize) << 8,
-                        &p.params[4..],
-                    )
-                } else {
-                    if p.params.len() < 2 {
-                        return false;
-                    }
-                    (p.params[0] as usize, p.params[1] as usize, &p.params[2..])
+                let Some((addr, len, rest)) = sync_write_header(v2, &p.params) else {
+                    return false;
                 };
                 let rest = rest.to_vec();
                 let mut batch = Vec::new();

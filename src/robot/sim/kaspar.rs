@@ -328,8 +328,8 @@ impl SimKaspar {
                 .collect();
             let mut got = batch.to_vec();
             let mut want = expect.clone();
-            got.sort();
-            want.sort();
+            got.sort_unstable();
+            want.sort_unstable();
             (!want.is_empty() && got == want).then(|| name.clone())
         })
     }

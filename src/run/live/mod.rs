@@ -127,14 +127,7 @@ impl LiveHandle {
         let seed = *opts.seed.get_or_insert_with(crate::run::driver::clock_seed);
         // everything is checked, and the robot's side built, before the recording is created: a start that
         // fails leaves no file behind
-        if let Some(wav) = &opts.audio.wav {
-            crate::files::check(
-                wav,
-                &crate::run::headless::wav_inputs(&opts.audio, opts.out.as_deref()),
-                opts.audio.force,
-            )
-            .map_err(crate::run::RunError::Wav)?;
-        }
+        crate::run::headless::check_wav(&opts.audio, opts.out.as_deref())?;
         let handle = build_body(&opts.config, &opts.robot)?;
         let mut meta = opts.meta.clone();
         meta.mode = "live".into();
@@ -182,65 +175,31 @@ impl LiveHandle {
         let snapshot = Arc::new(Mutex::new(Arc::new(Snapshot::default())));
         let shared = snapshot.clone();
         let timeline = path.clone();
-        // the box's presses come into the same channel as the window's commands; the stop switch stops the
-        // servos from its own reader thread, then tells the session
-        let read = |b: &Option<ButtonBoxOptions>,
-                    wanted: fn(&crate::buttons::BoxMapping) -> bool| {
-            b.as_ref().filter(|b| wanted(&b.mapping)).map(|b| {
-                crate::buttons::hid::HidButtonBox::spawn(
-                    b.vendor_id,
-                    b.product_id,
-                    b.mapping.clone(),
-                    b.debounce,
-                    part_sink(tx.clone(), stop.clone()),
-                )
-            })
-        };
-        let hid = read(&opts.button_box, |m| {
-            matches!(m, crate::buttons::BoxMapping::Report { .. })
-        });
-        let stop_switch = read(&opts.stop_switch, |m| {
-            matches!(m, crate::buttons::BoxMapping::StopSwitch { .. })
-        });
+        let (hid, stop_switch) = box_readers(&opts, &tx, &stop);
         let closing = Arc::new(std::sync::atomic::AtomicBool::new(false));
-        let closing_in = closing.clone();
-        let (died_in, close_in, stop_in) = (died.clone(), close.clone(), stop.clone());
-        let thread = std::thread::Builder::new()
-            .name("session".into())
-            .spawn(move || {
-                let repaint: Arc<dyn Fn() + Send + Sync> = Arc::from(repaint);
-                let repaint_in = repaint.clone();
-                let ran = std::panic::catch_unwind(std::panic::AssertUnwindSafe(move || {
-                    SessionThread {
-                        opts,
-                        recorder,
-                        handle,
-                        rx,
-                        path,
-                        mirror,
-                        shared,
-                        repaint: Box::new(move || repaint_in()),
-                        hid,
-                        broker,
-                        close: close_in,
-                        closing: closing_in,
-                    }
-                    .run();
-                }));
-                if let Err(payload) = ran {
-                    // the session is gone: the robot is stopped and the recording ends, what it holds stays
-                    let message = crate::exit::panic_message(payload.as_ref());
-                    let _ = stop_in.stop(StopCause::Fault(format!(
-                        "the session thread crashed: {message}"
-                    )));
-                    if let Err(e) = guarded.end(EndReason::Crashed, &message) {
-                        tracing::error!("ending the recording after the crash failed: {e}");
-                    }
-                    *died_in.lock() = Some(message);
-                    repaint();
-                }
-            })
-            .map_err(crate::run::RunError::Thread)?;
+        let thread = spawn(
+            SessionThread {
+                opts,
+                recorder,
+                handle,
+                rx,
+                path,
+                mirror,
+                shared,
+                repaint: Box::new(|| {}),
+                hid,
+                broker,
+                close: close.clone(),
+                closing: closing.clone(),
+            },
+            repaint,
+            Crash {
+                guarded,
+                stop: stop.clone(),
+                died: died.clone(),
+            },
+        )
+        .map_err(crate::run::RunError::Thread)?;
         Ok(Self {
             tx,
             snapshot,
@@ -324,4 +283,69 @@ impl Drop for LiveHandle {
             let _ = t.join();
         }
     }
+}
+
+/// What the session thread's crash takes care of: the robot stopped, the recording ended, the window told.
+struct Crash {
+    guarded: GuardedRecorder,
+    stop: StopHandle,
+    died: Arc<Mutex<Option<String>>>,
+}
+
+/// Starts the session's thread: a panic in it stops the robot, ends the recording as crashed (what it holds
+/// stays) and is shown in the window.
+fn spawn(
+    mut thread: SessionThread,
+    repaint: Box<dyn Fn() + Send + Sync>,
+    crash: Crash,
+) -> std::io::Result<JoinHandle<()>> {
+    std::thread::Builder::new()
+        .name("session".into())
+        .spawn(move || {
+            let repaint: Arc<dyn Fn() + Send + Sync> = Arc::from(repaint);
+            let repaint_in = repaint.clone();
+            thread.repaint = Box::new(move || repaint_in());
+            let ran = std::panic::catch_unwind(std::panic::AssertUnwindSafe(move || thread.run()));
+            if let Err(payload) = ran {
+                let message = crate::exit::panic_message(payload.as_ref());
+                let _ = crash.stop.stop(StopCause::Fault(format!(
+                    "the session thread crashed: {message}"
+                )));
+                if let Err(e) = crash.guarded.end(EndReason::Crashed, &message) {
+                    tracing::error!("ending the recording after the crash failed: {e}");
+                }
+                *crash.died.lock() = Some(message);
+                repaint();
+            }
+        })
+}
+
+/// The button box's and the stop switch's readers: the box's presses come into the same channel as the
+/// window's commands; the stop switch stops the servos from its own reader thread, then tells the session.
+fn box_readers(
+    opts: &LiveOptions,
+    tx: &Sender<Command>,
+    stop: &StopHandle,
+) -> (
+    Option<crate::buttons::hid::HidButtonBox>,
+    Option<crate::buttons::hid::HidButtonBox>,
+) {
+    let read = |b: &Option<ButtonBoxOptions>, wanted: fn(&crate::buttons::BoxMapping) -> bool| {
+        b.as_ref().filter(|b| wanted(&b.mapping)).map(|b| {
+            crate::buttons::hid::HidButtonBox::spawn(
+                b.vendor_id,
+                b.product_id,
+                b.mapping.clone(),
+                b.debounce,
+                part_sink(tx.clone(), stop.clone()),
+            )
+        })
+    };
+    let hid = read(&opts.button_box, |m| {
+        matches!(m, crate::buttons::BoxMapping::Report { .. })
+    });
+    let stop_switch = read(&opts.stop_switch, |m| {
+        matches!(m, crate::buttons::BoxMapping::StopSwitch { .. })
+    });
+    (hid, stop_switch)
 }

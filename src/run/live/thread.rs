@@ -172,16 +172,27 @@ impl SessionThread {
         if let Err(e) = session.exit(clock.now(), reason, &detail) {
             tracing::error!("recording the end of the session failed: {e}");
         }
-        if let (Some(tape), Some(wav)) = (tape, &opts.audio.wav) {
-            let tape = tape.lock();
-            let inputs = crate::run::headless::wav_inputs(&opts.audio, Some(&path));
-            if let Err(e) = tape.write_wav(wav, clock.now(), &inputs, opts.audio.force) {
-                tracing::error!("{e:#}");
-            }
+        if let Some(tape) = tape {
+            write_tape(&tape.lock(), &opts.audio, &path, clock.now());
         }
         drop(hid);
         drop(session);
         drop(sim);
+    }
+}
+
+/// Writes what the voice said to `--wav`, if asked, at the session's end.
+fn write_tape(
+    tape: &crate::audio::Tape,
+    audio: &crate::audio::AudioOptions,
+    path: &Path,
+    end: Duration,
+) {
+    if let Some(wav) = &audio.wav {
+        let inputs = crate::run::headless::wav_inputs(audio, Some(path));
+        if let Err(e) = tape.write_wav(wav, end, &inputs, audio.force) {
+            tracing::error!("{e:#}");
+        }
     }
 }
 

@@ -90,12 +90,12 @@ impl FolderReview {
                 });
             });
         egui::CentralPanel::default().show(ui, |ui| {
-            egui::ScrollArea::vertical().show(ui, |ui| self.numbers(ui));
+            egui::ScrollArea::vertical().show(ui, |ui| self.numbers_ui(ui));
         });
         open
     }
 
-    fn numbers(&self, ui: &mut egui::Ui) {
+    fn numbers_ui(&self, ui: &mut egui::Ui) {
         let a = &self.analysis;
         ui.heading(format!("{} sessions", a.recordings.len()));
         egui::Grid::new("group-numbers")
@@ -121,8 +121,7 @@ impl FolderReview {
                         }
                         ui.end_row();
                     };
-                let opt =
-                    |x: Option<f64>| x.map(|v| format!("{v:.2}")).unwrap_or_else(|| "-".into());
+                let opt = |x: Option<f64>| x.map_or_else(|| "-".into(), |v| format!("{v:.2}"));
                 ui.label("sessions");
                 for g in &a.groups {
                     ui.label(g.sessions.to_string());
@@ -167,6 +166,13 @@ impl FolderReview {
                     )
                 });
             });
+        self.tests_ui(ui);
+        self.figures_ui(ui);
+    }
+
+    /// The two groups compared, the ANOVA of entropy, and the questionnaires' numbers.
+    fn tests_ui(&self, ui: &mut egui::Ui) {
+        let a = &self.analysis;
         if let Some(c) = &a.comparison {
             ui.add_space(6.0);
             ui.strong("Wilcoxon-Mann-Whitney between the two groups");
@@ -189,6 +195,11 @@ impl FolderReview {
             ui.strong(heading);
             crate::ui::questionnaire::stats_table(ui, &format!("folder-questionnaire-{k}"), items);
         }
+    }
+
+    /// The paper's figures 5 and 6 and the histogram of trials per problem.
+    fn figures_ui(&self, ui: &mut egui::Ui) {
+        let a = &self.analysis;
         ui.separator();
         ui.strong("Entropy by trial number (mean over problems; the paper's Fig. 5)");
         Plot::new("fig5")
