@@ -1,8 +1,13 @@
-//! The layer rule, read from the sources (ARCHITECTURE.md explains it): every top-level module of the library
-//! belongs to one layer; a module imports only from its own layer or the layers below, never above, and the
-//! modules of one layer form no cycle. The pure layers (everything up to the session and the view model) name
-//! no window, no hardware and no wall clock, and only the window layer names egui. A new top-level module must
+//! The layer rule, read from the sources parsed as Rust (`syn`; ARCHITECTURE.md explains it): every top-level
+//! module of the library belongs to one layer; a module names only its own layer or the layers below, never
+//! above, and the modules of one layer form no cycle. Every path counts: `use` trees over many lines,
+//! `super::` paths that leave their module, aliases, re-exports, paths inside macros. The pure layers
+//! (everything up to the session and the view model) name no window, no hardware, no wall clock and no
+//! ambient randomness, and only the window layer names egui. A new top-level module (public or private) must
 //! be given its layer here.
+
+// the checker's self-test is one table of cases after another: its length is the cases'
+#![allow(clippy::too_many_lines)]
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
@@ -34,37 +39,241 @@ const LAYERS: &[(&str, &[&str])] = &[
 /// The layers that must stay plain Rust: no window, no hardware, no wall clock (time is passed in).
 const PURE: &[&str] = &["base", "core", "records", "session", "view"];
 
-/// What a pure layer may not name.
-const IMPURE: &[&str] = &[
-    "egui",
-    "eframe",
-    "serialport",
-    "rodio",
-    "hidapi",
-    "Instant::now",
-    "SystemTime",
+/// What a pure layer may not name (a path naming these segments in a row): a window, hardware and its
+/// drivers, the wall clock, sleeping, and randomness that is not passed in.
+const IMPURE: &[&[&str]] = &[
+    &["egui"],
+    &["eframe"],
+    &["serialport"],
+    &["rodio"],
+    &["hidapi"],
+    &["rustypot"],
+    &["nix"],
+    &["Instant", "now"],
+    &["SystemTime"],
+    &["thread", "sleep"],
+    &["rand", "rng"],
+    &["thread_rng"],
 ];
 
 /// What only the window layer may name.
-const WINDOW_ONLY: &[&str] = &["egui", "eframe"];
+const WINDOW_ONLY: &[&[&str]] = &[&["egui"], &["eframe"]];
 
 /// What no library module names: the library's errors are typed; `anyhow` is the binary's (`main.rs`,
 /// `cli/`) alone.
-const BINARY_ONLY: &[&str] = &["anyhow"];
+const BINARY_ONLY: &[&[&str]] = &[&["anyhow"]];
 
 fn layer_of(module: &str) -> Option<usize> {
     LAYERS.iter().position(|(_, ms)| ms.contains(&module))
 }
 
-/// The top-level module a source file belongs to (`src/robot/sim/mod.rs` is `robot`); None for the crate's
-/// root and the binary.
-fn module_of(path: &str) -> Option<String> {
-    let rest = path.strip_prefix("src/")?;
-    if rest == "lib.rs" || rest == "main.rs" {
+/// The module path of a library source (`src/robot/sim/mod.rs` is `robot::sim`, `src/lib.rs` the crate's
+/// root); None for the binary (`main.rs`, `cli/`).
+fn module_path_of(path: &str) -> Option<Vec<String>> {
+    let rest = path.strip_prefix("src/")?.strip_suffix(".rs")?;
+    if rest == "main" || rest.starts_with("cli/") || rest == "cli" {
         return None;
     }
-    let first = rest.split('/').next()?;
-    Some(first.trim_end_matches(".rs").to_string())
+    if rest == "lib" {
+        return Some(Vec::new());
+    }
+    let mut parts: Vec<String> = rest.split('/').map(str::to_string).collect();
+    if parts.last().is_some_and(|p| p == "mod") {
+        parts.pop();
+    }
+    Some(parts)
+}
+
+/// A path a source names, with its line and whether it is in test code.
+struct Named {
+    segments: Vec<String>,
+    line: usize,
+    test: bool,
+}
+
+/// Collects every path of a parsed source: the leaves of `use` trees, the paths of expressions, types,
+/// patterns and attributes, a macro's own path and the paths in its tokens, each with the module it is
+/// named in (inline modules included).
+struct Collector {
+    module: Vec<String>,
+    named: Vec<(Vec<String>, Named)>,
+    tests: usize,
+}
+
+/// Whether an item is compiled for tests only (`#[cfg(test)]`, and `#[cfg(all(test, ...))]`).
+fn is_cfg_test(attrs: &[syn::Attribute]) -> bool {
+    attrs.iter().any(|a| match &a.meta {
+        syn::Meta::List(l) => l.path.is_ident("cfg") && l.tokens.to_string().contains("test"),
+        _ => false,
+    })
+}
+
+impl Collector {
+    fn push(&mut self, segments: Vec<String>, span: proc_macro2::Span) {
+        let named = Named {
+            segments,
+            line: span.start().line,
+            test: self.tests > 0,
+        };
+        self.named.push((self.module.clone(), named));
+    }
+
+    /// The leaves of a `use` tree, each as its whole path (`crate::{a, b::{c as d}}` is `crate::a` and
+    /// `crate::b::c`).
+    fn use_tree(&mut self, prefix: &mut Vec<String>, tree: &syn::UseTree) {
+        match tree {
+            syn::UseTree::Path(p) => {
+                prefix.push(p.ident.to_string());
+                self.use_tree(prefix, &p.tree);
+                prefix.pop();
+            }
+            syn::UseTree::Name(n) => {
+                let mut all = prefix.clone();
+                all.push(n.ident.to_string());
+                self.push(all, n.ident.span());
+            }
+            syn::UseTree::Rename(r) => {
+                let mut all = prefix.clone();
+                all.push(r.ident.to_string());
+                self.push(all, r.ident.span());
+            }
+            syn::UseTree::Glob(g) => self.push(prefix.clone(), g.star_token.span),
+            syn::UseTree::Group(g) => {
+                for t in &g.items {
+                    self.use_tree(prefix, t);
+                }
+            }
+        }
+    }
+
+    /// The paths in a macro's tokens: runs of identifiers joined by `::`.
+    fn tokens(&mut self, tokens: proc_macro2::TokenStream) {
+        let mut run: Vec<String> = Vec::new();
+        let mut span = proc_macro2::Span::call_site();
+        let mut colons = 0;
+        for t in tokens {
+            match t {
+                proc_macro2::TokenTree::Ident(i) => {
+                    if run.is_empty() || colons == 2 {
+                        if run.is_empty() {
+                            span = i.span();
+                        }
+                        run.push(i.to_string());
+                    } else {
+                        self.push(std::mem::take(&mut run), span);
+                        span = i.span();
+                        run.push(i.to_string());
+                    }
+                    colons = 0;
+                }
+                proc_macro2::TokenTree::Punct(p) if p.as_char() == ':' && !run.is_empty() => {
+                    colons += 1;
+                }
+                proc_macro2::TokenTree::Group(g) => {
+                    if !run.is_empty() {
+                        self.push(std::mem::take(&mut run), span);
+                    }
+                    colons = 0;
+                    self.tokens(g.stream());
+                }
+                _ => {
+                    if !run.is_empty() {
+                        self.push(std::mem::take(&mut run), span);
+                    }
+                    colons = 0;
+                }
+            }
+        }
+        if !run.is_empty() {
+            self.push(run, span);
+        }
+    }
+}
+
+impl<'ast> syn::visit::Visit<'ast> for Collector {
+    fn visit_item_mod(&mut self, m: &'ast syn::ItemMod) {
+        let test = is_cfg_test(&m.attrs);
+        self.tests += usize::from(test);
+        if m.content.is_some() {
+            self.module.push(m.ident.to_string());
+            syn::visit::visit_item_mod(self, m);
+            self.module.pop();
+        }
+        self.tests -= usize::from(test);
+    }
+
+    fn visit_item_fn(&mut self, f: &'ast syn::ItemFn) {
+        let test = is_cfg_test(&f.attrs) || f.attrs.iter().any(|a| a.path().is_ident("test"));
+        self.tests += usize::from(test);
+        syn::visit::visit_item_fn(self, f);
+        self.tests -= usize::from(test);
+    }
+
+    fn visit_item_use(&mut self, u: &'ast syn::ItemUse) {
+        let test = is_cfg_test(&u.attrs);
+        self.tests += usize::from(test);
+        self.use_tree(&mut Vec::new(), &u.tree);
+        self.tests -= usize::from(test);
+    }
+
+    fn visit_path(&mut self, p: &'ast syn::Path) {
+        let segments = p.segments.iter().map(|s| s.ident.to_string()).collect();
+        let span = p
+            .segments
+            .first()
+            .map_or_else(proc_macro2::Span::call_site, |s| s.ident.span());
+        self.push(segments, span);
+        syn::visit::visit_path(self, p);
+    }
+
+    fn visit_macro(&mut self, m: &'ast syn::Macro) {
+        self.visit_path(&m.path);
+        self.tokens(m.tokens.clone());
+    }
+}
+
+/// A path as the crate's own absolute path (`crate::`, `self::` and `super::` resolved from `module`);
+/// None for a path that starts elsewhere (std, another crate, a local name).
+fn resolve(module: &[String], segments: &[String]) -> Option<Vec<String>> {
+    let first = segments.first()?;
+    match first.as_str() {
+        "crate" => Some(segments[1..].to_vec()),
+        "self" => Some(module.iter().chain(&segments[1..]).cloned().collect()),
+        "super" => {
+            let ups = segments.iter().take_while(|s| *s == "super").count();
+            let base = module.len().checked_sub(ups)?;
+            Some(
+                module[..base]
+                    .iter()
+                    .chain(&segments[ups..])
+                    .cloned()
+                    .collect(),
+            )
+        }
+        _ => None,
+    }
+}
+
+/// Whether `segments` hold `word` in a row.
+fn names(segments: &[String], word: &[&str]) -> bool {
+    segments
+        .windows(word.len())
+        .any(|w| w.iter().zip(word).all(|(a, b)| a == b))
+}
+
+/// Every path a source names, parsed; a source that does not parse is a breach of its own.
+fn paths_of(path: &str, text: &str) -> Result<Vec<(Vec<String>, Named)>, String> {
+    let Some(module) = module_path_of(path) else {
+        return Ok(Vec::new());
+    };
+    let file = syn::parse_file(text).map_err(|e| format!("{path}: does not parse: {e}"))?;
+    let mut c = Collector {
+        module,
+        named: Vec::new(),
+        tests: 0,
+    };
+    syn::visit::Visit::visit_file(&mut c, &file);
+    Ok(c.named)
 }
 
 /// The code of a line without its comment and without the text of its strings (a `//` outside a string
@@ -94,50 +303,6 @@ fn code_of(line: &str) -> String {
     out
 }
 
-/// The top-level modules a line of code names through `crate::`, including those of `crate::{a, b::c}`.
-fn crate_refs(code: &str) -> Vec<String> {
-    let mut out = Vec::new();
-    let mut rest = code;
-    while let Some(at) = rest.find("crate::") {
-        // `kaspar_teach_crate::` or `my_crate::` are not this crate
-        let before = rest[..at].chars().next_back();
-        rest = &rest[at + "crate::".len()..];
-        if before.is_some_and(|c| c.is_alphanumeric() || c == '_') {
-            continue;
-        }
-        if let Some(group) = rest.strip_prefix('{') {
-            let mut depth = 0;
-            let mut start = true;
-            for (i, c) in group.char_indices() {
-                match c {
-                    '{' => depth += 1,
-                    '}' if depth == 0 => break,
-                    '}' => depth -= 1,
-                    ',' if depth == 0 => start = true,
-                    c if start && (c.is_alphanumeric() || c == '_') => {
-                        let ident: String = group[i..]
-                            .chars()
-                            .take_while(|c| c.is_alphanumeric() || *c == '_')
-                            .collect();
-                        out.push(ident);
-                        start = false;
-                    }
-                    _ => {}
-                }
-            }
-        } else {
-            let ident: String = rest
-                .chars()
-                .take_while(|c| c.is_alphanumeric() || *c == '_')
-                .collect();
-            if !ident.is_empty() {
-                out.push(ident);
-            }
-        }
-    }
-    out
-}
-
 /// Every breach of the rule in these sources, as readable lines.
 fn violations(sources: &[(String, String)], modules: &BTreeSet<String>) -> Vec<String> {
     let mut out = Vec::new();
@@ -150,51 +315,21 @@ fn violations(sources: &[(String, String)], modules: &BTreeSet<String>) -> Vec<S
     }
     let mut edges: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
     for (path, text) in sources {
-        let Some(module) = module_of(path) else {
-            continue;
-        };
-        let Some(mine) = layer_of(&module) else {
-            continue;
-        };
-        let pure = PURE.contains(&LAYERS[mine].0);
-        for (n, line) in text.lines().enumerate() {
-            let code = code_of(line);
-            for dep in crate_refs(&code) {
-                if dep == module || dep == "self" || dep == "super" {
-                    continue;
-                }
-                match layer_of(&dep) {
-                    Some(theirs) if theirs > mine => out.push(format!(
-                        "{path}:{}: `{module}` ({}) imports `{dep}` ({}), a layer above it",
-                        n + 1,
-                        LAYERS[mine].0,
-                        LAYERS[theirs].0
-                    )),
-                    _ => {}
-                }
-                edges.entry(module.clone()).or_default().insert(dep);
+        let named = match paths_of(path, text) {
+            Ok(n) => n,
+            Err(e) => {
+                out.push(e);
+                continue;
             }
-            // what the layer may not name, and why
-            let (forbidden, why): (&[&str], &str) = if pure {
-                (IMPURE, "is in a pure layer")
-            } else if LAYERS[mine].0 != "window" {
-                (WINDOW_ONLY, "is not the window")
-            } else {
-                (&[], "")
+        };
+        for (module, n) in named {
+            let Some(top) = module.first() else {
+                continue;
             };
-            for word in forbidden.iter().filter(|w| code.contains(*w)) {
-                out.push(format!(
-                    "{path}:{}: `{module}` ({}) {why} but names `{word}`",
-                    n + 1,
-                    LAYERS[mine].0
-                ));
-            }
-            for word in BINARY_ONLY.iter().filter(|w| code.contains(*w)) {
-                out.push(format!(
-                    "{path}:{}: `{module}` is in the library but names `{word}` (give it a typed error)",
-                    n + 1
-                ));
-            }
+            let Some(mine) = layer_of(top) else {
+                continue;
+            };
+            check_path(path, top, mine, &module, &n, &mut out, &mut edges);
         }
     }
     // cycles: a depth-first walk over the modules' imports
@@ -231,7 +366,63 @@ fn violations(sources: &[(String, String)], modules: &BTreeSet<String>) -> Vec<S
             .into_iter()
             .map(|c| format!("a cycle of imports: {c}")),
     );
+    // a path named twice on a line (two leaves of one `use` group) is one breach
+    let mut seen = BTreeSet::new();
+    out.retain(|l| seen.insert(l.clone()));
     out
+}
+
+/// One named path of module `module` (top-level `top`, of layer `mine`) against the rule: what it imports
+/// from the crate (no layer above, no name without a layer) and what its layer may not name.
+fn check_path(
+    path: &str,
+    top: &str,
+    mine: usize,
+    module: &[String],
+    n: &Named,
+    out: &mut Vec<String>,
+    edges: &mut BTreeMap<String, BTreeSet<String>>,
+) {
+    let at = format!("{path}:{}", n.line);
+    if let Some(dep) = resolve(module, &n.segments).and_then(|r| r.first().cloned())
+        && dep != top
+    {
+        match layer_of(&dep) {
+            Some(theirs) if theirs > mine => out.push(format!(
+                "{at}: `{top}` ({}) imports `{dep}` ({}), a layer above it",
+                LAYERS[mine].0, LAYERS[theirs].0
+            )),
+            Some(_) => {}
+            None => out.push(format!(
+                "{at}: `{top}` names `crate::{dep}`, which has no layer"
+            )),
+        }
+        edges.entry(top.to_string()).or_default().insert(dep);
+    }
+    if n.test {
+        return;
+    }
+    let pure = PURE.contains(&LAYERS[mine].0);
+    let (forbidden, why): (&[&[&str]], &str) = if pure {
+        (IMPURE, "is in a pure layer")
+    } else if LAYERS[mine].0 != "window" {
+        (WINDOW_ONLY, "is not the window")
+    } else {
+        (&[], "")
+    };
+    for word in forbidden.iter().filter(|w| names(&n.segments, w)) {
+        out.push(format!(
+            "{at}: `{top}` ({}) {why} but names `{}`",
+            LAYERS[mine].0,
+            word.join("::")
+        ));
+    }
+    for word in BINARY_ONLY.iter().filter(|w| names(&n.segments, w)) {
+        out.push(format!(
+            "{at}: `{top}` is in the library but names `{}` (give it a typed error)",
+            word.join("::")
+        ));
+    }
 }
 
 /// The library's sources as (path from the crate root, text), and its top-level modules from lib.rs.
@@ -252,12 +443,19 @@ fn the_sources() -> (Vec<(String, String)>, BTreeSet<String>) {
     }
     files.sort();
     let lib = std::fs::read_to_string(root.join("src/lib.rs")).unwrap();
-    let modules = lib
-        .lines()
-        .filter_map(|l| l.trim().strip_prefix("pub mod "))
-        .map(|m| m.trim_end_matches(';').to_string())
-        .collect();
-    (files, modules)
+    (files, modules_of_lib(&lib))
+}
+
+/// The crate's top-level modules, public or private, but the binary's (`cli`).
+fn modules_of_lib(lib: &str) -> BTreeSet<String> {
+    let file = syn::parse_file(lib).unwrap();
+    file.items
+        .iter()
+        .filter_map(|i| match i {
+            syn::Item::Mod(m) if m.ident != "cli" => Some(m.ident.to_string()),
+            _ => None,
+        })
+        .collect()
 }
 
 #[test]
@@ -282,72 +480,165 @@ fn every_layer_named_here_exists() {
     }
 }
 
-/// The checker itself: it must catch an import from above, a wall clock or a window in a pure layer, a cycle
-/// inside a layer, and a module without a layer; and it must not be fooled by comments or strings.
+/// The checker itself: it must catch an import from above in every form a path takes (a `use` group over
+/// many lines, `super::` out of its module, an alias, a re-export, a path in a macro), a wall clock, sleep,
+/// ambient randomness, a driver or a window in a pure layer, a cycle, a module without a layer (public or
+/// private) and a name under `crate::` without one; and it must not be fooled by comments, strings or tests.
 #[test]
 fn the_rule_catches_what_it_is_meant_to() {
     let modules: BTreeSet<String> = LAYERS
         .iter()
         .flat_map(|(_, ms)| ms.iter().map(std::string::ToString::to_string))
         .collect();
-    let src = |path: &str, text: &str| (path.to_string(), text.to_string());
+    let src = |path: &str, text: &str| vec![(path.to_string(), text.to_string())];
+    let found = |path: &str, text: &str| violations(&src(path, text), &modules);
     let clean = [
-        src(
+        (
             "src/game/mod.rs",
             "use crate::config::Config;\n// crate::ui is only named in a comment\n",
         ),
-        src(
+        (
             "src/ui/mod.rs",
-            "use crate::{game::Game, live::{Snapshot, NextView}};\n",
+            "use crate::{game::Game, view::{Snapshot, NextView}};\n",
         ),
-        src(
+        (
             "src/timeline/mod.rs",
-            "let s = \"see https://example.org // crate::ui\";\n",
+            "fn f() { let s = \"see https://example.org // crate::ui\"; }\n",
+        ),
+        (
+            "src/session/mod.rs",
+            "#[cfg(test)]\nmod tests { fn t() { std::thread::sleep(d); } }\n",
+        ),
+        (
+            "src/robot/sim/mod.rs",
+            "use super::body::BodyConfig;\nuse super::super::stop::StopLatch;\n",
+        ),
+        (
+            "src/cli/mod.rs",
+            "fn f() -> anyhow::Result<()> { kaspar_teach::ui::run() }\n",
         ),
     ];
-    assert_eq!(violations(&clean, &modules), Vec::<String>::new());
-
-    let upward = [src(
-        "src/learner/mod.rs",
-        "use crate::{config::Config, ui::App};\n",
-    )];
-    let v = violations(&upward, &modules);
-    assert_eq!(v.len(), 1, "{v:?}");
+    for (path, text) in clean {
+        assert_eq!(found(path, text), Vec::<String>::new(), "{path}: {text}");
+    }
+    // each of these is one import of a layer above, at the line named
+    let upward = [
+        (
+            "src/learner/mod.rs",
+            "use crate::{config::Config, ui::App};\n",
+            1,
+        ),
+        (
+            "src/learner/mod.rs",
+            "use crate::{\n    config::Config,\n    game::{\n        Game,\n    },\n    run::live::LiveHandle,\n};\n",
+            6,
+        ),
+        (
+            "src/session/parts.rs",
+            "fn f() -> super::super::ui::Console { todo!() }\n",
+            1,
+        ),
+        (
+            "src/robot/sim/kaspar.rs",
+            "use super::super::super::ui::ConsoleApp;\n",
+            1,
+        ),
+        (
+            "src/game/mod.rs",
+            "use crate::review as notes;\nfn f() { notes::open(); }\n",
+            1,
+        ),
+        (
+            "src/stats/mod.rs",
+            "pub use crate::run::runner::Runner;\n",
+            1,
+        ),
+        (
+            "src/config.rs",
+            "fn f(x: u8) -> bool { matches!(x, crate::ui::KEY) }\n",
+            1,
+        ),
+        (
+            "src/timeline/mod.rs",
+            "fn f() {\n    tracing::warn!(\"{}\", crate::robot::describe());\n}\n",
+            2,
+        ),
+    ];
+    for (path, text, line) in upward {
+        let v = found(path, text);
+        assert_eq!(v.len(), 1, "{path}: {text}: {v:?}");
+        assert!(
+            v[0].starts_with(&format!("{path}:{line}:")) && v[0].contains("a layer above"),
+            "{v:?}"
+        );
+    }
+    // what a pure layer may not name, each once
+    for text in [
+        "fn f() { let t = std::time::Instant::now(); }\n",
+        "use std::time::Instant;\nfn f() { let _ = Instant::now(); }\n",
+        "fn f() { std::thread::sleep(d); }\n",
+        "use std::thread;\nfn f() { thread::sleep(d); }\n",
+        "fn f() { let r = rand::rng(); }\n",
+        "fn f() { let r = rand::thread_rng(); }\n",
+        "use rustypot::servo::Servo;\n",
+        "fn f() { serialport::new(p, 1).open(); }\n",
+        "use nix::sys::signal;\n",
+        "use egui::Ui;\n",
+        "fn f() { let _ = std::time::SystemTime::now(); }\n",
+    ] {
+        let v = found("src/session/parts.rs", text);
+        let lines: BTreeSet<&str> = v
+            .iter()
+            .map(|l| l.split(": ").next().unwrap_or(""))
+            .collect();
+        assert!(
+            !v.is_empty() && v.iter().all(|l| l.contains("pure layer")),
+            "{text}: {v:?}"
+        );
+        assert_eq!(lines.len(), 1, "{text}: {v:?}");
+    }
+    // a wall clock in the hardware layer is its business, a window is not (`eframe` and `egui` both)
     assert!(
-        v[0].contains("src/learner/mod.rs:1") && v[0].contains("`ui`"),
-        "{v:?}"
+        found(
+            "src/robot/bus.rs",
+            "fn f() { let t = std::time::Instant::now(); }\n"
+        )
+        .is_empty()
     );
-
-    let clock = [
-        src("src/game/mod.rs", "let t = std::time::Instant::now();\n"),
-        src("src/session/parts.rs", "use egui::Ui;\n"),
-        src("src/view.rs", "let _ = std::time::SystemTime::now();\n"),
-    ];
-    assert_eq!(violations(&clock, &modules).len(), 3);
-    // a wall clock in the hardware layer is its business, a window is not
-    let hardware = [src(
-        "src/robot/bus.rs",
-        "let t = std::time::Instant::now();\n",
-    )];
-    assert!(violations(&hardware, &modules).is_empty());
-    let keys = [src(
-        "src/buttons/keymap.rs",
-        "pub fn key() -> eframe::egui::Key {}\n",
-    )];
-    assert_eq!(violations(&keys, &modules).len(), 2);
-
-    // anyhow is the binary's: in the library it is a breach, in cli/ it is not
-    let errors = [
-        src("src/review/mod.rs", "fn open() -> anyhow::Result<()> {}\n"),
-        src("src/cli/records.rs", "fn open() -> anyhow::Result<()> {}\n"),
-    ];
-    let v = violations(&errors, &modules);
+    assert_eq!(
+        found(
+            "src/buttons/keymap.rs",
+            "pub fn key() -> eframe::egui::Key { todo!() }\n"
+        )
+        .len(),
+        2
+    );
+    // anyhow is the binary's: in the library it is a breach
+    let v = found(
+        "src/review/mod.rs",
+        "fn open() -> anyhow::Result<()> { Ok(()) }\n",
+    );
     assert_eq!(v.len(), 1, "{v:?}");
     assert!(v[0].contains("src/review/mod.rs:1"), "{v:?}");
+    // a name under crate:: that has no layer, and a file that does not parse
+    let v = found("src/game/mod.rs", "use crate::gadget::Thing;\n");
+    assert!(
+        v.iter()
+            .any(|l| l.contains("`crate::gadget`, which has no layer")),
+        "{v:?}"
+    );
+    let v = found("src/game/mod.rs", "fn f( {\n");
+    assert!(v.iter().any(|l| l.contains("does not parse")), "{v:?}");
 
     let cycle = [
-        src("src/robot/mod.rs", "use crate::buttons::Box;\n"),
-        src("src/buttons/mod.rs", "use crate::robot::BodyConfig;\n"),
+        (
+            "src/robot/mod.rs".to_string(),
+            "use crate::buttons::Box;\n".to_string(),
+        ),
+        (
+            "src/buttons/mod.rs".to_string(),
+            "use crate::robot::BodyConfig;\n".to_string(),
+        ),
     ];
     let v = violations(&cycle, &modules);
     assert!(
@@ -356,9 +647,9 @@ fn the_rule_catches_what_it_is_meant_to() {
         "{v:?}"
     );
 
-    let mut more = modules.clone();
-    more.insert("gadget".into());
-    let v = violations(&[], &more);
+    // a private module of lib.rs counts like a public one
+    let lib = modules_of_lib("pub mod game;\nmod gadget;\n");
+    let v = violations(&[], &lib);
     assert!(
         v.iter().any(|l| l.contains("`gadget` has no layer")),
         "{v:?}"
