@@ -35,7 +35,7 @@ fn recorded(config: &Config, seed: u64, dir: &std::path::Path) -> (Vec<SimTrial>
             location: t.location as usize - 1,
             guess: idx(&t.guess),
             true_toy: idx(t.true_toy.as_deref().unwrap()),
-            green: t.feedback == 1,
+            green: t.feedback.sign() == 1,
             entropy_bits: t.entropy_bits,
         })
         .collect();

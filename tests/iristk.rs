@@ -221,7 +221,7 @@ fn published_matches_the_timeline(got: &[(String, Map<String, Value>)], rec: &Re
         assert_eq!(p["trial"], t.trial);
         assert_eq!(p["location"], t.location);
         assert_eq!(p["guess"], t.guess.as_str());
-        assert_eq!(p["feedback"], t.feedback);
+        assert_eq!(p["feedback"], t.feedback.sign());
         assert_eq!(p["source"], "iristk");
         by_toy(&p["q"], &t.q_after);
     }

@@ -11,6 +11,14 @@ pub enum Feedback {
 }
 
 impl Feedback {
+    /// The colour's word, as the report and the annotations say it.
+    pub fn word(self) -> &'static str {
+        match self {
+            Feedback::Green => "green",
+            Feedback::Red => "red",
+        }
+    }
+
     /// The reward the learner receives.
     pub fn reward(self) -> f64 {
         match self {

@@ -107,7 +107,7 @@ impl Publisher {
                     "trial": t.trial,
                     "location": t.location,
                     "guess": t.guess,
-                    "feedback": t.feedback,
+                    "feedback": t.feedback.sign(),
                     "source": source_name(t.source),
                     "q": self.by_toy(&t.q_after),
                 }),

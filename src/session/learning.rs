@@ -105,13 +105,13 @@ impl Session {
             true_toy,
             guess: self.toy(decision.toy),
             overridden: decision.overridden,
-            feedback: feedback.sign(),
+            feedback,
             source,
             entropy_bits: decision.entropy_bits,
             p_guess: decision.p_guess,
             phrase,
             q_after: self.learner.q_row(location).to_vec(),
-            outcome: format!("{outcome:?}"),
+            outcome,
             reaction_latency_us: self.latency.take().map(|d| d.as_micros() as u64),
         };
         let flag = record.true_toy.as_ref().and_then(|truth| {

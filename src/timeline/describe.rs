@@ -50,7 +50,7 @@ pub fn describe(kind: &EventKind) -> String {
             t.trial,
             t.problem,
             t.guess,
-            if t.feedback > 0 { "green" } else { "red" }
+            t.feedback.word()
         ),
         EventKind::ProblemEnded(p) => match (&p.toy, p.solved) {
             (Some(toy), true) => {

@@ -69,7 +69,7 @@ pub fn write_trials_csv<W: Write>(out: W, recordings: &[Recording]) -> Result<()
                 t.true_toy.clone().unwrap_or_default(),
                 t.guess.clone(),
                 t.overridden.to_string(),
-                t.feedback.to_string(),
+                t.feedback.sign().to_string(),
                 format!("{:.6}", t.entropy_bits),
                 format!("{:.6}", t.p_guess),
                 t.phrase.clone(),
@@ -273,7 +273,7 @@ impl Tiers {
             }
             EventKind::Trial(tr) => {
                 if let Some((begin, text)) = self.guess.take() {
-                    let fb = if tr.feedback > 0 { "green" } else { "red" };
+                    let fb = tr.feedback.word();
                     self.out.push(Annotation {
                         tier: "Guess",
                         begin_us: begin,

@@ -367,3 +367,38 @@ mod size_bound {
         );
     }
 }
+
+#[cfg(test)]
+mod versions {
+    use crate::game::{Feedback, Outcome};
+    use crate::timeline::{Event, EventKind};
+
+    const V1: &str = r#"(t_us:8396712,kind:Trial((round:1,problem:1,location:1,trial:1,true_toy:Some("cat"),guess:"cat",overridden:true,feedback:-1,source:Script,entropy_bits:2.5,p_guess:0.16,phrase:"I have no idea.",q_after:[0.0,0.6],outcome:"Solved",reaction_latency_us:Some(64))))"#;
+
+    fn trial(line: &str) -> (Feedback, Outcome) {
+        match ron::from_str::<Event>(line).unwrap().kind {
+            EventKind::Trial(t) => (t.feedback, t.outcome),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    /// A version-1 trial (`feedback: -1`, `outcome: "Solved"`) reads as the enums; version 2 writes the enums
+    /// and reads them back the same.
+    #[test]
+    fn a_version_1_trial_reads_as_the_enums_and_version_2_writes_them() {
+        assert_eq!(trial(V1), (Feedback::Red, Outcome::Solved));
+        let v2 = ron::to_string(&ron::from_str::<Event>(V1).unwrap()).unwrap();
+        assert!(
+            v2.contains("feedback:Red") && v2.contains("outcome:Solved"),
+            "{v2}"
+        );
+        assert_eq!(trial(&v2), (Feedback::Red, Outcome::Solved));
+        assert_eq!(
+            trial(&V1.replace("feedback:-1", "feedback:1")).0,
+            Feedback::Green
+        );
+        let e = ron::from_str::<Event>(&V1.replace("feedback:-1", "feedback:0")).unwrap_err();
+        assert!(!e.to_string().is_empty());
+        assert!(ron::from_str::<Event>(&V1.replace("\"Solved\"", "\"Won\"")).is_err());
+    }
+}

@@ -1,6 +1,8 @@
-//! The recorded session format, version 1: a header line, then one event per line, all RON.
+//! The recorded session format, version 2: a header line, then one event per line, all RON.
 //!
-//! Numbers a researcher reads (round, problem, location, trial) are 1-based here; toys are named.
+//! Numbers a researcher reads (round, problem, location, trial) are 1-based here; toys are named. Version 2
+//! writes a trial's feedback and outcome as their enums (`feedback: Green`, `outcome: Solved`); version 1
+//! wrote `feedback: 1` (or -1) and `outcome: "Solved"`, and is still read.
 
 use serde::{Deserialize, Serialize};
 
@@ -8,7 +10,7 @@ use crate::config::{Config, Utterance};
 use crate::game::{Feedback, FeedbackSource};
 
 pub const FORMAT_NAME: &str = "kaspar-teach timeline";
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 
 /// Who played and under which condition. Pseudonymous: there is deliberately no field for a child's name.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -87,8 +89,9 @@ pub struct TrialRecord {
     pub true_toy: Option<String>,
     pub guess: String,
     pub overridden: bool,
-    /// +1 green, -1 red.
-    pub feedback: i8,
+    /// Green or red (version 1 wrote +1 or -1).
+    #[serde(deserialize_with = "feedback_of_any_version")]
+    pub feedback: Feedback,
     pub source: FeedbackSource,
     pub entropy_bits: f64,
     pub p_guess: f64,
@@ -96,11 +99,54 @@ pub struct TrialRecord {
     pub phrase: String,
     /// The location's Q values after the update.
     pub q_after: Vec<f64>,
-    pub outcome: String,
+    /// What the trial meant for its problem (version 1 wrote the name as a string).
+    #[serde(deserialize_with = "outcome_of_any_version")]
+    pub outcome: crate::game::Outcome,
     /// From the press reaching the session to the last byte of Kaspar's reaction handed to the serial port
     /// (microseconds), when the body reacted.
     #[serde(default)]
     pub reaction_latency_us: Option<u64>,
+}
+
+/// A trial's feedback as either version wrote it: `Green` / `Red`, or version 1's +1 / -1.
+fn feedback_of_any_version<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Feedback, D::Error> {
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum OnDisk {
+        Named(Feedback),
+        Sign(i8),
+    }
+    match OnDisk::deserialize(d)? {
+        OnDisk::Named(f) => Ok(f),
+        OnDisk::Sign(s) => Feedback::from_sign(s).ok_or_else(|| {
+            serde::de::Error::custom(format!("the press {s} is neither +1 (green) nor -1 (red)"))
+        }),
+    }
+}
+
+/// A trial's outcome as either version wrote it: `Solved`, or version 1's `"Solved"`.
+fn outcome_of_any_version<'de, D: serde::Deserializer<'de>>(
+    d: D,
+) -> Result<crate::game::Outcome, D::Error> {
+    use crate::game::Outcome;
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum OnDisk {
+        Named(Outcome),
+        Text(String),
+    }
+    match OnDisk::deserialize(d)? {
+        OnDisk::Named(o) => Ok(o),
+        OnDisk::Text(t) => match t.as_str() {
+            "Continue" => Ok(Outcome::Continue),
+            "Solved" => Ok(Outcome::Solved),
+            "GaveUp" => Ok(Outcome::GaveUp),
+            _ => Err(serde::de::Error::custom(format!(
+                "the outcome {:?} is none of Continue, Solved, GaveUp",
+                crate::files::excerpt(&t, 40)
+            ))),
+        },
+    }
 }
 
 /// The end of a problem.

@@ -3,7 +3,6 @@
 
 use serde::Serialize;
 
-use crate::game::Feedback;
 use crate::stats::Summary;
 use crate::timeline::{EventKind, Recording};
 
@@ -20,11 +19,10 @@ impl Summary {
                     if open.as_ref().map(|(p, _)| *p) != Some(t.problem) {
                         self.begin_problem();
                     }
-                    let (Some(guess), Some(feedback)) =
-                        (index(&t.guess), Feedback::from_sign(t.feedback))
-                    else {
+                    let Some(guess) = index(&t.guess) else {
                         continue;
                     };
+                    let feedback = t.feedback;
                     let truth = t.true_toy.as_deref().and_then(index);
                     self.trial(guess, truth, feedback, t.entropy_bits);
                     open = Some((t.problem, t.q_after.clone()));
@@ -43,8 +41,8 @@ impl Summary {
 }
 
 /// What the statistics of a recording cannot use and would otherwise drop without a word: trials that name
-/// a toy its header does not have or a press that is neither +1 nor -1 (not counted), and entropies that are
-/// not numbers (counted, without their entropy). One line each, naming the session, problem and trial.
+/// a toy its header does not have (not counted), and entropies that are not numbers (counted, without their
+/// entropy); a press that is neither green nor red does not read (the reader skips its line with a warning). One line each, naming the session, problem and trial.
 pub fn data_warnings(rec: &Recording) -> Vec<String> {
     let toys = &rec.header.config.toys;
     let name = rec.path.file_name().map_or_else(
@@ -61,11 +59,6 @@ pub fn data_warnings(rec: &Recording) -> Vec<String> {
             out.push(format!(
                 "{at} names the toy {:?}, which its header does not have: not counted",
                 crate::files::excerpt(&t.guess, 40)
-            ));
-        } else if Feedback::from_sign(t.feedback).is_none() {
-            out.push(format!(
-                "{at} has the press {}, neither +1 nor -1: not counted",
-                t.feedback
             ));
         }
         if let Some(truth) = &t.true_toy
