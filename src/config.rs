@@ -16,7 +16,7 @@ pub use check::ranges;
 pub const DEFAULT_CONFIG_RON: &str = include_str!("../assets/config.ron");
 
 /// Learner presets: the study's parameters and the fast and slow learners the paper names as future work.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Preset {
     Study,
     Fast,

@@ -203,7 +203,7 @@ impl Voice for ClipVoice {
 }
 
 /// Where a session's sound goes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum AudioChoice {
     /// The sound card (a machine without one runs silently and says so).
     Device,

@@ -8,13 +8,15 @@ use anyhow::{Context, bail};
 use clap::Args;
 
 use kaspar_teach::config::{Config, Preset};
-use kaspar_teach::run::headless::{RobotChoice, RobotOptions};
+
+use super::choices::{AudioArg, PresetArg, RobotArg};
+use kaspar_teach::run::headless::RobotOptions;
 
 #[derive(Args, Clone, Default)]
 pub struct LearnerArgs {
     /// Learner preset (study: alpha 0.6, beta 8); --alpha/--beta/--gamma override it.
     #[arg(long, value_enum)]
-    pub preset: Option<Preset>,
+    pub preset: Option<PresetArg>,
     /// Learning rate.
     #[arg(long, allow_negative_numbers = true)]
     pub alpha: Option<f64>,
@@ -38,7 +40,7 @@ pub struct LearnerArgs {
 impl LearnerArgs {
     pub fn apply(&self, cfg: &mut Config) -> anyhow::Result<()> {
         if let Some(p) = self.preset {
-            cfg.learner = p.params();
+            cfg.learner = Preset::from(p).params();
         }
         if let Some(a) = self.alpha {
             cfg.learner.alpha = a;
@@ -105,8 +107,8 @@ impl IristkArgs {
 #[derive(Args, Clone, Default)]
 pub struct RobotArgs {
     /// What to drive: the built-in simulated Kaspar, a real bus, or nothing.
-    #[arg(long, value_enum, default_value_t = RobotChoice::Sim)]
-    pub robot: RobotChoice,
+    #[arg(long, value_enum, default_value_t = RobotArg::Sim)]
+    pub robot: RobotArg,
     /// The body file (default: the built-in Kaspar 1C, assets/robots/kaspar-1c.ron).
     #[arg(long, value_name = "FILE")]
     pub body: Option<PathBuf>,
@@ -121,7 +123,7 @@ pub struct RobotArgs {
 impl RobotArgs {
     pub fn options(&self) -> RobotOptions {
         RobotOptions {
-            choice: self.robot,
+            choice: self.robot.into(),
             body: self.body.clone(),
             port: self.port.clone(),
             baud: self.baud,
@@ -133,7 +135,7 @@ impl RobotArgs {
 pub struct AudioArgs {
     /// Where Kaspar's voice goes: the sound card, nowhere (clip timing kept), or no clips at all (text timing).
     #[arg(long, value_enum)]
-    pub audio: Option<kaspar_teach::audio::AudioChoice>,
+    pub audio: Option<AudioArg>,
     /// A folder of recorded clips named after the phrase keys (see `phrases`); they replace the built-in ones.
     #[arg(long, value_name = "DIR")]
     pub voice: Option<PathBuf>,
@@ -159,7 +161,7 @@ impl AudioArgs {
             bail!("--voice {}: no such folder", dir.display());
         }
         Ok(kaspar_teach::audio::AudioOptions {
-            output: self.audio.unwrap_or(default),
+            output: self.audio.map_or(default, Into::into),
             voice: self.voice.clone(),
             wav: self.wav.clone(),
             force: self.force,

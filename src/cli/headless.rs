@@ -9,7 +9,9 @@ use clap::Args;
 
 use kaspar_teach::config::Config;
 use kaspar_teach::run::driver::Script;
-use kaspar_teach::run::headless::{self, Children, HeadlessOptions, RobotChoice};
+use kaspar_teach::run::headless::{self, HeadlessOptions};
+
+use super::choices::{ChildrenArg, RobotArg};
 use kaspar_teach::timeline::SessionMeta;
 
 use super::args::{
@@ -44,8 +46,8 @@ pub struct HeadlessArgs {
     pub narrate: bool,
     /// Who presses: simulated children, or nobody simulated (the presses come from the IrisTK broker; with
     /// --fast, waiting for a press waits in real time).
-    #[arg(long, value_enum, default_value_t = Children::Sim)]
-    pub children: Children,
+    #[arg(long, value_enum, default_value_t = ChildrenArg::Sim)]
+    pub children: ChildrenArg,
     /// Debounce of presses from the broker, milliseconds (as the button box's).
     #[arg(long, value_name = "MS", default_value_t = 30, allow_negative_numbers = true, value_parser = clap::value_parser!(i64).range(0 as i64..=1000 as i64).map(|v| v as u64))]
     pub debounce_ms: u64,
@@ -89,7 +91,7 @@ pub fn run(
     #[cfg(not(debug_assertions))]
     let inject_panic_after_trials = None;
     learner.apply(&mut config)?;
-    if robot.robot != RobotChoice::Sim && robot.robot != RobotChoice::None && robot.port.is_none() {
+    if robot.robot != RobotArg::Sim && robot.robot != RobotArg::None && robot.port.is_none() {
         return Err(invalid(anyhow::anyhow!(
             "--robot {:?} needs --port",
             robot.robot
@@ -126,12 +128,12 @@ pub fn run(
     check_speed(speed)?;
     check_body(&robot, &config)?;
     let iristk = iristk.options()?;
-    if children == Children::None && iristk.is_none() {
+    if children == ChildrenArg::None && iristk.is_none() {
         return Err(invalid(anyhow::anyhow!(
             "--children none waits for presses from an IrisTK broker: give --iristk HOST:PORT"
         )));
     }
-    if children == Children::None && script.is_some() {
+    if children == ChildrenArg::None && script.is_some() {
         return Err(invalid(anyhow::anyhow!(
             "--children none and --script both say who presses: give one"
         )));
@@ -152,7 +154,7 @@ pub fn run(
         narrate: narrate || (!fast && std::io::stderr().is_terminal()),
         robot: robot.options(),
         audio,
-        children,
+        children: children.into(),
         iristk,
         debounce: std::time::Duration::from_millis(debounce_ms),
         inject_panic_after_trials,

@@ -2,6 +2,7 @@
 //! family; `args.rs` holds what they share.
 
 mod args;
+mod choices;
 mod gui;
 mod headless;
 mod plan;

@@ -17,7 +17,7 @@ use crate::timeline::{
 };
 
 /// Who presses the buttons in a headless run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Children {
     /// Simulated children who answer every guess.
     #[default]

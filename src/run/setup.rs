@@ -14,7 +14,7 @@ use crate::stop::StopLatch;
 use crate::view::BodyView;
 
 /// Which body `headless` (and the window) drive.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum RobotChoice {
     /// A simulated Kaspar started in-process on pseudo-terminals, driven through the real serial driver.
     #[default]
