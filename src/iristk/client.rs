@@ -47,11 +47,10 @@ impl Client {
                 && c.opened.elapsed() > HANDSHAKE_DEADLINE
             {
                 drop_connection(&mut conn);
-                self.set_lost(&format!(
-                    "{} took the connection but did not say CONNECTED within {} s",
-                    self.opts.address,
-                    HANDSHAKE_DEADLINE.as_secs()
-                ));
+                self.set_lost(&LinkError::NoHandshake {
+                    address: self.opts.address.clone(),
+                    within: HANDSHAKE_DEADLINE,
+                });
             }
             if conn.is_none() && Instant::now() >= next_try {
                 next_try = Instant::now() + RECONNECT_EVERY;
@@ -113,14 +112,19 @@ impl Client {
         drop_connection(&mut conn);
     }
 
-    fn connect(&mut self) -> Result<Connection, String> {
+    fn connect(&mut self) -> Result<Connection, LinkError> {
         let addrs: Vec<_> = self
             .opts
             .address
             .to_socket_addrs()
-            .map_err(|e| format!("{}: {e}", self.opts.address))?
+            .map_err(|source| LinkError::Resolve {
+                address: self.opts.address.clone(),
+                source,
+            })?
             .collect();
-        let mut last = format!("{}: no address", self.opts.address);
+        let mut last = LinkError::NoAddress {
+            address: self.opts.address.clone(),
+        };
         for addr in addrs {
             match TcpStream::connect_timeout(&addr, Duration::from_secs(1)) {
                 Ok(stream) => {
@@ -138,8 +142,10 @@ impl Client {
                     );
                     stream
                         .write_all(hello.as_bytes())
-                        .map_err(|e| format!("{addr}: {e}"))?;
-                    let reader = stream.try_clone().map_err(|e| format!("{addr}: {e}"))?;
+                        .map_err(|source| LinkError::Connect { addr, source })?;
+                    let reader = stream
+                        .try_clone()
+                        .map_err(|source| LinkError::Connect { addr, source })?;
                     self.connection += 1;
                     reader::Reader::new(
                         self.connection,
@@ -157,7 +163,7 @@ impl Client {
                         opened: Instant::now(),
                     });
                 }
-                Err(e) => last = format!("{addr}: {e}"),
+                Err(source) => last = LinkError::Connect { addr, source },
             }
         }
         Err(last)
@@ -167,7 +173,7 @@ impl Client {
         &mut self,
         conn: &mut Option<Connection>,
         message: FromBroker,
-    ) -> Result<(), String> {
+    ) -> Result<(), LinkError> {
         let Some(c) = conn.as_mut() else {
             return Ok(());
         };
@@ -256,7 +262,11 @@ impl Client {
         }
     }
 
-    fn send_all(&mut self, c: &mut Connection, out: Vec<events::Outgoing>) -> Result<(), String> {
+    fn send_all(
+        &mut self,
+        c: &mut Connection,
+        out: Vec<events::Outgoing>,
+    ) -> Result<(), LinkError> {
         for (name, params) in out {
             // as IrisTK's own clients do: only what some module of the ticket subscribes to
             if !c.filter.accepts(&name) {
@@ -274,7 +284,10 @@ impl Client {
             let _one = self.current.lock();
             c.stream
                 .write_all(&wire::event_bytes(&name, &json))
-                .map_err(|e| format!("sending {name}: {e}"))?;
+                .map_err(|source| LinkError::Send {
+                    event: name.clone(),
+                    source,
+                })?;
         }
         Ok(())
     }
@@ -283,7 +296,7 @@ impl Client {
         *self.state.lock() = s;
     }
 
-    fn set_lost(&mut self, why: &str) {
+    fn set_lost(&mut self, why: &LinkError) {
         self.set_state(LinkState::Lost(why.to_string()));
         if self.recorded_connected != Some(false) {
             self.recorded_connected = Some(false);

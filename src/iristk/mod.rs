@@ -7,9 +7,12 @@
 
 pub mod broker;
 mod client;
+mod error;
 pub mod events;
 mod reader;
 pub mod wire;
+
+pub use error::LinkError;
 
 use parking_lot::Mutex;
 use std::collections::HashSet;
@@ -101,7 +104,7 @@ enum FromBroker {
     Event(String, Vec<u8>),
     /// A line or body that could not be read: (what kind of fault, the message).
     Malformed(String, String),
-    Gone(String),
+    Gone(LinkError),
 }
 
 /// The client of one session: its thread, and the queue recorded events reach it by.

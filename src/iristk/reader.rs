@@ -84,7 +84,7 @@ impl Framer {
 
     /// The next whole message, if one is there; an error is a stream that cannot be read on (a line or an
     /// event longer than the wire allows).
-    pub(super) fn next(&mut self, now: Duration) -> Result<Option<FromBroker>, String> {
+    pub(super) fn next(&mut self, now: Duration) -> Result<Option<FromBroker>, LinkError> {
         let rest = &self.buf[self.pos..];
         let Some(end) = rest
             .iter()
@@ -92,10 +92,9 @@ impl Framer {
             .position(|&b| b == b'\n')
         else {
             if rest.len() >= wire::MAX_LINE_BYTES {
-                return Err(format!(
-                    "a line of more than {} bytes from the broker",
-                    wire::MAX_LINE_BYTES
-                ));
+                return Err(LinkError::LineTooLong {
+                    max: wire::MAX_LINE_BYTES,
+                });
             }
             return Ok(None);
         };
@@ -117,7 +116,7 @@ impl Framer {
                 end + 1,
             ),
             // the body that follows cannot be told from the next lines
-            Err(e @ wire::HeaderError::TooLong(_)) => return Err(format!("the broker sent {e}")),
+            Err(e @ wire::HeaderError::TooLong(_)) => return Err(LinkError::BadHeader(e)),
             Err(e) => (
                 FromBroker::Malformed("a broker line".into(), e.to_string()),
                 end + 1,
@@ -130,13 +129,12 @@ impl Framer {
     }
 
     /// Why the link is to be dropped at `now`: a message begun more than [`MESSAGE_DEADLINE`] ago and not whole.
-    pub(super) fn overdue(&self, now: Duration) -> Option<String> {
+    pub(super) fn overdue(&self, now: Duration) -> Option<LinkError> {
         let since = self.since?;
         if now.saturating_sub(since) <= MESSAGE_DEADLINE {
             return None;
         }
         let rest = &self.buf[self.pos..];
-        let deadline = MESSAGE_DEADLINE.as_secs_f64();
         let header = rest.iter().position(|&b| b == b'\n').and_then(|end| {
             match Header::parse(&String::from_utf8_lossy(&rest[..end])) {
                 Ok(Header::Event { name, length }) => Some((name, length, rest.len() - end - 1)),
@@ -144,16 +142,16 @@ impl Framer {
             }
         });
         Some(match header {
-            Some((name, length, got)) => format!(
-                "half an event from the broker: {} of the {length} bytes of {} came, and no more within \
-                 {deadline} s",
+            Some((name, length, got)) => LinkError::HalfEvent {
+                name: crate::files::excerpt(&name, 80),
+                length,
                 got,
-                crate::files::excerpt(&name, 80)
-            ),
-            None => format!(
-                "half a line from the broker: {} bytes without its end, and no more within {deadline} s",
-                rest.len()
-            ),
+                within: MESSAGE_DEADLINE,
+            },
+            None => LinkError::HalfLine {
+                bytes: rest.len(),
+                within: MESSAGE_DEADLINE,
+            },
         })
     }
 }
@@ -202,7 +200,7 @@ impl Reader {
         let why = match stream.set_read_timeout(Some(POLL)) {
             Ok(()) => loop {
                 let gone = match stream.read(&mut chunk) {
-                    Ok(0) => Some("the broker closed the connection".to_string()),
+                    Ok(0) => Some(LinkError::Closed),
                     Ok(n) => {
                         framer.push(self.started.elapsed(), &chunk[..n]);
                         match self.pass_on(&mut framer) {
@@ -221,19 +219,19 @@ impl Reader {
                     {
                         None
                     }
-                    Err(e) => Some(format!("the broker's connection failed: {e}")),
+                    Err(e) => Some(LinkError::Read(e)),
                 };
                 if let Some(why) = gone.or_else(|| framer.overdue(self.started.elapsed())) {
                     break why;
                 }
             },
-            Err(e) => format!("the broker's connection: {e}"),
+            Err(e) => LinkError::Setup(e),
         };
         let _ = self.send(FromBroker::Gone(why));
     }
 
     /// Every whole message in `framer`, within the allowances, to the client; `false` once it went.
-    fn pass_on(&mut self, framer: &mut Framer) -> Result<bool, String> {
+    fn pass_on(&mut self, framer: &mut Framer) -> Result<bool, LinkError> {
         while let Some(message) = framer.next(self.started.elapsed())? {
             let pass = match &message {
                 FromBroker::Event(name, _) => match events::taken(name) {
@@ -300,7 +298,7 @@ mod tests {
         assert!(matches!(&got[1], FromBroker::Subscribe(s) if s == "a;b"));
         assert!(matches!(&got[2], FromBroker::Event(n, b) if n == "sense.button" && b == b"hello"));
         assert!(matches!(&got[3], FromBroker::Event(n, b) if n == "x" && b.is_empty()));
-        assert_eq!(f.overdue(ms(60_000)), None, "nothing is pending");
+        assert!(f.overdue(ms(60_000)).is_none(), "nothing is pending");
         // all at once
         let mut f = Framer::default();
         f.push(ms(0), bytes);
@@ -315,12 +313,15 @@ mod tests {
     #[test]
     fn half_an_event_is_overdue_after_the_deadline_and_silence_never_is() {
         let mut f = Framer::default();
-        assert_eq!(f.overdue(ms(1_000_000)), None, "a silent broker is fine");
+        assert!(
+            f.overdue(ms(1_000_000)).is_none(),
+            "a silent broker is fine"
+        );
         f.push(ms(10_000), b"EVENT sense.button 1000000\n");
         f.push(ms(10_500), &vec![b'{'; 500_000]);
         assert_eq!(event(&mut f, ms(10_500)), None);
-        assert_eq!(f.overdue(ms(12_000)), None, "within the deadline");
-        let why = f.overdue(ms(12_001)).unwrap();
+        assert!(f.overdue(ms(12_000)).is_none(), "within the deadline");
+        let why = f.overdue(ms(12_001)).unwrap().to_string();
         assert!(
             why.contains("500000 of the 1000000 bytes of sense.button"),
             "{why}"
@@ -329,28 +330,43 @@ mod tests {
         let mut f = Framer::default();
         f.push(ms(0), b"EVENT sense.but");
         assert!(f.next(ms(0)).unwrap().is_none());
-        assert!(f.overdue(ms(2001)).unwrap().contains("half a line"));
+        assert!(
+            f.overdue(ms(2001))
+                .unwrap()
+                .to_string()
+                .contains("half a line")
+        );
         // a message that completes resets the deadline for the next one, which begins when its bytes came
         let mut f = Framer::default();
         f.push(ms(0), b"EVENT a 3\nab");
         f.push(ms(1900), b"cEVENT b 3\nx");
         assert!(event(&mut f, ms(1900)).is_some());
         assert_eq!(event(&mut f, ms(1900)), None);
-        assert_eq!(f.overdue(ms(3800)), None);
+        assert!(f.overdue(ms(3800)).is_none());
         assert!(f.overdue(ms(3901)).is_some());
         f.push(ms(3000), b"yz");
         assert_eq!(event(&mut f, ms(3000)), Some(("b".into(), b"xyz".to_vec())));
-        assert_eq!(f.overdue(ms(100_000)), None);
+        assert!(f.overdue(ms(100_000)).is_none());
     }
 
     #[test]
     fn what_the_wire_does_not_allow_drops_the_link() {
         let mut f = Framer::default();
         f.push(ms(0), &vec![b'x'; wire::MAX_LINE_BYTES]);
-        assert!(f.next(ms(0)).unwrap_err().contains("a line of more than"));
+        assert!(
+            f.next(ms(0))
+                .unwrap_err()
+                .to_string()
+                .contains("a line of more than")
+        );
         let mut f = Framer::default();
         f.push(ms(0), b"EVENT sense.button 99999999\n{}");
-        assert!(f.next(ms(0)).unwrap_err().contains("99999999 bytes"));
+        assert!(
+            f.next(ms(0))
+                .unwrap_err()
+                .to_string()
+                .contains("99999999 bytes")
+        );
         // a line that is no header is a malformed message, and reading goes on
         let mut f = Framer::default();
         f.push(ms(0), b"HELLO\nCLOSE\nCONNECTED\n");
