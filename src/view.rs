@@ -25,26 +25,7 @@ pub struct PressEntry {
     pub note: String,
 }
 
-/// A part of the status line.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Part {
-    Robot,
-    Audio,
-    ButtonBox,
-    /// The IrisTK broker (`--iristk`).
-    Broker,
-}
-
-impl std::fmt::Display for Part {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            Part::Robot => "robot",
-            Part::Audio => "audio",
-            Part::ButtonBox => "button box",
-            Part::Broker => "IrisTK broker",
-        })
-    }
-}
+pub use crate::session::Part;
 
 /// What the window knows of Kaspar's body: its gestures, each with the joints it moves (a key map names
 /// them; the window disables those that would move a joint free for a child's hand), and whether a stop

@@ -57,7 +57,7 @@ impl ClipBank {
     /// The message for a phrase without a usable clip.
     pub(super) fn problem(&self, u: &Utterance, message: &dyn std::fmt::Display) -> PartError {
         PartError::new(
-            "audio",
+            Part::Audio,
             format!(
                 "{message}, for the phrase {:?} ({}): its text is shown instead",
                 u.text, u.key

@@ -32,7 +32,7 @@ use rodio::Source;
 use std::time::Duration;
 
 use crate::config::{Config, Utterance};
-use crate::session::PartError;
+use crate::session::{Part, PartError};
 use crate::session::parts::{ClipSpan, ENVELOPE_HZ, PartHealth, Spoken, Voice};
 
 /// The sample rate of decoded clips and of the beep.

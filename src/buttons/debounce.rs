@@ -97,7 +97,7 @@ pub struct ReportProcessor {
 }
 
 /// The part's name in the timeline.
-const BOX_PART: &str = "button box";
+const BOX_PART: crate::session::Part = crate::session::Part::ButtonBox;
 
 impl ReportProcessor {
     pub fn new(mapping: BoxMapping, debounce: Duration) -> Self {
@@ -129,7 +129,7 @@ impl ReportProcessor {
                     Vec::new()
                 } else {
                     vec![Command::PartWarning {
-                        part: BOX_PART.into(),
+                        part: BOX_PART,
                         message: format!("report ignored: {e}"),
                     }]
                 }
@@ -151,7 +151,7 @@ impl ReportProcessor {
         .into_iter()
         .filter_map(|(what, n, per)| {
             n.map(|n| Command::PartWarning {
-                part: BOX_PART.into(),
+                part: BOX_PART,
                 message: rate::dropped_message(n, what, "the button box", per),
             })
         })
@@ -185,7 +185,7 @@ mod tests {
                 for c in commands {
                     match c {
                         Command::PartWarning { part, message } => {
-                            assert_eq!(part, "button box");
+                            assert_eq!(part.to_string(), "button box");
                             warnings.push(message);
                         }
                         _ => passed += 1,

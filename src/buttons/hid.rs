@@ -89,7 +89,7 @@ impl HidButtonBox {
                     };
                     set(BoxState::Connected);
                     sink(Command::PartWarning {
-                        part: "button box".into(),
+                        part: crate::session::Part::ButtonBox,
                         message: format!("{vendor_id:04x}:{product_id:04x} connected"),
                     });
                     let mut buf = [0u8; 64];
@@ -105,7 +105,7 @@ impl HidButtonBox {
                                 let why = format!("unplugged or failed: {e}");
                                 set(BoxState::Lost(why.clone()));
                                 sink(Command::PartWarning {
-                                    part: "button box".into(),
+                                    part: crate::session::Part::ButtonBox,
                                     message: why,
                                 });
                                 break;

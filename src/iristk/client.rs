@@ -191,7 +191,7 @@ impl Client {
                 if self.recorded_connected != Some(true) {
                     self.recorded_connected = Some(true);
                     (self.sink)(Command::PartStatus {
-                        part: PART.into(),
+                        part: PART,
                         connected: true,
                         detail: format!("{} (ticket {})", self.opts.address, self.opts.ticket),
                     });
@@ -247,7 +247,7 @@ impl Client {
         let told = self.limits.lock().dropped(now);
         for message in told {
             (self.sink)(Command::PartWarning {
-                part: PART.into(),
+                part: PART,
                 message,
             });
         }
@@ -256,7 +256,7 @@ impl Client {
     fn warn_once(&mut self, kind: &str, message: &str) {
         if self.warned.insert(kind.to_string()) {
             (self.sink)(Command::PartWarning {
-                part: PART.into(),
+                part: PART,
                 message: format!("{message} (ignored; said once for this kind)"),
             });
         }
@@ -301,7 +301,7 @@ impl Client {
         if self.recorded_connected != Some(false) {
             self.recorded_connected = Some(false);
             (self.sink)(Command::PartStatus {
-                part: PART.into(),
+                part: PART,
                 connected: false,
                 detail: format!("{why}; trying again every second"),
             });

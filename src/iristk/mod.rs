@@ -29,14 +29,15 @@ use serde_json::{Map, Value};
 use crate::buttons::{Buttons, Debouncer, press_command};
 use crate::game::FeedbackSource;
 use crate::session::Command;
-use crate::session::parts::PartHealth;
+use crate::session::parts::{Part, PartHealth};
 use crate::timeline::{EventKind, Recorder};
 use client::{Client, timestamp};
 pub use events::{Asked, Publisher, SUBSCRIBES};
 use wire::{Header, NameFilter};
 
 /// The part's name in the timeline and on the status line.
-pub const PART: &str = "iristk broker";
+/// The broker as a part of the session.
+pub const PART: Part = Part::Broker;
 
 /// How often a broker that is not there is tried again.
 pub const RECONNECT_EVERY: Duration = Duration::from_secs(1);
@@ -310,7 +311,7 @@ mod tests {
         );
         let first = rx.recv_timeout(Duration::from_secs(5)).unwrap();
         assert!(
-            matches!(&first, Command::PartStatus { part, connected: true, .. } if part == PART),
+            matches!(&first, Command::PartStatus { part, connected: true, .. } if *part == PART),
             "{first:?}"
         );
         assert_eq!(link.state(), LinkState::Connected);

@@ -195,7 +195,7 @@ impl Robot {
     /// Torque back on for joints: each is read back, held where it is, and switched on.
     fn take_back(&mut self, joints: &[usize]) -> Result<(), PartError> {
         if !self.latch.is_open() {
-            return Err(PartError::refused("robot", "the robot is stopped"));
+            return Err(PartError::refused(Part::Robot, "the robot is stopped"));
         }
         for i in 0..self.slots.len() {
             let on_bus = self.on_bus_of(joints, i);

@@ -26,7 +26,7 @@ use std::time::Duration;
 pub use body::{BodyConfig, Pose, Protocol, StopMode};
 use bus::{BusError, RawGoal, ServoBus, ServoHealth};
 
-use crate::session::parts::{Body, PartError};
+use crate::session::parts::{Body, Part, PartError};
 use crate::stop::{StopCause, StopLatch, StopState};
 
 /// Bytes from "FF FF 01": the makers' manuals print their example packets this way.
@@ -253,9 +253,12 @@ impl Robot {
             .collect()
     }
 
-    fn bus_label(&self, i: usize) -> String {
+    fn bus_label(&self, i: usize) -> Part {
         let b = &self.body.buses[i];
-        format!("robot bus {} ({})", b.name, b.port)
+        Part::RobotBus {
+            name: b.name.clone(),
+            port: b.port.clone(),
+        }
     }
 
     fn lose(&self, i: usize, slot: &mut Slot, why: String) -> PartError {
@@ -325,7 +328,7 @@ impl Robot {
     pub fn pose(&mut self, name: &str) -> Result<Duration, PartError> {
         let Some(pose) = self.body.poses.get(name) else {
             return Err(PartError::no_such_motion(
-                "robot",
+                Part::Robot,
                 format!("the body has no pose {name:?}"),
             ));
         };
@@ -369,7 +372,7 @@ impl Robot {
         }
         self.stopper
             .send_stop()
-            .map_err(|e| PartError::new("robot", e.to_string()))
+            .map_err(|e| PartError::new(Part::Robot, e.to_string()))
     }
 
     /// The restart after a released stop (the operator's Resume): opens the latch, reads every joint's
@@ -379,13 +382,13 @@ impl Robot {
     pub fn resume_to_rest(&mut self) -> Result<Duration, PartError> {
         if self.latch.state() != StopState::Released {
             return Err(PartError::refused(
-                "robot",
+                Part::Robot,
                 "the stop has not been released",
             ));
         }
         if !self.latch.open() {
             return Err(PartError::refused(
-                "robot",
+                Part::Robot,
                 "stopped again before the restart",
             ));
         }

@@ -79,7 +79,7 @@ impl Robot {
             .collect();
         if !held.is_empty() {
             return Err(PartError::held_by_hand(
-                "robot",
+                Part::Robot,
                 format!(
                     "{} {} free for a child's hand (teaching a pointing pose)",
                     held.join(", "),

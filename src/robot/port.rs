@@ -31,7 +31,7 @@ impl Body for RobotBody {
     fn gesture(&mut self, name: &str) -> Result<Vec<(Duration, String)>, PartError> {
         let Some(steps) = self.robot.body.gestures.get(name).cloned() else {
             return Err(PartError::no_such_motion(
-                "robot",
+                Part::Robot,
                 format!(
                     "the body has no gesture {:?}",
                     crate::files::excerpt(name, 60)
@@ -54,7 +54,7 @@ impl Body for RobotBody {
             .collect();
         if !uses.is_empty() {
             return Err(PartError::held_by_hand(
-                "robot",
+                Part::Robot,
                 format!(
                     "gesture {name} moves {}, free for a child's hand (teaching a pointing pose)",
                     uses.join(", ")

@@ -130,7 +130,7 @@ mod tests {
     fn a_lost_part_gets_one_retry_at_a_time() {
         let mut q = TimedQueue::default();
         let lost = Notice::PartLost {
-            part: "robot".into(),
+            part: crate::session::Part::Robot,
             reason: "unplugged".into(),
         };
         assert!(q.take_notice(ms(0), &lost));

@@ -61,12 +61,12 @@ pub enum Command {
     },
     /// A part's message for the timeline (a box connected, a malformed report).
     PartWarning {
-        part: String,
+        part: super::Part,
         message: String,
     },
     /// A part connected or lost, for the timeline (the IrisTK broker's client reports it so).
     PartStatus {
-        part: String,
+        part: super::Part,
         connected: bool,
         detail: String,
     },
@@ -128,7 +128,7 @@ pub enum Notice {
     },
     /// A part is lost: Kaspar waits; the driver should send [`Command::RetryParts`] from time to time.
     PartLost {
-        part: String,
+        part: super::Part,
         reason: String,
     },
     /// Supervised mode: a proposed guess waits; with a countdown, send `Go { token }` after it.

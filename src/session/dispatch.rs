@@ -126,13 +126,16 @@ impl Session {
                     toys: names,
                 }
             }
-            Command::PartWarning { part, message } => EventKind::Warning { part, message },
+            Command::PartWarning { part, message } => EventKind::Warning {
+                part: part.to_string(),
+                message,
+            },
             Command::PartStatus {
                 part,
                 connected,
                 detail,
             } => EventKind::PartStatus {
-                part,
+                part: part.to_string(),
                 connected,
                 detail,
             },

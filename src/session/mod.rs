@@ -32,7 +32,7 @@ use crate::timeline::{
 use guard::MotionGuard;
 use latency::Latency;
 use lipsync::LipSync;
-pub use parts::{Body, PartError, PartErrorKind, Ports, Voice};
+pub use parts::{Body, Part, PartError, PartErrorKind, Ports, Voice};
 use supervisor::Supervisor;
 use undo::UndoHistory;
 

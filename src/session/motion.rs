@@ -104,7 +104,7 @@ impl Session {
             self.record(
                 now,
                 EventKind::Warning {
-                    part: "robot".into(),
+                    part: Part::Robot.to_string(),
                     message,
                 },
             )?;
@@ -121,14 +121,14 @@ impl Session {
         notices: &mut Vec<Notice>,
     ) -> Result<(), RecordError> {
         if e.is_refused() {
-            return self.refuse(now, e.part.clone(), &e.message);
+            return self.refuse(now, e.part.to_string(), &e.message);
         }
         tracing::warn!("{e}");
         if self.guard.lose() {
             self.record(
                 now,
                 EventKind::PartStatus {
-                    part: e.part.clone(),
+                    part: e.part.to_string(),
                     connected: false,
                     detail: e.message.clone(),
                 },
@@ -155,7 +155,7 @@ impl Session {
                 self.record(
                     now,
                     EventKind::PartStatus {
-                        part: "robot".into(),
+                        part: Part::Robot.to_string(),
                         connected: true,
                         detail: self.ports.body.describe(),
                     },
@@ -166,7 +166,7 @@ impl Session {
                 }
             }
             Ok(false) => notices.push(Notice::PartLost {
-                part: "robot".into(),
+                part: Part::Robot,
                 reason: self.ports.body.describe(),
             }),
             Err(e) => self.body_failed(now, &e, notices)?,
@@ -190,7 +190,7 @@ impl Session {
             }),
         )?;
         let result = if self.guard.is_lost() {
-            Err(PartError::new("robot", "lost"))
+            Err(PartError::new(Part::Robot, "lost"))
         } else {
             self.ports.body.point(location)
         };

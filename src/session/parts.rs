@@ -5,12 +5,51 @@ use std::time::Duration;
 
 use crate::config::{Config, PacingConfig, Utterance};
 
+/// A part of the session's hardware (or its stand-in): named in its errors, warnings and status.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Part {
+    /// Kaspar's body as a whole.
+    Robot,
+    /// One of the body's buses.
+    RobotBus {
+        name: String,
+        port: String,
+    },
+    Audio,
+    ButtonBox,
+    /// The IrisTK broker (`--iristk`).
+    Broker,
+}
+
+impl Part {
+    /// The part's name on the status line.
+    pub fn label(&self) -> String {
+        match self {
+            Part::Broker => "IrisTK broker".into(),
+            other => other.to_string(),
+        }
+    }
+}
+
+/// The part's name in the recording (`Warning { part }`, `PartStatus { part }`).
+impl std::fmt::Display for Part {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Part::Robot => f.write_str("robot"),
+            Part::RobotBus { name, port } => write!(f, "robot bus {name} ({port})"),
+            Part::Audio => f.write_str("audio"),
+            Part::ButtonBox => f.write_str("button box"),
+            Part::Broker => f.write_str("iristk broker"),
+        }
+    }
+}
+
 /// A part that failed or refused: which one, what kind of failure, and why, for the researcher and the
 /// timeline.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("{part}: {message}")]
 pub struct PartError {
-    pub part: String,
+    pub part: Part,
     pub message: String,
     pub kind: PartErrorKind,
 }
@@ -29,16 +68,16 @@ pub enum PartErrorKind {
 }
 
 impl PartError {
-    pub fn new(part: impl Into<String>, message: impl Into<String>) -> Self {
+    pub fn new(part: Part, message: impl Into<String>) -> Self {
         Self {
-            part: part.into(),
+            part,
             message: message.into(),
             kind: PartErrorKind::Failed,
         }
     }
 
     /// A motion refused because the robot is stopped.
-    pub fn refused(part: impl Into<String>, message: impl Into<String>) -> Self {
+    pub fn refused(part: Part, message: impl Into<String>) -> Self {
         Self {
             kind: PartErrorKind::Stopped,
             ..Self::new(part, message)
@@ -46,7 +85,7 @@ impl PartError {
     }
 
     /// A motion refused because one of its joints is free for a child's hand.
-    pub fn held_by_hand(part: impl Into<String>, message: impl Into<String>) -> Self {
+    pub fn held_by_hand(part: Part, message: impl Into<String>) -> Self {
         Self {
             kind: PartErrorKind::HeldByHand,
             ..Self::new(part, message)
@@ -54,7 +93,7 @@ impl PartError {
     }
 
     /// A gesture or pose the body does not have.
-    pub fn no_such_motion(part: impl Into<String>, message: impl Into<String>) -> Self {
+    pub fn no_such_motion(part: Part, message: impl Into<String>) -> Self {
         Self {
             kind: PartErrorKind::NoSuchMotion,
             ..Self::new(part, message)

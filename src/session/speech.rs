@@ -61,7 +61,7 @@ impl Session {
         self.record(
             now,
             EventKind::Warning {
-                part: e.part.clone(),
+                part: e.part.to_string(),
                 message: e.message.clone(),
             },
         )

@@ -14,7 +14,7 @@ impl ConsoleApp {
             } else {
                 (egui::Color32::from_rgb(200, 120, 0), "missing")
             };
-            ui.colored_label(color, format!("{}: {word}", p.part))
+            ui.colored_label(color, format!("{}: {word}", p.part.label()))
                 .on_hover_text(&p.detail);
         }
         if let Some(state) = self
