@@ -328,6 +328,43 @@ mod tests {
         assert_eq!(Worker::new(&gamma).row_states(), 0);
     }
 
+    /// A table of row states that fills up hands over to the learner: the group that fills it plays on
+    /// through the spare state, the groups after it through the learner itself, and every trial and
+    /// statistic is the learner's. (The table's real limit is filled in `rows`' own test; a small one here
+    /// makes the study's learner, which keeps its table, fill it within a few hundred groups.)
+    #[test]
+    fn a_full_table_of_row_states_hands_over_to_the_learner_with_the_same_results() {
+        let cfg = Config::default();
+        let limit = 500;
+        let mut fast = Worker::new(&cfg);
+        fast.rows = rows::Rows::with_max_states(cfg.learner, cfg.toys.len(), limit);
+        let mut exact = Worker::with_the_learner_only(&cfg);
+        let (mut a, mut b) = (Summary::with_samples(), Summary::with_samples());
+        let (mut filled_in, mut handed_over_in) = (None, None);
+        for g in 0..3000 {
+            let (mut ta, mut tb) = (Vec::new(), Vec::new());
+            fast.group(&cfg, 8, g, &mut a, Some(&mut ta));
+            exact.group(&cfg, 8, g, &mut b, Some(&mut tb));
+            assert_eq!(ta, tb, "group {g}");
+            match &fast.rows {
+                Some(r) if filled_in.is_none() && r.len() == limit => {
+                    assert!(r.met_a_spare(), "group {g} met no state beyond the limit");
+                    filled_in = Some(g);
+                }
+                Some(r) => assert!(r.len() < limit || filled_in.is_some()),
+                None if handed_over_in.is_none() => handed_over_in = Some(g),
+                None => {}
+            }
+        }
+        let filled_in = filled_in.expect("the table filled up");
+        assert!(filled_in > 10, "filled in group {filled_in}");
+        assert_eq!(handed_over_in, Some(filled_in + 1));
+        assert_eq!(fast.row_states(), 0);
+        assert_eq!(a.report(), b.report());
+        assert_eq!(a.per_problem, b.per_problem);
+        assert_eq!(a.report().problems, 9000);
+    }
+
     #[test]
     fn thread_count_does_not_change_the_result() {
         let cfg = Config::default();

@@ -57,6 +57,8 @@ pub struct Rows {
     /// Transitions and new ones in the current window; whether a window had too many new ones.
     window: (u64, u64),
     overrun: bool,
+    /// The most states kept ([`MAX_STATES`]; fewer in the tests, to fill the table quickly).
+    max_states: usize,
 }
 
 /// The id of the spare state.
@@ -81,9 +83,23 @@ impl Rows {
             spare: None,
             window: (0, 0),
             overrun: false,
+            max_states: MAX_STATES,
         };
         let flat = rows.scratch.row_state(0);
         rows.intern(flat);
+        Some(rows)
+    }
+
+    /// [`Rows::new`] keeping at most `max_states` states (the flat row among them), so that a test fills it
+    /// quickly.
+    #[cfg(test)]
+    pub(super) fn with_max_states(
+        params: LearnerParams,
+        n: usize,
+        max_states: usize,
+    ) -> Option<Self> {
+        let mut rows = Self::new(params, n)?;
+        rows.max_states = max_states.max(1);
         Some(rows)
     }
 
@@ -128,7 +144,7 @@ impl Rows {
             return id;
         }
         let (state, hot) = self.make(row);
-        if self.states.len() >= MAX_STATES {
+        if self.states.len() >= self.max_states {
             self.spare = Some((state, hot));
             return SPARE;
         }
@@ -200,11 +216,79 @@ impl Rows {
 
     /// Whether the table still pays: it is not full and no window met too many new states.
     pub fn pays(&self) -> bool {
-        !self.overrun && self.states.len() < MAX_STATES
+        !self.overrun && self.states.len() < self.max_states
     }
 
     /// States kept so far.
     pub fn len(&self) -> usize {
         self.states.len()
+    }
+
+    /// Whether a state was met once the table was full (it is then the spare).
+    #[cfg(test)]
+    pub(super) fn met_a_spare(&self) -> bool {
+        self.spare.is_some()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::{Stream, below, stream, uniform_f64};
+
+    /// Filled to its limit of states, the table keeps no more: every state met after that is the spare,
+    /// computed by the learner's own update, and it is exactly the learner's row (Q values, weights and
+    /// sums, entropy, choice); the table then says it no longer pays, so the worker hands over.
+    #[test]
+    fn a_table_filled_to_its_limit_keeps_giving_the_learners_rows() {
+        // a learner that explores widely meets a new row at nearly every trial
+        let params = LearnerParams {
+            alpha: 0.37,
+            beta: 2.5,
+            gamma: 0.0,
+            q_init: 0.0,
+        };
+        let mut rows = Rows::new(params, 6).unwrap();
+        let mut learner = Learner::new(params, 1, 6);
+        let mut rng = stream(3, 0, Stream::Choice);
+        let (mut id, mut steps, mut spares) = (Rows::START, 0u64, 0u64);
+        while spares < 5000 {
+            if steps % 40 == 0 {
+                // a new problem: the flat row
+                id = Rows::START;
+                learner.reset();
+            }
+            steps += 1;
+            // the learner draws the same number from a copy of the stream
+            let mut same_draw = rng.clone();
+            let u = uniform_f64(&mut rng);
+            let action = rows.choose(id, u);
+            assert_eq!(
+                learner
+                    .choose(0, learner.all_actions(), &mut same_draw)
+                    .action,
+                action
+            );
+            assert_eq!(
+                rows.entropy_bits(id).to_bits(),
+                learner.entropy_bits(0, learner.all_actions()).to_bits()
+            );
+            let toy = below(&mut rng, 6);
+            let green = below(&mut rng, 2) == 1;
+            let was_full = rows.len() == MAX_STATES;
+            id = rows.next(id, toy, green);
+            learner.update(0, toy, if green { 1.0 } else { -1.0 }, None);
+            assert_eq!(rows.state(id).row, learner.row_state(0), "step {steps}");
+            assert!(rows.len() <= MAX_STATES);
+            if id == SPARE {
+                assert!(was_full, "a spare state before the table was full");
+                spares += 1;
+            }
+        }
+        assert_eq!(rows.len(), MAX_STATES);
+        assert!(!rows.pays());
+        // full is enough to give the table up, whatever the count of new states says
+        rows.overrun = false;
+        assert!(!rows.pays());
     }
 }
