@@ -218,7 +218,7 @@ pub fn asked(name: &str, body: &Map<String, Value>) -> Result<Option<Asked>, Ask
             Some(b) if b.eq_ignore_ascii_case("red") => Asked::Press(Feedback::Red),
             other => {
                 let had = match other {
-                    Some(b) => format!("{b:?}"),
+                    Some(b) => format!("{:?}", crate::files::excerpt(b, 40)),
                     None => crate::files::excerpt(
                         &body
                             .get("button")

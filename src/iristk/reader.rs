@@ -363,6 +363,70 @@ mod tests {
         assert!(matches!(f.next(ms(0)), Ok(Some(FromBroker::Connected))));
     }
 
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig {
+            cases: 2000,
+            failure_persistence: None,
+            ..Default::default()
+        })]
+
+        /// A broker's bytes of any kind, valid messages among damaged lines and random bytes, cut in pieces
+        /// of any size: the framer never panics or reads past its buffer, a damaged line is a malformed
+        /// message with a short reason, a half message is overdue with its reason, and reading stops only at
+        /// what the wire does not allow (a line or an event too long), saying so.
+        #[test]
+        fn any_bytes_in_any_pieces_give_whole_messages_or_a_reason(
+            parts in proptest::collection::vec(
+                proptest::prop_oneof![
+                    proptest::strategy::Just(b"CONNECTED\n".to_vec()),
+                    proptest::strategy::Just(b"SUBSCRIBE sense.**\n".to_vec()),
+                    proptest::strategy::Just(b"EVENT sense.button 5\nhello".to_vec()),
+                    proptest::strategy::Just(b"EVENT x 2000000\n".to_vec()),
+                    proptest::collection::vec(proptest::prelude::any::<u8>(), 0..80),
+                ],
+                0..12,
+            ),
+            cuts in proptest::collection::vec(1usize..50, 1..10),
+        ) {
+            let stream: Vec<u8> = parts.concat();
+            let mut f = Framer::default();
+            let mut rest = &stream[..];
+            let mut t = 0;
+            'feed: for &n in cuts.iter().cycle() {
+                if rest.is_empty() {
+                    break;
+                }
+                let (piece, more) = rest.split_at(n.min(rest.len()));
+                rest = more;
+                t += 1;
+                f.push(ms(t), piece);
+                loop {
+                    proptest::prop_assert!(f.pos <= f.buf.len());
+                    match f.next(ms(t)) {
+                        Ok(Some(FromBroker::Event(name, body))) => {
+                            proptest::prop_assert!(body.len() <= wire::MAX_EVENT_BYTES, "{name}");
+                        }
+                        Ok(Some(FromBroker::Malformed(kind, message))) => {
+                            proptest::prop_assert!(!kind.is_empty() && message.len() < 1024);
+                        }
+                        Ok(Some(_)) => {}
+                        Ok(None) => break,
+                        Err(why) => {
+                            proptest::prop_assert!(
+                                why.contains("bytes (at most") || why.contains("a line of more than"),
+                                "{why}"
+                            );
+                            break 'feed;
+                        }
+                    }
+                }
+                if let Some(why) = f.overdue(ms(t + 2001)) {
+                    proptest::prop_assert!(why.starts_with("half a"), "{why}");
+                }
+            }
+        }
+    }
+
     #[test]
     fn the_allowances_are_kept_apart_and_told_once_a_second() {
         let mut l = Limits::default();

@@ -191,17 +191,58 @@ impl std::fmt::Display for NameFilter {
     }
 }
 
-/// Whether `name` matches `pattern` whole (`*` within a dot-separated part, `**` across parts).
+/// Whether `name` matches `pattern` whole (`*` within a dot-separated part, `**` across parts). Decided
+/// token by token from the pattern's end, keeping for each position of the name whether the rest of the
+/// pattern matches from there: a pattern of many stars, as a hostile broker may send, costs the pattern's
+/// length times the name's, never the number of ways to cut the name into pieces.
 fn matches(pattern: &[u8], name: &[u8]) -> bool {
-    match pattern {
-        [] => name.is_empty(),
-        [b'*', b'*', rest @ ..] => (0..=name.len()).any(|i| matches(rest, &name[i..])),
-        [b'*', rest @ ..] => {
-            let part = name.iter().position(|&c| c == b'.').unwrap_or(name.len());
-            (0..=part).any(|i| matches(rest, &name[i..]))
-        }
-        [c, rest @ ..] => name.first() == Some(c) && matches(rest, &name[1..]),
+    if !pattern.contains(&b'*') {
+        return pattern == name;
     }
+    // after[j]: the pattern's tokens after the current one match name[j..]; here[j]: from the current one
+    let n = name.len();
+    let mut after = vec![false; n + 1];
+    after[n] = true;
+    let mut here = vec![false; n + 1];
+    let mut tokens = Vec::new();
+    let mut rest = pattern;
+    while let Some((&c, more)) = rest.split_first() {
+        match (c, more.first()) {
+            (b'*', Some(b'*')) => {
+                tokens.push(Token::AnyRun);
+                rest = &more[1..];
+            }
+            (b'*', _) => {
+                tokens.push(Token::PartRun);
+                rest = more;
+            }
+            _ => {
+                tokens.push(Token::Byte(c));
+                rest = more;
+            }
+        }
+    }
+    for token in tokens.iter().rev() {
+        for j in (0..=n).rev() {
+            here[j] = match token {
+                Token::Byte(c) => name.get(j) == Some(c) && after[j + 1],
+                Token::AnyRun => after[j] || (j < n && here[j + 1]),
+                Token::PartRun => after[j] || (j < n && name[j] != b'.' && here[j + 1]),
+            };
+        }
+        std::mem::swap(&mut after, &mut here);
+    }
+    after[0]
+}
+
+/// One piece of a name pattern.
+#[derive(Debug, Clone, Copy)]
+enum Token {
+    Byte(u8),
+    /// `**`: any run of bytes.
+    AnyRun,
+    /// `*`: any run of bytes without a `.`.
+    PartRun,
 }
 
 /// An event's JSON: the class, the name, the sender, an id and a time, then the parameters.
@@ -344,6 +385,48 @@ mod tests {
         assert!(both.accepts("sense.button") && both.accepts("action.speech"));
         assert_eq!(both.to_string(), "sense.*;action.speech");
         assert_eq!(some.to_string(), "monitor.** !monitor.kaspar.awaiting");
+    }
+
+    /// The matcher decides as the plain recursive reading of the wildcards does, on every pattern of up to
+    /// six bytes of `a`, `.` and `*` and every name of up to five of `a`, `b` and `.`.
+    #[test]
+    fn the_matcher_is_the_recursive_reading_of_the_wildcards() {
+        fn recursive(pattern: &[u8], name: &[u8]) -> bool {
+            match pattern {
+                [] => name.is_empty(),
+                [b'*', b'*', rest @ ..] => (0..=name.len()).any(|i| recursive(rest, &name[i..])),
+                [b'*', rest @ ..] => {
+                    let part = name.iter().position(|&c| c == b'.').unwrap_or(name.len());
+                    (0..=part).any(|i| recursive(rest, &name[i..]))
+                }
+                [c, rest @ ..] => name.first() == Some(c) && recursive(rest, &name[1..]),
+            }
+        }
+        fn all(alphabet: &[u8], longest: u32) -> Vec<Vec<u8>> {
+            let mut out = vec![Vec::new()];
+            for len in 1..=longest {
+                for k in 0..alphabet.len().pow(len) {
+                    let mut word = Vec::new();
+                    let mut rest = k;
+                    for _ in 0..len {
+                        word.push(alphabet[rest % alphabet.len()]);
+                        rest /= alphabet.len();
+                    }
+                    out.push(word);
+                }
+            }
+            out
+        }
+        let names = all(b"ab.", 5);
+        let mut accepted = 0;
+        for pattern in all(b"a.*", 6) {
+            for name in &names {
+                let m = matches(&pattern, name);
+                assert_eq!(m, recursive(&pattern, name), "{pattern:?} {name:?}");
+                accepted += m as u32;
+            }
+        }
+        assert!(accepted > 10_000, "{accepted}");
     }
 
     #[test]
