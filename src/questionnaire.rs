@@ -173,12 +173,19 @@ impl Questionnaire {
 
     /// Keys unique and not empty; anchors and options named; a choice has at least two options.
     pub fn validate(&self) -> Result<(), QuestionnaireError> {
-        let bad = |key: &str, why: &str| Err(QuestionnaireError::Invalid(key.into(), why.into()));
-        for (i, item) in self.items.iter().enumerate() {
+        // a key is quoted as an excerpt: a key of megabytes gives a message of a line
+        let bad = |key: &str, why: &str| {
+            Err(QuestionnaireError::Invalid(
+                crate::files::excerpt(key, 64),
+                why.into(),
+            ))
+        };
+        let mut keys = std::collections::HashSet::new();
+        for item in &self.items {
             if item.key.trim().is_empty() {
                 return bad(&item.key, "has no key");
             }
-            if self.items[..i].iter().any(|o| o.key == item.key) {
+            if !keys.insert(item.key.as_str()) {
                 return bad(&item.key, "is there twice");
             }
             match &item.kind {
