@@ -335,10 +335,56 @@ fn stats_compare_two_conditions() {
     assert_eq!(v["by_condition"]["ASD"]["problems"], 6);
     let c = &v["comparison"];
     assert_eq!(c["groups"], serde_json::json!(["ASD", "TD"]));
-    for key in ["trials_per_problem", "final_entropy", "final_q_entropy"] {
-        let z = c["wilcoxon_mann_whitney"][key]["z"].as_f64().unwrap();
-        let p = c["wilcoxon_mann_whitney"][key]["p"].as_f64().unwrap();
-        assert!(z.is_finite() && (0.0..=1.0).contains(&p), "{key}: {c}");
+    assert_eq!(
+        c["wilcoxon_mann_whitney"]
+            .as_object()
+            .unwrap()
+            .keys()
+            .collect::<Vec<_>>(),
+        ["final_entropy", "final_q_entropy", "trials_per_problem"]
+    );
+}
+
+/// `stats --json` compares the two conditions of the fixture folder (tests/data/report-sessions, two TD and
+/// two ASD sessions of three problems each) with the rank-sum test, worked out by hand from the recordings'
+/// trials. The first group (ASD, in name order) is x; with 6 problems in each group the mean of U is 18 and
+/// the variance 6 x 6 / 12 x (13 - T / (12 x 11)) = 3 x (13 - T / 132), T the sum of t^3 - t over the ties.
+///
+/// - Trials per problem, TD 2 5 2 3 2 2 and ASD 4 4 3 2 4 5: the five 2s share ranks 1-5 (3), the two 3s
+///   6-7 (6.5), the three 4s 8-10 (9), the two 5s 11-12 (11.5); R(ASD) = 9 + 9 + 6.5 + 3 + 9 + 11.5 = 48, U =
+///   48 - 21 = 27, T = 120 + 6 + 24 + 6 = 156, variance 35.4545, z = 9 / 5.95437 = 1.51149, p = 0.13066.
+/// - Final entropy (spoken at each problem's last trial): TD 0.3319 four times (a first green, then its
+///   confirmation), 0.0405, 0.2684; ASD 0.2040 twice, 1.1357, 0.3319, 0.2676, 0.1387. Sorted: 0.0405 TD (1),
+///   0.1387 ASD (2), the two 0.2040 ASD (3, 4: the same Q values at other places of the row, summed in
+///   another order, differ in their last bits, so they are not a tie, and both are ASD's), 0.2676 ASD (5),
+///   0.2684 TD (6), the five 0.3319 (7-11, 9 each; four TD, one ASD), 1.1357 ASD (12). R(ASD) = 2 + 3 + 4 + 5
+///   + 9 + 12 = 35, U = 14, T = 120, variance 36.2727, z = -4 / 6.02268 = -0.66416, p = 0.50659.
+/// - Final Q entropy (the contrast of the final Q row: shifted by its minimum, normalised, in bits): a row
+///   with one value above the rest gives 0 (four TD problems and one ASD); the others are, in TD, 1.8507
+///   (0.936 and two -0.6) and 2.2044 (0.84 and one -0.6), in ASD 0.9799 (0.6 and 0.84), 1.4486 (0.84 and
+///   three -0.6), 1.8716 twice (0.84 and two -0.6, an exact tie here) and 2.2516 (0.84 and -0.84). Sorted:
+///   the five 0s (1-5, 3 each), 0.9799 A (6), 1.4486 A (7), 1.8507 T (8), 1.8716 A A (9-10, 9.5 each),
+///   2.2044 T (11), 2.2516 A (12). R(ASD) = 3 + 6 + 7 + 9.5 + 9.5 + 12 = 47, U = 26, T = 120 + 6 = 126,
+///   variance 36.1364, z = 8 / 6.01135 = 1.33082, p = 0.18325.
+#[test]
+fn stats_compares_two_conditions_as_worked_out_by_hand() {
+    let dir = tempfile::tempdir().unwrap();
+    let folder = common::data("report-sessions");
+    let v = json(&run(
+        &["stats", folder.to_str().unwrap(), "--json"],
+        dir.path(),
+    ));
+    let c = &v["comparison"];
+    assert_eq!(c["groups"], serde_json::json!(["ASD", "TD"]));
+    for (key, u, z, p) in [
+        ("trials_per_problem", 27.0, 1.511_494, 0.130_663),
+        ("final_entropy", 14.0, -0.664_156, 0.506_591),
+        ("final_q_entropy", 26.0, 1.330_815, 0.183_250),
+    ] {
+        let t = &c["wilcoxon_mann_whitney"][key];
+        assert_eq!(t["u"].as_f64(), Some(u), "{key}: {t}");
+        assert!((t["z"].as_f64().unwrap() - z).abs() < 1e-6, "{key}: {t}");
+        assert!((t["p"].as_f64().unwrap() - p).abs() < 1e-6, "{key}: {t}");
     }
 }
 

@@ -341,9 +341,53 @@ fn the_window_opens_and_names_what_is_missing() {
         "{}",
         robot.detail
     );
-    // the game waits for the robot; the window still takes notes
+    // the game waits for the robot; the window still takes notes and bookmarks, and they are recorded
+    let field = h.get_by_role_and_label(egui::accesskit::Role::TextInput, "Notes");
+    field.focus();
+    field.type_text("the adapter is unplugged");
+    h.step();
+    h.get_by_label("Add note").click();
+    h.step();
     h.get_by_label("Bookmark").click();
     h.step();
+    let path = dir.path().join("console.ron");
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let taken = loop {
+        let taken: Vec<EventKind> = read_timeline(&path)
+            .unwrap()
+            .events
+            .into_iter()
+            .map(|e| e.kind)
+            .filter(|k| matches!(k, EventKind::Note { .. } | EventKind::Bookmark { .. }))
+            .collect();
+        if taken.len() >= 2 || Instant::now() > deadline {
+            break taken;
+        }
+        h.step();
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert_eq!(
+        taken,
+        [
+            EventKind::Note {
+                text: "the adapter is unplugged".into()
+            },
+            EventKind::Bookmark {
+                label: "bookmark".into()
+            }
+        ]
+    );
+    // the field was emptied: a second click adds no empty note
+    h.get_by_label("Add note").click();
+    h.step();
+    std::thread::sleep(Duration::from_millis(200));
+    let notes = read_timeline(&path)
+        .unwrap()
+        .events
+        .iter()
+        .filter(|e| matches!(e.kind, EventKind::Note { .. }))
+        .count();
+    assert_eq!(notes, 1);
 }
 
 #[test]

@@ -156,10 +156,25 @@ fn review_notes_go_to_a_side_file_and_never_into_the_recording() {
         "the recording changed"
     );
     let notes = SideNotes::load(&dir.path().join("TD-2.notes.ron")).unwrap();
-    assert_eq!(notes.notes.len(), 2);
-    assert_eq!(notes.notes[0].t_us, at);
-    assert_eq!(notes.notes[0].text, "child points at the pig");
-    assert!(notes.notes[1].bookmark);
+    // the note, then the bookmark at the same moment: the field was emptied by the note, so the bookmark
+    // has the default label
+    assert_eq!(
+        notes.notes,
+        [
+            kaspar_teach::timeline::notes::ReviewNote {
+                t_us: at,
+                bookmark: false,
+                text: "child points at the pig".into()
+            },
+            kaspar_teach::timeline::notes::ReviewNote {
+                t_us: at,
+                bookmark: true,
+                text: "bookmark".into()
+            },
+        ]
+    );
+    assert!(at > 0, "the cursor moved to the first trial");
+    assert!(notes.warnings.is_empty(), "{:?}", notes.warnings);
     // reopened, the notes are there; the folder's analysis does not take the side file for a session
     let mut h = harness(ReviewApp::new(open(&path).unwrap()));
     h.run();

@@ -113,16 +113,35 @@ mod mann_whitney_tests {
 
     #[test]
     fn ties_and_symmetry() {
-        // identical samples: no difference at all
+        // identical samples: each value is tied across the two, so R(x) is half the ranks' sum 36 and U(x) =
+        // 18 - 10 = 8 = 4 x 4 / 2, the mean: z = 0, p = 1
         let r = mann_whitney(&[1.0, 2.0, 2.0, 3.0], &[1.0, 2.0, 2.0, 3.0]).unwrap();
+        assert_eq!(r.u, 8.0);
         assert!(r.z.abs() < 1e-12 && (r.p - 1.0).abs() < 1e-6);
-        // swapping the samples flips z and keeps p
+        // x = 3, 4, 4, 7 against y = 1, 2, 4, 5, 6. Pooled and sorted: 1y 2y 3x 4x 4x 4y 5y 6y 7x, ranks 1 2 3
+        // (5 5 5: the three 4s share ranks 4-6) 7 8 9, so R(x) = 3 + 5 + 5 + 9 = 22 and U(x) = 22 - 4 x 5 / 2
+        // = 12 (the pairs x wins, ties half: 3 beats 2, each 4 beats 2.5, 7 beats 5). The mean of U is
+        // 4 x 5 / 2 = 10; the tie term 3^3 - 3 = 24 gives the variance 4 x 5 / 12 x (10 - 24 / (9 x 8)) =
+        // 16.1111 (sd 4.01386), so z = 2 / 4.01386 = 0.49827 and the two-sided normal p = 0.61829
         let a = mann_whitney(&[3.0, 4.0, 4.0, 7.0], &[1.0, 2.0, 4.0, 5.0, 6.0]).unwrap();
+        assert_eq!(a.u, 12.0, "{a:?}");
+        assert!((a.z - 0.498_273).abs() < 1e-6, "{a:?}");
+        assert!((a.p - 0.618_292).abs() < 1e-6, "{a:?}");
+        // swapping the samples: U(y) = 4 x 5 - 12 = 8, z flips, p stays
         let b = mann_whitney(&[1.0, 2.0, 4.0, 5.0, 6.0], &[3.0, 4.0, 4.0, 7.0]).unwrap();
+        assert_eq!(b.u, 8.0, "{b:?}");
         assert!((a.z + b.z).abs() < 1e-12);
         assert!((a.p - b.p).abs() < 1e-12);
-        // U of x counts the pairs where x wins (ties half): 3>1,2; 4>1,2 twice, ties with 4 twice...
-        assert!((a.u - 12.0).abs() < 1e-12, "{a:?}");
         assert!(mann_whitney(&[], &[1.0]).is_none());
+        assert!(mann_whitney(&[1.0], &[f64::NAN]).is_none());
+        // every value tied: no variance, so no evidence either way
+        assert_eq!(
+            mann_whitney(&[2.0, 2.0], &[2.0, 2.0, 2.0]),
+            Some(MannWhitney {
+                u: 3.0,
+                z: 0.0,
+                p: 1.0
+            })
+        );
     }
 }

@@ -96,9 +96,28 @@ mod tests {
                 },
             )
             .unwrap();
+        // one RON line each, in the order they were added, readable by the owner only
+        assert_eq!(
+            std::fs::read_to_string(&side).unwrap(),
+            "(t_us:5000000,bookmark:false,text:\"child looks away\")\n\
+             (t_us:1000000,bookmark:true,text:\"start\")\n"
+        );
+        use std::os::unix::fs::PermissionsExt;
+        let mode = std::fs::metadata(&side).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode, 0o600);
+        // read back in the session's order, the bookmark at 1 s first
         let back = SideNotes::load(&side).unwrap();
         assert_eq!(back.notes, notes.notes);
-        assert_eq!(back.notes[0].text, "start");
+        assert_eq!(
+            back.notes[0],
+            ReviewNote {
+                t_us: 1_000_000,
+                bookmark: true,
+                text: "start".into()
+            }
+        );
+        assert_eq!(back.notes[1].t_us, 5_000_000);
+        assert!(back.warnings.is_empty());
         assert_eq!(
             std::fs::read_to_string(&session).unwrap(),
             "the recording\n"
