@@ -179,23 +179,124 @@ impl Rig {
         let names: Vec<&String> = self.body.poses.keys().collect();
         names[i as usize % names.len()].clone()
     }
+
+    /// Carries one operation out.
+    fn apply(&mut self, op: &Op) {
+        match op.clone() {
+            Op::Press(green, s) => self.send(Command::Game(Input::Feedback {
+                value: if green {
+                    Feedback::Green
+                } else {
+                    Feedback::Red
+                },
+                source: SOURCES[s as usize % SOURCES.len()],
+            })),
+            Op::Gesture(i) => {
+                let g = self.gesture_name(i);
+                self.send(Command::Gesture(g))
+            }
+            Op::Pose(i) => {
+                let p = self.pose_name(i);
+                self.send(Command::Pose(p))
+            }
+            Op::Say => self.send(Command::Say(vec![Utterance::new(
+                "greeting",
+                "Hello! I am Kaspar.",
+            )])),
+            Op::Sound(t) => {
+                let toy = Config::default().toys[t as usize % 6].clone();
+                self.send(Command::Sound(format!("sound_{toy}")))
+            }
+            Op::Pause => self.send(Command::Game(Input::Pause)),
+            Op::Resume => self.send(Command::Game(Input::Resume)),
+            Op::Stop => self.send(Command::Stop),
+            Op::StopDirect => {
+                let _ = self.stop.stop(StopCause::Operator("test".into()));
+            }
+            Op::StopWhileBusy(delay_ms) => {
+                let stop = self.stop.clone();
+                let t = std::thread::spawn(move || {
+                    std::thread::sleep(Duration::from_micros(delay_ms as u64 * 300));
+                    let _ = stop.stop(StopCause::Operator("test, from another thread".into()));
+                });
+                self.advance(2500);
+                t.join().unwrap();
+            }
+            Op::Release => self.send(Command::ReleaseStop),
+            Op::Lose => {
+                self.sim.set_powered(false);
+                self.powered = false;
+                self.send(Command::CheckParts);
+            }
+            Op::Restore => {
+                self.sim.set_powered(true);
+                self.powered = true;
+                self.send(Command::RetryParts);
+            }
+            Op::MoveLimp(j, at) => {
+                if !self.powered {
+                    let joint = &self.body.joints[j as usize % self.body.joints.len()];
+                    let deg =
+                        joint.min_deg + (joint.max_deg - joint.min_deg) * f64::from(at) / 255.0;
+                    self.sim.move_by_hand(&joint.name, deg);
+                    // the simulator's bus thread takes it before the supply comes back
+                    std::thread::sleep(Duration::from_millis(120));
+                }
+            }
+            Op::Undo => self.send(Command::Undo),
+            Op::Override(t) => self.send(Command::Override(t as usize)),
+            Op::Supervise(c) => self.send(Command::SetSupervision(match c {
+                0 => Supervision::Off,
+                1 => Supervision::WaitForGo,
+                _ => Supervision::Countdown { seconds: 1.0 },
+            })),
+            Op::Go => self.send(Command::Go { token: None }),
+            Op::Veto => self.send(Command::Veto),
+            Op::Advance(ms) => self.advance(ms),
+        }
+    }
 }
 
-/// The events after the first packet that turned torque off on every servo, if one came.
-fn after_full_torque_off(events: &[ServoEvent], servos: usize) -> Option<&[ServoEvent]> {
+/// The bus a servo event came on.
+fn bus_of(e: &ServoEvent) -> usize {
+    match e {
+        ServoEvent::Goal { bus, .. }
+        | ServoEvent::Torque { bus, .. }
+        | ServoEvent::Ping { bus, .. } => *bus,
+    }
+}
+
+/// `bus`'s events after the first unbroken run of torque-offs on all of its `servos`, if one came. Each bus
+/// is its own line, so only its own events are in order: the simulated buses log side by side, and a bus
+/// may still be taking packets written before the stop while another already took its torque-off.
+fn after_torque_off_on(
+    events: &[ServoEvent],
+    bus: usize,
+    servos: usize,
+) -> Option<Vec<&ServoEvent>> {
+    let on_bus: Vec<&ServoEvent> = events.iter().filter(|e| bus_of(e) == bus).collect();
     let mut run = 0;
-    for (i, e) in events.iter().enumerate() {
+    for (i, e) in on_bus.iter().enumerate() {
         match e {
             ServoEvent::Torque { on: false, .. } => {
                 run += 1;
                 if run == servos {
-                    return Some(&events[i + 1..]);
+                    return Some(on_bus[i + 1..].to_vec());
                 }
             }
             _ => run = 0,
         }
     }
     None
+}
+
+/// The stops a sequence of operations made from a running robot, as the servos saw them.
+#[derive(Debug, Default, Clone, Copy, PartialEq)]
+struct Stops {
+    /// With the supply on: every bus's torque-off came, and nothing moved after it.
+    checked: usize,
+    /// With the supply off: the servos hear nothing, so there is no torque-off to see (and nothing moved).
+    unpowered: usize,
 }
 
 fn moves(e: &ServoEvent) -> bool {
@@ -206,11 +307,14 @@ fn moves(e: &ServoEvent) -> bool {
 }
 
 /// Plays `ops` and checks, from the servos' side, that after every stop nothing moved them until a release
-/// followed by a resume, and that the resume's motion went at the gentle speed.
-fn play(seed: u64, body: BodyConfig, ops: &[Op]) -> Result<(), TestCaseError> {
+/// followed by a resume, and that the resume's motion went at the gentle speed. A stop from a running robot
+/// with the supply on must show its torque-off on every servo of every bus (a stop that cannot be checked
+/// fails); one with the supply off is counted apart.
+fn play(seed: u64, body: BodyConfig, ops: &[Op]) -> Result<Stops, TestCaseError> {
     let mut rig = Rig::with_body(seed, body);
-    let servos = rig.body.joints.len();
     let body = rig.body.clone();
+    let on_bus = |bus: usize| body.joints.iter().filter(|j| body.bus_of(j) == bus).count();
+    let mut stops = Stops::default();
     let limit = |bus: usize, id: u8| {
         body.joints
             .iter()
@@ -223,78 +327,7 @@ fn play(seed: u64, body: BodyConfig, ops: &[Op]) -> Result<(), TestCaseError> {
     let mut before = rig.settle();
     for (k, op) in ops.iter().enumerate() {
         let was = rig.session.stop_state();
-        match op.clone() {
-            Op::Press(green, s) => rig.send(Command::Game(Input::Feedback {
-                value: if green {
-                    Feedback::Green
-                } else {
-                    Feedback::Red
-                },
-                source: SOURCES[s as usize % SOURCES.len()],
-            })),
-            Op::Gesture(i) => {
-                let g = rig.gesture_name(i);
-                rig.send(Command::Gesture(g))
-            }
-            Op::Pose(i) => {
-                let p = rig.pose_name(i);
-                rig.send(Command::Pose(p))
-            }
-            Op::Say => rig.send(Command::Say(vec![Utterance::new(
-                "greeting",
-                "Hello! I am Kaspar.",
-            )])),
-            Op::Sound(t) => {
-                let toy = Config::default().toys[t as usize % 6].clone();
-                rig.send(Command::Sound(format!("sound_{toy}")))
-            }
-            Op::Pause => rig.send(Command::Game(Input::Pause)),
-            Op::Resume => rig.send(Command::Game(Input::Resume)),
-            Op::Stop => rig.send(Command::Stop),
-            Op::StopDirect => {
-                let _ = rig.stop.stop(StopCause::Operator("test".into()));
-            }
-            Op::StopWhileBusy(delay_ms) => {
-                let stop = rig.stop.clone();
-                let t = std::thread::spawn(move || {
-                    std::thread::sleep(Duration::from_micros(delay_ms as u64 * 300));
-                    let _ = stop.stop(StopCause::Operator("test, from another thread".into()));
-                });
-                rig.advance(2500);
-                t.join().unwrap();
-            }
-            Op::Release => rig.send(Command::ReleaseStop),
-            Op::Lose => {
-                rig.sim.set_powered(false);
-                rig.powered = false;
-                rig.send(Command::CheckParts);
-            }
-            Op::Restore => {
-                rig.sim.set_powered(true);
-                rig.powered = true;
-                rig.send(Command::RetryParts);
-            }
-            Op::MoveLimp(j, at) => {
-                if !rig.powered {
-                    let joint = &rig.body.joints[j as usize % rig.body.joints.len()];
-                    let deg =
-                        joint.min_deg + (joint.max_deg - joint.min_deg) * f64::from(at) / 255.0;
-                    rig.sim.move_by_hand(&joint.name, deg);
-                    // the simulator's bus thread takes it before the supply comes back
-                    std::thread::sleep(Duration::from_millis(120));
-                }
-            }
-            Op::Undo => rig.send(Command::Undo),
-            Op::Override(t) => rig.send(Command::Override(t as usize)),
-            Op::Supervise(c) => rig.send(Command::SetSupervision(match c {
-                0 => Supervision::Off,
-                1 => Supervision::WaitForGo,
-                _ => Supervision::Countdown { seconds: 1.0 },
-            })),
-            Op::Go => rig.send(Command::Go { token: None }),
-            Op::Veto => rig.send(Command::Veto),
-            Op::Advance(ms) => rig.advance(ms),
-        }
+        rig.apply(op);
         let after = rig.settle();
         let now = rig.session.stop_state();
         let log = rig.sim.log();
@@ -311,14 +344,33 @@ fn play(seed: u64, body: BodyConfig, ops: &[Op]) -> Result<(), TestCaseError> {
             );
         }
         if was == StopState::Running && now != StopState::Running {
-            // the stop of this op: once its torque-off went out, nothing more
-            if let Some(rest) = after_full_torque_off(new, servos) {
+            // the stop of this op: once its torque-off went out on a bus, nothing more moves there
+            if rig.powered {
+                for bus in 0..body.buses.len() {
+                    let rest = after_torque_off_on(new, bus, on_bus(bus));
+                    prop_assert!(
+                        rest.is_some(),
+                        "the stop's torque-off did not reach every servo of bus {bus}: {:?}, {}",
+                        new.iter().filter(|e| bus_of(e) == bus).collect::<Vec<_>>(),
+                        what()
+                    );
+                    let rest = rest.unwrap_or_default();
+                    prop_assert!(
+                        !rest.iter().any(|e| moves(e)),
+                        "a servo of bus {bus} was moved after the stop's torque-off: {:?}, {}",
+                        rest.iter().find(|e| moves(e)),
+                        what()
+                    );
+                }
+                stops.checked += 1;
+            } else {
                 prop_assert!(
-                    !rest.iter().any(moves),
-                    "a servo was moved after the stop's torque-off: {:?}, {}",
-                    rest.iter().find(|e| moves(e)),
+                    !new.iter().any(moves),
+                    "a servo without supply was moved: {:?}, {}",
+                    new.iter().find(|e| moves(e)),
                     what()
                 );
+                stops.unpowered += 1;
             }
         }
         // every goal within its joint's limit, the resume's within the gentle share of it
@@ -355,29 +407,51 @@ fn play(seed: u64, body: BodyConfig, ops: &[Op]) -> Result<(), TestCaseError> {
             _ => {}
         }
     }
-    Ok(())
+    Ok(stops)
 }
 
-proptest! {
-    #![proptest_config(ProptestConfig { cases: 40, max_shrink_iters: 200, ..ProptestConfig::default() })]
-
-    #[test]
-    fn after_a_stop_no_servo_moves_until_a_release_and_a_resume(
-        seed in 0u64..1000,
-        ops in proptest::collection::vec(op(), 1..60),
-    ) {
-        play(seed, BodyConfig::kaspar_1c().unwrap(), &ops)?;
+/// Random sequences of at most `max_ops` operations on `body`, 40 of them (and the failures kept in
+/// safety.proptest-regressions first). Every stop from a running robot with the supply on is checked or
+/// fails its case; the stops checked are counted over all the cases, so that the property cannot pass by
+/// checking nothing: at least 20 in 40 cases (40 cases check 40 to 55 stops, and see 0 to 11 more made with
+/// the supply off).
+fn stops_hold(body: fn() -> BodyConfig, max_ops: usize) -> Stops {
+    let config = ProptestConfig {
+        cases: 40,
+        max_shrink_iters: 200,
+        source_file: Some(file!()),
+        ..ProptestConfig::default()
+    };
+    let mut runner = proptest::test_runner::TestRunner::new(config);
+    let total = std::cell::Cell::new(Stops::default());
+    let strategy = (0u64..1000, proptest::collection::vec(op(), 1..max_ops));
+    let result = runner.run(&strategy, |(seed, ops)| {
+        let stops = play(seed, body(), &ops)?;
+        let t = total.get();
+        total.set(Stops {
+            checked: t.checked + stops.checked,
+            unpowered: t.unpowered + stops.unpowered,
+        });
+        Ok(())
+    });
+    if let Err(e) = result {
+        panic!("{e}\n{runner}");
     }
+    let total = total.get();
+    assert!(total.checked >= 20, "only {total:?} stops in 40 cases");
+    total
+}
 
-    /// The same on Kaspar 3: HerkuleX servos (moved by play time) and RC servos on a Maestro (no position
-    /// feedback), on two buses.
-    #[test]
-    fn after_a_stop_no_servo_of_kaspar_3_moves_until_a_release_and_a_resume(
-        seed in 0u64..1000,
-        ops in proptest::collection::vec(op(), 1..40),
-    ) {
-        play(seed, BodyConfig::kaspar_3().unwrap(), &ops)?;
-    }
+#[test]
+fn after_a_stop_no_servo_moves_until_a_release_and_a_resume() {
+    stops_hold(|| BodyConfig::kaspar_1c().unwrap(), 60);
+}
+
+/// The same on Kaspar 3: HerkuleX servos (moved by play time) and RC servos on a Maestro (no position
+/// feedback), on two buses.
+#[test]
+fn after_a_stop_no_servo_of_kaspar_3_moves_until_a_release_and_a_resume() {
+    stops_hold(|| BodyConfig::kaspar_3().unwrap(), 40);
 }
 
 /// Found by the proptest above: an undo after Resume but before Kaspar was back at rest restored the game as it
