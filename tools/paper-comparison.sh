@@ -26,7 +26,7 @@ s = json.load(open(sys.argv[1]))
 a = s.get("anova_entropy_by_trial")
 f = lambda x: "-" if x is None else f"{x:.3g}"
 cols = [sys.argv[2]]
-cols += [str(a["trials"]), f(a["trial"]["f"]), f(a["trial"]["p"]), f(a["group"]["p"]), f(a["interaction"]["p"])] if a else ["-"] * 5
+cols += [str(a["trials"]), f(a["trial"]["f"]), f(a["trial"]["p"]), f(a["group"]["p"]), f((a["interaction"] or {}).get("p"))] if a else ["-"] * 5
 tpp = s["trials_per_problem"]
 cols.append(f"{tpp['mean']:.2f}±{tpp['sd']:.2f}")
 for k in ["final_entropy", "final_entropy_after_update", "entropy_at_first_correct"]:

@@ -35,7 +35,8 @@ pub struct EntropyAnova {
     pub groups: Vec<String>,
     pub trial: Effect,
     pub group: Effect,
-    pub interaction: Effect,
+    /// `None` when it cannot be estimated (empty cells that leave it no degree of freedom).
+    pub interaction: Option<Effect>,
     pub residual_df: f64,
     /// Trials in the analysis.
     pub n: usize,
@@ -61,7 +62,13 @@ impl EntropyAnova {
         [
             ("trial number", line(&self.trial)),
             ("group", line(&self.group)),
-            ("interaction", line(&self.interaction)),
+            (
+                "interaction",
+                self.interaction.as_ref().map_or_else(
+                    || "not estimable (empty cells leave it no degree of freedom)".to_string(),
+                    line,
+                ),
+            ),
         ]
     }
 }
@@ -540,7 +547,9 @@ mod tests {
             .sum();
         assert_eq!(a.n, taken);
         assert!(a.trial.p < 1e-3, "{a:?}");
-        for p in [a.trial.p, a.group.p, a.interaction.p] {
+        let interaction = a.interaction.unwrap();
+        assert_eq!(interaction.df, (a.trials - 1) as f64);
+        for p in [a.trial.p, a.group.p, interaction.p] {
             assert!((0.0..=1.0).contains(&p));
         }
         let json = analysis.to_json().unwrap();

@@ -22,7 +22,10 @@ pub struct Effect {
 pub struct TwoWay {
     pub a: Effect,
     pub b: Effect,
-    pub interaction: Effect,
+    /// `None` when the interaction cannot be estimated: with empty cells, the cells seen may leave it no
+    /// degree of freedom (their count less those of the additive model), and then the cells' means are the
+    /// additive model's and say nothing of an interaction.
+    pub interaction: Option<Effect>,
     pub residual_ss: f64,
     pub residual_df: f64,
     pub n: usize,
@@ -68,11 +71,12 @@ pub fn two_way_type2(obs: &[(usize, usize, f64)]) -> Option<TwoWay> {
             p: f_upper(f, df, residual_df).unwrap_or(if f.is_infinite() { 0.0 } else { 1.0 }),
         }
     };
+    // the cells seen (empty ones have no mean) less the additive model's parameters
     let df_ab = n_cells as f64 - ka as f64 - kb as f64 + 1.0;
     Some(TwoWay {
         a: effect(rss_b - rss_ab, (ka - 1) as f64),
         b: effect(rss_a - rss_ab, (kb - 1) as f64),
-        interaction: effect(rss_ab - rss_full, df_ab.max(1.0)),
+        interaction: (df_ab > 0.0).then(|| effect(rss_ab - rss_full, df_ab)),
         residual_ss: rss_full,
         residual_df,
         n,
@@ -206,10 +210,11 @@ mod tests {
         let ss_total: f64 = obs.iter().map(|o| (o.2 - g).powi(2)).sum();
         assert!((t.a.ss - ss_a).abs() < 1e-9, "{} {}", t.a.ss, ss_a);
         assert!((t.b.ss - ss_b).abs() < 1e-9);
-        assert!((t.interaction.ss - (ss_cells - ss_a - ss_b)).abs() < 1e-9);
+        let interaction = t.interaction.unwrap();
+        assert!((interaction.ss - (ss_cells - ss_a - ss_b)).abs() < 1e-9);
         assert!((t.residual_ss - (ss_total - ss_cells)).abs() < 1e-9);
         assert_eq!(
-            (t.a.df, t.b.df, t.interaction.df, t.residual_df),
+            (t.a.df, t.b.df, interaction.df, t.residual_df),
             (2.0, 1.0, 2.0, 6.0)
         );
         let f_a = ss_a / 2.0 / (t.residual_ss / 6.0);
@@ -222,12 +227,18 @@ mod tests {
         let near = |x: f64, y: f64| assert!((x - y).abs() < 1e-3, "{x} against {y}");
         near(t.a.ss, 7.125);
         near(t.b.ss, 13.0208);
-        near(t.interaction.ss, 49.2917);
+        near(interaction.ss, 49.2917);
         near(t.residual_ss, 7.125);
         near(t.a.f, 3.0);
         near(t.b.f, 10.965);
-        near(t.interaction.f, 20.754);
-        assert!(t.a.p > 0.0 && t.a.p < 1.0);
+        near(interaction.f, 20.754);
+        // an F on 2 and d degrees of freedom has the tail (1 + 2F / d)^(-d / 2): A's F(2, 6) = 3 gives
+        // 2^-3 = 0.125, the interaction's 20.7544 gives 7.91813^-3 = 0.0020143
+        near(t.a.p, 0.125);
+        assert!(
+            (interaction.p - 0.002_014_3).abs() < 1e-7,
+            "{interaction:?}"
+        );
     }
 
     /// Unequal cells: each main effect is adjusted for the other. With values that are exactly additive the
@@ -295,15 +306,16 @@ mod tests {
     #[test]
     fn warpbreaks_gives_its_published_f_values() {
         let t = two_way_type2(&warpbreaks(|_, _| 9)).unwrap();
+        let interaction = t.interaction.unwrap();
         near(t.b.f, 3.765, 5e-4);
         near(t.b.p, 0.0582, 5e-5);
         near(t.a.f, 8.498, 5e-4);
         near(t.a.p, 0.000693, 5e-7);
-        near(t.interaction.f, 4.189, 5e-4);
-        near(t.interaction.p, 0.0210, 5e-5);
+        near(interaction.f, 4.189, 5e-4);
+        near(interaction.p, 0.0210, 5e-5);
         near(t.residual_ss, 5745.1, 0.05);
         assert_eq!(
-            (t.a.df, t.b.df, t.interaction.df, t.residual_df),
+            (t.a.df, t.b.df, interaction.df, t.residual_df),
             (2.0, 1.0, 2.0, 48.0)
         );
     }
@@ -327,10 +339,79 @@ mod tests {
         near(t.a.ss, 1172.0537748, 1e-6);
         near(t.a.f, 5.3144592029, 1e-8);
         near(t.a.p, 0.0088666999, 1e-9);
-        near(t.interaction.ss, 480.5242963, 1e-6);
-        near(t.interaction.f, 2.1788477829, 1e-8);
-        near(t.interaction.p, 0.1261025697, 1e-8);
+        let interaction = t.interaction.unwrap();
+        near(interaction.ss, 480.5242963, 1e-6);
+        near(interaction.f, 2.1788477829, 1e-8);
+        near(interaction.p, 0.1261025697, 1e-8);
+        assert_eq!(interaction.df, 2.0);
         near(t.residual_ss, 4521.0813492, 1e-6);
         assert_eq!(t.residual_df, 41.0);
+    }
+
+    /// Empty cells. Two levels of each factor with the cell (1, 1) empty: the three cells seen, (0, 0) 1 3,
+    /// (0, 1) 4 6 and (1, 0) 7 9, are fitted exactly by the additive model's three parameters, so the
+    /// interaction has no degree of freedom left (3 cells - 2 - 2 + 1 = 0) and is not estimable (it was
+    /// reported with df 1). The main effects still are: the residual is the spread within the cells, 2 + 2 +
+    /// 2 = 6 on 6 - 3 = 3 df (mean square 2); B's model (means 5 for B = 0 and 5 for B = 1) leaves 40 + 2 =
+    /// 42, so A's SS is 42 - 6 = 36 and F(1, 3) = 18; A's model (means 3.5 and 8) leaves 13 + 2 = 15, so B's
+    /// SS is 15 - 6 = 9 and F(1, 3) = 4.5. An F on 1 and 3 df is the square of Student's t on 3, whose
+    /// two-sided tail at t is 1 - (2 / pi) (atan(t / sqrt 3) + (t / sqrt 3) / (1 + t^2 / 3)): t = sqrt 18
+    /// gives 1 - (2 / pi) (1.18319 + 0.34993) = 0.023981, t = sqrt 4.5 gives 1 - (2 / pi) (0.88608 +
+    /// 0.48990) = 0.124027.
+    #[test]
+    fn an_interaction_with_an_empty_cell_is_not_estimable() {
+        let obs = [
+            (0, 0, 1.0),
+            (0, 0, 3.0),
+            (0, 1, 4.0),
+            (0, 1, 6.0),
+            (1, 0, 7.0),
+            (1, 0, 9.0),
+        ];
+        let t = two_way_type2(&obs).unwrap();
+        assert_eq!(t.interaction, None, "{t:?}");
+        near(t.residual_ss, 6.0, 1e-9);
+        assert_eq!(t.residual_df, 3.0);
+        near(t.a.ss, 36.0, 1e-9);
+        near(t.b.ss, 9.0, 1e-9);
+        assert_eq!((t.a.df, t.b.df), (1.0, 1.0));
+        near(t.a.f, 18.0, 1e-9);
+        near(t.b.f, 4.5, 1e-9);
+        near(t.a.p, 0.023_981, 1e-6);
+        near(t.b.p, 0.124_027, 1e-6);
+        // the JSON says so: null, not an F
+        let json = serde_json::to_value(t).unwrap();
+        assert!(json["interaction"].is_null(), "{json}");
+    }
+
+    /// An empty cell that leaves the interaction a degree of freedom: three levels of A, two of B, the cell
+    /// (2, 1) empty, two observations a cell (means 2, 5; 3, 10; 6). A = 2 lies in one cell only, which its
+    /// own parameter fits exactly, so the interaction is the 2 x 2 block of A = 0, 1: its contrast
+    /// 2 - 5 - 3 + 10 = 4 leaves each of its cells 4 / 4 = 1 off the additive fit, so the interaction's SS
+    /// is 4 cells times 2 observations times 1^2 = 8, on 5 - 3 - 2 + 1 = 1 df. Within the cells 5 x 2 = 10
+    /// on 10 - 5 = 5 df (mean square 2): F(1, 5) = 4, the square of t = 2 on 5 df, whose two-sided tail is
+    /// 1 - (2 / pi) (theta + sin theta cos theta (1 + 2/3 cos^2 theta)) with tan theta = 2 / sqrt 5 (sin
+    /// 2/3, cos sqrt 5 / 3): 1 - (2 / pi) (0.729728 + 0.680942) = 0.101939.
+    #[test]
+    fn an_empty_cell_that_leaves_a_degree_of_freedom_estimates_the_interaction() {
+        let mut obs = Vec::new();
+        for (a, b, x, y) in [
+            (0, 0, 1.0, 3.0),
+            (0, 1, 4.0, 6.0),
+            (1, 0, 2.0, 4.0),
+            (1, 1, 9.0, 11.0),
+            (2, 0, 5.0, 7.0),
+        ] {
+            obs.push((a, b, x));
+            obs.push((a, b, y));
+        }
+        let t = two_way_type2(&obs).unwrap();
+        let interaction = t.interaction.unwrap();
+        assert_eq!(interaction.df, 1.0);
+        near(interaction.ss, 8.0, 1e-9);
+        near(t.residual_ss, 10.0, 1e-9);
+        assert_eq!(t.residual_df, 5.0);
+        near(interaction.f, 4.0, 1e-9);
+        near(interaction.p, 0.101_939, 1e-6);
     }
 }
