@@ -192,15 +192,40 @@ mod tests {
         assert!((t.p_exact.unwrap() - 2.0 / 32.0).abs() < 1e-12);
     }
 
-    /// The paper's friend/toy item (section 6.3): 21 children, 12 "friend" before and 16 after, 5 changed
-    /// to friend and 1 away: the exact two-sided p is 0.219 (the paper reports 0.22).
+    /// The paper's friend/toy item (section 6.3) prints shares and a p, not the counts of changes: of 21
+    /// children, 57.14 % said "friend" before (12) and 76 % after (16 of 21 is 76.19 %), with McNemar's
+    /// p = 0.22. So b - c = 4 (b changed to friend, c away), and the exact two-sided p of each split is
+    /// twice the binomial tail of c in b + c: 4/0 gives 2 / 2^4 = 0.125, 5/1 gives 2 x 7 / 2^6 = 0.21875,
+    /// 6/2 gives 2 x 37 / 2^8 = 0.2890625 and 7/3 gives 2 x 176 / 2^10 = 0.34375. Only 5/1 is the paper's
+    /// 0.22: b = 5 and c = 1 are inferred from it, not printed.
     #[test]
     fn mcnemar_on_the_papers_friend_or_toy_answers() {
-        let (before_friend, after_friend, to_friend, away) = (12, 16, 5, 1);
-        assert_eq!(before_friend + to_friend - away, after_friend);
-        let m = McNemar::new(to_friend, away).unwrap();
-        assert!((m.p - 0.219).abs() < 5e-4, "{}", m.p);
-        assert_eq!((m.b, m.c), (5, 1));
+        let (children, before_friend, after_friend) = (21.0f64, 12u64, 16u64);
+        assert_eq!((0.5714 * children).round() as u64, before_friend);
+        assert_eq!((0.76 * children).round() as u64, after_friend);
+        let splits: Vec<(u64, u64, f64)> = (0..=6)
+            .map(|c| {
+                let b = c + after_friend - before_friend;
+                (b, c, McNemar::new(b, c).unwrap().p)
+            })
+            .collect();
+        for (got, want) in splits.iter().zip([
+            (4, 0, 0.125),
+            (5, 1, 0.21875),
+            (6, 2, 0.2890625),
+            (7, 3, 0.34375),
+        ]) {
+            assert_eq!((got.0, got.1), (want.0, want.1));
+            assert!((got.2 - want.2).abs() < 1e-12, "{got:?} against {want:?}");
+        }
+        // the further splits only grow: the paper's p fits one split alone
+        assert!(splits.windows(2).all(|w| w[0].2 < w[1].2), "{splits:?}");
+        let fits: Vec<(u64, u64)> = splits
+            .iter()
+            .filter(|s| (s.2 - 0.22).abs() < 0.005)
+            .map(|s| (s.0, s.1))
+            .collect();
+        assert_eq!(fits, [(5, 1)]);
         assert_eq!(McNemar::new(0, 0).unwrap().p, 1.0);
     }
 }
