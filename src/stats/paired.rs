@@ -86,7 +86,9 @@ pub fn signed_rank(pairs: &[(f64, f64)]) -> Option<SignedRank> {
     })
 }
 
-/// P(|W+ - mean| >= |observed - mean|) over the 2^n equally likely sign patterns of these (doubled) ranks.
+/// P(|W+ - mean| >= |observed - mean|) over the 2^n equally likely sign patterns of these (doubled) ranks,
+/// counted here: statrs has no signed-rank distribution, and tied ranks make the exact one depend on the
+/// ranks themselves.
 fn exact_two_sided(doubled: &[u64], observed2: u64) -> f64 {
     let total: u64 = doubled.iter().sum();
     // counts[s]: the share of sign patterns whose positive ranks sum to s (doubled), built rank by rank
