@@ -86,11 +86,6 @@ impl Range {
             })
         }
     }
-
-    /// An integer `v` (a count, an id), or the error naming `field`.
-    pub fn check_int(&self, field: impl fmt::Display, v: u64) -> Result<u64, OutOfRange> {
-        self.check(field, v as f64).map(|_| v)
-    }
 }
 
 impl fmt::Display for Range {
@@ -240,7 +235,7 @@ mod tests {
         );
         let baud = Range::whole(1200.0, 4_500_000.0, "baud");
         assert_eq!(
-            baud.check_int("baud", 5).unwrap_err().to_string(),
+            baud.check("baud", 5.0).unwrap_err().to_string(),
             "baud must be a whole number from 1200 to 4500000 baud, got 5"
         );
         assert_eq!(show(1e308), "1e308");

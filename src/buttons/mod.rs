@@ -363,14 +363,6 @@ pub fn learn_mapping(
     })
 }
 
-/// A udev rule that lets the logged-in user read a HID box without root (vendor and product in hex).
-pub fn udev_rule(vendor_id: u16, product_id: u16) -> String {
-    format!(
-        "SUBSYSTEM==\"hidraw\", ATTRS{{idVendor}}==\"{vendor_id:04x}\", ATTRS{{idProduct}}==\"{product_id:04x}\", \
-         MODE=\"0660\", TAG+=\"uaccess\"\n"
-    )
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -629,13 +621,5 @@ mod tests {
                 Press::Accepted(Feedback::Red)
             ]
         );
-    }
-
-    #[test]
-    fn the_udev_rule_names_the_box() {
-        let r = udev_rule(0x16c0, 0x05df);
-        assert!(r.contains("ATTRS{idVendor}==\"16c0\""));
-        assert!(r.contains("ATTRS{idProduct}==\"05df\""));
-        assert!(r.contains("uaccess"));
     }
 }

@@ -5,9 +5,6 @@
 
 use serde_json::{Map, Value};
 
-/// IrisTK's default broker port.
-pub const DEFAULT_PORT: u16 = 1932;
-
 /// The longest event body read from a broker: an event is a few hundred bytes, a longer length is garbage.
 pub const MAX_EVENT_BYTES: usize = 1 << 20;
 

@@ -419,16 +419,6 @@ impl Analysis {
 /// The questionnaires' figure, which `report` writes when any session has answers.
 pub const QUESTIONNAIRE_FIGURE: &str = "questionnaire.svg";
 
-/// What `report` writes into its folder, by file name (and [`QUESTIONNAIRE_FIGURE`] when there are answers).
-pub const REPORT_FILES: [&str; 6] = [
-    "summary.json",
-    "summary.txt",
-    "fig5-entropy-by-trial.svg",
-    "fig6-final-q.svg",
-    "trials-per-problem.svg",
-    "trials.csv",
-];
-
 /// Why a report could not be made or written.
 #[derive(Debug, thiserror::Error)]
 pub enum ReportError {

@@ -55,14 +55,6 @@ impl BusError {
         std::io::Error::other(why.into()).into()
     }
 
-    /// The operating system's error behind a lost port, if there is one.
-    pub fn io_error(&self) -> Option<&std::io::Error> {
-        match self {
-            BusError::Io(e) => Some(e),
-            _ => None,
-        }
-    }
-
     /// Whether the bus itself is gone (rather than one servo).
     pub fn is_lost(&self) -> bool {
         matches!(self, BusError::Io(_))

@@ -222,7 +222,6 @@ pub struct TimelineWriter {
     file: File,
     path: PathBuf,
     line: String,
-    events: u64,
 }
 
 fn to_line<T: serde::Serialize>(value: &T) -> io::Result<String> {
@@ -257,7 +256,6 @@ impl TimelineWriter {
             file,
             path: path.to_path_buf(),
             line: String::new(),
-            events: 0,
         };
         let line = to_line(header)?;
         writer.write_line(&line)?;
@@ -267,10 +265,6 @@ impl TimelineWriter {
 
     pub fn path(&self) -> &Path {
         &self.path
-    }
-
-    pub fn events_written(&self) -> u64 {
-        self.events
     }
 
     fn write_line(&mut self, line: &str) -> io::Result<()> {
@@ -290,9 +284,7 @@ impl TimelineWriter {
 impl Recorder for TimelineWriter {
     fn record(&mut self, t: Duration, kind: EventKind) -> io::Result<()> {
         let line = to_line(&Event::at(t, kind))?;
-        self.write_line(&line)?;
-        self.events += 1;
-        Ok(())
+        self.write_line(&line)
     }
 }
 

@@ -244,8 +244,10 @@ impl SimBus {
         }
     }
 
-    /// Stops the wall clock for this bus: the servos move only in [`SimBus::run_for`].
-    pub fn freeze(&mut self) {
+    /// Stops the wall clock for this bus: the servos move only in [`SimBus::run_for`] (for the servos'
+    /// unit tests, which step time by hand).
+    #[cfg(test)]
+    pub(crate) fn freeze(&mut self) {
         self.frozen = true;
     }
 
