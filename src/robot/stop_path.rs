@@ -51,11 +51,17 @@ impl StopPlan {
             let bus = body.bus_of(j);
             ids[bus].push(j.id);
             let speed = if j.model == body::ServoModel::Drs0101 {
-                // the play time of the longest move across the range at the speed limit
-                let unit = herkulex::PLAY_TIME_UNIT.as_secs_f64();
-                ((j.max_deg - j.min_deg) / j.speed_limit_deg_s / unit)
-                    .ceil()
-                    .clamp(1.0, 255.0) as u32
+                // the protocol's play-time rule for the longest move across the range: wherever the servo
+                // stands when the stop comes, it goes to rest no faster than its speed limit
+                let step = 1.0 / j.model.steps_per_degree();
+                herkulex::plan_move(
+                    j.min_deg,
+                    (j.min_deg, j.min_deg),
+                    j.max_deg,
+                    j.speed_limit_deg_s,
+                    step,
+                )
+                .units
             } else {
                 j.model.speed_to_raw(j.speed_limit_deg_s)
             };
@@ -140,5 +146,56 @@ impl StopHandle {
         } else {
             Err(StopError { failures })
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A body that holds its rest on a stop gives each HerkuleX servo the play time that the protocol's one
+    /// rule (`herkulex::plan_move`) gives a move across its whole range, one step of its resolution
+    /// included: from wherever in its range it stands, the servo reaches rest no faster than its speed
+    /// limit. The RC servos on the Maestro keep their speed limits.
+    #[test]
+    fn holding_rest_gives_herkulex_servos_the_play_time_of_a_move_across_their_range() {
+        let mut body = BodyConfig::kaspar_3().unwrap();
+        body.stop = StopMode::HoldRest;
+        let plan = StopPlan::new(&body);
+        assert_eq!(plan.mode, StopMode::HoldRest);
+        let unit = herkulex::PLAY_TIME_UNIT.as_secs_f64();
+        let (mut herkulex_joints, mut capped) = (0, 0);
+        for j in &body.joints {
+            let bus = body.bus_of(j);
+            let goal = plan.rest[bus].iter().find(|g| g.id == j.id).unwrap();
+            assert_eq!(goal.position, j.model.degrees_to_raw(j.rest_deg));
+            if j.model != body::ServoModel::Drs0101 {
+                assert_eq!(
+                    goal.speed,
+                    j.model.speed_to_raw(j.speed_limit_deg_s),
+                    "{}",
+                    j.name
+                );
+                continue;
+            }
+            herkulex_joints += 1;
+            let step = 1.0 / j.model.steps_per_degree();
+            let seconds = goal.speed as f64 * unit;
+            // from the end of its range farthest from rest, a step more, at no more than the limit
+            let farthest = (j.rest_deg - j.min_deg).max(j.max_deg - j.rest_deg) + step;
+            assert!(farthest / seconds <= j.speed_limit_deg_s, "{}", j.name);
+            // the play time of a move across the range: the shortest that holds the limit, or the longest
+            // there is (255 units, 2.856 s) for a range longer than that allows
+            let across = (j.max_deg - j.min_deg + step) / j.speed_limit_deg_s;
+            if goal.speed < 255 {
+                assert!(across <= seconds && seconds - unit < across, "{}", j.name);
+            } else {
+                assert!(across > 255.0 * unit, "{}", j.name);
+                capped += 1;
+            }
+        }
+        assert_eq!(herkulex_joints, 16);
+        // the shoulders' 180 degrees at 60 deg/s take 3 s, more than one command's longest play time
+        assert_eq!(capped, 4);
     }
 }
