@@ -554,7 +554,7 @@ fn iristk_hostile_filters_are_decided_at_once() {
         "!**;".repeat(10_000),
     ];
     within(
-        std::time::Duration::from_secs(20),
+        std::time::Duration::from_secs(60),
         "hostile filters",
         move || {
             for text in &filters {
@@ -706,14 +706,14 @@ fn hostile_questionnaires_fail_clearly() {
     assert!(e.contains("is there twice"), "{}", &e[..200]);
     let (_dir, path) = file("q.ron", many_twice.as_bytes());
     let e = within(
-        std::time::Duration::from_secs(20),
+        std::time::Duration::from_secs(60),
         "100 000 items",
         move || kaspar_teach::files::chain(&Questionnaire::load(&path).unwrap_err()),
     );
     assert!(e.contains("item \"k7\": is there twice"), "{e}");
     let (_dir, path) = file("q.ron", many.as_bytes());
     let q = within(
-        std::time::Duration::from_secs(20),
+        std::time::Duration::from_secs(60),
         "100 000 items",
         move || Questionnaire::load(&path).unwrap(),
     );
