@@ -32,8 +32,8 @@ use rodio::Source;
 use std::time::Duration;
 
 use crate::config::{Config, Utterance};
-use crate::session::{Part, PartError};
 use crate::session::parts::{ClipSpan, ENVELOPE_HZ, PartHealth, Spoken, Voice};
+use crate::session::{Part, PartError};
 
 /// The sample rate of decoded clips and of the beep.
 pub const RATE: u32 = 44_100;
