@@ -113,27 +113,9 @@ impl Hooks for Window<'_> {
 impl SessionThread {
     /// Runs the session until the window lets it go, then ends its recording with the close's reason.
     pub fn run(self) {
-        let SessionThread {
-            opts,
-            recorder,
-            handle,
-            rx,
-            path,
-            mirror,
-            shared,
-            repaint,
-            hid,
-            broker,
-            close,
-            closing,
-        } = self;
-        let RobotSetup {
-            body,
-            sim,
-            stop,
-            view: body_view,
-            ..
-        } = handle;
+        let mut this = self;
+        let (opts, path, handle) = (&this.opts, &this.path, this.handle);
+        let (body, sim, stop, body_view) = (handle.body, handle.sim, handle.stop, handle.view);
         // the clips are decoded and the sound card opened here, never in a frame of the window
         let (voice, tape) = opts.audio.build(&opts.config);
         let mut clock = RealClock::new(opts.speed);
@@ -141,7 +123,7 @@ impl SessionThread {
             opts.config.clone(),
             opts.seed.unwrap_or_default(),
             None,
-            recorder,
+            this.recorder,
             body,
             voice,
         )
@@ -154,28 +136,31 @@ impl SessionThread {
                 .collect(),
         };
         let mut window = Window {
-            view: ViewState::new(&opts.config, &path).with_body(body_view),
+            view: ViewState::new(&opts.config, path).with_body(body_view),
             error: None,
-            mirror: &mirror,
-            shared: &shared,
-            repaint: &*repaint,
-            hid: hid.as_ref(),
-            broker: broker.as_ref(),
+            mirror: &this.mirror,
+            shared: &this.shared,
+            repaint: &*this.repaint,
+            hid: this.hid.as_ref(),
+            broker: this.broker.as_ref(),
             button_box: opts.button_box.as_ref(),
-            closing: &closing,
+            closing: &this.closing,
         };
-        let ran = Runner::new(&mut clock, &mut console, Some(&rx), &mut window).run(&mut session);
+        let ran =
+            Runner::new(&mut clock, &mut console, Some(&this.rx), &mut window).run(&mut session);
         if let Err(e) = ran {
             tracing::error!("the session's recording failed: {e}");
         }
-        let (reason, detail) = close.lock().clone();
+        let (reason, detail) = this.close.lock().clone();
         if let Err(e) = session.exit(clock.now(), reason, &detail) {
             tracing::error!("recording the end of the session failed: {e}");
         }
         if let Some(tape) = tape {
-            write_tape(&tape.lock(), &opts.audio, &path, clock.now());
+            write_tape(&tape.lock(), &opts.audio, path, clock.now());
         }
-        drop(hid);
+        // the box's reader first, then the session and its robot, then the simulator behind it
+        drop(window);
+        drop(this.hid.take());
         drop(session);
         drop(sim);
     }
