@@ -774,3 +774,55 @@ fn every_file_the_program_writes_goes_through_the_output_guard() {
         assert!(unguarded_writes(&sample(fine)).is_empty(), "{fine}");
     }
 }
+
+/// The structs that hold a session's and the console's state, and the parts they hand it to: each found,
+/// each of at most 12 fields, so that state stays owned by the part that uses it.
+const OWNERS: [(&str, &str); 19] = [
+    ("src/session/mod.rs", "Session"),
+    ("src/session/mod.rs", "Ending"),
+    ("src/session/parts.rs", "Ports"),
+    ("src/session/supervisor.rs", "Supervisor"),
+    ("src/session/undo.rs", "UndoHistory"),
+    ("src/session/lipsync.rs", "LipSync"),
+    ("src/session/guard.rs", "MotionGuard"),
+    ("src/session/latency.rs", "Latency"),
+    ("src/ui/mod.rs", "ConsoleApp"),
+    ("src/ui/mod.rs", "Wizard"),
+    ("src/ui/mod.rs", "Starting"),
+    ("src/ui/start.rs", "StartForm"),
+    ("src/ui/button_box.rs", "BoxPanel"),
+    ("src/ui/open_dialog.rs", "OpenDialog"),
+    ("src/ui/questionnaire_panel.rs", "QuestionnairePanel"),
+    ("src/ui/release.rs", "ReleaseStop"),
+    ("src/ui/frames.rs", "FrameStats"),
+    ("src/run/runner.rs", "Runner"),
+    ("src/run/live/thread.rs", "SessionThread"),
+];
+
+/// The number of fields of struct `name` in `text`, if it is there.
+fn fields_of(text: &str, name: &str) -> Option<usize> {
+    let file = syn::parse_file(text).ok()?;
+    file.items.iter().find_map(|i| match i {
+        syn::Item::Struct(s) if s.ident == name => Some(s.fields.len()),
+        _ => None,
+    })
+}
+
+#[test]
+fn the_session_the_console_and_their_parts_hold_at_most_12_fields_each() {
+    let (sources, _) = the_sources();
+    for (path, name) in OWNERS {
+        let text = &sources
+            .iter()
+            .find(|(p, _)| p == path)
+            .unwrap_or_else(|| panic!("{path} is gone: update OWNERS"))
+            .1;
+        let n = fields_of(text, name).unwrap_or_else(|| panic!("no struct {name} in {path}"));
+        assert!(n <= 12, "{path}: {name} holds {n} fields (at most 12)");
+    }
+    let thirteen: String = (0..13).map(|i| format!("f{i}: u8, ")).collect();
+    assert_eq!(
+        fields_of(&format!("struct Big {{ {thirteen} }}"), "Big"),
+        Some(13)
+    );
+}

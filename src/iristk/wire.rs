@@ -122,7 +122,14 @@ pub fn event_bytes(name: &str, json: &Value) -> Vec<u8> {
 /// run of characters but `.`, `**` any run at all. The empty filter accepts nothing.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct NameFilter {
-    items: Vec<Vec<(bool, String)>>,
+    items: Vec<Vec<NamePattern>>,
+}
+
+/// One pattern of a filter's item: what it matches, and whether a match includes or (`!`) excludes.
+#[derive(Debug, Clone, PartialEq, Eq)]
+struct NamePattern {
+    include: bool,
+    pattern: String,
 }
 
 impl NameFilter {
@@ -132,8 +139,14 @@ impl NameFilter {
             .map(|item| {
                 item.split_whitespace()
                     .map(|p| match p.strip_prefix('!') {
-                        Some(rest) => (false, rest.to_string()),
-                        None => (true, p.to_string()),
+                        Some(rest) => NamePattern {
+                            include: false,
+                            pattern: rest.to_string(),
+                        },
+                        None => NamePattern {
+                            include: true,
+                            pattern: p.to_string(),
+                        },
                     })
                     .collect::<Vec<_>>()
             })
@@ -150,10 +163,10 @@ impl NameFilter {
     pub fn accepts(&self, name: &str) -> bool {
         self.items.iter().any(|item| {
             // an item of exclusions only accepts what none of them matches
-            let mut accepted = item.iter().all(|(include, _)| !include);
-            for (include, pattern) in item {
-                if matches(pattern.as_bytes(), name.as_bytes()) {
-                    accepted = *include;
+            let mut accepted = item.iter().all(|p| !p.include);
+            for p in item {
+                if matches(p.pattern.as_bytes(), name.as_bytes()) {
+                    accepted = p.include;
                 }
             }
             accepted
@@ -174,14 +187,14 @@ impl std::fmt::Display for NameFilter {
             if i > 0 {
                 f.write_str(";")?;
             }
-            for (j, (include, p)) in item.iter().enumerate() {
+            for (j, p) in item.iter().enumerate() {
                 if j > 0 {
                     f.write_str(" ")?;
                 }
-                if !include {
+                if !p.include {
                     f.write_str("!")?;
                 }
-                f.write_str(p)?;
+                f.write_str(&p.pattern)?;
             }
         }
         Ok(())
