@@ -820,7 +820,10 @@ fn the_session_the_console_and_their_parts_hold_at_most_12_fields_each() {
         let n = fields_of(text, name).unwrap_or_else(|| panic!("no struct {name} in {path}"));
         assert!(n <= 12, "{path}: {name} holds {n} fields (at most 12)");
     }
-    let thirteen: String = (0..13).map(|i| format!("f{i}: u8, ")).collect();
+    let thirteen = (0..13).fold(String::new(), |mut s, i| {
+        s.push_str(&format!("f{i}: u8, "));
+        s
+    });
     assert_eq!(
         fields_of(&format!("struct Big {{ {thirteen} }}"), "Big"),
         Some(13)
