@@ -13,19 +13,15 @@ use crate::session::parts::{Body, TimingOnlyBody};
 use crate::stop::StopLatch;
 use crate::view::BodyView;
 
-/// Which body `headless` (and the window) drive.
+/// Which body a run drives: the simulated Kaspar (the default), a real bus of one protocol (the body's
+/// first bus, on `RobotOptions::port`), or no servos at all (a `TimingOnlyBody`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum RobotChoice {
-    /// A simulated Kaspar started in-process on pseudo-terminals, driven through the real serial driver.
     #[default]
     Sim,
-    /// A Dynamixel Protocol 1.0 bus on --port.
     Dynamixel1,
-    /// A Dynamixel Protocol 2.0 bus on --port.
     Dynamixel2,
-    /// A HerkuleX bus on --port.
     Herkulex,
-    /// No servos at all: motions only take time.
     None,
 }
 
