@@ -16,6 +16,11 @@ use std::path::{Path, PathBuf};
 pub enum OutputError {
     #[error("{0} exists: add --force to replace it")]
     Exists(PathBuf),
+    /// A recording's path that exists: a recording is never written over, so --force is no way out.
+    #[error(
+        "{0} exists: a recording is never written over, not even with --force; give another --out"
+    )]
+    RecordingExists(PathBuf),
     #[error("{0} is one of the inputs: write the output elsewhere")]
     IsInput(PathBuf),
     #[error("{0} is not a regular file: write the output to a file")]

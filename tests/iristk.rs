@@ -322,6 +322,42 @@ fn a_whole_session_pressed_through_the_broker_publishes_what_the_timeline_holds(
     children.close();
 }
 
+/// A module that answers each guess the moment it is asked is never taken for a bounce, however fast a
+/// `--fast` session asks: with the longest debounce window (1 s of real time, about as long as the whole
+/// session), every answer still counts and the session ends (before, the second answer was dropped as within the debounce
+/// window and the session waited for ever).
+#[test]
+fn a_module_answering_at_once_is_never_taken_for_a_bounce_however_fast_the_session_asks() {
+    let _one = one_at_a_time();
+    let dir = tempfile::tempdir().unwrap();
+    let (_broker, address) = broker();
+    let mut children = Module::connect(&address, "kaspar", "children", "**").unwrap();
+    let out = dir.path().join("s.ron");
+    let child = start(dir.path(), &address, &out, &["--debounce-ms", "1000"]);
+    let (_, config) = config_file(dir.path());
+    let mut seen = 0;
+    let answered = answer(&mut children, &config, &mut seen, &mut |_| false);
+    finished(child);
+    let rec = read_timeline(&out).unwrap();
+    assert!(rec.is_complete(), "{:?}", rec.warnings);
+    assert!(answered >= 3, "{answered}");
+    let refused: Vec<String> = rec
+        .events
+        .iter()
+        .filter_map(|e| match &e.kind {
+            EventKind::Feedback {
+                accepted: false,
+                reason,
+                ..
+            } => Some(reason.clone()),
+            _ => None,
+        })
+        .collect();
+    assert!(refused.is_empty(), "{refused:?}");
+    assert_eq!(rec.trials().count(), answered);
+    children.close();
+}
+
 #[test]
 fn a_broker_killed_and_restarted_mid_session_costs_nothing() {
     let _one = one_at_a_time();

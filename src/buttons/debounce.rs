@@ -37,6 +37,12 @@ impl Debouncer {
         }
     }
 
+    /// A new press is awaited (the session asks about a new guess): the next press of either button is a
+    /// press of its own, never a bounce of one before the question, however soon it comes.
+    pub fn forget_presses(&mut self) {
+        self.last_press = [None, None];
+    }
+
     /// The presses in a new state of the buttons at time `now`. Both buttons at once give two presses, green
     /// first; the game takes the first and ignores the other.
     pub fn update(&mut self, now: Duration, state: Buttons) -> Vec<Press> {

@@ -69,8 +69,11 @@ impl Client {
                     match kind {
                         EventKind::Started => self.session_started = true,
                         // before it is published: the module that answers it finds its press allowed
+                        // and its press is a new one, not a bounce of the last answer (a `--fast` session
+                        // asks again within milliseconds of real time)
                         EventKind::AwaitFeedback { .. } => {
                             self.limits.lock().grant_press(self.started.elapsed());
+                            self.debouncer.forget_presses();
                         }
                         _ => {}
                     }

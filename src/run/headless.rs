@@ -125,7 +125,14 @@ pub fn create_timeline(
         .parent()
         .is_none_or(|d| d.as_os_str().is_empty() || d.is_dir())
     {
-        crate::files::check(&path, &[], false).map_err(RunError::Out)?;
+        crate::files::check(&path, &[], false).map_err(|e| {
+            RunError::Out(match e {
+                crate::files::OutputError::Exists(p) => {
+                    crate::files::OutputError::RecordingExists(p)
+                }
+                e => e,
+            })
+        })?;
     }
     let writer = match TimelineWriter::create(&path, &header) {
         Ok(w) => w,

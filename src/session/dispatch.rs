@@ -8,6 +8,11 @@ impl Session {
     /// Applies one command.
     pub fn command(&mut self, now: Duration, command: Command) -> Result<Vec<Notice>, RecordError> {
         let mut notices = Vec::new();
+        // the recording has its `Ended`: nothing more is taken, so that the window never shows a press or a
+        // note the file does not hold (the robot stays in its stop behaviour; the stop path works without us)
+        if self.ending.finished {
+            return Ok(notices);
+        }
         // a remote peer never restarts after a stop: only the console does
         let command = match command {
             Command::Remote { source, command } => {

@@ -397,8 +397,43 @@ mod versions {
             trial(&V1.replace("feedback:-1", "feedback:1")).0,
             Feedback::Green
         );
-        let e = ron::from_str::<Event>(&V1.replace("feedback:-1", "feedback:0")).unwrap_err();
-        assert!(!e.to_string().is_empty());
-        assert!(ron::from_str::<Event>(&V1.replace("\"Solved\"", "\"Won\"")).is_err());
+        // what is neither says so in the researcher's words, never a type's name
+        for (from, to, said) in [
+            ("feedback:-1", "feedback:0", "the press 0 is neither"),
+            (
+                "feedback:-1",
+                "feedback:Blue",
+                "the press is none of Green, Red",
+            ),
+            (
+                "feedback:-1",
+                "feedback:1.0",
+                "the press is none of Green, Red",
+            ),
+            (
+                "feedback:-1",
+                "feedback:true",
+                "the press is none of Green, Red",
+            ),
+            ("feedback:-1", "feedback:255", "the press 255 is neither"),
+            (
+                "\"Solved\"",
+                "\"Won\"",
+                "the outcome \"Won\" is none of Continue, Solved or GaveUp",
+            ),
+            (
+                "\"Solved\"",
+                "Some(\"Solved\")",
+                "the outcome is none of Continue",
+            ),
+        ] {
+            let e = ron::from_str::<Event>(&V1.replace(from, to))
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains(said) && !e.contains("OnDisk") && !e.contains("untagged"),
+                "{to}: {e}"
+            );
+        }
     }
 }

@@ -108,19 +108,29 @@ pub struct TrialRecord {
     pub reaction_latency_us: Option<u64>,
 }
 
-/// A trial's feedback as either version wrote it: `Green` / `Red`, or version 1's +1 / -1.
+/// A trial's feedback as either version wrote it: `Green` / `Red`, or version 1's +1 / -1. What is neither
+/// is refused in the researcher's words.
 fn feedback_of_any_version<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Feedback, D::Error> {
     #[derive(Deserialize)]
     #[serde(untagged)]
     enum OnDisk {
         Named(Feedback),
-        Sign(i8),
+        Sign(i64),
+        Other(serde::de::IgnoredAny),
     }
     match OnDisk::deserialize(d)? {
         OnDisk::Named(f) => Ok(f),
-        OnDisk::Sign(s) => Feedback::from_sign(s).ok_or_else(|| {
-            serde::de::Error::custom(format!("the press {s} is neither +1 (green) nor -1 (red)"))
-        }),
+        OnDisk::Sign(s) => i8::try_from(s)
+            .ok()
+            .and_then(Feedback::from_sign)
+            .ok_or_else(|| {
+                serde::de::Error::custom(format!(
+                    "the press {s} is neither +1 (green) nor -1 (red)"
+                ))
+            }),
+        OnDisk::Other(_) => Err(serde::de::Error::custom(
+            "the press is none of Green, Red (or, in version 1, +1 or -1)",
+        )),
     }
 }
 
@@ -134,7 +144,9 @@ fn outcome_of_any_version<'de, D: serde::Deserializer<'de>>(
     enum OnDisk {
         Named(Outcome),
         Text(String),
+        Other(serde::de::IgnoredAny),
     }
+    let words = "none of Continue, Solved or GaveUp";
     match OnDisk::deserialize(d)? {
         OnDisk::Named(o) => Ok(o),
         OnDisk::Text(t) => match t.as_str() {
@@ -142,10 +154,11 @@ fn outcome_of_any_version<'de, D: serde::Deserializer<'de>>(
             "Solved" => Ok(Outcome::Solved),
             "GaveUp" => Ok(Outcome::GaveUp),
             _ => Err(serde::de::Error::custom(format!(
-                "the outcome {:?} is none of Continue, Solved, GaveUp",
+                "the outcome {:?} is {words}",
                 crate::files::excerpt(&t, 40)
             ))),
         },
+        OnDisk::Other(_) => Err(serde::de::Error::custom(format!("the outcome is {words}"))),
     }
 }
 

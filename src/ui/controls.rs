@@ -10,7 +10,9 @@ impl ConsoleApp {
         ui.separator();
         ui.heading("Learner");
         ui.horizontal(|ui| {
-            if self
+            if s.finished {
+                // the session has ended (said below); its robot rests in the stop behaviour
+            } else if self
                 .live
                 .as_ref()
                 .is_some_and(|l| l.stop_state() == crate::stop::StopState::Released)
