@@ -684,6 +684,11 @@ fn a_start_that_cannot_work_is_refused_before_anything_is_recorded() {
         &["headless", "--fast", "--wav", "/no/such/dir/x.wav"],
         "/no/such/dir",
     );
+    // a real bus without a port, named as the flag was typed
+    refused(
+        &["headless", "--fast", "--robot", "dynamixel1"],
+        "--robot dynamixel1 needs --port",
+    );
     assert!(
         !dir.path().join("sessions").exists(),
         "a failed start left a recording"

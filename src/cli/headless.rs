@@ -92,10 +92,12 @@ pub fn run(
     let inject_panic_after_trials = None;
     learner.apply(&mut config)?;
     if robot.robot != RobotArg::Sim && robot.robot != RobotArg::None && robot.port.is_none() {
-        return Err(invalid(anyhow::anyhow!(
-            "--robot {:?} needs --port",
-            robot.robot
-        )));
+        // the flag's own word (`dynamixel1`), as the researcher typed it
+        let name = clap::ValueEnum::to_possible_value(&robot.robot).map_or_else(
+            || format!("{:?}", robot.robot),
+            |v| v.get_name().to_string(),
+        );
+        return Err(invalid(anyhow::anyhow!("--robot {name} needs --port")));
     }
     // what the --wav file may never be written over
     let inputs: Vec<PathBuf> = [
