@@ -270,24 +270,45 @@ fn broker_statuses(rec: &Recording) -> Vec<bool> {
         .collect()
 }
 
-#[test]
-fn a_whole_session_pressed_through_the_broker_publishes_what_the_timeline_holds() {
-    let _one = one_at_a_time();
+/// A whole `--fast` session on a broker, every guess answered by the children's module.
+struct Answered {
+    rec: Recording,
+    presses: usize,
+    children: Module,
+    broker: Option<Broker>,
+    address: String,
+}
+
+/// Runs a whole `--fast` session on a broker with `extra` flags, the children's module answering each guess.
+fn answered_session(extra: &[&str]) -> Answered {
     let dir = tempfile::tempdir().unwrap();
     let (broker, address) = broker();
     let mut children = Module::connect(&address, "kaspar", "children", "**").unwrap();
     let out = dir.path().join("s.ron");
-    let child = start(
-        dir.path(),
-        &address,
-        &out,
-        &["--group-id", "G07", "--condition", "TD"],
-    );
+    let child = start(dir.path(), &address, &out, extra);
     let (_, config) = config_file(dir.path());
     let mut seen = 0;
     let answered = answer(&mut children, &config, &mut seen, &mut |_| false);
     finished(child);
-    let rec = read_timeline(&out).unwrap();
+    Answered {
+        rec: read_timeline(&out).unwrap(),
+        presses: answered,
+        children,
+        broker,
+        address,
+    }
+}
+
+#[test]
+fn a_whole_session_pressed_through_the_broker_publishes_what_the_timeline_holds() {
+    let _one = one_at_a_time();
+    let Answered {
+        rec,
+        presses: answered,
+        children,
+        broker,
+        address,
+    } = answered_session(&["--group-id", "G07", "--condition", "TD"]);
     assert!(rec.is_complete(), "{:?}", rec.warnings);
     assert_eq!(rec.trials().count(), answered);
     assert!(answered >= 3, "{answered}");
@@ -324,21 +345,17 @@ fn a_whole_session_pressed_through_the_broker_publishes_what_the_timeline_holds(
 
 /// A module that answers each guess the moment it is asked is never taken for a bounce, however fast a
 /// `--fast` session asks: with the longest debounce window (1 s of real time, about as long as the whole
-/// session), every answer still counts and the session ends (before, the second answer was dropped as within the debounce
-/// window and the session waited for ever).
+/// session), every answer still counts and the session ends (before, the second answer was dropped as within
+/// the debounce window and the session waited for ever).
 #[test]
 fn a_module_answering_at_once_is_never_taken_for_a_bounce_however_fast_the_session_asks() {
     let _one = one_at_a_time();
-    let dir = tempfile::tempdir().unwrap();
-    let (_broker, address) = broker();
-    let mut children = Module::connect(&address, "kaspar", "children", "**").unwrap();
-    let out = dir.path().join("s.ron");
-    let child = start(dir.path(), &address, &out, &["--debounce-ms", "1000"]);
-    let (_, config) = config_file(dir.path());
-    let mut seen = 0;
-    let answered = answer(&mut children, &config, &mut seen, &mut |_| false);
-    finished(child);
-    let rec = read_timeline(&out).unwrap();
+    let Answered {
+        rec,
+        presses: answered,
+        children,
+        ..
+    } = answered_session(&["--debounce-ms", "1000"]);
     assert!(rec.is_complete(), "{:?}", rec.warnings);
     assert!(answered >= 3, "{answered}");
     let refused: Vec<String> = rec
