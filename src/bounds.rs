@@ -153,6 +153,18 @@ pub fn show(v: f64) -> String {
 /// `Duration::MAX` that adding it to a session's time cannot overflow.
 pub const LONGEST: Duration = Duration::from_hours(24);
 
+/// The numbers every bounded field of a file is tried with in the unit tests: subnormal, huge, 2^64, not a
+/// number, infinite, negative.
+#[cfg(test)]
+pub const HOSTILE_NUMBERS: [f64; 6] = [
+    1e-320,
+    1e308,
+    18_446_744_073_709_551_616.0,
+    f64::NAN,
+    f64::INFINITY,
+    -2000.0,
+];
+
 /// A number of seconds as a `Duration`, for a value that passed its bound or was computed from such values:
 /// a negative time or NaN is zero and a time beyond [`LONGEST`] is [`LONGEST`], so that no number, however it
 /// came, panics the live path.

@@ -278,14 +278,7 @@ mod tests {
             ),
         ];
         for (name, set, zero_ok) in fields {
-            for bad in [
-                1e-320,
-                1e308,
-                2f64.powi(64),
-                f64::NAN,
-                f64::INFINITY,
-                -2000.0,
-            ] {
+            for bad in crate::bounds::HOSTILE_NUMBERS {
                 let mut c = Config::default();
                 set(&mut c, bad);
                 let (e, at) = *c.check().unwrap_err();

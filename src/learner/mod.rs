@@ -647,14 +647,7 @@ mod tests {
             ("q_init", |p, v| p.q_init = v),
         ];
         for (name, set) in fields {
-            for bad in [
-                1e-320,
-                1e308,
-                2f64.powi(64),
-                f64::NAN,
-                f64::INFINITY,
-                -2000.0,
-            ] {
+            for bad in crate::bounds::HOSTILE_NUMBERS {
                 let mut p = LearnerParams::study();
                 set(&mut p, bad);
                 let e = p.validate().unwrap_err();
