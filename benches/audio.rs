@@ -58,6 +58,7 @@ fn session(dir: &std::path::Path) -> (Session, Arc<Mutex<MixerSource>>) {
         1,
         Default::default(),
         &config,
+        None,
     )
     .unwrap();
     let mono = std::num::NonZero::new(1u16).unwrap();

@@ -27,6 +27,7 @@ fn console_frames(c: &mut Criterion) {
         audio: Default::default(),
         stop_switch: None,
         iristk: None,
+        study: None,
     });
     let mut h = Harness::builder()
         .with_size(egui::vec2(1400.0, 900.0))

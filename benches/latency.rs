@@ -44,6 +44,7 @@ fn press_to_serial(c: &mut Criterion) {
         software: String::new(),
         meta: Default::default(),
         config: config.clone(),
+        study: None,
     };
     let writer = TimelineWriter::create(&dir.path().join("bench.ron"), &header).unwrap();
     let mut session = Session::new(

@@ -21,6 +21,8 @@ fn one_hour_session(dir: &Path) -> PathBuf {
             seed: 1,
             script: None,
             out: Some(out.clone()),
+            sessions_dir: "sessions".into(),
+            study: None,
             fast: true,
             speed: 1.0,
             meta: Default::default(),

@@ -9,8 +9,10 @@ use crate::bounds::{OutOfRange, Place, spans};
 use crate::learner::LearnerParams;
 
 mod check;
+pub mod settings;
 
 pub use check::ranges;
+pub use settings::{Deviation, Settings, SupervisionSetting};
 
 /// The default configuration, as shipped and documented.
 pub const DEFAULT_CONFIG_RON: &str = include_str!("../assets/config.ron");

@@ -23,6 +23,7 @@ pub mod run;
 pub mod session;
 pub mod stats;
 pub mod stop;
+pub mod study;
 pub mod svg;
 pub mod timeline;
 pub mod ui;

@@ -27,7 +27,7 @@ const LAYERS: &[(&str, &[&str])] = &[
             "questionnaire",
         ],
     ),
-    ("records", &["timeline"]),
+    ("records", &["timeline", "study"]),
     ("session", &["session"]),
     ("hardware", &["robot", "audio", "buttons", "iristk"]),
     ("view", &["view"]),

@@ -39,6 +39,7 @@ fn options(dir: &std::path::Path, robot: RobotOptions) -> LiveOptions {
         audio: Default::default(),
         stop_switch: None,
         iristk: None,
+        study: None,
     }
 }
 

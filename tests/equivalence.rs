@@ -14,6 +14,8 @@ fn recorded(config: &Config, seed: u64, dir: &std::path::Path) -> (Vec<SimTrial>
         seed,
         script: None,
         out: Some(out.clone()),
+        sessions_dir: "sessions".into(),
+        study: None,
         fast: true,
         speed: 1.0,
         meta: Default::default(),

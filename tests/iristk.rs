@@ -703,6 +703,7 @@ fn a_remote_resume_after_a_stop_is_refused_and_the_consoles_resume_works() {
                 ticket: "kaspar".into(),
                 name: "kaspar-teach".into(),
             }),
+            study: None,
         },
         Box::new(|| {}),
     )

@@ -152,6 +152,7 @@ pub fn run(
             audio,
             stop_switch,
             iristk,
+            study: None,
         },
         frame_report,
         keymap,

@@ -27,8 +27,15 @@ pub struct HeadlessArgs {
     #[arg(long)]
     pub seed: Option<u64>,
     /// The timeline to write (default: a new file under sessions/).
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", conflicts_with = "study")]
     pub out: Option<PathBuf>,
+    /// Run the next group of this study (see `study init`), with its arm's settings, recorded into
+    /// DIR/sessions/; the learner's flags given too are recorded as deviations from the arm.
+    #[arg(long, value_name = "DIR")]
+    pub study: Option<PathBuf>,
+    /// With --study: run this group rather than the next (an incomplete group again, say).
+    #[arg(long, value_name = "ID", requires = "study")]
+    pub group: Option<String>,
     /// Remove every wait: time jumps from event to event.
     #[arg(long)]
     pub fast: bool,
@@ -74,6 +81,8 @@ pub fn run(
         script,
         seed,
         out,
+        study,
+        group,
         fast,
         speed,
         group_id,
@@ -90,7 +99,13 @@ pub fn run(
     } = args;
     #[cfg(not(debug_assertions))]
     let inject_panic_after_trials = None;
-    learner.apply(&mut config)?;
+    let (sessions_dir, study, group_id, condition) = study_or_flags(
+        study.as_deref(),
+        group.as_deref(),
+        (group_id, condition),
+        &learner,
+        &mut config,
+    )?;
     if robot.robot != RobotArg::Sim && robot.robot != RobotArg::None && robot.port.is_none() {
         // the flag's own word (`dynamixel1`), as the researcher typed it
         let name = clap::ValueEnum::to_possible_value(&robot.robot).map_or_else(
@@ -145,6 +160,8 @@ pub fn run(
         seed: seed.unwrap_or_else(clock_seed),
         script,
         out,
+        sessions_dir,
+        study,
         fast,
         speed,
         meta: SessionMeta {
@@ -163,4 +180,45 @@ pub fn run(
     })?;
     writeln!(std::io::stdout(), "{}", path.display())?;
     Ok(())
+}
+
+/// Where the run is recorded and under what: with `--study`, the group's arm over the configuration (the
+/// learner's flags over it, recorded as deviations), its id and condition, into the study's sessions; without
+/// it, the flags over the configuration into `sessions/`. Returns the folder, the study's record, the group's
+/// id and its condition.
+fn study_or_flags(
+    study: Option<&std::path::Path>,
+    group: Option<&str>,
+    (group_id, condition): (String, String),
+    learner: &LearnerArgs,
+    config: &mut Config,
+) -> anyhow::Result<(
+    PathBuf,
+    Option<kaspar_teach::timeline::StudyInfo>,
+    String,
+    String,
+)> {
+    let Some(dir) = study else {
+        learner.apply(config)?;
+        return Ok((PathBuf::from("sessions"), None, group_id, condition));
+    };
+    let run = super::study::headless_run(dir, group, config, |c| learner.apply(c))?;
+    for (flag, given, roster) in [
+        ("--group-id", &group_id, &run.group.id),
+        ("--condition", &condition, &run.group.condition),
+    ] {
+        if !given.is_empty() && given != roster {
+            return Err(invalid(anyhow::anyhow!(
+                "{flag} {given:?} is not the study's ({roster:?} for group {}): leave it out with --study",
+                run.group.id
+            )));
+        }
+    }
+    *config = run.config;
+    Ok((
+        run.sessions_dir,
+        Some(run.info),
+        run.group.id,
+        run.group.condition,
+    ))
 }

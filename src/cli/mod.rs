@@ -9,6 +9,7 @@ mod plan;
 mod records;
 mod sim_robot;
 mod simulate;
+mod study;
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -58,6 +59,8 @@ enum Cmd {
     Review(records::ReviewArgs),
     /// Export recorded sessions.
     Export(records::ExportArgs),
+    /// A study: its plan (the arms, the roster and its allocation), its progress and its table.
+    Study(study::StudyArgs),
     /// Monte Carlo over every combination of parameter values (common random numbers): sweep.csv and heat maps.
     Sweep(plan::SweepArgs),
     /// The statistical power of a two-condition study by the number of groups, from simulated studies.
@@ -90,6 +93,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Cmd::Report(args) => records::report(args),
         Cmd::Review(args) => records::review(&args),
         Cmd::Export(args) => records::export(args),
+        Cmd::Study(args) => study::run(args),
         Cmd::Sweep(args) => plan::sweep(&config, &args),
         Cmd::Power(args) => plan::power(&config, &args),
     }

@@ -386,6 +386,7 @@ pub(crate) mod testing {
                     ..Default::default()
                 },
                 config,
+                study: None,
             },
             events: recorder.events(),
             warnings: Vec::new(),

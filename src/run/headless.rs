@@ -34,6 +34,10 @@ pub struct HeadlessOptions {
     pub script: Option<Script>,
     /// The timeline file; by default a new file under `sessions/`.
     pub out: Option<PathBuf>,
+    /// Where a new timeline goes when there is no `out` (`sessions/`, or a study's `DIR/sessions/`).
+    pub sessions_dir: PathBuf,
+    /// The study, arm and settings the session is run under (recorded in its header).
+    pub study: Option<crate::timeline::StudyInfo>,
     /// No waiting at all: time jumps from event to event.
     pub fast: bool,
     /// Real-time speed factor for paced runs (1 = live pace).
@@ -100,6 +104,7 @@ pub fn create_timeline(
     seed: u64,
     meta: SessionMeta,
     config: &Config,
+    study: Option<crate::timeline::StudyInfo>,
 ) -> Result<(PathBuf, TimelineWriter), RunError> {
     let start = SystemTime::now();
     let id = session_id(start, seed);
@@ -119,6 +124,7 @@ pub fn create_timeline(
         software: format!("kaspar-teach {}", env!("CARGO_PKG_VERSION")),
         meta,
         config: config.clone(),
+        study,
     };
     // the output guard's refusals (an existing file, a side file's name, a link) before the file is made
     if path
@@ -254,10 +260,11 @@ pub fn run(opts: &HeadlessOptions) -> Result<PathBuf, RunError> {
     }
     let (path, writer) = create_timeline(
         opts.out.as_deref(),
-        Path::new("sessions"),
+        &opts.sessions_dir,
         opts.seed,
         meta,
         &opts.config,
+        opts.study.clone(),
     )?;
     let guarded = GuardedRecorder::for_file(writer);
     // another module's presses and commands come in here; its stop reaches the servos first

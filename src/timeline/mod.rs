@@ -59,6 +59,7 @@ mod tests {
             software: "test".into(),
             meta: SessionMeta::default(),
             config: Config::default(),
+            study: None,
         }
     }
 

@@ -1,4 +1,7 @@
-//! The recorded session format, version 2: a header line, then one event per line, all RON.
+//! The recorded session format, version 3: a header line, then one event per line, all RON.
+//!
+//! Version 3 adds the header's `study` (the study, arm and settings a session was run under, and the
+//! operator's deviations from them); older files read with `study: None`.
 //!
 //! Numbers a researcher reads (round, problem, location, trial) are 1-based here; toys are named. Version 2
 //! writes a trial's feedback and outcome as their enums (`feedback: Green`, `outcome: Solved`); version 1
@@ -10,7 +13,7 @@ use crate::config::{Config, Utterance};
 use crate::game::{Feedback, FeedbackSource};
 
 pub const FORMAT_NAME: &str = "kaspar-teach timeline";
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 
 /// Who played and under which condition. Pseudonymous: there is deliberately no field for a child's name.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -38,6 +41,20 @@ pub struct Header {
     pub software: String,
     pub meta: SessionMeta,
     pub config: Config,
+    /// The study this session belongs to, when it was run as one of its groups (version 3).
+    #[serde(default)]
+    pub study: Option<StudyInfo>,
+}
+
+/// The study a session was run under: the study's name, the group's arm and its settings, and every setting
+/// the operator changed away from the arm's.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StudyInfo {
+    pub name: String,
+    pub arm: String,
+    pub settings: crate::config::Settings,
+    #[serde(default)]
+    pub deviations: Vec<crate::config::Deviation>,
 }
 
 /// One event: its monotonic time since the session started, and what happened.

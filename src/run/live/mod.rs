@@ -49,6 +49,8 @@ pub struct LiveOptions {
     pub stop_switch: Option<ButtonBoxOptions>,
     /// Join an IrisTK system through its broker.
     pub iristk: Option<crate::iristk::IristkOptions>,
+    /// The study, arm and settings the session is run under (recorded in its header).
+    pub study: Option<crate::timeline::StudyInfo>,
 }
 
 /// Which HID box to read, and how.
@@ -137,6 +139,7 @@ impl LiveHandle {
             seed,
             meta,
             &opts.config,
+            opts.study.clone(),
         )?;
         let mirror = Arc::new(Mutex::new(Vec::new()));
         let guarded = GuardedRecorder::for_file(writer);
