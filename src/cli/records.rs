@@ -189,6 +189,11 @@ pub fn report(args: ReportArgs) -> anyhow::Result<()> {
         questionnaire,
         force,
     } = args;
+    if let [folder] = dir.as_slice()
+        && kaspar_teach::study::StudyDir::is_study(folder)
+    {
+        return report_study(folder, output, questionnaire.as_deref(), force);
+    }
     let questionnaire = load_questionnaire(questionnaire.as_deref())?;
     let recordings = read_all(&dir)?;
     if recordings.is_empty() {
@@ -203,15 +208,92 @@ pub fn report(args: ReportArgs) -> anyhow::Result<()> {
     });
     let mut analysis = kaspar_teach::review::analysis::Analysis::new(recordings);
     analysis.questionnaire = questionnaire;
+    write_report(&analysis, &out, force)
+}
+
+/// `report DIR` on a study folder: its sessions (the excluded ones left out, and named in summary.txt) by
+/// condition as always, and by arm; into DIR/report unless told otherwise.
+fn report_study(
+    dir: &std::path::Path,
+    output: Option<PathBuf>,
+    questionnaire: Option<&std::path::Path>,
+    force: bool,
+) -> anyhow::Result<()> {
+    use kaspar_teach::review::arms::Excluded;
+    let study = super::study::load(dir)?;
+    let questionnaire = match questionnaire {
+        Some(_) => load_questionnaire(questionnaire)?,
+        None => study.load_questionnaire(dir).map_err(invalid)?,
+    };
+    let folder = kaspar_teach::study::StudyDir(dir.to_path_buf());
+    let all = if folder.sessions().is_dir() {
+        read_all(&[folder.sessions()])?
+    } else {
+        Vec::new()
+    };
+    let excluded: Vec<Excluded> = study
+        .excluded
+        .iter()
+        .map(|x| Excluded {
+            session: x.session.clone(),
+            why: x.why.clone(),
+            found: all.iter().any(|r| r.session_id() == x.session),
+        })
+        .collect();
+    let (recordings, strangers): (Vec<_>, Vec<_>) = all
+        .into_iter()
+        .filter(|r| study.exclusion(r.session_id()).is_none())
+        .partition(|r| {
+            study
+                .groups
+                .iter()
+                .any(|g| kaspar_teach::study::status::belongs(r, &study, &g.id))
+        });
+    for r in &strangers {
+        eprintln!(
+            "warning: {}: group {:?} is not one of the study's groups: not counted",
+            r.path.display(),
+            kaspar_teach::files::excerpt(&r.header.meta.group_id, 40)
+        );
+    }
+    if recordings.is_empty() {
+        bail!(
+            "no sessions to report in {} (none recorded yet, or all excluded)",
+            folder.sessions().display()
+        );
+    }
+    let mut analysis = kaspar_teach::review::analysis::Analysis::new(recordings);
+    analysis.questionnaire = questionnaire;
+    let arms: Vec<String> = study.arms.iter().map(|a| a.name.clone()).collect();
+    let analysis = analysis.by_arm(
+        &study.name,
+        &arms,
+        |r| {
+            r.header
+                .study
+                .as_ref()
+                .map(|s| s.arm.clone())
+                .or_else(|| study.group(&r.header.meta.group_id).map(|g| g.arm.clone()))
+        },
+        excluded,
+    );
+    write_report(&analysis, &output.unwrap_or_else(|| folder.report()), force)
+}
+
+fn write_report(
+    analysis: &kaspar_teach::review::analysis::Analysis,
+    out: &std::path::Path,
+    force: bool,
+) -> anyhow::Result<()> {
     for w in analysis.warnings() {
         eprintln!("warning: {w}");
     }
-    for path in kaspar_teach::review::analysis::write_report(&analysis, &out, force).map_err(
-        |e| match e {
+    for path in
+        kaspar_teach::review::analysis::write_report(analysis, out, force).map_err(|e| match e {
             kaspar_teach::review::analysis::ReportError::Output(o) => invalid(o),
             e => anyhow::Error::from(e),
-        },
-    )? {
+        })?
+    {
         writeln!(std::io::stdout(), "{}", path.display())?;
     }
     Ok(())

@@ -100,6 +100,8 @@ pub struct Analysis {
     pub questionnaire: crate::questionnaire::Questionnaire,
     /// Side files of answers that could not be read.
     pub answer_warnings: Vec<String>,
+    /// A study's sessions by arm ([`Analysis::by_arm`]).
+    pub arms: Option<super::arms::ByArm>,
 }
 
 fn final_q(recordings: &[&Recording], toys: usize) -> FinalQMatrix {
@@ -140,7 +142,8 @@ fn final_q(recordings: &[&Recording], toys: usize) -> FinalQMatrix {
     }
 }
 
-fn group(condition: &str, recordings: &[&Recording], toys: usize) -> Group {
+/// The numbers of some sessions, named `condition` (a condition, an arm, or "all").
+pub(super) fn group(condition: &str, recordings: &[&Recording], toys: usize) -> Group {
     let mut summary = Summary::with_samples();
     for r in recordings {
         summary.add_recording(r);
@@ -204,6 +207,7 @@ impl Analysis {
             answers,
             questionnaire: Default::default(),
             answer_warnings,
+            arms: None,
         }
     }
 
@@ -292,6 +296,9 @@ impl Analysis {
             );
         }
         obj.insert("final_q_by_toy".into(), fig6.into());
+        if let Some(arms) = &self.arms {
+            arms.json_into(obj)?;
+        }
         Ok(value)
     }
 
@@ -373,6 +380,9 @@ impl Analysis {
                 out.push_str(&format!("{name:<20}{line}\n"));
             }
         }
+        if let Some(arms) = &self.arms {
+            out.push_str(&arms.to_text());
+        }
         if let Some(items) = self.questionnaire_stats(None) {
             out.push_str("\n== Questionnaires (all sessions)\n");
             for i in &items {
@@ -412,6 +422,9 @@ impl Analysis {
         out
     }
 }
+
+/// Fig. 5 with a line per arm, which `report` writes for a study.
+pub const FIG5_BY_ARM: &str = "fig5-entropy-by-trial-by-arm.svg";
 
 /// The questionnaires' figure, which `report` writes when any session has answers.
 pub const QUESTIONNAIRE_FIGURE: &str = "questionnaire.svg";
@@ -458,6 +471,17 @@ pub fn write_report(
             super::figures::trials_per_problem(analysis).into_bytes(),
         ),
     ];
+    if let Some(arms) = &analysis.arms {
+        files.push((
+            FIG5_BY_ARM.into(),
+            super::figures::entropy_lines(
+                &arms.arms,
+                analysis.toys.len(),
+                "Entropy by trial number (mean ± sd over problems), one line per arm",
+            )
+            .into_bytes(),
+        ));
+    }
     if let Some(svg) = super::figures::questionnaire(analysis) {
         files.push((QUESTIONNAIRE_FIGURE.into(), svg.into_bytes()));
     }

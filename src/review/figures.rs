@@ -95,10 +95,18 @@ fn ypos(v: f64, ymax: f64) -> f64 {
 /// Fig. 5: the entropy before each trial by trial number, mean over problems and one standard deviation
 /// either side, one line per group.
 pub fn entropy_by_trial(a: &Analysis) -> String {
-    let mut svg = Svg::new(W, H, "Entropy by trial number (mean ± sd over problems)");
-    let ymax = (a.toys.len().max(2) as f64).log2();
-    let xmax = a
-        .groups
+    entropy_lines(
+        &a.groups,
+        a.toys.len(),
+        "Entropy by trial number (mean ± sd over problems)",
+    )
+}
+
+/// Fig. 5 of `groups` (conditions, or a study's arms) over `toys` toys, under `title`.
+pub fn entropy_lines(groups: &[Group], toys: usize, title: &str) -> String {
+    let mut svg = Svg::new(W, H, title);
+    let ymax = (toys.max(2) as f64).log2();
+    let xmax = groups
         .iter()
         .map(|g| g.summary.entropy_by_trial.len())
         .max()
@@ -124,7 +132,7 @@ pub fn entropy_by_trial(a: &Analysis) -> String {
             .collect()
     };
     // the spreads first, then every mean line over them
-    for (i, g) in a.groups.iter().enumerate() {
+    for (i, g) in groups.iter().enumerate() {
         let rows = rows_of(g);
         let mut band: Vec<String> = rows
             .iter()
@@ -148,7 +156,7 @@ pub fn entropy_by_trial(a: &Analysis) -> String {
             );
         }
     }
-    for (i, g) in a.groups.iter().enumerate() {
+    for (i, g) in groups.iter().enumerate() {
         let colour = COLOURS[i % COLOURS.len()];
         let rows = rows_of(g);
         if rows.is_empty() {

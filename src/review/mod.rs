@@ -5,6 +5,7 @@
 //! egui here: the review window draws the [`Snapshot`] this gives, with the live console's panels.
 
 pub mod analysis;
+pub mod arms;
 pub mod figures;
 mod warnings;
 
