@@ -107,7 +107,12 @@ pub fn write_groups_csv<W: Write>(
             g.state.as_str().into(),
             kept.len().to_string(),
             last,
-            report.problems.to_string(),
+            // a group with no session that counts has no numbers, not a count of none
+            if kept.is_empty() {
+                String::new()
+            } else {
+                report.problems.to_string()
+            },
             number(report.trials_per_problem.mean),
             number(report.final_entropy.mean),
             number(report.final_q_entropy.mean),
