@@ -1072,3 +1072,80 @@ fn a_terminated_session_leaves_its_group_incomplete_with_its_reason() {
     assert_eq!(g["sessions"][0]["ended"], "terminated", "{g}");
     assert_eq!(s["next"], "G02");
 }
+
+/// A recording played under one arm is not silently counted under another: when study.ron is edited after
+/// a group was run so that the group's arm is no longer the one its recording names, the status says so.
+#[test]
+#[ignore = "the status does not compare a recording's arm (header.study.arm) with the group's arm in \
+            study.ron: the session counts as done under the arm it was not played under, with no warning"]
+fn a_recording_under_another_arm_than_the_plans_is_warned_of() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    init(d, "s", &["--seed", "5", "--allocation", "alternate"]);
+    let path = headless(d, "s", &["--seed", "1"]);
+    let id = read_timeline(&path).unwrap().header.session_id;
+    let file = d.join("s/study.ron");
+    let text = std::fs::read_to_string(&file).unwrap();
+    let edited = text.replacen(
+        "(id: \"G01\", condition: \"TD\", arm: \"spoken\"",
+        "(id: \"G01\", condition: \"TD\", arm: \"silent\"",
+        1,
+    );
+    assert_ne!(edited, text);
+    std::fs::write(&file, edited).unwrap();
+    let s = status(d, "s");
+    let warnings: Vec<&str> = s["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(serde_json::Value::as_str)
+        .collect();
+    assert!(
+        warnings
+            .iter()
+            .any(|w| w.contains(&id) && w.contains("spoken")),
+        "{s}"
+    );
+}
+
+/// A configuration file given with --study never changes a setting silently: the run is refused, or what
+/// it changed from the arm is recorded as a deviation, as a learner flag is.
+#[test]
+#[ignore = "the arm is applied over the operator's --config and the deviations are computed against that, \
+            so --config with alpha 0.3 plays alpha 0.3 with no deviation recorded"]
+fn a_config_file_with_study_is_refused_or_recorded_as_a_deviation() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    init(d, "s", &["--seed", "5"]);
+    std::fs::write(
+        d.join("mine.ron"),
+        "(learner: (alpha: 0.3, beta: 8.0, gamma: 0.0, q_init: 0.0))",
+    )
+    .unwrap();
+    let out = bin()
+        .args([
+            "--config", "mine.ron", "headless", "--study", "s", "--fast", "--seed", "1",
+        ])
+        .current_dir(d)
+        .output()
+        .unwrap();
+    if out.status.code() == Some(2) {
+        assert!(recordings(d, "s").is_empty());
+        return;
+    }
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rec = read_timeline(&d.join(stdout(&out).trim())).unwrap();
+    assert_eq!(rec.header.config.learner.alpha, 0.3);
+    let info = rec.header.study.unwrap();
+    assert!(
+        info.deviations
+            .iter()
+            .any(|x| x.setting == "alpha" && x.arm == "0.6" && x.used == "0.3"),
+        "{:?}",
+        info.deviations
+    );
+}
