@@ -777,7 +777,7 @@ fn every_file_the_program_writes_goes_through_the_output_guard() {
 
 /// The structs that hold a session's and the console's state, and the parts they hand it to: each found,
 /// each of at most 12 fields, so that state stays owned by the part that uses it.
-const OWNERS: [(&str, &str); 19] = [
+const OWNERS: [(&str, &str); 20] = [
     ("src/session/mod.rs", "Session"),
     ("src/session/mod.rs", "Ending"),
     ("src/session/parts.rs", "Ports"),
@@ -795,6 +795,7 @@ const OWNERS: [(&str, &str); 19] = [
     ("src/ui/questionnaire_panel.rs", "QuestionnairePanel"),
     ("src/ui/release.rs", "ReleaseStop"),
     ("src/ui/frames.rs", "FrameStats"),
+    ("src/ui/study_panel.rs", "StudyPanel"),
     ("src/run/runner.rs", "Runner"),
     ("src/run/live/thread.rs", "SessionThread"),
 ];

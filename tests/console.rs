@@ -624,7 +624,7 @@ fn file_open_reviews_a_recorded_session_in_the_console_window() {
     h.get_by_label("Open").click();
     h.step();
     h.step();
-    assert!(h.state().reviewing.is_some(), "the session opened");
+    assert!(h.state().open.reviewing.is_some(), "the session opened");
     h.get_by_label("Next trial").click();
     h.step();
     h.step();

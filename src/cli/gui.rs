@@ -52,6 +52,10 @@ pub struct GuiArgs {
     /// The children's questionnaire (default: the paper's items).
     #[arg(long, value_name = "FILE")]
     pub questionnaire: Option<PathBuf>,
+    /// Open this study (see `study init`) in the Study panel: its next group fills the start form, its
+    /// sessions go into DIR/sessions/.
+    #[arg(long, value_name = "DIR")]
+    pub study: Option<PathBuf>,
 }
 
 impl Default for GuiArgs {
@@ -85,7 +89,11 @@ pub fn run(
         audio,
         iristk,
         questionnaire,
+        study,
     } = args;
+    if let Some(dir) = &study {
+        super::study::load(dir)?;
+    }
     let inputs: Vec<std::path::PathBuf> =
         [config_path, robot.body.as_deref(), questionnaire.as_deref()]
             .into_iter()
@@ -159,6 +167,7 @@ pub fn run(
         boxes,
         start,
         questionnaire,
+        study,
     )?;
     Ok(())
 }

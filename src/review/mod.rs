@@ -7,6 +7,7 @@
 pub mod analysis;
 pub mod arms;
 pub mod figures;
+pub mod report;
 mod warnings;
 
 use std::path::{Path, PathBuf};

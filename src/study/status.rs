@@ -21,7 +21,8 @@ pub enum GroupState {
     /// A session that ended normally and is not excluded.
     #[serde(rename = "done")]
     Done,
-    /// Its only sessions (not excluded) ended abnormally: killed, crashed, interrupted.
+    /// Its only sessions (not excluded) ended abnormally (killed, crashed, interrupted) or before the game's
+    /// end.
     #[serde(rename = "incomplete")]
     Incomplete,
     /// Every session it has is excluded.
@@ -49,6 +50,8 @@ pub struct SessionStatus {
     /// How it ended: the recorded reason (`normal`, `interrupted`, ...), or `no end recorded` when the
     /// program was killed or lost its power.
     pub ended: String,
+    /// Whether every problem of the game ended (a session the operator closed early did not).
+    pub game_finished: bool,
     /// Why it is excluded, when it is.
     pub excluded: Option<String>,
     #[serde(skip)]
@@ -56,10 +59,23 @@ pub struct SessionStatus {
 }
 
 impl SessionStatus {
-    /// Whether it ended normally.
+    /// Whether it played the whole game and ended normally.
     pub fn is_done(&self) -> bool {
-        self.ended == crate::timeline::EndReason::Normal.as_str()
+        self.game_finished && self.ended == crate::timeline::EndReason::Normal.as_str()
     }
+}
+
+/// Whether a recording played its whole game: every location's problem ended, in every round (the first and
+/// each swap round), an undone press's problem end not counted.
+pub fn game_finished(rec: &Recording) -> bool {
+    let cfg = &rec.header.config;
+    let expected = cfg.locations as u64 * (u64::from(cfg.protocol.swap_rounds) + 1);
+    let ended = rec
+        .effective_events()
+        .iter()
+        .filter(|e| matches!(e.kind, EventKind::ProblemEnded(_)))
+        .count() as u64;
+    expected > 0 && ended >= expected
 }
 
 /// One group's progress.
@@ -240,6 +256,7 @@ impl Study {
                 id: r.session_id().to_string(),
                 date: r.header.started_wall.clone(),
                 ended: ending(r),
+                game_finished: game_finished(r),
                 excluded: self.exclusion(r.session_id()).map(|x| x.why.clone()),
                 path: r.path.clone(),
             })
@@ -291,7 +308,11 @@ impl StudyStatus {
                 .sessions
                 .iter()
                 .map(|s| {
-                    let mut t = format!("{} ({})", s.id, s.ended);
+                    let mut t = if s.game_finished || s.ended != "normal" {
+                        format!("{} ({})", s.id, s.ended)
+                    } else {
+                        format!("{} (ended before the game's end)", s.id)
+                    };
                     if let Some(why) = &s.excluded {
                         t.push_str(&format!(" excluded: {why}"));
                     }

@@ -46,13 +46,13 @@ impl ConsoleApp {
         } else if let Some(m) = self.questions.notice() {
             ui.colored_label(egui::Color32::RED, m);
         }
-        if ui.button("New session").clicked()
-            && let Some(live) = self.live.take()
+        if s.finished
+            && let Some(next) = self.study.next_group().map(str::to_string)
+            && ui.button(format!("Next group: {next}")).clicked()
         {
-            live.close(
-                crate::timeline::EndReason::Normal,
-                "the operator started a new session",
-            );
+            self.end_session("the operator went on to the next group");
+        } else if ui.button("New session").clicked() {
+            self.end_session("the operator started a new session");
         }
     }
 

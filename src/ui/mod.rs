@@ -6,7 +6,7 @@ mod button_box;
 mod controls;
 mod frames;
 pub mod keys;
-mod open_dialog;
+pub mod open_dialog;
 mod panels;
 pub mod questionnaire;
 pub mod questionnaire_panel;
@@ -14,9 +14,10 @@ mod release;
 pub mod review;
 mod start;
 mod status;
+pub mod study_panel;
 
 pub use frames::{FrameStats, FrameSummary};
-pub use start::{StartForm, SupervisionChoice};
+pub use start::{FormLock, StartForm, SupervisionChoice};
 
 use std::time::{Duration, Instant};
 
@@ -44,10 +45,11 @@ pub struct ConsoleApp {
     /// The researcher's own inputs: the key map, the note being typed, the voice's loudness.
     pub wizard: Wizard,
     boxes: button_box::BoxPanel,
-    /// File > Open: a recorded session (or folder) reviewed in this window while no session runs.
-    pub reviewing: Option<review::ReviewApp>,
-    /// The open dialog: the path typed in it, and the recorded sessions listed when it opened.
-    open: open_dialog::OpenDialog,
+    /// File > Open: the path typed, the recorded sessions listed when it opened, and the session (or folder)
+    /// reviewed in this window while no session runs.
+    pub open: open_dialog::OpenDialog,
+    /// File > Open study: the study's roster and progress, and the group the start form is filled from.
+    pub study: study_panel::StudyPanel,
     release: release::ReleaseStop,
     /// The children's questionnaire, its codes and its panel.
     pub questions: questionnaire_panel::QuestionnairePanel,
@@ -115,11 +117,36 @@ impl ConsoleApp {
             frames: FrameStats::default(),
             wizard: Wizard::default(),
             boxes: button_box::BoxPanel::default(),
-            reviewing: None,
             open: open_dialog::OpenDialog::default(),
+            study: study_panel::StudyPanel::default(),
             release: release::ReleaseStop::default(),
             questions: Default::default(),
         }
+    }
+
+    /// Opens the study in `dir` in the Study panel: its sessions go into its folder.
+    pub fn open_study(&mut self, dir: &std::path::Path) -> Result<(), String> {
+        self.study.open(dir)?;
+        if let Some(d) = self.study.sessions_dir() {
+            self.defaults.sessions_dir = d;
+        }
+        if let Some(q) = self.study.take_questionnaire() {
+            self.questions.questionnaire = q;
+        }
+        // the form is ready for the next group to run
+        self.study
+            .after_session(&mut self.form, &self.defaults.config);
+        Ok(())
+    }
+
+    /// Ends the session shown (its recording ends as `detail` says) and goes back to the start form; in a
+    /// study, the progress is read again and the next group selected.
+    pub fn end_session(&mut self, detail: &str) {
+        if let Some(live) = self.live.take() {
+            live.close(crate::timeline::EndReason::Normal, detail);
+        }
+        self.study
+            .after_session(&mut self.form, &self.defaults.config);
     }
 
     /// Opens the Questionnaire panel: before playing (the answers wait for the next session's recording) or
@@ -135,34 +162,36 @@ impl ConsoleApp {
         self.live.as_ref()
     }
 
-    /// Starts a session from the form.
+    /// Starts a session from the form (a study's group: its arm's configuration under the form, recorded
+    /// with the deviations, into the study's sessions).
     pub fn start_session(&mut self, ctx: &egui::Context) {
         let f = &self.form;
-        let mut opts = self.defaults.clone();
-        let cfg = &mut opts.config;
-        cfg.learner = f.preset.params();
-        if f.preset == Preset::Study {
-            cfg.learner.alpha = f.alpha;
-            cfg.learner.beta = f.beta;
+        let group_id = f.group_id.trim();
+        if !group_id.is_empty() && !crate::study::is_group_id(group_id) {
+            self.start.error = Some(format!(
+                "group id {:?}: a group's id is pseudonymous, letters and digits with at least one digit \
+                 (G07), never a name",
+                crate::files::excerpt(group_id, 40)
+            ));
+            return;
         }
-        cfg.speech.express_uncertainty = f.express_uncertainty;
-        cfg.protocol.deduction = f.deduction;
-        cfg.protocol.swap_rounds = f.swap_rounds;
-        cfg.protocol.teach_pointing = f.teach_pointing;
+        let mut opts = self.defaults.clone();
+        match self.study.start(f) {
+            Some((config, info, dir)) => {
+                opts.config = config;
+                opts.study = Some(info);
+                opts.sessions_dir = dir;
+            }
+            None => opts.config = study_panel::form_config(f, &opts.config, false),
+        }
         opts.meta = SessionMeta {
-            group_id: f.group_id.trim().to_string(),
+            group_id: group_id.to_string(),
             condition: f.condition.trim().to_string(),
             notes: String::new(),
             mode: "live".into(),
         };
         opts.placement = f.true_toys.iter().copied().collect::<Option<Vec<usize>>>();
-        opts.supervision = match f.supervision {
-            SupervisionChoice::Off => Supervision::Off,
-            SupervisionChoice::WaitForGo => Supervision::WaitForGo,
-            SupervisionChoice::Countdown => Supervision::Countdown {
-                seconds: f.countdown_s,
-            },
-        };
+        opts.supervision = study_panel::supervision_of(f);
         let ctx = ctx.clone();
         // the old session (if any) ends and records its end
         if let Some(old) = self.live.take() {
@@ -216,14 +245,14 @@ impl ConsoleApp {
             // a light theme reads better in a bright classroom
             ui.ctx().set_visuals(egui::Visuals::light());
         }
-        if let Some(r) = self.reviewing.as_mut() {
+        if let Some(r) = self.open.reviewing.as_mut() {
             let mut back = false;
             egui::Panel::top("review-back").show(ui, |ui| {
                 back = ui.button("Back to the console").clicked();
             });
             r.draw(ui);
             if back {
-                self.reviewing = None;
+                self.open.reviewing = None;
             }
             return;
         }
@@ -285,7 +314,18 @@ impl ConsoleApp {
                     &self.defaults.sessions_dir,
                     &self.questions.questionnaire,
                 ) {
-                    self.reviewing = Some(r);
+                    self.open.reviewing = Some(r);
+                }
+                ui.separator();
+                self.study.ui(ui, &mut self.form, &self.defaults.config);
+                if let Some(dir) = self.study.sessions_dir()
+                    && dir != self.defaults.sessions_dir
+                {
+                    // a study's answers before playing wait in its own folder
+                    self.defaults.sessions_dir = dir;
+                }
+                if let Some(q) = self.study.take_questionnaire() {
+                    self.questions.questionnaire = q;
                 }
             }
         });
@@ -332,6 +372,7 @@ pub fn run(
     boxes: std::path::PathBuf,
     start: bool,
     questionnaire: crate::questionnaire::Questionnaire,
+    study: Option<std::path::PathBuf>,
 ) -> Result<(), WindowError> {
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
@@ -349,6 +390,10 @@ pub fn run(
             app.boxes.path = boxes;
             app.start.autostart = start;
             app.questions.questionnaire = questionnaire;
+            if let Some(dir) = &study {
+                app.open_study(dir)
+                    .map_err(|e| format!("study {}: {e}", dir.display()))?;
+            }
             Ok(Box::new(app))
         }),
     )?;

@@ -10,10 +10,12 @@ use crate::questionnaire::Questionnaire;
 
 /// The open dialog: the path typed in it and the sessions listed when it opened, and why the last try
 /// failed.
-#[derive(Debug, Default)]
-pub(super) struct OpenDialog {
+#[derive(Default)]
+pub struct OpenDialog {
     dialog: Option<(String, Vec<PathBuf>)>,
     error: Option<String>,
+    /// The recorded session (or folder) opened from it and reviewed in the console window.
+    pub reviewing: Option<ReviewApp>,
 }
 
 impl OpenDialog {

@@ -45,6 +45,14 @@ impl ConsoleApp {
                     self.open.open(&self.defaults.sessions_dir);
                     ui.close();
                 }
+                if ui
+                    .add_enabled(idle, egui::Button::new("Open study..."))
+                    .on_disabled_hover_text("end the running session first")
+                    .clicked()
+                {
+                    self.study.ask_folder(std::path::Path::new("."));
+                    ui.close();
+                }
             });
             ui.heading("kaspar-teach");
             ui.separator();
