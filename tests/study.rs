@@ -426,7 +426,7 @@ fn init_refuses_without_writing_and_force_replaces_only_a_plan_never_run() {
     refused_unchanged(
         d,
         &two("new", "TD=1"),
-        "1 groups cannot be allocated to 2 arms",
+        "1 group cannot be allocated to 2 arms",
     );
     refused_unchanged(
         d,
@@ -877,7 +877,13 @@ fn export_gives_one_row_per_group_with_the_numbers_stats_gives() {
     refused_unchanged(
         d,
         &["study", "export", "s", "-o", &rec, "--force"],
-        "is one of the inputs",
+        "holds its recordings and their side files only",
+    );
+    // nor any other file there, which every later status would have to skip
+    refused_unchanged(
+        d,
+        &["study", "export", "s", "-o", "s/sessions/table.csv"],
+        "holds its recordings and their side files only",
     );
     refused_unchanged(
         d,
@@ -1076,8 +1082,6 @@ fn a_terminated_session_leaves_its_group_incomplete_with_its_reason() {
 /// A recording played under one arm is not silently counted under another: when study.ron is edited after
 /// a group was run so that the group's arm is no longer the one its recording names, the status says so.
 #[test]
-#[ignore = "the status does not compare a recording's arm (header.study.arm) with the group's arm in \
-            study.ron: the session counts as done under the arm it was not played under, with no warning"]
 fn a_recording_under_another_arm_than_the_plans_is_warned_of() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
@@ -1111,8 +1115,6 @@ fn a_recording_under_another_arm_than_the_plans_is_warned_of() {
 /// A configuration file given with --study never changes a setting silently: the run is refused, or what
 /// it changed from the arm is recorded as a deviation, as a learner flag is.
 #[test]
-#[ignore = "the arm is applied over the operator's --config and the deviations are computed against that, \
-            so --config with alpha 0.3 plays alpha 0.3 with no deviation recorded"]
 fn a_config_file_with_study_is_refused_or_recorded_as_a_deviation() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();

@@ -289,6 +289,14 @@ fn export(a: &StudyExportArgs) -> anyhow::Result<()> {
     let mut table = Vec::new();
     study::export::write_groups_csv(&mut table, &plan, &status, &recordings, &questionnaire)?;
     match &a.output {
+        Some(path) if inside(path, &StudyDir(a.dir.clone()).sessions()) => {
+            return Err(invalid(anyhow::anyhow!(
+                "{}: the study's sessions folder holds its recordings and their side files only; write \
+                 the table elsewhere (e.g. {})",
+                path.display(),
+                a.dir.join("groups.csv").display()
+            )));
+        }
         Some(path) => {
             let mut f = kaspar_teach::files::create(path, &inputs, a.force)
                 .map_err(|e| if e.is_refusal() { invalid(e) } else { e.into() })?;
@@ -299,6 +307,18 @@ fn export(a: &StudyExportArgs) -> anyhow::Result<()> {
         None => std::io::stdout().lock().write_all(&table)?,
     }
     Ok(())
+}
+
+/// Whether `path` would be written inside `folder` (compared by where they really are).
+fn inside(path: &Path, folder: &Path) -> bool {
+    let parent = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    match (std::fs::canonicalize(parent), std::fs::canonicalize(folder)) {
+        (Ok(p), Ok(f)) => p.starts_with(f),
+        _ => false,
+    }
 }
 
 /// The group a headless run plays, and what it records: its configuration (the arm's, then the flags the
@@ -374,7 +394,11 @@ pub fn headless_run(
         .arm(&group.arm)
         .map(|a| a.settings.clone())
         .unwrap_or_default();
-    let deviations = settings.deviations(&arm_config, &config, SupervisionSetting::Off);
+    // against the arm over the built-in configuration: a --config that changes a setting is a deviation too
+    let reference = plan
+        .arm_reference(dir, &group.arm)
+        .map_err(|m| invalid(anyhow::anyhow!("arm {}: {m}", group.arm)))?;
+    let deviations = settings.deviations(&reference, &config, SupervisionSetting::Off);
     Ok(StudyRun {
         config,
         info: StudyInfo {

@@ -32,7 +32,8 @@ pub enum InitError {
     #[error("a study needs at least one arm")]
     NoArms,
     #[error(
-        "{groups} groups cannot be allocated to {arms} arms: give at least as many groups as arms"
+        "{} cannot be allocated to {arms} arms: give at least as many groups as arms",
+        plural(*groups, "group")
     )]
     FewerGroupsThanArms { groups: usize, arms: usize },
     #[error(
@@ -45,6 +46,14 @@ pub enum InitError {
     BadCondition(String),
     #[error("at most 9999 groups")]
     TooMany,
+}
+
+fn plural(n: usize, word: &str) -> String {
+    if n == 1 {
+        format!("1 {word}")
+    } else {
+        format!("{n} {word}s")
+    }
 }
 
 /// Whether a block of `block` groups fits `arms` arms (a positive multiple of their number).

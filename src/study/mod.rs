@@ -243,6 +243,14 @@ impl Study {
         Ok(cfg)
     }
 
+    /// What an arm's settings are compared with to find the deviations: the arm over the built-in
+    /// configuration (or its own `config` file), so that a configuration the operator gave which changes a
+    /// setting is a deviation as a flag is.
+    pub fn arm_reference(&self, dir: &Path, arm: &str) -> Result<Config, String> {
+        let builtin = Config::builtin().map_err(|e| crate::files::chain(&e))?;
+        self.arm_config(dir, arm, &builtin)
+    }
+
     /// The supervision an arm fixes (guesses go at once when it fixes none).
     pub fn arm_supervision(&self, arm: &str) -> SupervisionSetting {
         self.arm(arm)

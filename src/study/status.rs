@@ -200,6 +200,21 @@ impl Study {
     ) -> StudyStatus {
         let mut warnings = Vec::new();
         for (r, _) in recordings {
+            let planned = self.group(&r.header.meta.group_id).map(|g| g.arm.as_str());
+            if let (Some(s), Some(plan)) = (&r.header.study, planned)
+                && s.name == self.name
+                && s.arm != plan
+            {
+                warnings.push(format!(
+                    "{}: session {} was played under arm {:?}, but study.ron allocates group {} to {:?}: \
+                     the report counts it under the arm it was played under",
+                    r.path.display(),
+                    r.session_id(),
+                    s.arm,
+                    r.header.meta.group_id,
+                    plan
+                ));
+            }
             if !self.groups.iter().any(|g| belongs(r, self, &g.id)) {
                 warnings.push(format!(
                     "{}: group {:?} is not one of this study's groups: not counted",

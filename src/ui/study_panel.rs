@@ -233,7 +233,12 @@ impl StudyPanel {
             .unwrap_or_default();
         let keep = form.preset == sel.arm_form.preset;
         let used = form_config(form, &sel.arm_config, keep);
-        let arm = form_config(&sel.arm_form, &sel.arm_config, true);
+        // against the arm over the built-in configuration: the console's own --config that changes a
+        // setting is a deviation too
+        let arm = o
+            .plan
+            .arm_reference(&o.dir, &sel.group.arm)
+            .unwrap_or_else(|_| form_config(&sel.arm_form, &sel.arm_config, true));
         let deviations = settings.deviations(&arm, &used, supervision_setting(form));
         Some((
             used,
