@@ -1151,3 +1151,107 @@ fn a_config_file_with_study_is_refused_or_recorded_as_a_deviation() {
         info.deviations
     );
 }
+
+/// A group is known by a pseudonym: a name given as --group-id is refused before anything is recorded.
+#[test]
+fn a_name_as_the_group_id_of_a_headless_run_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    for name in ["Anna", "Anna Smith", "G-ASD-1"] {
+        refused_unchanged(
+            dir.path(),
+            &["headless", "--fast", "--group-id", name],
+            "never a name",
+        );
+    }
+    assert!(!dir.path().join("sessions").exists());
+}
+
+/// `report` on a study folder: an excluded session is counted nowhere and summary.txt names it with its
+/// reason; summary.json has each arm and each arm within each condition with the numbers `stats` gives for
+/// that arm's sessions, the two arms compared, and Fig. 5 has a line per arm.
+#[test]
+fn report_on_a_study_leaves_the_excluded_out_says_so_and_compares_the_arms() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    init(d, "s", &["--seed", "5", "--allocation", "alternate"]);
+    let paths: Vec<PathBuf> = (1..=5)
+        .map(|seed| headless(d, "s", &["--seed", &seed.to_string()]))
+        .collect();
+    let excluded = read_timeline(&paths[0]).unwrap();
+    run(
+        &[
+            "study",
+            "exclude",
+            "s",
+            excluded.session_id(),
+            "--why",
+            "fire alarm",
+        ],
+        d,
+    );
+    let out = run(&["report", "s"], d);
+    let written = stdout(&out);
+    assert!(written.contains("s/report/summary.json"), "{written}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("s/report/summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(summary["sessions"], 4);
+    assert_eq!(summary["study"], "s");
+    assert_eq!(
+        summary["excluded_sessions"][0]["session"],
+        excluded.session_id()
+    );
+    assert_eq!(summary["excluded_sessions"][0]["why"], "fire alarm");
+    let text = std::fs::read_to_string(d.join("s/report/summary.txt")).unwrap();
+    assert!(
+        text.contains(&format!("  - {}: fire alarm", excluded.session_id())),
+        "{text}"
+    );
+    assert!(
+        text.contains("not counted in any number of this report"),
+        "{text}"
+    );
+    assert!(
+        !d.join(format!("s/report/elan/{}.txt", excluded.session_id()))
+            .exists()
+    );
+    // each arm's numbers are those stats gives for the arm's sessions that count
+    for arm in ["spoken", "silent"] {
+        let files: Vec<String> = paths[1..]
+            .iter()
+            .filter(|p| read_timeline(p).unwrap().header.study.unwrap().arm == arm)
+            .map(|p| p.strip_prefix(d).unwrap().display().to_string())
+            .collect();
+        assert!(!files.is_empty());
+        let mut args = vec!["stats", "--json"];
+        args.extend(files.iter().map(String::as_str));
+        let stats = json(&run(&args, d));
+        let by = &summary["by_arm"][arm];
+        for key in ["problems", "trials", "lucky_first_guesses", "win_shifts"] {
+            assert_eq!(by[key], stats[key], "{arm} {key}");
+        }
+        assert!(close(
+            by["trials_per_problem"]["mean"].as_f64().unwrap(),
+            stats["trials_per_problem"]["mean"].as_f64().unwrap()
+        ));
+        let conditions = summary["by_arm_and_condition"][arm].as_object().unwrap();
+        let problems: u64 = conditions
+            .values()
+            .map(|c| c["problems"].as_u64().unwrap())
+            .sum();
+        assert_eq!(Some(problems), by["problems"].as_u64());
+    }
+    assert_eq!(summary["arms_comparison"]["arms"][0], "spoken");
+    assert!(
+        summary["arms_comparison"]["wilcoxon_mann_whitney"]["trials_per_problem"]["p"].is_number()
+    );
+    assert!(
+        text.contains("Wilcoxon-Mann-Whitney, arm spoken against arm silent"),
+        "{text}"
+    );
+    let fig = std::fs::read_to_string(d.join("s/report/fig5-entropy-by-trial-by-arm.svg")).unwrap();
+    assert!(fig.contains("data-group=\"spoken\"") && fig.contains("data-group=\"silent\""));
+    // the report is never written over without --force
+    let again = bin().args(["report", "s"]).current_dir(d).output().unwrap();
+    assert_eq!(again.status.code(), Some(2));
+}

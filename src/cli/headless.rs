@@ -198,6 +198,13 @@ fn study_or_flags(
     String,
     String,
 )> {
+    if !group_id.is_empty() && !kaspar_teach::study::is_group_id(&group_id) {
+        return Err(invalid(anyhow::anyhow!(
+            "--group-id {:?}: a group's id is pseudonymous, letters and digits with at least one digit \
+             (G07), never a name",
+            kaspar_teach::files::excerpt(&group_id, 40)
+        )));
+    }
     let Some(dir) = study else {
         learner.apply(config)?;
         return Ok((PathBuf::from("sessions"), None, group_id, condition));
