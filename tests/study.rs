@@ -1255,3 +1255,66 @@ fn report_on_a_study_leaves_the_excluded_out_says_so_and_compares_the_arms() {
     let again = bin().args(["report", "s"]).current_dir(d).output().unwrap();
     assert_eq!(again.status.code(), Some(2));
 }
+
+/// The questionnaire ticks come from the answers beside the group's recording: before is complete when every
+/// child who answered then has an entry for every item asked before; after is not while a child's answers
+/// are missing, and is once they are there. The table gives each item's mean over the group's children.
+#[test]
+fn the_questionnaires_complete_follow_the_answers_beside_the_recording() {
+    use kaspar_teach::questionnaire::{Answer, Phase};
+    use kaspar_teach::timeline::answers::Answers;
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    init(d, "s", &["--seed", "5", "--allocation", "alternate"]);
+    let path = headless(d, "s", &["--seed", "1"]);
+    let g = |s: &serde_json::Value| {
+        let g = group(s, "G01");
+        (
+            g["questionnaire_before"].as_bool().unwrap(),
+            g["questionnaire_after"].as_bool().unwrap(),
+        )
+    };
+    assert_eq!(g(&status(d, "s")), (false, false));
+    let side = Answers::path_for(&path);
+    let mut answers = Answers::default();
+    for (child, value) in [("C1", 2), ("C2", 4)] {
+        for item in ["recognise", "copy_sounds", "friend_or_toy"] {
+            let v = if item == "friend_or_toy" { 1 } else { value };
+            answers
+                .add(&side, Answer::new(child, item, Phase::Pre, Some(v)))
+                .unwrap();
+        }
+    }
+    for item in ["recognise", "copy_sounds", "fun", "friend_or_toy"] {
+        answers
+            .add(&side, Answer::new("C1", item, Phase::Post, Some(1)))
+            .unwrap();
+    }
+    answers
+        .add(&side, Answer::new("C2", "recognise", Phase::Post, Some(5)))
+        .unwrap();
+    assert_eq!(g(&status(d, "s")), (true, false));
+    // a child who did not answer is an entry too ("no answer"), not a missing one
+    for item in ["copy_sounds", "fun", "friend_or_toy"] {
+        answers
+            .add(&side, Answer::new("C2", item, Phase::Post, None))
+            .unwrap();
+    }
+    assert_eq!(g(&status(d, "s")), (true, true));
+    let table = stdout(&run(&["study", "export", "s"], d));
+    let (header, rows) = csv_rows(&table);
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| h == name)
+            .unwrap_or_else(|| panic!("no column {name} in {header:?}"))
+    };
+    let first = &rows[0];
+    assert_eq!(first[col("id")], "G01");
+    assert_eq!(first[col("children")], "2");
+    assert_eq!(first[col("recognise_before")], "3");
+    assert_eq!(first[col("recognise_after")], "3");
+    // C2's fun is "no answer": the mean is C1's alone
+    assert_eq!(first[col("fun_after")], "1");
+    assert!(!header.iter().any(|h| h == "fun_before"));
+}

@@ -63,6 +63,39 @@ mod tests {
         }
     }
 
+    /// Version 3 writes the study a session ran under; a version-2 header (no `study`) reads as outside a
+    /// study, and a version-3 one gives the study back as written.
+    #[test]
+    fn a_version_2_header_reads_without_a_study_and_version_3_keeps_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut h = header();
+        h.study = Some(StudyInfo {
+            name: "s".into(),
+            arm: "silent".into(),
+            settings: crate::config::Settings {
+                say_uncertainty: Some(false),
+                ..Default::default()
+            },
+            deviations: vec![crate::config::Deviation {
+                setting: "alpha".into(),
+                arm: "0.6".into(),
+                used: "0.3".into(),
+            }],
+        });
+        let v3 = dir.path().join("v3.ron");
+        drop(TimelineWriter::create(&v3, &h).unwrap());
+        assert_eq!(read_timeline(&v3).unwrap().header.study, h.study);
+        let text = std::fs::read_to_string(&v3).unwrap();
+        let at = text.find(",study:").unwrap();
+        let v2 = format!("{})\n", &text[..at]).replace("version:3", "version:2");
+        assert!(!v2.contains("study"), "{v2}");
+        let path = dir.path().join("v2.ron");
+        std::fs::write(&path, v2).unwrap();
+        let rec = read_timeline(&path).unwrap();
+        assert_eq!(rec.header.version, 2);
+        assert_eq!(rec.header.study, None);
+    }
+
     /// Times that go backwards and clips that end before they begin are read, with a warning each.
     #[test]
     fn impossible_times_are_read_with_a_warning() {
