@@ -25,6 +25,8 @@ fn main() -> std::process::ExitCode {
                 || e.chain().any(|c| {
                     c.downcast_ref::<kaspar_teach::files::OutputError>()
                         .is_some_and(kaspar_teach::files::OutputError::is_refusal)
+                        || c.downcast_ref::<kaspar_teach::run::claim::ClaimError>()
+                            .is_some_and(kaspar_teach::run::claim::ClaimError::is_refusal)
                 }) =>
         {
             eprintln!("kaspar-teach: {e:#}");

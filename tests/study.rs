@@ -1318,3 +1318,36 @@ fn the_questionnaires_complete_follow_the_answers_beside_the_recording() {
     assert_eq!(first[col("fun_after")], "1");
     assert!(!header.iter().any(|h| h == "fun_before"));
 }
+
+/// A session being recorded shows as `running` (not as killed), and a second run of the same group is
+/// refused while it runs; once it is killed the group is `incomplete` and can be run again.
+#[test]
+fn a_running_session_shows_as_running_and_its_group_is_not_run_twice_at_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    init(d, "s", &["--seed", "5", "--allocation", "alternate"]);
+    let mut child = paced(d);
+    let path = first_trial(d, &mut child);
+    let s = status(d, "s");
+    let g = group(&s, "G01");
+    assert_eq!(g["state"], "running", "{s}");
+    assert_eq!(g["sessions"][0]["running"], true);
+    assert_eq!(s["next"], "G02");
+    assert_eq!(s["counts"]["spoken"]["TD"]["running"], 1);
+    let text = stdout(&run(&["study", "status", "s"], d));
+    assert!(text.contains("(running now)"), "{text}");
+    let twice = bin()
+        .args(["headless", "--study", "s", "--group", "G01", "--fast"])
+        .current_dir(d)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&twice.stderr);
+    assert_eq!(twice.status.code(), Some(2), "{err}");
+    assert!(err.contains("being run by another session"), "{err}");
+    assert_eq!(recordings(d, "s"), vec![path.clone()]);
+    drop(child);
+    let s = status(d, "s");
+    assert_eq!(group(&s, "G01")["state"], "incomplete", "{s}");
+    headless(d, "s", &["--group", "G01", "--seed", "2"]);
+    assert_eq!(group(&status(d, "s"), "G01")["state"], "done");
+}

@@ -104,8 +104,16 @@ pub fn create_timeline(
     seed: u64,
     meta: SessionMeta,
     config: &Config,
-    study: Option<crate::timeline::StudyInfo>,
+    study_info: Option<crate::timeline::StudyInfo>,
 ) -> Result<(PathBuf, TimelineWriter), RunError> {
+    // a study's group: nobody else starts it until this recording exists (and holds its own lock)
+    let _claim = match dir.parent() {
+        Some(study) if study_info.is_some() && crate::study::StudyDir::is_study(study) => {
+            Some(crate::run::claim::claim(study, &meta.group_id)?)
+        }
+        _ => None,
+    };
+    let study = study_info;
     let start = SystemTime::now();
     let id = session_id(start, seed);
     let path = match out {

@@ -3,6 +3,7 @@
 //! queue of timed commands (`queue.rs`); the robot's set-up (`setup.rs`); a whole session without a window
 //! (`headless.rs`) and the console's session thread (`live/`).
 
+pub mod claim;
 pub mod clock;
 pub mod devices;
 pub mod driver;
@@ -51,4 +52,7 @@ pub enum RunError {
     },
     #[error("starting the session thread")]
     Thread(#[source] std::io::Error),
+    /// A study's group could not be claimed for this session (another session runs it).
+    #[error("starting a session of the study")]
+    Claim(#[from] crate::run::claim::ClaimError),
 }

@@ -18,6 +18,9 @@ pub enum GroupState {
     /// No session yet.
     #[serde(rename = "to run")]
     ToRun,
+    /// A session of it is being recorded now.
+    #[serde(rename = "running")]
+    Running,
     /// A session that ended normally and is not excluded.
     #[serde(rename = "done")]
     Done,
@@ -34,6 +37,7 @@ impl GroupState {
     pub fn as_str(self) -> &'static str {
         match self {
             GroupState::ToRun => "to run",
+            GroupState::Running => "running",
             GroupState::Done => "done",
             GroupState::Incomplete => "incomplete",
             GroupState::Excluded => "excluded",
@@ -52,6 +56,8 @@ pub struct SessionStatus {
     pub ended: String,
     /// Whether every problem of the game ended (a session the operator closed early did not).
     pub game_finished: bool,
+    /// Whether it is being recorded now (its writer still holds the file).
+    pub running: bool,
     /// Why it is excluded, when it is.
     pub excluded: Option<String>,
     #[serde(skip)]
@@ -98,6 +104,7 @@ pub struct Counts {
     pub incomplete: usize,
     pub excluded: usize,
     pub to_run: usize,
+    pub running: usize,
 }
 
 /// A study's progress.
@@ -241,6 +248,7 @@ impl Study {
                 GroupState::Incomplete => c.incomplete += 1,
                 GroupState::Excluded => c.excluded += 1,
                 GroupState::ToRun => c.to_run += 1,
+                GroupState::Running => c.running += 1,
             }
         }
         StudyStatus {
@@ -272,6 +280,7 @@ impl Study {
                 date: r.header.started_wall.clone(),
                 ended: ending(r),
                 game_finished: game_finished(r),
+                running: crate::timeline::is_being_recorded(&r.path),
                 excluded: self.exclusion(r.session_id()).map(|x| x.why.clone()),
                 path: r.path.clone(),
             })
@@ -279,6 +288,8 @@ impl Study {
         let kept: Vec<&SessionStatus> = sessions.iter().filter(|s| s.excluded.is_none()).collect();
         let state = if kept.iter().any(|s| s.is_done()) {
             GroupState::Done
+        } else if kept.iter().any(|s| s.running) {
+            GroupState::Running
         } else if !kept.is_empty() {
             GroupState::Incomplete
         } else if !sessions.is_empty() {
@@ -323,7 +334,9 @@ impl StudyStatus {
                 .sessions
                 .iter()
                 .map(|s| {
-                    let mut t = if s.game_finished || s.ended != "normal" {
+                    let mut t = if s.running {
+                        format!("{} (running now)", s.id)
+                    } else if s.game_finished || s.ended != "normal" {
                         format!("{} ({})", s.id, s.ended)
                     } else {
                         format!("{} (ended before the game's end)", s.id)
@@ -345,12 +358,12 @@ impl StudyStatus {
                 sessions.join(", ")
             ));
         }
-        out.push_str("\narm          condition  groups done incomplete excluded to run\n");
+        out.push_str("\narm          condition  groups done running incomplete excluded to run\n");
         for (arm, by) in &self.counts {
             for (condition, c) in by {
                 out.push_str(&format!(
-                    "{arm:<12} {condition:<10} {:>6} {:>4} {:>10} {:>8} {:>6}\n",
-                    c.groups, c.done, c.incomplete, c.excluded, c.to_run
+                    "{arm:<12} {condition:<10} {:>6} {:>4} {:>7} {:>10} {:>8} {:>6}\n",
+                    c.groups, c.done, c.running, c.incomplete, c.excluded, c.to_run
                 ));
             }
         }

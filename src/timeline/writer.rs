@@ -222,6 +222,14 @@ fn to_line<T: serde::Serialize>(value: &T) -> io::Result<String> {
 }
 
 /// Creates the folder `path` is in, if it is not there, readable by its owner only (0700).
+/// Whether the recording at `path` is still being written by a running session (its writer holds the
+/// file's lock); false when it cannot be told.
+pub fn is_being_recorded(path: &Path) -> bool {
+    File::open(path)
+        .is_ok_and(|f| matches!(f.try_lock_shared(), Err(std::fs::TryLockError::WouldBlock)))
+}
+
+/// Creates the parent folder of `path` (0700).
 pub fn create_parent(path: &Path) -> io::Result<()> {
     use std::os::unix::fs::DirBuilderExt;
     match path.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -245,6 +253,10 @@ impl TimelineWriter {
             .create_new(true)
             .mode(0o600)
             .open(path)?;
+        // held while the session records (the kernel drops it when the process ends, however it ends), so
+        // that a reader can tell a session still running from one that was killed; a file system without
+        // locks only loses that distinction
+        let _ = file.try_lock();
         let mut writer = Self {
             file,
             path: path.to_path_buf(),

@@ -278,6 +278,30 @@ impl StudyPanel {
                 .strong(),
             );
             ui.small(format!("the arm's settings: {settings}"));
+            match o
+                .status
+                .groups
+                .iter()
+                .find(|g| g.id == sel.group.id)
+                .map(|g| g.state)
+            {
+                Some(GroupState::Done) => {
+                    ui.colored_label(
+                        egui::Color32::from_rgb(200, 120, 0),
+                        format!(
+                            "group {} is done already: a new session is recorded beside its first",
+                            sel.group.id
+                        ),
+                    );
+                }
+                Some(GroupState::Incomplete) => {
+                    ui.small(format!(
+                        "group {} has a session that did not reach the game's end: this one runs it again",
+                        sel.group.id
+                    ));
+                }
+                _ => {}
+            }
             if sel.unlocked {
                 ui.colored_label(
                     egui::Color32::from_rgb(200, 120, 0),
@@ -353,6 +377,11 @@ impl StudyPanel {
             return;
         };
         ui.heading(format!("Study {}", o.plan.name));
+        ui.small(format!(
+            "{}: recordings in {}",
+            o.dir.join(crate::study::STUDY_FILE).display(),
+            StudyDir(o.dir.clone()).sessions().display()
+        ));
         ui.horizontal(|ui| {
             let l = ui.label("Filter");
             ui.text_edit_singleline(&mut self.filter).labelled_by(l.id);
