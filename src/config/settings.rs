@@ -130,6 +130,27 @@ fn number_of(key: &str, value: &str) -> Result<f64, SettingError> {
         .ok_or_else(|| bad(key, value, "takes a number"))
 }
 
+/// The value a configuration holds for each setting an arm can fix that is a configuration value (all but
+/// `preset`, which is its learner's values, `supervision`, a session option, and `config`, a file), as text.
+fn values(cfg: &Config) -> [(&'static str, String); 10] {
+    let (l, p, c) = (&cfg.learner, &cfg.protocol, &cfg.children);
+    [
+        ("alpha", l.alpha.to_string()),
+        ("beta", l.beta.to_string()),
+        ("gamma", l.gamma.to_string()),
+        ("q_init", l.q_init.to_string()),
+        (
+            "say_uncertainty",
+            cfg.speech.express_uncertainty.to_string(),
+        ),
+        ("deduction", p.deduction.to_string()),
+        ("teach_pointing", p.teach_pointing.to_string()),
+        ("swap", p.swap_rounds.to_string()),
+        ("false_positive", c.false_positive.to_string()),
+        ("false_negative", c.false_negative.to_string()),
+    ]
+}
+
 impl Settings {
     /// Sets one key from the command line's `key=value` (`swap` takes a number of rounds, or true for one;
     /// `supervision` takes off, wait or countdown:SECONDS).
@@ -234,56 +255,25 @@ impl Settings {
         used: &Config,
         supervision_used: SupervisionSetting,
     ) -> Vec<Deviation> {
-        let mut out = Vec::new();
-        let mut compare = |setting: &str, a: String, u: String| {
-            if a != u {
-                out.push(Deviation {
-                    setting: setting.into(),
-                    arm: a,
-                    used: u,
-                });
-            }
-        };
-        let (la, lu) = (&arm.learner, &used.learner);
-        compare("alpha", la.alpha.to_string(), lu.alpha.to_string());
-        compare("beta", la.beta.to_string(), lu.beta.to_string());
-        compare("gamma", la.gamma.to_string(), lu.gamma.to_string());
-        compare("q_init", la.q_init.to_string(), lu.q_init.to_string());
-        compare(
-            "say_uncertainty",
-            arm.speech.express_uncertainty.to_string(),
-            used.speech.express_uncertainty.to_string(),
-        );
-        let (pa, pu) = (&arm.protocol, &used.protocol);
-        compare(
-            "deduction",
-            pa.deduction.to_string(),
-            pu.deduction.to_string(),
-        );
-        compare(
-            "teach_pointing",
-            pa.teach_pointing.to_string(),
-            pu.teach_pointing.to_string(),
-        );
-        compare(
-            "swap",
-            pa.swap_rounds.to_string(),
-            pu.swap_rounds.to_string(),
-        );
-        if let Some(s) = self.supervision {
-            compare("supervision", s.to_string(), supervision_used.to_string());
+        let mut out: Vec<Deviation> = values(arm)
+            .into_iter()
+            .zip(values(used))
+            .filter(|((_, a), (_, u))| a != u)
+            .map(|((setting, a), (_, u))| Deviation {
+                setting: setting.into(),
+                arm: a,
+                used: u,
+            })
+            .collect();
+        if let Some(s) = self.supervision
+            && s != supervision_used
+        {
+            out.push(Deviation {
+                setting: "supervision".into(),
+                arm: s.to_string(),
+                used: supervision_used.to_string(),
+            });
         }
-        let (ca, cu) = (&arm.children, &used.children);
-        compare(
-            "false_positive",
-            ca.false_positive.to_string(),
-            cu.false_positive.to_string(),
-        );
-        compare(
-            "false_negative",
-            ca.false_negative.to_string(),
-            cu.false_negative.to_string(),
-        );
         out
     }
 
