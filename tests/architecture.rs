@@ -710,7 +710,7 @@ const WRITERS: [&str; 9] = [
 ];
 
 /// The few places that may write without the output guard, and why.
-const UNGUARDED: [(&str, &str); 5] = [
+const UNGUARDED: [(&str, &str); 6] = [
     ("src/files.rs", "the output guard itself"),
     (
         "src/timeline/writer.rs",
@@ -723,6 +723,10 @@ const UNGUARDED: [(&str, &str); 5] = [
     (
         "src/robot/bus.rs",
         "the USB adapter's latency knob in /sys, no file of the program's",
+    ),
+    (
+        "src/study/exclude.rs",
+        "a study's lock file: created empty and 0600 if missing, never written to",
     ),
     (
         "src/ui/questionnaire.rs",

@@ -734,7 +734,7 @@ fn folders_skip_what_is_no_session_and_count_each_session_once() {
     }
     let (n, err) = sessions(&["stats", "s/a.ron", "s/a.ron", "s", "--json"]);
     assert_eq!(n, 2, "{err}");
-    assert!(err.contains("the same session as"), "{err}");
+    assert!(err.contains("the same session reached twice"), "{err}");
     // a file named by the user that cannot be read is still an error
     let out = common::bin()
         .args(["stats", "s/empty.ron"])

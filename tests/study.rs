@@ -482,7 +482,7 @@ fn init_refuses_without_writing_and_force_replaces_only_a_plan_never_run() {
     headless(d, "s", &["--seed", "1"]);
     let mut force = two("s", "TD=8");
     force.push("--force");
-    refused_unchanged(d, &force, "holds 1 recordings");
+    refused_unchanged(d, &force, "holds 1 files");
     assert_eq!(plan(d, "s"), replaced);
 }
 
@@ -666,7 +666,7 @@ fn a_learner_flag_with_study_is_recorded_as_a_deviation_from_the_arm() {
     );
     // every group run but the fourth; once it is run, no group is left
     headless(d, "s", &["--seed", "4"]);
-    refused_unchanged(d, &["headless", "--study", "s", "--fast"], "every group");
+    refused_unchanged(d, &["headless", "--study", "s", "--fast"], "still to run");
 }
 
 /// An arm that supervises every guess has no researcher to press Go in a headless run: refused, nothing
@@ -1350,4 +1350,225 @@ fn a_running_session_shows_as_running_and_its_group_is_not_run_twice_at_once() {
     assert_eq!(group(&s, "G01")["state"], "incomplete", "{s}");
     headless(d, "s", &["--group", "G01", "--seed", "2"]);
     assert_eq!(group(&status(d, "s"), "G01")["state"], "done");
+}
+
+/// `init --force` never makes a new plan over sessions it cannot read: a damaged recording, or a side file
+/// alone, is a session already run as far as a new allocation is concerned.
+#[test]
+fn init_force_is_refused_over_any_file_in_the_sessions_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    init(d, "s", &["--seed", "1"]);
+    std::fs::create_dir_all(d.join("s/sessions")).unwrap();
+    std::fs::write(d.join("s/sessions/x.ron"), "(formt: damaged").unwrap();
+    let mut args = vec![
+        "study",
+        "init",
+        "s",
+        "--conditions",
+        "TD=4",
+        "--arm",
+        SPOKEN,
+        "--arm",
+        SILENT,
+        "--seed",
+        "99",
+        "--force",
+    ];
+    refused_unchanged(d, &args, "holds 1 files");
+    std::fs::remove_file(d.join("s/sessions/x.ron")).unwrap();
+    std::fs::write(d.join("s/sessions/x.answers.ron"), "").unwrap();
+    refused_unchanged(
+        d,
+        &args,
+        "a new plan would allocate groups already run again",
+    );
+    std::fs::remove_file(d.join("s/sessions/x.answers.ron")).unwrap();
+    args.retain(|a| *a != "99");
+    args.retain(|a| *a != "--seed");
+    run(&args, d);
+    // a condition without groups is refused rather than dropped
+    refused_unchanged(
+        d,
+        &[
+            "study",
+            "init",
+            "t",
+            "--conditions",
+            "TD=2,ASD=0",
+            "--arm",
+            SPOKEN,
+        ],
+        "has no groups",
+    );
+}
+
+/// The files study.ron names (an arm's configuration, the questionnaire) are inputs: no export is written
+/// over them, not even with --force.
+#[test]
+fn export_never_writes_over_a_file_the_study_names() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    run(
+        &[
+            "study",
+            "init",
+            "q",
+            "--conditions",
+            "TD=2",
+            "--arm",
+            "a:say_uncertainty=true",
+            "--arm",
+            "b:alpha=0.2",
+            "--seed",
+            "1",
+        ],
+        d,
+    );
+    std::fs::copy(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/config.ron"),
+        d.join("q/armcfg.ron"),
+    )
+    .unwrap();
+    let file = d.join("q/study.ron");
+    let text = std::fs::read_to_string(&file).unwrap().replace(
+        "(say_uncertainty: Some(true))",
+        "(config: Some(\"armcfg.ron\"))",
+    );
+    std::fs::write(&file, text).unwrap();
+    run(&["study", "status", "q"], d);
+    refused_unchanged(
+        d,
+        &["study", "export", "q", "-o", "q/armcfg.ron", "--force"],
+        "is one of the inputs",
+    );
+}
+
+/// A session recorded outside the study (a free session with a roster's group id, copied into its folder)
+/// is not counted as the group's, and the status and the report say so; a copy of a recording cut short
+/// never hides the whole one.
+#[test]
+fn a_session_recorded_outside_the_study_is_not_counted_and_a_cut_copy_never_hides_the_whole() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    init(d, "s", &["--seed", "1", "--allocation", "alternate"]);
+    let free = run(
+        &[
+            "headless",
+            "--fast",
+            "--group-id",
+            "G03",
+            "--condition",
+            "TD",
+        ],
+        d,
+    );
+    let free = d.join(stdout(&free).trim());
+    std::fs::create_dir_all(d.join("s/sessions")).unwrap();
+    std::fs::copy(&free, d.join("s/sessions/free.ron")).unwrap();
+    let s = status(d, "s");
+    assert_eq!(group(&s, "G03")["state"], "to run", "{s}");
+    assert!(
+        s["warnings"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|w| w.as_str().unwrap().contains("recorded outside the study")),
+        "{s}"
+    );
+    let whole = headless(d, "s", &["--seed", "2"]);
+    let text = std::fs::read_to_string(&whole).unwrap();
+    // a copy cut short, first by its name
+    std::fs::write(d.join("s/sessions/0000.ron"), &text[..3000]).unwrap();
+    let s = status(d, "s");
+    assert_eq!(group(&s, "G01")["state"], "done", "{s}");
+    let out = run(&["report", "s"], d);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("recorded outside the study"), "{err}");
+    assert!(err.contains("the more complete"), "{err}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("s/report/summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(summary["sessions"], 1);
+    let stats = json(&run(&["stats", "--json", whole.to_str().unwrap()], d));
+    assert_eq!(summary["problems"], stats["problems"]);
+}
+
+/// Four runs started at once never record one group twice: each group has at most one session, and a run
+/// that lost the race for its group says so (exit 2) rather than record it again.
+#[test]
+fn runs_started_at_once_never_record_one_group_twice() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    init(d, "s", &["--seed", "1"]);
+    let children: Vec<Reaped> = (0..4)
+        .map(|i| {
+            Reaped(
+                bin()
+                    .args(["headless", "--study", "s", "--fast", "--seed"])
+                    .arg((i + 1).to_string())
+                    .current_dir(d)
+                    .stdin(Stdio::null())
+                    .stdout(Stdio::null())
+                    .stderr(Stdio::piped())
+                    .spawn()
+                    .unwrap(),
+            )
+        })
+        .collect();
+    let mut codes = Vec::new();
+    for mut c in children {
+        let status = c.0.wait().unwrap();
+        let mut err = String::new();
+        std::io::Read::read_to_string(c.0.stderr.as_mut().unwrap(), &mut err).unwrap();
+        assert!(
+            status.success() || (status.code() == Some(2) && err.contains("another session")),
+            "{status:?}: {err}"
+        );
+        codes.push(status.code());
+    }
+    let s = status(d, "s");
+    let mut runs = 0;
+    for g in s["groups"].as_array().unwrap() {
+        let n = g["sessions"].as_array().unwrap().len();
+        assert!(n <= 1, "{} has {n} sessions: {s}", g["id"]);
+        runs += n;
+    }
+    assert_eq!(
+        runs,
+        codes.iter().filter(|c| **c == Some(0)).count(),
+        "{codes:?}"
+    );
+    assert!(runs >= 1);
+}
+
+/// Answers beside a study's recording that the questionnaire does not take (a value out of its scale, a
+/// name for a child) are not counted, and the status says so.
+#[test]
+fn answers_the_questionnaire_does_not_take_are_not_counted() {
+    use kaspar_teach::questionnaire::{Answer, Phase};
+    use kaspar_teach::timeline::answers::Answers;
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    init(d, "s", &["--seed", "5", "--allocation", "alternate"]);
+    let path = headless(d, "s", &["--seed", "1"]);
+    let side = Answers::path_for(&path);
+    let mut answers = Answers::default();
+    answers
+        .add(&side, Answer::new("C1", "recognise", Phase::Pre, Some(9)))
+        .unwrap();
+    answers
+        .add(&side, Answer::new("Anna", "recognise", Phase::Pre, Some(4)))
+        .unwrap();
+    let s = status(d, "s");
+    assert_eq!(group(&s, "G01")["questionnaire_before"], false);
+    let warnings = s["warnings"].to_string();
+    assert!(warnings.contains("not one the questionnaire takes"), "{s}");
+    let (header, rows) = csv_rows(&stdout(&run(&["study", "export", "s"], d)));
+    let col = header.iter().position(|h| h == "recognise_before").unwrap();
+    assert_eq!(rows[0][col], "");
+    assert_eq!(
+        rows[0][header.iter().position(|h| h == "children").unwrap()],
+        "0"
+    );
 }

@@ -226,6 +226,26 @@ fn report_study(
         None => study.load_questionnaire(dir).map_err(invalid)?,
     };
     let folder = kaspar_teach::study::StudyDir(dir.to_path_buf());
+    let out = output.unwrap_or_else(|| folder.report());
+    if out.exists()
+        && std::fs::canonicalize(&out)
+            .ok()
+            .zip(std::fs::canonicalize(folder.sessions()).ok())
+            .is_some_and(|(o, s)| o.starts_with(s))
+    {
+        return Err(invalid(anyhow::anyhow!(
+            "{}: the study's sessions folder holds its recordings and their side files only; write the \
+             report elsewhere (the default is {})",
+            out.display(),
+            folder.report().display()
+        )));
+    }
+    // what the status warns of (a session played under another arm than study.ron gives its group, one
+    // recorded outside the study, answers that cannot be counted) is said here too
+    let (with_answers, _) = kaspar_teach::study::status::recordings(dir);
+    for w in study.status(&with_answers, &questionnaire).warnings {
+        eprintln!("warning: {w}");
+    }
     let all = if folder.sessions().is_dir() {
         read_all(&[folder.sessions()])?
     } else {
@@ -240,21 +260,28 @@ fn report_study(
             found: all.iter().any(|r| r.session_id() == x.session),
         })
         .collect();
-    let (recordings, strangers): (Vec<_>, Vec<_>) = all
+    // the study's own (what else its folder holds is said by the status's warnings above)
+    let recordings: Vec<_> = all
         .into_iter()
         .filter(|r| study.exclusion(r.session_id()).is_none())
-        .partition(|r| {
+        .filter(|r| {
             study
                 .groups
                 .iter()
                 .any(|g| kaspar_teach::study::status::belongs(r, &study, &g.id))
-        });
-    for r in &strangers {
-        eprintln!(
-            "warning: {}: group {:?} is not one of the study's groups: not counted",
-            r.path.display(),
-            kaspar_teach::files::excerpt(&r.header.meta.group_id, 40)
-        );
+        })
+        .collect();
+    for r in &recordings {
+        if let Some(s) = &r.header.study
+            && study.arm(&s.arm).is_none()
+        {
+            eprintln!(
+                "warning: {}: played under arm {:?}, which study.ron no longer has: counted by condition, in \
+                 no arm",
+                r.path.display(),
+                kaspar_teach::files::excerpt(&s.arm, 40)
+            );
+        }
     }
     if recordings.is_empty() {
         bail!(
@@ -277,7 +304,7 @@ fn report_study(
         },
         excluded,
     );
-    write_report(&analysis, &output.unwrap_or_else(|| folder.report()), force)
+    write_report(&analysis, &out, force)
 }
 
 fn write_report(

@@ -79,7 +79,7 @@ struct StatusArgs {
 #[derive(Args)]
 struct ExcludeArgs {
     dir: PathBuf,
-    /// The session's id (its file name without .ron).
+    /// The session's id, as `study status` lists it (its recording's file name without .ron, unless renamed).
     session: String,
     /// Why it is left out.
     #[arg(long, required = true)]
@@ -158,14 +158,29 @@ fn init(a: InitArgs) -> anyhow::Result<()> {
             file.display()
         )));
     }
-    let (held, _) = study::status::recordings(&dir);
-    if !held.is_empty() {
+    // any file there (readable or not) may be a session already run: a new plan would allocate it again
+    let sessions = StudyDir(dir.clone()).sessions();
+    let held = match std::fs::read_dir(&sessions) {
+        Ok(entries) => entries.count(),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => 0,
+        Err(e) => {
+            return Err(invalid(anyhow::anyhow!(
+                "{} cannot be listed ({e}): a new plan is never made over sessions it cannot see",
+                sessions.display()
+            )));
+        }
+    };
+    if held > 0 {
         return Err(invalid(anyhow::anyhow!(
-            "{} holds {} recordings: a new plan would allocate groups already run again; make the new \
-             study in another folder",
-            StudyDir(dir.clone()).sessions().display(),
-            held.len()
+            "{} holds {held} files (recordings and their side files): a new plan would allocate groups \
+             already run again; make the new study in another folder",
+            sessions.display()
         )));
+    }
+    if let Some(n) = &name
+        && (n.trim().is_empty() || n.chars().any(char::is_control))
+    {
+        return Err(invalid(anyhow::anyhow!("--name takes one line of text")));
     }
     let arms: Vec<study::Arm> = arms
         .iter()
@@ -260,6 +275,7 @@ fn exclude(a: &ExcludeArgs) -> anyhow::Result<()> {
     plan.exclude(&a.dir, &a.session, &a.why)
         .map_err(|e| match e {
             study::StudyError::Invalid { .. } => invalid(e),
+            study::StudyError::Write(o) if o.is_refusal() => invalid(o),
             e => e.into(),
         })?;
     writeln!(
@@ -280,11 +296,16 @@ fn export(a: &StudyExportArgs) -> anyhow::Result<()> {
         eprintln!("warning: {w}");
     }
     let status = plan.status(&recordings, &questionnaire);
+    for w in &status.warnings {
+        eprintln!("warning: {w}");
+    }
     let study_file = StudyDir(a.dir.clone()).file();
+    let named = plan.named_files(&a.dir);
     let inputs: Vec<&Path> = recordings
         .iter()
         .map(|(r, _)| r.path.as_path())
         .chain(Some(study_file.as_path()))
+        .chain(named.iter().map(PathBuf::as_path))
         .collect();
     let mut table = Vec::new();
     study::export::write_groups_csv(&mut table, &plan, &status, &recordings, &questionnaire)?;
@@ -346,8 +367,8 @@ pub fn headless_run(
         Some(id) => id.to_string(),
         None => status.next.clone().ok_or_else(|| {
             invalid(anyhow::anyhow!(
-                "every group of {} has been run: `kaspar-teach study status {}` shows them; --group ID runs \
-                 an incomplete one again",
+                "no group of {} is still to run: `kaspar-teach study status {}` shows them; --group ID runs \
+                 an incomplete or excluded one again",
                 plan.name,
                 dir.display()
             ))
@@ -376,6 +397,13 @@ pub fn headless_run(
         .group(&id)
         .cloned()
         .ok_or_else(|| anyhow::anyhow!("no group {id}"))?;
+    let sessions = StudyDir(dir.to_path_buf()).sessions();
+    if sessions.exists() && !sessions.is_dir() {
+        return Err(invalid(anyhow::anyhow!(
+            "{} is not a folder: a study's recordings go into its sessions folder",
+            sessions.display()
+        )));
+    }
     let arm_config = plan
         .arm_config(dir, &group.arm, base)
         .map_err(|m| invalid(anyhow::anyhow!("arm {}: {m}", group.arm)))?;

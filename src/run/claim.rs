@@ -3,63 +3,41 @@
 //! refuses a group a running session records, and is held until the recording exists (which then holds its
 //! own lock, as [`crate::timeline::is_being_recorded`] reads).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use crate::study::StudyDir;
 
 /// A claim on a study while a session of one of its groups is being set up: nobody else starts the same group
 /// until the recording exists (and holds its own lock). Dropped, it lets the next claim in.
 #[derive(Debug)]
-pub struct Claim(#[allow(dead_code, reason = "held for its lock")] std::fs::File);
+pub struct Claim(
+    #[allow(dead_code, reason = "held for its lock")] crate::study::exclude::StudyLock,
+);
 
 /// Why a group could not be claimed.
 #[derive(Debug, thiserror::Error)]
 pub enum ClaimError {
     #[error("group {group} is being run by another session now ({session}): choose another group")]
     Running { group: String, session: String },
-    #[error("another run of the study in {} is starting and did not finish within 10 s", .0.display())]
-    Busy(PathBuf),
-    #[error("opening {}", path.display())]
-    Open {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
+    #[error("taking the study's lock")]
+    Lock(#[source] Box<crate::study::StudyError>),
 }
 
 impl ClaimError {
     /// Whether the claim was refused (another session runs the group, or is starting): the researcher's to
     /// sort out, as a usage error is, rather than a failure of the machine.
     pub fn is_refusal(&self) -> bool {
-        !matches!(self, ClaimError::Open { .. })
+        matches!(self, ClaimError::Running { .. })
     }
 }
 
-/// Claims `group` of the study in `dir` for a session about to be recorded: waits (at most 10 s) for
-/// another run's claim, then refuses a group a running session records. Hold the claim until the
-/// recording is created.
+/// Claims `group` of the study in `dir` for a session about to be recorded: waits for another run's claim,
+/// then refuses a group a running session records. Hold the claim until the recording is created.
 pub fn claim(dir: &Path, group: &str) -> Result<Claim, ClaimError> {
-    let path = StudyDir(dir.to_path_buf()).file();
-    let file = std::fs::File::open(&path).map_err(|source| ClaimError::Open {
-        path: path.clone(),
-        source,
-    })?;
-    // a claim is held for milliseconds (until a file is created): a short wait, never for ever
-    let mut waited = 0;
-    loop {
-        match file.try_lock() {
-            Ok(()) => break,
-            Err(std::fs::TryLockError::WouldBlock) if waited < 1000 => {
-                std::thread::sleep(std::time::Duration::from_millis(10));
-                waited += 1;
-            }
-            Err(std::fs::TryLockError::WouldBlock) => {
-                return Err(ClaimError::Busy(dir.to_path_buf()));
-            }
-            // a file system without locks: nothing to wait for
-            Err(std::fs::TryLockError::Error(_)) => break,
-        }
-    }
+    // the study's own lock, which an exclusion being written holds too: held for milliseconds
+    let lock = StudyDir(dir.to_path_buf())
+        .lock()
+        .map_err(|e| ClaimError::Lock(Box::new(e)))?;
     let sessions = StudyDir(dir.to_path_buf()).sessions();
     for file in crate::timeline::timeline_files(&sessions).unwrap_or_default() {
         if crate::timeline::is_being_recorded(&file)
@@ -72,5 +50,5 @@ pub fn claim(dir: &Path, group: &str) -> Result<Claim, ClaimError> {
             });
         }
     }
-    Ok(Claim(file))
+    Ok(Claim(lock))
 }

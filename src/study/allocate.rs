@@ -46,6 +46,8 @@ pub enum InitError {
     BadCondition(String),
     #[error("at most 9999 groups")]
     TooMany,
+    #[error("condition {0:?} has no groups: give it at least one, or leave it out")]
+    NoGroups(String),
 }
 
 fn plural(n: usize, word: &str) -> String {
@@ -54,6 +56,19 @@ fn plural(n: usize, word: &str) -> String {
     } else {
         format!("{n} {word}s")
     }
+}
+
+/// The most groups a study holds.
+pub const MAX_GROUPS: usize = 9999;
+
+/// Whether `condition` can be a condition's name: a short word (TD, ASD), letters, digits, '-' and '_', at
+/// most 20.
+pub fn is_condition(condition: &str) -> bool {
+    !condition.is_empty()
+        && condition.len() <= 20
+        && condition
+            .chars()
+            .all(|ch| ch.is_ascii_alphanumeric() || ch == '-' || ch == '_')
 }
 
 /// Whether a block of `block` groups fits `arms` arms (a positive multiple of their number).
@@ -118,19 +133,17 @@ pub fn allocate(
             arms: arms.len(),
         });
     }
-    if total > 9999 {
+    if total > MAX_GROUPS {
         return Err(InitError::TooMany);
     }
     let width = total.to_string().len().max(2);
     let mut groups = Vec::with_capacity(total);
     for (c, (condition, n)) in conditions.iter().enumerate() {
-        if condition.is_empty()
-            || condition.len() > 20
-            || !condition
-                .chars()
-                .all(|ch| ch.is_ascii_alphanumeric() || ch == '-' || ch == '_')
-        {
+        if !is_condition(condition) {
             return Err(InitError::BadCondition(condition.clone()));
+        }
+        if *n == 0 {
+            return Err(InitError::NoGroups(condition.clone()));
         }
         if conditions[..c].iter().any(|(o, _)| o == condition) {
             return Err(InitError::ConditionTwice(condition.clone()));
@@ -178,7 +191,7 @@ mod tests {
         for n_arms in 1..=4 {
             for k in 1..=3 {
                 let block = (n_arms * k) as u32;
-                for n in 0..=23 {
+                for n in 1..=23 {
                     for seed in 0..5 {
                         let g = allocate(
                             &[("A".into(), n), ("B".into(), n / 2 + n_arms)],

@@ -87,13 +87,17 @@ pub fn write_groups_csv<W: Write>(
             .max_by(|a, b| a.0.header.started_wall.cmp(&b.0.header.started_wall))
             .map(|(r, _)| super::status::ending(r))
             .unwrap_or_default();
-        let answers: Vec<&crate::questionnaire::Answer> =
-            kept.iter().flat_map(|(_, a)| a.latest()).collect();
+        let answers: Vec<&crate::questionnaire::Answer> = kept
+            .iter()
+            .flat_map(|(_, a)| a.latest())
+            .filter(|a| super::status::countable(questionnaire, a))
+            .collect();
         let mut children: Vec<String> = kept
             .iter()
             .flat_map(|(r, a)| {
                 a.latest()
                     .into_iter()
+                    .filter(|x| super::status::countable(questionnaire, x))
                     .map(move |x| format!("{}/{}", r.session_id(), x.child))
             })
             .collect();

@@ -8,6 +8,7 @@
 //! ([`allocate`]).
 
 pub mod allocate;
+pub mod exclude;
 pub mod export;
 pub mod status;
 
@@ -159,14 +160,27 @@ impl Study {
         if self.arms.is_empty() {
             return Err("the study has no arms".into());
         }
+        if self.groups.is_empty() {
+            return Err("the study has no groups".into());
+        }
+        if self.groups.len() > allocate::MAX_GROUPS {
+            return Err(format!(
+                "{} groups: a study has at most {}",
+                self.groups.len(),
+                allocate::MAX_GROUPS
+            ));
+        }
+        if self.name.chars().any(char::is_control) {
+            return Err("the study's name is one line".into());
+        }
         if let Allocation::Balanced { block } = self.allocation {
             allocate::check_block(block, self.arms.len()).map_err(|e| e.to_string())?;
         }
         for (i, arm) in self.arms.iter().enumerate() {
             if !is_arm_name(&arm.name) {
                 return Err(format!(
-                    "arm {:?}: an arm's name is letters, digits, '-' and '_'",
-                    arm.name
+                    "arm {:?}: an arm's name is letters, digits, '-' and '_', at most 40",
+                    crate::files::excerpt(&arm.name, 60)
                 ));
             }
             if self.arms[..i].iter().any(|a| a.name == arm.name) {
@@ -175,19 +189,25 @@ impl Study {
             self.arm_config(dir, &arm.name, &Config::default())
                 .map_err(|e| format!("arm {:?}: {e}", arm.name))?;
         }
-        for (i, g) in self.groups.iter().enumerate() {
+        let mut ids = std::collections::HashSet::new();
+        for g in &self.groups {
             if !is_group_id(&g.id) {
                 return Err(format!(
                     "group {:?}: a group's id is pseudonymous, letters and digits with at least one digit \
-                     (G07), never a name",
+                     (G07), at most 16, never a name",
                     crate::files::excerpt(&g.id, 40)
                 ));
             }
-            if self.groups[..i].iter().any(|o| o.id == g.id) {
+            if !ids.insert(g.id.as_str()) {
                 return Err(format!("group {:?} is listed twice", g.id));
             }
-            if g.condition.trim().is_empty() || g.condition.chars().any(char::is_control) {
-                return Err(format!("group {:?} has no condition", g.id));
+            if !allocate::is_condition(&g.condition) {
+                return Err(format!(
+                    "group {:?}: condition {:?} is not a short word (TD, ASD): letters, digits, '-' and '_', \
+                     at most 20",
+                    g.id,
+                    crate::files::excerpt(&g.condition, 40)
+                ));
             }
             if self.arm(&g.arm).is_none() {
                 return Err(format!(
@@ -203,6 +223,7 @@ impl Study {
                 return Err("an exclusion needs a session and a reason".into());
             }
         }
+
         if let Some(q) = &self.questionnaire {
             crate::questionnaire::Questionnaire::load(&beside(dir, q)?)
                 .map_err(|e| format!("questionnaire: {}", crate::files::chain(&e)))?;
@@ -249,6 +270,16 @@ impl Study {
     pub fn arm_reference(&self, dir: &Path, arm: &str) -> Result<Config, String> {
         let builtin = Config::builtin().map_err(|e| crate::files::chain(&e))?;
         self.arm_config(dir, arm, &builtin)
+    }
+
+    /// The files study.ron names (the questionnaire, the arms' configurations), which no output may take.
+    pub fn named_files(&self, dir: &Path) -> Vec<PathBuf> {
+        self.arms
+            .iter()
+            .filter_map(|a| a.settings.config.as_deref())
+            .chain(self.questionnaire.as_deref())
+            .filter_map(|name| beside(dir, name).ok())
+            .collect()
     }
 
     /// The supervision an arm fixes (guesses go at once when it fixes none).
@@ -323,28 +354,6 @@ impl Study {
         out.commit()?;
         Ok(())
     }
-
-    /// Records that `session` is left out of the study, and why; written whole or not at all.
-    pub fn exclude(&mut self, dir: &Path, session: &str, why: &str) -> Result<(), StudyError> {
-        let invalid = |message: String| StudyError::Invalid {
-            path: dir.join(STUDY_FILE),
-            message,
-        };
-        if why.trim().is_empty() {
-            return Err(invalid("an exclusion needs a reason (--why)".into()));
-        }
-        if let Some(x) = self.exclusion(session) {
-            return Err(invalid(format!(
-                "session {session} is already excluded ({})",
-                x.why
-            )));
-        }
-        self.excluded.push(Exclusion {
-            session: session.into(),
-            why: why.trim().into(),
-        });
-        self.save(dir, true)
-    }
 }
 
 /// An arm's name: letters, digits, '-' and '_', at most 40.
@@ -374,7 +383,7 @@ fn beside(dir: &Path, name: &str) -> Result<PathBuf, String> {
 mod tests {
     use super::*;
 
-    fn plan() -> Study {
+    pub(super) fn plan() -> Study {
         let arms = vec![
             Arm {
                 name: "spoken".into(),

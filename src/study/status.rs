@@ -138,7 +138,7 @@ pub fn questionnaire_complete(q: &Questionnaire, answers: &[&Answers], phase: Ph
     let latest: Vec<&crate::questionnaire::Answer> = answers
         .iter()
         .flat_map(|a| a.latest())
-        .filter(|a| a.phase == phase)
+        .filter(|a| a.phase == phase && countable(q, a))
         .collect();
     let mut children: Vec<&str> = latest.iter().map(|a| a.child.as_str()).collect();
     children.sort_unstable();
@@ -187,15 +187,43 @@ pub fn recordings(dir: &Path) -> (Vec<(Recording, Answers)>, Vec<String>) {
     (out, warnings)
 }
 
-/// Whether a recording belongs to `group` of `study`: its group id, and the study's name when its header
-/// names a study.
+/// Whether a recording belongs to `group` of `study`: its header names the study, and its group id is the
+/// group's. A session recorded outside the study (no study in its header: a free session, a file copied in)
+/// belongs to none of its groups, whatever its group id.
 pub fn belongs(rec: &Recording, study: &Study, group: &str) -> bool {
     rec.header.meta.group_id == group
         && rec
             .header
             .study
             .as_ref()
-            .is_none_or(|s| s.name == study.name)
+            .is_some_and(|s| s.name == study.name)
+}
+
+/// Why a recording in the study's folder belongs to none of its groups, when it does not.
+fn stranger(rec: &Recording, study: &Study) -> Option<String> {
+    let group = crate::files::excerpt(&rec.header.meta.group_id, 40);
+    match &rec.header.study {
+        None => Some(format!(
+            "recorded outside the study (group {group:?}, no study in its header): not counted"
+        )),
+        Some(s) if s.name != study.name => Some(format!(
+            "a session of study {:?}, not of {:?}: not counted",
+            crate::files::excerpt(&s.name, 60),
+            study.name
+        )),
+        Some(_) if study.group(&rec.header.meta.group_id).is_none() => Some(format!(
+            "group {group:?} is not in study.ron's roster: not counted"
+        )),
+        Some(_) => None,
+    }
+}
+
+/// Whether an answer can be counted against `q`: a pseudonymous child, an item of the questionnaire asked
+/// in its phase, and a value the item takes (or no answer).
+pub fn countable(q: &Questionnaire, a: &crate::questionnaire::Answer) -> bool {
+    crate::questionnaire::is_child_code(&a.child)
+        && q.item(&a.item)
+            .is_some_and(|i| i.asked.includes(a.phase) && a.value.is_none_or(|v| i.takes(v)))
 }
 
 impl Study {
@@ -206,7 +234,7 @@ impl Study {
         questionnaire: &Questionnaire,
     ) -> StudyStatus {
         let mut warnings = Vec::new();
-        for (r, _) in recordings {
+        for (r, answers) in recordings {
             let planned = self.group(&r.header.meta.group_id).map(|g| g.arm.as_str());
             if let (Some(s), Some(plan)) = (&r.header.study, planned)
                 && s.name == self.name
@@ -222,13 +250,10 @@ impl Study {
                     plan
                 ));
             }
-            if !self.groups.iter().any(|g| belongs(r, self, &g.id)) {
-                warnings.push(format!(
-                    "{}: group {:?} is not one of this study's groups: not counted",
-                    r.path.display(),
-                    crate::files::excerpt(&r.header.meta.group_id, 40)
-                ));
+            if let Some(why) = stranger(r, self) {
+                warnings.push(format!("{}: {why}", r.path.display()));
             }
+            warnings.extend(bad_answers(r, answers, questionnaire));
         }
         let groups: Vec<GroupStatus> = self
             .groups
@@ -236,6 +261,16 @@ impl Study {
             .map(|g| self.group_status(g, recordings, questionnaire))
             .collect();
         let mut counts: BTreeMap<String, BTreeMap<String, Counts>> = BTreeMap::new();
+        // every arm and condition, also those the roster leaves empty
+        for arm in &self.arms {
+            for g in &self.groups {
+                counts
+                    .entry(arm.name.clone())
+                    .or_default()
+                    .entry(g.condition.clone())
+                    .or_default();
+            }
+        }
         for g in &groups {
             let c = counts
                 .entry(g.arm.clone())
@@ -376,4 +411,24 @@ impl StudyStatus {
         }
         out
     }
+}
+
+/// The answers beside `rec` that cannot be counted (a child code that is not one, an item the questionnaire
+/// does not ask then, a value the item does not take), one warning each.
+fn bad_answers(rec: &Recording, answers: &Answers, q: &Questionnaire) -> Vec<String> {
+    answers
+        .latest()
+        .into_iter()
+        .filter(|a| !countable(q, a))
+        .map(|a| {
+            format!(
+                "{}: the answer of {:?} to {:?} ({:?}, {:?}) is not one the questionnaire takes: not counted",
+                Answers::path_for(&rec.path).display(),
+                crate::files::excerpt(&a.child, 20),
+                crate::files::excerpt(&a.item, 40),
+                a.phase,
+                a.value
+            )
+        })
+        .collect()
 }

@@ -312,15 +312,34 @@ pub fn read_sessions(paths: &[PathBuf]) -> Result<(Vec<Recording>, Vec<String>),
                 rec.header.session_id.clone(),
                 rec.header.started_wall.clone(),
             );
-            if let Some((_, _, first)) =
-                seen.iter().find(|(id, at, _)| (id, at) == (&key.0, &key.1))
+            if let Some(i) = seen
+                .iter()
+                .position(|(id, at, _)| (id, at) == (&key.0, &key.1))
             {
-                warnings.push(format!(
-                    "{}: the same session as {} ({}), counted once",
-                    file.display(),
-                    first.display(),
-                    key.0
-                ));
+                // a copy cut short (a torn copy, a backup taken mid-session) never hides the whole one
+                let kept = &out[i];
+                let fuller =
+                    (rec.is_complete(), rec.events.len()) > (kept.is_complete(), kept.events.len());
+                let (counted, other) = if fuller {
+                    (file.clone(), seen[i].2.clone())
+                } else {
+                    (seen[i].2.clone(), file.clone())
+                };
+                warnings.push(if other == counted {
+                    format!("{}: the same session reached twice ({}), counted once", counted.display(), key.0)
+                } else {
+                    format!(
+                        "{} and {} hold the same session ({}): counted once, from {}, the more complete",
+                        other.display(),
+                        counted.display(),
+                        key.0,
+                        counted.display()
+                    )
+                });
+                if fuller {
+                    seen[i].2.clone_from(&file);
+                    out[i] = rec;
+                }
                 continue;
             }
             seen.push((key.0, key.1, file.clone()));

@@ -128,6 +128,7 @@ impl ConsoleApp {
     pub fn open_study(&mut self, dir: &std::path::Path) -> Result<(), String> {
         self.study.open(dir)?;
         if let Some(d) = self.study.sessions_dir() {
+            self.study.keep_home(&self.defaults.sessions_dir);
             self.defaults.sessions_dir = d;
         }
         if let Some(q) = self.study.take_questionnaire() {
@@ -176,13 +177,16 @@ impl ConsoleApp {
             return;
         }
         let mut opts = self.defaults.clone();
-        match self.study.start(f) {
-            Some((config, info, dir)) => {
-                opts.config = config;
-                opts.study = Some(info);
-                opts.sessions_dir = dir;
+        if let Some((config, info, dir)) = self.study.start(f) {
+            opts.config = config;
+            opts.study = Some(info);
+            opts.sessions_dir = dir;
+        } else {
+            opts.config = study_panel::form_config(f, &opts.config, false);
+            // a session outside the open study goes where the console's sessions go
+            if let Some(home) = self.study.home() {
+                opts.sessions_dir = home.to_path_buf();
             }
-            None => opts.config = study_panel::form_config(f, &opts.config, false),
         }
         opts.meta = SessionMeta {
             group_id: group_id.to_string(),
@@ -322,6 +326,7 @@ impl ConsoleApp {
                     && dir != self.defaults.sessions_dir
                 {
                     // a study's answers before playing wait in its own folder
+                    self.study.keep_home(&self.defaults.sessions_dir);
                     self.defaults.sessions_dir = dir;
                 }
                 if let Some(q) = self.study.take_questionnaire() {

@@ -46,6 +46,8 @@ pub struct StudyPanel {
     pub selected: Option<Selection>,
     /// The questionnaire of a study just opened, for the Questionnaire panel to take.
     questionnaire: Option<crate::questionnaire::Questionnaire>,
+    /// The console's own sessions folder, where a session outside the study goes.
+    home: Option<PathBuf>,
 }
 
 fn supervision_setting(form: &StartForm) -> SupervisionSetting {
@@ -114,6 +116,18 @@ impl StudyPanel {
         let mut status = plan.status(&recordings, &questionnaire);
         status.warnings.splice(0..0, warnings);
         Ok(status)
+    }
+
+    /// Where a session outside the study goes: the console's own folder from before the study was opened.
+    pub fn home(&self) -> Option<&Path> {
+        self.home.as_deref()
+    }
+
+    /// Keeps the console's own sessions folder (the first one given: opening another study keeps it).
+    pub fn keep_home(&mut self, dir: &Path) {
+        if self.home.is_none() {
+            self.home = Some(dir.to_path_buf());
+        }
     }
 
     /// The questionnaire of the study opened last, once.
@@ -331,7 +345,10 @@ impl StudyPanel {
             }
         });
         if leave {
+            // a session outside the study is nobody's of its roster
             self.selected = None;
+            form.group_id.clear();
+            form.condition.clear();
         }
         self.selected.as_ref().is_some_and(|s| !s.unlocked)
     }
