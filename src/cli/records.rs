@@ -79,6 +79,8 @@ pub enum ExportFormat {
     TrialsCsv,
     /// One session's events as tab-delimited tiers for ELAN (tier, begin, end, annotation).
     Elan,
+    /// One session as an ELAN document (EAF 3.0), its media linked when it has any (X.media.ron).
+    Eaf,
 }
 
 pub fn stats(args: &StatsArgs) -> anyhow::Result<()> {
@@ -160,6 +162,22 @@ pub fn export(args: ExportArgs) -> anyhow::Result<()> {
                 );
             };
             for w in export::write_elan_with_notes(&mut out, rec)? {
+                eprintln!("warning: {w}");
+            }
+        }
+        ExportFormat::Eaf => {
+            let [rec] = recordings.as_slice() else {
+                bail!(
+                    "--format eaf exports one session at a time (ELAN lines it up with one video)"
+                );
+            };
+            // the media's relative path is from the document's folder
+            let dir = output
+                .as_deref()
+                .and_then(std::path::Path::parent)
+                .filter(|d| !d.as_os_str().is_empty())
+                .unwrap_or(std::path::Path::new("."));
+            for w in kaspar_teach::timeline::eaf::write_session_eaf(&mut out, rec, dir)? {
                 eprintln!("warning: {w}");
             }
         }

@@ -78,6 +78,9 @@ pub fn write_report(
             |s| s.to_string_lossy().into_owned(),
         );
         files.push((format!("elan/{stem}.txt"), text));
+        let mut eaf = Vec::new();
+        crate::timeline::eaf::write_session_eaf(&mut eaf, rec, &out.join("elan"))?;
+        files.push((format!("elan/{stem}.eaf"), eaf));
     }
     let mut inputs: Vec<&std::path::Path> = Vec::new();
     let side: Vec<std::path::PathBuf> = analysis

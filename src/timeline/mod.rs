@@ -3,7 +3,9 @@
 
 pub mod answers;
 pub mod describe;
+pub mod eaf;
 pub mod export;
+pub mod media;
 pub mod notes;
 mod reader;
 pub mod schema;

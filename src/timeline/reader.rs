@@ -365,7 +365,11 @@ mod side_file_names {
     fn the_side_files_are_the_names_the_output_guard_keeps() {
         assert_eq!(
             super::SIDE_FILE_SUFFIXES,
-            [super::NOTES_SUFFIX, crate::timeline::answers::SUFFIX]
+            [
+                super::NOTES_SUFFIX,
+                crate::timeline::answers::SUFFIX,
+                crate::timeline::media::SUFFIX
+            ]
         );
     }
 }
