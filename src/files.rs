@@ -89,6 +89,32 @@ fn is_input(path: &Path, inputs: &[&Path]) -> bool {
 
 /// Checks that `path` may be written (see the module) and opens its temporary file.
 pub fn create(path: &Path, inputs: &[&Path], force: bool) -> Result<Output, OutputError> {
+    let name = path
+        .file_name()
+        .map_or_else(|| "output".into(), |n| n.to_string_lossy().into_owned());
+    if let Some(suffix) = SIDE_FILE_SUFFIXES.iter().find(|s| name.ends_with(*s)) {
+        return Err(OutputError::SideFileName(path.to_path_buf(), suffix));
+    }
+    create_unchecked_name(path, inputs, force)
+}
+
+/// A side file written whole (a recording's media side file, `X.media.ron`): every check of [`create`]
+/// but the side file's name, which is its own.
+pub fn create_side_file(path: &Path, force: bool) -> Result<Output, OutputError> {
+    let name = path
+        .file_name()
+        .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+    if !SIDE_FILE_SUFFIXES.iter().any(|s| name.ends_with(*s)) {
+        return Err(OutputError::NotAFile(path.to_path_buf()));
+    }
+    create_unchecked_name(path, &[], force)
+}
+
+fn create_unchecked_name(
+    path: &Path,
+    inputs: &[&Path],
+    force: bool,
+) -> Result<Output, OutputError> {
     use std::os::unix::fs::OpenOptionsExt;
     let io = |error| OutputError::Io {
         path: path.to_path_buf(),
@@ -97,9 +123,6 @@ pub fn create(path: &Path, inputs: &[&Path], force: bool) -> Result<Output, Outp
     let name = path
         .file_name()
         .map_or_else(|| "output".into(), |n| n.to_string_lossy().into_owned());
-    if let Some(suffix) = SIDE_FILE_SUFFIXES.iter().find(|s| name.ends_with(*s)) {
-        return Err(OutputError::SideFileName(path.to_path_buf(), suffix));
-    }
     // an input (an existing one, or one still to be written, as the recording), also behind a link
     if is_input(path, inputs) {
         return Err(OutputError::IsInput(path.to_path_buf()));

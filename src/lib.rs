@@ -4,6 +4,7 @@
 //! wall clock: time and randomness are passed in. Hardware sits behind the narrow traits of
 //! [`session::parts`].
 
+pub mod align;
 pub mod audio;
 pub mod bounds;
 pub mod buttons;
@@ -13,6 +14,7 @@ pub mod files;
 pub mod game;
 pub mod iristk;
 pub mod learner;
+pub mod media;
 pub mod montecarlo;
 pub mod planning;
 pub mod questionnaire;

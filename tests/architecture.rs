@@ -19,6 +19,7 @@ const LAYERS: &[(&str, &[&str])] = &[
         "core",
         &[
             "learner",
+            "align",
             "config",
             "game",
             "stats",
@@ -29,7 +30,10 @@ const LAYERS: &[(&str, &[&str])] = &[
     ),
     ("records", &["timeline", "study"]),
     ("session", &["session"]),
-    ("hardware", &["robot", "audio", "buttons", "iristk"]),
+    (
+        "hardware",
+        &["robot", "audio", "buttons", "iristk", "media"],
+    ),
     ("view", &["view"]),
     ("run", &["run", "exit"]),
     ("review", &["review"]),

@@ -38,12 +38,17 @@ const LIBRARIES: &[(&str, &str, &str)] = &[
     ("swrast_dri.so", "libgl1-mesa-dri", "libEGL_mesa"),
 ];
 
-/// Other packages the build and the tests need: the Dynamixel SDK's virtual environment, and TLS for
-/// crates.io and PyPI.
+/// Other packages the build and the tests need: the Dynamixel SDK's virtual environment, TLS for crates.io
+/// and PyPI, and GStreamer's headers (the build links it) and the plugins the media tests decode and encode
+/// with (base: uridecodebin, Vorbis, conversion, resampling, the app sink; good: Matroska, VP8, WAV).
 const OTHERS: &[&str] = &[
     "build-essential",
     "pkg-config",
     "libasound2-dev",
+    "libgstreamer1.0-dev",
+    "libgstreamer-plugins-base1.0-dev",
+    "gstreamer1.0-plugins-base",
+    "gstreamer1.0-plugins-good",
     "python3-venv",
     "ca-certificates",
 ];

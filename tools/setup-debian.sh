@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs what a bare Debian 12 (or Ubuntu) needs to build kaspar-teach, run its tests and open its window:
 # - the build: a C toolchain, pkg-config and the ALSA headers; ca-certificates (crates.io and PyPI over TLS)
-#   and curl (rustup's installer);
+#   and curl (rustup's installer); GStreamer 1.22's headers and its free plugins (base: decoding, Vorbis,
+#   Opus, conversion, resampling, the app sink; good: Matroska, VP8, WAV), for the session's media;
 # - the window's run-time libraries, which winit and wgpu open with dlopen when the window opens, so that no
 #   build step notices them missing: Xlib with its XCB glue, Xcursor, XInput2 and xkbcommon's X11 part (winit),
 #   the Vulkan loader with Mesa's software driver and EGL with Mesa's software GL (wgpu);
@@ -18,6 +19,7 @@ packages=(
   libx11-6 libx11-xcb1 libxcursor1 libxi6 libxkbcommon-x11-0
   libvulkan1 mesa-vulkan-drivers libegl1 libegl-mesa0 libgl1-mesa-dri
   xvfb xdotool imagemagick python3 python3-venv
+  libgstreamer1.0-dev libgstreamer-plugins-base1.0-dev gstreamer1.0-plugins-base gstreamer1.0-plugins-good
 )
 
 need=()

@@ -10,6 +10,7 @@ mod bank;
 mod clips;
 pub mod device;
 mod output;
+mod replay;
 mod signal;
 mod tape;
 
@@ -17,6 +18,7 @@ pub use bank::ClipBank;
 use clips::{BUILTIN, samples_duration};
 pub use clips::{Clip, builtin_keys};
 pub use output::{AudioOutput, NullOutput, OutputStatus, Segment};
+pub use replay::{length_of, tape_of};
 pub use signal::{DecodeError, beep_samples, decode, envelope, resample};
 use signal::{MONO, rate};
 pub use tape::{Played, RecordingOutput, Tape, WavError};

@@ -5,6 +5,7 @@ mod args;
 mod choices;
 mod gui;
 mod headless;
+mod media;
 mod plan;
 mod records;
 mod sim_robot;
@@ -59,6 +60,8 @@ enum Cmd {
     Review(records::ReviewArgs),
     /// Export recorded sessions.
     Export(records::ExportArgs),
+    /// A session's media: line a camera's file up with a recorded session by Kaspar's own sound.
+    Media(media::MediaArgs),
     /// A study: its plan (the arms, the roster and its allocation), its progress and its table.
     Study(study::StudyArgs),
     /// Monte Carlo over every combination of parameter values (common random numbers): sweep.csv and heat maps.
@@ -94,6 +97,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Cmd::Review(args) => records::review(&args),
         Cmd::Export(args) => records::export(args),
         Cmd::Study(args) => study::run(args),
+        Cmd::Media(args) => media::run(args),
         Cmd::Sweep(args) => plan::sweep(&config, &args),
         Cmd::Power(args) => plan::power(&config, &args),
     }

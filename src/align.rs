@@ -1,0 +1,301 @@
+//! Lining up a separate recording of the room (a camcorder's sound) with a session, by Kaspar's own sound:
+//! what Kaspar played at the session's times (rendered from the timeline) is cross-correlated with the
+//! media's sound. Both are band-limited to the voice's band (300 to 3400 Hz), reduced to their loudness
+//! envelopes at 1 kHz (robust to the room's echo and to a different microphone's colour) and normalised; the
+//! cross-correlation (by FFT) peaks at the offset, refined to a fraction of a millisecond. The confidence is
+//! the correlation coefficient of the two envelopes over their overlap at that offset: close to 1 for the
+//! same sound, near 0 for unrelated sound. Plain arithmetic on samples: no file, no clock.
+
+use rustfft::FftPlanner;
+use rustfft::num_complex::Complex;
+
+/// The sample rate both signals are given at.
+pub const RATE: u32 = 8000;
+/// The envelopes' rate.
+pub const ENVELOPE_HZ: u32 = 1000;
+/// The weakest match trusted.
+pub const MIN_CONFIDENCE: f64 = 0.3;
+
+/// Where the media's sound lines up with the session's.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Alignment {
+    /// Media time minus session time, seconds.
+    pub offset_s: f64,
+    /// The envelopes' correlation coefficient at that offset, 0 to 1.
+    pub confidence: f64,
+}
+
+/// Why two signals cannot be aligned.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum AlignError {
+    #[error("the session played no sound to align by")]
+    SilentSession,
+    #[error("the media holds no sound")]
+    SilentMedia,
+    #[error(
+        "the best match is too weak to trust (confidence {confidence:.2}, at least {MIN_CONFIDENCE} needed): \
+         give the offset by hand with --offset S"
+    )]
+    TooWeak { confidence: f64, offset_s: f64 },
+}
+
+/// A second-order section (the RBJ cookbook's high- and low-pass filters), run in place.
+struct Biquad {
+    b: [f64; 3],
+    a: [f64; 2],
+}
+
+impl Biquad {
+    fn new(kind: Pass, hz: f64, rate: f64) -> Self {
+        let w = std::f64::consts::TAU * hz / rate;
+        let (sin, cos) = w.sin_cos();
+        let alpha = sin / std::f64::consts::SQRT_2;
+        let a0 = 1.0 + alpha;
+        let b = match kind {
+            Pass::Low => [(1.0 - cos) / 2.0, 1.0 - cos, (1.0 - cos) / 2.0],
+            Pass::High => [
+                f64::midpoint(1.0, cos),
+                -(1.0 + cos),
+                f64::midpoint(1.0, cos),
+            ],
+        };
+        Self {
+            b: b.map(|x| x / a0),
+            a: [-2.0 * cos / a0, (1.0 - alpha) / a0],
+        }
+    }
+
+    fn run(&self, x: &mut [f64]) {
+        let (mut x1, mut x2, mut y1, mut y2) = (0.0, 0.0, 0.0, 0.0);
+        for v in x.iter_mut() {
+            let y =
+                self.b[0] * *v + self.b[1] * x1 + self.b[2] * x2 - self.a[0] * y1 - self.a[1] * y2;
+            (x2, x1, y2, y1) = (x1, *v, y1, y);
+            *v = y;
+        }
+    }
+}
+
+#[derive(Clone, Copy)]
+enum Pass {
+    Low,
+    High,
+}
+
+/// The loudness envelope of `signal` (at [`RATE`]) in the voice's band, at [`ENVELOPE_HZ`], without its
+/// mean and scaled to unit power.
+fn envelope(signal: &[f32]) -> Vec<f64> {
+    let rate = f64::from(RATE);
+    let mut x: Vec<f64> = signal.iter().map(|&s| f64::from(s)).collect();
+    for f in [
+        Biquad::new(Pass::High, 300.0, rate),
+        Biquad::new(Pass::High, 300.0, rate),
+        Biquad::new(Pass::Low, 3400.0, rate),
+    ] {
+        f.run(&mut x);
+    }
+    let frame = (RATE / ENVELOPE_HZ) as usize;
+    let mut env: Vec<f64> = x
+        .chunks(frame)
+        .map(|c| (c.iter().map(|v| v * v).sum::<f64>() / c.len() as f64).sqrt())
+        .collect();
+    // smoothed over 10 ms, so that a voice's syllables rather than its pitch are compared
+    Biquad::new(Pass::Low, 40.0, f64::from(ENVELOPE_HZ)).run(&mut env);
+    let mean = env.iter().sum::<f64>() / env.len().max(1) as f64;
+    for v in &mut env {
+        *v -= mean;
+    }
+    let power = (env.iter().map(|v| v * v).sum::<f64>() / env.len().max(1) as f64).sqrt();
+    if power > 0.0 {
+        for v in &mut env {
+            *v /= power;
+        }
+    }
+    env
+}
+
+/// The cross-correlation of `media` with `reference` for every lag `l` in `-(reference.len() - 1)
+/// ..media.len()`: `c[l] = sum_t media[t + l] * reference[t]`, index `l + reference.len() - 1`.
+fn cross_correlation(reference: &[f64], media: &[f64]) -> Vec<f64> {
+    let n = (reference.len() + media.len()).next_power_of_two();
+    let mut planner = FftPlanner::<f64>::new();
+    let (fwd, inv) = (planner.plan_fft_forward(n), planner.plan_fft_inverse(n));
+    let spectrum = |x: &[f64]| {
+        let mut v: Vec<Complex<f64>> = x.iter().map(|&r| Complex::new(r, 0.0)).collect();
+        v.resize(n, Complex::new(0.0, 0.0));
+        fwd.process(&mut v);
+        v
+    };
+    let (r, m) = (spectrum(reference), spectrum(media));
+    let mut prod: Vec<Complex<f64>> = m.iter().zip(&r).map(|(a, b)| a * b.conj()).collect();
+    inv.process(&mut prod);
+    // lag l >= 0 sits at index l, a negative one at n + l
+    let len_r = reference.len();
+    (0..len_r - 1 + media.len())
+        .map(|i| {
+            let lag = i as isize - (len_r as isize - 1);
+            let at = if lag >= 0 {
+                lag as usize
+            } else {
+                (n as isize + lag) as usize
+            };
+            prod[at].re / n as f64
+        })
+        .collect()
+}
+
+/// The correlation coefficient of the two envelopes where they overlap when the media is `lag` frames
+/// later than the session.
+fn coefficient(reference: &[f64], media: &[f64], lag: isize) -> f64 {
+    let (mut sxy, mut sxx, mut syy, mut sx, mut sy, mut n) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    for (t, &x) in reference.iter().enumerate() {
+        let Some(&y) = usize::try_from(t as isize + lag)
+            .ok()
+            .and_then(|i| media.get(i))
+        else {
+            continue;
+        };
+        sxy += x * y;
+        sxx += x * x;
+        syy += y * y;
+        sx += x;
+        sy += y;
+        n += 1.0;
+    }
+    if n < 2.0 {
+        return 0.0;
+    }
+    let cov = sxy - sx * sy / n;
+    let var = (sxx - sx * sx / n) * (syy - sy * sy / n);
+    if var <= 0.0 {
+        0.0
+    } else {
+        (cov / var.sqrt()).max(0.0)
+    }
+}
+
+/// `signal` at `from` samples a second brought to [`RATE`], low-passed below the new half rate first (so
+/// that nothing above the voice's band folds into it).
+pub fn to_rate(signal: &[f32], from: u32) -> Vec<f32> {
+    if from == RATE {
+        return signal.to_vec();
+    }
+    let mut x: Vec<f64> = signal.iter().map(|&s| f64::from(s)).collect();
+    for _ in 0..2 {
+        Biquad::new(Pass::Low, 3500.0, f64::from(from)).run(&mut x);
+    }
+    let step = f64::from(from) / f64::from(RATE);
+    let n = (x.len() as f64 / step) as usize;
+    (0..n)
+        .map(|i| {
+            let at = i as f64 * step;
+            let j = at as usize;
+            let f = at - j as f64;
+            let a = x.get(j).copied().unwrap_or(0.0);
+            let b = x.get(j + 1).copied().unwrap_or(a);
+            (a + (b - a) * f) as f32
+        })
+        .collect()
+}
+
+/// Finds where `media` (its sound at [`RATE`]) lines up with `reference` (what Kaspar played in the session,
+/// at [`RATE`], from the session's start).
+pub fn align(reference: &[f32], media: &[f32]) -> Result<Alignment, AlignError> {
+    let loud = |x: &[f32]| x.iter().any(|s| s.abs() > 1e-4);
+    if !loud(reference) {
+        return Err(AlignError::SilentSession);
+    }
+    if !loud(media) {
+        return Err(AlignError::SilentMedia);
+    }
+    let (r, m) = (envelope(reference), envelope(media));
+    let c = cross_correlation(&r, &m);
+    let (best, _) = c.iter().enumerate().fold(
+        (0, f64::MIN),
+        |acc, (i, &v)| if v > acc.1 { (i, v) } else { acc },
+    );
+    let lag = best as isize - (r.len() as isize - 1);
+    // a parabola through the peak and its neighbours: a fraction of a frame
+    let fraction = match (best.checked_sub(1).map(|i| c[i]), c.get(best + 1)) {
+        (Some(a), Some(&b)) => {
+            let d = a - 2.0 * c[best] + b;
+            if d < 0.0 {
+                (0.5 * (a - b) / d).clamp(-0.5, 0.5)
+            } else {
+                0.0
+            }
+        }
+        _ => 0.0,
+    };
+    let offset_s = (lag as f64 + fraction) / f64::from(ENVELOPE_HZ);
+    let confidence = coefficient(&r, &m, lag);
+    if confidence < MIN_CONFIDENCE {
+        return Err(AlignError::TooWeak {
+            confidence,
+            offset_s,
+        });
+    }
+    Ok(Alignment {
+        offset_s,
+        confidence,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A voice-like test signal: bursts of a few hundred milliseconds of tones in the voice's band, at
+    /// irregular times drawn from `seed`.
+    fn bursts(seconds: f64, seed: u64) -> Vec<f32> {
+        use crate::rng::{below, uniform_f64};
+        use rand::SeedableRng;
+        let mut rng = crate::rng::SessionRng::seed_from_u64(seed);
+        let n = (seconds * f64::from(RATE)) as usize;
+        let mut x = vec![0.0f32; n];
+        let mut t = 0usize;
+        while t < n {
+            let len = 800 + below(&mut rng, 3200);
+            let hz = 400.0 + 1100.0 * uniform_f64(&mut rng);
+            for (i, v) in x.iter_mut().enumerate().take((t + len).min(n)).skip(t) {
+                *v = (0.5 * (std::f64::consts::TAU * hz * i as f64 / f64::from(RATE)).sin()) as f32;
+            }
+            t += len + 1000 + below(&mut rng, 11000);
+        }
+        x
+    }
+
+    fn delayed(x: &[f32], offset_s: f64) -> Vec<f32> {
+        let pad = (offset_s * f64::from(RATE)).round() as usize;
+        let mut out = vec![0.0; pad];
+        out.extend_from_slice(x);
+        out
+    }
+
+    #[test]
+    fn a_delayed_copy_is_found_within_a_millisecond() {
+        let x = bursts(30.0, 1);
+        for offset in [0.0, 0.8, 3.217, 12.5] {
+            let a = align(&x, &delayed(&x, offset)).unwrap();
+            assert!((a.offset_s - offset).abs() < 0.001, "{offset}: {a:?}");
+            assert!(a.confidence > 0.95, "{a:?}");
+        }
+        // the media started after the session: a negative offset
+        let cut = &x[(2.0 * f64::from(RATE)) as usize..];
+        let a = align(&x, cut).unwrap();
+        assert!((a.offset_s + 2.0).abs() < 0.001, "{a:?}");
+    }
+
+    #[test]
+    fn unrelated_or_silent_sound_is_refused() {
+        let x = bursts(30.0, 1);
+        let other = bursts(40.0, 99);
+        assert!(
+            matches!(align(&x, &other), Err(AlignError::TooWeak { .. })),
+            "{:?}",
+            align(&x, &other)
+        );
+        assert_eq!(align(&x, &vec![0.0; 1000]), Err(AlignError::SilentMedia));
+        assert_eq!(align(&vec![0.0; 1000], &x), Err(AlignError::SilentSession));
+    }
+}

@@ -1,0 +1,341 @@
+//! Lining a separate camera's file up with a recorded session by Kaspar's own sound: media files are built
+//! from a session's sound delayed by known offsets, at 44.1 and 48 kHz, with room noise at 0 dB SNR and a
+//! second voice talking over it, as WAV and as Matroska with a video track (made by GStreamer), and
+//! `media align` must find each offset within 10 ms; unrelated sound is refused as too weak; hostile media
+//! gets a clear message and exit 2.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use common::{bin, run, stdout};
+use gstreamer::prelude::*;
+
+/// Mono float samples of a 32-bit float WAV file as `--wav` writes it.
+fn read_float_wav(path: &Path) -> Vec<f32> {
+    let bytes = std::fs::read(path).unwrap();
+    bytes[44..]
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect()
+}
+
+/// Writes 16-bit PCM mono WAV at `rate`.
+fn write_pcm_wav(path: &Path, samples: &[f32], rate: u32) {
+    let mut out = Vec::with_capacity(44 + samples.len() * 2);
+    let data = (samples.len() * 2) as u32;
+    out.extend_from_slice(b"RIFF");
+    out.extend_from_slice(&(36 + data).to_le_bytes());
+    out.extend_from_slice(b"WAVEfmt ");
+    out.extend_from_slice(&16u32.to_le_bytes());
+    out.extend_from_slice(&1u16.to_le_bytes());
+    out.extend_from_slice(&1u16.to_le_bytes());
+    out.extend_from_slice(&rate.to_le_bytes());
+    out.extend_from_slice(&(rate * 2).to_le_bytes());
+    out.extend_from_slice(&2u16.to_le_bytes());
+    out.extend_from_slice(&16u16.to_le_bytes());
+    out.extend_from_slice(b"data");
+    out.extend_from_slice(&data.to_le_bytes());
+    let peak = samples.iter().fold(0.0f32, |m, s| m.max(s.abs())).max(1e-6);
+    for s in samples {
+        let v = (s / peak * 30_000.0).round() as i16;
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+    std::fs::write(path, out).unwrap();
+}
+
+/// A small deterministic generator (the test's own, so that the noise is the same every run).
+struct Lcg(u64);
+
+impl Lcg {
+    fn uniform(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn gauss(&mut self) -> f64 {
+        let (u, v) = (self.uniform().max(1e-12), self.uniform());
+        (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+    }
+}
+
+/// Another talker: syllables of a few hundred milliseconds on a wandering pitch with its harmonics, at
+/// speech rate, at `rate`.
+fn second_voice(n: usize, rate: u32, rng: &mut Lcg) -> Vec<f32> {
+    let mut out = vec![0.0f32; n];
+    let mut t = 0usize;
+    let r = f64::from(rate);
+    while t < n {
+        let len = (r * (0.12 + 0.3 * rng.uniform())) as usize;
+        let pitch = 110.0 + 120.0 * rng.uniform();
+        for (i, out) in out.iter_mut().enumerate().take((t + len).min(n)).skip(t) {
+            let x = (i - t) as f64 / len as f64;
+            let shape = (std::f64::consts::PI * x).sin();
+            let ph = std::f64::consts::TAU * pitch * i as f64 / r;
+            let v: f64 = (1..8)
+                .map(|h| (ph * f64::from(h)).sin() / f64::from(h))
+                .sum();
+            *out = (shape * v) as f32;
+        }
+        t += len + (r * (0.05 + 0.25 * rng.uniform())) as usize;
+    }
+    out
+}
+
+fn power(x: &[f32]) -> f64 {
+    x.iter().map(|v| f64::from(*v) * f64::from(*v)).sum::<f64>() / x.len().max(1) as f64
+}
+
+/// The session's sound at `rate`, starting `offset` seconds into the file, with room noise and a second
+/// voice each as loud as Kaspar's sound (0 dB), and a few seconds of room after it.
+fn media_samples(kaspar: &[f32], rate: u32, offset: f64, seed: u64) -> Vec<f32> {
+    let moved = kaspar_teach::audio::resample(kaspar, kaspar_teach::audio::RATE, rate);
+    let pad = (offset * f64::from(rate)).round() as usize;
+    let n = pad + moved.len() + 3 * rate as usize;
+    let mut rng = Lcg(seed);
+    let p = power(&moved).sqrt();
+    let mut voice = second_voice(n, rate, &mut rng);
+    let scale = (p / power(&voice).sqrt()) as f32;
+    for v in &mut voice {
+        *v *= scale;
+    }
+    (0..n)
+        .map(|i| {
+            let k = if i >= pad {
+                moved.get(i - pad).copied().unwrap_or(0.0)
+            } else {
+                0.0
+            };
+            k + (rng.gauss() * p) as f32 + voice[i]
+        })
+        .collect()
+}
+
+/// The WAV at `wav` as Matroska with Vorbis sound and a VP8 picture (GStreamer's free plugins).
+fn to_mkv(wav: &Path, mkv: &Path, seconds: f64) {
+    gstreamer::init().unwrap();
+    let frames = (seconds * 5.0).ceil() as u64 + 5;
+    let description = format!(
+        "filesrc location={} ! wavparse ! audioconvert ! vorbisenc ! queue ! matroskamux name=mux ! \
+         filesink location={} videotestsrc num-buffers={frames} ! \
+         video/x-raw,width=160,height=120,framerate=5/1 ! vp8enc deadline=1 ! queue ! mux.",
+        wav.display(),
+        mkv.display()
+    );
+    let pipeline = gstreamer::parse::launch(&description).unwrap();
+    pipeline.set_state(gstreamer::State::Playing).unwrap();
+    let bus = pipeline.bus().unwrap();
+    for msg in bus.iter_timed(gstreamer::ClockTime::from_seconds(120)) {
+        match msg.view() {
+            gstreamer::MessageView::Eos(_) => break,
+            gstreamer::MessageView::Error(e) => panic!("encoding failed: {}", e.error()),
+            _ => {}
+        }
+    }
+    pipeline.set_state(gstreamer::State::Null).unwrap();
+    assert!(std::fs::metadata(mkv).unwrap().len() > 1000);
+}
+
+/// A recorded session and what Kaspar played in it (`--wav`).
+fn session(dir: &Path) -> (PathBuf, Vec<f32>) {
+    run(
+        &[
+            "headless",
+            "--fast",
+            "--seed",
+            "3",
+            "--out",
+            "s.ron",
+            "--wav",
+            "kaspar.wav",
+        ],
+        dir,
+    );
+    (dir.join("s.ron"), read_float_wav(&dir.join("kaspar.wav")))
+}
+
+fn aligned(dir: &Path, media: &str) -> serde_json::Value {
+    let out = run(
+        &["media", "align", "s.ron", media, "--json", "--force"],
+        dir,
+    );
+    serde_json::from_str(stdout(&out).trim()).unwrap()
+}
+
+#[test]
+fn media_align_finds_the_offset_within_10_ms_through_noise_and_a_second_voice_in_wav_and_mkv() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (_, kaspar) = session(d);
+    assert!(kaspar.len() > 44_100 * 30, "a session of some length");
+    let mut seed = 1;
+    for offset in [0.8, 3.217, 61.5] {
+        for rate in [44_100u32, 48_000] {
+            seed += 1;
+            let samples = media_samples(&kaspar, rate, offset, seed);
+            let wav = format!("room-{offset}-{rate}.wav");
+            write_pcm_wav(&d.join(&wav), &samples, rate);
+            let mut files = vec![wav.clone()];
+            // one container with a picture for each offset
+            if rate == 48_000 {
+                let mkv = format!("room-{offset}.mkv");
+                to_mkv(
+                    &d.join(&wav),
+                    &d.join(&mkv),
+                    samples.len() as f64 / f64::from(rate),
+                );
+                files.push(mkv);
+            }
+            for f in files {
+                let got = aligned(d, &f);
+                let found = got["offset_s"].as_f64().unwrap();
+                assert!(
+                    (found - offset).abs() <= 0.010,
+                    "{f}: found {found} s for {offset} s ({got})"
+                );
+                assert_eq!(got["method"], "audio");
+                assert_eq!(got["file"], f);
+                let side = std::fs::read_to_string(d.join("s.media.ron")).unwrap();
+                let link: kaspar_teach::timeline::media::MediaLink = ron::from_str(&side).unwrap();
+                assert_eq!(link.offset_s, found);
+            }
+        }
+    }
+}
+
+#[test]
+fn unrelated_sound_is_refused_as_too_weak_and_the_side_file_is_never_overwritten_unasked() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    session(d);
+    let mut rng = Lcg(5);
+    let talk = second_voice(48_000 * 120, 48_000, &mut rng);
+    write_pcm_wav(&d.join("other.wav"), &talk, 48_000);
+    let out = bin()
+        .args(["media", "align", "s.ron", "other.wav"])
+        .current_dir(d)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("too weak to trust (confidence"), "{err}");
+    assert!(!d.join("s.media.ron").exists());
+    // by hand
+    run(
+        &["media", "align", "s.ron", "other.wav", "--offset", "-1.5"],
+        d,
+    );
+    let side = std::fs::read_to_string(d.join("s.media.ron")).unwrap();
+    assert!(
+        side.contains("offset_s:-1.5") && side.contains("\"manual\""),
+        "{side}"
+    );
+    let out = bin()
+        .args(["media", "align", "s.ron", "other.wav", "--offset", "2"])
+        .current_dir(d)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("add --force"));
+    assert_eq!(
+        std::fs::read_to_string(d.join("s.media.ron")).unwrap(),
+        side
+    );
+}
+
+#[test]
+fn hostile_media_gets_a_clear_message_and_exit_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    session(d);
+    std::fs::write(d.join("empty.mkv"), b"").unwrap();
+    std::fs::write(
+        d.join("notes.mkv"),
+        "this is a text file, not a video\n".repeat(100),
+    )
+    .unwrap();
+    let sparse = std::fs::File::create(d.join("sparse.mkv")).unwrap();
+    sparse.set_len(10 * 1024 * 1024 * 1024).unwrap();
+    drop(sparse);
+    // a video without sound
+    gstreamer::init().unwrap();
+    let silent = d.join("silent.mkv");
+    let pipeline = gstreamer::parse::launch(&format!(
+        "videotestsrc num-buffers=20 ! video/x-raw,width=160,height=120,framerate=5/1 ! vp8enc ! \
+         matroskamux ! filesink location={}",
+        silent.display()
+    ))
+    .unwrap();
+    pipeline.set_state(gstreamer::State::Playing).unwrap();
+    for msg in pipeline
+        .bus()
+        .unwrap()
+        .iter_timed(gstreamer::ClockTime::from_seconds(60))
+    {
+        if matches!(
+            msg.view(),
+            gstreamer::MessageView::Eos(_) | gstreamer::MessageView::Error(_)
+        ) {
+            break;
+        }
+    }
+    pipeline.set_state(gstreamer::State::Null).unwrap();
+    for (file, says) in [
+        ("empty.mkv", "empty"),
+        ("notes.mkv", "cannot decode"),
+        ("sparse.mkv", "cannot decode"),
+        ("silent.mkv", "no sound"),
+        ("missing.mkv", "no such media file"),
+        ("s.ron", "the recording itself"),
+    ] {
+        let out = bin()
+            .args(["media", "align", "s.ron", file])
+            .current_dir(d)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{file}: {err}");
+        assert!(err.contains(says), "{file}: {err}");
+        assert!(!err.contains("panicked"), "{file}: {err}");
+    }
+    assert!(!d.join("s.media.ron").exists());
+    // a file that is no recording
+    let out = bin()
+        .args(["media", "align", "kaspar.wav", "silent.mkv"])
+        .current_dir(d)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+}
+
+/// What a session played, rendered again from its timeline alone, is the track its `--wav` wrote: the
+/// reference `media align` lines a camera's sound up with.
+#[test]
+fn the_sound_rendered_from_a_timeline_is_the_sessions_own_wav() {
+    let dir = tempfile::tempdir().unwrap();
+    let (path, wav) = session(dir.path());
+    let rec = kaspar_teach::timeline::read_timeline(&path).unwrap();
+    let (tape, warnings) = kaspar_teach::audio::tape_of(&rec);
+    assert!(warnings.is_empty(), "{warnings:?}");
+    let rendered = tape.render(kaspar_teach::audio::length_of(&rec, &tape));
+    let n = wav.len().min(rendered.len());
+    assert!(
+        n + 44_100 > wav.len(),
+        "{} against {}",
+        rendered.len(),
+        wav.len()
+    );
+    let loud = wav[..n].iter().filter(|s| s.abs() > 0.01).count();
+    assert!(loud > 44_100, "the session spoke");
+    // the timeline keeps microseconds, the session its clock's nanoseconds: a clip may land one sample
+    // (23 us) apart, never more
+    let off = (1..n - 1)
+        .filter(|&i| (0..3).all(|k| (wav[i] - rendered[i + k - 1]).abs() > 1e-4))
+        .count();
+    assert!(
+        off * 1000 < n,
+        "{off} of {n} samples differ by more than a sample's shift"
+    );
+}
