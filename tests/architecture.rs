@@ -714,7 +714,7 @@ const WRITERS: [&str; 9] = [
 ];
 
 /// The few places that may write without the output guard, and why.
-const UNGUARDED: [(&str, &str); 6] = [
+const UNGUARDED: [(&str, &str); 7] = [
     ("src/files.rs", "the output guard itself"),
     (
         "src/timeline/writer.rs",
@@ -727,6 +727,10 @@ const UNGUARDED: [(&str, &str); 6] = [
     (
         "src/robot/bus.rs",
         "the USB adapter's latency knob in /sys, no file of the program's",
+    ),
+    (
+        "src/media/record.rs",
+        "the session's video: created new (never over a file) and 0600 beside its recording, then written by GStreamer",
     ),
     (
         "src/study/exclude.rs",

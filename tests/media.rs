@@ -339,3 +339,62 @@ fn the_sound_rendered_from_a_timeline_is_the_sessions_own_wav() {
         "{off} of {n} samples differ by more than a sample's shift"
     );
 }
+
+/// The test camera records the session's clock into every frame: the file lasts as long as the recording,
+/// the picture at a media time shows the session time that the recorded mapping gives (within one frame
+/// period), and a copy cut off mid-recording (what a kill leaves) still shows its frames up to the cut.
+#[test]
+fn the_test_camera_records_the_session_clock_that_the_mapping_gives_and_a_cut_file_still_plays() {
+    use kaspar_teach::media::clock_picture;
+    use kaspar_teach::media::frames::FrameReader;
+    use kaspar_teach::media::record::{MediaRecorder, RecordOptions};
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("s.video.mkv");
+    let origin = std::time::Instant::now();
+    // the session started 12.5 s before the camera
+    let clock =
+        std::sync::Arc::new(move || origin.elapsed() + std::time::Duration::from_millis(12_500));
+    let opts = RecordOptions::default();
+    let rec = MediaRecorder::start(&path, &opts, clock).unwrap();
+    let zero = rec.session_us_at_media_zero();
+    assert!((12_400_000..13_500_000).contains(&zero), "{zero}");
+    std::thread::sleep(std::time::Duration::from_millis(2500));
+    let cut = dir.path().join("cut.mkv");
+    std::fs::copy(&path, &cut).unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    rec.stop().unwrap();
+    use std::os::unix::fs::PermissionsExt;
+    assert_eq!(
+        std::fs::metadata(&path).unwrap().permissions().mode() & 0o777,
+        0o600
+    );
+    let reader = FrameReader::open(&path, opts.width, opts.height).unwrap();
+    let duration = reader
+        .duration()
+        .expect("a finished file says its duration");
+    assert!((duration.as_secs_f64() - 4.0).abs() < 0.5, "{duration:?}");
+    let period_ms = 1000 / u64::from(opts.fps);
+    for t in [0.5, 1.25, 2.0, 3.1, 3.7] {
+        let frame = reader
+            .frame_at(std::time::Duration::from_secs_f64(t))
+            .unwrap();
+        let drawn = clock_picture::read(&frame.rgb, frame.width, frame.height)
+            .unwrap_or_else(|| panic!("no clock in the frame at {t} s"));
+        let expected = (zero / 1000) + (frame.pts.as_millis() as u64);
+        assert!(
+            drawn.abs_diff(expected) <= period_ms + 5,
+            "at {t} s: drawn {drawn} ms, the mapping gives {expected} ms"
+        );
+        assert!(
+            (frame.pts.as_secs_f64() - t).abs() < 0.1,
+            "{:?} for {t}",
+            frame.pts
+        );
+    }
+    // the copy taken mid-way plays up to where it was cut
+    let reader = FrameReader::open(&cut, opts.width, opts.height).unwrap();
+    let frame = reader
+        .frame_at(std::time::Duration::from_secs_f64(1.5))
+        .unwrap();
+    assert!(clock_picture::read(&frame.rgb, frame.width, frame.height).is_some());
+}

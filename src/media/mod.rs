@@ -11,6 +11,10 @@ use gstreamer as gst;
 use gstreamer::prelude::*;
 use gstreamer_app as gst_app;
 
+pub mod clock_picture;
+pub mod frames;
+pub mod record;
+
 /// Why a media file's sound could not be had.
 #[derive(Debug, thiserror::Error)]
 pub enum MediaError {
@@ -35,6 +39,8 @@ pub enum MediaError {
     Decode { path: PathBuf, message: String },
     #[error("{}: holds no sound (a video without an audio track?)", .0.display())]
     NoSound(PathBuf),
+    #[error("{}: holds no picture", .0.display())]
+    NoPicture(PathBuf),
     #[error("{}: decoding took longer than {} minutes", path.display(), limit.as_secs() / 60)]
     TooSlow { path: PathBuf, limit: Duration },
     #[error("{}: longer than {} hours of sound", path.display(), MAX_HOURS)]
@@ -47,12 +53,14 @@ pub const MAX_HOURS: u64 = 8;
 pub const DECODE_LIMIT: Duration = Duration::from_mins(10);
 
 /// The elements the decoding uses, and the Debian package of each.
-const ELEMENTS: [(&str, &str); 5] = [
+const ELEMENTS: [(&str, &str); 7] = [
     ("uridecodebin", "gstreamer1.0-plugins-base"),
     ("audioconvert", "gstreamer1.0-plugins-base"),
     ("audioresample", "gstreamer1.0-plugins-base"),
     ("appsink", "gstreamer1.0-plugins-base"),
     ("fakesink", "libgstreamer1.0-0"),
+    ("videoconvert", "gstreamer1.0-plugins-base"),
+    ("videoscale", "gstreamer1.0-plugins-base"),
 ];
 
 /// Starts GStreamer and checks the elements decoding needs.
@@ -68,13 +76,7 @@ pub fn init() -> Result<(), MediaError> {
 
 /// The sound of the media file at `path`, mono, at `rate` samples a second.
 pub fn decode_audio(path: &Path, rate: u32) -> Result<Vec<f32>, MediaError> {
-    let meta = std::fs::metadata(path).map_err(|_| MediaError::NotFound(path.to_path_buf()))?;
-    if !meta.is_file() {
-        return Err(MediaError::NotAFile(path.to_path_buf()));
-    }
-    if meta.len() == 0 {
-        return Err(MediaError::Empty(path.to_path_buf()));
-    }
+    check_file(path)?;
     init()?;
     let decode = |message: String| MediaError::Decode {
         path: path.to_path_buf(),
@@ -108,34 +110,7 @@ pub fn decode_audio(path: &Path, rate: u32) -> Result<Vec<f32>, MediaError> {
     gst::Element::link_many([&convert, &resample, sink.upcast_ref()])
         .map_err(|e| decode(e.to_string()))?;
     // the first audio stream goes to the sink; every other stream (the picture) to a sink of its own
-    let pipeline_weak = pipeline.downgrade();
-    let convert_weak = convert.downgrade();
-    source.connect_pad_added(move |_, pad| {
-        let (Some(pipeline), Some(convert)) = (pipeline_weak.upgrade(), convert_weak.upgrade())
-        else {
-            return;
-        };
-        let is_audio = pad
-            .current_caps()
-            .or_else(|| Some(pad.query_caps(None)))
-            .and_then(|c| c.structure(0).map(|s| s.name().starts_with("audio/")))
-            .unwrap_or(false);
-        let Some(sink_pad) = convert.static_pad("sink") else {
-            return;
-        };
-        if is_audio && !sink_pad.is_linked() {
-            let _ = pad.link(&sink_pad);
-        } else if let Ok(fake) = gst::ElementFactory::make("fakesink")
-            .property("sync", false)
-            .build()
-        {
-            let _ = pipeline.add(&fake);
-            let _ = fake.sync_state_with_parent();
-            if let Some(p) = fake.static_pad("sink") {
-                let _ = pad.link(&p);
-            }
-        }
-    });
+    route_pads(&pipeline, &source, &convert, "audio/");
     // every stream found and none of them sound: nothing will ever reach the sink
     let no_sound = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let flag = no_sound.clone();
@@ -152,6 +127,56 @@ pub fn decode_audio(path: &Path, rate: u32) -> Result<Vec<f32>, MediaError> {
     let result = pull(&pipeline, &sink, path, rate, &no_sound);
     let _ = pipeline.set_state(gst::State::Null);
     result
+}
+
+/// A media file that can be opened: there, a regular file, not empty.
+pub(crate) fn check_file(path: &Path) -> Result<(), MediaError> {
+    let meta = std::fs::metadata(path).map_err(|_| MediaError::NotFound(path.to_path_buf()))?;
+    if !meta.is_file() {
+        return Err(MediaError::NotAFile(path.to_path_buf()));
+    }
+    if meta.len() == 0 {
+        return Err(MediaError::Empty(path.to_path_buf()));
+    }
+    Ok(())
+}
+
+/// Links the first stream of `source` whose caps begin with `kind` (`audio/`, `video/`) to `target`, and
+/// every other stream to a sink of its own that throws it away.
+pub(crate) fn route_pads(
+    pipeline: &gst::Pipeline,
+    source: &gst::Element,
+    target: &gst::Element,
+    kind: &'static str,
+) {
+    let pipeline_weak = pipeline.downgrade();
+    let target_weak = target.downgrade();
+    source.connect_pad_added(move |_, pad| {
+        let (Some(pipeline), Some(target)) = (pipeline_weak.upgrade(), target_weak.upgrade())
+        else {
+            return;
+        };
+        let wanted = pad
+            .current_caps()
+            .or_else(|| Some(pad.query_caps(None)))
+            .and_then(|c| c.structure(0).map(|s| s.name().starts_with(kind)))
+            .unwrap_or(false);
+        let Some(sink_pad) = target.static_pad("sink") else {
+            return;
+        };
+        if wanted && !sink_pad.is_linked() {
+            let _ = pad.link(&sink_pad);
+        } else if let Ok(fake) = gst::ElementFactory::make("fakesink")
+            .property("sync", false)
+            .build()
+        {
+            let _ = pipeline.add(&fake);
+            let _ = fake.sync_state_with_parent();
+            if let Some(p) = fake.static_pad("sink") {
+                let _ = pad.link(&p);
+            }
+        }
+    });
 }
 
 /// Runs the pipeline and collects the sink's samples until the end of the stream.

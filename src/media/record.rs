@@ -1,0 +1,351 @@
+//! Recording the room beside a session: a camera (or the test picture, the session's clock drawn in every
+//! frame) and a microphone (or the test tone) into `X.video.mkv` beside `X.ron` (VP8 and Opus in Matroska,
+//! GStreamer's free plugins), created 0600 like the recording. The media time of the session's start is
+//! measured from the first frame (the session's clock and the pipeline's running time read together), so
+//! the mapping between the two is recorded, not estimated. A camera that fails is reported, never stops the
+//! session; [`MediaRecorder::stop`] finishes the file (its index written), and a file cut off by a kill
+//! still plays up to the cut.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::Duration;
+
+use gstreamer as gst;
+use gstreamer::prelude::*;
+use gstreamer_app as gst_app;
+
+use super::MediaError;
+
+/// Where a picture or a sound comes from.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Source {
+    /// The generated test picture (the session's clock drawn in it) or test tone (a 440 Hz sine).
+    Test,
+    /// A device: a camera's `/dev/videoN`, a microphone's ALSA name.
+    Device(String),
+}
+
+/// What to record.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RecordOptions {
+    pub camera: Source,
+    pub microphone: Option<Source>,
+    pub width: usize,
+    pub height: usize,
+    pub fps: u32,
+}
+
+impl Default for RecordOptions {
+    fn default() -> Self {
+        Self {
+            camera: Source::Test,
+            microphone: Some(Source::Test),
+            width: 640,
+            height: 480,
+            fps: 15,
+        }
+    }
+}
+
+/// The session's clock, read by the recorder's threads.
+pub type SessionClock = Arc<dyn Fn() -> Duration + Send + Sync>;
+
+/// A recording in progress.
+pub struct MediaRecorder {
+    pipeline: gst::Pipeline,
+    path: PathBuf,
+    stop: Arc<AtomicBool>,
+    frames: Option<std::thread::JoinHandle<()>>,
+    zero_us: Arc<AtomicU64>,
+}
+
+/// `sessions/X.ron` gives `sessions/X.video.mkv`.
+pub fn video_path_for(session: &Path) -> PathBuf {
+    crate::timeline::side::path_for(session, ".video.mkv")
+}
+
+fn element(name: &str, path: &Path) -> Result<gst::Element, MediaError> {
+    gst::ElementFactory::make(name)
+        .build()
+        .map_err(|_| MediaError::MissingPlugin {
+            element: match name {
+                "vp8enc" => "vp8enc",
+                "matroskamux" => "matroskamux",
+                "opusenc" => "opusenc",
+                "v4l2src" => "v4l2src",
+                _ => "an element",
+            },
+            package: match name {
+                "vp8enc" | "matroskamux" | "v4l2src" => "gstreamer1.0-plugins-good",
+                _ => "gstreamer1.0-plugins-base",
+            },
+        })
+        .inspect_err(|_| tracing::warn!("{}: {name} missing", path.display()))
+}
+
+impl MediaRecorder {
+    /// Starts recording into `path` (a new file, 0600); `clock` is the session's. Returns once the first
+    /// frame is in, so that [`Self::session_us_at_media_zero`] is known.
+    pub fn start(
+        path: &Path,
+        opts: &RecordOptions,
+        clock: SessionClock,
+    ) -> Result<Self, MediaError> {
+        super::init()?;
+        let fail = |message: String| MediaError::Decode {
+            path: path.to_path_buf(),
+            message,
+        };
+        {
+            use std::os::unix::fs::OpenOptionsExt;
+            // created new and private before GStreamer writes into it
+            std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .mode(0o600)
+                .open(path)
+                .map_err(|e| fail(format!("creating it: {e}")))?;
+        }
+        let pipeline = gst::Pipeline::new();
+        let mux = element("matroskamux", path)?;
+        let sink = gst::ElementFactory::make("filesink")
+            .property("location", path.to_string_lossy().as_ref())
+            .build()
+            .map_err(|e| fail(e.to_string()))?;
+        pipeline
+            .add_many([&mux, &sink])
+            .map_err(|e| fail(e.to_string()))?;
+        mux.link(&sink).map_err(|e| fail(e.to_string()))?;
+
+        let appsrc = video_branch(&pipeline, &mux, opts, path)?;
+        if let Some(mic) = &opts.microphone {
+            audio_branch(&pipeline, &mux, mic, path)?;
+        }
+        pipeline
+            .set_state(gst::State::Playing)
+            .map_err(|e| fail(e.to_string()))?;
+        let stop = Arc::new(AtomicBool::new(false));
+        let zero_us = Arc::new(AtomicU64::new(u64::MAX));
+        let frames = appsrc.map(|src| {
+            spawn_frames(
+                src,
+                pipeline.clone(),
+                opts,
+                clock,
+                stop.clone(),
+                zero_us.clone(),
+            )
+        });
+        let rec = Self {
+            pipeline,
+            path: path.to_path_buf(),
+            stop,
+            frames: frames.flatten(),
+            zero_us,
+        };
+        // the first frame gives the mapping
+        let started = std::time::Instant::now();
+        while rec.zero_us.load(Ordering::SeqCst) == u64::MAX {
+            if started.elapsed() > Duration::from_secs(5) {
+                return Err(rec
+                    .error()
+                    .unwrap_or_else(|| fail("no frame within 5 s".into())));
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        Ok(rec)
+    }
+
+    /// The session's time (microseconds) at the media's time zero.
+    pub fn session_us_at_media_zero(&self) -> u64 {
+        self.zero_us.load(Ordering::SeqCst)
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// What went wrong in the pipeline since the last look (a camera gone, a disk full), if anything.
+    pub fn error(&self) -> Option<MediaError> {
+        let bus = self.pipeline.bus()?;
+        while let Some(msg) = bus.pop() {
+            if let gst::MessageView::Error(e) = msg.view() {
+                return Some(MediaError::Decode {
+                    path: self.path.clone(),
+                    message: e.error().to_string(),
+                });
+            }
+        }
+        None
+    }
+
+    /// Ends the recording: the sources end their streams, the muxer writes its index, the file is closed
+    /// (waiting at most 5 s).
+    pub fn stop(mut self) -> Result<(), MediaError> {
+        self.finish()
+    }
+
+    fn finish(&mut self) -> Result<(), MediaError> {
+        self.stop.store(true, Ordering::SeqCst);
+        if let Some(t) = self.frames.take() {
+            let _ = t.join();
+        }
+        self.pipeline.send_event(gst::event::Eos::new());
+        let mut result = Ok(());
+        if let Some(bus) = self.pipeline.bus() {
+            for msg in bus.iter_timed(gst::ClockTime::from_seconds(5)) {
+                match msg.view() {
+                    gst::MessageView::Eos(_) => break,
+                    gst::MessageView::Error(e) => {
+                        result = Err(MediaError::Decode {
+                            path: self.path.clone(),
+                            message: e.error().to_string(),
+                        });
+                        break;
+                    }
+                    _ => {}
+                }
+            }
+        }
+        let _ = self.pipeline.set_state(gst::State::Null);
+        result
+    }
+}
+
+impl Drop for MediaRecorder {
+    fn drop(&mut self) {
+        if !self.stop.load(Ordering::SeqCst) {
+            let _ = self.finish();
+        }
+    }
+}
+
+/// The picture's branch: the test picture's source (returned, for its thread to feed) or the camera, the
+/// VP8 encoder, into the muxer.
+fn video_branch(
+    pipeline: &gst::Pipeline,
+    mux: &gst::Element,
+    opts: &RecordOptions,
+    path: &Path,
+) -> Result<Option<gst_app::AppSrc>, MediaError> {
+    let fail = |message: String| MediaError::Decode {
+        path: path.to_path_buf(),
+        message,
+    };
+    let appsrc = match &opts.camera {
+        Source::Test => {
+            let src = gst_app::AppSrc::builder()
+                .caps(
+                    &gst::Caps::builder("video/x-raw")
+                        .field("format", "RGB")
+                        .field("width", i32::try_from(opts.width).unwrap_or(640))
+                        .field("height", i32::try_from(opts.height).unwrap_or(480))
+                        .field(
+                            "framerate",
+                            gst::Fraction::new(i32::try_from(opts.fps).unwrap_or(15), 1),
+                        )
+                        .build(),
+                )
+                .is_live(true)
+                .do_timestamp(true)
+                .format(gst::Format::Time)
+                .build();
+            Some(src)
+        }
+        Source::Device(_) => None,
+    };
+    let video_head: gst::Element = match (&opts.camera, &appsrc) {
+        (Source::Test, Some(src)) => src.clone().upcast(),
+        (Source::Device(dev), _) => {
+            let src = element("v4l2src", path)?;
+            src.set_property("device", dev.as_str());
+            src
+        }
+        _ => return Err(fail("no camera".into())),
+    };
+    let convert = element("videoconvert", path)?;
+    let enc = element("vp8enc", path)?;
+    enc.set_property("deadline", 1i64);
+    enc.set_property("keyframe-max-dist", i32::try_from(opts.fps).unwrap_or(15));
+    let queue = element("queue", path)?;
+    pipeline
+        .add_many([&video_head, &convert, &enc, &queue])
+        .map_err(|e| fail(e.to_string()))?;
+    gst::Element::link_many([&video_head, &convert, &enc, &queue, mux])
+        .map_err(|e| fail(e.to_string()))?;
+    Ok(appsrc)
+}
+
+/// The sound's branch: the test tone or the microphone, Opus, into the muxer.
+fn audio_branch(
+    pipeline: &gst::Pipeline,
+    mux: &gst::Element,
+    mic: &Source,
+    path: &Path,
+) -> Result<(), MediaError> {
+    let fail = |message: String| MediaError::Decode {
+        path: path.to_path_buf(),
+        message,
+    };
+    let src = match mic {
+        Source::Test => {
+            let s = element("audiotestsrc", path)?;
+            s.set_property("is-live", true);
+            s.set_property("volume", 0.2f64);
+            s
+        }
+        Source::Device(dev) => {
+            let s = element("alsasrc", path)?;
+            s.set_property("device", dev.as_str());
+            s
+        }
+    };
+    let chain = [
+        src,
+        element("audioconvert", path)?,
+        element("audioresample", path)?,
+        element("opusenc", path)?,
+        element("queue", path)?,
+    ];
+    pipeline.add_many(&chain).map_err(|e| fail(e.to_string()))?;
+    gst::Element::link_many(&chain).map_err(|e| fail(e.to_string()))?;
+    chain[4].link(mux).map_err(|e| fail(e.to_string()))?;
+    Ok(())
+}
+
+/// The test picture's thread: a frame of the session's clock every period, until `stop`; the first frame
+/// sets the session's time at the media's zero (the session's clock less the pipeline's running time).
+fn spawn_frames(
+    src: gst_app::AppSrc,
+    pipeline: gst::Pipeline,
+    opts: &RecordOptions,
+    clock: SessionClock,
+    stop: Arc<AtomicBool>,
+    zero_us: Arc<AtomicU64>,
+) -> Option<std::thread::JoinHandle<()>> {
+    let (w, h, fps) = (opts.width, opts.height, opts.fps.max(1));
+    std::thread::Builder::new()
+        .name("test-camera".into())
+        .spawn(move || {
+            let period = Duration::from_secs(1) / fps;
+            while !stop.load(Ordering::SeqCst) {
+                let now = clock();
+                let running = pipeline
+                    .current_running_time()
+                    .map_or(0, gst::ClockTime::nseconds);
+                if zero_us.load(Ordering::SeqCst) == u64::MAX {
+                    let at = u64::try_from(now.as_micros()).unwrap_or(u64::MAX);
+                    zero_us.store(at.saturating_sub(running / 1000), Ordering::SeqCst);
+                }
+                let ms = u64::try_from(now.as_millis()).unwrap_or(u64::MAX);
+                let buffer = gst::Buffer::from_mut_slice(super::clock_picture::draw(ms, w, h));
+                if src.push_buffer(buffer).is_err() {
+                    break;
+                }
+                std::thread::sleep(period);
+            }
+            let _ = src.end_of_stream();
+        })
+        .ok()
+}
