@@ -23,6 +23,7 @@ fn one_hour_session(dir: &Path) -> PathBuf {
             out: Some(out.clone()),
             sessions_dir: "sessions".into(),
             study: None,
+            media: None,
             fast: true,
             speed: 1.0,
             meta: Default::default(),

@@ -16,6 +16,7 @@ fn recorded(config: &Config, seed: u64, dir: &std::path::Path) -> (Vec<SimTrial>
         out: Some(out.clone()),
         sessions_dir: "sessions".into(),
         study: None,
+        media: None,
         fast: true,
         speed: 1.0,
         meta: Default::default(),

@@ -398,3 +398,109 @@ fn the_test_camera_records_the_session_clock_that_the_mapping_gives_and_a_cut_fi
         .unwrap();
     assert!(clock_picture::read(&frame.rgb, frame.width, frame.height).is_some());
 }
+
+/// A paced `headless --camera test --microphone test` session records the room beside it: the video lasts as
+/// long as the session (at its pace), the timeline's `MediaStarted` maps a press's session time onto the
+/// frame showing it (its drawn clock that press's time within one frame period), `MediaEnded` comes before
+/// `Ended`; killed with SIGKILL mid-session, the video still plays up to the kill; `--fast` is refused.
+#[test]
+fn a_paced_session_with_the_test_camera_records_frames_that_the_timeline_maps_onto_its_presses() {
+    use kaspar_teach::media::clock_picture;
+    use kaspar_teach::media::frames::FrameReader;
+    use kaspar_teach::timeline::{EventKind, read_timeline};
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let speed = 20.0;
+    run(
+        &[
+            "headless",
+            "--speed",
+            "20",
+            "--seed",
+            "3",
+            "--camera",
+            "test",
+            "--microphone",
+            "test",
+            "--out",
+            "s.ron",
+        ],
+        d,
+    );
+    let rec = read_timeline(&d.join("s.ron")).unwrap();
+    let kinds: Vec<&EventKind> = rec.events.iter().map(|e| &e.kind).collect();
+    let (file, zero_us, recorded_speed) = kinds
+        .iter()
+        .find_map(|k| match k {
+            EventKind::MediaStarted {
+                file,
+                session_us_at_media_zero,
+                speed,
+            } => Some((file.clone(), *session_us_at_media_zero, *speed)),
+            _ => None,
+        })
+        .expect("MediaStarted");
+    assert_eq!(file, "s.video.mkv");
+    assert_eq!(recorded_speed, speed);
+    let ended = kinds
+        .iter()
+        .position(|k| matches!(k, EventKind::MediaEnded { .. }))
+        .expect("MediaEnded");
+    assert!(
+        matches!(kinds[ended + 1..], [EventKind::Ended { .. }]),
+        "{:?}",
+        &kinds[ended..]
+    );
+    let video = d.join(&file);
+    let reader = FrameReader::open(&video, 640, 480).unwrap();
+    let session_s = rec.events.last().unwrap().t_us as f64 / 1e6;
+    let expected = (session_s - zero_us as f64 / 1e6) / speed;
+    let duration = reader.duration().unwrap().as_secs_f64();
+    assert!(
+        (duration - expected).abs() < 0.5,
+        "{duration} s of video for {expected} s"
+    );
+    let presses: Vec<u64> = rec
+        .events
+        .iter()
+        .filter(|e| matches!(e.kind, EventKind::Feedback { accepted: true, .. }))
+        .map(|e| e.t_us)
+        .collect();
+    assert!(presses.len() >= 5);
+    // one frame period of the video, in session time
+    let period_ms = (1000.0 / 15.0 * speed) as u64;
+    for &t in presses.iter().step_by(presses.len() / 5).take(5) {
+        let media = (t.saturating_sub(zero_us)) as f64 / 1e6 / speed;
+        let frame = reader
+            .frame_at(std::time::Duration::from_secs_f64(media))
+            .unwrap();
+        let drawn = clock_picture::read(&frame.rgb, frame.width, frame.height).expect("a clock");
+        assert!(
+            drawn.abs_diff(t / 1000) <= period_ms,
+            "the press at {} ms shows {drawn} ms",
+            t / 1000
+        );
+    }
+    // killed mid-session: the video plays up to the kill
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_kaspar-teach"))
+        .args([
+            "headless", "--speed", "5", "--seed", "4", "--camera", "test", "--out", "k.ron",
+        ])
+        .current_dir(d)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_secs(4));
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let reader = FrameReader::open(&d.join("k.video.mkv"), 640, 480).unwrap();
+    let frame = reader.frame_at(std::time::Duration::from_secs(2)).unwrap();
+    assert!(clock_picture::read(&frame.rgb, frame.width, frame.height).is_some());
+    let out = bin()
+        .args(["headless", "--fast", "--camera", "test"])
+        .current_dir(d)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+}

@@ -53,9 +53,36 @@ pub struct HeadlessOptions {
     pub iristk: Option<crate::iristk::IristkOptions>,
     /// The debounce of presses that come from the broker (as the button box's).
     pub debounce: Duration,
+    /// Record the room (a camera or the test picture, a microphone or the test tone) beside the session, as
+    /// `X.video.mkv`; paced runs only.
+    pub media: Option<crate::media::record::RecordOptions>,
     /// Fault injection for the tests of the crash path: the run panics once this many trials are recorded.
     #[doc(hidden)]
     pub inject_panic_after_trials: Option<u32>,
+}
+
+/// The run's clock (virtual for `--fast`, else real at its pace, which also stamps a signal's end) and the
+/// room's recording when asked for (paced runs only).
+fn clock_and_camera(
+    opts: &HeadlessOptions,
+    timeline: &Path,
+    guarded: &GuardedRecorder,
+) -> (Box<dyn Clock>, Option<crate::run::camera::Camera>) {
+    if opts.fast {
+        return (Box::new(VirtualClock::default()), None);
+    }
+    let real = RealClock::new(opts.speed);
+    guarded.set_clock(std::sync::Arc::new(move || real.now()));
+    let camera = opts.media.as_ref().and_then(|media| {
+        crate::run::camera::start(
+            media,
+            timeline,
+            &(std::sync::Arc::new(move || real.now()) as crate::media::record::SessionClock),
+            opts.speed,
+            guarded,
+        )
+    });
+    (Box::new(real), camera)
 }
 
 /// Panics after the n-th trial is recorded (the crash-path tests' fault).
@@ -291,6 +318,9 @@ pub fn run(opts: &HeadlessOptions) -> Result<PathBuf, RunError> {
     });
     drop(inputs_tx);
     let recorder = recorder_for(opts, &guarded, link.as_ref());
+    let (clock, camera) = clock_and_camera(opts, &path, &guarded);
+    // the room's video is finished just before the session's end is recorded
+    let recorder = crate::run::camera::ends_camera(recorder, camera, &guarded);
     // Ctrl-C, SIGTERM and a panic stop the robot and end the recording (when the binary installed them)
     let registration = crate::exit::register(handle.stop.clone(), guarded.clone());
     if let Some(link) = &link {
@@ -308,14 +338,7 @@ pub fn run(opts: &HeadlessOptions) -> Result<PathBuf, RunError> {
     .with_latch(handle.stop.latch().clone())
     .with_pace(if opts.fast { 1.0 } else { opts.speed })
     .with_stopwatch(crate::run::driver::real_stopwatch());
-    let mut clock: Box<dyn Clock> = if opts.fast {
-        Box::new(VirtualClock::default())
-    } else {
-        let real = RealClock::new(opts.speed);
-        // a signal's end is stamped when it came
-        guarded.set_clock(std::sync::Arc::new(move || real.now()));
-        Box::new(real)
-    };
+    let mut clock = clock;
     let recording = |source| RunError::Recording {
         path: path.clone(),
         source,

@@ -72,6 +72,16 @@ pub fn describe(kind: &EventKind) -> String {
         EventKind::Note { text } => format!("note: {text}"),
         EventKind::Bookmark { label } => format!("bookmark: {label}"),
         EventKind::Warning { part, message } => format!("{part}: {message}"),
+        EventKind::MediaStarted {
+            file,
+            session_us_at_media_zero,
+            ..
+        } => format!(
+            "the room's recording {file} starts (its time 0 at {:.3} s)",
+            *session_us_at_media_zero as f64 / 1e6
+        ),
+        EventKind::MediaEnded { file } => format!("the room's recording {file} ends"),
+        EventKind::MediaWarning { message } => format!("camera: {message}"),
         EventKind::PartStatus {
             part,
             connected,

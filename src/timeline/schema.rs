@@ -29,6 +29,10 @@ pub struct SessionMeta {
     pub mode: String,
 }
 
+fn one() -> f64 {
+    1.0
+}
+
 /// The first line of a timeline.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Header {
@@ -332,6 +336,22 @@ pub enum EventKind {
     Refused {
         what: String,
         reason: String,
+    },
+    /// The room's recording began (`file`, beside the recording): session time = `session_us_at_media_zero`
+    /// + `speed` x media time, exactly (the session's clock and the media's read together at its first frame).
+    MediaStarted {
+        file: String,
+        session_us_at_media_zero: u64,
+        #[serde(default = "one")]
+        speed: f64,
+    },
+    /// The room's recording ended and its file was finished.
+    MediaEnded {
+        file: String,
+    },
+    /// The room's recording failed or lost its camera or microphone; the session goes on.
+    MediaWarning {
+        message: String,
     },
     /// The end of the recording. `reason`: `normal` (the game finished, or the operator ended it),
     /// `window closed`, `interrupted` (Ctrl-C), `terminated` (SIGTERM), `hangup` (SIGHUP), `quit` (SIGQUIT),
