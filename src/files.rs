@@ -51,9 +51,10 @@ pub struct Output {
     file: Option<File>,
 }
 
-/// The endings of a recording's side files (its review notes, its questionnaire answers, its media): names no other
+/// The endings of a recording's side files (its review notes, its questionnaire answers, its media, its video): names no other
 /// output may take (the records layer's readers skip them as side files).
-pub const SIDE_FILE_SUFFIXES: [&str; 3] = [".notes.ron", ".answers.ron", ".media.ron"];
+pub const SIDE_FILE_SUFFIXES: [&str; 4] =
+    [".notes.ron", ".answers.ron", ".media.ron", ".video.mkv"];
 
 /// Where a path is, for comparing outputs with inputs: its canonical path when it exists, else its folder's
 /// canonical path and its name (an input that is still to be written, such as the recording).

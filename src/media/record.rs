@@ -62,7 +62,7 @@ pub struct MediaRecorder {
 
 /// `sessions/X.ron` gives `sessions/X.video.mkv`.
 pub fn video_path_for(session: &Path) -> PathBuf {
-    crate::timeline::side::path_for(session, ".video.mkv")
+    crate::timeline::side::path_for(session, crate::timeline::media::VIDEO_SUFFIX)
 }
 
 fn element(name: &str, path: &Path) -> Result<gst::Element, MediaError> {

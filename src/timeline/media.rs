@@ -9,6 +9,8 @@ use serde::{Deserialize, Serialize};
 
 /// The side file's suffix.
 pub const SUFFIX: &str = ".media.ron";
+/// The suffix of the room's video recorded beside a session.
+pub const VIDEO_SUFFIX: &str = ".video.mkv";
 
 /// The most an offset can be: a day (a camera started the day before is a wrong file, not an offset).
 pub const MAX_OFFSET_S: f64 = 86_400.0;

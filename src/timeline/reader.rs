@@ -368,7 +368,8 @@ mod side_file_names {
             [
                 super::NOTES_SUFFIX,
                 crate::timeline::answers::SUFFIX,
-                crate::timeline::media::SUFFIX
+                crate::timeline::media::SUFFIX,
+                crate::timeline::media::VIDEO_SUFFIX
             ]
         );
     }
