@@ -15,6 +15,11 @@ pub const RATE: u32 = 8000;
 pub const ENVELOPE_HZ: u32 = 1000;
 /// The weakest match trusted.
 pub const MIN_CONFIDENCE: f64 = 0.3;
+/// The least sound a media must hold: Kaspar repeats its sentences, so a few seconds match many places.
+pub const MIN_MEDIA_S: f64 = 10.0;
+/// A second match this close to the best (as a share of its confidence), away from it, makes the answer
+/// ambiguous.
+pub const AMBIGUOUS: f64 = 0.9;
 
 /// Where the media's sound lines up with the session's.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -32,6 +37,21 @@ pub enum AlignError {
     SilentSession,
     #[error("the media holds no sound")]
     SilentMedia,
+    #[error(
+        "the media holds {seconds:.1} s of sound: at least {MIN_MEDIA_S} s are needed to tell where in the \
+         session it is (Kaspar says the same sentences again and again); give the offset by hand with --offset S"
+    )]
+    TooShort { seconds: f64 },
+    #[error(
+        "two places of the session match the media almost equally well (at {first:.3} s, confidence \
+         {confidence:.2}, and at {second:.3} s, {second_confidence:.2}): give the offset by hand with --offset S"
+    )]
+    Ambiguous {
+        first: f64,
+        confidence: f64,
+        second: f64,
+        second_confidence: f64,
+    },
     #[error(
         "the best match is too weak to trust (confidence {confidence:.2}, at least {MIN_CONFIDENCE} needed): \
          give the offset by hand with --offset S"
@@ -208,6 +228,10 @@ pub fn align(reference: &[f32], media: &[f32]) -> Result<Alignment, AlignError> 
     if !loud(media) {
         return Err(AlignError::SilentMedia);
     }
+    let seconds = media.len() as f64 / f64::from(RATE);
+    if seconds < MIN_MEDIA_S {
+        return Err(AlignError::TooShort { seconds });
+    }
     let (r, m) = (envelope(reference), envelope(media));
     let c = cross_correlation(&r, &m);
     let (best, _) = c.iter().enumerate().fold(
@@ -234,6 +258,28 @@ pub fn align(reference: &[f32], media: &[f32]) -> Result<Alignment, AlignError> 
             confidence,
             offset_s,
         });
+    }
+    // the best match elsewhere (more than 300 ms away): as good, and the answer cannot be told
+    let away = 300usize;
+    let second = c
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| i.abs_diff(best) > away)
+        .fold(None, |acc: Option<(usize, f64)>, (i, &v)| match acc {
+            Some((_, b)) if b >= v => acc,
+            _ => Some((i, v)),
+        });
+    if let Some((i, _)) = second {
+        let lag2 = i as isize - (r.len() as isize - 1);
+        let c2 = coefficient(&r, &m, lag2);
+        if c2 >= AMBIGUOUS * confidence {
+            return Err(AlignError::Ambiguous {
+                first: offset_s,
+                confidence,
+                second: lag2 as f64 / f64::from(ENVELOPE_HZ),
+                second_confidence: c2,
+            });
+        }
     }
     Ok(Alignment {
         offset_s,
@@ -286,6 +332,25 @@ mod tests {
         assert!((a.offset_s + 2.0).abs() < 0.001, "{a:?}");
     }
 
+    /// A sentence said twice in the session: an excerpt holding only it could be either; and an excerpt of
+    /// a few seconds is too short to tell.
+    #[test]
+    fn a_repeated_sound_is_ambiguous_and_a_short_excerpt_too_short() {
+        let a = bursts(12.0, 1);
+        let gap = vec![0.0f32; RATE as usize * 5];
+        let session: Vec<f32> = [&a[..], &gap, &bursts(8.0, 2), &gap, &a[..], &gap].concat();
+        let excerpt = &session[..a.len()];
+        assert!(
+            matches!(align(&session, excerpt), Err(AlignError::Ambiguous { .. })),
+            "{:?}",
+            align(&session, excerpt)
+        );
+        assert!(matches!(
+            align(&session, &session[..RATE as usize * 3]),
+            Err(AlignError::TooShort { .. })
+        ));
+    }
+
     #[test]
     fn unrelated_or_silent_sound_is_refused() {
         let x = bursts(30.0, 1);
@@ -295,7 +360,7 @@ mod tests {
             "{:?}",
             align(&x, &other)
         );
-        assert_eq!(align(&x, &vec![0.0; 1000]), Err(AlignError::SilentMedia));
+        assert_eq!(align(&x, &vec![0.0; 100_000]), Err(AlignError::SilentMedia));
         assert_eq!(align(&vec![0.0; 1000], &x), Err(AlignError::SilentSession));
     }
 }

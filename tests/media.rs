@@ -504,3 +504,99 @@ fn a_paced_session_with_the_test_camera_records_frames_that_the_timeline_maps_on
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
 }
+
+/// Found when tried as a hostile user: a few seconds cut from the session (which repeats its sentences)
+/// are refused as too short rather than placed at a wrong copy; the recording's side files, a folder and a
+/// session that played no sound are refused before anything is decoded; the session's own video recorded at
+/// another pace is said; a camera that cannot start leaves no empty video, records why, and the session
+/// goes on; an existing video is never written over.
+#[test]
+fn what_cannot_be_aligned_or_recorded_is_said_and_nothing_is_left_behind() {
+    use kaspar_teach::timeline::{EventKind, read_timeline};
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (_, kaspar) = session(d);
+    let start = 75 * 44_100;
+    write_pcm_wav(
+        &d.join("excerpt.wav"),
+        &kaspar[start..start + 3 * 44_100],
+        44_100,
+    );
+    std::fs::write(d.join("s.notes.ron"), "").unwrap();
+    std::fs::create_dir(d.join("folder.mkv")).unwrap();
+    for (media, says) in [
+        ("excerpt.wav", "at least 10 s are needed"),
+        ("s.notes.ron", "a side file of the recording"),
+        ("folder.mkv", "not a regular file"),
+    ] {
+        let out = bin()
+            .args(["media", "align", "s.ron", media])
+            .current_dir(d)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{media}: {err}");
+        assert!(err.contains(says), "{media}: {err}");
+    }
+    run(
+        &[
+            "headless", "--fast", "--seed", "3", "--audio", "text", "--out", "t.ron",
+        ],
+        d,
+    );
+    let out = bin()
+        .args(["media", "align", "t.ron", "kaspar.wav"])
+        .current_dir(d)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("played no sound"));
+    // the session's own video at 20 times live: one offset cannot say it
+    run(
+        &[
+            "headless", "--speed", "20", "--seed", "3", "--camera", "test", "--out", "v.ron",
+        ],
+        d,
+    );
+    let out = bin()
+        .args(["media", "align", "v.ron", "v.video.mkv"])
+        .current_dir(d)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("paced at 20 times live"));
+    // a camera that is not there: the session goes on, says why, leaves no empty video
+    run(
+        &[
+            "headless",
+            "--speed",
+            "40",
+            "--seed",
+            "3",
+            "--camera",
+            "/dev/nonexistent-camera",
+            "--microphone",
+            "none",
+            "--out",
+            "c.ron",
+        ],
+        d,
+    );
+    assert!(!d.join("c.video.mkv").exists());
+    let rec = read_timeline(&d.join("c.ron")).unwrap();
+    assert!(
+        rec.events
+            .iter()
+            .any(|e| matches!(&e.kind, EventKind::MediaWarning { message } if message.contains("not recorded")))
+    );
+    assert!(rec.is_complete());
+    // an existing video is never written over
+    std::fs::write(d.join("e.video.mkv"), b"kept").unwrap();
+    run(
+        &[
+            "headless", "--speed", "40", "--seed", "3", "--camera", "test", "--out", "e.ron",
+        ],
+        d,
+    );
+    assert_eq!(std::fs::read(d.join("e.video.mkv")).unwrap(), b"kept");
+}

@@ -9,19 +9,51 @@ use crate::timeline::{Act, EventKind, OperatorAction, Recording};
 /// The tape of a recorded session, and what could not be rendered (a clip whose file is gone: it is left
 /// silent, and said).
 pub fn tape_of(rec: &Recording) -> (Tape, Vec<String>) {
+    // a voice folder named as the session ran (relative to where it ran), or beside the recording
     let folder = rec.events.iter().find_map(|e| match &e.kind {
         EventKind::Clip { file, .. } if !file.is_empty() && !file.starts_with("builtin:") => {
-            Path::new(file).parent().map(Path::to_path_buf)
+            let played = Path::new(file);
+            let beside = rec
+                .path
+                .parent()
+                .map(|d| d.join(played))
+                .filter(|p| p.is_file());
+            let found = if played.is_file() {
+                Some(played.to_path_buf())
+            } else {
+                beside
+            };
+            Some(found.and_then(|p| p.parent().map(Path::to_path_buf)))
         }
         _ => None,
     });
-    let (bank, _) = ClipBank::load(&rec.header.config.voice_phrases(), folder.as_deref());
-    let mut tape = Tape::default();
     let mut warnings = Vec::new();
+    if let Some(None) = &folder {
+        warnings.push(
+            "the session's voice folder is not where it was (nor beside the recording): the built-in voice \
+             is rendered instead, which matches the room's sound worse"
+                .to_string(),
+        );
+    }
+    let (bank, _) = ClipBank::load(
+        &rec.header.config.voice_phrases(),
+        folder.flatten().as_deref(),
+    );
+    let mut tape = Tape::default();
+    // a session whose voice was timed from its text (`--audio text`) played nothing, not even its beeps
+    let sounded = rec
+        .events
+        .iter()
+        .any(|e| matches!(&e.kind, EventKind::Clip { file, .. } if !file.is_empty()));
+    if !sounded {
+        return (tape, warnings);
+    }
     let mut volume = 1.0f32;
     for e in &rec.events {
         let at = Duration::from_micros(e.t_us);
         match &e.kind {
+            // a sentence timed from its text (no clip played): nothing sounded
+            EventKind::Clip { file, .. } if file.is_empty() => {}
             EventKind::Clip {
                 key,
                 file,

@@ -64,11 +64,38 @@ fn kept_path(session: &Path, media: &Path) -> anyhow::Result<String> {
 
 fn align(a: &AlignArgs) -> anyhow::Result<()> {
     let rec = kaspar_teach::timeline::read_timeline(&a.session).map_err(invalid)?;
-    if !a.media.is_file() {
+    for w in &rec.warnings {
+        eprintln!("warning: {}: {w}", a.session.display());
+    }
+    if !a.media.exists() {
         return Err(invalid(anyhow::anyhow!(
             "{}: no such media file",
             a.media.display()
         )));
+    }
+    if !a.media.is_file() {
+        return Err(invalid(anyhow::anyhow!(
+            "{}: not a regular file",
+            a.media.display()
+        )));
+    }
+    if a.media.file_name().and_then(|n| n.to_str()).is_none() {
+        return Err(invalid(anyhow::anyhow!(
+            "{}: a media file whose name is not UTF-8 text cannot be named in X.media.ron; rename it",
+            a.media.display()
+        )));
+    }
+    let real = std::fs::canonicalize(&a.media).ok();
+    for suffix in kaspar_teach::files::SIDE_FILE_SUFFIXES {
+        let side = kaspar_teach::timeline::side::path_for(&a.session, suffix);
+        if suffix != kaspar_teach::timeline::media::VIDEO_SUFFIX
+            && std::fs::canonicalize(&side).ok() == real
+        {
+            return Err(invalid(anyhow::anyhow!(
+                "{} is a side file of the recording ({suffix}), not its media",
+                a.media.display()
+            )));
+        }
     }
     if std::fs::canonicalize(&a.media).ok() == std::fs::canonicalize(&a.session).ok() {
         return Err(invalid(anyhow::anyhow!(
@@ -82,8 +109,13 @@ fn align(a: &AlignArgs) -> anyhow::Result<()> {
         kaspar_teach::files::create_side_file(&side, a.force)
             .map_err(|e| if e.is_refusal() { invalid(e) } else { e.into() })?,
     );
+    let own_video = kaspar_teach::media::record::video_path_for(&a.session);
     let link = if let Some(s) = a.offset {
         by_hand(a, s)?
+    } else if std::fs::canonicalize(&own_video).ok() == real
+        && let Some(link) = recorded(a, &rec)?
+    {
+        link
     } else {
         by_sound(a, &rec)?
     };
@@ -120,13 +152,45 @@ fn align(a: &AlignArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The session's own video: the mapping its timeline recorded (`MediaStarted`), exact.
+fn recorded(
+    a: &AlignArgs,
+    rec: &kaspar_teach::timeline::Recording,
+) -> anyhow::Result<Option<MediaLink>> {
+    let Some((zero, speed)) = rec.events.iter().find_map(|e| match &e.kind {
+        kaspar_teach::timeline::EventKind::MediaStarted {
+            session_us_at_media_zero,
+            speed,
+            ..
+        } => Some((*session_us_at_media_zero, *speed)),
+        _ => None,
+    }) else {
+        return Ok(None);
+    };
+    if (speed - 1.0).abs() > 1e-9 {
+        return Err(invalid(anyhow::anyhow!(
+            "{} was recorded beside a session paced at {speed} times live: its picture runs at another \
+             pace than the session's time, which one offset cannot say",
+            a.media.display()
+        )));
+    }
+    Ok(Some(MediaLink {
+        file: kept_path(&a.session, &a.media)?,
+        offset_s: -(zero as f64) / 1e6,
+        confidence: 1.0,
+        method: "recorded".into(),
+    }))
+}
+
 /// The offset given by hand.
 fn by_hand(a: &AlignArgs, s: f64) -> anyhow::Result<MediaLink> {
     if !s.is_finite() || s.abs() > MAX_OFFSET_S {
         return Err(invalid(anyhow::anyhow!(
-            "--offset {s}: an offset of at most a day, in seconds"
+            "--offset {s}: a finite number of seconds, at most a day either way"
         )));
     }
+    // -0 is 0
+    let s = if s == 0.0 { 0.0 } else { s };
     Ok(MediaLink {
         file: kept_path(&a.session, &a.media)?,
         offset_s: s,
@@ -143,6 +207,10 @@ fn by_sound(a: &AlignArgs, rec: &kaspar_teach::timeline::Recording) -> anyhow::R
     }
     let length = kaspar_teach::audio::length_of(rec, &tape);
     let reference = kaspar_teach::align::to_rate(&tape.render(length), kaspar_teach::audio::RATE);
+    // before anything is decoded: a session that played nothing has nothing to align by
+    if !reference.iter().any(|s| s.abs() > 1e-4) {
+        return Err(invalid(kaspar_teach::align::AlignError::SilentSession));
+    }
     let media = kaspar_teach::media::decode_audio(&a.media, kaspar_teach::align::RATE).map_err(
         |e| match e {
             kaspar_teach::media::MediaError::Init(_)

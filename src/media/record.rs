@@ -60,28 +60,35 @@ pub struct MediaRecorder {
     zero_us: Arc<AtomicU64>,
 }
 
+/// The video file just created, removed again if the recording cannot start (it holds nothing then).
+struct Created(PathBuf);
+
+impl Drop for Created {
+    fn drop(&mut self) {
+        if std::fs::metadata(&self.0).is_ok_and(|m| m.len() == 0) {
+            let _ = std::fs::remove_file(&self.0);
+        }
+    }
+}
+
 /// `sessions/X.ron` gives `sessions/X.video.mkv`.
 pub fn video_path_for(session: &Path) -> PathBuf {
     crate::timeline::side::path_for(session, crate::timeline::media::VIDEO_SUFFIX)
 }
 
-fn element(name: &str, path: &Path) -> Result<gst::Element, MediaError> {
-    gst::ElementFactory::make(name)
-        .build()
-        .map_err(|_| MediaError::MissingPlugin {
-            element: match name {
-                "vp8enc" => "vp8enc",
-                "matroskamux" => "matroskamux",
-                "opusenc" => "opusenc",
-                "v4l2src" => "v4l2src",
-                _ => "an element",
-            },
+/// An element of the recording's pipeline, or which package to install for it.
+fn element(name: &'static str, path: &Path) -> Result<gst::Element, MediaError> {
+    gst::ElementFactory::make(name).build().map_err(|_| {
+        tracing::warn!("{}: {name} missing", path.display());
+        MediaError::MissingPlugin {
+            element: name,
             package: match name {
                 "vp8enc" | "matroskamux" | "v4l2src" => "gstreamer1.0-plugins-good",
+                "alsasrc" => "gstreamer1.0-alsa",
                 _ => "gstreamer1.0-plugins-base",
             },
-        })
-        .inspect_err(|_| tracing::warn!("{}: {name} missing", path.display()))
+        }
+    })
 }
 
 impl MediaRecorder {
@@ -107,6 +114,8 @@ impl MediaRecorder {
                 .open(path)
                 .map_err(|e| fail(format!("creating it: {e}")))?;
         }
+        // a start that fails leaves no empty video behind
+        let created = Created(path.to_path_buf());
         let pipeline = gst::Pipeline::new();
         let mux = element("matroskamux", path)?;
         let sink = gst::ElementFactory::make("filesink")
@@ -118,25 +127,32 @@ impl MediaRecorder {
             .map_err(|e| fail(e.to_string()))?;
         mux.link(&sink).map_err(|e| fail(e.to_string()))?;
 
-        let appsrc = video_branch(&pipeline, &mux, opts, path)?;
+        let stop = Arc::new(AtomicBool::new(false));
+        let zero_us = Arc::new(AtomicU64::new(u64::MAX));
+        let (appsrc, head) = video_branch(&pipeline, &mux, opts, path)?;
+        // the first picture, from whichever source, gives the mapping: the session's clock less the
+        // pipeline's running time, read together
+        if let Some(pad) = head.static_pad("src") {
+            let (zero, clock, weak) = (zero_us.clone(), clock.clone(), pipeline.downgrade());
+            pad.add_probe(gst::PadProbeType::BUFFER, move |_, info| {
+                // the frame's own time stamp (the running time it was taken at) against the session's clock
+                let Some(pts) = info.buffer().and_then(|b| b.pts()) else {
+                    return gst::PadProbeReturn::Ok;
+                };
+                if zero.load(Ordering::SeqCst) == u64::MAX && weak.upgrade().is_some() {
+                    let at = u64::try_from(clock().as_micros()).unwrap_or(u64::MAX);
+                    zero.store(at.saturating_sub(pts.nseconds() / 1000), Ordering::SeqCst);
+                }
+                gst::PadProbeReturn::Remove
+            });
+        }
         if let Some(mic) = &opts.microphone {
             audio_branch(&pipeline, &mux, mic, path)?;
         }
         pipeline
             .set_state(gst::State::Playing)
             .map_err(|e| fail(e.to_string()))?;
-        let stop = Arc::new(AtomicBool::new(false));
-        let zero_us = Arc::new(AtomicU64::new(u64::MAX));
-        let frames = appsrc.map(|src| {
-            spawn_frames(
-                src,
-                pipeline.clone(),
-                opts,
-                clock,
-                stop.clone(),
-                zero_us.clone(),
-            )
-        });
+        let frames = appsrc.map(|src| spawn_frames(src, opts, clock, stop.clone()));
         let rec = Self {
             pipeline,
             path: path.to_path_buf(),
@@ -154,6 +170,7 @@ impl MediaRecorder {
             }
             std::thread::sleep(Duration::from_millis(5));
         }
+        std::mem::forget(created);
         Ok(rec)
     }
 
@@ -228,7 +245,7 @@ fn video_branch(
     mux: &gst::Element,
     opts: &RecordOptions,
     path: &Path,
-) -> Result<Option<gst_app::AppSrc>, MediaError> {
+) -> Result<(Option<gst_app::AppSrc>, gst::Element), MediaError> {
     let fail = |message: String| MediaError::Decode {
         path: path.to_path_buf(),
         message,
@@ -274,7 +291,7 @@ fn video_branch(
         .map_err(|e| fail(e.to_string()))?;
     gst::Element::link_many([&video_head, &convert, &enc, &queue, mux])
         .map_err(|e| fail(e.to_string()))?;
-    Ok(appsrc)
+    Ok((appsrc, video_head))
 }
 
 /// The sound's branch: the test tone or the microphone, Opus, into the muxer.
@@ -314,15 +331,12 @@ fn audio_branch(
     Ok(())
 }
 
-/// The test picture's thread: a frame of the session's clock every period, until `stop`; the first frame
-/// sets the session's time at the media's zero (the session's clock less the pipeline's running time).
+/// The test picture's thread: a frame of the session's clock every period, until `stop`.
 fn spawn_frames(
     src: gst_app::AppSrc,
-    pipeline: gst::Pipeline,
     opts: &RecordOptions,
     clock: SessionClock,
     stop: Arc<AtomicBool>,
-    zero_us: Arc<AtomicU64>,
 ) -> Option<std::thread::JoinHandle<()>> {
     let (w, h, fps) = (opts.width, opts.height, opts.fps.max(1));
     std::thread::Builder::new()
@@ -330,15 +344,7 @@ fn spawn_frames(
         .spawn(move || {
             let period = Duration::from_secs(1) / fps;
             while !stop.load(Ordering::SeqCst) {
-                let now = clock();
-                let running = pipeline
-                    .current_running_time()
-                    .map_or(0, gst::ClockTime::nseconds);
-                if zero_us.load(Ordering::SeqCst) == u64::MAX {
-                    let at = u64::try_from(now.as_micros()).unwrap_or(u64::MAX);
-                    zero_us.store(at.saturating_sub(running / 1000), Ordering::SeqCst);
-                }
-                let ms = u64::try_from(now.as_millis()).unwrap_or(u64::MAX);
+                let ms = u64::try_from(clock().as_millis()).unwrap_or(u64::MAX);
                 let buffer = gst::Buffer::from_mut_slice(super::clock_picture::draw(ms, w, h));
                 if src.push_buffer(buffer).is_err() {
                     break;

@@ -318,14 +318,15 @@ pub fn run(opts: &HeadlessOptions) -> Result<PathBuf, RunError> {
     });
     drop(inputs_tx);
     let recorder = recorder_for(opts, &guarded, link.as_ref());
-    let (clock, camera) = clock_and_camera(opts, &path, &guarded);
-    // the room's video is finished just before the session's end is recorded
-    let recorder = crate::run::camera::ends_camera(recorder, camera, &guarded);
     // Ctrl-C, SIGTERM and a panic stop the robot and end the recording (when the binary installed them)
     let registration = crate::exit::register(handle.stop.clone(), guarded.clone());
     if let Some(link) = &link {
         registration.also_leave(link.leaver());
     }
+    // after the exit paths: a signal while the camera starts still ends the recording
+    let (clock, camera) = clock_and_camera(opts, &path, &guarded);
+    // the room's video is finished just before the session's end is recorded
+    let recorder = crate::run::camera::ends_camera(recorder, camera, &guarded);
     let (voice, tape) = opts.audio.build(&opts.config);
     let mut session = Session::new(
         opts.config.clone(),
