@@ -27,13 +27,15 @@ pub enum Source {
 }
 
 /// What to record.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct RecordOptions {
     pub camera: Source,
     pub microphone: Option<Source>,
     pub width: usize,
     pub height: usize,
     pub fps: u32,
+    /// How many times as fast as real time the session's clock runs (1 live, more for a paced test).
+    pub pace: f64,
 }
 
 impl Default for RecordOptions {
@@ -44,6 +46,7 @@ impl Default for RecordOptions {
             width: 640,
             height: 480,
             fps: 15,
+            pace: 1.0,
         }
     }
 }
@@ -92,12 +95,12 @@ fn element(name: &'static str, path: &Path) -> Result<gst::Element, MediaError> 
 }
 
 impl MediaRecorder {
-    /// Starts recording into `path` (a new file, 0600); `clock` is the session's. Returns once the first
-    /// frame is in, so that [`Self::session_us_at_media_zero`] is known.
+    /// Starts recording into `path` (a new file, 0600); `clock` is the session's. Returns once the pipeline
+    /// plays, with [`Self::session_us_at_media_zero`] known.
     pub fn start(
         path: &Path,
         opts: &RecordOptions,
-        clock: SessionClock,
+        clock: &SessionClock,
     ) -> Result<Self, MediaError> {
         super::init()?;
         let fail = |message: String| MediaError::Decode {
@@ -129,30 +132,14 @@ impl MediaRecorder {
 
         let stop = Arc::new(AtomicBool::new(false));
         let zero_us = Arc::new(AtomicU64::new(u64::MAX));
-        let (appsrc, head) = video_branch(&pipeline, &mux, opts, path)?;
-        // the first picture, from whichever source, gives the mapping: the session's clock less the
-        // pipeline's running time, read together
-        if let Some(pad) = head.static_pad("src") {
-            let (zero, clock, weak) = (zero_us.clone(), clock.clone(), pipeline.downgrade());
-            pad.add_probe(gst::PadProbeType::BUFFER, move |_, info| {
-                // the frame's own time stamp (the running time it was taken at) against the session's clock
-                let Some(pts) = info.buffer().and_then(|b| b.pts()) else {
-                    return gst::PadProbeReturn::Ok;
-                };
-                if zero.load(Ordering::SeqCst) == u64::MAX && weak.upgrade().is_some() {
-                    let at = u64::try_from(clock().as_micros()).unwrap_or(u64::MAX);
-                    zero.store(at.saturating_sub(pts.nseconds() / 1000), Ordering::SeqCst);
-                }
-                gst::PadProbeReturn::Remove
-            });
-        }
+        let (appsrc, _) = video_branch(&pipeline, &mux, opts, path)?;
         if let Some(mic) = &opts.microphone {
             audio_branch(&pipeline, &mux, mic, path)?;
         }
         pipeline
             .set_state(gst::State::Playing)
             .map_err(|e| fail(e.to_string()))?;
-        let frames = appsrc.map(|src| spawn_frames(src, opts, clock, stop.clone()));
+        let frames = appsrc.map(|src| spawn_frames(src, opts, clock.clone(), stop.clone()));
         let rec = Self {
             pipeline,
             path: path.to_path_buf(),
@@ -160,16 +147,31 @@ impl MediaRecorder {
             frames: frames.flatten(),
             zero_us,
         };
-        // the first frame gives the mapping
-        let started = std::time::Instant::now();
-        while rec.zero_us.load(Ordering::SeqCst) == u64::MAX {
-            if started.elapsed() > Duration::from_secs(5) {
-                return Err(rec
-                    .error()
-                    .unwrap_or_else(|| fail("no frame within 5 s".into())));
-            }
-            std::thread::sleep(Duration::from_millis(5));
+        // playing: the session's clock and the pipeline's running time (every frame's time stamp, from the
+        // test picture or a camera) read together give the mapping
+        let (changed, _, _) = rec.pipeline.state(gst::ClockTime::from_seconds(5));
+        if changed.is_err() {
+            return Err(rec
+                .error()
+                .unwrap_or_else(|| fail("it did not start within 5 s".into())));
         }
+        let Some(running) = rec.pipeline.current_running_time() else {
+            return Err(rec
+                .error()
+                .unwrap_or_else(|| fail("it has no running time".into())));
+        };
+        let before = clock();
+        let running = rec
+            .pipeline
+            .current_running_time()
+            .unwrap_or(running)
+            .nseconds();
+        let after = clock();
+        let at = u64::try_from(((before + after) / 2).as_micros()).unwrap_or(u64::MAX);
+        // the session's clock runs `pace` times as fast as the media's
+        let media_us = (running as f64 / 1000.0 * opts.pace) as u64;
+        rec.zero_us
+            .store(at.saturating_sub(media_us), Ordering::SeqCst);
         std::mem::forget(created);
         Ok(rec)
     }

@@ -31,7 +31,11 @@ pub fn start(
 ) -> Option<Camera> {
     let path = video_path_for(timeline);
     let mut rec = recorder.clone();
-    match MediaRecorder::start(&path, opts, clock.clone()) {
+    let opts = RecordOptions {
+        pace: speed,
+        ..opts.clone()
+    };
+    match MediaRecorder::start(&path, &opts, clock) {
         Ok(m) => {
             let file = file_name(&path);
             let _ = rec.record(
