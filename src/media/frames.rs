@@ -35,24 +35,13 @@ const SEEK_LIMIT: Duration = Duration::from_secs(10);
 impl FrameReader {
     /// Opens `path` for pictures of `width` by `height`.
     pub fn open(path: &Path, width: usize, height: usize) -> Result<Self, MediaError> {
-        super::check_file(path)?;
-        super::init()?;
+        let (pipeline, source) = super::opened(path)?;
         let decode = |message: String| MediaError::Decode {
             path: path.to_path_buf(),
             message,
         };
-        let absolute = std::fs::canonicalize(path).map_err(|e| decode(e.to_string()))?;
-        let uri = gst::glib::filename_to_uri(&absolute, None).map_err(|e| decode(e.to_string()))?;
-        let pipeline = gst::Pipeline::new();
-        let make = |name: &str| {
-            gst::ElementFactory::make(name)
-                .build()
-                .map_err(|e| decode(e.to_string()))
-        };
-        let source = make("uridecodebin")?;
-        source.set_property("uri", uri.as_str());
-        let convert = make("videoconvert")?;
-        let scale = make("videoscale")?;
+        let convert = super::make("videoconvert", path)?;
+        let scale = super::make("videoscale", path)?;
         let sink = gst_app::AppSink::builder()
             .caps(
                 &gst::Caps::builder("video/x-raw")
@@ -65,7 +54,7 @@ impl FrameReader {
             .sync(false)
             .build();
         pipeline
-            .add_many([&source, &convert, &scale, sink.upcast_ref()])
+            .add_many([&convert, &scale, sink.upcast_ref()])
             .map_err(|e| decode(e.to_string()))?;
         gst::Element::link_many([&convert, &scale, sink.upcast_ref()])
             .map_err(|e| decode(e.to_string()))?;

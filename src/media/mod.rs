@@ -74,8 +74,8 @@ pub fn init() -> Result<(), MediaError> {
     Ok(())
 }
 
-/// The sound of the media file at `path`, mono, at `rate` samples a second.
-pub fn decode_audio(path: &Path, rate: u32) -> Result<Vec<f32>, MediaError> {
+/// A pipeline with a decoder of the file at `path` in it (checked, GStreamer started).
+pub(crate) fn opened(path: &Path) -> Result<(gst::Pipeline, gst::Element), MediaError> {
     check_file(path)?;
     init()?;
     let decode = |message: String| MediaError::Decode {
@@ -85,15 +85,31 @@ pub fn decode_audio(path: &Path, rate: u32) -> Result<Vec<f32>, MediaError> {
     let absolute = std::fs::canonicalize(path).map_err(|e| decode(e.to_string()))?;
     let uri = gst::glib::filename_to_uri(&absolute, None).map_err(|e| decode(e.to_string()))?;
     let pipeline = gst::Pipeline::new();
-    let make = |name: &str| {
-        gst::ElementFactory::make(name)
-            .build()
-            .map_err(|e| decode(e.to_string()))
-    };
-    let source = make("uridecodebin")?;
+    let source = make("uridecodebin", path)?;
     source.set_property("uri", uri.as_str());
-    let convert = make("audioconvert")?;
-    let resample = make("audioresample")?;
+    pipeline.add(&source).map_err(|e| decode(e.to_string()))?;
+    Ok((pipeline, source))
+}
+
+/// An element of a decoding pipeline (every one is in the plugins [`init`] checked).
+pub(crate) fn make(name: &str, path: &Path) -> Result<gst::Element, MediaError> {
+    gst::ElementFactory::make(name)
+        .build()
+        .map_err(|e| MediaError::Decode {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })
+}
+
+/// The sound of the media file at `path`, mono, at `rate` samples a second.
+pub fn decode_audio(path: &Path, rate: u32) -> Result<Vec<f32>, MediaError> {
+    let (pipeline, source) = opened(path)?;
+    let decode = |message: String| MediaError::Decode {
+        path: path.to_path_buf(),
+        message,
+    };
+    let convert = make("audioconvert", path)?;
+    let resample = make("audioresample", path)?;
     let sink = gst_app::AppSink::builder()
         .caps(
             &gstreamer_audio::AudioCapsBuilder::new_interleaved()
@@ -105,7 +121,7 @@ pub fn decode_audio(path: &Path, rate: u32) -> Result<Vec<f32>, MediaError> {
         .sync(false)
         .build();
     pipeline
-        .add_many([&source, &convert, &resample, sink.upcast_ref()])
+        .add_many([&convert, &resample, sink.upcast_ref()])
         .map_err(|e| decode(e.to_string()))?;
     gst::Element::link_many([&convert, &resample, sink.upcast_ref()])
         .map_err(|e| decode(e.to_string()))?;
