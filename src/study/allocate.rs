@@ -64,9 +64,14 @@ pub const MAX_GROUPS: usize = 9999;
 /// Whether `condition` can be a condition's name: a short word (TD, ASD), letters, digits, '-' and '_', at
 /// most 20.
 pub fn is_condition(condition: &str) -> bool {
-    !condition.is_empty()
-        && condition.len() <= 20
-        && condition
+    is_word(condition, 20)
+}
+
+/// A short name of the plan (a condition, an arm): letters, digits, '-' and '_', 1 to `max` of them.
+pub fn is_word(name: &str, max: usize) -> bool {
+    !name.is_empty()
+        && name.len() <= max
+        && name
             .chars()
             .all(|ch| ch.is_ascii_alphanumeric() || ch == '-' || ch == '_')
 }

@@ -358,11 +358,7 @@ impl Study {
 
 /// An arm's name: letters, digits, '-' and '_', at most 40.
 fn is_arm_name(name: &str) -> bool {
-    !name.is_empty()
-        && name.len() <= 40
-        && name
-            .chars()
-            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+    allocate::is_word(name, 40)
 }
 
 /// A file named in study.ron: beside it, a plain name (no folder, no way out of the study's folder).

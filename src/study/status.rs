@@ -371,7 +371,9 @@ impl StudyStatus {
                 .map(|s| {
                     let mut t = if s.running {
                         format!("{} (running now)", s.id)
-                    } else if s.game_finished || s.ended != "normal" {
+                    } else if s.game_finished
+                        || s.ended != crate::timeline::EndReason::Normal.as_str()
+                    {
                         format!("{} ({})", s.id, s.ended)
                     } else {
                         format!("{} (ended before the game's end)", s.id)
