@@ -12,19 +12,18 @@ pub fn draw(ms: u64, width: usize, height: usize) -> Vec<u8> {
     let block = width / BLOCKS;
     let (top, bottom) = (height * 2 / 5, height * 3 / 5);
     let bits = u32::try_from(ms).unwrap_or(u32::MAX);
+    // one row of the band, copied into each of its rows
+    let mut band = vec![96u8; width * 3];
     for b in 0..BLOCKS {
         let white = match b {
             0 => true,
             33 => false,
             _ => bits >> (32 - b) & 1 == 1,
         };
-        let v = if white { 255 } else { 0 };
-        for y in top..bottom {
-            for x in b * block..(b + 1) * block {
-                let i = (y * width + x) * 3;
-                rgb[i..i + 3].fill(v);
-            }
-        }
+        band[b * block * 3..(b + 1) * block * 3].fill(if white { 255 } else { 0 });
+    }
+    for row in rgb.chunks_exact_mut(width * 3).take(bottom).skip(top) {
+        row.copy_from_slice(&band);
     }
     rgb
 }

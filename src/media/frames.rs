@@ -17,7 +17,10 @@ pub struct Frame {
     pub rgb: Vec<u8>,
     pub width: usize,
     pub height: usize,
+    /// When it is shown from: the time asked for when that fell inside the frame.
     pub pts: Duration,
+    /// When the next frame takes over, when the stream says.
+    pub end: Option<Duration>,
 }
 
 /// A video file held open for pictures.
@@ -27,6 +30,7 @@ pub struct FrameReader {
     path: PathBuf,
     width: usize,
     height: usize,
+    period: Option<Duration>,
 }
 
 /// How long a seek may take to bring its frame.
@@ -35,6 +39,15 @@ const SEEK_LIMIT: Duration = Duration::from_secs(10);
 impl FrameReader {
     /// Opens `path` for pictures of `width` by `height`.
     pub fn open(path: &Path, width: usize, height: usize) -> Result<Self, MediaError> {
+        Self::open_sized(path, width, Some(height))
+    }
+
+    /// Opens `path` for pictures `width` wide, as high as the video's shape gives.
+    pub fn open_width(path: &Path, width: usize) -> Result<Self, MediaError> {
+        Self::open_sized(path, width, None)
+    }
+
+    fn open_sized(path: &Path, width: usize, height: Option<usize>) -> Result<Self, MediaError> {
         let (pipeline, source) = super::opened(path)?;
         let decode = |message: String| MediaError::Decode {
             path: path.to_path_buf(),
@@ -42,15 +55,15 @@ impl FrameReader {
         };
         let convert = super::make("videoconvert", path)?;
         let scale = super::make("videoscale", path)?;
+        let mut caps = gst::Caps::builder("video/x-raw")
+            .field("format", "RGB")
+            .field("width", i32::try_from(width).unwrap_or(640))
+            .field("pixel-aspect-ratio", gst::Fraction::new(1, 1));
+        if let Some(h) = height {
+            caps = caps.field("height", i32::try_from(h).unwrap_or(480));
+        }
         let sink = gst_app::AppSink::builder()
-            .caps(
-                &gst::Caps::builder("video/x-raw")
-                    .field("format", "RGB")
-                    .field("width", i32::try_from(width).unwrap_or(640))
-                    .field("height", i32::try_from(height).unwrap_or(480))
-                    .field("pixel-aspect-ratio", gst::Fraction::new(1, 1))
-                    .build(),
-            )
+            .caps(&caps.build())
             .sync(false)
             .build();
         pipeline
@@ -59,12 +72,13 @@ impl FrameReader {
         gst::Element::link_many([&convert, &scale, sink.upcast_ref()])
             .map_err(|e| decode(e.to_string()))?;
         super::route_pads(&pipeline, &source, &convert, "video/");
-        let reader = Self {
+        let mut reader = Self {
             pipeline,
             sink,
             path: path.to_path_buf(),
             width,
-            height,
+            height: height.unwrap_or(0),
+            period: None,
         };
         reader
             .pipeline
@@ -78,6 +92,7 @@ impl FrameReader {
                 .bus_error()
                 .unwrap_or_else(|| MediaError::NoPicture(path.to_path_buf())));
         }
+        reader.period = reader.negotiated_period();
         Ok(reader)
     }
 
@@ -97,6 +112,22 @@ impl FrameReader {
             }
         }
         None
+    }
+
+    /// One frame's duration, from the frame rate the stream gives (none for a still or a variable rate).
+    fn negotiated_period(&self) -> Option<Duration> {
+        let caps = self.sink.static_pad("sink")?.current_caps()?;
+        let rate = caps.structure(0)?.get::<gst::Fraction>("framerate").ok()?;
+        let (n, d) = (
+            u64::try_from(rate.numer()).ok()?,
+            u64::try_from(rate.denom()).ok()?,
+        );
+        (n > 0 && d > 0).then(|| Duration::from_nanos(d * 1_000_000_000 / n))
+    }
+
+    /// One frame's duration in the media, when the stream has a fixed frame rate.
+    pub fn period(&self) -> Option<Duration> {
+        self.period
     }
 
     /// How long the video lasts, when its container says.
@@ -128,21 +159,40 @@ impl FrameReader {
         let pts = buffer
             .pts()
             .map_or(t, |p| Duration::from_nanos(p.nseconds()));
+        // an accurate seek clips the frame it lands in: its time stamp is the seek's, its duration what is
+        // left of it, so it ends where the frame ends
+        let end = buffer
+            .duration()
+            .map(|d| pts + Duration::from_nanos(d.nseconds()));
         let map = buffer.map_readable().map_err(|e| MediaError::Decode {
             path: self.path.clone(),
             message: e.to_string(),
         })?;
+        // the size negotiated (the height follows the video's shape when it was not asked)
+        let size = |field: &str, asked: usize| {
+            sample
+                .caps()
+                .and_then(|c| c.structure(0))
+                .and_then(|s| s.get::<i32>(field).ok())
+                .and_then(|v| usize::try_from(v).ok())
+                .unwrap_or(asked)
+        };
+        let (width, height) = (size("width", self.width), size("height", self.height));
         // rows are padded to four bytes
-        let stride = (self.width * 3).div_ceil(4) * 4;
-        let mut rgb = Vec::with_capacity(self.width * self.height * 3);
-        for row in map.as_slice().chunks(stride).take(self.height) {
-            rgb.extend_from_slice(&row[..(self.width * 3).min(row.len())]);
+        let stride = (width * 3).div_ceil(4) * 4;
+        let mut rgb = Vec::with_capacity(width * height * 3);
+        for row in map.as_slice().chunks(stride).take(height) {
+            rgb.extend_from_slice(&row[..(width * 3).min(row.len())]);
+        }
+        if rgb.len() != width * height * 3 {
+            return Err(MediaError::NoPicture(self.path.clone()));
         }
         Ok(Frame {
             rgb,
-            width: self.width,
-            height: self.height,
+            width,
+            height,
             pts,
+            end,
         })
     }
 }

@@ -285,7 +285,10 @@ fn video_branch(
     };
     let convert = element("videoconvert", path)?;
     let enc = element("vp8enc", path)?;
+    // real time, and the encoder's fastest settings: a laptop's two cores keep the frame rate
     enc.set_property("deadline", 1i64);
+    enc.set_property("cpu-used", 8i32);
+    enc.set_property("threads", 2i32);
     enc.set_property("keyframe-max-dist", i32::try_from(opts.fps).unwrap_or(15));
     let queue = element("queue", path)?;
     pipeline
@@ -345,13 +348,18 @@ fn spawn_frames(
         .name("test-camera".into())
         .spawn(move || {
             let period = Duration::from_secs(1) / fps;
+            // frames on a fixed schedule: the rate the caps say, however long one takes to draw
+            let start = std::time::Instant::now();
+            let mut n = 0u32;
             while !stop.load(Ordering::SeqCst) {
                 let ms = u64::try_from(clock().as_millis()).unwrap_or(u64::MAX);
                 let buffer = gst::Buffer::from_mut_slice(super::clock_picture::draw(ms, w, h));
                 if src.push_buffer(buffer).is_err() {
                     break;
                 }
-                std::thread::sleep(period);
+                n = n.saturating_add(1);
+                let due = start + period * n;
+                std::thread::sleep(due.saturating_duration_since(std::time::Instant::now()));
             }
             let _ = src.end_of_stream();
         })

@@ -117,6 +117,66 @@ impl MediaLink {
     }
 }
 
+/// A session's video and how its time maps onto the session's: session time (µs) =
+/// `session_us_at_media_zero` + `speed` x media time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VideoMap {
+    pub path: PathBuf,
+    /// The session's time at the media's zero, µs (negative when the media started after the session).
+    pub session_us_at_media_zero: f64,
+    pub speed: f64,
+    /// Where the mapping comes from: `recorded` (the session's own video) or the side file's method.
+    pub method: String,
+}
+
+impl VideoMap {
+    /// The media time shown at session time `t_us`, `None` before the media's start.
+    pub fn media_at(&self, t_us: u64) -> Option<std::time::Duration> {
+        let media_us = (t_us as f64 - self.session_us_at_media_zero) / self.speed;
+        (media_us.is_finite() && media_us >= 0.0)
+            .then(|| std::time::Duration::from_secs_f64(media_us / 1e6))
+    }
+
+    /// The session time (µs) of media time `media`, `None` before the session's start.
+    pub fn session_at(&self, media: std::time::Duration) -> Option<u64> {
+        let t = self.session_us_at_media_zero + media.as_secs_f64() * 1e6 * self.speed;
+        (t.is_finite() && t >= 0.0).then_some(t as u64)
+    }
+
+    /// The video of the recording at `session` with `events`: the media side file when there is one (a
+    /// camera's file aligned to it, or set by hand), else the room's video the session recorded
+    /// (`MediaStarted`). `Ok(None)`: neither; an unreadable side file is an error.
+    pub fn of(session: &Path, events: &[super::Event]) -> Result<Option<Self>, MediaError> {
+        if let Some(link) = MediaLink::load(session)? {
+            return Ok(Some(Self {
+                path: link.media_path(session),
+                session_us_at_media_zero: -link.offset_s * 1e6,
+                speed: 1.0,
+                method: link.method,
+            }));
+        }
+        Ok(events.iter().find_map(|e| match &e.kind {
+            super::EventKind::MediaStarted {
+                file,
+                session_us_at_media_zero,
+                speed,
+            } if *speed > 0.0 && speed.is_finite() && !file.is_empty() => Some(Self {
+                path: MediaLink {
+                    file: file.clone(),
+                    offset_s: 0.0,
+                    confidence: 1.0,
+                    method: String::new(),
+                }
+                .media_path(session),
+                session_us_at_media_zero: *session_us_at_media_zero as f64,
+                speed: *speed,
+                method: "recorded".into(),
+            }),
+            _ => None,
+        }))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -156,5 +216,51 @@ mod tests {
             assert!(e.to_string().contains("s.media.ron"), "{e}");
             assert!(crate::files::chain(&e).contains(says), "{says}: {e}");
         }
+    }
+
+    #[test]
+    fn a_video_maps_session_time_onto_media_time_from_the_side_file_or_the_recorded_start() {
+        let dir = tempfile::tempdir().unwrap();
+        let session = dir.path().join("s.ron");
+        let started = super::super::Event {
+            t_us: 5_000_000,
+            kind: super::super::EventKind::MediaStarted {
+                file: "s.video.mkv".into(),
+                session_us_at_media_zero: 4_000_000,
+                speed: 2.0,
+            },
+        };
+        assert!(VideoMap::of(&session, &[]).unwrap().is_none());
+        let m = VideoMap::of(&session, std::slice::from_ref(&started))
+            .unwrap()
+            .unwrap();
+        assert_eq!(m.path, dir.path().join("s.video.mkv"));
+        assert_eq!(m.method, "recorded");
+        // session 10 s is 3 s into a media paced at twice live
+        assert_eq!(
+            m.media_at(10_000_000),
+            Some(std::time::Duration::from_secs(3))
+        );
+        assert_eq!(m.media_at(3_000_000), None);
+        assert_eq!(
+            m.session_at(std::time::Duration::from_secs(3)),
+            Some(10_000_000)
+        );
+        // a side file wins: the session starts 3.217 s into the camera's file
+        std::fs::write(
+            MediaLink::path_for(&session),
+            r#"(file: "cam.mkv", offset_s: 3.217, confidence: 0.9, method: "audio")"#,
+        )
+        .unwrap();
+        let m = VideoMap::of(&session, &[started]).unwrap().unwrap();
+        assert_eq!(m.path, dir.path().join("cam.mkv"));
+        assert_eq!(m.method, "audio");
+        let at = m.media_at(1_000_000).unwrap().as_secs_f64();
+        assert!((at - 4.217).abs() < 1e-9, "{at}");
+        assert_eq!(
+            m.session_at(std::time::Duration::from_secs_f64(3.217)),
+            Some(0)
+        );
+        assert_eq!(m.session_at(std::time::Duration::from_secs(1)), None);
     }
 }

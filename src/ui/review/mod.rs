@@ -19,11 +19,13 @@ use super::panels;
 
 mod folder;
 mod session;
+mod video;
 
 use super::WindowError;
 
 pub use folder::FolderReview;
 pub use session::SessionReview;
+pub use video::VideoPane;
 
 /// What the review window holds.
 pub enum Opened {

@@ -20,6 +20,8 @@ pub struct SessionReview {
     questionnaire: Questionnaire,
     /// The answers' numbers, computed when the questionnaire is set (never in a frame).
     answer_stats: Vec<crate::stats::questionnaire::ItemStats>,
+    /// The session's video at the cursor.
+    pub video: super::video::VideoPane,
 }
 
 impl SessionReview {
@@ -32,7 +34,9 @@ impl SessionReview {
             }
             Err(e) => (Default::default(), Some(crate::files::chain(&e))),
         };
+        let video = super::video::VideoPane::open(review.path(), &review.recording.events);
         Self {
+            video,
             answer_stats: crate::stats::questionnaire::item_stats(
                 &Questionnaire::default(),
                 &answers.latest(),
@@ -121,6 +125,20 @@ impl SessionReview {
                     egui::ScrollArea::vertical().show(ui, |ui| self.questionnaire_panel(ui));
                 });
         }
+        if self.video.has_video() {
+            let mut seek = None;
+            egui::Panel::right("review-video")
+                .resizable(true)
+                .default_size(420.0)
+                .show(ui, |ui| {
+                    ui.heading("Video");
+                    seek = self.video.ui(ui, self.cursor_us);
+                });
+            if let Some(t) = seek {
+                self.playing = None;
+                self.seek(t);
+            }
+        }
         let view = self.view();
         egui::CentralPanel::default().show(ui, |ui| panels::learner_view(ui, view));
     }
@@ -152,10 +170,20 @@ impl SessionReview {
         for why in &self.review.incomplete {
             ui.colored_label(Color32::from_rgb(200, 90, 0), format!("Incomplete: {why}"));
         }
+        if !self.video.has_video()
+            && let Some(note) = self.video.note()
+        {
+            ui.small(note);
+        }
         ui.horizontal(|ui| {
             let t = self.cursor_us;
             if ui.button("Previous trial").clicked()
                 && let Some(x) = self.review.previous_trial(t)
+            {
+                self.seek(x);
+            }
+            if ui.button("Previous press").clicked()
+                && let Some(x) = self.review.previous_event(t, Some(Mark::Press))
             {
                 self.seek(x);
             }
@@ -178,6 +206,11 @@ impl SessionReview {
             }
             if ui.button("Next event").clicked()
                 && let Some(x) = self.review.next_event(t, None)
+            {
+                self.seek(x);
+            }
+            if ui.button("Next press").clicked()
+                && let Some(x) = self.review.next_event(t, Some(Mark::Press))
             {
                 self.seek(x);
             }
