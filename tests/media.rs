@@ -356,7 +356,7 @@ fn the_test_camera_records_the_session_clock_that_the_mapping_gives_and_a_cut_fi
         std::sync::Arc::new(move || origin.elapsed() + std::time::Duration::from_millis(12_500));
     let opts = RecordOptions::default();
     let clock: kaspar_teach::media::record::SessionClock = clock;
-    let rec = MediaRecorder::start(&path, &opts, &clock).unwrap();
+    let rec = MediaRecorder::start(&path, &opts, &clock, &Default::default()).unwrap();
     let zero = rec.session_us_at_media_zero();
     assert!((12_400_000..13_500_000).contains(&zero), "{zero}");
     std::thread::sleep(std::time::Duration::from_millis(2500));

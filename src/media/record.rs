@@ -54,6 +54,23 @@ impl Default for RecordOptions {
 /// The session's clock, read by the recorder's threads.
 pub type SessionClock = Arc<dyn Fn() -> Duration + Send + Sync>;
 
+/// Who hears of a recording as it goes: a small picture a few times a second (the console's preview), and
+/// the first failure (a camera unplugged, a disk full) as it happens. Both are called on GStreamer's
+/// threads and must return at once.
+#[derive(Clone, Default)]
+pub struct Watchers {
+    pub preview: Option<Arc<dyn Fn(super::frames::Frame) + Send + Sync>>,
+    pub failed: Option<Arc<dyn Fn(String) + Send + Sync>>,
+    /// Set to make the test picture fail as an unplugged camera does (its frames stop, an error is posted).
+    pub unplug_test_camera: Option<Arc<AtomicBool>>,
+}
+
+/// The preview's size.
+pub const PREVIEW_WIDTH: usize = 192;
+pub const PREVIEW_HEIGHT: usize = 144;
+/// The preview's pictures a second.
+const PREVIEW_FPS: u64 = 5;
+
 /// A recording in progress.
 pub struct MediaRecorder {
     pipeline: gst::Pipeline,
@@ -101,6 +118,7 @@ impl MediaRecorder {
         path: &Path,
         opts: &RecordOptions,
         clock: &SessionClock,
+        watchers: &Watchers,
     ) -> Result<Self, MediaError> {
         super::init()?;
         let fail = |message: String| MediaError::Decode {
@@ -132,14 +150,19 @@ impl MediaRecorder {
 
         let stop = Arc::new(AtomicBool::new(false));
         let zero_us = Arc::new(AtomicU64::new(u64::MAX));
-        let (appsrc, _) = video_branch(&pipeline, &mux, opts, path)?;
+        let (appsrc, tee) = video_branch(&pipeline, &mux, opts, path)?;
+        if let Some(preview) = &watchers.preview {
+            preview_branch(&pipeline, &tee, preview.clone(), path)?;
+        }
         if let Some(mic) = &opts.microphone {
             audio_branch(&pipeline, &mux, mic, path)?;
         }
+        watch_failures(&pipeline, watchers.failed.clone());
         pipeline
             .set_state(gst::State::Playing)
             .map_err(|e| fail(e.to_string()))?;
-        let frames = appsrc.map(|src| spawn_frames(src, opts, clock.clone(), stop.clone()));
+        let unplug = watchers.unplug_test_camera.clone().unwrap_or_default();
+        let frames = appsrc.map(|src| spawn_frames(src, opts, clock.clone(), stop.clone(), unplug));
         let rec = Self {
             pipeline,
             path: path.to_path_buf(),
@@ -240,8 +263,8 @@ impl Drop for MediaRecorder {
     }
 }
 
-/// The picture's branch: the test picture's source (returned, for its thread to feed) or the camera, the
-/// VP8 encoder, into the muxer.
+/// The picture's branch: the test picture's source (returned, for its thread to feed) or the camera, a tee
+/// (returned, for the preview), the VP8 encoder, into the muxer.
 fn video_branch(
     pipeline: &gst::Pipeline,
     mux: &gst::Element,
@@ -283,6 +306,7 @@ fn video_branch(
         }
         _ => return Err(fail("no camera".into())),
     };
+    let tee = element("tee", path)?;
     let convert = element("videoconvert", path)?;
     let enc = element("vp8enc", path)?;
     // real time, and the encoder's fastest settings: a laptop's two cores keep the frame rate
@@ -291,12 +315,100 @@ fn video_branch(
     enc.set_property("threads", 2i32);
     enc.set_property("keyframe-max-dist", i32::try_from(opts.fps).unwrap_or(15));
     let queue = element("queue", path)?;
+    let head_queue = element("queue", path)?;
     pipeline
-        .add_many([&video_head, &convert, &enc, &queue])
+        .add_many([&video_head, &tee, &head_queue, &convert, &enc, &queue])
         .map_err(|e| fail(e.to_string()))?;
-    gst::Element::link_many([&video_head, &convert, &enc, &queue, mux])
+    gst::Element::link_many([&video_head, &tee, &head_queue, &convert, &enc, &queue, mux])
         .map_err(|e| fail(e.to_string()))?;
-    Ok((appsrc, video_head))
+    Ok((appsrc, tee))
+}
+
+/// The preview's branch off the tee: a leaky queue (the recording never waits for it), scaled down, a
+/// picture every fifth of a second handed to `preview`.
+fn preview_branch(
+    pipeline: &gst::Pipeline,
+    tee: &gst::Element,
+    preview: Arc<dyn Fn(super::frames::Frame) + Send + Sync>,
+    path: &Path,
+) -> Result<(), MediaError> {
+    let fail = |message: String| MediaError::Decode {
+        path: path.to_path_buf(),
+        message,
+    };
+    let queue = element("queue", path)?;
+    queue.set_property_from_str("leaky", "downstream");
+    queue.set_property("max-size-buffers", 1u32);
+    let convert = element("videoconvert", path)?;
+    let scale = element("videoscale", path)?;
+    let sink = gst_app::AppSink::builder()
+        .caps(
+            &gst::Caps::builder("video/x-raw")
+                .field("format", "RGB")
+                .field("width", i32::try_from(PREVIEW_WIDTH).unwrap_or(192))
+                .field("height", i32::try_from(PREVIEW_HEIGHT).unwrap_or(144))
+                .build(),
+        )
+        .sync(false)
+        .drop(true)
+        .max_buffers(1)
+        .build();
+    let last = AtomicU64::new(u64::MAX);
+    sink.set_callbacks(
+        gst_app::AppSinkCallbacks::builder()
+            .new_sample(move |sink| {
+                let sample = sink.pull_sample().map_err(|_| gst::FlowError::Eos)?;
+                let Some(buffer) = sample.buffer() else {
+                    return Ok(gst::FlowSuccess::Ok);
+                };
+                let pts = buffer.pts().map_or(0, gst::ClockTime::nseconds);
+                let due = last.load(Ordering::Relaxed);
+                if due != u64::MAX && pts < due.saturating_add(1_000_000_000 / PREVIEW_FPS) {
+                    return Ok(gst::FlowSuccess::Ok);
+                }
+                last.store(pts, Ordering::Relaxed);
+                if let Ok(map) = buffer.map_readable() {
+                    let stride = (PREVIEW_WIDTH * 3).div_ceil(4) * 4;
+                    let mut rgb = Vec::with_capacity(PREVIEW_WIDTH * PREVIEW_HEIGHT * 3);
+                    for row in map.as_slice().chunks(stride).take(PREVIEW_HEIGHT) {
+                        rgb.extend_from_slice(&row[..(PREVIEW_WIDTH * 3).min(row.len())]);
+                    }
+                    if rgb.len() == PREVIEW_WIDTH * PREVIEW_HEIGHT * 3 {
+                        preview(super::frames::Frame {
+                            rgb,
+                            width: PREVIEW_WIDTH,
+                            height: PREVIEW_HEIGHT,
+                            pts: Duration::from_nanos(pts),
+                            end: None,
+                        });
+                    }
+                }
+                Ok(gst::FlowSuccess::Ok)
+            })
+            .build(),
+    );
+    let chain = [queue, convert, scale, sink.upcast()];
+    pipeline.add_many(&chain).map_err(|e| fail(e.to_string()))?;
+    gst::Element::link_many(&chain).map_err(|e| fail(e.to_string()))?;
+    tee.link(&chain[0]).map_err(|e| fail(e.to_string()))?;
+    Ok(())
+}
+
+/// The pipeline's first error told to `failed` as it is posted (the message stays on the bus for
+/// [`MediaRecorder::error`]).
+fn watch_failures(pipeline: &gst::Pipeline, failed: Option<Arc<dyn Fn(String) + Send + Sync>>) {
+    let (Some(bus), Some(failed)) = (pipeline.bus(), failed) else {
+        return;
+    };
+    let told = AtomicBool::new(false);
+    bus.set_sync_handler(move |_, msg| {
+        if let gst::MessageView::Error(e) = msg.view()
+            && !told.swap(true, Ordering::SeqCst)
+        {
+            failed(e.error().to_string());
+        }
+        gst::BusSyncReply::Pass
+    });
 }
 
 /// The sound's branch: the test tone or the microphone, Opus, into the muxer.
@@ -342,6 +454,7 @@ fn spawn_frames(
     opts: &RecordOptions,
     clock: SessionClock,
     stop: Arc<AtomicBool>,
+    unplug: Arc<AtomicBool>,
 ) -> Option<std::thread::JoinHandle<()>> {
     let (w, h, fps) = (opts.width, opts.height, opts.fps.max(1));
     std::thread::Builder::new()
@@ -352,6 +465,18 @@ fn spawn_frames(
             let start = std::time::Instant::now();
             let mut n = 0u32;
             while !stop.load(Ordering::SeqCst) {
+                if unplug.load(Ordering::SeqCst) {
+                    // as a camera pulled out: no more frames, an error, no end of stream
+                    let _ = src.post_message(
+                        gst::message::Error::builder(
+                            gst::ResourceError::Read,
+                            "the test camera was unplugged",
+                        )
+                        .src(&src)
+                        .build(),
+                    );
+                    return;
+                }
                 let ms = u64::try_from(clock().as_millis()).unwrap_or(u64::MAX);
                 let buffer = gst::Buffer::from_mut_slice(super::clock_picture::draw(ms, w, h));
                 if src.push_buffer(buffer).is_err() {

@@ -1,18 +1,97 @@
 //! The room's recording beside a run: started once the session's recording exists (the mapping between the
 //! two recorded as `MediaStarted`), finished before the session's end is recorded (`MediaEnded`); a camera
-//! that cannot start or fails is a `MediaWarning` and the session goes on. A run killed by a signal leaves
+//! that cannot start, or fails while it records, is a `MediaWarning` recorded when it happens, a part shown
+//! on the console's status line (missing, LOST), and the session goes on. A run killed by a signal leaves
 //! the video cut off where it was, and it plays up to there.
 
 use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use crate::media::record::{MediaRecorder, RecordOptions, SessionClock, video_path_for};
+use parking_lot::Mutex;
+
+use crate::media::frames::Frame;
+use crate::media::record::{MediaRecorder, RecordOptions, SessionClock, Watchers, video_path_for};
 use crate::timeline::{EventKind, GuardedRecorder, Recorder};
 
 /// The room being recorded.
 pub struct Camera {
     recorder: MediaRecorder,
     file: String,
+    watch: CameraWatch,
+}
+
+/// How the room's recording goes, for the status line.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum CameraState {
+    Recording,
+    /// It could not start: why.
+    Missing(String),
+    /// It failed while recording: why (the video plays up to there).
+    Lost(String),
+}
+
+/// The console's view of the room's recording: its state and the latest small picture (numbered, so the
+/// window uploads each once).
+#[derive(Clone)]
+pub struct CameraWatch(Arc<Watched>);
+
+struct Watched {
+    state: Mutex<CameraState>,
+    preview: Mutex<Option<(u64, Arc<Frame>)>>,
+    unplug: Arc<AtomicBool>,
+}
+
+impl CameraWatch {
+    fn new(state: CameraState) -> Self {
+        Self(Arc::new(Watched {
+            state: Mutex::new(state),
+            preview: Mutex::new(None),
+            unplug: Arc::default(),
+        }))
+    }
+
+    pub fn state(&self) -> CameraState {
+        self.0.state.lock().clone()
+    }
+
+    /// The latest preview picture and its number.
+    pub fn preview(&self) -> Option<(u64, Arc<Frame>)> {
+        self.0.preview.lock().clone()
+    }
+
+    /// Makes the test picture fail as a camera pulled out does (the tests of a lost camera).
+    #[doc(hidden)]
+    pub fn unplug_test_camera(&self) {
+        self.0.unplug.store(true, Ordering::SeqCst);
+    }
+
+    fn watchers(&self, clock: &SessionClock, recorder: &GuardedRecorder) -> Watchers {
+        let preview = {
+            let watched = self.0.clone();
+            Arc::new(move |f: Frame| {
+                let mut slot = watched.preview.lock();
+                let n = slot.as_ref().map_or(0, |(n, _)| n + 1);
+                *slot = Some((n, Arc::new(f)));
+            })
+        };
+        let failed = {
+            let (watched, clock, recorder) = (self.0.clone(), clock.clone(), recorder.clone());
+            Arc::new(move |why: String| {
+                let message = format!("the room's recording was lost: {why}");
+                tracing::warn!("{message}");
+                *watched.state.lock() = CameraState::Lost(why);
+                let mut rec = recorder.clone();
+                let _ = rec.record(clock(), EventKind::MediaWarning { message });
+            })
+        };
+        Watchers {
+            preview: Some(preview),
+            failed: Some(failed),
+            unplug_test_camera: Some(self.0.unplug.clone()),
+        }
+    }
 }
 
 fn file_name(path: &Path) -> String {
@@ -22,20 +101,22 @@ fn file_name(path: &Path) -> String {
 }
 
 /// Starts recording the room for the session recorded at `timeline`; `speed` is the session clock's pace.
+/// The watch says how it goes, also when it could not start.
 pub fn start(
     opts: &RecordOptions,
     timeline: &Path,
     clock: &SessionClock,
     speed: f64,
     recorder: &GuardedRecorder,
-) -> Option<Camera> {
+) -> (Option<Camera>, CameraWatch) {
     let path = video_path_for(timeline);
     let mut rec = recorder.clone();
     let opts = RecordOptions {
         pace: speed,
         ..opts.clone()
     };
-    match MediaRecorder::start(&path, &opts, clock) {
+    let watch = CameraWatch::new(CameraState::Recording);
+    match MediaRecorder::start(&path, &opts, clock, &watch.watchers(clock, recorder)) {
         Ok(m) => {
             let file = file_name(&path);
             let _ = rec.record(
@@ -46,13 +127,20 @@ pub fn start(
                     speed,
                 },
             );
-            Some(Camera { recorder: m, file })
+            let camera = Camera {
+                recorder: m,
+                file,
+                watch: watch.clone(),
+            };
+            (Some(camera), watch)
         }
         Err(e) => {
-            let message = format!("the room is not recorded: {}", crate::files::chain(&e));
+            let why = crate::files::chain(&e);
+            let message = format!("the room is not recorded: {why}");
             tracing::warn!("{message}");
             let _ = rec.record(clock(), EventKind::MediaWarning { message });
-            None
+            *watch.0.state.lock() = CameraState::Missing(why);
+            (None, watch)
         }
     }
 }
@@ -61,10 +149,12 @@ impl Camera {
     /// Finishes the video (its index written) and records the end, or what went wrong.
     pub fn finish(self, now: Duration, recorder: &GuardedRecorder) {
         let mut rec = recorder.clone();
+        // a loss was recorded when it happened
+        let lost = matches!(self.watch.state(), CameraState::Lost(_));
         let warning = self.recorder.error();
         let file = self.file;
         let ended = self.recorder.stop();
-        for e in warning.into_iter().chain(ended.err()) {
+        for e in warning.into_iter().chain(ended.err()).filter(|_| !lost) {
             let _ = rec.record(
                 now,
                 EventKind::MediaWarning {

@@ -81,6 +81,7 @@ fn clock_and_camera(
             opts.speed,
             guarded,
         )
+        .0
     });
     (Box::new(real), camera)
 }
