@@ -28,6 +28,7 @@ fn console_frames(c: &mut Criterion) {
         stop_switch: None,
         iristk: None,
         study: None,
+        media: None,
     });
     let mut h = Harness::builder()
         .with_size(egui::vec2(1400.0, 900.0))

@@ -40,6 +40,7 @@ fn options(dir: &std::path::Path, robot: RobotOptions) -> LiveOptions {
         stop_switch: None,
         iristk: None,
         study: None,
+        media: None,
     }
 }
 
@@ -1202,4 +1203,126 @@ fn while_the_arm_is_taught_the_gestures_that_move_it_are_disabled_with_the_reaso
     h.get_by_label_contains("are off while the children move the arm");
     drop(h);
     sim.shutdown();
+}
+
+/// The console records the room with the test camera: the status line says `camera: ok` and the small live
+/// preview shows; the camera pulled out mid-session (the test picture stopped with an error) shows
+/// `camera: LOST` with a line under the status bar, the loss is recorded when it happened, the session goes on
+/// (a press after it counts), and the video plays up to the loss: its frames show the session's clock that
+/// the recorded mapping gives, the last of them no later than the loss.
+#[test]
+fn the_console_records_the_room_shows_its_preview_and_a_lost_camera_without_stopping() {
+    use kaspar_teach::media::clock_picture;
+    use kaspar_teach::media::frames::FrameReader;
+    use kaspar_teach::media::record::{RecordOptions, Source};
+    use kaspar_teach::timeline::media::VideoMap;
+    let dir = tempfile::tempdir().unwrap();
+    let speed = 10.0;
+    let media = RecordOptions {
+        camera: Source::Test,
+        microphone: Some(Source::Test),
+        ..RecordOptions::default()
+    };
+    let fps = media.fps;
+    let mut app = ConsoleApp::new(LiveOptions {
+        speed,
+        media: Some(media),
+        ..options(dir.path(), RobotOptions::default())
+    });
+    app.form.true_toys = vec![Some(2), Some(4), Some(0)];
+    let mut h = harness(app);
+    start(&mut h);
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while h.query_by_label_contains("The room, live").is_none() {
+        assert!(Instant::now() < deadline, "no preview of the room");
+        h.step();
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(h.query_by_label("camera: ok").is_some());
+    let watch = h.state().live().unwrap().camera().unwrap().clone();
+    let before = watch.preview().expect("a preview picture").at;
+    assert_eq!(watch.preview().unwrap().frame.width, 192);
+    // a second of the room recorded, then the camera is pulled out
+    std::thread::sleep(Duration::from_secs(1));
+    watch.unplug_test_camera();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while h.query_by_label("camera: LOST").is_none() {
+        assert!(Instant::now() < deadline, "the lost camera is not shown");
+        h.step();
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(h.query_by_label_contains("Camera lost:").is_some());
+    assert!(
+        h.query_by_label_contains("The room's last picture")
+            .is_some()
+    );
+    // the session goes on: a press after the loss counts
+    let s = wait(&mut h, "a guess after the loss", awaiting);
+    h.get_by_label("Green").click();
+    h.step();
+    wait(&mut h, "the press after the loss", |n| {
+        n.total_trials > s.total_trials
+    });
+    let timeline = h.state().live().unwrap().timeline().to_path_buf();
+    drop(h);
+    let rec = read_timeline(&timeline).unwrap();
+    let lost = rec
+        .events
+        .iter()
+        .find(
+            |e| matches!(&e.kind, EventKind::MediaWarning { message } if message.contains("lost")),
+        )
+        .expect("the loss is recorded");
+    assert!(
+        u128::from(lost.t_us) > before.as_micros(),
+        "recorded at {} us, before {before:?}",
+        lost.t_us
+    );
+    let last_trial = rec
+        .events
+        .iter()
+        .rfind(|e| matches!(e.kind, EventKind::Trial(_)))
+        .unwrap();
+    assert!(
+        lost.t_us < last_trial.t_us,
+        "the press after the loss is recorded after it"
+    );
+    assert!(
+        rec.events
+            .iter()
+            .any(|e| matches!(e.kind, EventKind::MediaEnded { .. }))
+    );
+    let map = VideoMap::of(&timeline, &rec.events)
+        .unwrap()
+        .expect("the video's mapping");
+    let reader = FrameReader::open(&map.path, 640, 480).unwrap();
+    let period_us = 1e6 / f64::from(fps) * speed;
+    let lost_us = lost.t_us as f64;
+    let mut latest = 0.0f64;
+    for back_s in [8.0, 4.0, 1.5] {
+        let at = (lost_us - back_s * 1e6).max(map.session_us_at_media_zero + 1e5);
+        let media_at = map.media_at(at as u64).unwrap();
+        let frame = reader.frame_at(media_at).unwrap();
+        let drawn = clock_picture::read(&frame.rgb, frame.width, frame.height)
+            .unwrap_or_else(|| panic!("no clock in the frame {back_s} s before the loss"));
+        let mapped = map.session_at(frame.pts).unwrap() as f64;
+        assert!(
+            (drawn as f64 * 1000.0 - mapped).abs() <= period_us,
+            "{back_s} s before the loss: drawn {drawn} ms, mapped {mapped} us"
+        );
+        latest = latest.max(drawn as f64 * 1000.0);
+    }
+    // the picture stops at the loss: asked for a time well after it, the last frame is no later than it
+    match reader.frame_at(map.media_at(lost_us as u64 + 3_000_000).unwrap()) {
+        Err(kaspar_teach::media::MediaError::NoPicture(_)) => {}
+        Ok(frame) => {
+            let drawn = clock_picture::read(&frame.rgb, frame.width, frame.height).unwrap();
+            assert!(
+                drawn as f64 * 1000.0 <= lost_us + period_us,
+                "a frame drawn at {drawn} ms after the loss at {lost_us} us"
+            );
+        }
+        Err(e) => panic!("the video after the loss: {e}"),
+    }
+    assert!(latest > 0.0);
 }

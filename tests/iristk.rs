@@ -704,6 +704,7 @@ fn a_remote_resume_after_a_stop_is_refused_and_the_consoles_resume_works() {
                 name: "kaspar-teach".into(),
             }),
             study: None,
+            media: None,
         },
         Box::new(|| {}),
     )

@@ -36,6 +36,7 @@ fn options(sessions: &std::path::Path) -> LiveOptions {
         stop_switch: None,
         iristk: None,
         study: None,
+        media: None,
     }
 }
 

@@ -285,3 +285,60 @@ pub fn with_bar<T: Send>(
     bar.finish_and_clear();
     result
 }
+
+/// Recording the room beside the session (`gui` and `headless`).
+#[derive(Args, Clone)]
+pub struct MediaArgs {
+    /// Record the room beside the session as X.video.mkv: a camera (/dev/videoN), `test` (a generated picture
+    /// with the session's clock drawn in it) or `none`. Paced runs only.
+    #[arg(long, value_name = "DEVICE|test|none", default_value = "none")]
+    pub camera: String,
+    /// The room's sound: an ALSA device, `test` (a tone) or `none` (default: `test` with the test camera,
+    /// else none).
+    #[arg(long, value_name = "DEVICE|test|none")]
+    pub microphone: Option<String>,
+}
+
+impl MediaArgs {
+    /// `--camera` and `--microphone` as recording options (none without a camera).
+    pub fn options(
+        &self,
+        fast: bool,
+    ) -> anyhow::Result<Option<kaspar_teach::media::record::RecordOptions>> {
+        use kaspar_teach::media::record::{RecordOptions, Source};
+        let source = |flag: &str, v: &str| -> anyhow::Result<Option<Source>> {
+            match v.trim() {
+                "none" => Ok(None),
+                "test" => Ok(Some(Source::Test)),
+                "" => Err(invalid(anyhow::anyhow!(
+                    "{flag} takes a device, test or none"
+                ))),
+                dev => Ok(Some(Source::Device(dev.to_string()))),
+            }
+        };
+        let microphone = self.microphone.as_deref();
+        let Some(camera) = source("--camera", &self.camera)? else {
+            if microphone.is_some_and(|m| m.trim() != "none") {
+                return Err(invalid(anyhow::anyhow!(
+                    "--microphone records beside a camera's picture: give --camera too"
+                )));
+            }
+            return Ok(None);
+        };
+        if fast {
+            return Err(invalid(anyhow::anyhow!(
+                "--camera records the room in real time: leave out --fast (a paced run, --speed X, is fine)"
+            )));
+        }
+        let microphone = match microphone {
+            Some(m) => source("--microphone", m)?,
+            None if camera == Source::Test => Some(Source::Test),
+            None => None,
+        };
+        Ok(Some(RecordOptions {
+            camera,
+            microphone,
+            ..RecordOptions::default()
+        }))
+    }
+}

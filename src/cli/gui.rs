@@ -10,7 +10,7 @@ use kaspar_teach::config::Config;
 use kaspar_teach::timeline::SessionMeta;
 
 use super::args::{
-    AudioArgs, IristkArgs, RobotArgs, check_body, check_speed, invalid, parse_usb_ids,
+    AudioArgs, IristkArgs, MediaArgs, RobotArgs, check_body, check_speed, invalid, parse_usb_ids,
 };
 
 #[derive(Args)]
@@ -49,6 +49,8 @@ pub struct GuiArgs {
     pub audio: AudioArgs,
     #[command(flatten)]
     pub iristk: IristkArgs,
+    #[command(flatten)]
+    pub media: MediaArgs,
     /// The children's questionnaire (default: the paper's items).
     #[arg(long, value_name = "FILE")]
     pub questionnaire: Option<PathBuf>,
@@ -88,6 +90,7 @@ pub fn run(
         debounce_ms,
         audio,
         iristk,
+        media,
         questionnaire,
         study,
     } = args;
@@ -106,6 +109,7 @@ pub fn run(
     let audio = audio.options(kaspar_teach::audio::AudioChoice::Device, inputs)?;
     let iristk = iristk.options()?;
     check_speed(speed)?;
+    let media = media.options(false)?;
     check_body(&robot, &config)?;
     let keymap = match keymap {
         Some(path) => {
@@ -161,6 +165,7 @@ pub fn run(
             stop_switch,
             iristk,
             study: None,
+            media,
         },
         frame_report,
         keymap,

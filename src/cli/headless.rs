@@ -15,7 +15,8 @@ use super::choices::{ChildrenArg, RobotArg};
 use kaspar_teach::timeline::SessionMeta;
 
 use super::args::{
-    AudioArgs, IristkArgs, LearnerArgs, RobotArgs, check_body, check_speed, clock_seed, invalid,
+    AudioArgs, IristkArgs, LearnerArgs, MediaArgs, RobotArgs, check_body, check_speed, clock_seed,
+    invalid,
 };
 
 #[derive(Args)]
@@ -58,14 +59,8 @@ pub struct HeadlessArgs {
     /// Debounce of presses from the broker, milliseconds (as the button box's).
     #[arg(long, value_name = "MS", default_value_t = 30, allow_negative_numbers = true, value_parser = clap::value_parser!(i64).range(0 as i64..=1000 as i64).map(|v| v as u64))]
     pub debounce_ms: u64,
-    /// Record the room beside the session as X.video.mkv: a camera (/dev/videoN), `test` (a generated picture
-    /// with the session's clock drawn in it) or `none`. Paced runs only.
-    #[arg(long, value_name = "DEVICE|test|none", default_value = "none")]
-    pub camera: String,
-    /// The room's sound: an ALSA device, `test` (a tone) or `none` (default: `test` with the test camera,
-    /// else none).
-    #[arg(long, value_name = "DEVICE|test|none")]
-    pub microphone: Option<String>,
+    #[command(flatten)]
+    pub media: MediaArgs,
     #[command(flatten)]
     pub iristk: IristkArgs,
     #[command(flatten)]
@@ -98,8 +93,7 @@ pub fn run(
         narrate,
         children,
         debounce_ms,
-        camera,
-        microphone,
+        media,
         iristk,
         learner,
         robot,
@@ -138,7 +132,7 @@ pub fn run(
     let audio = audio.options(kaspar_teach::audio::AudioChoice::None, inputs)?;
     let script = load_script(script.as_deref(), &config)?;
     check_speed(speed)?;
-    let media = media_options(&camera, microphone.as_deref(), fast)?;
+    let media = media.options(fast)?;
     check_body(&robot, &config)?;
     let iristk = iristk.options()?;
     if children == ChildrenArg::None && iristk.is_none() {
@@ -225,48 +219,6 @@ fn study_or_flags(
         run.group.id,
         run.group.condition,
     ))
-}
-
-/// `--camera` and `--microphone` as recording options (none without a camera).
-fn media_options(
-    camera: &str,
-    microphone: Option<&str>,
-    fast: bool,
-) -> anyhow::Result<Option<kaspar_teach::media::record::RecordOptions>> {
-    use kaspar_teach::media::record::{RecordOptions, Source};
-    let source = |flag: &str, v: &str| -> anyhow::Result<Option<Source>> {
-        match v.trim() {
-            "none" => Ok(None),
-            "test" => Ok(Some(Source::Test)),
-            "" => Err(invalid(anyhow::anyhow!(
-                "{flag} takes a device, test or none"
-            ))),
-            dev => Ok(Some(Source::Device(dev.to_string()))),
-        }
-    };
-    let Some(camera) = source("--camera", camera)? else {
-        if microphone.is_some_and(|m| m.trim() != "none") {
-            return Err(invalid(anyhow::anyhow!(
-                "--microphone records beside a camera's picture: give --camera too"
-            )));
-        }
-        return Ok(None);
-    };
-    if fast {
-        return Err(invalid(anyhow::anyhow!(
-            "--camera records the room in real time: leave out --fast (a paced run, --speed X, is fine)"
-        )));
-    }
-    let microphone = match microphone {
-        Some(m) => source("--microphone", m)?,
-        None if camera == Source::Test => Some(Source::Test),
-        None => None,
-    };
-    Ok(Some(RecordOptions {
-        camera,
-        microphone,
-        ..RecordOptions::default()
-    }))
 }
 
 /// `--script FILE`, read and checked against the configuration before anything starts.

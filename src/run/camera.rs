@@ -32,6 +32,16 @@ pub enum CameraState {
     Lost(String),
 }
 
+/// A small picture of the room, as the camera saw it.
+#[derive(Clone)]
+pub struct Preview {
+    /// Its number: each new picture has the next.
+    pub n: u64,
+    pub frame: Arc<Frame>,
+    /// The session's time when it came.
+    pub at: Duration,
+}
+
 /// The console's view of the room's recording: its state and the latest small picture (numbered, so the
 /// window uploads each once).
 #[derive(Clone)]
@@ -39,7 +49,7 @@ pub struct CameraWatch(Arc<Watched>);
 
 struct Watched {
     state: Mutex<CameraState>,
-    preview: Mutex<Option<(u64, Arc<Frame>)>>,
+    preview: Mutex<Option<Preview>>,
     unplug: Arc<AtomicBool>,
 }
 
@@ -56,8 +66,8 @@ impl CameraWatch {
         self.0.state.lock().clone()
     }
 
-    /// The latest preview picture and its number.
-    pub fn preview(&self) -> Option<(u64, Arc<Frame>)> {
+    /// The latest preview picture.
+    pub fn preview(&self) -> Option<Preview> {
         self.0.preview.lock().clone()
     }
 
@@ -69,11 +79,16 @@ impl CameraWatch {
 
     fn watchers(&self, clock: &SessionClock, recorder: &GuardedRecorder) -> Watchers {
         let preview = {
-            let watched = self.0.clone();
+            let (watched, clock) = (self.0.clone(), clock.clone());
             Arc::new(move |f: Frame| {
+                let at = clock();
                 let mut slot = watched.preview.lock();
-                let n = slot.as_ref().map_or(0, |(n, _)| n + 1);
-                *slot = Some((n, Arc::new(f)));
+                let n = slot.as_ref().map_or(0, |p| p.n + 1);
+                *slot = Some(Preview {
+                    n,
+                    frame: Arc::new(f),
+                    at,
+                });
             })
         };
         let failed = {

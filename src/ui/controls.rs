@@ -54,6 +54,10 @@ impl ConsoleApp {
         } else if ui.button("New session").clicked() {
             self.end_session("the operator started a new session");
         }
+        if let Some(watch) = self.live.as_ref().and_then(LiveHandle::camera) {
+            ui.separator();
+            room::preview_ui(ui, watch);
+        }
     }
 
     pub(super) fn feedback_controls(&mut self, ui: &mut egui::Ui, s: &Snapshot) {

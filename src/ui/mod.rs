@@ -12,6 +12,7 @@ pub mod questionnaire;
 pub mod questionnaire_panel;
 mod release;
 pub mod review;
+mod room;
 mod start;
 mod status;
 pub mod study_panel;

@@ -31,6 +31,9 @@ impl ConsoleApp {
                     .on_hover_text(why),
             };
         }
+        if let Some(watch) = self.live.as_ref().and_then(LiveHandle::camera) {
+            room::status_ui(ui, watch);
+        }
     }
 
     pub(super) fn status_bar(&mut self, ui: &mut egui::Ui, snap: Option<&Snapshot>) {
@@ -126,6 +129,9 @@ impl ConsoleApp {
                         p.detail
                     ),
                 );
+            }
+            if let Some(watch) = self.live.as_ref().and_then(LiveHandle::camera) {
+                room::warning_ui(ui, watch);
             }
             if let Some(e) = &s.error {
                 ui.colored_label(egui::Color32::RED, format!("Recording failed: {e}"));

@@ -51,6 +51,9 @@ pub struct LiveOptions {
     pub iristk: Option<crate::iristk::IristkOptions>,
     /// The study, arm and settings the session is run under (recorded in its header).
     pub study: Option<crate::timeline::StudyInfo>,
+    /// Record the room (a camera or the test picture, a microphone or the test tone) beside the session, as
+    /// `X.video.mkv`.
+    pub media: Option<crate::media::record::RecordOptions>,
 }
 
 /// Which HID box to read, and how.
@@ -94,6 +97,8 @@ pub struct LiveHandle {
     closing: Arc<std::sync::atomic::AtomicBool>,
     /// The HID stop switch's reader, when one is used.
     stop_switch: Option<crate::buttons::hid::HidButtonBox>,
+    /// The room's recording, when one was asked for: how it goes, and its preview.
+    camera: Option<crate::run::camera::CameraWatch>,
     _registration: crate::exit::Registration,
 }
 
@@ -170,6 +175,16 @@ impl LiveHandle {
         if let Some(b) = &broker {
             registration.also_leave(b.leaver());
         }
+        // after the exit paths (a signal while the camera starts still ends the recording); the video's
+        // mapping read on the session's own clock, and the video finished just before the session's end
+        let (camera, camera_watch) = opts.media.as_ref().map_or((None, None), |media| {
+            let clock: crate::media::record::SessionClock =
+                Arc::new(move || crate::run::clock::Clock::now(&real));
+            let (camera, watch) =
+                crate::run::camera::start(media, &path, &clock, real.speed(), &guarded);
+            (camera, Some(watch))
+        });
+        let recorder = crate::run::camera::ends_camera(recorder, camera, &guarded);
         let died = Arc::new(Mutex::new(None));
         let close: CloseReason = Arc::new(Mutex::new((
             EndReason::WindowClosed,
@@ -190,8 +205,8 @@ impl LiveHandle {
                 mirror,
                 shared,
                 repaint: Box::new(|| {}),
-                hid,
-                broker,
+                clock: real,
+                parts: thread::Readers { hid, broker },
                 close: close.clone(),
                 closing: closing.clone(),
             },
@@ -213,6 +228,7 @@ impl LiveHandle {
             close,
             closing,
             stop_switch,
+            camera: camera_watch,
             _registration: registration,
         })
     }
@@ -227,6 +243,11 @@ impl LiveHandle {
         self.stop_switch
             .as_ref()
             .map(super::super::buttons::hid::HidButtonBox::state)
+    }
+
+    /// The room's recording: None when none was asked for, else how it goes and its latest preview.
+    pub fn camera(&self) -> Option<&crate::run::camera::CameraWatch> {
+        self.camera.as_ref()
     }
 
     /// STOP: engages the latch and sends the stop behaviour to every bus from the caller's thread, then

@@ -24,11 +24,18 @@ pub(super) struct SessionThread {
     /// Where the snapshot is published, and how the window is asked to draw it.
     pub shared: Arc<Mutex<Arc<Snapshot>>>,
     pub repaint: Box<dyn Fn() + Send>,
-    pub hid: Option<crate::buttons::hid::HidButtonBox>,
-    pub broker: Option<crate::iristk::BrokerLink>,
+    /// The session's clock, started when the recording was created (the room's video is mapped on it).
+    pub clock: RealClock,
+    pub parts: Readers,
     /// Why the recording ends when the window lets the session go, and that it does.
     pub close: CloseReason,
     pub closing: Arc<AtomicBool>,
+}
+
+/// The parts that read on their own threads: the button box's reader and the IrisTK broker's link.
+pub(super) struct Readers {
+    pub hid: Option<crate::buttons::hid::HidButtonBox>,
+    pub broker: Option<crate::iristk::BrokerLink>,
 }
 
 /// What the console sets before the game starts: the supervision and the true toys.
@@ -118,7 +125,7 @@ impl SessionThread {
         let (body, sim, stop, body_view) = (handle.body, handle.sim, handle.stop, handle.view);
         // the clips are decoded and the sound card opened here, never in a frame of the window
         let (voice, tape) = opts.audio.build(&opts.config);
-        let mut clock = RealClock::new(opts.speed);
+        let mut clock = this.clock;
         let mut session = Session::new(
             opts.config.clone(),
             opts.seed.unwrap_or_default(),
@@ -141,8 +148,8 @@ impl SessionThread {
             mirror: &this.mirror,
             shared: &this.shared,
             repaint: &*this.repaint,
-            hid: this.hid.as_ref(),
-            broker: this.broker.as_ref(),
+            hid: this.parts.hid.as_ref(),
+            broker: this.parts.broker.as_ref(),
             button_box: opts.button_box.as_ref(),
             closing: &this.closing,
         };
@@ -160,7 +167,7 @@ impl SessionThread {
         }
         // the box's reader first, then the session and its robot, then the simulator behind it
         drop(window);
-        drop(this.hid.take());
+        drop(this.parts.hid.take());
         drop(session);
         drop(sim);
     }
