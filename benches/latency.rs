@@ -1,6 +1,8 @@
 //! From a press reaching the session to Kaspar's reaction handed to the serial port: the session's work
 //! (game, learner, recording to a file) and the gesture's sync write to a simulated Kaspar over a
-//! pseudo-terminal, through the real Dynamixel driver.
+//! pseudo-terminal, through the real Dynamixel driver; alone, and while the room is recorded in the same
+//! process (the test picture at 640x480, 15 frames a second, and the test tone: VP8 and Opus on their own
+//! threads).
 
 use std::time::{Duration, Instant};
 
@@ -29,6 +31,29 @@ fn until_waiting(session: &mut Session, mut notices: Vec<Notice>) {
 }
 
 fn press_to_serial(c: &mut Criterion) {
+    bench_press(c, "press to reaction on the serial port (Kaspar 1C, pty)");
+}
+
+fn press_to_serial_while_recording(c: &mut Criterion) {
+    use kaspar_teach::media::record::{MediaRecorder, RecordOptions, SessionClock};
+    let dir = tempfile::tempdir().unwrap();
+    let origin = Instant::now();
+    let clock: SessionClock = std::sync::Arc::new(move || origin.elapsed());
+    let rec = MediaRecorder::start(
+        &dir.path().join("room.video.mkv"),
+        &RecordOptions::default(),
+        &clock,
+        &Default::default(),
+    )
+    .unwrap();
+    bench_press(
+        c,
+        "press to reaction on the serial port while the room is recorded (Kaspar 1C, pty)",
+    );
+    rec.stop().unwrap();
+}
+
+fn bench_press(c: &mut Criterion, name: &str) {
     let body = BodyConfig::kaspar_1c().unwrap();
     let sim = SimKaspar::start(&body, None).unwrap();
     let robot = Robot::connect(sim.body_on_ports(), serial_opener());
@@ -57,32 +82,29 @@ fn press_to_serial(c: &mut Criterion) {
     );
     let notices = session.start(Duration::ZERO).unwrap();
     until_waiting(&mut session, notices);
-    c.bench_function(
-        "press to reaction on the serial port (Kaspar 1C, pty)",
-        |b| {
-            b.iter_custom(|iters| {
-                let mut total = Duration::ZERO;
-                for _ in 0..iters {
-                    let started = Instant::now();
-                    let notices = session
-                        .command(
-                            Duration::ZERO,
-                            Command::Game(Input::Feedback {
-                                value: Feedback::Red,
-                                source: FeedbackSource::ButtonBox,
-                            }),
-                        )
-                        .unwrap();
-                    total += started.elapsed();
-                    until_waiting(&mut session, notices);
-                }
-                total
-            });
-        },
-    );
+    c.bench_function(name, |b| {
+        b.iter_custom(|iters| {
+            let mut total = Duration::ZERO;
+            for _ in 0..iters {
+                let started = Instant::now();
+                let notices = session
+                    .command(
+                        Duration::ZERO,
+                        Command::Game(Input::Feedback {
+                            value: Feedback::Red,
+                            source: FeedbackSource::ButtonBox,
+                        }),
+                    )
+                    .unwrap();
+                total += started.elapsed();
+                until_waiting(&mut session, notices);
+            }
+            total
+        });
+    });
     drop(session);
     sim.shutdown();
 }
 
-criterion_group!(benches, press_to_serial);
+criterion_group!(benches, press_to_serial, press_to_serial_while_recording);
 criterion_main!(benches);
