@@ -242,4 +242,24 @@ fn an_eaf_links_the_sessions_media_with_its_time_origin_and_report_writes_one_pe
     let out = run(&["export", "s/TD-1.ron", "--format", "eaf"], d);
     assert!(String::from_utf8_lossy(&out.stderr).contains("TD-1.media.ron"));
     assert!(!parse(&stdout(&out)).annotations.is_empty());
+
+    // the room's own video, without a side file, starts after the session: said, not linked
+    std::fs::remove_file(s.join("TD-1.media.ron")).unwrap();
+    let text = std::fs::read_to_string(s.join("TD-1.ron")).unwrap();
+    let (head, rest) = text.split_once('\n').unwrap();
+    std::fs::write(
+        s.join("TD-1.ron"),
+        format!(
+            "{head}\n(t_us:640000,kind:MediaStarted(file:\"TD-1.video.mkv\",session_us_at_media_zero:640000,speed:1.0))\n{rest}"
+        ),
+    )
+    .unwrap();
+    let out = run(&["export", "s/TD-1.ron", "--format", "eaf"], d);
+    assert!(parse(&stdout(&out)).media.is_empty());
+    assert!(
+        String::from_utf8_lossy(&out.stderr)
+            .contains("TD-1.video.mkv: the room's video starts 0.640 s after the session"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }

@@ -360,6 +360,12 @@ fn the_test_camera_records_the_session_clock_that_the_mapping_gives_and_a_cut_fi
     let zero = rec.session_us_at_media_zero();
     assert!((12_400_000..13_500_000).contains(&zero), "{zero}");
     std::thread::sleep(std::time::Duration::from_millis(2500));
+    // the recording's threads yield to the session's: the test picture's and GStreamer's streaming threads
+    // (and the encoders' own) at the recording's nice value, this thread at its own
+    let lowered = threads_at_nice(kaspar_teach::media::record::RECORDING_NICENESS);
+    assert!(lowered.iter().any(|n| n == "test-camera"), "{lowered:?}");
+    assert!(lowered.len() >= 3, "{lowered:?}");
+    assert!(!threads_at_nice(0).is_empty());
     let cut = dir.path().join("cut.mkv");
     std::fs::copy(&path, &cut).unwrap();
     std::thread::sleep(std::time::Duration::from_millis(1500));
@@ -600,4 +606,23 @@ fn what_cannot_be_aligned_or_recorded_is_said_and_nothing_is_left_behind() {
         d,
     );
     assert_eq!(std::fs::read(d.join("e.video.mkv")).unwrap(), b"kept");
+}
+
+/// The names of this process's threads whose nice value is `nice` (from /proc).
+fn threads_at_nice(nice: i32) -> Vec<String> {
+    let mut names = Vec::new();
+    for task in std::fs::read_dir("/proc/self/task").unwrap().flatten() {
+        let Ok(stat) = std::fs::read_to_string(task.path().join("stat")) else {
+            continue;
+        };
+        // after the name in parentheses: state is field 3, nice field 19
+        let Some((head, rest)) = stat.rsplit_once(')') else {
+            continue;
+        };
+        let fields: Vec<&str> = rest.split_whitespace().collect();
+        if fields.get(16).and_then(|f| f.parse::<i32>().ok()) == Some(nice) {
+            names.push(head.split_once('(').map_or("", |(_, n)| n).to_string());
+        }
+    }
+    names
 }

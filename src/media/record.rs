@@ -157,7 +157,7 @@ impl MediaRecorder {
         if let Some(mic) = &opts.microphone {
             audio_branch(&pipeline, &mux, mic, path)?;
         }
-        watch_failures(&pipeline, watchers.failed.clone());
+        watch_bus(&pipeline, watchers.failed.clone());
         pipeline
             .set_state(gst::State::Playing)
             .map_err(|e| fail(e.to_string()))?;
@@ -394,18 +394,37 @@ fn preview_branch(
     Ok(())
 }
 
-/// The pipeline's first error told to `failed` as it is posted (the message stays on the bus for
-/// [`MediaRecorder::error`]).
-fn watch_failures(pipeline: &gst::Pipeline, failed: Option<Arc<dyn Fn(String) + Send + Sync>>) {
-    let (Some(bus), Some(failed)) = (pipeline.bus(), failed) else {
+/// How much less the recording's threads count than the session's (a nice value): on a laptop's two cores
+/// the session's thread, the buses' and the sound's come first, the encoders take what is left.
+pub const RECORDING_NICENESS: i32 = 10;
+
+/// Makes the calling thread yield to the session's (see [`RECORDING_NICENESS`]); threads it starts inherit it.
+pub(crate) fn lower_this_thread() {
+    // on Linux a thread's nice value is its own: the calling thread only
+    if let Err(e) = rustix::process::setpriority_process(None, RECORDING_NICENESS) {
+        tracing::debug!("the recording's thread keeps its priority: {e}");
+    }
+}
+
+/// The pipeline's bus, as it is posted to: every streaming thread lowered as it starts (GStreamer posts
+/// `stream-status` from the new thread; the encoders' own threads inherit it), and the first error told to
+/// `failed` (the message stays on the bus for [`MediaRecorder::error`]).
+fn watch_bus(pipeline: &gst::Pipeline, failed: Option<Arc<dyn Fn(String) + Send + Sync>>) {
+    let Some(bus) = pipeline.bus() else {
         return;
     };
     let told = AtomicBool::new(false);
     bus.set_sync_handler(move |_, msg| {
-        if let gst::MessageView::Error(e) = msg.view()
-            && !told.swap(true, Ordering::SeqCst)
-        {
-            failed(e.error().to_string());
+        match msg.view() {
+            gst::MessageView::StreamStatus(s) if s.type_() == gst::StreamStatusType::Enter => {
+                lower_this_thread();
+            }
+            gst::MessageView::Error(e) if !told.swap(true, Ordering::SeqCst) => {
+                if let Some(failed) = &failed {
+                    failed(e.error().to_string());
+                }
+            }
+            _ => {}
         }
         gst::BusSyncReply::Pass
     });
@@ -460,6 +479,7 @@ fn spawn_frames(
     std::thread::Builder::new()
         .name("test-camera".into())
         .spawn(move || {
+            lower_this_thread();
             let period = Duration::from_secs(1) / fps;
             // frames on a fixed schedule: the rate the caps say, however long one takes to draw
             let start = std::time::Instant::now();

@@ -279,7 +279,24 @@ pub fn write_session_eaf<W: Write>(
             }
             d
         }
-        Ok(None) => None,
+        Ok(None) => {
+            if let Some((file, zero_us)) = rec.events.iter().find_map(|e| match &e.kind {
+                super::EventKind::MediaStarted {
+                    file,
+                    session_us_at_media_zero,
+                    ..
+                } => Some((file, *session_us_at_media_zero)),
+                _ => None,
+            }) {
+                #[allow(clippy::cast_precision_loss)]
+                let after = zero_us as f64 / 1e6;
+                warnings.push(format!(
+                    "{file}: the room's video starts {after:.3} s after the session, which ELAN's time origin \
+                     cannot say: not linked"
+                ));
+            }
+            None
+        }
         Err(e) => {
             warnings.push(format!("{}: not linked", crate::files::chain(&e)));
             None

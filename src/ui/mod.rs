@@ -307,7 +307,7 @@ impl ConsoleApp {
     fn central(&mut self, ui: &mut egui::Ui, snap: Option<&Snapshot>) {
         egui::CentralPanel::default().show(ui, |ui| {
             if let Some(s) = snap {
-                panels::learner_view(ui, s);
+                egui::ScrollArea::vertical().show(ui, |ui| panels::learner_view(ui, s));
             } else {
                 ui.heading("No session running");
                 ui.label("Fill in the form on the left and press Start session.");

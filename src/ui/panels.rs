@@ -7,17 +7,32 @@ use egui_plot::{HLine, Line, Plot, PlotPoints, Points};
 use crate::game::Feedback;
 use crate::view::Snapshot;
 
+/// The width from which the Q-table and the entropy stand side by side.
+const SIDE_BY_SIDE: f32 = 880.0;
+
 pub fn learner_view(ui: &mut egui::Ui, s: &Snapshot) {
     next_panel(ui, s);
     ui.separator();
-    ui.columns(2, |cols| {
-        q_table(&mut cols[0], s);
-        cols[0].add_space(6.0);
-        probabilities(&mut cols[0], s);
-        entropy_gauge(&mut cols[1], s);
-        cols[1].add_space(6.0);
-        entropy_plot(&mut cols[1], s);
-    });
+    // side by side where both fit (the Q-table is about 430 points wide), else one under the other (the
+    // review beside its video, a narrow window)
+    if ui.available_width() >= SIDE_BY_SIDE {
+        ui.columns(2, |cols| {
+            q_table(&mut cols[0], s);
+            cols[0].add_space(6.0);
+            probabilities(&mut cols[0], s);
+            entropy_gauge(&mut cols[1], s);
+            cols[1].add_space(6.0);
+            entropy_plot(&mut cols[1], s);
+        });
+    } else {
+        q_table(ui, s);
+        ui.add_space(6.0);
+        probabilities(ui, s);
+        ui.add_space(6.0);
+        entropy_gauge(ui, s);
+        ui.add_space(6.0);
+        entropy_plot(ui, s);
+    }
     ui.separator();
     presses(ui, s);
 }

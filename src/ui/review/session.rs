@@ -140,7 +140,9 @@ impl SessionReview {
             }
         }
         let view = self.view();
-        egui::CentralPanel::default().show(ui, |ui| panels::learner_view(ui, view));
+        egui::CentralPanel::default().show(ui, |ui| {
+            egui::ScrollArea::vertical().show(ui, |ui| panels::learner_view(ui, view));
+        });
     }
 
     fn playback(&mut self, ui: &mut egui::Ui) {
