@@ -50,6 +50,7 @@ const OTHERS: &[&str] = &[
     "gstreamer1.0-plugins-base",
     "gstreamer1.0-plugins-good",
     "python3-venv",
+    "python3-numpy",
     "ca-certificates",
 ];
 

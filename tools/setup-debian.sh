@@ -8,7 +8,8 @@
 #   the Vulkan loader with Mesa's software driver and EGL with Mesa's software GL (wgpu);
 # - the programs the tests run: Xvfb, xdotool and ImageMagick for the real-window test, Python with ROBOTIS's
 #   Dynamixel SDK (in .venv-sdk/) for the test that drives the simulated Kaspar with it (and for
-#   tools/paper-comparison.sh). Signals are sent by the tests themselves, so procps is not needed.
+#   tools/paper-comparison.sh), and Debian's NumPy for the NumPy version of the Monte Carlo's game
+#   (tools/numpy_simulate.py). Signals are sent by the tests themselves, so procps is not needed.
 # Rust itself comes from rustup (see the README). Run as root, or it uses sudo. What is already there is
 # skipped, so it is quick the second time. tools/minimal-debian-check.sh proves the list complete on a fresh
 # debootstrap of Debian 12; tests/setup.rs checks that it names what the tests are known to need.
@@ -18,7 +19,7 @@ packages=(
   build-essential pkg-config libasound2-dev ca-certificates curl
   libx11-6 libx11-xcb1 libxcursor1 libxi6 libxkbcommon-x11-0
   libvulkan1 mesa-vulkan-drivers libegl1 libegl-mesa0 libgl1-mesa-dri
-  xvfb xdotool imagemagick python3 python3-venv
+  xvfb xdotool imagemagick python3 python3-venv python3-numpy
   libgstreamer1.0-dev libgstreamer-plugins-base1.0-dev gstreamer1.0-plugins-base gstreamer1.0-plugins-good
 )
 
