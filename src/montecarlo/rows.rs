@@ -30,39 +30,41 @@ pub struct State {
     pub final_entropies: (f64, f64),
 }
 
-/// What every trial reads of a state, kept apart and small so that the states a game visits stay in the
-/// processor's cache.
-#[derive(Debug, Clone)]
-struct Hot {
-    /// The weights' running sums in the choice's order (the same additions as `Learner::choose`).
-    prefix: [f64; MAX_TOYS],
-    total: f64,
-    entropy_bits: f64,
-    /// By toy, then red (0) or green (1): the state the press leads to.
-    next: [[u32; 2]; MAX_TOYS],
-}
+/// What a choice reads of a state, in one cache line: the weights' running sums in the choice's order (the
+/// same additions as `Learner::choose`), padded with infinity, which no draw reaches.
+#[derive(Debug, Clone, Copy)]
+#[repr(C, align(64))]
+struct Sums([f64; MAX_TOYS]);
 
-/// The table, one per worker.
+/// The states each (toy, press) leads to, by toy then red (0) or green (1), in one cache line.
+#[derive(Debug, Clone, Copy)]
+#[repr(C, align(64))]
+struct Next([u32; 2 * MAX_TOYS]);
+
+/// The table, one per worker. Each state met has a dense index into flat vectors, the ones a trial reads
+/// apart from the rows (which only a new transition and a problem's end read): the running sums, the total
+/// and the entropy, and the transitions. One more slot than the states kept holds the spare, the state met
+/// when the table is full (overwritten each time, its transitions never kept).
 pub struct Rows {
     n: usize,
     max_bits: f64,
     beta: f64,
     states: Vec<State>,
-    hot: Vec<Hot>,
-    index: HashMap<Vec<u64>, u32>,
+    sums: Vec<Sums>,
+    /// The weights' total and the entropy of the choice, by state.
+    total_entropy: Vec<[f64; 2]>,
+    next: Vec<Next>,
+    /// The states kept (the vectors may hold the spare beyond them).
+    kept: usize,
+    index: HashMap<Vec<u64>, u32, rustc_hash::FxBuildHasher>,
     /// A learner of one row, to run the real update on a state.
     scratch: Learner,
-    /// The state met when the table is full (overwritten each time).
-    spare: Option<(State, Hot)>,
     /// Transitions and new ones in the current window; whether a window had too many new ones.
     window: (u64, u64),
     overrun: bool,
     /// The most states kept ([`MAX_STATES`]; fewer in the tests, to fill the table quickly).
     max_states: usize,
 }
-
-/// The id of the spare state.
-const SPARE: u32 = u32::MAX - 1;
 
 impl Rows {
     /// A table for the learner's parameters and `n` toys, or `None` when it does not apply (a discount, or
@@ -77,10 +79,12 @@ impl Rows {
             max_bits: scratch.max_entropy_bits(),
             beta: params.beta,
             states: Vec::new(),
-            hot: Vec::new(),
-            index: HashMap::new(),
+            sums: Vec::new(),
+            total_entropy: Vec::new(),
+            next: Vec::new(),
+            kept: 0,
+            index: HashMap::default(),
             scratch,
-            spare: None,
             window: (0, 0),
             overrun: false,
             max_states: MAX_STATES,
@@ -115,19 +119,15 @@ impl Rows {
             .collect()
     }
 
-    fn make(&self, row: RowState) -> (State, Hot) {
-        let mut prefix = [f64::INFINITY; MAX_TOYS];
+    /// Puts `row` in slot `id` (a new one at the end, or the spare's).
+    fn place(&mut self, id: usize, row: RowState) {
+        let mut sums = Sums([f64::INFINITY; MAX_TOYS]);
         let mut acc = 0.0;
-        for (p, w) in prefix.iter_mut().zip(&row.w) {
+        for (p, w) in sums.0.iter_mut().zip(&row.w) {
             acc += w;
             *p = acc;
         }
-        let hot = Hot {
-            prefix,
-            total: row.total,
-            entropy_bits: Learner::entropy_of(&row, self.max_bits),
-            next: [[UNKNOWN; 2]; MAX_TOYS],
-        };
+        let total_entropy = [row.total, Learner::entropy_of(&row, self.max_bits)];
         let state = State {
             final_entropies: (
                 crate::learner::q_contrast_entropy_bits(&row.q),
@@ -135,7 +135,18 @@ impl Rows {
             ),
             row,
         };
-        (state, hot)
+        let next = Next([UNKNOWN; 2 * MAX_TOYS]);
+        if id == self.states.len() {
+            self.states.push(state);
+            self.sums.push(sums);
+            self.total_entropy.push(total_entropy);
+            self.next.push(next);
+        } else {
+            self.states[id] = state;
+            self.sums[id] = sums;
+            self.total_entropy[id] = total_entropy;
+            self.next[id] = next;
+        }
     }
 
     fn intern(&mut self, row: RowState) -> u32 {
@@ -143,49 +154,47 @@ impl Rows {
         if let Some(&id) = self.index.get(&key) {
             return id;
         }
-        let (state, hot) = self.make(row);
-        if self.states.len() >= self.max_states {
-            self.spare = Some((state, hot));
-            return SPARE;
+        if self.kept >= self.max_states {
+            // the spare, in the slot after the states kept
+            self.place(self.kept, row);
+            return self.spare();
         }
-        let id = self.states.len() as u32;
-        self.states.push(state);
-        self.hot.push(hot);
+        let id = self.kept;
+        self.place(id, row);
+        self.kept += 1;
+        let id = id as u32;
         self.index.insert(key, id);
         id
     }
 
-    pub fn state(&self, id: u32) -> &State {
-        match (id, &self.spare) {
-            (SPARE, Some((s, _))) => s,
-            _ => &self.states[id as usize],
-        }
+    /// The spare's id: the slot after the states kept.
+    fn spare(&self) -> u32 {
+        self.max_states as u32
     }
 
+    pub fn state(&self, id: u32) -> &State {
+        &self.states[id as usize]
+    }
+
+    /// The toy a draw `u` in [0, 1) chooses from state `id`, as `Learner::choose` chooses it, and the
+    /// entropy that choice reports.
     #[inline]
-    fn hot(&self, id: u32) -> &Hot {
-        match (id, &self.spare) {
-            (SPARE, Some((_, h))) => h,
-            _ => &self.hot[id as usize],
-        }
+    pub fn choose(&self, id: u32, u: f64) -> (usize, f64) {
+        let sums = &self.sums[id as usize].0;
+        let [total, entropy_bits] = self.total_entropy[id as usize];
+        let target = u * total;
+        // the padding's infinity is never at or below a finite target
+        let action = sums
+            .iter()
+            .map(|p| usize::from(*p <= target))
+            .sum::<usize>();
+        (action.min(self.n - 1), entropy_bits)
     }
 
     /// The entropy a choice from state `id` reports.
-    #[inline]
+    #[cfg(test)]
     pub fn entropy_bits(&self, id: u32) -> f64 {
-        self.hot(id).entropy_bits
-    }
-
-    /// The toy a draw `u` in [0, 1) chooses from state `id`, as `Learner::choose` chooses it.
-    #[inline]
-    pub fn choose(&self, id: u32, u: f64) -> usize {
-        let s = self.hot(id);
-        let target = u * s.total;
-        let action = s.prefix[..self.n]
-            .iter()
-            .map(|p| (*p <= target) as usize)
-            .sum::<usize>();
-        action.min(self.n - 1)
+        self.total_entropy[id as usize][1]
     }
 
     /// The state a press after `action` leads to from state `id` (the learner's update, computed once).
@@ -196,38 +205,45 @@ impl Rows {
             self.overrun |= self.window.1 * MISSES_TOLERATED > WINDOW;
             self.window = (0, 0);
         }
-        if id != SPARE {
-            let known = self.hot[id as usize].next[action][green as usize];
-            if known != UNKNOWN {
-                return known;
-            }
+        let known = self.next[id as usize].0[2 * action + usize::from(green)];
+        if known != UNKNOWN {
+            return known;
         }
+        self.learn(id, action, green)
+    }
+
+    /// A transition not met before: the learner's own update on the state, the state it leads to interned,
+    /// and the transition kept (unless it is from or to the spare).
+    #[cold]
+    #[inline(never)]
+    fn learn(&mut self, id: u32, action: usize, green: bool) -> u32 {
         self.window.1 += 1;
         let row = self.state(id).row.clone();
         self.scratch.set_row_state(0, &row);
         self.scratch
             .update(0, action, if green { 1.0 } else { -1.0 }, None);
+        let spare = self.spare();
         let next = self.intern(self.scratch.row_state(0));
-        if id != SPARE && next != SPARE {
-            self.hot[id as usize].next[action][green as usize] = next;
+        if id != spare && next != spare {
+            self.next[id as usize].0[2 * action + usize::from(green)] = next;
         }
         next
     }
 
     /// Whether the table still pays: it is not full and no window met too many new states.
     pub fn pays(&self) -> bool {
-        !self.overrun && self.states.len() < self.max_states
+        !self.overrun && self.kept < self.max_states
     }
 
     /// States kept so far.
     pub fn len(&self) -> usize {
-        self.states.len()
+        self.kept
     }
 
     /// Whether a state was met once the table was full (it is then the spare).
     #[cfg(test)]
     pub(super) fn met_a_spare(&self) -> bool {
-        self.spare.is_some()
+        self.states.len() > self.kept
     }
 }
 
@@ -262,7 +278,8 @@ mod tests {
             // the learner draws the same number from a copy of the stream
             let mut same_draw = rng.clone();
             let u = uniform_f64(&mut rng);
-            let action = rows.choose(id, u);
+            let (action, entropy) = rows.choose(id, u);
+            assert_eq!(entropy.to_bits(), rows.entropy_bits(id).to_bits());
             assert_eq!(
                 learner
                     .choose(0, learner.all_actions(), &mut same_draw)
@@ -280,7 +297,7 @@ mod tests {
             learner.update(0, toy, if green { 1.0 } else { -1.0 }, None);
             assert_eq!(rows.state(id).row, learner.row_state(0), "step {steps}");
             assert!(rows.len() <= MAX_STATES);
-            if id == SPARE {
+            if id == rows.spare() {
                 assert!(was_full, "a spare state before the table was full");
                 spares += 1;
             }

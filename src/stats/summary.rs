@@ -106,6 +106,26 @@ pub struct ProblemSample {
     pub wrong_toy: Option<bool>,
 }
 
+/// A problem played by a kernel that counts for itself (the Monte Carlo's): its trials' counts, added to a
+/// [`Summary`] at the problem's end by [`Summary::end_counted`], exactly as [`Summary::trial`] trial by trial
+/// would have added them.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct CountedProblem {
+    pub trials: u32,
+    pub perseverative_errors: u32,
+    pub win_shifts: u32,
+    pub false_positives: u32,
+    pub false_negatives: u32,
+    /// The entropy before the first trial, and whether that trial named the toy there.
+    pub first_entropy: f64,
+    pub lucky_first: bool,
+    pub last_entropy: f64,
+    /// The entropy before the first trial that named the toy there.
+    pub first_correct_entropy: Option<f64>,
+    /// The toy there.
+    pub truth: usize,
+}
+
 /// Statistics over any number of problems.
 #[derive(Debug, Clone, Default)]
 pub struct Summary {
@@ -203,6 +223,45 @@ impl Summary {
         if o.first_correct_entropy.is_none() && true_toy == Some(guess) {
             o.first_correct_entropy = Some(entropy_bits);
         }
+    }
+
+    /// The entropy before trial `index + 1` of a problem counted by its kernel ([`CountedProblem`]): the one
+    /// statistic added trial by trial, into the same sums in the same order as [`Summary::trial`] adds it.
+    #[inline]
+    pub fn entropy_before_trial(&mut self, index: usize, entropy_bits: f64) {
+        if self.entropy_by_trial.len() <= index {
+            self.entropy_by_trial.resize(index + 1, Running::default());
+        }
+        self.entropy_by_trial[index].add(entropy_bits);
+    }
+
+    /// Ends a problem its kernel counted (its entropies by trial already given to
+    /// [`Summary::entropy_before_trial`]), with its final row's Q values and (contrast, policy) entropies.
+    pub fn end_counted(
+        &mut self,
+        p: &CountedProblem,
+        solved: bool,
+        final_q: &[f64],
+        entropies: (f64, f64),
+    ) {
+        if p.trials == 0 {
+            return;
+        }
+        self.trials += u64::from(p.trials);
+        self.perseverative_errors += u64::from(p.perseverative_errors);
+        self.win_shifts += u64::from(p.win_shifts);
+        self.false_positives += u64::from(p.false_positives);
+        self.false_negatives += u64::from(p.false_negatives);
+        self.initial_entropy.add(p.first_entropy);
+        self.lucky_first_guesses += u64::from(p.lucky_first);
+        self.open = ProblemInProgress {
+            trials: p.trials,
+            prev: None,
+            last_entropy: p.last_entropy,
+            first_correct_entropy: p.first_correct_entropy,
+            truth: Some(p.truth),
+        };
+        self.end_problem_with(solved, final_q, entropies);
     }
 
     /// Ends the open problem with the location's final Q values and the learner's inverse temperature.
