@@ -292,7 +292,11 @@ fn video_branch(
                 .is_live(true)
                 .do_timestamp(true)
                 .format(gst::Format::Time)
+                // a few frames at most, the oldest dropped: a machine too busy to encode loses frames, as a
+                // camera does, and never piles them up in memory
+                .max_bytes(u64::try_from(opts.width * opts.height * 3 * 3).unwrap_or(u64::MAX))
                 .build();
+            src.set_property_from_str("leaky-type", "downstream");
             Some(src)
         }
         Source::Device(_) => None,
@@ -315,7 +319,10 @@ fn video_branch(
     enc.set_property("threads", 2i32);
     enc.set_property("keyframe-max-dist", i32::try_from(opts.fps).unwrap_or(15));
     let queue = element("queue", path)?;
+    // before the encoder: about a second of pictures, the oldest dropped when the encoder falls behind (the
+    // camera never waits, memory stays bounded)
     let head_queue = element("queue", path)?;
+    head_queue.set_property_from_str("leaky", "downstream");
     pipeline
         .add_many([&video_head, &tee, &head_queue, &convert, &enc, &queue])
         .map_err(|e| fail(e.to_string()))?;
