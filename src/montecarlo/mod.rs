@@ -14,6 +14,7 @@ use crate::game::{Outcome, ProblemTracker};
 use crate::learner::Learner;
 use crate::rng::{Stream, choose_distinct_into, stream};
 use crate::stats::{CountedProblem, Summary};
+use rand::Rng as _;
 
 /// Groups per unit of work. Results are merged in chunk order, so they do not depend on the thread count.
 pub const CHUNK_GROUPS: u64 = 2048;
@@ -144,7 +145,8 @@ fn play_rows<const TRACE: bool>(
         // no previous trial: a toy no guess names
         let (mut prev_action, mut prev_green) = (usize::MAX, false);
         let solved = loop {
-            let (action, entropy_bits) = rows.choose(id, crate::rng::uniform_f64(&mut draws.choice));
+            // the 53 bits of `rng::uniform_f64`'s draw
+            let (action, entropy_bits) = rows.choose(id, draws.choice.next_u64() >> 11);
             let right = action == truth;
             // the children's answer (`game::children::answer`): a slip after a right guess, a mistake after
             // a wrong one
@@ -186,8 +188,11 @@ fn play_rows<const TRACE: bool>(
                 break false;
             }
         };
-        let last = rows.state(id);
-        summary.end_counted(&p, solved, &last.row.q, last.final_entropies);
+        // the final row's Q values only where the summary keeps each problem's values
+        let q = summary
+            .keeps_samples()
+            .then(|| rows.state(id).row.q.as_slice());
+        summary.end_counted(&p, solved, q, rows.final_entropies(id));
     }
 }
 

@@ -12,51 +12,72 @@ use crate::learner::{Learner, LearnerParams, RowState};
 
 /// The most toys the table handles (more: the learner is used directly).
 pub const MAX_TOYS: usize = 8;
-/// The most states kept; a state met beyond them is computed each time it is met.
-const MAX_STATES: usize = 1 << 17;
+/// The most states kept (their indices fit 16 bits beside the spare's and the unknown's); a state met beyond
+/// them is computed each time it is met.
+const MAX_STATES: usize = 65_534;
 /// Transitions per window of the miss count.
 const WINDOW: u64 = 1 << 14;
 /// A window in which more than one transition in this many was new: the table does not pay (a learner that
 /// explores widely meets new states all the time) and the worker goes back to the learner itself.
 const MISSES_TOLERATED: u64 = 8;
 /// No transition known yet.
-const UNKNOWN: u32 = u32::MAX;
+const UNKNOWN: u16 = u16::MAX;
+/// A draw's 53 random bits: `rng::uniform_f64` is this many of them times 2^-53.
+const DRAW_BITS: u32 = 53;
 
-/// One row state: the row, and its entropies as a problem's final row.
+/// One row state (what a trial reads of it is in [`Hot`]).
 #[derive(Debug, Clone)]
 pub struct State {
     pub row: RowState,
-    /// As a problem's final row: its contrast entropy and its policy's entropy (see `Summary::end_problem`).
-    pub final_entropies: (f64, f64),
 }
 
-/// What a choice reads of a state, in one cache line: the weights' running sums in the choice's order (the
-/// same additions as `Learner::choose`), padded with infinity, which no draw reaches.
+/// What a trial reads of a state, in two adjacent cache lines (fetched together): the choice's thresholds,
+/// the entropy it reports, the states each (toy, press) leads to, and the entropies as a problem's final row.
+///
+/// The choice (`Learner::choose`) names the number of the weights' running sums at or below `u * total`; as
+/// `u` is a draw's 53 bits `m` times 2^-53 and the rounded product grows with `m`, "sum k is at or below
+/// `u * total`" is exactly "`m` is at least the smallest `m` for which it holds", found once per state. The
+/// choice is then integer comparisons of the draw's bits, with no multiplication and no total.
 #[derive(Debug, Clone, Copy)]
-#[repr(C, align(64))]
-struct Sums([f64; MAX_TOYS]);
+#[repr(C, align(128))]
+struct Hot {
+    /// By toy, the smallest 53 bits of a draw that choose past it (`u64::MAX` beyond the toys).
+    thresholds: [u64; MAX_TOYS],
+    entropy_bits: f64,
+    /// As a problem's final row: its contrast entropy and its policy's entropy (see `Summary::end_problem`).
+    final_entropies: (f64, f64),
+    /// By toy, then red (0) or green (1): the state the press leads to.
+    next: [u16; 2 * MAX_TOYS],
+}
 
-/// The states each (toy, press) leads to, by toy then red (0) or green (1), in one cache line.
-#[derive(Debug, Clone, Copy)]
-#[repr(C, align(64))]
-struct Next([u32; 2 * MAX_TOYS]);
+/// The smallest `m` below 2^53 for which `m` 2^-53 `total`, rounded, is at least `sum` (2^53: none).
+fn threshold(sum: f64, total: f64) -> u64 {
+    let scale = 1.0 / (1u64 << DRAW_BITS) as f64;
+    let (mut lo, mut hi) = (0u64, 1u64 << DRAW_BITS);
+    while lo < hi {
+        let mid = lo + (hi - lo) / 2;
+        if mid as f64 * scale * total >= sum {
+            hi = mid;
+        } else {
+            lo = mid + 1;
+        }
+    }
+    lo
+}
 
-/// The table, one per worker. Each state met has a dense index into flat vectors, the ones a trial reads
-/// apart from the rows (which only a new transition and a problem's end read): the running sums, the total
-/// and the entropy, and the transitions. One more slot than the states kept holds the spare, the state met
-/// when the table is full (overwritten each time, its transitions never kept).
+/// The table, one per worker. Each state met has a dense index into a flat vector of what a trial reads
+/// ([`Hot`]), apart from the rows (which only a new transition, and a problem's end when its samples are
+/// kept, read). One more slot than the states kept holds the spare, the state met when the table is full
+/// (overwritten each time, its transitions never kept).
 pub struct Rows {
     n: usize,
     max_bits: f64,
     beta: f64,
     states: Vec<State>,
-    sums: Vec<Sums>,
-    /// The weights' total and the entropy of the choice, by state.
-    total_entropy: Vec<[f64; 2]>,
-    next: Vec<Next>,
+    hot: Vec<Hot>,
     /// The states kept (the vectors may hold the spare beyond them).
     kept: usize,
-    index: HashMap<Vec<u64>, u32, rustc_hash::FxBuildHasher>,
+    index: HashMap<Vec<u64>, u16, rustc_hash::FxBuildHasher>,
     /// A learner of one row, to run the real update on a state.
     scratch: Learner,
     /// Transitions and new ones in the current window; whether a window had too many new ones.
@@ -79,9 +100,7 @@ impl Rows {
             max_bits: scratch.max_entropy_bits(),
             beta: params.beta,
             states: Vec::new(),
-            sums: Vec::new(),
-            total_entropy: Vec::new(),
-            next: Vec::new(),
+            hot: Vec::new(),
             kept: 0,
             index: HashMap::default(),
             scratch,
@@ -103,12 +122,12 @@ impl Rows {
         max_states: usize,
     ) -> Option<Self> {
         let mut rows = Self::new(params, n)?;
-        rows.max_states = max_states.max(1);
+        rows.max_states = max_states.clamp(1, MAX_STATES);
         Some(rows)
     }
 
     /// The flat row every problem starts from.
-    pub const START: u32 = 0;
+    pub const START: u16 = 0;
 
     fn key(row: &RowState) -> Vec<u64> {
         row.q
@@ -121,35 +140,32 @@ impl Rows {
 
     /// Puts `row` in slot `id` (a new one at the end, or the spare's).
     fn place(&mut self, id: usize, row: RowState) {
-        let mut sums = Sums([f64::INFINITY; MAX_TOYS]);
-        let mut acc = 0.0;
-        for (p, w) in sums.0.iter_mut().zip(&row.w) {
-            acc += w;
-            *p = acc;
-        }
-        let total_entropy = [row.total, Learner::entropy_of(&row, self.max_bits)];
-        let state = State {
+        let mut hot = Hot {
+            thresholds: [u64::MAX; MAX_TOYS],
+            entropy_bits: Learner::entropy_of(&row, self.max_bits),
             final_entropies: (
                 crate::learner::q_contrast_entropy_bits(&row.q),
                 crate::learner::softmax_entropy_bits(&row.q, self.beta),
             ),
-            row,
+            next: [UNKNOWN; 2 * MAX_TOYS],
         };
-        let next = Next([UNKNOWN; 2 * MAX_TOYS]);
+        // the weights' running sums, as `Learner::choose` adds them
+        let mut acc = 0.0;
+        for (t, w) in hot.thresholds.iter_mut().zip(&row.w) {
+            acc += w;
+            *t = threshold(acc, row.total);
+        }
+        let state = State { row };
         if id == self.states.len() {
             self.states.push(state);
-            self.sums.push(sums);
-            self.total_entropy.push(total_entropy);
-            self.next.push(next);
+            self.hot.push(hot);
         } else {
             self.states[id] = state;
-            self.sums[id] = sums;
-            self.total_entropy[id] = total_entropy;
-            self.next[id] = next;
+            self.hot[id] = hot;
         }
     }
 
-    fn intern(&mut self, row: RowState) -> u32 {
+    fn intern(&mut self, row: RowState) -> u16 {
         let key = Self::key(&row);
         if let Some(&id) = self.index.get(&key) {
             return id;
@@ -162,50 +178,55 @@ impl Rows {
         let id = self.kept;
         self.place(id, row);
         self.kept += 1;
-        let id = id as u32;
+        // below MAX_STATES, which fits
+        let id = u16::try_from(id).unwrap_or(UNKNOWN - 1);
         self.index.insert(key, id);
         id
     }
 
     /// The spare's id: the slot after the states kept.
-    fn spare(&self) -> u32 {
-        self.max_states as u32
+    fn spare(&self) -> u16 {
+        u16::try_from(self.max_states).unwrap_or(UNKNOWN - 1)
     }
 
-    pub fn state(&self, id: u32) -> &State {
-        &self.states[id as usize]
+    pub fn state(&self, id: u16) -> &State {
+        &self.states[usize::from(id)]
     }
 
-    /// The toy a draw `u` in [0, 1) chooses from state `id`, as `Learner::choose` chooses it, and the
-    /// entropy that choice reports.
+    /// The toy a draw of 53 random bits `m` (the `u = m 2^-53` of `rng::uniform_f64`) chooses from state
+    /// `id`, as `Learner::choose` chooses it with `u`, and the entropy that choice reports.
     #[inline]
-    pub fn choose(&self, id: u32, u: f64) -> (usize, f64) {
-        let sums = &self.sums[id as usize].0;
-        let [total, entropy_bits] = self.total_entropy[id as usize];
-        let target = u * total;
-        // the padding's infinity is never at or below a finite target
-        let action = sums
+    pub fn choose(&self, id: u16, m: u64) -> (usize, f64) {
+        let hot = &self.hot[usize::from(id)];
+        let action = hot
+            .thresholds
             .iter()
-            .map(|p| usize::from(*p <= target))
+            .map(|t| usize::from(*t <= m))
             .sum::<usize>();
-        (action.min(self.n - 1), entropy_bits)
+        (action.min(self.n - 1), hot.entropy_bits)
+    }
+
+    /// As a problem's final row: the contrast entropy and its policy's entropy of state `id`.
+    #[inline]
+    pub fn final_entropies(&self, id: u16) -> (f64, f64) {
+        self.hot[usize::from(id)].final_entropies
     }
 
     /// The entropy a choice from state `id` reports.
     #[cfg(test)]
-    pub fn entropy_bits(&self, id: u32) -> f64 {
-        self.total_entropy[id as usize][1]
+    pub fn entropy_bits(&self, id: u16) -> f64 {
+        self.hot[usize::from(id)].entropy_bits
     }
 
     /// The state a press after `action` leads to from state `id` (the learner's update, computed once).
     #[inline]
-    pub fn next(&mut self, id: u32, action: usize, green: bool) -> u32 {
+    pub fn next(&mut self, id: u16, action: usize, green: bool) -> u16 {
         self.window.0 += 1;
         if self.window.0 == WINDOW {
             self.overrun |= self.window.1 * MISSES_TOLERATED > WINDOW;
             self.window = (0, 0);
         }
-        let known = self.next[id as usize].0[2 * action + usize::from(green)];
+        let known = self.hot[usize::from(id)].next[2 * action + usize::from(green)];
         if known != UNKNOWN {
             return known;
         }
@@ -216,7 +237,7 @@ impl Rows {
     /// and the transition kept (unless it is from or to the spare).
     #[cold]
     #[inline(never)]
-    fn learn(&mut self, id: u32, action: usize, green: bool) -> u32 {
+    fn learn(&mut self, id: u16, action: usize, green: bool) -> u16 {
         self.window.1 += 1;
         let row = self.state(id).row.clone();
         self.scratch.set_row_state(0, &row);
@@ -225,7 +246,7 @@ impl Rows {
         let spare = self.spare();
         let next = self.intern(self.scratch.row_state(0));
         if id != spare && next != spare {
-            self.next[id as usize].0[2 * action + usize::from(green)] = next;
+            self.hot[usize::from(id)].next[2 * action + usize::from(green)] = next;
         }
         next
     }
@@ -251,6 +272,7 @@ impl Rows {
 mod tests {
     use super::*;
     use crate::rng::{Stream, below, stream, uniform_f64};
+    use rand::Rng;
 
     /// Filled to its limit of states, the table keeps no more: every state met after that is the spare,
     /// computed by the learner's own update, and it is exactly the learner's row (Q values, weights and
@@ -277,8 +299,10 @@ mod tests {
             steps += 1;
             // the learner draws the same number from a copy of the stream
             let mut same_draw = rng.clone();
-            let u = uniform_f64(&mut rng);
-            let (action, entropy) = rows.choose(id, u);
+            let u = uniform_f64(&mut rng.clone());
+            let m = rng.next_u64() >> 11;
+            assert_eq!(u, m as f64 * (1.0 / (1u64 << 53) as f64));
+            let (action, entropy) = rows.choose(id, m);
             assert_eq!(entropy.to_bits(), rows.entropy_bits(id).to_bits());
             assert_eq!(
                 learner

@@ -235,13 +235,20 @@ impl Summary {
         self.entropy_by_trial[index].add(entropy_bits);
     }
 
+    /// Whether each problem's values are kept ([`Summary::with_samples`]): only then does
+    /// [`Summary::end_counted`] read the final row's Q values.
+    pub fn keeps_samples(&self) -> bool {
+        self.per_problem.is_some()
+    }
+
     /// Ends a problem its kernel counted (its entropies by trial already given to
-    /// [`Summary::entropy_before_trial`]), with its final row's Q values and (contrast, policy) entropies.
+    /// [`Summary::entropy_before_trial`]), with its final row's Q values (needed only where
+    /// [`Summary::keeps_samples`]) and (contrast, policy) entropies.
     pub fn end_counted(
         &mut self,
         p: &CountedProblem,
         solved: bool,
-        final_q: &[f64],
+        final_q: Option<&[f64]>,
         entropies: (f64, f64),
     ) {
         if p.trials == 0 {
@@ -261,7 +268,7 @@ impl Summary {
             first_correct_entropy: p.first_correct_entropy,
             truth: Some(p.truth),
         };
-        self.end_problem_with(solved, final_q, entropies);
+        self.end_problem_with(solved, final_q.unwrap_or_default(), entropies);
     }
 
     /// Ends the open problem with the location's final Q values and the learner's inverse temperature.
