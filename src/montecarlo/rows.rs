@@ -50,13 +50,28 @@ struct Hot {
     next: [u16; 2 * MAX_TOYS],
 }
 
-/// The smallest `m` below 2^53 for which `m` 2^-53 `total`, rounded, is at least `sum` (2^53: none).
+/// The smallest `m` below 2^53 for which `m` 2^-53 `total`, rounded, is at least `sum` (2^53: none). The
+/// real solution `sum / total` 2^53 is within a few units of it (one rounding of the product moves it by at
+/// most about `sum / total`, below one): the few around it are tried and the one found checked (it holds and
+/// the one below does not: the product grows with `m`); a search of the whole range where that fails.
 fn threshold(sum: f64, total: f64) -> u64 {
-    let scale = 1.0 / (1u64 << DRAW_BITS) as f64;
-    let (mut lo, mut hi) = (0u64, 1u64 << DRAW_BITS);
+    let limit = 1u64 << DRAW_BITS;
+    let scale = 1.0 / limit as f64;
+    let holds = |m: u64| m as f64 * scale * total >= sum;
+    let first = |m: u64| holds(m) && (m == 0 || !holds(m - 1));
+    let estimate = sum / total * limit as f64;
+    if estimate.is_finite() && estimate >= 0.0 {
+        let from = (estimate as u64).min(limit).saturating_sub(8);
+        if let Some(m) = (from..(from + 16).min(limit)).find(|m| holds(*m))
+            && first(m)
+        {
+            return m;
+        }
+    }
+    let (mut lo, mut hi) = (0u64, limit);
     while lo < hi {
         let mid = lo + (hi - lo) / 2;
-        if mid as f64 * scale * total >= sum {
+        if holds(mid) {
             hi = mid;
         } else {
             lo = mid + 1;
@@ -271,6 +286,35 @@ impl Rows {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The quick threshold is the whole range's search: the smallest draw whose rounded product reaches
+    /// the sum, for sums and totals of every size a row has (and the edges: zero, the total itself, beyond).
+    #[test]
+    fn a_choices_threshold_is_the_first_draw_that_reaches_its_sum() {
+        let limit = 1u64 << DRAW_BITS;
+        let scale = 1.0 / limit as f64;
+        let search = |sum: f64, total: f64| {
+            let (mut lo, mut hi) = (0u64, limit);
+            while lo < hi {
+                let mid = lo + (hi - lo) / 2;
+                if mid as f64 * scale * total >= sum {
+                    hi = mid;
+                } else {
+                    lo = mid + 1;
+                }
+            }
+            lo
+        };
+        let mut rng = stream(5, 0, Stream::Choice);
+        for _ in 0..20_000 {
+            let total = 1.0 + 7.0 * uniform_f64(&mut rng) * uniform_f64(&mut rng);
+            let sum = total * uniform_f64(&mut rng);
+            assert_eq!(threshold(sum, total), search(sum, total), "{sum} of {total}");
+        }
+        for (sum, total) in [(0.0, 1.0), (1.0, 1.0), (6.0, 6.0), (7.0, 6.0), (1e-300, 3.0)] {
+            assert_eq!(threshold(sum, total), search(sum, total), "{sum} of {total}");
+        }
+    }
     use crate::rng::{Stream, below, stream, uniform_f64};
     use rand::Rng;
 
