@@ -41,8 +41,9 @@ pub struct State {
 #[derive(Debug, Clone, Copy)]
 #[repr(C, align(128))]
 struct Hot {
-    /// By toy, the smallest 53 bits of a draw that choose past it (`u64::MAX` beyond the toys).
-    thresholds: [u64; MAX_TOYS],
+    /// By toy, the smallest 53 bits of a draw that choose past it, as a float (exact: below 2^53; infinite
+    /// beyond the toys), compared with the draw's bits as a float (exact too) in one vector comparison.
+    thresholds: [f64; MAX_TOYS],
     entropy_bits: f64,
     /// As a problem's final row: its contrast entropy and its policy's entropy (see `Summary::end_problem`).
     final_entropies: (f64, f64),
@@ -156,7 +157,7 @@ impl Rows {
     /// Puts `row` in slot `id` (a new one at the end, or the spare's).
     fn place(&mut self, id: usize, row: RowState) {
         let mut hot = Hot {
-            thresholds: [u64::MAX; MAX_TOYS],
+            thresholds: [f64::INFINITY; MAX_TOYS],
             entropy_bits: Learner::entropy_of(&row, self.max_bits),
             final_entropies: (
                 crate::learner::q_contrast_entropy_bits(&row.q),
@@ -168,7 +169,8 @@ impl Rows {
         let mut acc = 0.0;
         for (t, w) in hot.thresholds.iter_mut().zip(&row.w) {
             acc += w;
-            *t = threshold(acc, row.total);
+            // at most 2^53: exact as a float
+            *t = threshold(acc, row.total) as f64;
         }
         let state = State { row };
         if id == self.states.len() {
@@ -213,6 +215,8 @@ impl Rows {
     #[inline]
     pub fn choose(&self, id: u16, m: u64) -> (usize, f64) {
         let hot = &self.hot[usize::from(id)];
+        // below 2^53: exact as a float
+        let m = m as f64;
         let action = hot
             .thresholds
             .iter()
