@@ -55,5 +55,41 @@ fn one_group(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, choose_and_update, one_group);
+/// A trial through the table of row states, as criterion's throughput of 2048 groups' trials (one chunk of
+/// `simulate`'s work, the same groups every time), and the whole `simulate` of a million groups on one thread
+/// (`simulate --groups 1000000 --seed 2 --threads 1` without the process around it).
+fn per_trial_and_whole(c: &mut Criterion) {
+    use criterion::Throughput;
+    let config = Config::default();
+    let mut worker = Worker::new(&config);
+    let chunk = kaspar_teach::montecarlo::CHUNK_GROUPS;
+    let mut count = Summary::new();
+    for g in 0..chunk {
+        worker.group(&config, 2, g, &mut count, None);
+    }
+    let mut group = c.benchmark_group("table of row states");
+    group.throughput(Throughput::Elements(count.trials));
+    group.bench_function("a trial (2048 groups' trials, per trial)", |b| {
+        b.iter(|| {
+            let mut summary = Summary::new();
+            for g in 0..chunk {
+                worker.group(&config, 2, g, &mut summary, None);
+            }
+            black_box(summary.trials)
+        });
+    });
+    group.finish();
+    let mut whole = c.benchmark_group("simulate");
+    whole.sample_size(10);
+    whole.bench_function("1 000 000 groups, seed 2, one thread", |b| {
+        b.iter(|| {
+            let progress = std::sync::atomic::AtomicU64::new(0);
+            let s = kaspar_teach::montecarlo::simulate(&config, 1_000_000, 2, 1, &progress);
+            black_box(s.trials)
+        });
+    });
+    whole.finish();
+}
+
+criterion_group!(benches, choose_and_update, one_group, per_trial_and_whole);
 criterion_main!(benches);

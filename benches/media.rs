@@ -58,6 +58,12 @@ fn session_clock() -> SessionClock {
     Arc::new(move || origin.elapsed())
 }
 
+/// Whether criterion measures (`cargo bench`), rather than running each benchmark once as a test
+/// (`cargo test --all-targets`, which gets a 20-second recording and a few positions instead).
+fn measuring() -> bool {
+    std::env::args().any(|a| a == "--bench")
+}
+
 /// Whether only the long memory run was asked for.
 fn memory_run() -> Option<u64> {
     std::env::var("KASPAR_MEDIA_MEMORY_MINUTES")
@@ -78,7 +84,9 @@ fn recording_cpu(c: &mut Criterion) {
         &Default::default(),
     )
     .unwrap();
-    std::thread::sleep(Duration::from_secs(2));
+    if measuring() {
+        std::thread::sleep(Duration::from_secs(2));
+    }
     let mut group = c.benchmark_group("record");
     group.sampling_mode(SamplingMode::Flat);
     group.sample_size(10);
@@ -190,18 +198,19 @@ fn make_recording(path: &Path, length: Duration) {
     pipeline.set_state(gst::State::Null).unwrap();
 }
 
-/// The 30-minute recording, made once.
-fn thirty_minutes() -> PathBuf {
+/// The recording of `length`, made once.
+fn recording_of(length: Duration) -> PathBuf {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/bench-media");
     std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("thirty-minutes.video.mkv");
+    let path = dir.join(format!("{}-seconds.video.mkv", length.as_secs()));
     if !path.exists() {
-        let part = dir.join("thirty-minutes.part.mkv");
+        let part = dir.join(format!("{}-seconds.part.mkv", length.as_secs()));
         let started = Instant::now();
-        make_recording(&part, THIRTY_MINUTES);
+        make_recording(&part, length);
         std::fs::rename(&part, &path).unwrap();
         eprintln!(
-            "made a 30-minute recording in {:.0} s: {} MB",
+            "made a recording of {} s in {:.0} s: {} MB",
+            length.as_secs(),
             started.elapsed().as_secs_f64(),
             std::fs::metadata(&path).unwrap().len() / 1_000_000
         );
@@ -220,13 +229,18 @@ fn frame_at_cursor(c: &mut Criterion) {
     if memory_run().is_some() {
         return;
     }
-    let path = thirty_minutes();
+    let (recording, positions) = if measuring() {
+        (THIRTY_MINUTES, 300)
+    } else {
+        (Duration::from_secs(20), 10)
+    };
+    let path = recording_of(recording);
     let reader = FrameReader::open_width(&path, WIDTH).unwrap();
-    let length = u64::try_from(THIRTY_MINUTES.as_micros()).unwrap();
+    let length = u64::try_from(recording.as_micros()).unwrap();
     let mut x = 99u64;
     let mut at = || Duration::from_micros(next(&mut x) % length);
     // the percentiles: criterion gives a mean and its interval
-    let mut times: Vec<Duration> = (0..300)
+    let mut times: Vec<Duration> = (0..positions)
         .map(|_| {
             let t = at();
             let started = Instant::now();
@@ -238,7 +252,8 @@ fn frame_at_cursor(c: &mut Criterion) {
     times.sort();
     let pick = |q: f64| times[((times.len() - 1) as f64 * q) as usize];
     eprintln!(
-        "a frame at a new cursor in a 30-minute recording, 300 random positions: p50 {:.1} ms, p99 {:.1} ms, worst {:.1} ms",
+        "a frame at a new cursor in a recording of {} s, {positions} random positions: p50 {:.1} ms, p99 {:.1} ms, worst {:.1} ms",
+        recording.as_secs(),
         pick(0.5).as_secs_f64() * 1e3,
         pick(0.99).as_secs_f64() * 1e3,
         times[times.len() - 1].as_secs_f64() * 1e3

@@ -313,10 +313,24 @@ mod tests {
         for _ in 0..20_000 {
             let total = 1.0 + 7.0 * uniform_f64(&mut rng) * uniform_f64(&mut rng);
             let sum = total * uniform_f64(&mut rng);
-            assert_eq!(threshold(sum, total), search(sum, total), "{sum} of {total}");
+            assert_eq!(
+                threshold(sum, total),
+                search(sum, total),
+                "{sum} of {total}"
+            );
         }
-        for (sum, total) in [(0.0, 1.0), (1.0, 1.0), (6.0, 6.0), (7.0, 6.0), (1e-300, 3.0)] {
-            assert_eq!(threshold(sum, total), search(sum, total), "{sum} of {total}");
+        for (sum, total) in [
+            (0.0, 1.0),
+            (1.0, 1.0),
+            (6.0, 6.0),
+            (7.0, 6.0),
+            (1e-300, 3.0),
+        ] {
+            assert_eq!(
+                threshold(sum, total),
+                search(sum, total),
+                "{sum} of {total}"
+            );
         }
     }
     use crate::rng::{Stream, below, stream, uniform_f64};
