@@ -1,0 +1,123 @@
+//! What watches a recording as it goes: the preview's branch off the tee, the bus (every streaming thread
+//! lowered as it starts, the first failure told), and the recording's lower priority.
+
+use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::Duration;
+
+use gstreamer as gst;
+use gstreamer::prelude::*;
+use gstreamer_app as gst_app;
+
+use super::{PREVIEW_FPS, PREVIEW_HEIGHT, PREVIEW_WIDTH, element};
+use crate::media::MediaError;
+
+/// The preview's branch off the tee: a leaky queue (the recording never waits for it), scaled down, a
+/// picture every fifth of a second handed to `preview`.
+pub(super) fn preview_branch(
+    pipeline: &gst::Pipeline,
+    tee: &gst::Element,
+    preview: Arc<dyn Fn(crate::media::frames::Frame) + Send + Sync>,
+    path: &Path,
+) -> Result<(), MediaError> {
+    let fail = |message: String| MediaError::Decode {
+        path: path.to_path_buf(),
+        message,
+    };
+    let queue = element("queue", path)?;
+    queue.set_property_from_str("leaky", "downstream");
+    queue.set_property("max-size-buffers", 1u32);
+    let convert = element("videoconvert", path)?;
+    let scale = element("videoscale", path)?;
+    let sink = gst_app::AppSink::builder()
+        .caps(
+            &gst::Caps::builder("video/x-raw")
+                .field("format", "RGB")
+                .field("width", i32::try_from(PREVIEW_WIDTH).unwrap_or(192))
+                .field("height", i32::try_from(PREVIEW_HEIGHT).unwrap_or(144))
+                .build(),
+        )
+        .sync(false)
+        .drop(true)
+        .max_buffers(1)
+        .build();
+    let last = AtomicU64::new(u64::MAX);
+    sink.set_callbacks(
+        gst_app::AppSinkCallbacks::builder()
+            .new_sample(move |sink| {
+                let sample = sink.pull_sample().map_err(|_| gst::FlowError::Eos)?;
+                let Some(buffer) = sample.buffer() else {
+                    return Ok(gst::FlowSuccess::Ok);
+                };
+                let pts = buffer.pts().map_or(0, gst::ClockTime::nseconds);
+                let due = last.load(Ordering::Relaxed);
+                if due != u64::MAX && pts < due.saturating_add(1_000_000_000 / PREVIEW_FPS) {
+                    return Ok(gst::FlowSuccess::Ok);
+                }
+                last.store(pts, Ordering::Relaxed);
+                if let Ok(map) = buffer.map_readable() {
+                    let stride = (PREVIEW_WIDTH * 3).div_ceil(4) * 4;
+                    let mut rgb = Vec::with_capacity(PREVIEW_WIDTH * PREVIEW_HEIGHT * 3);
+                    for row in map.as_slice().chunks(stride).take(PREVIEW_HEIGHT) {
+                        rgb.extend_from_slice(&row[..(PREVIEW_WIDTH * 3).min(row.len())]);
+                    }
+                    if rgb.len() == PREVIEW_WIDTH * PREVIEW_HEIGHT * 3 {
+                        preview(crate::media::frames::Frame {
+                            rgb,
+                            width: PREVIEW_WIDTH,
+                            height: PREVIEW_HEIGHT,
+                            pts: Duration::from_nanos(pts),
+                            end: None,
+                        });
+                    }
+                }
+                Ok(gst::FlowSuccess::Ok)
+            })
+            .build(),
+    );
+    let chain = [queue, convert, scale, sink.upcast()];
+    pipeline.add_many(&chain).map_err(|e| fail(e.to_string()))?;
+    gst::Element::link_many(&chain).map_err(|e| fail(e.to_string()))?;
+    tee.link(&chain[0]).map_err(|e| fail(e.to_string()))?;
+    Ok(())
+}
+
+/// How much less the recording's threads count than the session's (a nice value): on a laptop's two cores
+/// the session's thread, the buses' and the sound's come first, the encoders take what is left.
+pub const RECORDING_NICENESS: i32 = 10;
+
+/// Makes the calling thread yield to the session's (see [`RECORDING_NICENESS`]); threads it starts inherit it.
+pub(super) fn lower_this_thread() {
+    // on Linux a thread's nice value is its own: the calling thread only
+    if let Err(e) = rustix::process::setpriority_process(None, RECORDING_NICENESS) {
+        tracing::debug!("the recording's thread keeps its priority: {e}");
+    }
+}
+
+/// The pipeline's bus, as it is posted to: every streaming thread lowered as it starts (GStreamer posts
+/// `stream-status` from the new thread; the encoders' own threads inherit it), and the first error told to
+/// `failed` (the message stays on the bus for [`MediaRecorder::error`]).
+pub(super) fn watch_bus(
+    pipeline: &gst::Pipeline,
+    failed: Option<Arc<dyn Fn(String) + Send + Sync>>,
+) {
+    let Some(bus) = pipeline.bus() else {
+        return;
+    };
+    let told = AtomicBool::new(false);
+    bus.set_sync_handler(move |_, msg| {
+        match msg.view() {
+            gst::MessageView::StreamStatus(s) if s.type_() == gst::StreamStatusType::Enter => {
+                lower_this_thread();
+            }
+            gst::MessageView::Error(e) if !told.swap(true, Ordering::SeqCst) => {
+                if let Some(failed) = &failed {
+                    failed(e.error().to_string());
+                }
+            }
+            _ => {}
+        }
+        gst::BusSyncReply::Pass
+    });
+}
