@@ -31,6 +31,16 @@ pub enum OutputError {
     IsRecording(PathBuf),
     #[error("{0} is the name of a recording's side file ({1}): write the output elsewhere")]
     SideFileName(PathBuf, &'static str),
+    /// A new recording whose side file's name is taken (an earlier session's media, video or notes there).
+    #[error(
+        "{0} is there already, a side file of an earlier session of that name: move it away, or give another --out"
+    )]
+    StaleSideFile(PathBuf),
+    /// A new recording whose name is not UTF-8 text, which its side files (the video among them) cannot follow.
+    #[error(
+        "{0}: a recording's name must be UTF-8 text (its video and side files are named after it); rename it"
+    )]
+    NotUtf8(PathBuf),
     #[error("cannot write {path}: {error}")]
     Io { path: PathBuf, error: io::Error },
 }
@@ -55,6 +65,30 @@ pub struct Output {
 /// output may take (the records layer's readers skip them as side files).
 pub const SIDE_FILE_SUFFIXES: [&str; 4] =
     [".notes.ron", ".answers.ron", ".media.ron", ".video.mkv"];
+
+/// The side files a recording at `path` would have (`X.notes.ron`, `X.answers.ron`, `X.media.ron`,
+/// `X.video.mkv`).
+pub fn side_files_of(path: &Path) -> Vec<PathBuf> {
+    let stem = path.file_stem().unwrap_or_default().to_string_lossy();
+    SIDE_FILE_SUFFIXES
+        .iter()
+        .map(|s| path.with_file_name(format!("{stem}{s}")))
+        .collect()
+}
+
+/// Whether a new recording at `path` is free of an earlier one's side files, and named in UTF-8 text.
+pub fn check_new_recording(path: &Path) -> Result<(), OutputError> {
+    if path.to_str().is_none() {
+        return Err(OutputError::NotUtf8(path.to_path_buf()));
+    }
+    match side_files_of(path)
+        .into_iter()
+        .find(|s| s.symlink_metadata().is_ok())
+    {
+        Some(stale) => Err(OutputError::StaleSideFile(stale)),
+        None => Ok(()),
+    }
+}
 
 /// Where a path is, for comparing outputs with inputs: its canonical path when it exists, else its folder's
 /// canonical path and its name (an input that is still to be written, such as the recording).

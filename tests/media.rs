@@ -166,6 +166,7 @@ fn aligned(dir: &Path, media: &str) -> serde_json::Value {
 
 #[test]
 fn media_align_finds_the_offset_within_10_ms_through_noise_and_a_second_voice_in_wav_and_mkv() {
+    let _alone = one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let (_, kaspar) = session(d);
@@ -345,6 +346,7 @@ fn the_sound_rendered_from_a_timeline_is_the_sessions_own_wav() {
 /// period), and a copy cut off mid-recording (what a kill leaves) still shows its frames up to the cut.
 #[test]
 fn the_test_camera_records_the_session_clock_that_the_mapping_gives_and_a_cut_file_still_plays() {
+    let _alone = one_at_a_time();
     use kaspar_teach::media::clock_picture;
     use kaspar_teach::media::frames::FrameReader;
     use kaspar_teach::media::record::{MediaRecorder, RecordOptions};
@@ -360,12 +362,6 @@ fn the_test_camera_records_the_session_clock_that_the_mapping_gives_and_a_cut_fi
     let zero = rec.session_us_at_media_zero();
     assert!((12_400_000..13_500_000).contains(&zero), "{zero}");
     std::thread::sleep(std::time::Duration::from_millis(2500));
-    // the recording's threads yield to the session's: the test picture's and GStreamer's streaming threads
-    // (and the encoders' own) at the recording's nice value, this thread at its own
-    let lowered = threads_at_nice(kaspar_teach::media::record::RECORDING_NICENESS);
-    assert!(lowered.iter().any(|n| n == "test-camera"), "{lowered:?}");
-    assert!(lowered.len() >= 3, "{lowered:?}");
-    assert!(!threads_at_nice(0).is_empty());
     let cut = dir.path().join("cut.mkv");
     std::fs::copy(&path, &cut).unwrap();
     std::thread::sleep(std::time::Duration::from_millis(1500));
@@ -412,6 +408,7 @@ fn the_test_camera_records_the_session_clock_that_the_mapping_gives_and_a_cut_fi
 /// `Ended`; killed with SIGKILL mid-session, the video still plays up to the kill; `--fast` is refused.
 #[test]
 fn a_paced_session_with_the_test_camera_records_frames_that_the_timeline_maps_onto_its_presses() {
+    let _alone = one_at_a_time();
     use kaspar_teach::media::clock_picture;
     use kaspar_teach::media::frames::FrameReader;
     use kaspar_teach::timeline::{EventKind, read_timeline};
@@ -572,6 +569,56 @@ fn what_cannot_be_aligned_or_recorded_is_said_and_nothing_is_left_behind() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("paced at 20 times live"));
+    // an earlier session's side file where a new one would record: refused, untouched, nothing made
+    std::fs::write(d.join("w.media.ron"), "(file: \"old.mkv\")").unwrap();
+    let out = bin()
+        .args(["headless", "--fast", "--seed", "3", "--out", "w.ron"])
+        .current_dir(d)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("w.media.ron is there already"));
+    assert!(!d.join("w.ron").exists());
+    assert_eq!(
+        std::fs::read_to_string(d.join("w.media.ron")).unwrap(),
+        "(file: \"old.mkv\")"
+    );
+    // a recording whose name is not UTF-8 text: its video could not follow it
+    {
+        use std::os::unix::ffi::OsStrExt;
+        let name = std::ffi::OsStr::from_bytes(b"s\xe9.ron");
+        let out = bin()
+            .args(["headless", "--fast", "--seed", "3", "--out"])
+            .arg(name)
+            .current_dir(d)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2));
+        assert!(String::from_utf8_lossy(&out.stderr).contains("must be UTF-8 text"));
+        assert!(!d.join(name).exists());
+    }
+    // the media a session's side file links is an input: no export is written over it, not even with --force
+    run(
+        &["media", "align", "t.ron", "excerpt.wav", "--offset", "2"],
+        d,
+    );
+    let before = std::fs::read(d.join("excerpt.wav")).unwrap();
+    let out = bin()
+        .args([
+            "export",
+            "t.ron",
+            "--format",
+            "eaf",
+            "-o",
+            "excerpt.wav",
+            "--force",
+        ])
+        .current_dir(d)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("one of the inputs"));
+    assert_eq!(std::fs::read(d.join("excerpt.wav")).unwrap(), before);
     // a camera that is not there: the session goes on, says why, leaves no empty video
     run(
         &[
@@ -597,32 +644,26 @@ fn what_cannot_be_aligned_or_recorded_is_said_and_nothing_is_left_behind() {
             .any(|e| matches!(&e.kind, EventKind::MediaWarning { message } if message.contains("not recorded")))
     );
     assert!(rec.is_complete());
-    // an existing video is never written over
+    // an existing video is never written over: the session does not start over it
     std::fs::write(d.join("e.video.mkv"), b"kept").unwrap();
-    run(
-        &[
+    let out = bin()
+        .args([
             "headless", "--speed", "40", "--seed", "3", "--camera", "test", "--out", "e.ron",
-        ],
-        d,
-    );
+        ])
+        .current_dir(d)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("e.video.mkv is there already"));
+    assert!(!d.join("e.ron").exists());
     assert_eq!(std::fs::read(d.join("e.video.mkv")).unwrap(), b"kept");
 }
 
-/// The names of this process's threads whose nice value is `nice` (from /proc).
-fn threads_at_nice(nice: i32) -> Vec<String> {
-    let mut names = Vec::new();
-    for task in std::fs::read_dir("/proc/self/task").unwrap().flatten() {
-        let Ok(stat) = std::fs::read_to_string(task.path().join("stat")) else {
-            continue;
-        };
-        // after the name in parentheses: state is field 3, nice field 19
-        let Some((head, rest)) = stat.rsplit_once(')') else {
-            continue;
-        };
-        let fields: Vec<&str> = rest.split_whitespace().collect();
-        if fields.get(16).and_then(|f| f.parse::<i32>().ok()) == Some(nice) {
-            names.push(head.split_once('(').map_or("", |(_, n)| n).to_string());
-        }
-    }
-    names
+/// The tests that record in real time, and the one that keeps both cores busy aligning, run one at a time:
+/// a recording starved by a sibling test's computation drops frames, which is a camera's behaviour on a
+/// machine too busy, not what these tests check.
+fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    static ONE: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    ONE.lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
 }

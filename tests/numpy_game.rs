@@ -42,6 +42,11 @@ fn num(v: &Value, path: &[&str]) -> f64 {
 fn same_rate(what: &str, a: f64, n: f64, b: f64, m: f64) {
     let (p, q) = (a / n, b / m);
     let pooled = (a + b) / (n + m);
+    if pooled == 0.0 || pooled == 1.0 {
+        // never, or always, in both
+        assert_eq!(p, q, "{what}");
+        return;
+    }
     let se = (pooled * (1.0 - pooled) * (1.0 / n + 1.0 / m)).sqrt();
     let z = (p - q) / se;
     assert!(z.abs() < 4.5, "{what}: {p:.5} vs {q:.5} (z = {z:.2})");

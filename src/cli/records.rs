@@ -139,11 +139,22 @@ pub fn export(args: ExportArgs) -> anyhow::Result<()> {
         .iter()
         .map(|r| kaspar_teach::timeline::notes::SideNotes::path_for(&r.path))
         .collect();
+    // nor onto the media a session's side file links (a camcorder's file), whatever its name
+    let media: Vec<PathBuf> = recordings
+        .iter()
+        .filter_map(|r| {
+            kaspar_teach::timeline::media::MediaLink::load(&r.path)
+                .ok()
+                .flatten()
+                .map(|link| link.media_path(&r.path))
+        })
+        .collect();
     let inputs: Vec<&std::path::Path> = recordings
         .iter()
         .map(|r| r.path.as_path())
         .chain(files.iter().map(std::path::PathBuf::as_path))
         .chain(notes.iter().map(std::path::PathBuf::as_path))
+        .chain(media.iter().map(std::path::PathBuf::as_path))
         .collect();
     let mut file = match &output {
         Some(path) => Some(kaspar_teach::files::create(path, &inputs, force)?),

@@ -66,8 +66,7 @@ pub struct Watchers {
 }
 
 mod watch;
-pub use watch::RECORDING_NICENESS;
-use watch::{lower_this_thread, preview_branch, watch_bus};
+use watch::{preview_branch, watch_bus};
 
 /// The preview's size.
 pub const PREVIEW_WIDTH: usize = 192;
@@ -240,7 +239,7 @@ impl MediaRecorder {
         self.pipeline.send_event(gst::event::Eos::new());
         let mut result = Ok(());
         if let Some(bus) = self.pipeline.bus() {
-            for msg in bus.iter_timed(gst::ClockTime::from_seconds(5)) {
+            for msg in bus.iter_timed(gst::ClockTime::from_seconds(15)) {
                 match msg.view() {
                     gst::MessageView::Eos(_) => break,
                     gst::MessageView::Error(e) => {
@@ -384,7 +383,6 @@ fn spawn_frames(
     std::thread::Builder::new()
         .name("test-camera".into())
         .spawn(move || {
-            lower_this_thread();
             let period = Duration::from_secs(1) / fps;
             // frames on a fixed schedule: the rate the caps say, however long one takes to draw
             let start = std::time::Instant::now();

@@ -118,7 +118,7 @@ pub fn session_id(start: SystemTime, seed: u64) -> String {
 pub fn fresh_path(dir: &Path, id: &str) -> PathBuf {
     let mut path = dir.join(format!("{id}.ron"));
     let mut n = 2;
-    while path.exists() {
+    while path.exists() || crate::files::check_new_recording(&path).is_err() {
         path = dir.join(format!("{id}-{n}.ron"));
         n += 1;
     }
@@ -176,6 +176,7 @@ pub fn create_timeline(
             })
         })?;
     }
+    crate::files::check_new_recording(&path).map_err(RunError::Out)?;
     let writer = match TimelineWriter::create(&path, &header) {
         Ok(w) => w,
         Err(source) => return Err(RunError::CreateTimeline { path, source }),

@@ -1,5 +1,5 @@
-//! What watches a recording as it goes: the preview's branch off the tee, the bus (every streaming thread
-//! lowered as it starts, the first failure told), and the recording's lower priority.
+//! What watches a recording as it goes: the preview's branch off the tee, and the bus (the first failure
+//! told as it is posted).
 
 use std::path::Path;
 use std::sync::Arc;
@@ -83,21 +83,8 @@ pub(super) fn preview_branch(
     Ok(())
 }
 
-/// How much less the recording's threads count than the session's (a nice value): on a laptop's two cores
-/// the session's thread, the buses' and the sound's come first, the encoders take what is left.
-pub const RECORDING_NICENESS: i32 = 10;
-
-/// Makes the calling thread yield to the session's (see [`RECORDING_NICENESS`]); threads it starts inherit it.
-pub(super) fn lower_this_thread() {
-    // on Linux a thread's nice value is its own: the calling thread only
-    if let Err(e) = rustix::process::setpriority_process(None, RECORDING_NICENESS) {
-        tracing::debug!("the recording's thread keeps its priority: {e}");
-    }
-}
-
-/// The pipeline's bus, as it is posted to: every streaming thread lowered as it starts (GStreamer posts
-/// `stream-status` from the new thread; the encoders' own threads inherit it), and the first error told to
-/// `failed` (the message stays on the bus for [`MediaRecorder::error`]).
+/// The pipeline's bus, as it is posted to: the first error told to `failed` (the message stays on the bus
+/// for [`super::MediaRecorder::error`]).
 pub(super) fn watch_bus(
     pipeline: &gst::Pipeline,
     failed: Option<Arc<dyn Fn(String) + Send + Sync>>,
@@ -107,16 +94,11 @@ pub(super) fn watch_bus(
     };
     let told = AtomicBool::new(false);
     bus.set_sync_handler(move |_, msg| {
-        match msg.view() {
-            gst::MessageView::StreamStatus(s) if s.type_() == gst::StreamStatusType::Enter => {
-                lower_this_thread();
-            }
-            gst::MessageView::Error(e) if !told.swap(true, Ordering::SeqCst) => {
-                if let Some(failed) = &failed {
-                    failed(e.error().to_string());
-                }
-            }
-            _ => {}
+        if let gst::MessageView::Error(e) = msg.view()
+            && !told.swap(true, Ordering::SeqCst)
+            && let Some(failed) = &failed
+        {
+            failed(e.error().to_string());
         }
         gst::BusSyncReply::Pass
     });
