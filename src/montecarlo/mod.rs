@@ -4,7 +4,6 @@
 //! trials that `headless --seed` records (a test pins this). It skips only what costs time and changes nothing:
 //! the speech, the motions and the recording.
 
-mod game;
 mod rows;
 
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
@@ -14,7 +13,8 @@ use crate::game::children::answer as children_answer;
 use crate::game::{Outcome, ProblemTracker};
 use crate::learner::Learner;
 use crate::rng::{Stream, choose_distinct_into, stream};
-use crate::stats::Summary;
+use crate::stats::{CountedProblem, Summary};
+use rand::Rng as _;
 
 /// Groups per unit of work. Results are merged in chunk order, so they do not depend on the thread count.
 pub const CHUNK_GROUPS: u64 = 2048;
@@ -35,8 +35,6 @@ pub struct Worker {
     placement: Vec<usize>,
     /// The table of row states, where it applies (no discount, no deduction, at most 8 toys).
     rows: Option<rows::Rows>,
-    /// The second group of a pair: its placement and its statistics kept aside.
-    second: (Vec<usize>, game::Deferred),
 }
 
 impl Worker {
@@ -55,10 +53,6 @@ impl Worker {
             learner: Learner::new(config.learner, config.locations, config.toys.len()),
             placement: Vec::with_capacity(config.toys.len()),
             rows: None,
-            second: (
-                Vec::with_capacity(config.toys.len()),
-                game::Deferred::default(),
-            ),
         }
     }
 
@@ -77,23 +71,36 @@ impl Worker {
         summary: &mut Summary,
         trace: Option<&mut Vec<SimTrial>>,
     ) {
+        let mut placement_rng = stream(seed, group, Stream::Placement);
+        let choice_rng = stream(seed, group, Stream::Choice);
+        let children_rng = stream(seed, group, Stream::Children);
         let n_locations = config.locations;
-        let mut draws = Draws::of(config, seed, group, &mut self.placement);
+        choose_distinct_into(
+            &mut placement_rng,
+            config.toys.len(),
+            n_locations,
+            &mut self.placement,
+        );
         if self.rows.as_ref().is_some_and(|r| !r.pays()) {
             // a learner that keeps meeting new row states: the table costs more than it saves
             self.rows = None;
         }
-        let rules = game::Rules::of(config);
-        let truths = &self.placement[..n_locations.min(self.placement.len())];
+        let mut draws = Draws {
+            choice: choice_rng,
+            children: children_rng,
+        };
         match (self.rows.as_mut(), trace) {
             (Some(rows), Some(trace)) => {
-                let mut game = game::Game::new(truths, draws);
-                game::play::<true>(rows, &mut game, &rules, summary, trace);
+                play_rows::<true>(rows, &self.placement, config, &mut draws, summary, trace);
             }
-            (Some(rows), None) => {
-                let mut game = game::Game::new(truths, draws);
-                game::play::<false>(rows, &mut game, &rules, summary, &mut Vec::new());
-            }
+            (Some(rows), None) => play_rows::<false>(
+                rows,
+                &self.placement,
+                config,
+                &mut draws,
+                summary,
+                &mut Vec::new(),
+            ),
             (None, trace) => play_learner(
                 &mut self.learner,
                 &self.placement,
@@ -106,52 +113,86 @@ impl Worker {
     }
 }
 
-impl Worker {
-    /// Plays groups `group` and `group + 1` of `seed` into `summary`, exactly as [`Worker::group`] one after
-    /// the other: through the table, a trial of each in turn (see `game`).
-    pub fn two_groups(&mut self, config: &Config, seed: u64, group: u64, summary: &mut Summary) {
-        if self.rows.as_ref().is_none_or(|r| !r.pays()) {
-            self.group(config, seed, group, summary, None);
-            self.group(config, seed, group + 1, summary, None);
-            return;
-        }
-        let n = config.locations;
-        let first_draws = Draws::of(config, seed, group, &mut self.placement);
-        let (placement, deferred) = &mut self.second;
-        let second_draws = Draws::of(config, seed, group + 1, placement);
-        let Some(rows) = self.rows.as_mut() else {
-            return;
-        };
-        let rules = game::Rules::of(config);
-        let mut first =
-            game::Game::new(&self.placement[..n.min(self.placement.len())], first_draws);
-        let mut second = game::Game::new(&placement[..n.min(placement.len())], second_draws);
-        *deferred = game::Deferred::for_summary(summary);
-        game::play_two(rows, &mut first, &mut second, &rules, summary, deferred);
-    }
-}
-
 /// The random streams a group's trials draw from.
 struct Draws {
     choice: crate::rng::SessionRng,
     children: crate::rng::SessionRng,
 }
 
-impl Draws {
-    /// The streams of group `group` of `seed`, its toys placed into `placement`.
-    fn of(config: &Config, seed: u64, group: u64, placement: &mut Vec<usize>) -> Self {
-        let mut placement_rng = stream(seed, group, Stream::Placement);
-        let draws = Self {
-            choice: stream(seed, group, Stream::Choice),
-            children: stream(seed, group, Stream::Children),
+/// A group played through the table of row states: a trial is two draws, a few comparisons and a lookup,
+/// its statistics plain counters (added to the summary at the problem's end, but for the entropy by trial,
+/// added as it comes, in the same order as before). `TRACE` keeps every trial in `trace` (the tests').
+fn play_rows<const TRACE: bool>(
+    rows: &mut rows::Rows,
+    placement: &[usize],
+    config: &Config,
+    draws: &mut Draws,
+    summary: &mut Summary,
+    trace: &mut Vec<SimTrial>,
+) {
+    let (fp, fneg) = (
+        config.children.false_positive,
+        config.children.false_negative,
+    );
+    let confirmation = config.protocol.confirmation_trial;
+    let max_trials = config.protocol.max_trials_per_problem;
+    for (location, &truth) in placement.iter().enumerate().take(config.locations) {
+        let mut p = CountedProblem {
+            truth,
+            ..CountedProblem::default()
         };
-        choose_distinct_into(
-            &mut placement_rng,
-            config.toys.len(),
-            config.locations,
-            placement,
-        );
-        draws
+        let mut id = rows::Rows::START;
+        // no previous trial: a toy no guess names
+        let (mut prev_action, mut prev_green) = (usize::MAX, false);
+        let solved = loop {
+            // the 53 bits of `rng::uniform_f64`'s draw
+            let (action, entropy_bits) = rows.choose(id, draws.choice.next_u64() >> 11);
+            let right = action == truth;
+            // the children's answer (`game::children::answer`): a slip after a right guess, a mistake after
+            // a wrong one
+            let u = crate::rng::uniform_f64(&mut draws.children);
+            let green = if right { u >= fneg } else { u < fp };
+            let index = p.trials as usize;
+            p.trials += 1;
+            if index == 0 {
+                p.first_entropy = entropy_bits;
+                p.lucky_first = right;
+            }
+            let same = prev_action == action;
+            p.perseverative_errors += u32::from(same && !prev_green);
+            p.win_shifts += u32::from(!same && prev_green);
+            p.false_positives += u32::from(green && !right);
+            p.false_negatives += u32::from(!green && right);
+            summary.entropy_before_trial(index, entropy_bits);
+            p.last_entropy = entropy_bits;
+            if right && p.first_correct_entropy.is_none() {
+                p.first_correct_entropy = Some(entropy_bits);
+            }
+            // the problem's rule (`game::ProblemTracker`): two greens in a row for the same toy
+            let solved = green && (!confirmation || (same && prev_green));
+            id = rows.next(id, action, green);
+            if TRACE {
+                trace.push(SimTrial {
+                    location,
+                    guess: action,
+                    true_toy: truth,
+                    green,
+                    entropy_bits,
+                });
+            }
+            (prev_action, prev_green) = (action, green);
+            if solved {
+                break true;
+            }
+            if p.trials >= max_trials {
+                break false;
+            }
+        };
+        // the final row's Q values only where the summary keeps each problem's values
+        let q = summary
+            .keeps_samples()
+            .then(|| rows.state(id).row.q.as_slice());
+        summary.end_counted(&p, solved, q, rows.final_entropies(id));
     }
 }
 
@@ -254,12 +295,7 @@ pub fn simulate(
                         let start = chunk as u64 * CHUNK_GROUPS;
                         let end = (start + CHUNK_GROUPS).min(groups);
                         let mut summary = Summary::new();
-                        let mut g = start;
-                        while g + 1 < end {
-                            worker.two_groups(config, seed, g, &mut summary);
-                            g += 2;
-                        }
-                        if g < end {
+                        for g in start..end {
                             worker.group(config, seed, g, &mut summary, None);
                         }
                         progress.fetch_add(end - start, Ordering::Relaxed);
