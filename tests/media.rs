@@ -569,6 +569,54 @@ fn what_cannot_be_aligned_or_recorded_is_said_and_nothing_is_left_behind() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("paced at 20 times live"));
+    // a camera that is not there: the session goes on, says why, leaves no empty video
+    run(
+        &[
+            "headless",
+            "--speed",
+            "40",
+            "--seed",
+            "3",
+            "--camera",
+            "/dev/nonexistent-camera",
+            "--microphone",
+            "none",
+            "--out",
+            "c.ron",
+        ],
+        d,
+    );
+    assert!(!d.join("c.video.mkv").exists());
+    let rec = read_timeline(&d.join("c.ron")).unwrap();
+    assert!(
+        rec.events
+            .iter()
+            .any(|e| matches!(&e.kind, EventKind::MediaWarning { message } if message.contains("not recorded")))
+    );
+    assert!(rec.is_complete());
+}
+
+/// A new recording never starts where an earlier session's side files are (its media link, its video), nor
+/// under a name its video could not follow; and no export is written over the media a session links.
+#[test]
+fn a_new_recording_never_starts_over_an_earlier_ones_side_files_nor_an_export_over_linked_media() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    run(&["headless", "--fast", "--seed", "3", "--out", "t.ron"], d);
+    std::fs::write(d.join("excerpt.wav"), b"a camcorder's file").unwrap();
+    // an existing video is never written over: the session does not start over it
+    std::fs::write(d.join("e.video.mkv"), b"kept").unwrap();
+    let out = bin()
+        .args([
+            "headless", "--speed", "40", "--seed", "3", "--camera", "test", "--out", "e.ron",
+        ])
+        .current_dir(d)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("e.video.mkv is there already"));
+    assert!(!d.join("e.ron").exists());
+    assert_eq!(std::fs::read(d.join("e.video.mkv")).unwrap(), b"kept");
     // an earlier session's side file where a new one would record: refused, untouched, nothing made
     std::fs::write(d.join("w.media.ron"), "(file: \"old.mkv\")").unwrap();
     let out = bin()
@@ -619,44 +667,6 @@ fn what_cannot_be_aligned_or_recorded_is_said_and_nothing_is_left_behind() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("one of the inputs"));
     assert_eq!(std::fs::read(d.join("excerpt.wav")).unwrap(), before);
-    // a camera that is not there: the session goes on, says why, leaves no empty video
-    run(
-        &[
-            "headless",
-            "--speed",
-            "40",
-            "--seed",
-            "3",
-            "--camera",
-            "/dev/nonexistent-camera",
-            "--microphone",
-            "none",
-            "--out",
-            "c.ron",
-        ],
-        d,
-    );
-    assert!(!d.join("c.video.mkv").exists());
-    let rec = read_timeline(&d.join("c.ron")).unwrap();
-    assert!(
-        rec.events
-            .iter()
-            .any(|e| matches!(&e.kind, EventKind::MediaWarning { message } if message.contains("not recorded")))
-    );
-    assert!(rec.is_complete());
-    // an existing video is never written over: the session does not start over it
-    std::fs::write(d.join("e.video.mkv"), b"kept").unwrap();
-    let out = bin()
-        .args([
-            "headless", "--speed", "40", "--seed", "3", "--camera", "test", "--out", "e.ron",
-        ])
-        .current_dir(d)
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("e.video.mkv is there already"));
-    assert!(!d.join("e.ron").exists());
-    assert_eq!(std::fs::read(d.join("e.video.mkv")).unwrap(), b"kept");
 }
 
 /// The tests that record in real time, and the one that keeps both cores busy aligning, run one at a time:
