@@ -13,8 +13,7 @@ use crate::game::children::answer as children_answer;
 use crate::game::{Outcome, ProblemTracker};
 use crate::learner::Learner;
 use crate::rng::{Stream, choose_distinct_into, stream};
-use crate::stats::{CountedProblem, Summary};
-use rand::Rng as _;
+use crate::stats::Summary;
 
 /// Groups per unit of work. Results are merged in chunk order, so they do not depend on the thread count.
 pub const CHUNK_GROUPS: u64 = 2048;
@@ -89,19 +88,9 @@ impl Worker {
             choice: choice_rng,
             children: children_rng,
         };
-        match (self.rows.as_mut(), trace) {
-            (Some(rows), Some(trace)) => {
-                play_rows::<true>(rows, &self.placement, config, &mut draws, summary, trace);
-            }
-            (Some(rows), None) => play_rows::<false>(
-                rows,
-                &self.placement,
-                config,
-                &mut draws,
-                summary,
-                &mut Vec::new(),
-            ),
-            (None, trace) => play_learner(
+        match self.rows.as_mut() {
+            Some(rows) => play_rows(rows, &self.placement, config, &mut draws, summary, trace),
+            None => play_learner(
                 &mut self.learner,
                 &self.placement,
                 config,
@@ -119,80 +108,56 @@ struct Draws {
     children: crate::rng::SessionRng,
 }
 
-/// A group played through the table of row states: a trial is two draws, a few comparisons and a lookup,
-/// its statistics plain counters (added to the summary at the problem's end, but for the entropy by trial,
-/// added as it comes, in the same order as before). `TRACE` keeps every trial in `trace` (the tests').
-fn play_rows<const TRACE: bool>(
+/// A group played through the table of row states: a trial is a draw, a few comparisons and a lookup.
+fn play_rows(
     rows: &mut rows::Rows,
     placement: &[usize],
     config: &Config,
     draws: &mut Draws,
     summary: &mut Summary,
-    trace: &mut Vec<SimTrial>,
+    mut trace: Option<&mut Vec<SimTrial>>,
 ) {
     let (fp, fneg) = (
         config.children.false_positive,
         config.children.false_negative,
     );
-    let confirmation = config.protocol.confirmation_trial;
-    let max_trials = config.protocol.max_trials_per_problem;
+    let protocol = &config.protocol;
     for (location, &truth) in placement.iter().enumerate().take(config.locations) {
-        let mut p = CountedProblem {
-            truth,
-            ..CountedProblem::default()
-        };
+        summary.begin_problem();
+        let mut tracker = ProblemTracker::new();
         let mut id = rows::Rows::START;
-        // no previous trial: a toy no guess names
-        let (mut prev_action, mut prev_green) = (usize::MAX, false);
-        let solved = loop {
-            // the 53 bits of `rng::uniform_f64`'s draw
-            let (action, entropy_bits) = rows.choose(id, draws.choice.next_u64() >> 11);
-            let right = action == truth;
-            // the children's answer (`game::children::answer`): a slip after a right guess, a mistake after
-            // a wrong one
-            let u = crate::rng::uniform_f64(&mut draws.children);
-            let green = if right { u >= fneg } else { u < fp };
-            let index = p.trials as usize;
-            p.trials += 1;
-            if index == 0 {
-                p.first_entropy = entropy_bits;
-                p.lucky_first = right;
-            }
-            let same = prev_action == action;
-            p.perseverative_errors += u32::from(same && !prev_green);
-            p.win_shifts += u32::from(!same && prev_green);
-            p.false_positives += u32::from(green && !right);
-            p.false_negatives += u32::from(!green && right);
-            summary.entropy_before_trial(index, entropy_bits);
-            p.last_entropy = entropy_bits;
-            if right && p.first_correct_entropy.is_none() {
-                p.first_correct_entropy = Some(entropy_bits);
-            }
-            // the problem's rule (`game::ProblemTracker`): two greens in a row for the same toy
-            let solved = green && (!confirmation || (same && prev_green));
-            id = rows.next(id, action, green);
-            if TRACE {
-                trace.push(SimTrial {
+        loop {
+            let u = crate::rng::uniform_f64(&mut draws.choice);
+            let action = rows.choose(id, u);
+            let entropy_bits = rows.entropy_bits(id);
+            let feedback = children_answer(action == truth, fp, fneg, &mut draws.children);
+            let outcome = tracker.record(
+                action,
+                feedback,
+                protocol.confirmation_trial,
+                protocol.max_trials_per_problem,
+            );
+            id = rows.next(id, action, feedback == crate::game::Feedback::Green);
+            summary.trial(action, Some(truth), feedback, entropy_bits);
+            if let Some(t) = trace.as_deref_mut() {
+                t.push(SimTrial {
                     location,
                     guess: action,
                     true_toy: truth,
-                    green,
+                    green: feedback == crate::game::Feedback::Green,
                     entropy_bits,
                 });
             }
-            (prev_action, prev_green) = (action, green);
-            if solved {
-                break true;
+            if outcome != Outcome::Continue {
+                let last = rows.state(id);
+                summary.end_problem_with(
+                    outcome == Outcome::Solved,
+                    &last.row.q,
+                    last.final_entropies,
+                );
+                break;
             }
-            if p.trials >= max_trials {
-                break false;
-            }
-        };
-        // the final row's Q values only where the summary keeps each problem's values
-        let q = summary
-            .keeps_samples()
-            .then(|| rows.state(id).row.q.as_slice());
-        summary.end_counted(&p, solved, q, rows.final_entropies(id));
+        }
     }
 }
 

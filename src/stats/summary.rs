@@ -16,10 +16,7 @@
 use serde::Serialize;
 
 use super::row_cache::RowCache;
-
-mod counted;
 use crate::game::Feedback;
-pub use counted::CountedProblem;
 
 /// Running mean and variance from sums shifted by the first sample (exact for a constant series, free of
 /// the cancellation of plain sums of squares, and without a division per sample); mergeable.
