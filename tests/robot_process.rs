@@ -29,14 +29,38 @@ fn wait_for_line(child: &mut Child, prefix: &str) -> String {
     line
 }
 
-fn sim_robot(link: &Path) -> Child {
+/// A `sim-robot` process, killed when the test lets it go, also when the test fails midway (a process left
+/// behind would hold the test run's files and locks).
+struct Sim(Child);
+
+impl std::ops::Deref for Sim {
+    type Target = Child;
+    fn deref(&self) -> &Child {
+        &self.0
+    }
+}
+
+impl std::ops::DerefMut for Sim {
+    fn deref_mut(&mut self) -> &mut Child {
+        &mut self.0
+    }
+}
+
+impl Drop for Sim {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn sim_robot(link: &Path) -> Sim {
     sim_robot_of(
         &Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/robots/kaspar-1c.ron"),
         link,
     )
 }
 
-fn sim_robot_of(body: &Path, link: &Path) -> Child {
+fn sim_robot_of(body: &Path, link: &Path) -> Sim {
     let mut child = bin()
         .args(["sim-robot", "--body"])
         .arg(body)
@@ -47,8 +71,9 @@ fn sim_robot_of(body: &Path, link: &Path) -> Child {
         .spawn()
         .unwrap();
     let line = wait_for_line(&mut child, "serving ");
+    let sim = Sim(child);
     assert_eq!(line.trim(), format!("serving {}", link.display()));
-    child
+    sim
 }
 
 #[test]
