@@ -293,7 +293,9 @@ fn video_branch(
                         .build(),
                 )
                 .is_live(true)
-                .do_timestamp(true)
+                // each frame stamped by its thread when its clock is read (below), not when the pipeline
+                // takes it from the queue: a frame that waited is still stamped with the time it shows
+                .do_timestamp(false)
                 .format(gst::Format::Time)
                 // a few frames at most, the oldest dropped: a machine too busy to encode loses frames, as a
                 // camera does, and never piles them up in memory
@@ -400,8 +402,13 @@ fn spawn_frames(
                     );
                     return;
                 }
+                // the pipeline's running time and the session's clock read together, as the mapping is
+                let pts = src.current_running_time();
                 let ms = u64::try_from(clock().as_millis()).unwrap_or(u64::MAX);
-                let buffer = gst::Buffer::from_mut_slice(super::clock_picture::draw(ms, w, h));
+                let mut buffer = gst::Buffer::from_mut_slice(super::clock_picture::draw(ms, w, h));
+                if let Some(b) = buffer.get_mut() {
+                    b.set_pts(pts);
+                }
                 if src.push_buffer(buffer).is_err() {
                     break;
                 }

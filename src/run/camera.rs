@@ -51,6 +51,8 @@ struct Watched {
     state: Mutex<CameraState>,
     preview: Mutex<Option<Preview>>,
     unplug: Arc<AtomicBool>,
+    /// Set once the recording has started: a failure before it is the start's own, said as "not recorded".
+    started: AtomicBool,
 }
 
 impl CameraWatch {
@@ -59,6 +61,7 @@ impl CameraWatch {
             state: Mutex::new(state),
             preview: Mutex::new(None),
             unplug: Arc::default(),
+            started: AtomicBool::new(false),
         }))
     }
 
@@ -94,6 +97,9 @@ impl CameraWatch {
         let failed = {
             let (watched, clock, recorder) = (self.0.clone(), clock.clone(), recorder.clone());
             Arc::new(move |why: String| {
+                if !watched.started.load(Ordering::SeqCst) {
+                    return;
+                }
                 let message = format!("the room's recording was lost: {why}");
                 tracing::warn!("{message}");
                 *watched.state.lock() = CameraState::Lost(why);
@@ -133,6 +139,7 @@ pub fn start(
     let watch = CameraWatch::new(CameraState::Recording);
     match MediaRecorder::start(&path, &opts, clock, &watch.watchers(clock, recorder)) {
         Ok(m) => {
+            watch.0.started.store(true, Ordering::SeqCst);
             let file = file_name(&path);
             let _ = rec.record(
                 clock(),
