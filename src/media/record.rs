@@ -226,12 +226,12 @@ impl MediaRecorder {
     }
 
     /// Ends the recording: the sources end their streams, the muxer writes its index, the file is closed
-    /// (waiting at most 5 s).
+    /// (waiting at most 15 s for a backlog of about a second to be encoded).
     pub fn stop(mut self) -> Result<(), MediaError> {
-        self.finish()
+        self.finish(gst::ClockTime::from_seconds(15))
     }
 
-    fn finish(&mut self) -> Result<(), MediaError> {
+    fn finish(&mut self, wait: gst::ClockTime) -> Result<(), MediaError> {
         self.stop.store(true, Ordering::SeqCst);
         if let Some(t) = self.frames.take() {
             let _ = t.join();
@@ -239,7 +239,7 @@ impl MediaRecorder {
         self.pipeline.send_event(gst::event::Eos::new());
         let mut result = Ok(());
         if let Some(bus) = self.pipeline.bus() {
-            for msg in bus.iter_timed(gst::ClockTime::from_seconds(15)) {
+            for msg in bus.iter_timed(wait) {
                 match msg.view() {
                     gst::MessageView::Eos(_) => break,
                     gst::MessageView::Error(e) => {
@@ -260,8 +260,10 @@ impl MediaRecorder {
 
 impl Drop for MediaRecorder {
     fn drop(&mut self) {
+        // dropped without a stop (a panic unwinding the session, an early return): what comes after (the
+        // crash's stop of the robot among it) waits a moment at most; a file cut short still plays
         if !self.stop.load(Ordering::SeqCst) {
-            let _ = self.finish();
+            let _ = self.finish(gst::ClockTime::from_mseconds(500));
         }
     }
 }
