@@ -1306,8 +1306,10 @@ fn the_console_records_the_room_shows_its_preview_and_a_lost_camera_without_stop
         let drawn = clock_picture::read(&frame.rgb, frame.width, frame.height)
             .unwrap_or_else(|| panic!("no clock in the frame {back_s} s before the loss"));
         let mapped = map.session_at(frame.pts).unwrap() as f64;
+        // the picture shown at a time began up to a period before it (and up to the lateness of the
+        // picture's thread after it: a tenth of a period is allowed), its clock drawn in whole milliseconds
         assert!(
-            (drawn as f64 * 1000.0 - mapped).abs() <= period_us,
+            (drawn as f64 * 1000.0 - mapped).abs() <= period_us * 1.1 + 1000.0,
             "{back_s} s before the loss: drawn {drawn} ms, mapped {mapped} us"
         );
         latest = latest.max(drawn as f64 * 1000.0);

@@ -208,6 +208,7 @@ fn media_align_finds_the_offset_within_10_ms_through_noise_and_a_second_voice_in
 
 #[test]
 fn unrelated_sound_is_refused_as_too_weak_and_the_side_file_is_never_overwritten_unasked() {
+    let _alone = one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     session(d);
@@ -248,6 +249,7 @@ fn unrelated_sound_is_refused_as_too_weak_and_the_side_file_is_never_overwritten
 
 #[test]
 fn hostile_media_gets_a_clear_message_and_exit_2() {
+    let _alone = one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     session(d);
@@ -315,6 +317,7 @@ fn hostile_media_gets_a_clear_message_and_exit_2() {
 /// reference `media align` lines a camera's sound up with.
 #[test]
 fn the_sound_rendered_from_a_timeline_is_the_sessions_own_wav() {
+    let _alone = one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
     let (path, wav) = session(dir.path());
     let rec = kaspar_teach::timeline::read_timeline(&path).unwrap();
@@ -394,12 +397,143 @@ fn the_test_camera_records_the_session_clock_that_the_mapping_gives_and_a_cut_fi
             frame.pts
         );
     }
+    // the pictures are all there: one every period, none missing
+    let pts = video_time_stamps(&path);
+    let expected = duration.as_secs_f64() * f64::from(opts.fps);
+    assert!(
+        pts.len() as f64 >= expected * 0.97,
+        "{} pictures in {duration:?} at {} a second",
+        pts.len(),
+        opts.fps
+    );
+    let longest = pts
+        .windows(2)
+        .map(|w| w[1].saturating_sub(w[0]))
+        .max()
+        .unwrap();
+    assert!(
+        longest < std::time::Duration::from_secs(2) / opts.fps,
+        "a gap of {longest:?} between two pictures"
+    );
     // the copy taken mid-way plays up to where it was cut
     let reader = FrameReader::open(&cut, opts.width, opts.height).unwrap();
     let frame = reader
         .frame_at(std::time::Duration::from_secs_f64(1.5))
         .unwrap();
     assert!(clock_picture::read(&frame.rgb, frame.width, frame.height).is_some());
+}
+
+/// The time stamps of every picture in a recording, in order, as its container holds them.
+fn video_time_stamps(path: &Path) -> Vec<std::time::Duration> {
+    use gstreamer as gst;
+    use gstreamer::prelude::*;
+    gst::init().unwrap();
+    let pipeline = gst::parse::launch(&format!(
+        "filesrc location=\"{}\" ! matroskademux ! video/x-vp8 ! appsink name=sink sync=false",
+        path.display()
+    ))
+    .unwrap()
+    .downcast::<gst::Pipeline>()
+    .unwrap();
+    let sink = pipeline
+        .by_name("sink")
+        .unwrap()
+        .downcast::<gstreamer_app::AppSink>()
+        .unwrap();
+    pipeline.set_state(gst::State::Playing).unwrap();
+    let mut all = Vec::new();
+    while let Ok(sample) = sink.pull_sample() {
+        if let Some(p) = sample.buffer().and_then(gst::BufferRef::pts) {
+            all.push(std::time::Duration::from_nanos(p.nseconds()));
+        }
+    }
+    pipeline.set_state(gst::State::Null).unwrap();
+    all.sort();
+    all
+}
+
+/// The cores a thread of this process may run on, from `/proc`, by the thread's name.
+fn threads_and_their_cores() -> Vec<(String, Vec<usize>)> {
+    let mut all = Vec::new();
+    for task in std::fs::read_dir("/proc/self/task").unwrap().flatten() {
+        let name = std::fs::read_to_string(task.path().join("comm")).unwrap_or_default();
+        let status = std::fs::read_to_string(task.path().join("status")).unwrap_or_default();
+        let Some(list) = status
+            .lines()
+            .find_map(|l| l.strip_prefix("Cpus_allowed_list:"))
+        else {
+            continue;
+        };
+        let mut cores = Vec::new();
+        for part in list.trim().split(',') {
+            let (a, b) = part.split_once('-').unwrap_or((part, part));
+            cores.extend(a.parse::<usize>().unwrap()..=b.parse::<usize>().unwrap());
+        }
+        all.push((name.trim().to_string(), cores));
+    }
+    all
+}
+
+/// The recording's threads (the test picture's, GStreamer's streaming threads and the encoders they start)
+/// stay off the first core the process may use, so a press always finds a core the encoders do not hold;
+/// the session's threads keep every core. On a machine with one core nothing changes.
+#[test]
+fn the_recordings_threads_keep_off_the_first_core_and_the_sessions_keep_every_core() {
+    let _alone = one_at_a_time();
+    use kaspar_teach::media::record::{MediaRecorder, RecordOptions, SessionClock};
+    let before = threads_and_their_cores();
+    let mine: Vec<usize> = before
+        .iter()
+        .map(|(_, c)| c.clone())
+        .max_by_key(Vec::len)
+        .unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let origin = std::time::Instant::now();
+    let clock: SessionClock = std::sync::Arc::new(move || origin.elapsed());
+    let rec = MediaRecorder::start(
+        &dir.path().join("s.video.mkv"),
+        &RecordOptions::default(),
+        &clock,
+        &Default::default(),
+    )
+    .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(800));
+    let during = threads_and_their_cores();
+    rec.stop().unwrap();
+    let new: Vec<&(String, Vec<usize>)> = during
+        .iter()
+        .filter(|(name, _)| !before.iter().any(|(n, _)| n == name))
+        .collect();
+    let camera = new
+        .iter()
+        .find(|(n, _)| n == "test-camera")
+        .unwrap_or_else(|| panic!("no test-camera thread among {new:?}"));
+    let streaming: Vec<&(String, Vec<usize>)> = new
+        .iter()
+        .copied()
+        .filter(|(n, _)| n.contains(':'))
+        .collect();
+    assert!(
+        streaming.len() >= 2,
+        "GStreamer's streaming threads: {new:?}"
+    );
+    if mine.len() < 2 {
+        assert!(new.iter().all(|(_, c)| *c == mine), "{new:?}");
+        return;
+    }
+    for (name, cores) in streaming.iter().copied().chain([*camera]) {
+        assert!(
+            !cores.contains(&mine[0])
+                && cores.iter().all(|c| mine.contains(c))
+                && !cores.is_empty(),
+            "{name} may run on {cores:?} (the process on {mine:?})"
+        );
+    }
+    let this = during
+        .iter()
+        .find(|(n, _)| n.starts_with("the_recordings"))
+        .map_or_else(|| mine.clone(), |(_, c)| c.clone());
+    assert_eq!(this, mine, "the test's own thread keeps every core");
 }
 
 /// A paced `headless --camera test --microphone test` session records the room beside it: the video lasts as
@@ -471,8 +605,9 @@ fn a_paced_session_with_the_test_camera_records_frames_that_the_timeline_maps_on
         .map(|e| e.t_us)
         .collect();
     assert!(presses.len() >= 5);
-    // one frame period of the video, in session time
-    let period_ms = (1000.0 / 15.0 * speed) as u64;
+    // one frame period of the video, in session time (and up to a tenth of one more: the picture's thread
+    // may draw a frame a little late, which makes the frame before it last that much longer)
+    let period_ms = (1000.0 / 15.0 * speed * 1.1) as u64 + 1;
     for &t in presses.iter().step_by(presses.len() / 5).take(5) {
         let media = (t.saturating_sub(zero_us)) as f64 / 1e6 / speed;
         let frame = reader
@@ -516,6 +651,7 @@ fn a_paced_session_with_the_test_camera_records_frames_that_the_timeline_maps_on
 /// goes on; an existing video is never written over.
 #[test]
 fn what_cannot_be_aligned_or_recorded_is_said_and_nothing_is_left_behind() {
+    let _alone = one_at_a_time();
     use kaspar_teach::timeline::{EventKind, read_timeline};
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
@@ -600,6 +736,7 @@ fn what_cannot_be_aligned_or_recorded_is_said_and_nothing_is_left_behind() {
 /// under a name its video could not follow; and no export is written over the media a session links.
 #[test]
 fn a_new_recording_never_starts_over_an_earlier_ones_side_files_nor_an_export_over_linked_media() {
+    let _alone = one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     run(&["headless", "--fast", "--seed", "3", "--out", "t.ron"], d);
@@ -669,9 +806,9 @@ fn a_new_recording_never_starts_over_an_earlier_ones_side_files_nor_an_export_ov
     assert_eq!(std::fs::read(d.join("excerpt.wav")).unwrap(), before);
 }
 
-/// The tests that record in real time, and the one that keeps both cores busy aligning, run one at a time:
-/// a recording starved by a sibling test's computation drops frames, which is a camera's behaviour on a
-/// machine too busy, not what these tests check.
+/// The tests of this file run one at a time: a recording starved by a sibling test's computation (aligning,
+/// rendering, decoding) drops frames, which is a camera's behaviour on a machine too busy, not what these
+/// tests check (the recording keeps to the cores the session's thread does not use, one of two here).
 fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
     static ONE: std::sync::Mutex<()> = std::sync::Mutex::new(());
     ONE.lock()

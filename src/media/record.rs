@@ -320,10 +320,11 @@ fn video_branch(
     let tee = element("tee", path)?;
     let convert = element("videoconvert", path)?;
     let enc = element("vp8enc", path)?;
-    // real time, and the encoder's fastest settings: a laptop's two cores keep the frame rate
+    // real time, and the encoder's fastest settings: one thread keeps 640x480 at 15 frames a second with a
+    // fifth of a core, on the cores the recording keeps to (`watch::off_the_first_core`)
     enc.set_property("deadline", 1i64);
     enc.set_property("cpu-used", 8i32);
-    enc.set_property("threads", 2i32);
+    enc.set_property("threads", 1i32);
     enc.set_property("keyframe-max-dist", i32::try_from(opts.fps).unwrap_or(15));
     let queue = element("queue", path)?;
     // before the encoder: about a second of pictures, the oldest dropped when the encoder falls behind (the
@@ -387,9 +388,10 @@ fn spawn_frames(
     std::thread::Builder::new()
         .name("test-camera".into())
         .spawn(move || {
+            watch::off_the_first_core();
             let period = Duration::from_secs(1) / fps;
             // frames on a fixed schedule: the rate the caps say, however long one takes to draw
-            let start = std::time::Instant::now();
+            let mut start = std::time::Instant::now();
             let mut n = 0u32;
             while !stop.load(Ordering::SeqCst) {
                 if unplug.load(Ordering::SeqCst) {
@@ -404,8 +406,14 @@ fn spawn_frames(
                     );
                     return;
                 }
-                // the pipeline's running time and the session's clock read together, as the mapping is
-                let pts = src.current_running_time();
+                // the pipeline's running time and the session's clock read together, as the mapping is; until
+                // the pipeline plays it has no running time, and a picture without one would be shown from the
+                // media's start with a clock that is not that of the start
+                let Some(pts) = src.current_running_time() else {
+                    std::thread::sleep(Duration::from_millis(1));
+                    start = std::time::Instant::now();
+                    continue;
+                };
                 let ms = u64::try_from(clock().as_millis()).unwrap_or(u64::MAX);
                 let mut buffer = gst::Buffer::from_mut_slice(super::clock_picture::draw(ms, w, h));
                 if let Some(b) = buffer.get_mut() {

@@ -1,5 +1,5 @@
-//! What watches a recording as it goes: the preview's branch off the tee, and the bus (the first failure
-//! told as it is posted).
+//! What watches a recording as it goes: the preview's branch off the tee, the bus (the first failure told as
+//! it is posted, each new streaming thread kept off the session's core).
 
 use std::path::Path;
 use std::sync::Arc;
@@ -94,12 +94,52 @@ pub(super) fn watch_bus(
     };
     let told = AtomicBool::new(false);
     bus.set_sync_handler(move |_, msg| {
-        if let gst::MessageView::Error(e) = msg.view()
-            && !told.swap(true, Ordering::SeqCst)
-            && let Some(failed) = &failed
-        {
-            failed(e.error().to_string());
+        match msg.view() {
+            // posted by the new streaming thread itself, before it streams: the encoders' own threads, which
+            // it starts, inherit where it may run
+            gst::MessageView::StreamStatus(s) if s.type_() == gst::StreamStatusType::Enter => {
+                off_the_first_core();
+            }
+            gst::MessageView::Error(e) if !told.swap(true, Ordering::SeqCst) => {
+                if let Some(failed) = &failed {
+                    failed(e.error().to_string());
+                }
+            }
+            _ => {}
         }
         gst::BusSyncReply::Pass
     });
+}
+
+/// Keeps the calling thread, and the threads it starts, off the first of the cores the process may use, when
+/// it may use several. The session's thread is left where the kernel puts it: with the recording's work on the
+/// other cores, a press wakes it on a core the encoders never hold, so the recording adds nothing to the
+/// reaction (priorities would not do: a lowered encoder drops pictures whenever another program keeps the
+/// cores busy, while a core of its own still leaves it its share of that core).
+pub(super) fn off_the_first_core() {
+    #[cfg(target_os = "linux")]
+    {
+        use nix::sched::{CpuSet, sched_getaffinity, sched_setaffinity};
+        use nix::unistd::Pid;
+        let this = Pid::from_raw(0);
+        let Ok(mine) = sched_getaffinity(this) else {
+            return;
+        };
+        let allowed: Vec<usize> = (0..CpuSet::count())
+            .filter(|&c| mine.is_set(c).unwrap_or(false))
+            .collect();
+        let Some((_, rest)) = allowed.split_first() else {
+            return;
+        };
+        if rest.is_empty() {
+            return;
+        }
+        let mut set = CpuSet::new();
+        for &c in rest {
+            let _ = set.set(c);
+        }
+        if let Err(e) = sched_setaffinity(this, &set) {
+            tracing::debug!("the recording's thread may run on every core: {e}");
+        }
+    }
 }
