@@ -34,6 +34,11 @@ pub use crate::session::Part;
 pub struct BodyView {
     pub gestures: Vec<GestureView>,
     pub holds_rest: bool,
+    /// The body itself, for the Body panel (its joints, poses and gestures as the session plays them), when
+    /// the session drives servos.
+    pub config: Option<Arc<crate::robot::BodyConfig>>,
+    /// Each joint's present position as last read back (None: not read, or not readable).
+    pub present: Vec<Option<f64>>,
 }
 
 /// A gesture and the joints its steps move.
@@ -63,6 +68,8 @@ impl BodyView {
         Self {
             gestures,
             holds_rest: body.stop == crate::robot::StopMode::HoldRest,
+            config: None,
+            present: Vec::new(),
         }
     }
 
@@ -271,6 +278,22 @@ impl ViewState {
                 awaiting_go: n.awaiting_go,
             });
         let body_status = session.body_status();
+        if let Some((config, present)) = session.body_editing() {
+            // rebuilt only when the panel put poses or gestures into the body
+            if !self
+                .base
+                .body
+                .config
+                .as_ref()
+                .is_some_and(|c| Arc::ptr_eq(c, &config))
+            {
+                self.base.body = BodyView {
+                    config: Some(config.clone()),
+                    ..BodyView::of(&config)
+                };
+            }
+            self.base.body.present = present;
+        }
         Snapshot {
             q: (0..cfg.locations)
                 .map(|s| learner.q_row(s).to_vec())

@@ -12,6 +12,8 @@ use serde::{Deserialize, Serialize};
 use crate::bounds::{OutOfRange, Place, spans};
 
 mod check;
+pub mod keyframes;
+pub mod save;
 
 /// A serial bus protocol.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -190,11 +192,16 @@ pub struct JointConfig {
 /// A named pose: target degrees for some joints.
 pub type Pose = BTreeMap<String, f64>;
 
-/// One step of a gesture: a pose and how long to hold before the next step.
+/// One step of a gesture (a keyframe): a pose, how long the move to it should take, and how long to hold it
+/// before the next step.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GestureStep {
     pub pose: String,
+    /// The time to reach the pose, seconds; left out: at each joint's speed limit. A move that would need a
+    /// joint faster than its limit takes longer: it is played at the limit.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub move_s: Option<f64>,
     pub hold_s: f64,
 }
 

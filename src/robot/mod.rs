@@ -14,6 +14,7 @@ mod port;
 pub mod sim;
 mod stop_path;
 
+pub use motion::Slowed;
 pub use port::RobotBody;
 pub use stop_path::StopHandle;
 use stop_path::StopPlan;
@@ -337,6 +338,29 @@ impl Robot {
             .filter_map(|(joint, deg)| self.body.joint_index(joint).map(|j| (j, *deg)))
             .collect();
         self.command(&targets, 1.0)
+    }
+
+    /// Moves to a named pose in `move_s` seconds (a gesture's keyframe), each joint no faster than its limit;
+    /// without a time, at full permitted speed. Returns how long it takes and the joints slowed down.
+    pub fn pose_in(
+        &mut self,
+        name: &str,
+        move_s: Option<f64>,
+    ) -> Result<(Duration, Vec<Slowed>), PartError> {
+        let Some(seconds) = move_s else {
+            return self.pose(name).map(|d| (d, Vec::new()));
+        };
+        let Some(pose) = self.body.poses.get(name) else {
+            return Err(PartError::no_such_motion(
+                Part::Robot,
+                format!("the body has no pose {name:?}"),
+            ));
+        };
+        let targets: Vec<(usize, f64)> = pose
+            .iter()
+            .filter_map(|(joint, deg)| self.body.joint_index(joint).map(|j| (j, *deg)))
+            .collect();
+        self.command_timed(&targets, seconds)
     }
 
     /// The joints a named pose moves (by name), if the body has it.

@@ -72,10 +72,60 @@ impl Robot {
         } else {
             1.0
         };
+        let scaled: Vec<(usize, f64, f64)> = targets.iter().map(|&(j, t)| (j, t, scale)).collect();
+        self.command_scaled(&scaled)
+    }
+
+    /// Moves joints towards targets so that each arrives in `seconds` (a keyframe's time to reach its pose),
+    /// through the same gate as [`Robot::command`]: a joint that would need more than its speed limit moves
+    /// at its limit and arrives later. Returns how long the motion takes and the joints that were slowed down.
+    pub fn command_timed(
+        &mut self,
+        targets: &[(usize, f64)],
+        seconds: f64,
+    ) -> Result<(Duration, Vec<Slowed>), PartError> {
+        let mut slowed = Vec::new();
+        let mut scaled = Vec::with_capacity(targets.len());
+        for &(j, target) in targets {
+            let Some(joint) = self.body.joints.get(j) else {
+                continue;
+            };
+            let to = if target.is_finite() {
+                target.clamp(joint.min_deg, joint.max_deg)
+            } else {
+                target
+            };
+            let distance = (to - self.goal_deg[j]).abs();
+            let wanted = if seconds > 0.0 && seconds.is_finite() {
+                distance / seconds
+            } else {
+                f64::INFINITY
+            };
+            let limit = joint.speed_limit_deg_s;
+            let scale = if distance == 0.0 || !wanted.is_finite() {
+                1.0
+            } else {
+                (wanted / limit).clamp(MIN_TIMED_SCALE, 1.0)
+            };
+            if wanted > limit && distance > 0.0 {
+                slowed.push(Slowed {
+                    joint: joint.name.clone(),
+                    wanted_deg_s: wanted,
+                    limit_deg_s: limit,
+                });
+            }
+            scaled.push((j, target, scale));
+        }
+        let took = self.command_scaled(&scaled)?;
+        Ok((took, slowed))
+    }
+
+    /// [`Robot::command`] with each target's own share of its speed limit (0 to 1).
+    fn command_scaled(&mut self, targets: &[(usize, f64, f64)]) -> Result<Duration, PartError> {
         let held: Vec<&str> = targets
             .iter()
-            .filter(|(j, _)| self.held.get(*j).copied().unwrap_or(false))
-            .map(|(j, _)| self.body.joints[*j].name.as_str())
+            .filter(|(j, _, _)| self.held.get(*j).copied().unwrap_or(false))
+            .map(|(j, _, _)| self.body.joints[*j].name.as_str())
             .collect();
         if !held.is_empty() {
             return Err(PartError::held_by_hand(
@@ -87,8 +137,8 @@ impl Robot {
                 ),
             ));
         }
-        let mut per_bus: Vec<Vec<(usize, f64)>> = vec![Vec::new(); self.slots.len()];
-        for &(j, target) in targets {
+        let mut per_bus: Vec<Vec<(usize, f64, f64)>> = vec![Vec::new(); self.slots.len()];
+        for &(j, target, scale) in targets {
             let Some(joint) = self.body.joints.get(j) else {
                 continue;
             };
@@ -99,7 +149,12 @@ impl Robot {
                 ));
                 continue;
             }
-            per_bus[self.body.bus_of(joint)].push((j, target));
+            let scale = if scale.is_finite() {
+                scale.clamp(MIN_TIMED_SCALE, 1.0)
+            } else {
+                1.0
+            };
+            per_bus[self.body.bus_of(joint)].push((j, target, scale));
         }
         let mut longest = 0.0f64;
         for (i, wanted) in per_bus.into_iter().enumerate() {
@@ -109,7 +164,7 @@ impl Robot {
             self.wake(i)?;
             let mut goals = Vec::with_capacity(wanted.len() + 1);
             let mut planned = Vec::with_capacity(wanted.len());
-            for (j, target) in wanted {
+            for (j, target, scale) in wanted {
                 if !self.known[j] && !self.read_back(j)? {
                     if self.body.joints[j].model != body::ServoModel::Rc {
                         continue; // not driven until it is read (said when it was found so)
@@ -125,14 +180,14 @@ impl Robot {
                 }
                 let p = self.plan(j, target, scale);
                 goals.push(p.goal);
-                planned.push(p);
+                planned.push((p, scale));
             }
             if goals.is_empty() {
                 continue;
             }
             self.on_bus(i, true, |b| b.write_goals(&goals))?;
             let now = std::time::Instant::now();
-            for p in planned {
+            for (p, scale) in planned {
                 let j = p.joint;
                 longest = longest.max(p.seconds);
                 let (lo, hi) = span_now(&mut self.span_deg, &self.settles, &self.goal_deg, j);
@@ -150,4 +205,15 @@ impl Robot {
         }
         Ok(crate::bounds::seconds(longest))
     }
+}
+
+/// The smallest share of a speed limit a timed move is given (a few degrees over many seconds).
+const MIN_TIMED_SCALE: f64 = 0.002;
+
+/// A joint a keyframe asked to move faster than its limit: it moved at the limit instead.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Slowed {
+    pub joint: String,
+    pub wanted_deg_s: f64,
+    pub limit_deg_s: f64,
 }

@@ -6,11 +6,20 @@ use super::*;
 /// Kaspar's body for a session: pointing poses, reaction gestures, the stop.
 pub struct RobotBody {
     robot: Robot,
+    /// Each joint's position last read back for the Body panel (None: not read, or not readable).
+    present: Vec<Option<f64>>,
+    /// The body as the Body panel shows it, renewed when poses or gestures are put into it.
+    shared: Arc<BodyConfig>,
 }
 
 impl RobotBody {
     pub fn new(robot: Robot) -> Self {
-        Self { robot }
+        let shared = Arc::new(robot.body.clone());
+        Self {
+            present: vec![None; robot.body.joints.len()],
+            robot,
+            shared,
+        }
     }
 
     pub fn robot(&mut self) -> &mut Robot {
@@ -28,7 +37,7 @@ impl Body for RobotBody {
         self.robot.pose(&BodyConfig::point_pose_name(location))
     }
 
-    fn gesture(&mut self, name: &str) -> Result<Vec<(Duration, String)>, PartError> {
+    fn gesture(&mut self, name: &str) -> Result<Vec<(Duration, body::GestureStep)>, PartError> {
         let Some(steps) = self.robot.body.gestures.get(name).cloned() else {
             return Err(PartError::no_such_motion(
                 Part::Robot,
@@ -61,14 +70,14 @@ impl Body for RobotBody {
                 ),
             ));
         }
-        let moving = self.robot.pose(&first.pose)?;
+        let moving = self.pose_in(&first.pose, first.move_s)?;
         // the later steps, each after the previous one's motion and hold (validated finite at load; a value
         // that is not still cannot panic here)
         let hold = crate::bounds::seconds;
         let mut at = moving.saturating_add(hold(first.hold_s));
         let mut later = Vec::new();
         for s in &steps[1..] {
-            later.push((at, s.pose.clone()));
+            later.push((at, s.clone()));
             at = at.saturating_add(hold(s.hold_s));
         }
         Ok(later)
@@ -76,6 +85,28 @@ impl Body for RobotBody {
 
     fn pose(&mut self, name: &str) -> Result<Duration, PartError> {
         self.robot.pose(name)
+    }
+
+    fn pose_in(&mut self, name: &str, move_s: Option<f64>) -> Result<Duration, PartError> {
+        let (took, slowed) = self.robot.pose_in(name, move_s)?;
+        for s in slowed {
+            self.robot.warnings.push(format!(
+                "pose {name}: {} would need {:.0} deg/s to arrive in {:.2} s; moved at its limit, {:.0} deg/s",
+                s.joint,
+                s.wanted_deg_s,
+                move_s.unwrap_or_default(),
+                s.limit_deg_s
+            ));
+        }
+        Ok(took)
+    }
+
+    fn editor(&mut self) -> Option<&mut dyn crate::session::parts::BodyEditor> {
+        Some(self)
+    }
+
+    fn editing_view(&self) -> Option<(Arc<BodyConfig>, Vec<Option<f64>>)> {
+        Some((self.shared.clone(), self.present.clone()))
     }
 
     fn stop(&mut self) -> Result<(), PartError> {
@@ -186,5 +217,72 @@ impl Body for RobotBody {
             Some(h) => format!("{}: {}; {h}", self.robot.body.name, status.join("; ")),
             None => format!("{}: {}", self.robot.body.name, status.join("; ")),
         }
+    }
+}
+
+impl crate::session::parts::BodyEditor for RobotBody {
+    fn config(&self) -> &BodyConfig {
+        &self.robot.body
+    }
+
+    fn move_joint(&mut self, joint: &str, deg: f64) -> Result<Duration, PartError> {
+        let Some(j) = self.robot.body.joint_index(joint) else {
+            return Err(PartError::no_such_motion(
+                Part::Robot,
+                format!(
+                    "the body has no joint {:?}",
+                    crate::files::excerpt(joint, 60)
+                ),
+            ));
+        };
+        self.robot.command(&[(j, deg)], RESUME_SPEED_SCALE)
+    }
+
+    fn read_joints(&mut self) -> Result<Vec<Option<f64>>, PartError> {
+        let n = self.robot.body.joints.len();
+        let mut out = Vec::with_capacity(n);
+        for j in 0..n {
+            if self.robot.body.joints[j].model == body::ServoModel::Rc {
+                out.push(None);
+            } else {
+                match self.robot.read_degrees(&[j]) {
+                    Ok(d) => out.push(d.first().copied()),
+                    // a lost bus is the body's failure; a servo that did not answer is only not shown
+                    Err(e) if self.robot.any_bus_lost() => return Err(e),
+                    Err(_) => out.push(None),
+                }
+            }
+        }
+        self.present.clone_from(&out);
+        Ok(out)
+    }
+
+    fn free_joints(&mut self, joints: &[String], free: bool) -> Result<(), PartError> {
+        let idx: Vec<usize> = joints
+            .iter()
+            .filter_map(|n| self.robot.body.joint_index(n))
+            .collect();
+        self.robot.free_for_hand(&idx, free)
+    }
+
+    fn install(
+        &mut self,
+        poses: &std::collections::BTreeMap<String, Pose>,
+        gestures: &std::collections::BTreeMap<String, Vec<body::GestureStep>>,
+    ) -> Result<(), PartError> {
+        // checked whole, as a body file is at load: a pose past a limit or an unknown joint is refused here
+        let mut changed = self.robot.body.clone();
+        for (name, pose) in poses {
+            changed.poses.insert(name.clone(), pose.clone());
+        }
+        for (name, steps) in gestures {
+            changed.gestures.insert(name.clone(), steps.clone());
+        }
+        changed
+            .validate()
+            .map_err(|e| PartError::no_such_motion(Part::Robot, e.to_string()))?;
+        self.shared = Arc::new(changed.clone());
+        self.robot.body = changed;
+        Ok(())
     }
 }

@@ -33,11 +33,16 @@ pub enum Command {
     RetryParts,
     /// Move to a named pose by hand.
     Pose(String),
-    /// A gesture's later step, cancelled by any stop since the gesture began (`epoch`).
+    /// A gesture's later step (a keyframe: its pose and the time to reach it), cancelled by any stop since
+    /// the gesture began (`epoch`).
     GestureStep {
         epoch: u64,
         pose: String,
+        move_s: Option<f64>,
     },
+    /// The Body panel: a joint moved, the joints read, a limb freed or taken back, a pose captured, poses and
+    /// gestures put into the body, a preview or a save to record.
+    Body(BodyRequest),
     /// Play a gesture by hand.
     Gesture(String),
     /// Say a sentence by hand (Wizard-of-Oz); the game does not wait for it.
@@ -90,6 +95,32 @@ pub enum Command {
     InjectFault(InjectedFault),
 }
 
+/// What the Body panel asks of the session's body.
+#[derive(Debug, Clone, PartialEq)]
+pub enum BodyRequest {
+    /// One joint to `deg` (clamped to its range by the gate, at a quarter of its speed limit).
+    MoveJoint { joint: String, deg: f64 },
+    /// Every joint's present position read back (the panel's live readback; not recorded).
+    ReadJoints,
+    /// Torque off for these joints (for the researcher's hand), or back on through the gentle path.
+    Free { joints: Vec<String>, free: bool },
+    /// Every readable joint read into a pose of this name (put into the body and recorded).
+    Capture { pose: String },
+    /// Poses and gestures made or changed in the panel, put into the body the session plays.
+    Install {
+        poses: std::collections::BTreeMap<String, crate::robot::Pose>,
+        gestures: std::collections::BTreeMap<String, Vec<crate::robot::body::GestureStep>>,
+    },
+    /// A gesture was previewed on the simulated Kaspar (recorded).
+    Previewed { gesture: String },
+    /// The body was saved to its file (recorded).
+    Saved {
+        file: String,
+        poses: Vec<String>,
+        gestures: Vec<String>,
+    },
+}
+
 /// A fault a test injects into the session's thread.
 #[cfg(debug_assertions)]
 #[derive(Debug, Clone, PartialEq)]
@@ -101,7 +132,10 @@ pub enum InjectedFault {
 impl Command {
     /// True for the commands that change nothing a window shows (the mouth's lip-sync steps).
     pub fn is_quiet(&self) -> bool {
-        matches!(self, Command::Mouth { .. } | Command::CheckParts)
+        matches!(
+            self,
+            Command::Mouth { .. } | Command::CheckParts | Command::Body(BodyRequest::ReadJoints)
+        )
     }
 }
 

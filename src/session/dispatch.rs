@@ -100,6 +100,7 @@ impl Session {
             | Command::TakeUp { .. }
             | Command::CheckParts
             | Command::RetryParts => self.body_command(now, command, notices),
+            Command::Body(request) => self.body_request(now, request, notices),
             // acted on before (the stop, and a remote command unwrapped)
             Command::Stop | Command::Remote { .. } => Ok(()),
             // carried out by the runner before the session sees a command
@@ -275,11 +276,13 @@ impl Session {
         notices: &mut Vec<Notice>,
     ) -> Result<(), RecordError> {
         match command {
-            Command::Pose(name) => self.pose(now, &name, notices),
+            Command::Pose(name) => self.pose(now, &name, None, notices),
             Command::Gesture(name) => self.gesture(now, &name, notices),
-            Command::GestureStep { epoch, pose } if self.guard.is_current(epoch) => {
-                self.pose(now, &pose, notices)
-            }
+            Command::GestureStep {
+                epoch,
+                pose,
+                move_s,
+            } if self.guard.is_current(epoch) => self.pose(now, &pose, move_s, notices),
             Command::GestureStep { pose, .. } => self.refuse(
                 now,
                 format!("pose {pose} (a gesture's later step)"),

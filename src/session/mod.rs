@@ -4,6 +4,7 @@
 
 mod command;
 mod dispatch;
+mod editing;
 mod effects;
 mod guard;
 mod latency;

@@ -8,9 +8,10 @@ impl Session {
         &mut self,
         now: Duration,
         name: &str,
+        move_s: Option<f64>,
         notices: &mut Vec<Notice>,
     ) -> Result<(), RecordError> {
-        let result = self.ports.body.pose(name);
+        let result = self.ports.body.pose_in(name, move_s);
         self.record(
             now,
             EventKind::Act(Act::Pose {
@@ -82,12 +83,13 @@ impl Session {
         match result {
             Err(e) if e.is_refused() => self.refuse(now, format!("gesture {name}"), &e.message)?,
             Ok(steps) => {
-                for (delay, pose) in steps {
+                for (delay, step) in steps {
                     notices.push(Notice::After {
                         delay,
                         command: Command::GestureStep {
                             epoch: self.guard.epoch(),
-                            pose,
+                            pose: step.pose,
+                            move_s: step.move_s,
                         },
                     });
                 }

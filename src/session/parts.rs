@@ -124,13 +124,28 @@ pub struct Ports {
 pub trait Body: Send {
     /// Point at a location (0-based).
     fn point(&mut self, location: usize) -> Result<Duration, PartError>;
-    /// Starts a gesture; returns its later steps (poses) with their delays from now.
-    fn gesture(&mut self, _name: &str) -> Result<Vec<(Duration, String)>, PartError> {
+    /// Starts a gesture; returns its later steps (keyframes) with their delays from now.
+    fn gesture(
+        &mut self,
+        _name: &str,
+    ) -> Result<Vec<(Duration, crate::robot::body::GestureStep)>, PartError> {
         Ok(Vec::new())
     }
     /// Moves to a named pose (a gesture's later step, or a pose triggered by hand).
     fn pose(&mut self, _name: &str) -> Result<Duration, PartError> {
         Ok(Duration::ZERO)
+    }
+    /// Moves to a named pose in `move_s` seconds (a gesture's keyframe), no joint faster than its limit.
+    fn pose_in(&mut self, name: &str, _move_s: Option<f64>) -> Result<Duration, PartError> {
+        self.pose(name)
+    }
+    /// The joints, poses and gestures the Body panel edits, when the body has servos.
+    fn editor(&mut self) -> Option<&mut dyn BodyEditor> {
+        None
+    }
+    /// The body as the Body panel shows it (with what was installed) and each joint's position last read.
+    fn editing_view(&self) -> Option<(std::sync::Arc<crate::robot::BodyConfig>, Vec<Option<f64>>)> {
+        None
     }
     /// Stop at once (torque off or hold the rest pose, as the body configures).
     fn stop(&mut self) -> Result<(), PartError>;
@@ -184,6 +199,26 @@ pub trait Body: Send {
     fn any_bus_lost(&self) -> bool {
         false
     }
+}
+
+/// A body whose joints the researcher moves, frees and reads, and whose poses and gestures are made in the
+/// Body panel. Every motion goes through the robot's one gate (limits, speed, the stop, held joints).
+pub trait BodyEditor {
+    /// The body as it is now (with what was installed).
+    fn config(&self) -> &crate::robot::BodyConfig;
+    /// Moves one joint (a slider of the panel), at a quarter of its speed limit.
+    fn move_joint(&mut self, joint: &str, deg: f64) -> Result<Duration, PartError>;
+    /// Every joint's present position (None: not readable, such as an RC servo).
+    fn read_joints(&mut self) -> Result<Vec<Option<f64>>, PartError>;
+    /// Torque off for joints (free for the researcher's hand), or back on through the gentle path: read
+    /// back, held where they are, torque on.
+    fn free_joints(&mut self, joints: &[String], free: bool) -> Result<(), PartError>;
+    /// Puts poses and gestures into the body (made or changed in the panel); they replace those of their names.
+    fn install(
+        &mut self,
+        poses: &std::collections::BTreeMap<String, crate::robot::Pose>,
+        gestures: &std::collections::BTreeMap<String, Vec<crate::robot::body::GestureStep>>,
+    ) -> Result<(), PartError>;
 }
 
 /// One clip of a sentence: its key, the file it came from ("" when there was none and the text's estimate

@@ -98,6 +98,14 @@ impl Session {
                 format!("pose {pose} (a gesture's later step)"),
                 "cancelled by the stop",
             )?,
+            Command::Body(BodyRequest::MoveJoint { joint, deg }) => {
+                self.refuse(now, format!("joint {joint} to {deg:.1} deg"), why)?;
+            }
+            // torque back on is motion; off is what a stop does anyway
+            Command::Body(BodyRequest::Free {
+                joints,
+                free: false,
+            }) => self.refuse(now, format!("torque on for {}", joints.join(", ")), why)?,
             Command::Undo => self.refuse(now, "undo".into(), why)?,
             Command::Go { token: None } => self.refuse(now, "go".into(), why)?,
             Command::Go { .. } | Command::TakeUp { .. } => {}

@@ -30,6 +30,8 @@ pub fn describe(kind: &EventKind) -> String {
         EventKind::Act(Act::Silence) => "voice stopped".into(),
         EventKind::Act(Act::Gesture { name }) => format!("gesture {name}"),
         EventKind::Act(Act::Pose { name }) => format!("pose {name}"),
+        EventKind::Act(act @ (Act::Joint { .. } | Act::Limp { .. })) => panel_act(act),
+        EventKind::Body(edit) => body_edit(edit),
         EventKind::ActDone { .. } => "action done".into(),
         EventKind::Clip { key, .. } => format!("clip {key}"),
         EventKind::AwaitFeedback { guess, .. } => format!("waits for a press on {guess}"),
@@ -99,5 +101,39 @@ pub fn describe(kind: &EventKind) -> String {
         EventKind::Refused { what, reason } => format!("refused: {what} ({reason})"),
         EventKind::Ended { reason, detail } if detail.is_empty() => format!("ended: {reason}"),
         EventKind::Ended { reason, detail } => format!("ended: {reason} ({detail})"),
+    }
+}
+
+/// A Body panel's motion, in a line.
+fn panel_act(act: &Act) -> String {
+    match act {
+        Act::Joint { joint, deg } => format!("joint {joint} to {deg:.1} deg"),
+        Act::Limp { joints, free } => format!(
+            "{} {}",
+            if *free {
+                "torque off for"
+            } else {
+                "torque back on for"
+            },
+            joints.join(", ")
+        ),
+        _ => String::new(),
+    }
+}
+
+/// A Body panel's edit, in a line.
+fn body_edit(edit: &super::BodyEdit) -> String {
+    use super::BodyEdit;
+    match edit {
+        BodyEdit::Captured { pose, joints } => {
+            format!("pose {pose} captured ({} joints)", joints.len())
+        }
+        BodyEdit::Previewed { gesture } => format!("gesture {gesture} previewed on the simulator"),
+        BodyEdit::Installed { poses, gestures } => format!(
+            "body edited: poses {}; gestures {}",
+            poses.join(", "),
+            gestures.join(", ")
+        ),
+        BodyEdit::Saved { file, .. } => format!("body saved to {file}"),
     }
 }

@@ -218,6 +218,39 @@ pub enum Act {
     Pose {
         name: String,
     },
+    /// One joint moved from the Body panel (degrees asked; the gate clamps it, with a warning).
+    Joint {
+        joint: String,
+        deg: f64,
+    },
+    /// Torque off (`free`: for the researcher's hand, to capture a pose) or back on, gently, for joints.
+    Limp {
+        joints: Vec<String>,
+        free: bool,
+    },
+}
+
+/// What the researcher did to Kaspar's poses and gestures in the Body panel.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum BodyEdit {
+    /// Every readable joint read into a pose (degrees).
+    Captured {
+        pose: String,
+        joints: Vec<(String, f64)>,
+    },
+    /// A gesture played on the simulated Kaspar first.
+    Previewed { gesture: String },
+    /// Poses and gestures made or changed in the panel, put into the body the session plays.
+    Installed {
+        poses: Vec<String>,
+        gestures: Vec<String>,
+    },
+    /// The body written to its file.
+    Saved {
+        file: String,
+        poses: Vec<String>,
+        gestures: Vec<String>,
+    },
 }
 
 /// Something the researcher did.
@@ -322,6 +355,8 @@ pub enum EventKind {
         connected: bool,
         detail: String,
     },
+    /// Kaspar's poses and gestures edited in the Body panel.
+    Body(BodyEdit),
     /// A pointing pose taught by the children (step 2): joint name and degrees.
     PoseTaught {
         location: u32,

@@ -14,6 +14,8 @@ pub const MAX_NAME_BYTES: usize = 64;
 pub const BAUD: Range = Range::whole(1200.0, 4_500_000.0, "baud");
 /// A gesture's hold of one pose.
 pub const HOLD_S: Range = Range::new(0.0, MAX_HOLD_S, "s");
+/// A gesture's time to reach one of its poses.
+pub const MOVE_S: Range = Range::new(0.0, MAX_HOLD_S, "s");
 /// The slowest speed limit: slower, a joint's move across its range would take minutes (and at 0, for ever).
 pub const MIN_SPEED_DEG_S: f64 = 1.0;
 
@@ -180,6 +182,10 @@ impl BodyConfig {
                     s.hold_s,
                     at("hold_s"),
                 )?;
+                if let Some(m) = s.move_s {
+                    let field = format!("move_s of step {} (pose {})", i + 1, s.pose);
+                    bounded(&MOVE_S, format!("gesture {name}"), &field, m, at("move_s"))?;
+                }
             }
         }
         let arm = self.pointing_arm.iter().enumerate();
