@@ -6,6 +6,7 @@
 
 pub mod align;
 pub mod audio;
+pub mod body;
 pub mod bounds;
 pub mod buttons;
 pub mod config;

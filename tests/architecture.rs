@@ -20,6 +20,7 @@ const LAYERS: &[(&str, &[&str])] = &[
         &[
             "learner",
             "align",
+            "body",
             "config",
             "game",
             "stats",

@@ -2,7 +2,7 @@
 //! the one place where every command is clamped to its joint's range and speed limit, the stop, the bus that
 //! reconnects by itself, and the simulated Kaspar that answers the same protocols on a pseudo-terminal.
 
-pub mod body;
+pub use crate::body;
 pub mod bus;
 mod control;
 pub mod dynamixel;
@@ -14,7 +14,7 @@ mod port;
 pub mod sim;
 mod stop_path;
 
-pub use motion::Slowed;
+pub use crate::body::keyframes::Slowed;
 pub use port::RobotBody;
 pub use stop_path::StopHandle;
 use stop_path::StopPlan;

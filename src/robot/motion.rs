@@ -209,11 +209,3 @@ impl Robot {
 
 /// The smallest share of a speed limit a timed move is given (a few degrees over many seconds).
 const MIN_TIMED_SCALE: f64 = 0.002;
-
-/// A joint a keyframe asked to move faster than its limit: it moved at the limit instead.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Slowed {
-    pub joint: String,
-    pub wanted_deg_s: f64,
-    pub limit_deg_s: f64,
-}

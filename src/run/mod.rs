@@ -10,6 +10,7 @@ pub mod devices;
 pub mod driver;
 pub mod headless;
 pub mod live;
+pub mod preview;
 pub mod queue;
 pub mod runner;
 pub mod setup;

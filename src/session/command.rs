@@ -108,8 +108,8 @@ pub enum BodyRequest {
     Capture { pose: String },
     /// Poses and gestures made or changed in the panel, put into the body the session plays.
     Install {
-        poses: std::collections::BTreeMap<String, crate::robot::Pose>,
-        gestures: std::collections::BTreeMap<String, Vec<crate::robot::body::GestureStep>>,
+        poses: std::collections::BTreeMap<String, crate::body::Pose>,
+        gestures: std::collections::BTreeMap<String, Vec<crate::body::GestureStep>>,
     },
     /// A gesture was previewed on the simulated Kaspar (recorded).
     Previewed { gesture: String },
@@ -132,10 +132,7 @@ pub enum InjectedFault {
 impl Command {
     /// True for the commands that change nothing a window shows (the mouth's lip-sync steps).
     pub fn is_quiet(&self) -> bool {
-        matches!(
-            self,
-            Command::Mouth { .. } | Command::CheckParts | Command::Body(BodyRequest::ReadJoints)
-        )
+        matches!(self, Command::Mouth { .. } | Command::CheckParts)
     }
 }
 

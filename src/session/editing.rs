@@ -143,7 +143,7 @@ impl Session {
     }
 
     /// The body's joints, poses and gestures as the panel shows them, and the positions last read back.
-    pub fn body_editing(&self) -> Option<(Arc<crate::robot::BodyConfig>, Vec<Option<f64>>)> {
+    pub fn body_editing(&self) -> Option<(Arc<crate::body::BodyConfig>, Vec<Option<f64>>)> {
         self.ports.body.editing_view()
     }
 }

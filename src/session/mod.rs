@@ -33,7 +33,7 @@ use crate::timeline::{
 use guard::MotionGuard;
 use latency::Latency;
 use lipsync::LipSync;
-pub use parts::{Body, Part, PartError, PartErrorKind, Ports, Voice};
+pub use parts::{Body, BodyEditor, Part, PartError, PartErrorKind, Ports, Voice};
 use supervisor::Supervisor;
 use undo::UndoHistory;
 

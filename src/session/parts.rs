@@ -128,7 +128,7 @@ pub trait Body: Send {
     fn gesture(
         &mut self,
         _name: &str,
-    ) -> Result<Vec<(Duration, crate::robot::body::GestureStep)>, PartError> {
+    ) -> Result<Vec<(Duration, crate::body::GestureStep)>, PartError> {
         Ok(Vec::new())
     }
     /// Moves to a named pose (a gesture's later step, or a pose triggered by hand).
@@ -144,7 +144,7 @@ pub trait Body: Send {
         None
     }
     /// The body as the Body panel shows it (with what was installed) and each joint's position last read.
-    fn editing_view(&self) -> Option<(std::sync::Arc<crate::robot::BodyConfig>, Vec<Option<f64>>)> {
+    fn editing_view(&self) -> Option<(std::sync::Arc<crate::body::BodyConfig>, Vec<Option<f64>>)> {
         None
     }
     /// Stop at once (torque off or hold the rest pose, as the body configures).
@@ -205,7 +205,7 @@ pub trait Body: Send {
 /// Body panel. Every motion goes through the robot's one gate (limits, speed, the stop, held joints).
 pub trait BodyEditor {
     /// The body as it is now (with what was installed).
-    fn config(&self) -> &crate::robot::BodyConfig;
+    fn config(&self) -> &crate::body::BodyConfig;
     /// Moves one joint (a slider of the panel), at a quarter of its speed limit.
     fn move_joint(&mut self, joint: &str, deg: f64) -> Result<Duration, PartError>;
     /// Every joint's present position (None: not readable, such as an RC servo).
@@ -216,8 +216,8 @@ pub trait BodyEditor {
     /// Puts poses and gestures into the body (made or changed in the panel); they replace those of their names.
     fn install(
         &mut self,
-        poses: &std::collections::BTreeMap<String, crate::robot::Pose>,
-        gestures: &std::collections::BTreeMap<String, Vec<crate::robot::body::GestureStep>>,
+        poses: &std::collections::BTreeMap<String, crate::body::Pose>,
+        gestures: &std::collections::BTreeMap<String, Vec<crate::body::GestureStep>>,
     ) -> Result<(), PartError>;
 }
 

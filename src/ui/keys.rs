@@ -39,12 +39,12 @@ impl ConsoleApp {
     pub(super) fn keys(&mut self, ui: &mut egui::Ui, snap: Option<&Snapshot>) {
         let typing = ui.ctx().egui_wants_keyboard_input();
         let pressed = |k: egui::Key| ui.input(|i| i.key_pressed(k));
-        if snap.is_none() {
-            return;
-        }
-        // the stop works even while typing
+        // the stop works even while typing, and without a session (a preview on the simulated Kaspar)
         if pressed(egui::Key::Escape) {
             self.stop_now("Esc");
+        }
+        if snap.is_none() {
+            return;
         }
         if let Some(BoxMapping::StopKey { key }) =
             self.defaults.stop_switch.as_ref().map(|b| &b.mapping)

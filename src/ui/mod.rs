@@ -2,6 +2,7 @@
 //! never drives hardware itself; everything it does is a [`Command`] on the session's channel, collected
 //! while the frame is drawn and sent once at its end.
 
+pub mod body_panel;
 mod button_box;
 mod controls;
 mod frames;
@@ -45,7 +46,8 @@ pub struct ConsoleApp {
     pub frames: FrameStats,
     /// The researcher's own inputs: the key map, the note being typed, the voice's loudness.
     pub wizard: Wizard,
-    boxes: button_box::BoxPanel,
+    /// The panels of Kaspar's parts: the button box (on the start form) and the Body panel.
+    parts: PartPanels,
     /// File > Open: the path typed, the recorded sessions listed when it opened, and the session (or folder)
     /// reviewed in this window while no session runs.
     pub open: open_dialog::OpenDialog,
@@ -54,6 +56,14 @@ pub struct ConsoleApp {
     release: release::ReleaseStop,
     /// The children's questionnaire, its codes and its panel.
     pub questions: questionnaire_panel::QuestionnairePanel,
+}
+
+/// The panels of Kaspar's parts.
+#[derive(Default)]
+pub struct PartPanels {
+    boxes: button_box::BoxPanel,
+    /// Kaspar's joints, poses and gestures.
+    pub body: body_panel::BodyPanel,
 }
 
 /// Starting a session from the window.
@@ -117,7 +127,7 @@ impl ConsoleApp {
             commands: Vec::new(),
             frames: FrameStats::default(),
             wizard: Wizard::default(),
-            boxes: button_box::BoxPanel::default(),
+            parts: PartPanels::default(),
             open: open_dialog::OpenDialog::default(),
             study: study_panel::StudyPanel::default(),
             release: release::ReleaseStop::default(),
@@ -157,6 +167,11 @@ impl ConsoleApp {
         let timeline = self.live.as_ref().map(LiveHandle::timeline);
         self.questions
             .open(phase, &self.defaults.sessions_dir, timeline);
+    }
+
+    /// The Body panel (its poses, gestures and preview).
+    pub fn body_panel(&self) -> &body_panel::BodyPanel {
+        &self.parts.body
     }
 
     /// The running session, if any.
@@ -229,6 +244,7 @@ impl ConsoleApp {
         if let Some(live) = &self.live {
             live.stop(by);
         }
+        self.parts.body.stop(by);
         self.release.disarm();
     }
 
@@ -283,6 +299,8 @@ impl ConsoleApp {
             });
         if self.questions.is_open() {
             egui::CentralPanel::default().show(ui, |ui| self.questions.ui(ui));
+        } else if self.parts.body.open {
+            egui::CentralPanel::default().show(ui, |ui| self.body_panel_ui(ui, snap.as_deref()));
         } else {
             self.central(ui, snap.as_deref());
         }
@@ -335,6 +353,20 @@ impl ConsoleApp {
                 }
             }
         });
+    }
+}
+
+impl ConsoleApp {
+    /// The Body panel, beside a session or without one.
+    fn body_panel_ui(&mut self, ui: &mut egui::Ui, snap: Option<&Snapshot>) {
+        let stopped = self.is_stopped();
+        let seen = body_panel::Seen {
+            snap,
+            stopped,
+            body_file: self.defaults.robot.body.as_deref(),
+        };
+        let commands = self.parts.body.ui(ui, &seen);
+        self.commands.extend(commands);
     }
 }
 
@@ -393,7 +425,7 @@ pub fn run(
             let mut app = ConsoleApp::new(defaults);
             app.frames.report = report_frames;
             app.wizard.keymap = keymap;
-            app.boxes.path = boxes;
+            app.parts.boxes.path = boxes;
             app.start.autostart = start;
             app.questions.questionnaire = questionnaire;
             if let Some(dir) = &study {

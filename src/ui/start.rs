@@ -157,7 +157,7 @@ impl ConsoleApp {
         self.form.ui(ui, &self.defaults.config.toys, lock);
         ui.add_space(8.0);
         let defaults = &mut self.defaults;
-        if let Some(used) = self.boxes.ui(
+        if let Some(used) = self.parts.boxes.ui(
             ui,
             defaults.button_box.as_ref(),
             defaults.stop_switch.as_ref(),

@@ -36,6 +36,11 @@ impl ConsoleApp {
         }
     }
 
+    fn panel_toggles(&mut self, ui: &mut egui::Ui) {
+        ui.toggle_value(&mut self.parts.body.open, "Body panel")
+            .on_hover_text("Kaspar's joints, poses and gestures");
+    }
+
     pub(super) fn status_bar(&mut self, ui: &mut egui::Ui, snap: Option<&Snapshot>) {
         ui.horizontal(|ui| {
             ui.menu_button("File", |ui| {
@@ -57,6 +62,7 @@ impl ConsoleApp {
                     ui.close();
                 }
             });
+            self.panel_toggles(ui);
             ui.heading("kaspar-teach");
             ui.separator();
             if let Some(s) = snap {
@@ -86,7 +92,7 @@ impl ConsoleApp {
                 .fill(egui::Color32::from_rgb(200, 30, 30))
                 .min_size(egui::vec2(170.0, 40.0));
                 if ui
-                    .add_enabled(snap.is_some(), stop)
+                    .add_enabled(snap.is_some() || self.parts.body.previewing(), stop)
                     .on_hover_text("Esc: torque off on every servo; latched until released")
                     .clicked()
                 {

@@ -6,7 +6,14 @@
 use std::collections::BTreeMap;
 
 use super::{BodyConfig, GestureStep, Pose};
-use crate::robot::Slowed;
+
+/// A joint a keyframe asked to move faster than its limit: it moved at the limit instead.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Slowed {
+    pub joint: String,
+    pub wanted_deg_s: f64,
+    pub limit_deg_s: f64,
+}
 
 /// One keyframe's timing.
 #[derive(Debug, Clone, PartialEq)]

@@ -1,5 +1,7 @@
 //! A body as configuration: its buses, its joints (servo id, model, safe range, rest position, speed limit),
-//! its named poses and its gestures. Nothing about one Kaspar is hard-coded: later versions are new files.
+//! its named poses and its gestures (keyframes, `keyframes.rs`), and their saving (`save.rs`). Plain data
+//! and its checks, no hardware: the session names it, the robot drives it. Nothing about one Kaspar is
+//! hard-coded: later versions are new files.
 //!
 //! Joint positions are degrees from the servo's centre; speeds are degrees per second. Each servo model's
 //! table below turns them into the bus's raw units.
@@ -12,6 +14,7 @@ use serde::{Deserialize, Serialize};
 use crate::bounds::{OutOfRange, Place, spans};
 
 mod check;
+pub use check::MAX_NAME_BYTES;
 pub mod keyframes;
 pub mod save;
 
@@ -238,8 +241,8 @@ pub const MAX_HOLD_S: f64 = 60.0;
 /// The fastest speed limit a body file may give a joint (an AX-12 turns at most about 684 deg/s unloaded).
 pub const MAX_SPEED_DEG_S: f64 = 1000.0;
 
-pub const KASPAR_1C_RON: &str = include_str!("../../assets/robots/kaspar-1c.ron");
-pub const KASPAR_3_RON: &str = include_str!("../../assets/robots/kaspar-3.ron");
+pub const KASPAR_1C_RON: &str = include_str!("../assets/robots/kaspar-1c.ron");
+pub const KASPAR_3_RON: &str = include_str!("../assets/robots/kaspar-3.ron");
 
 /// What is wrong with a body file, or with a body for the game it is to play.
 #[derive(Debug, thiserror::Error)]

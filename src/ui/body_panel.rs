@@ -1,0 +1,435 @@
+//! The Body panel: every joint of Kaspar's body with its limits, rest and speed limit, a slider (and a typed
+//! value) that moves it through the session's one gate, its present position read back a few times a second
+//! by the session's thread; a limb freed for the researcher's hand and a pose captured from it; the poses and
+//! gestures of the body file, made and changed here (`body_panel/motions.rs`), previewed on the simulated
+//! Kaspar of the same body, played on Kaspar and saved back into the file. The panel reads snapshots and
+//! returns commands: it never drives a servo itself.
+
+mod motions;
+mod saving;
+mod timeline;
+
+pub use motions::MAX_KEYFRAME_S;
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use eframe::egui;
+
+use crate::robot::body::save::BodyFile;
+use crate::robot::body::{BodyConfig, GestureStep};
+use crate::robot::{Pose, RESUME_SPEED_SCALE};
+use crate::run::preview::Preview;
+use crate::session::{BodyRequest, Command};
+use crate::view::Snapshot;
+
+/// How often the panel asks for the joints' present positions while it is open.
+pub const READBACK: Duration = Duration::from_millis(250);
+/// The shortest time between two goals of a slider being dragged.
+const DRAG_SEND: Duration = Duration::from_millis(100);
+
+/// The poses and gestures as edited, with what is selected and whether the selected gesture was previewed
+/// as it is now.
+#[derive(Debug, Default)]
+struct Motions {
+    poses: BTreeMap<String, Pose>,
+    gestures: BTreeMap<String, Vec<GestureStep>>,
+    pose: Option<String>,
+    gesture: Option<String>,
+    /// The name typed for a new, renamed or duplicated pose or gesture.
+    name: String,
+    /// The gesture last previewed, as it was then (Play on Kaspar wants a preview of what it plays).
+    previewed: Option<(String, Vec<GestureStep>, BTreeMap<String, Pose>)>,
+    /// Changed since the last save.
+    dirty: bool,
+}
+
+/// The sliders: each joint's value, when the last goal went, and a pose being captured.
+#[derive(Debug, Default)]
+struct Jog {
+    values: Vec<f64>,
+    /// The values have been set from the joints' positions read back.
+    seeded: bool,
+    last_read: Option<Instant>,
+    last_sent: Option<Instant>,
+    /// The limb chosen for torque off (an index into [`limbs`]).
+    limb: usize,
+    capture_name: String,
+    /// A capture asked for: the pose's name, and the body it must differ from.
+    capturing: Option<(String, usize)>,
+}
+
+/// The Body panel.
+#[derive(Default)]
+pub struct BodyPanel {
+    pub open: bool,
+    /// The body file edited (none: the built-in body, which is saved as a new file).
+    file: Option<BodyFile>,
+    /// The body as opened: its joints, and the base of a save.
+    base: Option<BodyConfig>,
+    motions: Motions,
+    jog: Jog,
+    preview: Option<Preview>,
+    /// The path typed for Save as.
+    save_as: String,
+    /// What the last action came to (an error is red).
+    message: Option<(bool, String)>,
+}
+
+/// What the panel sees of the console this frame.
+pub struct Seen<'a> {
+    pub snap: Option<&'a Snapshot>,
+    /// The robot is stopped (latched or released, not resumed).
+    pub stopped: bool,
+    /// The body file the console's sessions use (none: the built-in one).
+    pub body_file: Option<&'a std::path::Path>,
+}
+
+/// The limbs the panel frees as one (head, arms, eyes, mouth), then each joint on its own.
+pub fn limbs(body: &BodyConfig) -> Vec<(String, Vec<String>)> {
+    type Of = fn(&str) -> bool;
+    let kinds: [(&str, Of); 5] = [
+        ("head", |n| n.contains("HEAD") || n.contains("TORSO")),
+        ("left arm", |n| {
+            n.starts_with("ARM_L") || n.starts_with("L_")
+        }),
+        ("right arm", |n| {
+            n.starts_with("ARM_R") || n.starts_with("R_")
+        }),
+        ("eyes", |n| n.contains("EYE")),
+        ("mouth", |n| n.contains("MOUTH")),
+    ];
+    let names: Vec<&str> = body.joints.iter().map(|j| j.name.as_str()).collect();
+    let mut out: Vec<(String, Vec<String>)> = kinds
+        .iter()
+        .map(|(label, of)| {
+            let joints = names.iter().filter(|n| of(n)).map(|n| (*n).to_string());
+            ((*label).to_string(), joints.collect::<Vec<_>>())
+        })
+        .filter(|(_, j)| !j.is_empty())
+        .collect();
+    out.extend(
+        names
+            .iter()
+            .map(|n| ((*n).to_string(), vec![(*n).to_string()])),
+    );
+    out
+}
+
+fn is_joint(body: &BodyConfig, name: &str) -> bool {
+    body.joint_index(name).is_some()
+}
+
+impl BodyPanel {
+    /// The poses and gestures as the panel holds them (for the tests and the save).
+    pub fn poses(&self) -> &BTreeMap<String, Pose> {
+        &self.motions.poses
+    }
+
+    pub fn gestures(&self) -> &BTreeMap<String, Vec<GestureStep>> {
+        &self.motions.gestures
+    }
+
+    /// The preview on the simulated Kaspar, if one was started.
+    pub fn preview(&self) -> Option<&Preview> {
+        self.preview.as_ref()
+    }
+
+    /// The console's stop reaches a preview as it reaches the robot.
+    pub fn stop(&self, by: &str) {
+        if let Some(p) = &self.preview {
+            p.stop(by);
+        }
+    }
+
+    pub fn previewing(&self) -> bool {
+        self.preview.as_ref().is_some_and(Preview::is_running)
+    }
+
+    /// Opens the body file (or the built-in body) when the panel first shows.
+    fn load(&mut self, body_file: Option<&std::path::Path>) {
+        if self.base.is_some() {
+            return;
+        }
+        let loaded = match body_file {
+            Some(p) => BodyFile::open(p).map(|(f, b)| (Some(f), b)),
+            None => BodyConfig::kaspar_1c().map(|b| (None, b)),
+        };
+        match loaded {
+            Ok((file, body)) => {
+                self.motions.poses.clone_from(&body.poses);
+                self.motions.gestures.clone_from(&body.gestures);
+                self.jog.values = body.joints.iter().map(|j| j.rest_deg).collect();
+                self.save_as = match &file {
+                    Some(f) => f.path.with_extension("new.ron").display().to_string(),
+                    None => format!("{}.ron", body.name.to_lowercase().replace(' ', "-")),
+                };
+                self.file = file;
+                self.base = Some(body);
+            }
+            Err(e) => self.message = Some((false, crate::files::chain(&e))),
+        }
+    }
+
+    /// Draws the panel; returns the commands for the session.
+    pub fn ui(&mut self, ui: &mut egui::Ui, seen: &Seen<'_>) -> Vec<Command> {
+        let mut out = Vec::new();
+        self.load(seen.body_file);
+        ui.horizontal(|ui| {
+            ui.heading("Body");
+            if ui.button("Close the Body panel").clicked() {
+                self.open = false;
+            }
+        });
+        let Some(base) = self.base.clone() else {
+            if let Some((_, m)) = &self.message {
+                ui.colored_label(egui::Color32::RED, m);
+            }
+            return out;
+        };
+        let live = seen.snap.and_then(|s| s.body.config.clone());
+        let where_ = match &self.file {
+            Some(f) => f.path.display().to_string(),
+            None => "the built-in body (Save as writes a file of its own)".into(),
+        };
+        ui.label(format!("{}: {where_}", base.name));
+        let drives = live.is_some() && !seen.stopped;
+        if live.is_none() {
+            ui.colored_label(
+                egui::Color32::from_rgb(180, 90, 0),
+                "No session drives Kaspar: start one to move its joints; poses and gestures can be made, \
+                 previewed on the simulated Kaspar and saved now.",
+            );
+        } else if seen.stopped {
+            ui.colored_label(
+                egui::Color32::RED,
+                "Stopped: nothing moves until the stop is released and Kaspar resumed",
+            );
+        }
+        if let Some(s) = seen.snap {
+            self.readback(s, &mut out);
+        }
+        if let Some((ok, m)) = &self.message {
+            let color = if *ok {
+                egui::Color32::from_rgb(40, 130, 60)
+            } else {
+                egui::Color32::RED
+            };
+            ui.colored_label(color, m);
+        }
+        egui::ScrollArea::vertical().show(ui, |ui| {
+            egui::CollapsingHeader::new("Joints")
+                .default_open(true)
+                .show(ui, |ui| {
+                    self.joints_ui(ui, &base, seen.snap, drives, &mut out);
+                });
+            self.hand_ui(ui, &base, seen.snap, live.is_some(), seen.stopped, &mut out);
+            ui.separator();
+            self.motions_ui(ui, &base, seen, drives, &mut out);
+        });
+        out
+    }
+
+    /// The live readback a few times a second (off this thread: the session reads), and a capture's pose
+    /// taken into the panel once the session has it.
+    fn readback(&mut self, s: &Snapshot, out: &mut Vec<Command>) {
+        if s.body.config.is_none() {
+            return;
+        }
+        if self.jog.last_read.is_none_or(|t| t.elapsed() >= READBACK) {
+            out.push(Command::Body(BodyRequest::ReadJoints));
+            self.jog.last_read = Some(Instant::now());
+        }
+        if !self.jog.seeded && s.body.present.iter().any(Option::is_some) {
+            for (v, p) in self.jog.values.iter_mut().zip(&s.body.present) {
+                if let Some(p) = p {
+                    *v = *p;
+                }
+            }
+            self.jog.seeded = true;
+        }
+        if let Some((name, before)) = self.jog.capturing.clone()
+            && let Some(config) = &s.body.config
+            && std::sync::Arc::as_ptr(config) as usize != before
+            && let Some(pose) = config.poses.get(&name)
+        {
+            self.motions.poses.insert(name.clone(), pose.clone());
+            self.motions.pose = Some(name.clone());
+            self.motions.dirty = true;
+            self.jog.capturing = None;
+            self.message = Some((
+                true,
+                format!("pose {name} captured ({} joints)", pose.len()),
+            ));
+        }
+    }
+
+    fn joints_ui(
+        &mut self,
+        ui: &mut egui::Ui,
+        base: &BodyConfig,
+        snap: Option<&Snapshot>,
+        drives: bool,
+        out: &mut Vec<Command>,
+    ) {
+        let held = snap.map(|s| s.held_by_hand.clone()).unwrap_or_default();
+        let present = snap.map(|s| s.body.present.clone()).unwrap_or_default();
+        ui.small(format!(
+            "A slider moves its joint at {:.0} % of its speed limit, within its limits.",
+            RESUME_SPEED_SCALE * 100.0
+        ));
+        egui::Grid::new("body-joints")
+            .striped(true)
+            .num_columns(6)
+            .show(ui, |ui| {
+                for h in [
+                    "joint",
+                    "limits (deg)",
+                    "rest",
+                    "speed limit",
+                    "goal",
+                    "present",
+                ] {
+                    ui.strong(h);
+                }
+                ui.end_row();
+                for (j, joint) in base.joints.iter().enumerate() {
+                    ui.label(&joint.name);
+                    ui.label(format!("{:.0} to {:.0}", joint.min_deg, joint.max_deg));
+                    ui.label(format!("{:.0}", joint.rest_deg));
+                    ui.label(format!("{:.0} deg/s", joint.speed_limit_deg_s));
+                    let free = held.contains(&joint.name);
+                    let Some(value) = self.jog.values.get_mut(j) else {
+                        ui.end_row();
+                        continue;
+                    };
+                    let enabled = drives && !free;
+                    let r = ui.add_enabled(
+                        enabled,
+                        egui::Slider::new(value, joint.min_deg..=joint.max_deg)
+                            .fixed_decimals(1)
+                            .clamping(egui::SliderClamping::Always),
+                    );
+                    // named for a screen reader (and the tests) by its joint, shown in the first column
+                    let shown = *value;
+                    r.widget_info(|| egui::WidgetInfo::slider(enabled, shown, &joint.name));
+                    let r = if free {
+                        r.on_disabled_hover_text("torque off for the researcher's hand")
+                    } else {
+                        r.on_disabled_hover_text("no session drives Kaspar, or it is stopped")
+                    };
+                    let throttle = self.jog.last_sent.is_none_or(|t| t.elapsed() >= DRAG_SEND);
+                    if drives
+                        && !free
+                        && (r.drag_stopped() || (r.changed() && (!r.dragged() || throttle)))
+                    {
+                        out.push(Command::Body(BodyRequest::MoveJoint {
+                            joint: joint.name.clone(),
+                            deg: *value,
+                        }));
+                        self.jog.last_sent = Some(Instant::now());
+                    }
+                    match present.get(j).copied().flatten() {
+                        Some(p) => ui.label(format!("{p:.1}")),
+                        None => ui.weak("-"),
+                    };
+                    ui.end_row();
+                }
+            });
+    }
+
+    /// Torque off for a limb, the researcher moves it, Capture reads every joint into a pose; torque comes
+    /// back only through the gentle path.
+    fn hand_ui(
+        &mut self,
+        ui: &mut egui::Ui,
+        base: &BodyConfig,
+        snap: Option<&Snapshot>,
+        live: bool,
+        stopped: bool,
+        out: &mut Vec<Command>,
+    ) {
+        ui.strong("Capture by hand");
+        let limbs = limbs(base);
+        let held = snap.map(|s| s.held_by_hand.clone()).unwrap_or_default();
+        self.jog.limb = self.jog.limb.min(limbs.len().saturating_sub(1));
+        ui.add_enabled_ui(live, |ui| {
+            ui.horizontal(|ui| {
+                // the limbs at a click, and every joint on its own in a list
+                let groups = limbs.iter().take_while(|l| l.1.len() > 1 || !is_joint(base, &l.0));
+                for (i, (label, _)) in groups.enumerate() {
+                    ui.selectable_value(&mut self.jog.limb, i, label);
+                }
+                let shown = limbs
+                    .get(self.jog.limb)
+                    .filter(|l| is_joint(base, &l.0))
+                    .map_or("one joint", |l| l.0.as_str());
+                egui::ComboBox::from_id_salt("one-joint")
+                    .selected_text(shown)
+                    .show_ui(ui, |ui| {
+                        for (i, (label, _)) in limbs.iter().enumerate() {
+                            if is_joint(base, label) {
+                                ui.selectable_value(&mut self.jog.limb, i, label);
+                            }
+                        }
+                    });
+                let joints = limbs.get(self.jog.limb).map(|l| l.1.clone()).unwrap_or_default();
+                if ui.button("Torque off").clicked() {
+                    out.push(Command::Body(BodyRequest::Free {
+                        joints: joints.clone(),
+                        free: true,
+                    }));
+                }
+                let back = ui
+                    .add_enabled(!stopped, egui::Button::new("Torque back on (gently)"))
+                    .on_hover_text(
+                        "each joint is read back, held where it is, then its torque goes on; the next move \
+                         is at a quarter of its speed limit",
+                    )
+                    .on_disabled_hover_text("the robot is stopped");
+                if back.clicked() {
+                    out.push(Command::Body(BodyRequest::Free {
+                        joints,
+                        free: false,
+                    }));
+                }
+            });
+            if !held.is_empty() {
+                ui.colored_label(
+                    egui::Color32::from_rgb(180, 90, 0),
+                    format!("torque off: {}", held.join(", ")),
+                );
+            }
+            ui.horizontal(|ui| {
+                let label = ui.label("Capture as");
+                ui.add(
+                    egui::TextEdit::singleline(&mut self.jog.capture_name)
+                        .hint_text("name of the pose")
+                        .desired_width(140.0),
+                )
+                .labelled_by(label.id);
+                let name = self.jog.capture_name.trim().to_string();
+                if ui
+                    .add_enabled(!name.is_empty(), egui::Button::new("Capture"))
+                    .on_hover_text("reads every joint into a pose of this name")
+                    .clicked()
+                {
+                    let before = snap
+                        .and_then(|s| s.body.config.as_ref())
+                        .map_or(0, |c| std::sync::Arc::as_ptr(c) as usize);
+                    self.jog.capturing = Some((name.clone(), before));
+                    out.push(Command::Body(BodyRequest::Capture { pose: name }));
+                }
+            });
+        });
+        if !live {
+            ui.weak("Capture needs a session driving Kaspar.");
+        }
+    }
+
+    /// The body file's path the panel saves to (for the console's title and the tests).
+    pub fn file(&self) -> Option<PathBuf> {
+        self.file.as_ref().map(|f| f.path.clone())
+    }
+}
