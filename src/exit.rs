@@ -23,7 +23,12 @@ struct Active {
     stop: StopHandle,
     recorder: GuardedRecorder,
     leave: Vec<Leave>,
+    /// What is finished between the robot's stop and the recording's end (the room's video).
+    before_end: Vec<BeforeEnd>,
 }
+
+/// A part's end, between the robot's stop and the recording's `Ended` (the room's video, its `MediaEnded`).
+pub type BeforeEnd = std::sync::Arc<dyn Fn() + Send + Sync>;
 
 static ACTIVE: Mutex<Vec<Active>> = Mutex::new(Vec::new());
 /// Files to remove when the program is interrupted (a simulator's links).
@@ -69,12 +74,23 @@ pub fn register(stop: StopHandle, recorder: GuardedRecorder) -> Registration {
             stop,
             recorder,
             leave: Vec::new(),
+            before_end: Vec::new(),
         });
     }
     Registration(id)
 }
 
 impl Registration {
+    /// Also calls `f` when the program ends by a signal or a panic of its main thread, after the robot
+    /// stopped and before the recording's end (it must keep within a few hundred milliseconds).
+    pub fn also_before_end(&self, f: BeforeEnd) {
+        if let Some(mut a) = active()
+            && let Some(s) = a.iter_mut().find(|s| s.id == self.0)
+        {
+            s.before_end.push(f);
+        }
+    }
+
     /// Also calls `leave` when the program ends by a signal or a panic of its main thread (after the robot
     /// stopped and the recording ended).
     pub fn also_leave(&self, leave: Leave) {
@@ -109,6 +125,11 @@ pub fn stop_all(reason: EndReason, detail: &str, end: bool) -> (usize, bool) {
                     "robot",
                     &format!("the stop as the program ends did not reach every bus: {e}"),
                 );
+            }
+        }
+        if end {
+            for f in &s.before_end {
+                f();
             }
         }
         if end && let Err(e) = s.recorder.end(reason, detail) {

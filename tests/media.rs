@@ -644,6 +644,161 @@ fn a_paced_session_with_the_test_camera_records_frames_that_the_timeline_maps_on
     assert_eq!(out.status.code(), Some(2));
 }
 
+/// A signal mid-session ends the video as the session's end does: `MediaEnded` just before `Ended`, and the
+/// video as long as the session up to the signal (it used to lose the last seconds in the file sink's buffer
+/// and the encoder, with no `MediaEnded`).
+#[test]
+fn sigterm_mid_session_finishes_the_video_to_the_signal_and_records_its_end() {
+    let _alone = one_at_a_time();
+    use kaspar_teach::media::frames::FrameReader;
+    use kaspar_teach::timeline::{EventKind, read_timeline};
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_kaspar-teach"))
+        .args([
+            "headless",
+            "--speed",
+            "5",
+            "--seed",
+            "4",
+            "--camera",
+            "test",
+            "--microphone",
+            "test",
+            "--out",
+            "t.ron",
+        ])
+        .current_dir(d)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_secs(5));
+    common::signal(&child, nix::sys::signal::Signal::SIGTERM).unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(128 + 15));
+    let rec = read_timeline(&d.join("t.ron")).unwrap();
+    let kinds: Vec<&EventKind> = rec.events.iter().map(|e| &e.kind).collect();
+    let ended = kinds
+        .iter()
+        .position(|k| matches!(k, EventKind::MediaEnded { .. }))
+        .expect("MediaEnded after a signal");
+    assert!(
+        matches!(kinds[ended + 1..], [EventKind::Ended { reason, .. }] if reason == "terminated"),
+        "{:?}",
+        &kinds[ended..]
+    );
+    let zero_us = kinds
+        .iter()
+        .find_map(|k| match k {
+            EventKind::MediaStarted {
+                session_us_at_media_zero,
+                ..
+            } => Some(*session_us_at_media_zero),
+            _ => None,
+        })
+        .unwrap();
+    let session_s = rec.events.last().unwrap().t_us as f64 / 1e6;
+    let expected = (session_s - zero_us as f64 / 1e6) / 5.0;
+    let duration = FrameReader::open(&d.join("t.video.mkv"), 640, 480)
+        .unwrap()
+        .duration()
+        .unwrap()
+        .as_secs_f64();
+    assert!(
+        (duration - expected).abs() < 0.5,
+        "{duration} s of video for {expected} s of session up to the signal"
+    );
+}
+
+/// A disk nearly full stops the video (finished, playable, `MediaEnded`) and keeps the rest of the disk for
+/// the session's own recording, which goes on to its normal end; a disk without room for a video does not
+/// start one.
+#[test]
+fn a_disk_nearly_full_stops_the_video_and_the_session_goes_on_to_its_end() {
+    let _alone = one_at_a_time();
+    use kaspar_teach::media::frames::FrameReader;
+    use kaspar_teach::run::camera::{CameraState, room_for_video};
+    use kaspar_teach::run::live::{LiveHandle, LiveOptions};
+    use kaspar_teach::timeline::{EndReason, EventKind, read_timeline};
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let e = room_for_video(d, u64::MAX / 4).unwrap_err();
+    assert!(e.contains("free on the disk of"), "{e}");
+    room_for_video(d, 0).unwrap();
+
+    let opts = LiveOptions {
+        config: Default::default(),
+        seed: Some(3),
+        meta: Default::default(),
+        robot: kaspar_teach::run::headless::RobotOptions {
+            choice: kaspar_teach::run::headless::RobotChoice::None,
+            ..Default::default()
+        },
+        out: Some(d.join("full.ron")),
+        sessions_dir: d.to_path_buf(),
+        speed: 5.0,
+        placement: None,
+        supervision: Default::default(),
+        button_box: None,
+        audio: Default::default(),
+        stop_switch: None,
+        iristk: None,
+        study: None,
+        media: Some(kaspar_teach::media::record::RecordOptions {
+            microphone: None,
+            ..Default::default()
+        }),
+    };
+    let live = LiveHandle::start(opts, Box::new(|| {})).unwrap();
+    let camera = live.camera().unwrap().clone();
+    assert_eq!(camera.state(), CameraState::Recording);
+    std::thread::sleep(std::time::Duration::from_secs(2));
+    camera.fill_disk_for_test();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(10);
+    while !matches!(camera.state(), CameraState::Lost(ref why) if why.contains("nearly full")) {
+        assert!(std::time::Instant::now() < deadline, "{:?}", camera.state());
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    // the session goes on: its next guesses come after the video stopped
+    let trials = live.snapshot().total_trials;
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(20);
+    while live.snapshot().entropy_history.len() <= trials as usize + 1 {
+        assert!(std::time::Instant::now() < deadline, "the session stalled");
+        live.send(kaspar_teach::session::Command::Game(
+            kaspar_teach::game::Input::Feedback {
+                value: kaspar_teach::game::Feedback::Red,
+                source: kaspar_teach::game::FeedbackSource::Window,
+            },
+        ));
+        std::thread::sleep(std::time::Duration::from_millis(200));
+    }
+    let path = live.timeline().to_path_buf();
+    live.close(EndReason::Normal, "the test's end");
+    let rec = read_timeline(&path).unwrap();
+    let kinds: Vec<&EventKind> = rec.events.iter().map(|e| &e.kind).collect();
+    let warned = kinds
+        .iter()
+        .position(
+            |k| matches!(k, EventKind::MediaWarning { message } if message.contains("nearly full")),
+        )
+        .expect("the disk's warning");
+    let media_ended = kinds
+        .iter()
+        .position(|k| matches!(k, EventKind::MediaEnded { .. }))
+        .expect("MediaEnded");
+    assert!(media_ended > warned);
+    assert!(
+        kinds[media_ended + 1..]
+            .iter()
+            .any(|k| matches!(k, EventKind::Feedback { accepted: true, .. })),
+        "presses after the video stopped"
+    );
+    assert!(matches!(kinds.last(), Some(EventKind::Ended { reason, .. }) if reason == "normal"));
+    let video = FrameReader::open(&d.join("full.video.mkv"), 640, 480).unwrap();
+    assert!(video.duration().unwrap().as_secs_f64() > 0.2);
+}
+
 /// Found when tried as a hostile user: a few seconds cut from the session (which repeats its sentences)
 /// are refused as too short rather than placed at a wrong copy; the recording's side files, a folder and a
 /// session that played no sound are refused before anything is decoded; the session's own video recorded at

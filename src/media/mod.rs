@@ -31,6 +31,12 @@ pub enum MediaError {
     },
     #[error("{}: no such file", .0.display())]
     NotFound(PathBuf),
+    /// Recording into this file failed (a device that would not start, a pipeline's error).
+    #[error("{}: {message}", path.display())]
+    Record { path: PathBuf, message: String },
+    /// A camera or microphone that is not there, or not a device.
+    #[error("{0}")]
+    CannotRecord(String),
     #[error("{}: not a regular file", .0.display())]
     NotAFile(PathBuf),
     #[error("{}: empty", .0.display())]

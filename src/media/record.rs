@@ -114,6 +114,41 @@ fn element(name: &'static str, path: &Path) -> Result<gst::Element, MediaError> 
     })
 }
 
+/// A camera named by a path must be a character device that is there: a typo is said as such, before
+/// GStreamer's own "failed to change its state".
+fn check_device(camera: &Source) -> Result<(), MediaError> {
+    use std::os::unix::fs::FileTypeExt;
+    let Source::Device(dev) = camera else {
+        return Ok(());
+    };
+    if !dev.starts_with('/') {
+        return Err(MediaError::CannotRecord(format!(
+            "the camera {dev:?} is not a device path such as /dev/video0 (or test, or none)"
+        )));
+    }
+    match std::fs::metadata(dev) {
+        Err(e) => Err(MediaError::CannotRecord(format!(
+            "the camera {dev}: {e} (plugged in? ls /dev/video* lists the cameras)"
+        ))),
+        Ok(m) if !m.file_type().is_char_device() => Err(MediaError::CannotRecord(format!(
+            "the camera {dev} is not a video device (ls /dev/video* lists the cameras)"
+        ))),
+        Ok(_) => Ok(()),
+    }
+}
+
+/// The camera and microphone asked for, for a message.
+fn sources(opts: &RecordOptions) -> String {
+    let name = |s: &Source| match s {
+        Source::Test => "the test source".to_string(),
+        Source::Device(d) => d.clone(),
+    };
+    match &opts.microphone {
+        Some(m) => format!("camera {}, microphone {}", name(&opts.camera), name(m)),
+        None => format!("camera {}", name(&opts.camera)),
+    }
+}
+
 impl MediaRecorder {
     /// Starts recording into `path` (a new file, 0600); `clock` is the session's. Returns once the pipeline
     /// plays, with [`Self::session_us_at_media_zero`] known.
@@ -123,8 +158,9 @@ impl MediaRecorder {
         clock: &SessionClock,
         watchers: &Watchers,
     ) -> Result<Self, MediaError> {
+        check_device(&opts.camera)?;
         super::init()?;
-        let fail = |message: String| MediaError::Decode {
+        let fail = |message: String| MediaError::Record {
             path: path.to_path_buf(),
             message,
         };
@@ -142,8 +178,11 @@ impl MediaRecorder {
         let created = Created(path.to_path_buf());
         let pipeline = gst::Pipeline::new();
         let mux = element("matroskamux", path)?;
+        // each cluster written as the muxer closes it (every half second), not kept in a 64 KB buffer: a
+        // program killed outright loses about a second of the room, not the last few
         let sink = gst::ElementFactory::make("filesink")
             .property("location", path.to_string_lossy().as_ref())
+            .property_from_str("buffer-mode", "unbuffered")
             .build()
             .map_err(|e| fail(e.to_string()))?;
         pipeline
@@ -163,7 +202,7 @@ impl MediaRecorder {
         watch_bus(&pipeline, watchers.failed.clone());
         pipeline
             .set_state(gst::State::Playing)
-            .map_err(|e| fail(e.to_string()))?;
+            .map_err(|e| fail(format!("{e} ({})", sources(opts))))?;
         let unplug = watchers.unplug_test_camera.clone().unwrap_or_default();
         let frames = appsrc.map(|src| spawn_frames(src, opts, clock.clone(), stop.clone(), unplug));
         let rec = Self {
@@ -216,7 +255,7 @@ impl MediaRecorder {
         let bus = self.pipeline.bus()?;
         while let Some(msg) = bus.pop() {
             if let gst::MessageView::Error(e) = msg.view() {
-                return Some(MediaError::Decode {
+                return Some(MediaError::Record {
                     path: self.path.clone(),
                     message: e.error().to_string(),
                 });
@@ -227,8 +266,15 @@ impl MediaRecorder {
 
     /// Ends the recording: the sources end their streams, the muxer writes its index, the file is closed
     /// (waiting at most 15 s for a backlog of about a second to be encoded).
-    pub fn stop(mut self) -> Result<(), MediaError> {
-        self.finish(gst::ClockTime::from_seconds(15))
+    pub fn stop(self) -> Result<(), MediaError> {
+        self.stop_within(Duration::from_secs(15))
+    }
+
+    /// Ends the recording as [`MediaRecorder::stop`] does, waiting at most `wait` for the file's end (the
+    /// exit path of a signal, which has less than a second in all).
+    pub fn stop_within(mut self, wait: Duration) -> Result<(), MediaError> {
+        let ns = u64::try_from(wait.as_nanos()).unwrap_or(u64::MAX);
+        self.finish(gst::ClockTime::from_nseconds(ns))
     }
 
     fn finish(&mut self, wait: gst::ClockTime) -> Result<(), MediaError> {
@@ -243,7 +289,7 @@ impl MediaRecorder {
                 match msg.view() {
                     gst::MessageView::Eos(_) => break,
                     gst::MessageView::Error(e) => {
-                        result = Err(MediaError::Decode {
+                        result = Err(MediaError::Record {
                             path: self.path.clone(),
                             message: e.error().to_string(),
                         });
@@ -276,7 +322,7 @@ fn video_branch(
     opts: &RecordOptions,
     path: &Path,
 ) -> Result<(Option<gst_app::AppSrc>, gst::Element), MediaError> {
-    let fail = |message: String| MediaError::Decode {
+    let fail = |message: String| MediaError::Record {
         path: path.to_path_buf(),
         message,
     };
@@ -346,7 +392,7 @@ fn audio_branch(
     mic: &Source,
     path: &Path,
 ) -> Result<(), MediaError> {
-    let fail = |message: String| MediaError::Decode {
+    let fail = |message: String| MediaError::Record {
         path: path.to_path_buf(),
         message,
     };
@@ -429,4 +475,30 @@ fn spawn_frames(
             let _ = src.end_of_stream();
         })
         .ok()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_camera_that_is_not_there_or_not_a_device_is_named_in_its_message() {
+        let said = |dev: &str| {
+            check_device(&Source::Device(dev.into()))
+                .unwrap_err()
+                .to_string()
+        };
+        let e = said("/dev/nonexistent");
+        assert!(
+            e.contains("/dev/nonexistent") && e.contains("plugged in"),
+            "{e}"
+        );
+        let e = said("/etc/passwd");
+        assert!(e.contains("not a video device"), "{e}");
+        let e = said("bogus");
+        assert!(e.contains("\"bogus\"") && e.contains("/dev/video0"), "{e}");
+        check_device(&Source::Test).unwrap();
+        // a character device passes the check (GStreamer says whether it is a camera)
+        check_device(&Source::Device("/dev/null".into())).unwrap();
+    }
 }

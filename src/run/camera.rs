@@ -19,6 +19,8 @@ use crate::timeline::{EventKind, GuardedRecorder, Recorder};
 pub struct Camera {
     recorder: MediaRecorder,
     file: String,
+    /// The folder it is written in (whose disk is watched).
+    dir: std::path::PathBuf,
     watch: CameraWatch,
 }
 
@@ -53,6 +55,8 @@ struct Watched {
     unplug: Arc<AtomicBool>,
     /// Set once the recording has started: a failure before it is the start's own, said as "not recorded".
     started: AtomicBool,
+    /// The disk's watch finds it full (the tests of a full disk).
+    fill_disk: AtomicBool,
 }
 
 impl CameraWatch {
@@ -62,6 +66,7 @@ impl CameraWatch {
             preview: Mutex::new(None),
             unplug: Arc::default(),
             started: AtomicBool::new(false),
+            fill_disk: AtomicBool::new(false),
         }))
     }
 
@@ -78,6 +83,12 @@ impl CameraWatch {
     #[doc(hidden)]
     pub fn unplug_test_camera(&self) {
         self.0.unplug.store(true, Ordering::SeqCst);
+    }
+
+    /// Makes the disk's watch find the disk full, as a recording that filled it would (the tests).
+    #[doc(hidden)]
+    pub fn fill_disk_for_test(&self) {
+        self.0.fill_disk.store(true, Ordering::SeqCst);
     }
 
     fn watchers(&self, clock: &SessionClock, recorder: &GuardedRecorder) -> Watchers {
@@ -137,7 +148,11 @@ pub fn start(
         ..opts.clone()
     };
     let watch = CameraWatch::new(CameraState::Recording);
-    match MediaRecorder::start(&path, &opts, clock, &watch.watchers(clock, recorder)) {
+    let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    let started = room_for_video(&dir, KEEP_FREE_BYTES)
+        .map_err(crate::media::MediaError::CannotRecord)
+        .and_then(|()| MediaRecorder::start(&path, &opts, clock, &watch.watchers(clock, recorder)));
+    match started {
         Ok(m) => {
             watch.0.started.store(true, Ordering::SeqCst);
             let file = file_name(&path);
@@ -152,6 +167,7 @@ pub fn start(
             let camera = Camera {
                 recorder: m,
                 file,
+                dir,
                 watch: watch.clone(),
             };
             (Some(camera), watch)
@@ -170,12 +186,17 @@ pub fn start(
 impl Camera {
     /// Finishes the video (its index written) and records the end, or what went wrong.
     pub fn finish(self, now: Duration, recorder: &GuardedRecorder) {
+        self.finish_within(now, recorder, Duration::from_secs(15));
+    }
+
+    /// Finishes the video, waiting at most `wait` for its end, and records the end.
+    pub fn finish_within(self, now: Duration, recorder: &GuardedRecorder, wait: Duration) {
         let mut rec = recorder.clone();
         // a loss was recorded when it happened
         let lost = matches!(self.watch.state(), CameraState::Lost(_));
         let warning = self.recorder.error();
         let file = self.file;
-        let ended = self.recorder.stop();
+        let ended = self.recorder.stop_within(wait);
         for e in warning.into_iter().chain(ended.err()).filter(|_| !lost) {
             let _ = rec.record(
                 now,
@@ -188,35 +209,142 @@ impl Camera {
     }
 }
 
+/// What is kept free on the recording's disk for the session's own recording: the video stops (and is
+/// finished, playable) when less is left, and does not start with less than twice as much.
+pub const KEEP_FREE_BYTES: u64 = 64 << 20;
+/// How long a signal's exit path waits for the video's end.
+const EXIT_WAIT: Duration = Duration::from_millis(400);
+/// How often the disk's free space is looked at.
+const DISK_LOOK: Duration = Duration::from_secs(1);
+
+/// The bytes free for this user on the file system of `dir`.
+pub fn free_bytes(dir: &Path) -> std::io::Result<u64> {
+    let dir = if dir.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        dir
+    };
+    let s = nix::sys::statvfs::statvfs(dir).map_err(std::io::Error::from)?;
+    Ok(s.blocks_available().saturating_mul(s.fragment_size()))
+}
+
+/// Whether the disk of `dir` has room for the video beside the session's recording.
+pub fn room_for_video(dir: &Path, keep: u64) -> Result<(), String> {
+    match free_bytes(dir) {
+        Ok(free) if free < keep.saturating_mul(2) => Err(format!(
+            "only {} free on the disk of {}: the video needs more than the {} kept for the session's recording",
+            megabytes(free),
+            dir.display(),
+            megabytes(keep)
+        )),
+        // a file system that does not say is not refused
+        _ => Ok(()),
+    }
+}
+
+fn megabytes(bytes: u64) -> String {
+    format!("{:.1} MB", bytes as f64 / 1e6)
+}
+
+/// The room's video as the session's recorder, the exit path and the disk's watch share it: whichever comes
+/// first finishes it (the session's end, a signal, a disk nearly full), once.
+type Slot = Arc<Mutex<Option<Camera>>>;
+
 /// The session's recorder, which finishes the room's video just before the session's end is recorded (the
-/// game's end, an exit through the session), so that `MediaEnded` comes before `Ended`.
+/// game's end, an exit through the session), so that `MediaEnded` comes before `Ended`; a signal's exit
+/// path finishes it too (in less than half a second), and a disk nearly full stops it with the session
+/// going on.
 pub fn ends_camera(
     inner: Box<dyn Recorder + Send>,
     camera: Option<Camera>,
     guarded: &GuardedRecorder,
+    registration: &crate::exit::Registration,
 ) -> Box<dyn Recorder + Send> {
-    match camera {
-        None => inner,
-        Some(c) => Box::new(EndsCamera {
-            inner,
-            camera: Some(c),
-            guarded: guarded.clone(),
-        }),
+    let Some(camera) = camera else {
+        return inner;
+    };
+    let dir = camera.dir.clone();
+    let slot: Slot = Arc::new(Mutex::new(Some(camera)));
+    {
+        let (slot, guarded) = (slot.clone(), guarded.clone());
+        registration.also_before_end(Arc::new(move || {
+            let taken = slot
+                .try_lock_for(Duration::from_millis(100))
+                .and_then(|mut s| s.take());
+            if let Some(c) = taken {
+                c.finish_within(guarded.now(), &guarded, EXIT_WAIT);
+            }
+        }));
+    }
+    {
+        let (slot, guarded) = (slot.clone(), guarded.clone());
+        let spawned = std::thread::Builder::new()
+            .name("video-disk".into())
+            .spawn(move || watch_disk(&slot, &guarded, &dir));
+        if let Err(e) = spawned {
+            tracing::warn!("the video's disk is not watched: {e}");
+        }
+    }
+    Box::new(EndsCamera {
+        inner,
+        camera: slot,
+        guarded: guarded.clone(),
+    })
+}
+
+/// Stops the video, finished and playable, when the disk keeps less than [`KEEP_FREE_BYTES`] free: the
+/// session's own recording must never be the one that finds the disk full.
+fn watch_disk(slot: &Slot, guarded: &GuardedRecorder, dir: &Path) {
+    loop {
+        std::thread::sleep(DISK_LOOK);
+        let mut held = slot.lock();
+        let Some(camera) = held.as_ref() else {
+            return;
+        };
+        let full = camera.watch.0.fill_disk.load(Ordering::SeqCst);
+        let free = if full { Ok(0) } else { free_bytes(dir) };
+        let Ok(free) = free else {
+            continue;
+        };
+        if free >= KEEP_FREE_BYTES {
+            continue;
+        }
+        let Some(camera) = held.take() else {
+            return;
+        };
+        drop(held);
+        let why = format!(
+            "the disk is nearly full ({} left on {}): the video stopped here, the rest kept for the session's recording",
+            megabytes(free),
+            dir.display()
+        );
+        tracing::warn!("{why}");
+        *camera.watch.0.state.lock() = CameraState::Lost(why.clone());
+        let mut rec = guarded.clone();
+        let _ = rec.record(
+            guarded.now(),
+            EventKind::MediaWarning {
+                message: format!("the room's recording was lost: {why}"),
+            },
+        );
+        camera.finish_within(guarded.now(), guarded, Duration::from_secs(5));
+        return;
     }
 }
 
 struct EndsCamera {
     inner: Box<dyn Recorder + Send>,
-    camera: Option<Camera>,
+    camera: Slot,
     guarded: GuardedRecorder,
 }
 
 impl Recorder for EndsCamera {
     fn record(&mut self, t: Duration, kind: EventKind) -> std::io::Result<()> {
-        if matches!(kind, EventKind::Ended { .. })
-            && let Some(c) = self.camera.take()
-        {
-            c.finish(t, &self.guarded);
+        if matches!(kind, EventKind::Ended { .. }) {
+            let taken = self.camera.lock().take();
+            if let Some(c) = taken {
+                c.finish(t, &self.guarded);
+            }
         }
         self.inner.record(t, kind)
     }

@@ -328,7 +328,7 @@ pub fn run(opts: &HeadlessOptions) -> Result<PathBuf, RunError> {
     // after the exit paths: a signal while the camera starts still ends the recording
     let (clock, camera) = clock_and_camera(opts, &path, &guarded);
     // the room's video is finished just before the session's end is recorded
-    let recorder = crate::run::camera::ends_camera(recorder, camera, &guarded);
+    let recorder = crate::run::camera::ends_camera(recorder, camera, &guarded, &registration);
     let (voice, tape) = opts.audio.build(&opts.config);
     let mut session = Session::new(
         opts.config.clone(),

@@ -109,6 +109,16 @@ impl GuardedRecorder {
         *self.clock.lock() = Some(clock);
     }
 
+    /// Now on the session's clock (the last event's time without one), never before the last event.
+    pub fn now(&self) -> Duration {
+        let last = self
+            .inner
+            .try_lock_for(Duration::from_millis(100))
+            .map(|g| g.last_t)
+            .unwrap_or_default();
+        self.end_time(last)
+    }
+
     /// The time to stamp an end with: now on the session's clock, never before `last`.
     fn end_time(&self, last: Duration) -> Duration {
         let now = self

@@ -21,7 +21,7 @@ pub(super) fn preview_branch(
     preview: Arc<dyn Fn(crate::media::frames::Frame) + Send + Sync>,
     path: &Path,
 ) -> Result<(), MediaError> {
-    let fail = |message: String| MediaError::Decode {
+    let fail = |message: String| MediaError::Record {
         path: path.to_path_buf(),
         message,
     };

@@ -184,7 +184,7 @@ impl LiveHandle {
                 crate::run::camera::start(media, &path, &clock, real.speed(), &guarded);
             (camera, Some(watch))
         });
-        let recorder = crate::run::camera::ends_camera(recorder, camera, &guarded);
+        let recorder = crate::run::camera::ends_camera(recorder, camera, &guarded, &registration);
         let died = Arc::new(Mutex::new(None));
         let close: CloseReason = Arc::new(Mutex::new((
             EndReason::WindowClosed,
