@@ -245,6 +245,28 @@ fn unrelated_sound_is_refused_as_too_weak_and_the_side_file_is_never_overwritten
         std::fs::read_to_string(d.join("s.media.ron")).unwrap(),
         side
     );
+    // a negative infinity is a number refused as such, not a flag; a huge one is said briefly
+    for (bad, says) in [
+        ("-inf", "--offset -inf: a finite"),
+        ("-1e308", "--offset -1e308: a finite"),
+    ] {
+        let out = bin()
+            .args([
+                "media",
+                "align",
+                "s.ron",
+                "other.wav",
+                "--force",
+                "--offset",
+                bad,
+            ])
+            .current_dir(d)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(err.contains(says), "{bad}: {err}");
+    }
 }
 
 #[test]
@@ -860,6 +882,15 @@ fn what_cannot_be_aligned_or_recorded_is_said_and_nothing_is_left_behind() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("paced at 20 times live"));
+    // nor is an offset by hand put over the exact mapping the recording holds
+    let out = bin()
+        .args(["media", "align", "v.ron", "v.video.mkv", "--offset", "3"])
+        .current_dir(d)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("the session's own video"));
+    assert!(!d.join("v.media.ron").exists());
     // a camera that is not there: the session goes on, says why, leaves no empty video
     run(
         &[
@@ -882,7 +913,8 @@ fn what_cannot_be_aligned_or_recorded_is_said_and_nothing_is_left_behind() {
     assert!(
         rec.events
             .iter()
-            .any(|e| matches!(&e.kind, EventKind::MediaWarning { message } if message.contains("not recorded")))
+            .any(|e| matches!(&e.kind, EventKind::MediaWarning { message } if message.contains("not recorded")
+                && message.contains("the camera /dev/nonexistent-camera") && message.contains("plugged in")))
     );
     assert!(rec.is_complete());
 }

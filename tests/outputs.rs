@@ -429,3 +429,46 @@ fn the_recording_is_never_written_over_anything_nor_made_unreadable() {
         "toy names must be words of 1 to 64 bytes",
     );
 }
+
+/// Two sessions of the same name in different folders each get their own ELAN files in one report (the
+/// second used to be refused as an existing file, and no report was written).
+#[test]
+fn a_report_of_two_sessions_named_alike_in_two_folders_names_their_elan_files_apart() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    for (folder, seed) in [("a", "1"), ("b", "2")] {
+        std::fs::create_dir(d.join(folder)).unwrap();
+        let out = common::run(
+            &[
+                "headless",
+                "--fast",
+                "--seed",
+                seed,
+                "--out",
+                &format!("{folder}/x.ron"),
+            ],
+            d,
+        );
+        assert!(out.status.success());
+    }
+    // one of them aligned by hand to a camcorder's file that has since gone
+    std::fs::write(
+        d.join("a/x.media.ron"),
+        r#"(file: "gone.mkv", offset_s: 2.5, confidence: 1.0, method: "manual")"#,
+    )
+    .unwrap();
+    let out = common::run(&["report", "a", "b", "--output", "rep"], d);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for f in ["a-x.txt", "b-x.txt", "a-x.eaf", "b-x.eaf"] {
+        assert!(d.join("rep/elan").join(f).is_file(), "{f}");
+    }
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("elan/a-x.eaf") && err.contains("gone.mkv: linked, but it is not there"),
+        "{err}"
+    );
+}

@@ -136,6 +136,39 @@ fn the_review_shows_the_picture_at_the_cursor_and_it_follows_presses_frames_and_
     assert!(cursor(&mut h) > press);
     let played = assert_shows(&mut h, "after playing");
     assert!(played > back);
+    drop(h);
+
+    // the video cut off at a third (a kill): past its end the window says it ends there, without the last
+    // picture shown as if it were the cursor's, nor a message that it has no picture at all
+    let video = d.join("s.video.mkv");
+    let bytes = std::fs::read(&video).unwrap();
+    std::fs::write(&video, &bytes[..bytes.len() / 3]).unwrap();
+    let end_s = kaspar_teach::timeline::read_timeline(&path)
+        .unwrap()
+        .events
+        .last()
+        .unwrap()
+        .t_us
+        / 1_000_000;
+    let mut h = harness(ReviewApp::new(open(&path).unwrap()));
+    h.run();
+    let field = h.get_by_label("Go to (s)");
+    field.focus();
+    field.type_text(&format!("{}", end_s.saturating_sub(5)));
+    h.run();
+    h.key_press(egui::Key::Enter);
+    let mut said = false;
+    for _ in 0..800 {
+        h.run();
+        if h.query_by_label_contains("it ends before here").is_some() {
+            said = true;
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(25));
+    }
+    assert!(said, "the cut video's end is said");
+    assert!(h.query_by_label_contains("cannot be shown").is_none());
+    assert!(h.query_by_label_contains("Video at").is_none());
 }
 
 #[test]

@@ -38,7 +38,7 @@ struct AlignArgs {
     force: bool,
     /// The offset by hand, seconds (media time at the session's start; negative when the media started
     /// after the session): nothing is decoded.
-    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    #[arg(long, value_name = "S", allow_hyphen_values = true)]
     offset: Option<f64>,
 }
 
@@ -110,11 +110,23 @@ fn align(a: &AlignArgs) -> anyhow::Result<()> {
             .map_err(|e| if e.is_refusal() { invalid(e) } else { e.into() })?,
     );
     let own_video = kaspar_teach::media::record::video_path_for(&a.session);
+    let own = std::fs::canonicalize(&own_video).ok() == real;
     let link = if let Some(s) = a.offset {
+        if own
+            && rec.events.iter().any(|e| {
+                matches!(
+                    e.kind,
+                    kaspar_teach::timeline::EventKind::MediaStarted { .. }
+                )
+            })
+        {
+            return Err(invalid(anyhow::anyhow!(
+                "{} is the session's own video, whose mapping the recording holds exactly: leave --offset out",
+                a.media.display()
+            )));
+        }
         by_hand(a, s)?
-    } else if std::fs::canonicalize(&own_video).ok() == real
-        && let Some(link) = recorded(a, &rec)?
-    {
+    } else if own && let Some(link) = recorded(a, &rec)? {
         link
     } else {
         by_sound(a, &rec)?
@@ -186,7 +198,7 @@ fn recorded(
 fn by_hand(a: &AlignArgs, s: f64) -> anyhow::Result<MediaLink> {
     if !s.is_finite() || s.abs() > MAX_OFFSET_S {
         return Err(invalid(anyhow::anyhow!(
-            "--offset {s}: a finite number of seconds, at most a day either way"
+            "--offset {s:?}: a finite number of seconds, at most a day either way"
         )));
     }
     // -0 is 0

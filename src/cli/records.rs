@@ -344,12 +344,16 @@ fn write_report(
     for w in analysis.warnings() {
         eprintln!("warning: {w}");
     }
-    for path in
-        kaspar_teach::review::analysis::write_report(analysis, out, force).map_err(|e| match e {
+    let written = kaspar_teach::review::analysis::write_report(analysis, out, force).map_err(
+        |e| match e {
             kaspar_teach::review::analysis::ReportError::Output(o) => invalid(o),
             e => anyhow::Error::from(e),
-        })?
-    {
+        },
+    )?;
+    for w in &written.warnings {
+        eprintln!("warning: {w}");
+    }
+    for path in written.files {
         writeln!(std::io::stdout(), "{}", path.display())?;
     }
     Ok(())

@@ -22,6 +22,47 @@ pub enum ReportError {
     Output(#[from] crate::files::OutputError),
 }
 
+/// Each session's name under `elan/`: its file's stem, with its folder's name before it where two sessions
+/// of different folders have the same stem (`a/x.ron` and `b/x.ron` give `a-x` and `b-x`), and a number
+/// after it where that is not enough.
+fn elan_stems(recordings: &[crate::timeline::Recording]) -> Vec<String> {
+    let stem = |r: &crate::timeline::Recording| {
+        r.path.file_stem().map_or_else(
+            || r.session_id().to_string(),
+            |s| s.to_string_lossy().into_owned(),
+        )
+    };
+    let plain: Vec<String> = recordings.iter().map(stem).collect();
+    let mut taken = std::collections::BTreeSet::new();
+    let mut out = Vec::with_capacity(plain.len());
+    for (r, s) in recordings.iter().zip(&plain) {
+        let shared = plain.iter().filter(|o| *o == s).count() > 1;
+        let mut name = if shared {
+            let folder = r
+                .path
+                .parent()
+                .and_then(|p| p.file_name())
+                .map(|f| f.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            if folder.is_empty() {
+                s.clone()
+            } else {
+                format!("{folder}-{s}")
+            }
+        } else {
+            s.clone()
+        };
+        let base = name.clone();
+        let mut n = 2;
+        while !taken.insert(name.clone()) {
+            name = format!("{base}-{n}");
+            n += 1;
+        }
+        out.push(name);
+    }
+    out
+}
+
 /// Writes the numbers and figures of the sessions into `out` (created 0700 if needed), and each session's
 /// events for ELAN under `out/elan/`, through the output guard: if any of the report's files is already
 /// there, nothing is written unless `force`, and no recording or side file is ever written over. Returns the
@@ -30,7 +71,7 @@ pub fn write_report(
     analysis: &Analysis,
     out: &std::path::Path,
     force: bool,
-) -> Result<Vec<std::path::PathBuf>, ReportError> {
+) -> Result<Written, ReportError> {
     // everything is made first: a report that cannot be made (sessions with different toys) writes nothing
     let mut files: Vec<(String, Vec<u8>)> = vec![
         (
@@ -70,16 +111,15 @@ pub fn write_report(
         crate::timeline::export::write_trials_csv(&mut csv, &analysis.recordings)?;
     }
     files.push(("trials.csv".into(), csv));
-    for rec in &analysis.recordings {
+    let stems = elan_stems(&analysis.recordings);
+    let mut warnings = Vec::new();
+    for (rec, stem) in analysis.recordings.iter().zip(stems) {
         let mut text = Vec::new();
         crate::timeline::export::write_elan_with_notes(&mut text, rec)?;
-        let stem = rec.path.file_stem().map_or_else(
-            || rec.session_id().to_string(),
-            |s| s.to_string_lossy().into_owned(),
-        );
         files.push((format!("elan/{stem}.txt"), text));
         let mut eaf = Vec::new();
-        crate::timeline::eaf::write_session_eaf(&mut eaf, rec, &out.join("elan"))?;
+        let said = crate::timeline::eaf::write_session_eaf(&mut eaf, rec, &out.join("elan"))?;
+        warnings.extend(said.into_iter().map(|w| format!("elan/{stem}.eaf: {w}")));
         files.push((format!("elan/{stem}.eaf"), eaf));
     }
     let mut inputs: Vec<&std::path::Path> = Vec::new();
@@ -94,5 +134,16 @@ pub fn write_report(
         .collect();
     inputs.extend(analysis.recordings.iter().map(|r| r.path.as_path()));
     inputs.extend(side.iter().map(std::path::PathBuf::as_path));
-    Ok(crate::files::create_all(out, &files, &inputs, force)?)
+    Ok(Written {
+        files: crate::files::create_all(out, &files, &inputs, force)?,
+        warnings,
+    })
+}
+
+/// A report written: its files, and what its ELAN documents could not link (a media side file unreadable,
+/// media that starts after the session, a media file that is not there).
+#[derive(Debug)]
+pub struct Written {
+    pub files: Vec<std::path::PathBuf>,
+    pub warnings: Vec<String>,
 }

@@ -49,10 +49,12 @@ pub struct Preview {
 
 impl Preview {
     /// Starts previewing `gesture` of `body` (with the panel's poses and gestures in it) on a new simulated
-    /// Kaspar; `repaint` is called when there is something new to draw.
+    /// Kaspar whose joints stand as `stand` says (where the robot is; the others at rest); `repaint` is
+    /// called when there is something new to draw.
     pub fn start(
         body: BodyConfig,
         gesture: &str,
+        stand: Vec<(String, f64)>,
         repaint: Box<dyn Fn() + Send>,
     ) -> std::io::Result<Self> {
         let state = Arc::new(Mutex::new(PreviewState {
@@ -70,7 +72,7 @@ impl Preview {
         let thread = std::thread::Builder::new()
             .name("preview".into())
             .spawn(move || {
-                let result = run(&body, &name, &st, &sp, &la, &*repaint);
+                let result = run(&body, &name, &stand, &st, &sp, &la, &*repaint);
                 let mut s = st.lock();
                 if let Err(e) = result {
                     s.error = Some(e);
@@ -119,16 +121,18 @@ impl Drop for Preview {
 fn run(
     body: &BodyConfig,
     gesture: &str,
+    stand: &[(String, f64)],
     state: &Mutex<PreviewState>,
     stop: &Mutex<Option<StopHandle>>,
     latch: &Arc<StopLatch>,
     repaint: &dyn Fn(),
 ) -> Result<(), String> {
-    let sim = SimKaspar::start(body, None).map_err(|e| format!("the simulated Kaspar: {e}"))?;
+    let sim = SimKaspar::start_standing(body, None, stand)
+        .map_err(|e| format!("the simulated Kaspar: {e}"))?;
     let robot = Robot::connect_gated(sim.body_on_ports(), serial_opener(), latch.clone());
     *stop.lock() = Some(robot.stop_handle());
     let mut rb = RobotBody::new(robot);
-    let result = play(&mut rb, gesture, state, latch, repaint);
+    let result = play(&mut rb, gesture, stand, state, latch, repaint);
     state.lock().warnings.extend(rb.take_warnings());
     drop(rb);
     state.lock().log = Some(sim.shutdown_with_log());
@@ -140,6 +144,7 @@ fn run(
 fn play(
     rb: &mut RobotBody,
     gesture: &str,
+    stand: &[(String, f64)],
     state: &Mutex<PreviewState>,
     latch: &StopLatch,
     repaint: &dyn Fn(),
@@ -156,8 +161,17 @@ fn play(
             .into_iter()
             .filter_map(|n| b.joint_index(n).map(|j| (j, n.clone())))
             .collect();
-        let rest: Vec<f64> = b.joints.iter().map(|j| j.rest_deg).collect();
-        let plan = crate::robot::body::keyframes::plan(b, &b.poses, &steps, &rest);
+        let from: Vec<f64> = b
+            .joints
+            .iter()
+            .map(|j| {
+                stand
+                    .iter()
+                    .find(|(n, _)| *n == j.name)
+                    .map_or(j.rest_deg, |s| s.1)
+            })
+            .collect();
+        let plan = crate::robot::body::keyframes::plan(b, &b.poses, &steps, &from);
         (joints, crate::bounds::seconds(plan.total_s))
     };
     rb.wake().map_err(|e| e.to_string())?;

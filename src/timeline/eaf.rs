@@ -269,6 +269,13 @@ pub fn write_session_eaf<W: Write>(
     let media = match MediaLink::load(&rec.path) {
         Ok(Some(link)) => {
             let d = MediaDescriptor::of(&link, &rec.path, out_dir);
+            let media = link.media_path(&rec.path);
+            if d.is_some() && !media.is_file() {
+                warnings.push(format!(
+                    "{}: linked, but it is not there (ELAN will ask where it is)",
+                    media.display()
+                ));
+            }
             if d.is_none() {
                 warnings.push(format!(
                     "{}: the media starts {:.3} s after the session, which ELAN's time origin cannot say: not \

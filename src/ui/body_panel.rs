@@ -26,6 +26,8 @@ use crate::view::Snapshot;
 
 /// How often the panel asks for the joints' present positions while it is open.
 pub const READBACK: Duration = Duration::from_millis(250);
+/// How long a slider the researcher moved keeps its value before it follows its joint again.
+const FOLLOW_AFTER: Duration = Duration::from_millis(1500);
 /// The shortest time between two goals of a slider being dragged.
 const DRAG_SEND: Duration = Duration::from_millis(100);
 
@@ -49,8 +51,8 @@ struct Motions {
 #[derive(Debug, Default)]
 struct Jog {
     values: Vec<f64>,
-    /// The values have been set from the joints' positions read back.
-    seeded: bool,
+    /// When each slider was last moved by the researcher: an untouched one follows the joint's position.
+    touched: Vec<Option<Instant>>,
     last_read: Option<Instant>,
     last_sent: Option<Instant>,
     /// The limb chosen for torque off (an index into [`limbs`]).
@@ -241,13 +243,20 @@ impl BodyPanel {
             out.push(Command::Body(BodyRequest::ReadJoints));
             self.jog.last_read = Some(Instant::now());
         }
-        if !self.jog.seeded && s.body.present.iter().any(Option::is_some) {
-            for (v, p) in self.jog.values.iter_mut().zip(&s.body.present) {
-                if let Some(p) = p {
-                    *v = *p;
-                }
+        // a slider left alone shows where its joint is (moved by a gesture, by a hand, by the game)
+        self.jog.touched.resize(self.jog.values.len(), None);
+        for ((v, p), t) in self
+            .jog
+            .values
+            .iter_mut()
+            .zip(&s.body.present)
+            .zip(&self.jog.touched)
+        {
+            if let Some(p) = p
+                && t.is_none_or(|t| t.elapsed() >= FOLLOW_AFTER)
+            {
+                *v = *p;
             }
-            self.jog.seeded = true;
         }
         if let Some((name, before)) = self.jog.capturing.clone()
             && let Some(config) = &s.body.config
@@ -329,6 +338,11 @@ impl BodyPanel {
                             deg: *value,
                         }));
                         self.jog.last_sent = Some(Instant::now());
+                    }
+                    if (r.changed() || r.dragged())
+                        && let Some(t) = self.jog.touched.get_mut(j)
+                    {
+                        *t = Some(Instant::now());
                     }
                     match present.get(j).copied().flatten() {
                         Some(p) => ui.label(format!("{p:.1}")),

@@ -382,12 +382,23 @@ impl BodyPanel {
                 )
                 .clicked()
             {
+                // the simulator stands where Kaspar is, so the preview starts where a play would
+                let stand: Vec<(String, f64)> = seen
+                    .snap
+                    .map(|s| {
+                        base.joints
+                            .iter()
+                            .zip(&s.body.present)
+                            .filter_map(|(j, p)| p.map(|d| (j.name.clone(), d)))
+                            .collect()
+                    })
+                    .unwrap_or_default();
                 let mut body = base.clone();
                 body.poses.extend(used.clone());
                 body.gestures.insert(g.to_string(), steps.to_vec());
                 let ctx = ui.ctx().clone();
                 let started = body.validate().map_err(|e| e.to_string()).and_then(|()| {
-                    Preview::start(body, g, Box::new(move || ctx.request_repaint()))
+                    Preview::start(body, g, stand, Box::new(move || ctx.request_repaint()))
                         .map_err(|e| e.to_string())
                 });
                 match started {

@@ -64,7 +64,15 @@ impl FolderReview {
                         .find(|p| !p.exists())
                         .unwrap_or_else(|| self.dir.join("report"));
                     self.message = Some(match write_report(&self.analysis, &out, false) {
-                        Ok(files) => format!("wrote {} files to {}", files.len(), out.display()),
+                        Ok(w) if w.warnings.is_empty() => {
+                            format!("wrote {} files to {}", w.files.len(), out.display())
+                        }
+                        Ok(w) => format!(
+                            "wrote {} files to {}; {}",
+                            w.files.len(),
+                            out.display(),
+                            w.warnings.join("; ")
+                        ),
                         Err(e) => format!("the report was not written: {e:#}"),
                     });
                 }

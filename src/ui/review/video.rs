@@ -24,6 +24,8 @@ struct Slot {
     error: Option<String>,
     period: Option<Duration>,
     duration: Option<Duration>,
+    /// A media time the file has no picture at: it ends before (a recording cut off by a kill).
+    ends_before: Option<Duration>,
 }
 
 /// The video beside a session under review.
@@ -184,9 +186,18 @@ impl VideoPane {
                 .unwrap_or_default();
             ui.small(format!("{from} ({})", map.method));
         });
+        let ends_before = self.slot.lock().ok().and_then(|s| s.ends_before);
         match (self.media_at(cursor_us), &self.texture, self.shown) {
             (None, _, _) => {
                 ui.label("Video: not started yet at the cursor");
+            }
+            (Some(t), _, _) if ends_before.is_some_and(|e| t >= e) => {
+                // a file cut off (a kill): no stale picture, and where it ends
+                self.pending = false;
+                ui.label(format!(
+                    "Video: it ends before here (it has no picture at {:.1} s of the video)",
+                    t.as_secs_f64()
+                ));
             }
             (Some(_), Some(t), Some((pts, _, [w, h]))) => {
                 let width = ui.available_width().min(w as f32);
@@ -238,7 +249,17 @@ fn spawn(path: std::path::PathBuf, slot: Arc<Mutex<Slot>>) -> Option<mpsc::Sende
                 match reader.frame_at(t) {
                     Ok(f) => {
                         let mut f = Some(f);
-                        put(&mut |s| s.frame = f.take());
+                        put(&mut |s| {
+                            s.frame = f.take();
+                            if s.ends_before.is_some_and(|e| e <= t) {
+                                s.ends_before = None;
+                            }
+                        });
+                    }
+                    Err(crate::media::MediaError::NoPicture(_)) => {
+                        put(&mut |s| {
+                            s.ends_before = Some(s.ends_before.map_or(t, |e| e.min(t)));
+                        });
                     }
                     Err(e) => {
                         let message = crate::files::chain(&e);
