@@ -530,3 +530,123 @@ fn the_stop_ends_a_preview_and_a_play_on_kaspar_with_no_goal_after_it() {
     drop(h);
     sim.shutdown();
 }
+
+/// Without a session the panel connects Kaspar itself: a slider moves a joint through the gate, Esc stops it
+/// (nothing moves after, the sliders are off), the stop is released only once the researcher says nobody is
+/// within reach, Resume goes back to rest at a quarter of each limit; a session started then takes the robot.
+#[test]
+fn without_a_session_the_panel_connects_kaspar_and_the_stop_and_its_release_hold() {
+    let (_dir, _path, sim, mut h) = console(false);
+    h.get_by_label("Body panel").click();
+    h.step();
+    h.get_by_label("Connect Kaspar").click();
+    h.step();
+    step_until(&mut h, "the joints read back without a session", |h| {
+        h.query_by_label_contains("Kaspar is connected for the Body panel")
+            .is_some()
+            && !h
+                .get_by_role_and_label(Role::Slider, "HEAD_ROT")
+                .accesskit_node()
+                .is_disabled()
+    });
+    let body = sim.body().clone();
+    let joint = body.joints[body.joint_index("HEAD_ROT").unwrap()].clone();
+    let from = sim.log().events.len();
+    h.get_by_role_and_label(Role::Slider, "HEAD_ROT")
+        .set_value_accesskit(-30.0);
+    h.step();
+    let want = joint.model.degrees_to_raw(-30.0);
+    step_until(&mut h, "the slider's goal", |_| {
+        goals(&sim.log(), from, joint.id)
+            .iter()
+            .any(|g| g.0 == want)
+    });
+    let quarter = joint.speed_limit_deg_s * 0.25;
+    assert!(
+        goals(&sim.log(), from, joint.id)
+            .iter()
+            .all(|g| g.1 <= quarter + 1e-9)
+    );
+
+    // the console's stop reaches it
+    h.key_press(egui::Key::Escape);
+    h.step();
+    step_until(&mut h, "the stop", |_| {
+        !common::torque_off_after_last_motion(&sim.log()).is_empty()
+    });
+    let stopped_at = sim.log().events.len();
+    step_until(&mut h, "the stop shown", |h| {
+        h.query_by_label_contains("STOPPED: nothing moves")
+            .is_some()
+    });
+    assert!(
+        h.get_by_role_and_label(Role::Slider, "HEAD_ROT")
+            .accesskit_node()
+            .is_disabled()
+    );
+    h.get_by_role_and_label(Role::Slider, "HEAD_ROT")
+        .set_value_accesskit(10.0);
+    assert!(
+        h.get_by_label("Release the stop")
+            .accesskit_node()
+            .is_disabled(),
+        "released only once nobody is within reach"
+    );
+    for _ in 0..30 {
+        h.step();
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let after: Vec<ServoEvent> = sim.log().events[stopped_at..]
+        .iter()
+        .filter(|e| {
+            matches!(
+                e,
+                ServoEvent::Goal { .. } | ServoEvent::Torque { on: true, .. }
+            )
+        })
+        .copied()
+        .collect();
+    assert!(after.is_empty(), "moved while stopped: {after:?}");
+
+    // released by a person, then resumed: back to rest gently
+    h.get_by_label("Nobody is within Kaspar's reach").click();
+    h.step();
+    h.get_by_label("Release the stop").click();
+    h.step();
+    step_until(&mut h, "released", |h| {
+        h.query_by_label("Resume: back to rest gently").is_some()
+    });
+    let resumed = sim.log().events.len();
+    h.get_by_label("Resume: back to rest gently").click();
+    h.step();
+    let rest = joint.model.degrees_to_raw(joint.rest_deg);
+    step_until(&mut h, "back to rest", |_| {
+        goals(&sim.log(), resumed, joint.id)
+            .iter()
+            .any(|g| g.0 == rest)
+    });
+    for j in &body.joints {
+        for (raw, speed) in goals(&sim.log(), resumed, j.id) {
+            assert!(
+                speed <= j.speed_limit_deg_s * 0.25 + 1e-9,
+                "{}: {raw} at {speed} deg/s on the way back to rest",
+                j.name
+            );
+        }
+    }
+
+    // a session takes the robot over
+    h.get_by_label("Start session").click();
+    h.step();
+    step_until(&mut h, "the session's first guess", |h| {
+        h.state()
+            .live()
+            .is_some_and(|l| l.snapshot().state == Phase::AwaitingFeedback)
+    });
+    assert!(
+        h.query_by_label_contains("Kaspar is connected for the Body panel")
+            .is_none()
+    );
+    drop(h);
+    sim.shutdown();
+}

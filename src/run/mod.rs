@@ -3,6 +3,7 @@
 //! queue of timed commands (`queue.rs`); the robot's set-up (`setup.rs`); a whole session without a window
 //! (`headless.rs`) and the console's session thread (`live/`).
 
+pub mod bench;
 pub mod camera;
 pub mod claim;
 pub mod clock;

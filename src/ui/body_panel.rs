@@ -5,6 +5,7 @@
 //! Kaspar of the same body, played on Kaspar and saved back into the file. The panel reads snapshots and
 //! returns commands: it never drives a servo itself.
 
+mod bench;
 mod motions;
 mod saving;
 mod timeline;
@@ -77,10 +78,26 @@ pub struct BodyPanel {
     save_as: String,
     /// What the last action came to (an error is red).
     message: Option<(bool, String)>,
+    /// Connect Kaspar without a session (true) or let it go (false), asked this frame.
+    bench_ask: Option<bool>,
+    /// The researcher checked that nobody is within Kaspar's reach before releasing the panel's stop.
+    clear_to_release: bool,
+}
+
+/// Who drives Kaspar for the panel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BenchState {
+    /// A session does.
+    Session,
+    /// Nobody: the panel can connect Kaspar itself.
+    Off,
+    /// The panel connected it (no session), in this stop state.
+    Connected(crate::stop::StopState),
 }
 
 /// What the panel sees of the console this frame.
 pub struct Seen<'a> {
+    pub bench: BenchState,
     pub snap: Option<&'a Snapshot>,
     /// The robot is stopped (latched or released, not resumed).
     pub stopped: bool,
@@ -136,6 +153,16 @@ impl BodyPanel {
     /// The preview on the simulated Kaspar, if one was started.
     pub fn preview(&self) -> Option<&Preview> {
         self.preview.as_ref()
+    }
+
+    /// Whether the researcher asked to connect Kaspar without a session (true) or to let it go (false).
+    pub fn take_bench_ask(&mut self) -> Option<bool> {
+        self.bench_ask.take()
+    }
+
+    /// Says what went wrong (connecting Kaspar).
+    pub fn say_error(&mut self, message: &str) {
+        self.message = Some((false, message.to_string()));
     }
 
     /// The console's stop reaches a preview as it reaches the robot.
@@ -197,13 +224,8 @@ impl BodyPanel {
         };
         ui.label(format!("{}: {where_}", base.name));
         let drives = live.is_some() && !seen.stopped;
-        if live.is_none() {
-            ui.colored_label(
-                egui::Color32::from_rgb(180, 90, 0),
-                "No session drives Kaspar: start one to move its joints; poses and gestures can be made, \
-                 previewed on the simulated Kaspar and saved now.",
-            );
-        } else if seen.stopped {
+        self.bench_ui(ui, seen, &mut out);
+        if live.is_some() && seen.stopped {
             ui.colored_label(
                 egui::Color32::RED,
                 "Stopped: nothing moves until the stop is released and Kaspar resumed",

@@ -64,6 +64,8 @@ pub struct PartPanels {
     boxes: button_box::BoxPanel,
     /// Kaspar's joints, poses and gestures.
     pub body: body_panel::BodyPanel,
+    /// Kaspar connected for the Body panel while no session runs.
+    bench: Option<crate::run::bench::Bench>,
 }
 
 /// Starting a session from the window.
@@ -213,6 +215,8 @@ impl ConsoleApp {
         opts.placement = f.true_toys.iter().copied().collect::<Option<Vec<usize>>>();
         opts.supervision = study_panel::supervision_of(f);
         let ctx = ctx.clone();
+        // the body connected for the Body panel lets the port go (Kaspar goes to its stop behaviour)
+        self.parts.bench = None;
         // the old session (if any) ends and records its end
         if let Some(old) = self.live.take() {
             old.close(
@@ -245,6 +249,9 @@ impl ConsoleApp {
             live.stop(by);
         }
         self.parts.body.stop(by);
+        if let Some(b) = &self.parts.bench {
+            b.stop(by);
+        }
         self.release.disarm();
     }
 
@@ -313,6 +320,10 @@ impl ConsoleApp {
             for c in self.commands.drain(..) {
                 live.send(c);
             }
+        } else if let Some(bench) = &self.parts.bench {
+            for c in self.commands.drain(..) {
+                bench.send(c);
+            }
         } else {
             self.commands.clear();
         }
@@ -359,14 +370,42 @@ impl ConsoleApp {
 impl ConsoleApp {
     /// The Body panel, beside a session or without one.
     fn body_panel_ui(&mut self, ui: &mut egui::Ui, snap: Option<&Snapshot>) {
-        let stopped = self.is_stopped();
+        // without a session, the body connected for the panel (if it is)
+        let bench = match (snap, &self.parts.bench) {
+            (None, Some(b)) => Some((b.snapshot(), b.stop_state())),
+            _ => None,
+        };
+        let stopped = match &bench {
+            Some((_, state)) => *state != crate::stop::StopState::Running,
+            None => self.is_stopped(),
+        };
         let seen = body_panel::Seen {
-            snap,
+            snap: snap.or(bench.as_ref().map(|(s, _)| s.as_ref())),
             stopped,
             body_file: self.defaults.robot.body.as_deref(),
+            bench: match (&bench, snap) {
+                (Some((_, state)), _) => body_panel::BenchState::Connected(*state),
+                (None, None) => body_panel::BenchState::Off,
+                (None, Some(_)) => body_panel::BenchState::Session,
+            },
         };
         let commands = self.parts.body.ui(ui, &seen);
         self.commands.extend(commands);
+        match self.parts.body.take_bench_ask() {
+            Some(true) if self.live.is_none() => {
+                let ctx = ui.ctx().clone();
+                match crate::run::bench::Bench::start(
+                    &self.defaults.config,
+                    &self.defaults.robot,
+                    Box::new(move || ctx.request_repaint()),
+                ) {
+                    Ok(b) => self.parts.bench = Some(b),
+                    Err(e) => self.parts.body.say_error(&crate::files::chain(&e)),
+                }
+            }
+            Some(false) => self.parts.bench = None,
+            _ => {}
+        }
     }
 }
 

@@ -36,6 +36,11 @@ impl ConsoleApp {
         }
     }
 
+    /// Something moves without a session: a preview, or Kaspar connected for the Body panel.
+    fn stoppable_without_session(&self) -> bool {
+        self.parts.body.previewing() || self.parts.bench.is_some()
+    }
+
     fn panel_toggles(&mut self, ui: &mut egui::Ui) {
         ui.toggle_value(&mut self.parts.body.open, "Body panel")
             .on_hover_text("Kaspar's joints, poses and gestures");
@@ -92,7 +97,7 @@ impl ConsoleApp {
                 .fill(egui::Color32::from_rgb(200, 30, 30))
                 .min_size(egui::vec2(170.0, 40.0));
                 if ui
-                    .add_enabled(snap.is_some() || self.parts.body.previewing(), stop)
+                    .add_enabled(snap.is_some() || self.stoppable_without_session(), stop)
                     .on_hover_text("Esc: torque off on every servo; latched until released")
                     .clicked()
                 {
