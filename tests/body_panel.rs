@@ -331,6 +331,20 @@ fn a_gesture_of_three_keyframes_is_made_saved_reloaded_and_played_in_order_withi
     let (dir, path, sim, mut h) = console(false);
     start_and_open(&mut h);
     let body = sim.body().clone();
+    // what the game itself plays keeps its name and stays
+    h.get_by_label("gesture happy").click();
+    h.step();
+    h.get_by_label("Delete gesture").click();
+    h.step();
+    h.step();
+    h.get_by_label_contains("the game plays gesture happy after a press");
+    assert!(h.state().body_panel().gestures().contains_key("happy"));
+    h.get_by_label("pose point_1").click();
+    h.step();
+    h.get_by_label("Delete pose").click();
+    h.step();
+    h.step();
+    h.get_by_label_contains("the game uses pose point_1");
     type_into(&mut h, "Name", "bow");
     h.get_by_label("New gesture").click();
     h.step();

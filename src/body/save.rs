@@ -26,6 +26,8 @@ pub enum SaveError {
     Changed(PathBuf),
     #[error("{} is there already: save as another name", .0.display())]
     Exists(PathBuf),
+    #[error("{} is read-only: not written over; save as another file", .0.display())]
+    ReadOnly(PathBuf),
     #[error("the body with these poses and gestures is not valid: {0}")]
     Invalid(#[source] BodyError),
     #[error("{}: {error}", path.display())]
@@ -77,11 +79,22 @@ impl BodyFile {
         if now != self.opened {
             return Err(SaveError::Changed(self.path.clone()));
         }
+        let meta = std::fs::metadata(&self.path).map_err(io)?;
+        if meta.permissions().readonly() {
+            return Err(SaveError::ReadOnly(self.path.clone()));
+        }
         let text = String::from_utf8_lossy(&now);
         let body = BodyConfig::from_ron(&text).map_err(SaveError::Invalid)?;
         let bytes = with_motions(body, poses, gestures)?;
         write_whole(&self.backup_path(), &now, true)?;
         write_whole(&self.path, &bytes, true)?;
+        // the file keeps who may read it (a temporary file is made private)
+        std::fs::set_permissions(&self.path, meta.permissions()).map_err(|error| {
+            SaveError::Io {
+                path: self.path.clone(),
+                error,
+            }
+        })?;
         self.opened = bytes;
         Ok(())
     }
@@ -190,6 +203,22 @@ mod tests {
         let mine = BodyFile::save_as(&other, &body, &body.poses, &body.gestures).unwrap();
         assert_eq!(mine.path, other);
         assert!(BodyFile::save_as(&other, &body, &body.poses, &body.gestures).is_err());
+    }
+
+    #[test]
+    fn a_read_only_body_file_is_not_written_over_and_a_saved_one_keeps_its_mode() {
+        use std::os::unix::fs::PermissionsExt;
+        let (_dir, path) = scratch();
+        std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o644)).unwrap();
+        let (mut file, body) = BodyFile::open(&path).unwrap();
+        file.save(&body.poses, &body.gestures).unwrap();
+        let mode = std::fs::metadata(&path).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode, 0o644);
+        std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o444)).unwrap();
+        let before = std::fs::read(&path).unwrap();
+        let e = file.save(&body.poses, &BTreeMap::new()).unwrap_err();
+        assert!(matches!(e, SaveError::ReadOnly(_)), "{e}");
+        assert_eq!(std::fs::read(&path).unwrap(), before);
     }
 
     #[test]

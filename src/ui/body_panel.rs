@@ -98,6 +98,8 @@ pub enum BenchState {
 /// What the panel sees of the console this frame.
 pub struct Seen<'a> {
     pub bench: BenchState,
+    /// The gestures the game plays after a press (the configuration's protocol): kept, not renamed.
+    pub game_gestures: Vec<String>,
     pub snap: Option<&'a Snapshot>,
     /// The robot is stopped (latched or released, not resumed).
     pub stopped: bool,

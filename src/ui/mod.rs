@@ -383,6 +383,14 @@ impl ConsoleApp {
             snap: snap.or(bench.as_ref().map(|(s, _)| s.as_ref())),
             stopped,
             body_file: self.defaults.robot.body.as_deref(),
+            game_gestures: [
+                &self.defaults.config.protocol.green_gesture,
+                &self.defaults.config.protocol.red_gesture,
+            ]
+            .into_iter()
+            .filter(|g| !g.is_empty())
+            .cloned()
+            .collect(),
             bench: match (&bench, snap) {
                 (Some((_, state)), _) => body_panel::BenchState::Connected(*state),
                 (None, None) => body_panel::BenchState::Off,

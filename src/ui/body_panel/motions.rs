@@ -6,6 +6,11 @@
 use super::*;
 use crate::robot::body::keyframes::plan;
 
+/// The poses the game itself moves to: they keep their names and cannot be deleted.
+fn game_pose(name: &str) -> bool {
+    name == "rest" || name.starts_with("point_")
+}
+
 /// The longest time to reach or hold a keyframe that the panel's sliders offer (the body file allows more).
 pub const MAX_KEYFRAME_S: f64 = 10.0;
 
@@ -133,6 +138,9 @@ impl BodyPanel {
     }
 
     fn rename_pose(&mut self, from: &str, to: &str) -> Result<String, String> {
+        if game_pose(from) {
+            return Err(format!("the game uses pose {from}: it keeps its name"));
+        }
         if self.motions.poses.contains_key(to) {
             return Err(format!("there is a pose {to} already"));
         }
@@ -152,7 +160,7 @@ impl BodyPanel {
     }
 
     fn delete_pose(&mut self, name: &str) -> Result<String, String> {
-        if name == "rest" || name.starts_with("point_") {
+        if game_pose(name) {
             return Err(format!("the game uses pose {name}: it cannot be deleted"));
         }
         let users: Vec<&String> = self
@@ -196,7 +204,7 @@ impl BodyPanel {
                 }
             }
         });
-        ui.horizontal_wrapped(|ui| self.gesture_list_buttons(ui));
+        ui.horizontal_wrapped(|ui| self.gesture_list_buttons(ui, &seen.game_gestures));
         let Some(g) = self.motions.gesture.clone() else {
             return;
         };
@@ -239,7 +247,7 @@ impl BodyPanel {
         self.play_ui(ui, base, &g, &steps, seen, drives, out);
     }
 
-    fn gesture_list_buttons(&mut self, ui: &mut egui::Ui) {
+    fn gesture_list_buttons(&mut self, ui: &mut egui::Ui, game_gestures: &[String]) {
         if ui.button("New gesture").clicked() {
             let r = self.typed_name().and_then(|name| {
                 if self.motions.gestures.contains_key(&name) {
@@ -259,7 +267,11 @@ impl BodyPanel {
         };
         let rename = ui.button("Rename gesture").clicked();
         let duplicate = ui.button("Duplicate gesture").clicked();
-        if rename || duplicate {
+        if rename && game_gestures.contains(&sel) {
+            self.say(Err(format!(
+                "the game plays gesture {sel} after a press: it keeps its name"
+            )));
+        } else if rename || duplicate {
             let r = self.typed_name().and_then(|to| {
                 if self.motions.gestures.contains_key(&to) {
                     return Err(format!("there is a gesture {to} already"));
@@ -279,10 +291,17 @@ impl BodyPanel {
             self.say(r);
         }
         if ui.button("Delete gesture").clicked() {
-            self.motions.gestures.remove(&sel);
-            self.motions.gesture = None;
-            self.motions.dirty = true;
-            self.say(Ok(format!("gesture {sel} deleted")));
+            if game_gestures.contains(&sel) {
+                self.say(Err(format!(
+                    "the game plays gesture {sel} after a press (the configuration's protocol): it cannot be \
+                     deleted"
+                )));
+            } else {
+                self.motions.gestures.remove(&sel);
+                self.motions.gesture = None;
+                self.motions.dirty = true;
+                self.say(Ok(format!("gesture {sel} deleted")));
+            }
         }
     }
 
@@ -301,20 +320,24 @@ impl BodyPanel {
                             ui.selectable_value(&mut s.pose, p.clone(), p);
                         }
                     });
-                let mut move_s = s.move_s.unwrap_or(0.0);
+                let mut move_s = s.move_s.filter(|m| m.is_finite()).unwrap_or(0.0);
                 let r = ui.add(
                     egui::Slider::new(&mut move_s, 0.0..=MAX_KEYFRAME_S)
                         .text(format!("move {} (s)", k + 1))
                         .fixed_decimals(2),
                 );
                 if r.changed() {
-                    s.move_s = (move_s > 0.0).then_some(move_s);
+                    // a typed "nan" is no time: at the limit
+                    s.move_s = (move_s.is_finite() && move_s > 0.0).then_some(move_s);
                 }
                 ui.add(
                     egui::Slider::new(&mut s.hold_s, 0.0..=MAX_KEYFRAME_S)
                         .text(format!("hold {} (s)", k + 1))
                         .fixed_decimals(2),
                 );
+                if !s.hold_s.is_finite() {
+                    s.hold_s = 0.0;
+                }
                 if k > 0 && ui.small_button(format!("up {}", k + 1)).clicked() {
                     up = Some(k);
                 }
