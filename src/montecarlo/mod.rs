@@ -149,11 +149,11 @@ fn play_rows(
                 });
             }
             if outcome != Outcome::Continue {
-                let last = rows.state(id);
+                let entropies = rows.final_entropies(id);
                 summary.end_problem_with(
                     outcome == Outcome::Solved,
-                    &last.row.q,
-                    last.final_entropies,
+                    &rows.state(id).row.q,
+                    entropies,
                 );
                 break;
             }

@@ -6,7 +6,7 @@
 //! state each (toy, press) leads to. A trial is then a draw, a few comparisons and a lookup: no `exp`, no
 //! `ln`, no division, and exactly the numbers the learner gives (the tests compare them).
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap;
 
 use crate::learner::{Learner, LearnerParams, RowState};
 
@@ -22,13 +22,18 @@ const MISSES_TOLERATED: u64 = 8;
 /// No transition known yet.
 const UNKNOWN: u32 = u32::MAX;
 
-/// One row state: the row, and its entropies as a problem's final row.
+/// One row state: the row, and its entropies as a problem's final row (computed the first time a problem
+/// ends there: most states never end one).
 #[derive(Debug, Clone)]
 pub struct State {
     pub row: RowState,
     /// As a problem's final row: its contrast entropy and its policy's entropy (see `Summary::end_problem`).
-    pub final_entropies: (f64, f64),
+    final_entropies: Option<(f64, f64)>,
 }
+
+/// A state's key: its Q values, weights and reference, bit for bit, in a fixed array (no allocation to
+/// look one up).
+type Key = [u64; 2 * MAX_TOYS + 1];
 
 /// What every trial reads of a state, kept apart and small so that the states a game visits stay in the
 /// processor's cache.
@@ -49,7 +54,7 @@ pub struct Rows {
     beta: f64,
     states: Vec<State>,
     hot: Vec<Hot>,
-    index: HashMap<Vec<u64>, u32>,
+    index: FxHashMap<Key, u32>,
     /// A learner of one row, to run the real update on a state.
     scratch: Learner,
     /// The state met when the table is full (overwritten each time).
@@ -78,7 +83,7 @@ impl Rows {
             beta: params.beta,
             states: Vec::new(),
             hot: Vec::new(),
-            index: HashMap::new(),
+            index: FxHashMap::default(),
             scratch,
             spare: None,
             window: (0, 0),
@@ -106,13 +111,16 @@ impl Rows {
     /// The flat row every problem starts from.
     pub const START: u32 = 0;
 
-    fn key(row: &RowState) -> Vec<u64> {
-        row.q
-            .iter()
-            .chain(&row.w)
-            .chain(std::iter::once(&row.reference))
-            .map(|v| v.to_bits())
-            .collect()
+    fn key(row: &RowState) -> Key {
+        let mut key = [0; 2 * MAX_TOYS + 1];
+        for (k, v) in key[..MAX_TOYS].iter_mut().zip(&row.q) {
+            *k = v.to_bits();
+        }
+        for (k, v) in key[MAX_TOYS..2 * MAX_TOYS].iter_mut().zip(&row.w) {
+            *k = v.to_bits();
+        }
+        key[2 * MAX_TOYS] = row.reference.to_bits();
+        key
     }
 
     fn make(&self, row: RowState) -> (State, Hot) {
@@ -129,10 +137,7 @@ impl Rows {
             next: [[UNKNOWN; 2]; MAX_TOYS],
         };
         let state = State {
-            final_entropies: (
-                crate::learner::q_contrast_entropy_bits(&row.q),
-                crate::learner::softmax_entropy_bits(&row.q, self.beta),
-            ),
+            final_entropies: None,
             row,
         };
         (state, hot)
@@ -153,6 +158,21 @@ impl Rows {
         self.hot.push(hot);
         self.index.insert(key, id);
         id
+    }
+
+    /// State `id`'s entropies as a problem's final row: its contrast entropy and its policy's entropy.
+    pub fn final_entropies(&mut self, id: u32) -> (f64, f64) {
+        let beta = self.beta;
+        let state = match (id, &mut self.spare) {
+            (SPARE, Some((s, _))) => s,
+            _ => &mut self.states[id as usize],
+        };
+        *state.final_entropies.get_or_insert_with(|| {
+            (
+                crate::learner::q_contrast_entropy_bits(&state.row.q),
+                crate::learner::softmax_entropy_bits(&state.row.q, beta),
+            )
+        })
     }
 
     pub fn state(&self, id: u32) -> &State {
