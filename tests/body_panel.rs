@@ -137,6 +137,11 @@ fn a_slider_moves_its_joint_within_its_limits_and_speed_and_nothing_moves_while_
     let body = sim.body().clone();
     let joint = body.joints[body.joint_index("HEAD_ROT").unwrap()].clone();
     let quarter = joint.speed_limit_deg_s * kaspar_teach::robot::RESUME_SPEED_SCALE;
+    // the panel left alone for a while beside the game's pointing sends nothing
+    for _ in 0..200 {
+        h.step();
+        std::thread::sleep(Duration::from_millis(10));
+    }
 
     let from = sim.log().events.len();
     h.get_by_role_and_label(Role::Slider, "HEAD_ROT")
@@ -215,6 +220,13 @@ fn a_slider_moves_its_joint_within_its_limits_and_speed_and_nothing_moves_while_
         &e.kind,
         EventKind::Act(Act::Joint { joint, deg }) if joint == "HEAD_ROT" && *deg == 20.0
     )));
+    // the two moves the test made, and none of the sliders' own (they follow joints at odd angles)
+    let joints: Vec<_> = rec
+        .events
+        .iter()
+        .filter(|e| matches!(e.kind, EventKind::Act(Act::Joint { .. })))
+        .collect();
+    assert_eq!(joints.len(), 2, "{joints:?}");
     sim.shutdown();
 }
 
@@ -249,6 +261,24 @@ fn capture_by_hand_gives_the_moved_arm_s_angles_and_torque_comes_back_gently() {
             s.body.present[j].is_some_and(|p| (p - deg).abs() < 1.0)
         })
     });
+    // a pose that is there is replaced only by a second Capture
+    type_into(&mut h, "Capture as", "rest");
+    h.get_by_label("Capture").click();
+    h.step();
+    h.step();
+    h.get_by_label_contains("there is a pose rest (the game moves to it): press Capture again");
+    assert_eq!(
+        h.state().body_panel().poses()["rest"],
+        body.poses["rest"],
+        "rest untouched"
+    );
+    let field = h.get_by_role_and_label(Role::TextInput, "Capture as");
+    field.focus();
+    h.step();
+    for _ in 0..4 {
+        h.key_press(egui::Key::Backspace);
+        h.step();
+    }
     type_into(&mut h, "Capture as", "reaching");
     h.get_by_label("Capture").click();
     h.step();
@@ -492,6 +522,12 @@ fn the_stop_ends_a_preview_and_a_play_on_kaspar_with_no_goal_after_it() {
     });
     let preview = h.state().body_panel().preview().unwrap().state();
     assert!(preview.stopped, "{preview:?}");
+    assert!(
+        h.get_by_label("Play on Kaspar")
+            .accesskit_node()
+            .is_disabled(),
+        "a preview the stop cut short previews nothing"
+    );
     let log = preview.log.expect("the preview's servo log");
     let (off, after) = moved_after_the_stop(&log, 0);
     assert!(off.is_some(), "the preview's servos got the stop");
@@ -523,6 +559,13 @@ fn the_stop_ends_a_preview_and_a_play_on_kaspar_with_no_goal_after_it() {
     let from = sim.log().events.len();
     h.get_by_label("Play on Kaspar").click();
     h.step();
+    h.step();
+    assert!(
+        h.get_by_label("Play on Kaspar")
+            .accesskit_node()
+            .is_disabled(),
+        "a second click while it plays would start it again"
+    );
     let body = sim.body().clone();
     let arm = body.joints[body.joint_index("ARM_L_1").unwrap()].id;
     step_until(&mut h, "the wave under way on Kaspar", |_| {
@@ -606,6 +649,12 @@ fn without_a_session_the_panel_connects_kaspar_and_the_stop_and_its_release_hold
             .is_disabled(),
         "released only once nobody is within reach"
     );
+    // a session does not start over the stop
+    h.get_by_label("Start session").click();
+    h.step();
+    h.step();
+    h.get_by_label_contains("Kaspar is stopped (in the Body panel)");
+    assert!(h.state().live().is_none());
     for _ in 0..30 {
         h.step();
         std::thread::sleep(Duration::from_millis(10));

@@ -28,9 +28,11 @@ pub enum SaveError {
     Exists(PathBuf),
     #[error("{} is read-only: not written over; save as another file", .0.display())]
     ReadOnly(PathBuf),
+    #[error("type the new file's name (a path ending in .ron)")]
+    NoName,
     #[error("the body with these poses and gestures is not valid: {0}")]
     Invalid(#[source] BodyError),
-    #[error("{}: {error}", path.display())]
+    #[error("{}", path.display())]
     Io {
         path: PathBuf,
         #[source]
@@ -86,8 +88,20 @@ impl BodyFile {
         let text = String::from_utf8_lossy(&now);
         let body = BodyConfig::from_ron(&text).map_err(SaveError::Invalid)?;
         let bytes = with_motions(body, poses, gestures)?;
+        // the file's own output opened (a link, a folder refused) before the backup is written
+        let mut out = crate::files::create(&self.path, &[], true)?;
         write_whole(&self.backup_path(), &now, true)?;
-        write_whole(&self.path, &bytes, true)?;
+        std::fs::set_permissions(self.backup_path(), meta.permissions()).map_err(|error| {
+            SaveError::Io {
+                path: self.backup_path(),
+                error,
+            }
+        })?;
+        out.write_all(&bytes).map_err(|error| SaveError::Io {
+            path: self.path.clone(),
+            error,
+        })?;
+        out.commit()?;
         // the file keeps who may read it (a temporary file is made private)
         std::fs::set_permissions(&self.path, meta.permissions()).map_err(|error| {
             SaveError::Io {
@@ -107,7 +121,10 @@ impl BodyFile {
         poses: &BTreeMap<String, Pose>,
         gestures: &BTreeMap<String, Vec<GestureStep>>,
     ) -> Result<Self, SaveError> {
-        if path.exists() {
+        if path.as_os_str().is_empty() || path.file_name().is_none() {
+            return Err(SaveError::NoName);
+        }
+        if path.exists() || path.is_symlink() {
             return Err(SaveError::Exists(path.to_path_buf()));
         }
         let bytes = with_motions(base.clone(), poses, gestures)?;
@@ -219,6 +236,28 @@ mod tests {
         let e = file.save(&body.poses, &BTreeMap::new()).unwrap_err();
         assert!(matches!(e, SaveError::ReadOnly(_)), "{e}");
         assert_eq!(std::fs::read(&path).unwrap(), before);
+    }
+
+    #[test]
+    fn a_save_refused_writes_no_backup_and_save_as_wants_a_name() {
+        let (dir, path) = scratch();
+        let (mut file, body) = BodyFile::open(&path).unwrap();
+        // the file replaced by a link to the same text: refused, and no .bak written
+        let real = dir.path().join("real.ron");
+        std::fs::rename(&path, &real).unwrap();
+        std::os::unix::fs::symlink(&real, &path).unwrap();
+        assert!(file.save(&body.poses, &body.gestures).is_err());
+        assert!(!file.backup_path().exists());
+        let e = BodyFile::save_as(Path::new(""), &body, &body.poses, &body.gestures).unwrap_err();
+        assert!(matches!(e, SaveError::NoName), "{e}");
+        let e = BodyFile::save_as(dir.path(), &body, &body.poses, &body.gestures).unwrap_err();
+        assert!(matches!(e, SaveError::Exists(_)), "{e}");
+        let leftovers: Vec<_> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .filter(|n| n.to_string_lossy().ends_with(".tmp"))
+            .collect();
+        assert!(leftovers.is_empty(), "{leftovers:?}");
     }
 
     #[test]

@@ -87,7 +87,7 @@ impl Robot {
         let mut slowed = Vec::new();
         let mut scaled = Vec::with_capacity(targets.len());
         for &(j, target) in targets {
-            let Some(joint) = self.body.joints.get(j) else {
+            let Some(joint) = self.body.joints.get(j).cloned() else {
                 continue;
             };
             let to = if target.is_finite() {
@@ -95,7 +95,9 @@ impl Robot {
             } else {
                 target
             };
-            let distance = (to - self.goal_deg[j]).abs();
+            // from the farthest point the joint may be at (a move still under way was planned slower)
+            let (lo, hi) = span_now(&mut self.span_deg, &self.settles, &self.goal_deg, j);
+            let distance = (to - lo).abs().max((to - hi).abs());
             let wanted = if seconds > 0.0 && seconds.is_finite() {
                 distance / seconds
             } else {

@@ -113,6 +113,25 @@ impl Bench {
     pub fn stop_state(&self) -> StopState {
         self.stop.latch().state()
     }
+
+    /// Why a session must not take the robot over now: it is stopped (a session would energise it without
+    /// the person's release), or joints are free for a hand (a session would take them back).
+    pub fn holds_back(&self) -> Option<String> {
+        if self.stop_state() != StopState::Running {
+            return Some(
+                "Kaspar is stopped (in the Body panel): release the stop and resume there first, or \
+                 Disconnect Kaspar"
+                    .into(),
+            );
+        }
+        let free = self.snapshot().held_by_hand.clone();
+        (!free.is_empty()).then(|| {
+            format!(
+                "torque is off for {} (in the Body panel): take it back gently there first",
+                free.join(", ")
+            )
+        })
+    }
 }
 
 impl Drop for Bench {

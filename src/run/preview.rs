@@ -105,7 +105,10 @@ impl Preview {
         {
             tracing::warn!("stopping the preview: {e}");
         }
-        self.state.lock().stopped = true;
+        let mut s = self.state.lock();
+        if !s.done {
+            s.stopped = true;
+        }
     }
 }
 

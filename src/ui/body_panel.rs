@@ -6,7 +6,9 @@
 //! returns commands: it never drives a servo itself.
 
 mod bench;
+mod hand;
 mod motions;
+mod play;
 mod saving;
 mod timeline;
 
@@ -35,7 +37,7 @@ const DRAG_SEND: Duration = Duration::from_millis(100);
 /// The poses and gestures as edited, with what is selected and whether the selected gesture was previewed
 /// as it is now.
 #[derive(Debug, Default)]
-struct Motions {
+pub(crate) struct Motions {
     poses: BTreeMap<String, Pose>,
     gestures: BTreeMap<String, Vec<GestureStep>>,
     pose: Option<String>,
@@ -44,6 +46,11 @@ struct Motions {
     name: String,
     /// The gesture last previewed, as it was then (Play on Kaspar wants a preview of what it plays).
     previewed: Option<(String, Vec<GestureStep>, BTreeMap<String, Pose>)>,
+    /// The gesture being previewed, as it was: it counts as previewed once the preview played it to its
+    /// end (not stopped, no error).
+    previewing: Option<(String, Vec<GestureStep>, BTreeMap<String, Pose>)>,
+    /// A play on Kaspar under way until then: Play is off meanwhile (a second click would restart it).
+    playing_until: Option<Instant>,
     /// Changed since the last save.
     dirty: bool,
 }
@@ -56,9 +63,13 @@ struct Jog {
     touched: Vec<Option<Instant>>,
     last_read: Option<Instant>,
     last_sent: Option<Instant>,
+    /// A dragged slider whose latest value was not sent yet (at most one goal a tenth of a second).
+    unsent: Option<usize>,
     /// The limb chosen for torque off (an index into [`limbs`]).
     limb: usize,
     capture_name: String,
+    /// A pose's name whose replacement by a capture was asked once: a second Capture replaces it.
+    confirm_replace: Option<String>,
     /// A capture asked for: the pose's name, and the body it must differ from.
     capturing: Option<(String, usize)>,
 }
@@ -82,6 +93,10 @@ pub struct BodyPanel {
     bench_ask: Option<bool>,
     /// The researcher checked that nobody is within Kaspar's reach before releasing the panel's stop.
     clear_to_release: bool,
+    /// Open the file again was pressed once with unsaved changes.
+    confirm_reopen: bool,
+    /// A file the panel saved as: the console's next sessions use it.
+    saved_as: Option<PathBuf>,
 }
 
 /// Who drives Kaspar for the panel.
@@ -160,6 +175,11 @@ impl BodyPanel {
     /// Whether the researcher asked to connect Kaspar without a session (true) or to let it go (false).
     pub fn take_bench_ask(&mut self) -> Option<bool> {
         self.bench_ask.take()
+    }
+
+    /// A body file saved as, for the console's next sessions.
+    pub fn take_saved_as(&mut self) -> Option<PathBuf> {
+        self.saved_as.take()
     }
 
     /// Says what went wrong (connecting Kaspar).
@@ -338,12 +358,16 @@ impl BodyPanel {
                         continue;
                     };
                     let enabled = drives && !free;
+                    let before = *value;
+                    // shown to a tenth, never rounded: a slider that rounded its value each frame would
+                    // take its own rounding for a move and send it
                     let r = ui.add_enabled(
                         enabled,
                         egui::Slider::new(value, joint.min_deg..=joint.max_deg)
-                            .fixed_decimals(1)
+                            .custom_formatter(|v, _| format!("{v:.1}"))
                             .clamping(egui::SliderClamping::Always),
                     );
+                    let moved = (*value - before).abs() > 1e-9;
                     // named for a screen reader (and the tests) by its joint, shown in the first column
                     let shown = *value;
                     r.widget_info(|| egui::WidgetInfo::slider(enabled, shown, &joint.name));
@@ -353,17 +377,19 @@ impl BodyPanel {
                         r.on_disabled_hover_text("no session drives Kaspar, or it is stopped")
                     };
                     let throttle = self.jog.last_sent.is_none_or(|t| t.elapsed() >= DRAG_SEND);
-                    if drives
-                        && !free
-                        && (r.drag_stopped() || (r.changed() && (!r.dragged() || throttle)))
-                    {
+                    let last = r.drag_stopped() && self.jog.unsent == Some(j);
+                    if drives && !free && moved && r.dragged() && !throttle {
+                        // the drag's latest value goes when it stops, if not before
+                        self.jog.unsent = Some(j);
+                    } else if drives && !free && (last || (moved && (!r.dragged() || throttle))) {
+                        self.jog.unsent = None;
                         out.push(Command::Body(BodyRequest::MoveJoint {
                             joint: joint.name.clone(),
                             deg: *value,
                         }));
                         self.jog.last_sent = Some(Instant::now());
                     }
-                    if (r.changed() || r.dragged())
+                    if (moved || r.dragged())
                         && let Some(t) = self.jog.touched.get_mut(j)
                     {
                         *t = Some(Instant::now());
@@ -375,95 +401,6 @@ impl BodyPanel {
                     ui.end_row();
                 }
             });
-    }
-
-    /// Torque off for a limb, the researcher moves it, Capture reads every joint into a pose; torque comes
-    /// back only through the gentle path.
-    fn hand_ui(
-        &mut self,
-        ui: &mut egui::Ui,
-        base: &BodyConfig,
-        snap: Option<&Snapshot>,
-        live: bool,
-        stopped: bool,
-        out: &mut Vec<Command>,
-    ) {
-        ui.strong("Capture by hand");
-        let limbs = limbs(base);
-        let held = snap.map(|s| s.held_by_hand.clone()).unwrap_or_default();
-        self.jog.limb = self.jog.limb.min(limbs.len().saturating_sub(1));
-        ui.add_enabled_ui(live, |ui| {
-            ui.horizontal(|ui| {
-                // the limbs at a click, and every joint on its own in a list
-                let groups = limbs.iter().take_while(|l| l.1.len() > 1 || !is_joint(base, &l.0));
-                for (i, (label, _)) in groups.enumerate() {
-                    ui.selectable_value(&mut self.jog.limb, i, label);
-                }
-                let shown = limbs
-                    .get(self.jog.limb)
-                    .filter(|l| is_joint(base, &l.0))
-                    .map_or("one joint", |l| l.0.as_str());
-                egui::ComboBox::from_id_salt("one-joint")
-                    .selected_text(shown)
-                    .show_ui(ui, |ui| {
-                        for (i, (label, _)) in limbs.iter().enumerate() {
-                            if is_joint(base, label) {
-                                ui.selectable_value(&mut self.jog.limb, i, label);
-                            }
-                        }
-                    });
-                let joints = limbs.get(self.jog.limb).map(|l| l.1.clone()).unwrap_or_default();
-                if ui.button("Torque off").clicked() {
-                    out.push(Command::Body(BodyRequest::Free {
-                        joints: joints.clone(),
-                        free: true,
-                    }));
-                }
-                let back = ui
-                    .add_enabled(!stopped, egui::Button::new("Torque back on (gently)"))
-                    .on_hover_text(
-                        "each joint is read back, held where it is, then its torque goes on; the next move \
-                         is at a quarter of its speed limit",
-                    )
-                    .on_disabled_hover_text("the robot is stopped");
-                if back.clicked() {
-                    out.push(Command::Body(BodyRequest::Free {
-                        joints,
-                        free: false,
-                    }));
-                }
-            });
-            if !held.is_empty() {
-                ui.colored_label(
-                    egui::Color32::from_rgb(180, 90, 0),
-                    format!("torque off: {}", held.join(", ")),
-                );
-            }
-            ui.horizontal(|ui| {
-                let label = ui.label("Capture as");
-                ui.add(
-                    egui::TextEdit::singleline(&mut self.jog.capture_name)
-                        .hint_text("name of the pose")
-                        .desired_width(140.0),
-                )
-                .labelled_by(label.id);
-                let name = self.jog.capture_name.trim().to_string();
-                if ui
-                    .add_enabled(!name.is_empty(), egui::Button::new("Capture"))
-                    .on_hover_text("reads every joint into a pose of this name")
-                    .clicked()
-                {
-                    let before = snap
-                        .and_then(|s| s.body.config.as_ref())
-                        .map_or(0, |c| std::sync::Arc::as_ptr(c) as usize);
-                    self.jog.capturing = Some((name.clone(), before));
-                    out.push(Command::Body(BodyRequest::Capture { pose: name }));
-                }
-            });
-        });
-        if !live {
-            ui.weak("Capture needs a session driving Kaspar.");
-        }
     }
 
     /// The body file's path the panel saves to (for the console's title and the tests).

@@ -184,6 +184,16 @@ impl ConsoleApp {
     /// Starts a session from the form (a study's group: its arm's configuration under the form, recorded
     /// with the deviations, into the study's sessions).
     pub fn start_session(&mut self, ctx: &egui::Context) {
+        // Kaspar connected for the Body panel: its stop and its freed limbs carry over to no session
+        if let Some(why) = self
+            .parts
+            .bench
+            .as_ref()
+            .and_then(crate::run::bench::Bench::holds_back)
+        {
+            self.start.error = Some(why);
+            return;
+        }
         let f = &self.form;
         let group_id = f.group_id.trim();
         if !group_id.is_empty() && !crate::study::is_group_id(group_id) {
@@ -399,6 +409,9 @@ impl ConsoleApp {
         };
         let commands = self.parts.body.ui(ui, &seen);
         self.commands.extend(commands);
+        if let Some(path) = self.parts.body.take_saved_as() {
+            self.defaults.robot.body = Some(path);
+        }
         match self.parts.body.take_bench_ask() {
             Some(true) if self.live.is_none() => {
                 let ctx = ui.ctx().clone();

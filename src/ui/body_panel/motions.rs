@@ -212,7 +212,8 @@ impl BodyPanel {
             return;
         };
         let before = steps.clone();
-        self.keyframes_ui(ui, &mut steps);
+        let keep_one = seen.game_gestures.contains(&g);
+        self.keyframes_ui(ui, &mut steps, keep_one);
         let from: Vec<f64> = match seen.snap {
             Some(s) if s.body.present.iter().any(Option::is_some) => base
                 .joints
@@ -306,7 +307,7 @@ impl BodyPanel {
     }
 
     /// The keyframes as rows: the pose, the time to reach it (0: at the joints' limits) and the hold.
-    fn keyframes_ui(&mut self, ui: &mut egui::Ui, steps: &mut Vec<GestureStep>) {
+    fn keyframes_ui(&mut self, ui: &mut egui::Ui, steps: &mut Vec<GestureStep>, keep_one: bool) {
         let poses: Vec<String> = self.motions.poses.keys().cloned().collect();
         let mut remove = None;
         let mut up = None;
@@ -324,7 +325,7 @@ impl BodyPanel {
                 let r = ui.add(
                     egui::Slider::new(&mut move_s, 0.0..=MAX_KEYFRAME_S)
                         .text(format!("move {} (s)", k + 1))
-                        .fixed_decimals(2),
+                        .custom_formatter(|v, _| format!("{v:.2}")),
                 );
                 if r.changed() {
                     // a typed "nan" is no time: at the limit
@@ -333,7 +334,7 @@ impl BodyPanel {
                 ui.add(
                     egui::Slider::new(&mut s.hold_s, 0.0..=MAX_KEYFRAME_S)
                         .text(format!("hold {} (s)", k + 1))
-                        .fixed_decimals(2),
+                        .custom_formatter(|v, _| format!("{v:.2}")),
                 );
                 if !s.hold_s.is_finite() {
                     s.hold_s = 0.0;
@@ -351,7 +352,14 @@ impl BodyPanel {
             steps.swap(k - 1, k);
         }
         if let Some(k) = remove {
-            steps.remove(k);
+            if keep_one && steps.len() == 1 {
+                self.say(Err(
+                    "the game plays this gesture after a press: it keeps at least one keyframe"
+                        .into(),
+                ));
+            } else {
+                steps.remove(k);
+            }
         }
         let pose = self.motions.pose.clone().or_else(|| poses.first().cloned());
         if ui
@@ -369,108 +377,5 @@ impl BodyPanel {
             });
         }
         ui.small("move 0: at each joint's speed limit");
-    }
-
-    #[allow(clippy::too_many_arguments)]
-    fn play_ui(
-        &mut self,
-        ui: &mut egui::Ui,
-        base: &BodyConfig,
-        g: &str,
-        steps: &[GestureStep],
-        seen: &Seen<'_>,
-        drives: bool,
-        out: &mut Vec<Command>,
-    ) {
-        let used: BTreeMap<String, Pose> = steps
-            .iter()
-            .filter_map(|s| {
-                self.motions
-                    .poses
-                    .get(&s.pose)
-                    .map(|p| (s.pose.clone(), p.clone()))
-            })
-            .collect();
-        let previewed = self
-            .motions
-            .previewed
-            .as_ref()
-            .is_some_and(|(n, s, p)| n == g && s == steps && *p == used);
-        let running = self.previewing();
-        ui.horizontal_wrapped(|ui| {
-            if ui
-                .add_enabled(
-                    !steps.is_empty() && !running,
-                    egui::Button::new("Preview on the simulated Kaspar"),
-                )
-                .clicked()
-            {
-                // the simulator stands where Kaspar is, so the preview starts where a play would
-                let stand: Vec<(String, f64)> = seen
-                    .snap
-                    .map(|s| {
-                        base.joints
-                            .iter()
-                            .zip(&s.body.present)
-                            .filter_map(|(j, p)| p.map(|d| (j.name.clone(), d)))
-                            .collect()
-                    })
-                    .unwrap_or_default();
-                let mut body = base.clone();
-                body.poses.extend(used.clone());
-                body.gestures.insert(g.to_string(), steps.to_vec());
-                let ctx = ui.ctx().clone();
-                let started = body.validate().map_err(|e| e.to_string()).and_then(|()| {
-                    Preview::start(body, g, stand, Box::new(move || ctx.request_repaint()))
-                        .map_err(|e| e.to_string())
-                });
-                match started {
-                    Ok(p) => {
-                        self.preview = Some(p);
-                        self.motions.previewed =
-                            Some((g.to_string(), steps.to_vec(), used.clone()));
-                        if seen.snap.is_some() {
-                            out.push(Command::Body(BodyRequest::Previewed {
-                                gesture: g.to_string(),
-                            }));
-                        }
-                    }
-                    Err(e) => self.say(Err(format!("the preview could not start: {e}"))),
-                }
-            }
-            if running && ui.button("Stop the preview").clicked() {
-                self.stop("the panel's Stop the preview");
-            }
-            let play = ui
-                .add_enabled(
-                    drives && previewed && !running,
-                    egui::Button::new("Play on Kaspar"),
-                )
-                .on_disabled_hover_text(if drives {
-                    "preview the gesture as it is now first"
-                } else {
-                    "no session drives Kaspar, or it is stopped"
-                });
-            if play.clicked() {
-                out.push(Command::Body(BodyRequest::Install {
-                    poses: used.clone(),
-                    gestures: BTreeMap::from([(g.to_string(), steps.to_vec())]),
-                }));
-                out.push(Command::Gesture(g.to_string()));
-            }
-        });
-        if let Some(p) = &self.preview {
-            let s = p.state();
-            let line = match (&s.error, s.done, s.stopped) {
-                (Some(e), _, _) => format!("preview of {}: {e}", s.gesture),
-                (None, _, true) => format!("preview of {} stopped", s.gesture),
-                (None, true, _) => format!("preview of {} played", s.gesture),
-                (None, false, _) => format!("previewing {} on the simulated Kaspar", s.gesture),
-            };
-            ui.label(line);
-            for w in &s.warnings {
-                ui.small(w);
-            }
-        }
     }
 }

@@ -11,15 +11,26 @@ impl BodyPanel {
             } else {
                 "Save"
             };
-            if ui
-                .add_enabled(self.file.is_some(), egui::Button::new(label))
-                .on_disabled_hover_text("the built-in body: save it as a file of its own")
-                .clicked()
+            let save = ui
+                .add_enabled(
+                    self.file.is_some() && self.motions.dirty,
+                    egui::Button::new(label),
+                )
+                .on_hover_text(
+                    "writes the file whole with these poses and gestures (its comments are not kept); the \
+                     previous file is kept as .bak",
+                )
+                .on_disabled_hover_text(if self.file.is_some() {
+                    "nothing changed since the file was opened or saved"
+                } else {
+                    "the built-in body: save it as a file of its own"
+                });
+            if save.clicked()
                 && let Some(file) = self.file.as_mut()
             {
                 let r = file.save(&self.motions.poses, &self.motions.gestures);
                 let path = file.path.clone();
-                self.saved(r.map(|()| path), out);
+                self.saved(r.map(|()| path), false, out);
             }
             let label = ui.label("file");
             ui.add(egui::TextEdit::singleline(&mut self.save_as).desired_width(260.0))
@@ -31,9 +42,37 @@ impl BodyPanel {
                         self.file = Some(f);
                         path
                     });
-                self.saved(r, out);
+                self.saved(r, true, out);
+            }
+            if let Some(path) = self.file.as_ref().map(|f| f.path.clone())
+                && ui
+                    .button("Open the file again")
+                    .on_hover_text("reads the body file as it is on disk now; unsaved changes are dropped")
+                    .clicked()
+            {
+                self.reopen(&path);
             }
         });
+    }
+
+    /// Reads the body file again (a second click when there are unsaved changes).
+    fn reopen(&mut self, path: &std::path::Path) {
+        if self.motions.dirty && !self.confirm_reopen {
+            self.confirm_reopen = true;
+            self.say(Err(
+                "there are unsaved changes: press Open the file again once more to drop them"
+                    .into(),
+            ));
+            return;
+        }
+        self.confirm_reopen = false;
+        self.base = None;
+        self.file = None;
+        self.motions = Motions::default();
+        self.load(Some(path));
+        if self.base.is_some() {
+            self.say(Ok(format!("{} read again", path.display())));
+        }
     }
 
     /// After a save: said, and the saved poses and gestures put into the running session's body (the
@@ -41,6 +80,7 @@ impl BodyPanel {
     fn saved(
         &mut self,
         r: Result<PathBuf, crate::robot::body::save::SaveError>,
+        as_new: bool,
         out: &mut Vec<Command>,
     ) {
         match r {
@@ -55,10 +95,18 @@ impl BodyPanel {
                     poses: self.motions.poses.keys().cloned().collect(),
                     gestures: self.motions.gestures.keys().cloned().collect(),
                 }));
-                self.say(Ok(format!(
-                    "saved to {} (the previous file kept as .bak)",
-                    path.display()
-                )));
+                if as_new {
+                    self.say(Ok(format!(
+                        "saved as {}: the console's next sessions use it",
+                        path.display()
+                    )));
+                    self.saved_as = Some(path);
+                } else {
+                    self.say(Ok(format!(
+                        "saved to {} (the previous file kept as .bak)",
+                        path.display()
+                    )));
+                }
             }
             Err(e) => self.say(Err(crate::files::chain(&e))),
         }
