@@ -895,3 +895,23 @@ fn a_script_longer_than_the_game_says_what_was_not_played() {
         "{err}"
     );
 }
+
+/// `--version` says the version and the commit the binary was built from.
+#[test]
+fn version_says_the_version_and_the_commit_it_was_built_from() {
+    let out = common::bin().arg("--version").output().unwrap();
+    let said = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success());
+    assert!(said.contains(env!("CARGO_PKG_VERSION")), "{said}");
+    let head = std::process::Command::new("git")
+        .args(["rev-parse", "--short=12", "HEAD"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string());
+    match head {
+        Some(c) => assert!(said.contains(&format!("commit {c}")), "{said} for {c}"),
+        None => assert!(said.contains("unknown commit"), "{said}"),
+    }
+}

@@ -25,7 +25,7 @@ use args::invalid;
 #[derive(Parser)]
 #[command(
     name = "kaspar-teach",
-    version,
+    version = concat!(env!("CARGO_PKG_VERSION"), " (", env!("KASPAR_TEACH_COMMIT"), ")"),
     about = "Operator console for Kaspar in the children-teach-the-robot game"
 )]
 pub struct Cli {
