@@ -121,6 +121,20 @@ fn goals(log: &SimLog, from: usize, id: u8) -> Vec<(i32, f64)> {
         .collect()
 }
 
+/// The goals and torque-ons the servos received from event `from` on.
+fn motions_since(log: &SimLog, from: usize) -> Vec<ServoEvent> {
+    log.events[from..]
+        .iter()
+        .filter(|e| {
+            matches!(
+                e,
+                ServoEvent::Goal { .. } | ServoEvent::Torque { on: true, .. }
+            )
+        })
+        .copied()
+        .collect()
+}
+
 fn type_into(h: &mut Harness<'_, ConsoleApp>, label: &str, text: &str) {
     let field = h.get_by_role_and_label(Role::TextInput, label);
     field.focus();
@@ -202,16 +216,7 @@ fn a_slider_moves_its_joint_within_its_limits_and_speed_and_nothing_moves_while_
         h.step();
         std::thread::sleep(Duration::from_millis(10));
     }
-    let after: Vec<_> = sim.log().events[from..]
-        .iter()
-        .filter(|e| {
-            matches!(
-                e,
-                ServoEvent::Goal { .. } | ServoEvent::Torque { on: true, .. }
-            )
-        })
-        .copied()
-        .collect();
+    let after = motions_since(&sim.log(), from);
     assert!(after.is_empty(), "sent while stopped: {after:?}");
     let path = h.state().live().unwrap().timeline().to_path_buf();
     drop(h);
@@ -471,18 +476,7 @@ fn moved_after_the_stop(log: &SimLog, from: usize) -> (Option<usize>, Vec<ServoE
         .iter()
         .position(|e| matches!(e, ServoEvent::Torque { on: false, .. }))
         .map(|i| i + from);
-    let after = off.map_or_else(Vec::new, |i| {
-        log.events[i..]
-            .iter()
-            .filter(|e| {
-                matches!(
-                    e,
-                    ServoEvent::Goal { .. } | ServoEvent::Torque { on: true, .. }
-                )
-            })
-            .copied()
-            .collect()
-    });
+    let after = off.map_or_else(Vec::new, |i| motions_since(log, i));
     (off, after)
 }
 
@@ -659,16 +653,7 @@ fn without_a_session_the_panel_connects_kaspar_and_the_stop_and_its_release_hold
         h.step();
         std::thread::sleep(Duration::from_millis(10));
     }
-    let after: Vec<ServoEvent> = sim.log().events[stopped_at..]
-        .iter()
-        .filter(|e| {
-            matches!(
-                e,
-                ServoEvent::Goal { .. } | ServoEvent::Torque { on: true, .. }
-            )
-        })
-        .copied()
-        .collect();
+    let after = motions_since(&sim.log(), stopped_at);
     assert!(after.is_empty(), "moved while stopped: {after:?}");
 
     // released by a person, then resumed: back to rest gently

@@ -325,18 +325,23 @@ impl Robot {
         self.known[j] = true;
     }
 
-    /// Moves to a named pose at full permitted speed.
-    pub fn pose(&mut self, name: &str) -> Result<Duration, PartError> {
+    /// A named pose's targets, by joint index.
+    fn pose_targets(&self, name: &str) -> Result<Vec<(usize, f64)>, PartError> {
         let Some(pose) = self.body.poses.get(name) else {
             return Err(PartError::no_such_motion(
                 Part::Robot,
                 format!("the body has no pose {name:?}"),
             ));
         };
-        let targets: Vec<(usize, f64)> = pose
+        Ok(pose
             .iter()
             .filter_map(|(joint, deg)| self.body.joint_index(joint).map(|j| (j, *deg)))
-            .collect();
+            .collect())
+    }
+
+    /// Moves to a named pose at full permitted speed.
+    pub fn pose(&mut self, name: &str) -> Result<Duration, PartError> {
+        let targets = self.pose_targets(name)?;
         self.command(&targets, 1.0)
     }
 
@@ -350,16 +355,7 @@ impl Robot {
         let Some(seconds) = move_s else {
             return self.pose(name).map(|d| (d, Vec::new()));
         };
-        let Some(pose) = self.body.poses.get(name) else {
-            return Err(PartError::no_such_motion(
-                Part::Robot,
-                format!("the body has no pose {name:?}"),
-            ));
-        };
-        let targets: Vec<(usize, f64)> = pose
-            .iter()
-            .filter_map(|(joint, deg)| self.body.joint_index(joint).map(|j| (j, *deg)))
-            .collect();
+        let targets = self.pose_targets(name)?;
         self.command_timed(&targets, seconds)
     }
 
