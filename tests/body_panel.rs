@@ -197,6 +197,14 @@ fn a_slider_moves_its_joint_within_its_limits_and_speed_and_nothing_moves_while_
         "{:?}",
         sim.log().out_of_range
     );
+    // left at its limit, where the joint reads a hair past it, the slider sends nothing more; and a
+    // game key pressed under the panel presses nothing
+    h.key_press(egui::Key::R);
+    // (at a quarter of 60 deg/s, 20 to 60 degrees takes 2.7 s: then it stands at its limit)
+    for _ in 0..450 {
+        h.step();
+        std::thread::sleep(Duration::from_millis(10));
+    }
 
     // stopped: the sliders are disabled and a value set anyway sends nothing
     h.key_press(egui::Key::Escape);
@@ -232,6 +240,16 @@ fn a_slider_moves_its_joint_within_its_limits_and_speed_and_nothing_moves_while_
         .filter(|e| matches!(e.kind, EventKind::Act(Act::Joint { .. })))
         .collect();
     assert_eq!(joints.len(), 2, "{joints:?}");
+    assert!(
+        !rec.events.iter().any(|e| matches!(
+            e.kind,
+            EventKind::Feedback {
+                source: kaspar_teach::game::FeedbackSource::Keyboard,
+                ..
+            }
+        )),
+        "R under the Body panel pressed red"
+    );
     sim.shutdown();
 }
 
@@ -424,6 +442,9 @@ fn a_gesture_of_three_keyframes_is_made_saved_reloaded_and_played_in_order_withi
             });
             h.get_by_label("gesture: bow").click();
         } else {
+            // the game's keys are off under the Body panel
+            h.get_by_label("Close the Body panel").click();
+            h.step();
             h.key_press(egui::Key::Num9);
         }
         h.step();
@@ -536,7 +557,8 @@ fn the_stop_ends_a_preview_and_a_play_on_kaspar_with_no_goal_after_it() {
     h.step();
     h.get_by_label_contains("Release").click();
     h.step();
-    h.key_press(egui::Key::P);
+    step_until(&mut h, "released", |h| h.query_by_label("Resume").is_some());
+    h.get_by_label("Resume").click();
     h.step();
     step_until(&mut h, "resumed", |h| {
         h.state().live().unwrap().snapshot().stopped.is_none()

@@ -18,6 +18,8 @@ const PROGRAMS: &[(&str, &str)] = &[
     ("convert", "imagemagick"),
     // tools/paper-comparison.sh (tests/questionnaires.rs), and the interpreter of .venv-sdk
     ("python3", "python3"),
+    // the build script stamps the commit (--version), and tests/cli.rs compares it with git's
+    ("git", "git"),
 ];
 
 /// The libraries the window opens with dlopen under Xvfb, by the package that has each, and who opens it.

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Installs what a bare Debian 12 (or Ubuntu) needs to build kaspar-teach, run its tests and open its window:
 # - the build: a C toolchain, pkg-config and the ALSA headers; ca-certificates (crates.io and PyPI over TLS)
-#   and curl (rustup's installer); GStreamer 1.22's headers and its free plugins (base: decoding, Vorbis,
+#   and curl (rustup's installer); git (the build stamps the commit it was built from, `--version`); GStreamer 1.22's headers and its free plugins (base: decoding, Vorbis,
 #   Opus, conversion, resampling, the app sink; good: Matroska, VP8, WAV), for the session's media;
 # - the window's run-time libraries, which winit and wgpu open with dlopen when the window opens, so that no
 #   build step notices them missing: Xlib with its XCB glue, Xcursor, XInput2 and xkbcommon's X11 part (winit),
@@ -16,7 +16,7 @@
 set -euo pipefail
 
 packages=(
-  build-essential pkg-config libasound2-dev ca-certificates curl
+  build-essential pkg-config libasound2-dev ca-certificates curl git
   libx11-6 libx11-xcb1 libxcursor1 libxi6 libxkbcommon-x11-0
   libvulkan1 mesa-vulkan-drivers libegl1 libegl-mesa0 libgl1-mesa-dri
   xvfb xdotool imagemagick python3 python3-venv python3-numpy

@@ -69,7 +69,7 @@ struct Jog {
     limb: usize,
     capture_name: String,
     /// A pose's name whose replacement by a capture was asked once: a second Capture replaces it.
-    confirm_replace: Option<String>,
+    confirm_replace: Option<(String, Instant)>,
     /// A capture asked for: the pose's name, and the body it must differ from.
     capturing: Option<(String, usize)>,
 }
@@ -255,7 +255,12 @@ impl BodyPanel {
         }
         if let Some(s) = seen.snap {
             self.readback(s, &mut out);
+            if s.body.config.is_some() {
+                // the present positions keep coming while nothing else redraws the window
+                ui.ctx().request_repaint_after(READBACK);
+            }
         }
+        ui.small("G, R and the other keys of the game are off while this panel is open; Esc still stops Kaspar.");
         if let Some((ok, m)) = &self.message {
             let color = if *ok {
                 egui::Color32::from_rgb(40, 130, 60)
@@ -358,6 +363,9 @@ impl BodyPanel {
                         continue;
                     };
                     let enabled = drives && !free;
+                    // a joint read a hair past its limit (90.04 for 90) is shown at the limit: the
+                    // slider's own clamp would otherwise count as a move
+                    *value = value.clamp(joint.min_deg, joint.max_deg);
                     let before = *value;
                     // shown to a tenth, never rounded: a slider that rounded its value each frame would
                     // take its own rounding for a move and send it
@@ -377,8 +385,11 @@ impl BodyPanel {
                         r.on_disabled_hover_text("no session drives Kaspar, or it is stopped")
                     };
                     let throttle = self.jog.last_sent.is_none_or(|t| t.elapsed() >= DRAG_SEND);
-                    let last = r.drag_stopped() && self.jog.unsent == Some(j);
-                    if drives && !free && moved && r.dragged() && !throttle {
+                    let last = (r.drag_stopped() || r.lost_focus()) && self.jog.unsent == Some(j);
+                    // a number being typed goes when it is entered (Enter, or a click away), not at
+                    // each keystroke ("9" on the way to "90")
+                    let typing = r.has_focus() && !r.dragged();
+                    if drives && !free && moved && (typing || (r.dragged() && !throttle)) {
                         // the drag's latest value goes when it stops, if not before
                         self.jog.unsent = Some(j);
                     } else if drives && !free && (last || (moved && (!r.dragged() || throttle))) {

@@ -61,7 +61,8 @@ impl ConsoleApp {
             self.send(Command::ReleaseStop);
         }
         // the questionnaire's panel takes the digits and the arrows: no Wizard-of-Oz key fires under it
-        if typing || self.questions.is_open() {
+        // nor under the Body panel: a letter that misses a text box must not press for the children
+        if typing || self.questions.is_open() || self.parts.body.open {
             return;
         }
         if pressed(egui::Key::G) {

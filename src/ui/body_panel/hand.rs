@@ -4,6 +4,9 @@
 
 use super::*;
 
+/// How long a first Capture over an existing pose waits for the second that replaces it.
+const CONFIRM_CAPTURE: Duration = Duration::from_secs(5);
+
 impl BodyPanel {
     /// Torque off for a limb, the researcher moves it, Capture reads every joint into a pose; torque comes
     /// back only through the gentle path.
@@ -109,7 +112,11 @@ impl BodyPanel {
             return false;
         }
         if self.motions.poses.contains_key(name)
-            && self.jog.confirm_replace.as_deref() != Some(name)
+            && !self
+                .jog
+                .confirm_replace
+                .as_ref()
+                .is_some_and(|(n, at)| n == name && at.elapsed() < CONFIRM_CAPTURE)
         {
             let game = if name == "rest" || name.starts_with("point_") {
                 " (the game moves to it)"
@@ -120,7 +127,7 @@ impl BodyPanel {
                 false,
                 format!("there is a pose {name}{game}: press Capture again to replace it"),
             ));
-            self.jog.confirm_replace = Some(name.to_string());
+            self.jog.confirm_replace = Some((name.to_string(), Instant::now()));
             return false;
         }
         self.jog.confirm_replace = None;

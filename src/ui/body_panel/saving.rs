@@ -50,13 +50,13 @@ impl BodyPanel {
                     .on_hover_text("reads the body file as it is on disk now; unsaved changes are dropped")
                     .clicked()
             {
-                self.reopen(&path);
+                self.reopen(&path, out);
             }
         });
     }
 
     /// Reads the body file again (a second click when there are unsaved changes).
-    fn reopen(&mut self, path: &std::path::Path) {
+    fn reopen(&mut self, path: &std::path::Path, out: &mut Vec<Command>) {
         if self.motions.dirty && !self.confirm_reopen {
             self.confirm_reopen = true;
             self.say(Err(
@@ -66,12 +66,28 @@ impl BodyPanel {
             return;
         }
         self.confirm_reopen = false;
+        // read first: a file that cannot be read leaves the panel as it was
+        if let Err(e) = BodyFile::open(path) {
+            self.say(Err(format!(
+                "{}; the panel keeps what it had",
+                crate::files::chain(&e)
+            )));
+            return;
+        }
         self.base = None;
         self.file = None;
         self.motions = Motions::default();
         self.load(Some(path));
         if self.base.is_some() {
-            self.say(Ok(format!("{} read again", path.display())));
+            // the running session's body becomes the file's again, as the panel shows it
+            out.push(Command::Body(BodyRequest::Install {
+                poses: self.motions.poses.clone(),
+                gestures: self.motions.gestures.clone(),
+            }));
+            self.say(Ok(format!(
+                "{} read again (and put into the running session's body)",
+                path.display()
+            )));
         }
     }
 
