@@ -720,3 +720,56 @@ fn without_a_session_the_panel_connects_kaspar_and_the_stop_and_its_release_hold
     drop(h);
     sim.shutdown();
 }
+
+/// A joint's value typed into its number box goes to the servo once it is entered, not at each keystroke
+/// (typing 45 used to send 4 first, and the joint started towards it).
+#[test]
+fn a_typed_joint_value_is_sent_when_entered_not_at_each_keystroke() {
+    let (_dir, _path, sim, mut h) = console(false);
+    start_and_open(&mut h);
+    let body = sim.body().clone();
+    let j = body.joint_index("HEAD_ROT").unwrap();
+    let joint = body.joints[j].clone();
+    // the number boxes: the volume's first (the status line), then one a joint, in the body's order
+    let boxes = h.get_all_by_role(Role::SpinButton).count();
+    assert!(boxes > body.joints.len(), "{boxes} number boxes");
+    let from = sim.log().events.len();
+    h.get_all_by_role(Role::SpinButton)
+        .nth(1 + j)
+        .unwrap()
+        .focus();
+    h.step();
+    h.step();
+    // the whole number selected, to be typed over
+    h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::A);
+    h.step();
+    for digit in ["4", "5"] {
+        h.get_all_by_role(Role::SpinButton)
+            .nth(1 + j)
+            .unwrap()
+            .type_text(digit);
+        h.step();
+        h.step();
+    }
+    for _ in 0..30 {
+        h.step();
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let typed = goals(&sim.log(), from, joint.id);
+    assert!(typed.is_empty(), "sent while typing: {typed:?}");
+    h.key_press(egui::Key::Enter);
+    h.step();
+    let want = joint.model.degrees_to_raw(45.0);
+    step_until(&mut h, "the entered value's goal", |_| {
+        goals(&sim.log(), from, joint.id)
+            .iter()
+            .any(|g| g.0 == want)
+    });
+    let sent: Vec<i32> = goals(&sim.log(), from, joint.id)
+        .iter()
+        .map(|g| g.0)
+        .collect();
+    assert!(sent.iter().all(|r| *r == want), "{sent:?}");
+    drop(h);
+    sim.shutdown();
+}
