@@ -939,3 +939,48 @@ fn a_port_that_echoes_every_byte_is_no_servo_answering() {
     stop.store(true, std::sync::atomic::Ordering::Relaxed);
     echoing.join().unwrap();
 }
+
+/// A gesture's later keyframes are timed as the Body panel's editor shows them: each after the previous
+/// one's move (at most as fast as its joints' limits, a keyframe asking more slowed to them) and hold, not
+/// after the hold alone.
+#[test]
+fn a_gestures_keyframes_wait_for_the_previous_move_and_its_hold() {
+    use kaspar_teach::robot::body::GestureStep;
+    use kaspar_teach::session::Body;
+    let mut body = BodyConfig::kaspar_1c().unwrap();
+    let step = |pose: &str, move_s: Option<f64>, hold_s: f64| GestureStep {
+        pose: pose.into(),
+        move_s,
+        hold_s,
+    };
+    // nod_down -20, nod_up +5 (25 degrees, asked in 0.02 s: slowed to 60 deg/s), then look_at_children
+    body.gestures.insert(
+        "bow".into(),
+        vec![
+            step("nod_down", Some(1.0), 0.3),
+            step("nod_up", Some(0.02), 0.3),
+            step("look_at_children", None, 0.0),
+        ],
+    );
+    let sim = SimKaspar::start(&body, None).unwrap();
+    let mut rb = RobotBody::new(Robot::connect(sim.body_on_ports(), serial_opener()));
+    rb.wake().unwrap();
+    let later = rb.gesture("bow").unwrap();
+    assert_eq!(later.len(), 2);
+    let limit = body.joints[body.joint_index("HEAD_VERT").unwrap()].speed_limit_deg_s;
+    // the second after the first's 1 s move and 0.3 s hold; the third after the second's slowed move
+    // (25 degrees at the limit) and its hold
+    let second = later[0].0.as_secs_f64();
+    let third = later[1].0.as_secs_f64();
+    assert!(
+        (second - 1.3).abs() < 0.05,
+        "the second keyframe at {second} s"
+    );
+    let slowed = 25.0 / limit;
+    assert!(
+        (third - (second + slowed + 0.3)).abs() < 0.05,
+        "the third keyframe at {third} s, the second at {second} s"
+    );
+    drop(rb);
+    sim.shutdown();
+}

@@ -70,13 +70,25 @@ impl Body for RobotBody {
                 ),
             ));
         }
+        // the keyframes' timing as the Body panel's editor shows it: each after the previous one's move (no
+        // joint faster than its limit) and hold, from where the joints are believed to be now
+        let plan = body::keyframes::plan(
+            &self.robot.body,
+            &self.robot.body.poses,
+            &steps,
+            &self.robot.goal_deg,
+        );
         let moving = self.pose_in(&first.pose, first.move_s)?;
-        // the later steps, each after the previous one's motion and hold (validated finite at load; a value
-        // that is not still cannot panic here)
+        // (validated finite at load; a value that is not still cannot panic here)
         let hold = crate::bounds::seconds;
         let mut at = moving.saturating_add(hold(first.hold_s));
         let mut later = Vec::new();
-        for s in &steps[1..] {
+        for (k, s) in steps.iter().enumerate().skip(1) {
+            let planned = plan
+                .keyframes
+                .get(k)
+                .map_or(Duration::ZERO, |t| hold(t.start_s));
+            at = at.max(planned);
             later.push((at, s.clone()));
             at = at.saturating_add(hold(s.hold_s));
         }
