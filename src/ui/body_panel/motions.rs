@@ -11,6 +11,23 @@ fn game_pose(name: &str) -> bool {
     name == "rest" || name.starts_with("point_")
 }
 
+/// A row of names to pick one from ("pose rest", "gesture nod").
+fn pick_ui<'a>(
+    ui: &mut egui::Ui,
+    kind: &str,
+    names: impl Iterator<Item = &'a String>,
+    selected: &mut Option<String>,
+) {
+    ui.horizontal_wrapped(|ui| {
+        for n in names {
+            let on = selected.as_deref() == Some(n.as_str());
+            if ui.selectable_label(on, format!("{kind} {n}")).clicked() {
+                *selected = Some(n.clone());
+            }
+        }
+    });
+}
+
 /// The longest time to reach or hold a keyframe that the panel's sliders offer (the body file allows more).
 pub const MAX_KEYFRAME_S: f64 = 10.0;
 
@@ -68,15 +85,12 @@ impl BodyPanel {
         out: &mut Vec<Command>,
     ) {
         ui.strong("Poses");
-        ui.horizontal_wrapped(|ui| {
-            let names: Vec<String> = self.motions.poses.keys().cloned().collect();
-            for n in names {
-                let on = self.motions.pose.as_deref() == Some(&n);
-                if ui.selectable_label(on, format!("pose {n}")).clicked() {
-                    self.motions.pose = Some(n);
-                }
-            }
-        });
+        pick_ui(
+            ui,
+            "pose",
+            self.motions.poses.keys(),
+            &mut self.motions.pose,
+        );
         let sel = self.motions.pose.clone();
         ui.horizontal_wrapped(|ui| {
             if ui.button("New pose from the sliders").clicked() {
@@ -195,15 +209,12 @@ impl BodyPanel {
         out: &mut Vec<Command>,
     ) {
         ui.strong("Gestures");
-        ui.horizontal_wrapped(|ui| {
-            let names: Vec<String> = self.motions.gestures.keys().cloned().collect();
-            for n in names {
-                let on = self.motions.gesture.as_deref() == Some(&n);
-                if ui.selectable_label(on, format!("gesture {n}")).clicked() {
-                    self.motions.gesture = Some(n);
-                }
-            }
-        });
+        pick_ui(
+            ui,
+            "gesture",
+            self.motions.gestures.keys(),
+            &mut self.motions.gesture,
+        );
         ui.horizontal_wrapped(|ui| self.gesture_list_buttons(ui, &seen.game_gestures));
         let Some(g) = self.motions.gesture.clone() else {
             return;
