@@ -312,7 +312,16 @@ fn stop_reaches_the_simulated_kaspar_from_any_state() {
 fn release_and_resume(h: &mut Harness<'_, ConsoleApp>) {
     h.get_by_label("Release stop").click();
     h.step();
-    h.step();
+    // the confirming button shows on a frame after the click (a loaded machine may take a few)
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while h
+        .query_by_label("Click again to release the stop")
+        .is_none()
+    {
+        assert!(Instant::now() < deadline, "the release's confirming button");
+        h.step();
+        std::thread::sleep(Duration::from_millis(5));
+    }
     h.get_by_label("Click again to release the stop").click();
     h.step();
     wait(h, "the release", |s| {
