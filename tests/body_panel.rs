@@ -40,27 +40,15 @@ fn console(
     let sim = SimKaspar::start(&body, None).unwrap();
     let mut config = Config::default();
     config.protocol.teach_pointing = teach;
+    let robot = RobotOptions {
+        choice: RobotChoice::Dynamixel1,
+        body: Some(body_path.clone()),
+        port: Some(sim.ports[0].to_string_lossy().into_owned()),
+        baud: None,
+    };
     let opts = LiveOptions {
         config,
-        seed: Some(7),
-        meta: Default::default(),
-        robot: RobotOptions {
-            choice: RobotChoice::Dynamixel1,
-            body: Some(body_path.clone()),
-            port: Some(sim.ports[0].to_string_lossy().into_owned()),
-            baud: None,
-        },
-        out: Some(dir.path().join("session.ron")),
-        sessions_dir: dir.path().to_path_buf(),
-        speed: 40.0,
-        placement: None,
-        supervision: Default::default(),
-        button_box: None,
-        audio: Default::default(),
-        stop_switch: None,
-        iristk: None,
-        study: None,
-        media: None,
+        ..common::live_options(dir.path(), robot)
     };
     let mut app = ConsoleApp::new(opts);
     app.wizard.keymap = Some(kaspar_teach::buttons::keymap::KeyMap::parse("bow,9\n").0);

@@ -749,28 +749,19 @@ fn a_disk_nearly_full_stops_the_video_and_the_session_goes_on_to_its_end() {
     assert!(e.contains("free on the disk of"), "{e}");
     room_for_video(d, 0).unwrap();
 
+    let robot = kaspar_teach::run::headless::RobotOptions {
+        choice: kaspar_teach::run::headless::RobotChoice::None,
+        ..Default::default()
+    };
     let opts = LiveOptions {
-        config: Default::default(),
         seed: Some(3),
-        meta: Default::default(),
-        robot: kaspar_teach::run::headless::RobotOptions {
-            choice: kaspar_teach::run::headless::RobotChoice::None,
-            ..Default::default()
-        },
         out: Some(d.join("full.ron")),
-        sessions_dir: d.to_path_buf(),
         speed: 5.0,
-        placement: None,
-        supervision: Default::default(),
-        button_box: None,
-        audio: Default::default(),
-        stop_switch: None,
-        iristk: None,
-        study: None,
         media: Some(kaspar_teach::media::record::RecordOptions {
             microphone: None,
             ..Default::default()
         }),
+        ..common::live_options(d, robot)
     };
     let live = LiveHandle::start(opts, Box::new(|| {})).unwrap();
     let camera = live.camera().unwrap().clone();

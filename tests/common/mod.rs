@@ -101,3 +101,28 @@ pub fn torque_off_after_last_motion(log: &kaspar_teach::robot::sim::SimLog) -> V
     off.dedup();
     off
 }
+
+/// A live session's options for a window or live-handle test: seed 7, 40 times live pace, recording to
+/// `dir/session.ron`, no box, no camera; a test changes what it needs with `..live_options(..)`.
+pub fn live_options(
+    dir: &Path,
+    robot: kaspar_teach::run::headless::RobotOptions,
+) -> kaspar_teach::run::live::LiveOptions {
+    kaspar_teach::run::live::LiveOptions {
+        config: Default::default(),
+        seed: Some(7),
+        meta: Default::default(),
+        robot,
+        out: Some(dir.join("session.ron")),
+        sessions_dir: dir.to_path_buf(),
+        speed: 40.0,
+        placement: None,
+        supervision: Default::default(),
+        button_box: None,
+        audio: Default::default(),
+        stop_switch: None,
+        iristk: None,
+        study: None,
+        media: None,
+    }
+}
