@@ -17,6 +17,7 @@ pub mod iristk;
 pub mod learner;
 pub mod media;
 pub mod montecarlo;
+pub mod places;
 pub mod planning;
 pub mod questionnaire;
 pub mod review;

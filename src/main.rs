@@ -16,7 +16,13 @@ fn main() -> std::process::ExitCode {
         .init();
     // Ctrl-C, SIGTERM and a panic stop the robot and end the recording before the process goes
     kaspar_teach::exit::install();
-    match cli::run(Cli::parse()) {
+    let args: Vec<std::ffi::OsString> = std::env::args_os().collect();
+    let ran = if args.get(1).is_some_and(|a| a == cli::package::COMMAND) {
+        cli::package::run_from(args)
+    } else {
+        cli::run(Cli::parse_from(args))
+    };
+    match ran {
         Ok(()) => std::process::ExitCode::SUCCESS,
         // a file or a value the user gave is wrong, or an output the guard refused: like a usage error, exit
         // status 2

@@ -36,7 +36,7 @@ const LAYERS: &[(&str, &[&str])] = &[
         &["robot", "audio", "buttons", "iristk", "media"],
     ),
     ("view", &["view"]),
-    ("run", &["run", "exit"]),
+    ("run", &["run", "exit", "places"]),
     ("review", &["review"]),
     ("window", &["ui"]),
 ];

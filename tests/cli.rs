@@ -3,6 +3,7 @@
 mod common;
 
 use common::*;
+use std::path::Path;
 use std::time::{Duration, Instant};
 
 #[test]
@@ -914,4 +915,105 @@ fn version_says_the_version_and_the_commit_it_was_built_from() {
         Some(c) => assert!(said.contains(&format!("commit {c}")), "{said} for {c}"),
         None => assert!(said.contains("unknown commit"), "{said}"),
     }
+}
+
+/// The program at `dir/usr/bin/kaspar-teach`, as the package installs it: a hard link to the one cargo built
+/// (a copy where the link cannot be made), which is then not in a source tree.
+fn installed_copy(dir: &Path) -> std::path::PathBuf {
+    let bin = dir.join("usr/bin");
+    std::fs::create_dir_all(&bin).unwrap();
+    std::fs::create_dir_all(dir.join("usr/share/kaspar-teach/robots")).unwrap();
+    let exe = bin.join("kaspar-teach");
+    if std::fs::hard_link(env!("CARGO_BIN_EXE_kaspar-teach"), &exe).is_err() {
+        std::fs::copy(env!("CARGO_BIN_EXE_kaspar-teach"), &exe).unwrap();
+    }
+    exe
+}
+
+#[test]
+fn an_installed_program_records_into_the_users_data_folder_and_says_so_in_its_help() {
+    let dir = tempfile::tempdir().unwrap();
+    let exe = installed_copy(dir.path());
+    let (home, cwd) = (dir.path().join("home"), dir.path().join("cwd"));
+    std::fs::create_dir_all(&cwd).unwrap();
+    let data = home.join("data");
+    let run = |args: &[&str]| {
+        std::process::Command::new(&exe)
+            .args(args)
+            .current_dir(&cwd)
+            .env("HOME", &home)
+            .env("XDG_DATA_HOME", &data)
+            .env("XDG_CONFIG_HOME", home.join("config"))
+            .output()
+            .unwrap()
+    };
+    let out = run(&["headless", "--fast", "--seed", "4"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let recording = std::path::PathBuf::from(common::stdout(&out).trim());
+    assert_eq!(
+        recording.parent(),
+        Some(data.join("kaspar-teach/sessions").as_path())
+    );
+    assert!(recording.is_file());
+    assert!(
+        !cwd.join("sessions").exists(),
+        "nothing recorded into the current folder"
+    );
+    let help = common::stdout(&run(&["headless", "--help"]));
+    assert!(
+        help.contains(&format!(
+            "[default: {}]",
+            data.join("kaspar-teach/sessions").display()
+        )),
+        "{help}"
+    );
+    let help = common::stdout(&run(&["gui", "--help"]));
+    assert!(
+        help.contains(&format!(
+            "[default: {}]",
+            home.join("config/kaspar-teach/boxes.ron").display()
+        )),
+        "{help}"
+    );
+    // `--sessions` puts it elsewhere, `sessions/` of an older version among them
+    let out = run(&[
+        "headless",
+        "--fast",
+        "--seed",
+        "4",
+        "--sessions",
+        "sessions",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(std::fs::read_dir(cwd.join("sessions")).unwrap().count(), 1);
+}
+
+#[test]
+fn a_program_run_from_its_source_tree_records_into_sessions_in_the_current_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = common::bin()
+        .args(["headless", "--fast", "--seed", "4"])
+        .current_dir(dir.path())
+        .env("XDG_DATA_HOME", dir.path().join("data"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let recording = dir.path().join(common::stdout(&out).trim());
+    assert_eq!(
+        recording.parent(),
+        Some(dir.path().join("sessions").as_path())
+    );
+    assert!(!dir.path().join("data").exists());
 }

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 use eframe::egui;
 use egui_kittest::Harness;
-use egui_kittest::kittest::Queryable;
+use egui_kittest::kittest::{NodeT, Queryable};
 use kaspar_teach::config::Config;
 use kaspar_teach::game::Phase;
 use kaspar_teach::robot::BodyConfig;
@@ -1336,4 +1336,49 @@ fn the_console_records_the_room_shows_its_preview_and_a_lost_camera_without_stop
         Err(e) => panic!("the video after the loss: {e}"),
     }
     assert!(latest > 0.0);
+}
+
+#[test]
+fn the_help_menu_opens_the_guide_and_the_start_form_says_where_recordings_go() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut h = harness(ConsoleApp::new(options(
+        dir.path(),
+        RobotOptions::default(),
+    )));
+    h.step();
+    let said = format!("Recordings go into {}", dir.path().display());
+    assert!(h.query_by_label(&said).is_some(), "the start form: {said}");
+    h.get_by_label("Help").click();
+    h.run();
+    assert_eq!(h.query_all_by_label(&said).count(), 2, "the Help menu too");
+    assert!(
+        h.query_by_label_contains(concat!("kaspar-teach ", env!("CARGO_PKG_VERSION"), " ("))
+            .is_some()
+    );
+    // run from this source tree, the guide is the book `mdbook build docs/guide` makes (CI builds it first)
+    let book = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/guide/book/index.html");
+    let item = h.get_by_label("User guide");
+    if !book.is_file() {
+        assert!(
+            item.accesskit_node().is_disabled(),
+            "no guide built, yet the item is enabled"
+        );
+        return;
+    }
+    item.click();
+    let mut opened = Vec::new();
+    for _ in 0..3 {
+        h.step();
+        opened.extend(
+            h.output()
+                .platform_output
+                .commands
+                .iter()
+                .filter_map(|c| match c {
+                    egui::OutputCommand::OpenUrl(u) => Some(u.url.clone()),
+                    _ => None,
+                }),
+        );
+    }
+    assert_eq!(opened, [format!("file://{}", book.display())]);
 }

@@ -26,7 +26,7 @@ use kaspar_teach::timeline::answers::Answers;
 use kaspar_teach::timeline::notes::SideNotes;
 use proptest::prelude::*;
 
-/// Inputs per run for each parser that reads bytes in memory (the README's table gives these counts).
+/// Inputs per run for each parser that reads bytes in memory (the guide's table gives these counts).
 const CASES: u32 = 2000;
 /// Inputs per run for each parser that reads a file (each input is written to a file first).
 const FILE_CASES: u32 = 300;
@@ -792,11 +792,11 @@ fn hostile_side_files_fail_clearly() {
     assert!(e.contains("not a regular file"), "{e}");
 }
 
-/// The README's table of inputs per run gives the counts these tests use, row by row.
+/// The guide's table of inputs per run (Reliability) gives the counts these tests use, row by row.
 #[test]
-fn the_readme_gives_each_parsers_count() {
+fn the_guide_gives_each_parsers_count() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
+    let readme = std::fs::read_to_string(root.join("docs/guide/src/reliability.md")).unwrap();
     let reader = std::fs::read_to_string(root.join("src/iristk/reader.rs")).unwrap();
     let framing: u32 = reader
         .split_once("cases: ")

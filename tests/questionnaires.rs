@@ -137,11 +137,14 @@ fn a_questionnaire_file_is_checked_before_the_report() {
     assert!(!dir.path().join("out").exists());
 }
 
-/// The README's questionnaire file is the default one, and reads as a file would.
+/// The guide's questionnaire file (Statistics) is the default one, and reads as a file would.
 #[test]
-fn the_readmes_questionnaire_is_the_papers_default() {
-    let readme =
-        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap();
+fn the_guides_questionnaire_is_the_papers_default() {
+    let readme = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/docs/guide/src/statistics.md"
+    ))
+    .unwrap();
     let start = readme.find("```ron\n(items: [").expect("the example") + "```ron\n".len();
     let end = start + readme[start..].find("```").unwrap();
     let dir = tempfile::tempdir().unwrap();
@@ -151,7 +154,7 @@ fn the_readmes_questionnaire_is_the_papers_default() {
     assert_eq!(q, kaspar_teach::questionnaire::Questionnaire::default());
 }
 
-/// The README's replay of the paper's study: one replication of 16 TD and 9 ASD sessions through the binary
+/// The guide's replay of the paper's study: one replication of 16 TD and 9 ASD sessions through the binary
 /// and `report`, one line with K and the analysis of variance of Fig. 5.
 #[test]
 fn the_paper_comparison_tool_replays_the_studys_25_sessions() {

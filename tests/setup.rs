@@ -29,6 +29,7 @@ const LIBRARIES: &[(&str, &str, &str)] = &[
     ("libXcursor.so.1", "libxcursor1", "winit"),
     ("libXi.so.6", "libxi6", "winit"),
     ("libxkbcommon-x11.so.0", "libxkbcommon-x11-0", "winit"),
+    ("libXrandr.so.2", "libxrandr2", "winit"),
     ("libvulkan.so.1", "libvulkan1", "wgpu"),
     (
         "libvulkan_lvp.so",
@@ -149,5 +150,40 @@ fn setup_debian_installs_the_libraries_the_window_opens_at_run_time() {
             setup.contains(*package),
             "tools/setup-debian.sh does not install {package}"
         );
+    }
+}
+
+/// The package's `depends` in Cargo.toml (cargo-deb's metadata): what it names besides `$auto`.
+fn package_depends() -> BTreeSet<String> {
+    let manifest =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("Cargo.toml")).unwrap();
+    let meta = &manifest[manifest
+        .find("[package.metadata.deb]")
+        .expect("cargo-deb's metadata")..];
+    let line = meta
+        .lines()
+        .find_map(|l| l.strip_prefix("depends = \""))
+        .expect("a depends line");
+    line.trim_end_matches('"')
+        .split(',')
+        .flat_map(|d| d.split('|'))
+        .map(|d| d.trim().to_string())
+        .collect()
+}
+
+/// The package pulls in, on a bare Debian 12, what the window and the media open at run time and no linker
+/// sees (cargo-deb's `$auto` finds only what the program links).
+#[test]
+fn the_package_depends_on_what_the_window_and_the_media_open_at_run_time() {
+    let depends = package_depends();
+    assert!(depends.contains("$auto"), "{depends:?}");
+    for (library, package, by) in LIBRARIES {
+        assert!(
+            depends.contains(*package),
+            "{by} opens {library} at run time, from {package}, which the package does not depend on"
+        );
+    }
+    for plugins in ["gstreamer1.0-plugins-base", "gstreamer1.0-plugins-good"] {
+        assert!(depends.contains(plugins), "the media need {plugins}");
     }
 }

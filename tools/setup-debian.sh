@@ -4,12 +4,14 @@
 #   and curl (rustup's installer); git (the build stamps the commit it was built from, `--version`); GStreamer 1.22's headers and its free plugins (base: decoding, Vorbis,
 #   Opus, conversion, resampling, the app sink; good: Matroska, VP8, WAV), for the session's media;
 # - the window's run-time libraries, which winit and wgpu open with dlopen when the window opens, so that no
-#   build step notices them missing: Xlib with its XCB glue, Xcursor, XInput2 and xkbcommon's X11 part (winit),
+#   build step notices them missing: Xlib with its XCB glue, Xcursor, XInput2, XRandR and xkbcommon's X11 part (winit),
 #   the Vulkan loader with Mesa's software driver and EGL with Mesa's software GL (wgpu);
 # - the programs the tests run: Xvfb, xdotool and ImageMagick for the real-window test, Python with ROBOTIS's
 #   Dynamixel SDK (in .venv-sdk/) for the test that drives the simulated Kaspar with it (and for
 #   tools/paper-comparison.sh), and Debian's NumPy for the NumPy version of the Monte Carlo's game
-#   (tools/numpy_simulate.py). Signals are sent by the tests themselves, so procps is not needed.
+#   (tools/numpy_simulate.py). Signals are sent by the tests themselves, so procps is not needed;
+# - the package's build and inspection (tools/package-deb.sh, tools/check-deb.sh): dpkg-dev (the Depends of
+#   the linked libraries, dpkg-shlibdeps), desktop-file-utils (desktop-file-validate) and man-db (man -l).
 # Rust itself comes from rustup (see the README). Run as root, or it uses sudo. What is already there is
 # skipped, so it is quick the second time. tools/minimal-debian-check.sh proves the list complete on a fresh
 # debootstrap of Debian 12; tests/setup.rs checks that it names what the tests are known to need.
@@ -17,10 +19,11 @@ set -euo pipefail
 
 packages=(
   build-essential pkg-config libasound2-dev ca-certificates curl git
-  libx11-6 libx11-xcb1 libxcursor1 libxi6 libxkbcommon-x11-0
+  libx11-6 libx11-xcb1 libxcursor1 libxi6 libxkbcommon-x11-0 libxrandr2
   libvulkan1 mesa-vulkan-drivers libegl1 libegl-mesa0 libgl1-mesa-dri
   xvfb xdotool imagemagick python3 python3-venv python3-numpy
   libgstreamer1.0-dev libgstreamer-plugins-base1.0-dev gstreamer1.0-plugins-base gstreamer1.0-plugins-good
+  dpkg-dev desktop-file-utils man-db
 )
 
 need=()

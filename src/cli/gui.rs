@@ -39,9 +39,14 @@ pub struct GuiArgs {
     /// Start a session at once, with the start form's defaults.
     #[arg(long)]
     pub start: bool,
-    /// Where learned boxes are kept.
-    #[arg(long, value_name = "FILE", default_value = "boxes.ron")]
+    /// Where learned boxes and stop switches are kept: `boxes.ron` here when run from a source tree, in the
+    /// user's config folder when installed.
+    #[arg(long, value_name = "FILE", default_value_os_t = kaspar_teach::places::Places::of_this_program().boxes)]
     pub boxes: PathBuf,
+    /// The folder recordings go into: `sessions/` here when run from a source tree, the user's data folder
+    /// when installed (a study's sessions go into its own folder).
+    #[arg(long = "sessions", value_name = "DIR", default_value_os_t = kaspar_teach::places::Places::of_this_program().sessions)]
+    pub sessions: PathBuf,
     /// Debounce of the box's buttons, milliseconds.
     #[arg(long, value_name = "MS", default_value_t = 30, allow_negative_numbers = true, value_parser = clap::value_parser!(i64).range(0 as i64..=1000 as i64).map(|v| v as u64))]
     pub debounce_ms: u64,
@@ -87,6 +92,7 @@ pub fn run(
         stop_switch,
         start,
         boxes,
+        sessions,
         debounce_ms,
         audio,
         iristk,
@@ -156,7 +162,7 @@ pub fn run(
             meta: SessionMeta::default(),
             robot: robot.options(),
             out: None,
-            sessions_dir: PathBuf::from("sessions"),
+            sessions_dir: sessions,
             speed,
             placement: None,
             supervision: Default::default(),

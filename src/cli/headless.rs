@@ -21,15 +21,19 @@ use super::args::{
 
 #[derive(Args)]
 pub struct HeadlessArgs {
-    /// A RON script of trials (see the README).
+    /// A RON script of trials (see the guide, Running a session).
     #[arg(long, value_name = "FILE")]
     pub script: Option<PathBuf>,
     /// Seed (default: from the clock, and recorded).
     #[arg(long)]
     pub seed: Option<u64>,
-    /// The timeline to write (default: a new file under sessions/).
+    /// The timeline to write (default: a new file in the sessions folder, --sessions).
     #[arg(long, value_name = "FILE", conflicts_with = "study")]
     pub out: Option<PathBuf>,
+    /// The folder the recording goes into: `sessions/` here when run from a source tree, the user's data
+    /// folder when installed.
+    #[arg(long = "sessions", value_name = "DIR", conflicts_with_all = ["study", "out"], default_value_os_t = kaspar_teach::places::Places::of_this_program().sessions)]
+    pub sessions: PathBuf,
     /// Run the next group of this study (see `study init`), with its arm's settings, recorded into
     /// DIR/sessions/; the learner's flags given too are recorded as deviations from the arm.
     #[arg(long, value_name = "DIR")]
@@ -84,6 +88,7 @@ pub fn run(
         script,
         seed,
         out,
+        sessions,
         study,
         group,
         fast,
@@ -104,6 +109,7 @@ pub fn run(
     #[cfg(not(debug_assertions))]
     let inject_panic_after_trials = None;
     let (sessions_dir, study, group_id, condition) = study_or_flags(
+        sessions,
         study.as_deref(),
         group.as_deref(),
         (group_id, condition),
@@ -175,9 +181,10 @@ pub fn run(
 
 /// Where the run is recorded and under what: with `--study`, the group's arm over the configuration (the
 /// learner's flags over it, recorded as deviations), its id and condition, into the study's sessions; without
-/// it, the flags over the configuration into `sessions/`. Returns the folder, the study's record, the group's
+/// it, the flags over the configuration into `sessions`. Returns the folder, the study's record, the group's
 /// id and its condition.
 fn study_or_flags(
+    sessions: PathBuf,
     study: Option<&std::path::Path>,
     group: Option<&str>,
     (group_id, condition): (String, String),
@@ -198,7 +205,7 @@ fn study_or_flags(
     }
     let Some(dir) = study else {
         learner.apply(config)?;
-        return Ok((PathBuf::from("sessions"), None, group_id, condition));
+        return Ok((sessions, None, group_id, condition));
     };
     let run = super::study::headless_run(dir, group, config, |c| learner.apply(c))?;
     for (flag, given, roster) in [

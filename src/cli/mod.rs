@@ -6,6 +6,7 @@ mod choices;
 mod gui;
 mod headless;
 mod media;
+pub mod package;
 mod plan;
 mod records;
 mod sim_robot;

@@ -5,7 +5,7 @@ use super::{Config, ConfigError};
 use crate::bounds::{FieldPath, Range};
 use crate::learner::MAX_ACTIONS;
 
-/// The ranges of the configuration's numbers (the README's Configuration section lists them). The learner's
+/// The ranges of the configuration's numbers (the guide's Configuration section lists them). The learner's
 /// are [`crate::learner::ALPHA`], [`crate::learner::BETA`], [`crate::learner::GAMMA`] and
 /// [`crate::learner::Q_INIT`].
 pub mod ranges {

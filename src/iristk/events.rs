@@ -1,5 +1,5 @@
 //! What kaspar-teach says on an IrisTK broker and what it takes from it: the recorded events turned into
-//! IrisTK's `monitor.*` and `action.*` events (names and fields are a contract, listed in the README), and
+//! IrisTK's `monitor.*` and `action.*` events (names and fields are a contract, listed in the guide's IrisTK chapter), and
 //! the accepted `sense.button` and `action.kaspar.*` events turned into session commands.
 
 use serde_json::{Map, Value, json};

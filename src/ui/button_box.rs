@@ -172,7 +172,7 @@ impl BoxPanel {
         match found {
             Ok(d) => {
                 self.message = d.is_empty().then(|| {
-                    "No HID device found: is the box plugged in, and readable (see the udev rule in the README)?"
+                    "No HID device found: is the box plugged in, and readable (see the udev rule in the guide's Installing chapter)?"
                         .to_string()
                 });
                 self.registry = match BoxRegistry::load(&self.path) {

@@ -1,4 +1,4 @@
-//! Frame times of the console's own work, for the status line, the README's figure and `--report-frames`.
+//! Frame times of the console's own work, for the status line, the guide's figure and `--report-frames`.
 
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};

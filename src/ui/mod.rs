@@ -5,6 +5,7 @@
 pub mod body_panel;
 mod button_box;
 mod controls;
+mod desktop;
 mod frames;
 pub mod keys;
 pub mod open_dialog;
@@ -472,15 +473,9 @@ pub fn run(
     questionnaire: crate::questionnaire::Questionnaire,
     study: Option<std::path::PathBuf>,
 ) -> Result<(), WindowError> {
-    let options = eframe::NativeOptions {
-        viewport: egui::ViewportBuilder::default()
-            .with_title("kaspar-teach")
-            .with_inner_size([1280.0, 820.0]),
-        ..Default::default()
-    };
     eframe::run_native(
         "kaspar-teach",
-        options,
+        desktop::window_options("kaspar-teach"),
         Box::new(move |_cc| {
             let mut app = ConsoleApp::new(defaults);
             app.frames.report = report_frames;

@@ -173,6 +173,10 @@ impl ConsoleApp {
         self.questions
             .buttons_ui(ui, false, &self.defaults.sessions_dir, timeline);
         ui.add_space(8.0);
+        ui.label(format!(
+            "Recordings go into {}",
+            self.defaults.sessions_dir.display()
+        ));
         if ui
             .add(
                 egui::Button::new(egui::RichText::new("Start session").size(18.0))

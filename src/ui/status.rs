@@ -46,27 +46,30 @@ impl ConsoleApp {
             .on_hover_text("Kaspar's joints, poses and gestures");
     }
 
+    fn file_menu(&mut self, ui: &mut egui::Ui) {
+        let idle = self.live.is_none();
+        if ui
+            .add_enabled(idle, egui::Button::new("Open for review..."))
+            .on_disabled_hover_text("end the running session first")
+            .clicked()
+        {
+            self.open.open(&self.defaults.sessions_dir);
+            ui.close();
+        }
+        if ui
+            .add_enabled(idle, egui::Button::new("Open study..."))
+            .on_disabled_hover_text("end the running session first")
+            .clicked()
+        {
+            self.study.ask_folder(std::path::Path::new("."));
+            ui.close();
+        }
+    }
+
     pub(super) fn status_bar(&mut self, ui: &mut egui::Ui, snap: Option<&Snapshot>) {
         ui.horizontal(|ui| {
-            ui.menu_button("File", |ui| {
-                let idle = self.live.is_none();
-                if ui
-                    .add_enabled(idle, egui::Button::new("Open for review..."))
-                    .on_disabled_hover_text("end the running session first")
-                    .clicked()
-                {
-                    self.open.open(&self.defaults.sessions_dir);
-                    ui.close();
-                }
-                if ui
-                    .add_enabled(idle, egui::Button::new("Open study..."))
-                    .on_disabled_hover_text("end the running session first")
-                    .clicked()
-                {
-                    self.study.ask_folder(std::path::Path::new("."));
-                    ui.close();
-                }
-            });
+            ui.menu_button("File", |ui| self.file_menu(ui));
+            ui.menu_button("Help", |ui| self.help_menu(ui));
             self.panel_toggles(ui);
             ui.heading("kaspar-teach");
             ui.separator();

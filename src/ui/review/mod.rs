@@ -147,12 +147,8 @@ impl eframe::App for ReviewApp {
 /// `kaspar-teach review FILE|DIR [--questionnaire FILE]`.
 pub fn run(path: &Path, questionnaire: Questionnaire) -> Result<(), WindowError> {
     let opened = open_with(path, &questionnaire)?;
-    let options = eframe::NativeOptions {
-        viewport: egui::ViewportBuilder::default()
-            .with_title(format!("kaspar-teach review: {}", path.display()))
-            .with_inner_size([1280.0, 820.0]),
-        ..Default::default()
-    };
+    let options =
+        super::desktop::window_options(&format!("kaspar-teach review: {}", path.display()));
     eframe::run_native(
         "kaspar-teach-review",
         options,
