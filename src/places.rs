@@ -46,9 +46,11 @@ impl UserFolders {
     /// This user's, from the environment (None when there is no home to find them from).
     pub fn of_this_user() -> Option<Self> {
         let dirs = directories::ProjectDirs::from("", "", NAME)?;
+        // a relative HOME would make them move with the current folder
+        let whole = |p: &Path| std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
         Some(Self {
-            data: dirs.data_dir().to_path_buf(),
-            config: dirs.config_dir().to_path_buf(),
+            data: whole(dirs.data_dir()),
+            config: whole(dirs.config_dir()),
         })
     }
 }
@@ -57,12 +59,17 @@ impl Places {
     /// This program's places: from where it runs and this user's folders.
     pub fn of_this_program() -> Self {
         let exe = std::env::current_exe().ok();
-        Self::resolve(
+        let mut places = Self::resolve(
             exe.as_deref(),
             UserFolders::of_this_user(),
             Path::new(env!("CARGO_MANIFEST_DIR")),
             Path::new("boxes.ron").is_file(),
-        )
+        );
+        // an installed program names the current folder's file whole, in its help and its messages
+        if !places.source_tree && places.boxes.is_relative() {
+            places.boxes = std::path::absolute(&places.boxes).unwrap_or(places.boxes);
+        }
+        places
     }
 
     /// The places of a program at `exe`, for a user with these folders; `built_in` is the source tree the

@@ -1017,3 +1017,36 @@ fn a_program_run_from_its_source_tree_records_into_sessions_in_the_current_folde
     );
     assert!(!dir.path().join("data").exists());
 }
+
+#[test]
+fn sessions_onto_a_file_is_refused_before_the_session_and_the_file_is_left_as_it_was() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("notes.txt"), "kept").unwrap();
+    refused(
+        &["headless", "--fast", "--sessions", "notes.txt"],
+        dir.path(),
+        "--sessions notes.txt: not a folder",
+    );
+    assert_eq!(
+        std::fs::read_to_string(dir.path().join("notes.txt")).unwrap(),
+        "kept"
+    );
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+}
+
+#[test]
+fn sessions_onto_a_link_to_nothing_is_refused_and_the_link_kept() {
+    let dir = tempfile::tempdir().unwrap();
+    std::os::unix::fs::symlink(dir.path().join("gone"), dir.path().join("recs")).unwrap();
+    refused(
+        &["headless", "--fast", "--sessions", "recs"],
+        dir.path(),
+        "--sessions recs: a link to nothing",
+    );
+    assert!(
+        std::fs::symlink_metadata(dir.path().join("recs"))
+            .unwrap()
+            .is_symlink()
+    );
+    assert!(!dir.path().join("gone").exists());
+}

@@ -109,7 +109,8 @@ pub struct RobotArgs {
     /// What to drive: the built-in simulated Kaspar, a real bus, or nothing.
     #[arg(long, value_enum, default_value_t = RobotArg::Sim)]
     pub robot: RobotArg,
-    /// The body file (default: the built-in Kaspar 1C, assets/robots/kaspar-1c.ron).
+    /// The body file (default: the built-in Kaspar 1C, the same as the shipped robots/kaspar-1c.ron, in
+    /// /usr/share/kaspar-teach/ installed and assets/ in the source tree).
     #[arg(long, value_name = "FILE")]
     pub body: Option<PathBuf>,
     /// The serial port of the first bus.
@@ -247,6 +248,22 @@ pub fn check_speed(speed: f64) -> anyhow::Result<()> {
         .check("--speed", speed)
         .map(|_| ())
         .map_err(|e| invalid(anyhow::anyhow!(e)))
+}
+
+/// `--sessions DIR`: a folder, or one that can be made; not a file (the recording would fail only once the
+/// session began).
+pub fn check_sessions_dir(dir: &std::path::Path) -> anyhow::Result<()> {
+    let refuse = |why: &str| {
+        Err(invalid(anyhow::anyhow!(
+            "--sessions {}: {why} (recordings go into a folder of their own)",
+            dir.display()
+        )))
+    };
+    match (std::fs::symlink_metadata(dir), std::fs::metadata(dir)) {
+        (Ok(_), Err(_)) => refuse("a link to nothing"),
+        (_, Ok(m)) if !m.is_dir() => refuse("not a folder"),
+        _ => Ok(()),
+    }
 }
 
 /// Runs `work` on a thread of its own while a progress bar on the terminal (none when stderr is not one)

@@ -115,6 +115,7 @@ pub fn run(
     let audio = audio.options(kaspar_teach::audio::AudioChoice::Device, inputs)?;
     let iristk = iristk.options()?;
     check_speed(speed)?;
+    super::args::check_sessions_dir(&sessions)?;
     let media = media.options(false)?;
     check_body(&robot, &config)?;
     let keymap = match keymap {

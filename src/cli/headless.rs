@@ -138,6 +138,7 @@ pub fn run(
     let audio = audio.options(kaspar_teach::audio::AudioChoice::None, inputs)?;
     let script = load_script(script.as_deref(), &config)?;
     check_speed(speed)?;
+    super::args::check_sessions_dir(&sessions_dir)?;
     let media = media.options(fast)?;
     check_body(&robot, &config)?;
     let iristk = iristk.options()?;

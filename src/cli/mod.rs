@@ -30,7 +30,8 @@ use args::invalid;
     about = "Operator console for Kaspar in the children-teach-the-robot game"
 )]
 pub struct Cli {
-    /// Game configuration (RON); the built-in default is assets/config.ron.
+    /// Game configuration (RON); the default is built in, the same as the shipped config.ron
+    /// (/usr/share/kaspar-teach/config.ron installed, assets/config.ron in the source tree).
     #[arg(long, global = true, value_name = "FILE")]
     config: Option<PathBuf>,
     #[command(subcommand)]

@@ -12,7 +12,7 @@ use clap_complete::Shell;
 pub const COMMAND: &str = "package-files";
 
 #[derive(Parser)]
-#[command(name = "kaspar-teach package-files")]
+#[command(name = "package-files", bin_name = "kaspar-teach package-files")]
 pub struct PackageFilesArgs {
     /// The folder to write `man/` and `completions/` into.
     #[arg(long, value_name = "DIR")]

@@ -43,6 +43,8 @@ impl super::ConsoleApp {
                 ui.ctx().open_url(egui::OpenUrl::new_tab(file_url(page)));
                 ui.close();
             }
+            // where it is, for a desktop with no browser to open it in
+            ui.weak(page.display().to_string());
         } else {
             let why = match &guide {
                 Some(page) if page.ends_with("book/index.html") => format!(
