@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Builds the Debian package (tools/package-deb.sh) and inspects it, as CI does:
-# - `dpkg-deb -c`: every file the package must install, at its path, with its mode and owned by root;
+# - `dpkg-deb -c`: every file the package must install, at its path, with its mode and owned by root; the
+#   program stripped, its debug information in the kaspar-teach-dbgsym package beside it;
 # - `dpkg-deb -f`: the Depends name the linked libraries and the ones the window and media open at run time;
 # - the desktop entry passes desktop-file-validate; the udev rules parse (`udevadm verify` where systemd has
 #   it, and tools/check_udev_rules.py in any case);
@@ -65,6 +66,11 @@ done
 
 root=$work/root
 dpkg-deb -x "$deb" "$root"
+# the program stripped, its line tables in the -dbgsym package beside it
+if readelf -S "$root/usr/bin/kaspar-teach" | grep -qE '\.debug_(info|line|str)'; then fail "/usr/bin/kaspar-teach is not stripped"; fi
+dbgsym=$(dirname "$deb")/$(basename "$deb" | sed 's/^kaspar-teach_/kaspar-teach-dbgsym_/; s/\.deb$/.ddeb/')
+[ -f "$dbgsym" ] || fail "no debug symbols package beside the package ($dbgsym)"
+dpkg-deb -c "$dbgsym" | grep -q '\./usr/lib/debug/\.build-id/.*\.debug$' || fail "$dbgsym holds no .build-id debug file"
 desktop-file-validate "$root/usr/share/applications/kaspar-teach.desktop" || fail "the desktop entry is not valid"
 if udevadm verify --help >/dev/null 2>&1; then
   udevadm verify "$root"/usr/lib/udev/rules.d/*.rules || fail "udevadm verify refuses the rules"

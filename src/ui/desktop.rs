@@ -58,16 +58,19 @@ impl super::ConsoleApp {
                 .on_disabled_hover_text(why);
         }
         ui.separator();
-        ui.label(format!(
-            "Recordings go into {}",
-            self.defaults.sessions_dir.display()
-        ));
+        ui.label(recordings_go_into(&self.defaults.sessions_dir));
         ui.label(format!(
             "kaspar-teach {} ({})",
             env!("CARGO_PKG_VERSION"),
             env!("KASPAR_TEACH_COMMIT")
         ));
     }
+}
+
+/// Where the recordings go, said whole (`sessions` run from a source tree is the current folder's).
+pub(super) fn recordings_go_into(dir: &std::path::Path) -> String {
+    let whole = std::path::absolute(dir).unwrap_or_else(|_| dir.to_path_buf());
+    format!("Recordings go into {}", whole.display())
 }
 
 /// A `file://` address of an absolute path, its bytes outside the unreserved ones and `/` percent-encoded.

@@ -173,9 +173,8 @@ impl ConsoleApp {
         self.questions
             .buttons_ui(ui, false, &self.defaults.sessions_dir, timeline);
         ui.add_space(8.0);
-        ui.label(format!(
-            "Recordings go into {}",
-            self.defaults.sessions_dir.display()
+        ui.label(super::desktop::recordings_go_into(
+            &self.defaults.sessions_dir,
         ));
         if ui
             .add(
