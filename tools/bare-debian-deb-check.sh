@@ -25,33 +25,12 @@ mirror=${MIRROR:-http://deb.debian.org/debian}
 [ "$(id -u)" -eq 0 ] || { echo "run as root (a chroot, mounts): sudo bash $0 $*" >&2; exit 1; }
 command -v debootstrap >/dev/null || { echo "debootstrap is missing: apt-get install debootstrap" >&2; exit 1; }
 
-mounted() { awk -v r="$root" '$5 == r || index($5, r "/") == 1 { print $5 }' /proc/self/mountinfo | sort -r -u; }
-unmount_all() {
-  local m pass
-  for pass in 1 2 3 4 5; do
-    [ -n "$(mounted)" ] || break
-    for m in $(mounted); do umount "$m" 2>/dev/null || umount -l "$m" 2>/dev/null || true; done
-  done
-  [ -z "$(mounted)" ] || { echo "still mounted under $root:" >&2; mounted >&2; return 1; }
-}
-trap unmount_all EXIT
-
-mkdir -p "$dir"
-if [ -e "$root" ]; then
-  unmount_all
-  rm -rf --one-file-system "$root"
-fi
+# shellcheck source=tools/debian-chroot.sh
+. "$(dirname "$0")/debian-chroot.sh"
 start=$SECONDS
-echo "== debootstrap --variant=minbase bookworm $root" >&2
-debootstrap --variant=minbase bookworm "$root" "$mirror" > "$dir/debootstrap.log" 2>&1 ||
-  { tail -20 "$dir/debootstrap.log" >&2; exit 1; }
-cp /etc/resolv.conf "$root/etc/resolv.conf"
-printf '127.0.0.1\tlocalhost\n::1\t\tlocalhost ip6-localhost ip6-loopback\n' > "$root/etc/hosts"
+make_chroot
 cp "$deb" "$root/tmp/"
-mount -t proc proc "$root/proc"
-mount -t sysfs sysfs "$root/sys"
-mount --rbind /dev "$root/dev"
-mount --make-rslave "$root/dev"
+mount_system
 
 env=(HOME=/root USER=root LANG=C.UTF-8 TERM=dumb DEBIAN_FRONTEND=noninteractive
   PATH=/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin)

@@ -39,36 +39,10 @@ cargo_bin=${CARGO_HOME:-$home/.cargo}/bin
 [ -z "$(git -C "$src" status --porcelain --untracked-files=no)" ] ||
   echo "note: uncommitted changes in $src are not part of the check (commit $commit is)" >&2
 
-# every mount point under the chroot, deepest first
-mounted() { awk -v r="$root" '$5 == r || index($5, r "/") == 1 { print $5 }' /proc/self/mountinfo | sort -r -u; }
-unmount_all() {
-  local m pass
-  for pass in 1 2 3 4 5; do # mounts stacked on one point go one per pass
-    [ -n "$(mounted)" ] || break
-    for m in $(mounted); do umount "$m" 2>/dev/null || umount -l "$m" 2>/dev/null || true; done
-  done
-  if [ -n "$(mounted)" ]; then
-    echo "still mounted under $root:" >&2
-    mounted >&2
-    return 1
-  fi
-}
-trap unmount_all EXIT
-
-mkdir -p "$dir"
-if [ -e "$root" ]; then
-  unmount_all
-  rm -rf --one-file-system "$root"
-fi
-
+# shellcheck source=tools/debian-chroot.sh
+. "$(dirname "$0")/debian-chroot.sh"
 start=$SECONDS
-echo "== debootstrap --variant=minbase bookworm $root" >&2
-debootstrap --variant=minbase bookworm "$root" "$mirror" > "$dir/debootstrap.log" 2>&1 ||
-  { tail -20 "$dir/debootstrap.log" >&2; exit 1; }
-
-cp /etc/resolv.conf "$root/etc/resolv.conf"
-# what the installer writes on every Debian system (debootstrap leaves it out): localhost for the tests' servers
-printf '127.0.0.1\tlocalhost\n::1\t\tlocalhost ip6-localhost ip6-loopback\n' > "$root/etc/hosts"
+make_chroot
 if compgen -G '/usr/local/share/ca-certificates/*.crt' >/dev/null; then
   mkdir -p "$root/usr/local/share/ca-certificates"
   cp /usr/local/share/ca-certificates/*.crt "$root/usr/local/share/ca-certificates/"
@@ -79,10 +53,7 @@ echo "== git clone $src at $commit" >&2
 git clone -q --no-checkout "$src" "$root/root/kaspar-teach"
 git -C "$root/root/kaspar-teach" checkout -q --detach "$commit"
 
-mount -t proc proc "$root/proc"
-mount -t sysfs sysfs "$root/sys"
-mount --rbind /dev "$root/dev" # with /dev/pts (the simulated servos' pseudo-terminals) and /dev/shm
-mount --make-rslave "$root/dev"
+mount_system
 mkdir -p "$root/root/.rustup" "$root/root/.cargo/bin"
 mount --bind "$rustup_home" "$root/root/.rustup"
 mount -o remount,bind,ro "$root/root/.rustup"
