@@ -5,8 +5,8 @@
 # - `dpkg-deb -f`: the Depends name the linked libraries and the ones the window and media open at run time;
 # - the desktop entry passes desktop-file-validate; the udev rules parse (`udevadm verify` where systemd has
 #   it, and tools/check_udev_rules.py in any case);
-# - every manual page renders with `man -l`, without a warning; the bash completion loads and completes;
-#   zsh's and fish's parse where those shells are installed;
+# - every manual page renders with `man -l`, without a warning; the bash and fish completions load and
+#   complete a subcommand's flag, zsh's parses;
 # - unpacked into a folder, the program runs as an installed program: `--version` says the version and the
 #   commit, `headless --fast` records into the user's data folder ($XDG_DATA_HOME/kaspar-teach/sessions),
 #   and `report` reads that recording.
@@ -97,8 +97,12 @@ bash --norc --noprofile -c '
   "$fn" kaspar-teach --fa headless
   [[ " ${COMPREPLY[*]} " == *" --fast "* ]] || { echo "no --fast in: ${COMPREPLY[*]}"; exit 4; }
 ' _ "$root/usr/share/bash-completion/completions/kaspar-teach" || fail "the bash completion does not load or complete"
-if command -v zsh >/dev/null; then zsh -n "$root/usr/share/zsh/vendor-completions/_kaspar-teach" || fail "zsh completion"; fi
-if command -v fish >/dev/null; then fish -n "$root/usr/share/fish/vendor_completions.d/kaspar-teach.fish" || fail "fish completion"; fi
+# zsh's parses; fish's parses and completes a subcommand's flag
+zsh -n "$root/usr/share/zsh/vendor-completions/_kaspar-teach" || fail "the zsh completion does not parse"
+fish_completion=$root/usr/share/fish/vendor_completions.d/kaspar-teach.fish
+fish -n "$fish_completion" || fail "the fish completion does not parse"
+fish --no-config -c "source '$fish_completion'; complete -C 'kaspar-teach headless --fa'" | grep -q '^--fast' ||
+  fail "the fish completion does not complete headless --fa"
 
 # run as installed: the unpacked /usr/bin is not a source tree
 home=$work/home

@@ -11,7 +11,8 @@
 #   tools/paper-comparison.sh), and Debian's NumPy for the NumPy version of the Monte Carlo's game
 #   (tools/numpy_simulate.py). Signals are sent by the tests themselves, so procps is not needed;
 # - the package's build and inspection (tools/package-deb.sh, tools/check-deb.sh): dpkg-dev (the Depends of
-#   the linked libraries, dpkg-shlibdeps), desktop-file-utils (desktop-file-validate) and man-db (man -l).
+#   the linked libraries, dpkg-shlibdeps), desktop-file-utils (desktop-file-validate), man-db (man -l), and
+#   zsh and fish (their completions parsed and tried).
 # Rust itself comes from rustup (see the README). Run as root, or it uses sudo. What is already there is
 # skipped, so it is quick the second time. tools/minimal-debian-check.sh proves the list complete on a fresh
 # debootstrap of Debian 12; tests/setup.rs checks that it names what the tests are known to need.
@@ -23,7 +24,7 @@ packages=(
   libvulkan1 mesa-vulkan-drivers libegl1 libegl-mesa0 libgl1-mesa-dri
   xvfb xdotool imagemagick python3 python3-venv python3-numpy
   libgstreamer1.0-dev libgstreamer-plugins-base1.0-dev gstreamer1.0-plugins-base gstreamer1.0-plugins-good
-  dpkg-dev desktop-file-utils man-db
+  dpkg-dev desktop-file-utils man-db zsh fish
 )
 
 need=()
