@@ -1050,3 +1050,47 @@ fn sessions_onto_a_link_to_nothing_is_refused_and_the_link_kept() {
     );
     assert!(!dir.path().join("gone").exists());
 }
+
+/// A recording's events without its header and the measured latencies, which differ from run to run.
+fn events_of(recording: &Path) -> String {
+    let text = std::fs::read_to_string(recording).unwrap();
+    let events = text.split_once('\n').map_or("", |(_, rest)| rest);
+    let mut out = String::new();
+    let mut parts = events.split("reaction_latency_us:Some(");
+    out.push_str(parts.next().unwrap_or(""));
+    for part in parts {
+        out.push_str(part.split_once(')').map_or("", |(_, rest)| rest));
+    }
+    out
+}
+
+#[test]
+fn a_shipped_body_is_found_by_its_name_and_a_missing_one_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let session = |body: &[&str]| {
+        let mut args = vec!["headless", "--fast", "--seed", "3"];
+        args.extend_from_slice(body);
+        dir.path().join(stdout(&run(&args, dir.path())).trim())
+    };
+    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/robots/kaspar-3.ron");
+    let by_name = events_of(&session(&["--body", "kaspar-3"]));
+    let by_path = events_of(&session(&["--body", shipped.to_str().unwrap()]));
+    let default = events_of(&session(&[]));
+    assert_eq!(by_name, by_path, "the name drives the shipped Kaspar 3");
+    assert_ne!(
+        by_name, default,
+        "Kaspar 3 moves at its own pace, not the 1C's"
+    );
+    // a file of that name in the current folder is the one taken
+    std::fs::write(dir.path().join("kaspar-3"), "not a body").unwrap();
+    refused(
+        &["headless", "--fast", "--body", "kaspar-3"],
+        dir.path(),
+        "kaspar-3",
+    );
+    refused(
+        &["headless", "--fast", "--body", "nosuch"],
+        dir.path(),
+        "nosuch",
+    );
+}

@@ -117,6 +117,8 @@ case "$recording" in
 esac
 [ -s "$recording" ] || fail "no recording at $recording"
 [ ! -e "$home/sessions" ] || fail "an installed program made sessions/ in the current folder"
+# a shipped body by its name, from the installed /usr/share/kaspar-teach/robots/
+run headless --fast --seed 6 --body kaspar-3 > /dev/null || fail "headless --body kaspar-3 did not find the shipped body"
 run report "$home/.local/share/kaspar-teach/sessions" -o "$work/report" > "$work/report.log" ||
   { cat "$work/report.log" >&2; fail "report failed"; }
 [ -s "$work/report/summary.json" ] || fail "the report wrote no summary.json"

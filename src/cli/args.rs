@@ -109,9 +109,9 @@ pub struct RobotArgs {
     /// What to drive: the built-in simulated Kaspar, a real bus, or nothing.
     #[arg(long, value_enum, default_value_t = RobotArg::Sim)]
     pub robot: RobotArg,
-    /// The body file (default: the built-in Kaspar 1C, the same as the shipped robots/kaspar-1c.ron, in
-    /// /usr/share/kaspar-teach/ installed and assets/ in the source tree).
-    #[arg(long, value_name = "FILE")]
+    /// The body file, or the name of a shipped one (kaspar-1c, kaspar-3: robots/ in /usr/share/kaspar-teach/
+    /// installed, in assets/ in the source tree). Default: the built-in Kaspar 1C, the same as kaspar-1c.
+    #[arg(long, value_name = "FILE", value_parser = body_file)]
     pub body: Option<PathBuf>,
     /// The serial port of the first bus.
     #[arg(long, value_name = "PATH")]
@@ -248,6 +248,20 @@ pub fn check_speed(speed: f64) -> anyhow::Result<()> {
         .check("--speed", speed)
         .map(|_| ())
         .map_err(|e| invalid(anyhow::anyhow!(e)))
+}
+
+/// A body file as given, or, when no such file is here and the name has no folder in it, the shipped body
+/// of that name (`kaspar-3` or `kaspar-3.ron`: `robots/kaspar-3.ron` of the shipped files).
+pub fn body_file(value: &str) -> Result<PathBuf, std::convert::Infallible> {
+    let given = PathBuf::from(value);
+    if given.exists() || value.contains('/') || value.is_empty() {
+        return Ok(given);
+    }
+    let places = kaspar_teach::places::Places::of_this_program();
+    let shipped = [value.to_string(), format!("{value}.ron")]
+        .into_iter()
+        .find_map(|name| places.shipped(&std::path::Path::new("robots").join(name)));
+    Ok(shipped.unwrap_or(given))
 }
 
 /// `--sessions DIR`: a folder, or one that can be made; not a file (the recording would fail only once the

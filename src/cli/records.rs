@@ -62,8 +62,8 @@ pub struct ExportArgs {
 pub struct SavePosesArgs {
     /// The recorded session.
     pub session: PathBuf,
-    /// The body file the session used.
-    #[arg(long, value_name = "FILE")]
+    /// The body file the session used (or the name of a shipped one, as for `headless --body`).
+    #[arg(long, value_name = "FILE", value_parser = super::args::body_file)]
     pub body: PathBuf,
     /// Where to write the updated body (never the body itself: its comments would be lost).
     #[arg(short, long)]

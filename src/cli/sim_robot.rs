@@ -11,8 +11,9 @@ use super::args::invalid;
 
 #[derive(Args)]
 pub struct SimRobotArgs {
-    /// The body file to simulate.
-    #[arg(long, value_name = "FILE")]
+    /// The body file to simulate (or the name of a shipped one, as for `headless --body`: kaspar-1c,
+    /// kaspar-3).
+    #[arg(long, value_name = "FILE", value_parser = super::args::body_file)]
     pub body: PathBuf,
     /// Where to link the first bus's pseudo-terminal (further buses: PATH-<bus name>).
     #[arg(long, value_name = "PATH")]
