@@ -111,7 +111,7 @@ pub struct RobotArgs {
     pub robot: RobotArg,
     /// The body file, or the name of a shipped one (kaspar-1c, kaspar-3: robots/ in /usr/share/kaspar-teach/
     /// installed, in assets/ in the source tree). Default: the built-in Kaspar 1C, the same as kaspar-1c.
-    #[arg(long, value_name = "FILE", value_parser = body_file)]
+    #[arg(long, value_name = "FILE", value_parser = clap::builder::PathBufValueParser::new().map(shipped_body))]
     pub body: Option<PathBuf>,
     /// The serial port of the first bus.
     #[arg(long, value_name = "PATH")]
@@ -252,16 +252,18 @@ pub fn check_speed(speed: f64) -> anyhow::Result<()> {
 
 /// A body file as given, or, when no such file is here and the name has no folder in it, the shipped body
 /// of that name (`kaspar-3` or `kaspar-3.ron`: `robots/kaspar-3.ron` of the shipped files).
-pub fn body_file(value: &str) -> Result<PathBuf, std::convert::Infallible> {
-    let given = PathBuf::from(value);
-    if given.exists() || value.contains('/') || value.is_empty() {
-        return Ok(given);
-    }
+pub fn shipped_body(given: PathBuf) -> PathBuf {
+    let Some(name) = given
+        .to_str()
+        .filter(|n| !n.contains('/') && !given.exists())
+    else {
+        return given;
+    };
     let places = kaspar_teach::places::Places::of_this_program();
-    let shipped = [value.to_string(), format!("{value}.ron")]
+    [name.to_string(), format!("{name}.ron")]
         .into_iter()
-        .find_map(|name| places.shipped(&std::path::Path::new("robots").join(name)));
-    Ok(shipped.unwrap_or(given))
+        .find_map(|n| places.shipped(&std::path::Path::new("robots").join(n)))
+        .unwrap_or(given)
 }
 
 /// `--sessions DIR`: a folder, or one that can be made; not a file (the recording would fail only once the

@@ -4,6 +4,7 @@ use std::io::Write;
 use std::path::PathBuf;
 
 use anyhow::{Context, bail};
+use clap::builder::TypedValueParser as _;
 use clap::{Args, ValueEnum};
 
 use kaspar_teach::timeline::{export, read_timeline};
@@ -63,7 +64,7 @@ pub struct SavePosesArgs {
     /// The recorded session.
     pub session: PathBuf,
     /// The body file the session used (or the name of a shipped one, as for `headless --body`).
-    #[arg(long, value_name = "FILE", value_parser = super::args::body_file)]
+    #[arg(long, value_name = "FILE", value_parser = clap::builder::PathBufValueParser::new().map(super::args::shipped_body))]
     pub body: PathBuf,
     /// Where to write the updated body (never the body itself: its comments would be lost).
     #[arg(short, long)]

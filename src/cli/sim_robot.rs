@@ -6,6 +6,7 @@ use std::time::Duration;
 
 use anyhow::Context;
 use clap::Args;
+use clap::builder::TypedValueParser as _;
 
 use super::args::invalid;
 
@@ -13,7 +14,7 @@ use super::args::invalid;
 pub struct SimRobotArgs {
     /// The body file to simulate (or the name of a shipped one, as for `headless --body`: kaspar-1c,
     /// kaspar-3).
-    #[arg(long, value_name = "FILE", value_parser = super::args::body_file)]
+    #[arg(long, value_name = "FILE", value_parser = clap::builder::PathBufValueParser::new().map(super::args::shipped_body))]
     pub body: PathBuf,
     /// Where to link the first bus's pseudo-terminal (further buses: PATH-<bus name>).
     #[arg(long, value_name = "PATH")]
