@@ -4,7 +4,8 @@
 #   1. debootstrap's minbase variant (Debian's essential packages and apt, nothing else) under DIR/root;
 #   2. `apt-get install ./kaspar-teach_*.deb` as root, which must pull in everything the program needs;
 #   3. as a user `researcher` with a home of their own: `kaspar-teach --version`, `kaspar-teach headless
-#      --fast` (its recording must be in ~/.local/share/kaspar-teach/sessions), `kaspar-teach report` on it,
+#      --fast` (its recording must be in ~/.local/share/kaspar-teach/sessions), the same on the shipped
+#      Kaspar 3 by its name (`--body kaspar-3`), `kaspar-teach report` on them,
 #      `man kaspar-teach-headless`, and `kaspar-teach` under Xvfb: its window must open and draw (a
 #      screenshot, DIR/window.png, with more than a few colours);
 #   4. `apt-get remove kaspar-teach`: the program is gone, the recordings are untouched (same checksums).
@@ -64,6 +65,9 @@ chroot "$root" /usr/bin/env -i "${env[@]}" DEB="/tmp/$(basename "$deb")" /bin/ba
   case "$recording" in /home/researcher/.local/share/kaspar-teach/sessions/*.ron) ;; *) exit 10 ;; esac
   [ -s "$recording" ]
   [ ! -e /home/researcher/sessions ]
+
+  step "kaspar-teach headless --fast --body kaspar-3 (a shipped body by its name)"
+  as "kaspar-teach headless --fast --seed 12 --body kaspar-3"
 
   step "kaspar-teach report"
   as "kaspar-teach report ~/.local/share/kaspar-teach/sessions -o ~/report"
