@@ -216,9 +216,8 @@ impl Thread {
     }
 
     fn apply(&mut self, command: Command) {
-        let open = self.stop.latch().is_open();
         match command {
-            Command::Body(request) => self.request(request, open),
+            Command::Body(request) => self.request(request),
             Command::Pose(name) => {
                 let r = self.body.pose(&name).map(|_| ());
                 self.said(r);
@@ -249,33 +248,16 @@ impl Thread {
         }
     }
 
-    fn request(&mut self, request: BodyRequest, open: bool) {
+    fn request(&mut self, request: BodyRequest) {
         let Some(e) = self.body.editor() else {
             return;
         };
         let r = match request {
-            BodyRequest::MoveJoint { joint, .. } if !open => {
-                Err(crate::session::PartError::refused(
-                    crate::session::Part::Robot,
-                    format!("joint {joint}: the robot is stopped"),
-                ))
-            }
+            // refused by the robot's gate while it is stopped, as a session's is
             BodyRequest::MoveJoint { joint, deg } => e.move_joint(&joint, deg).map(|_| ()),
             BodyRequest::ReadJoints => e.read_joints().map(|_| ()),
             BodyRequest::Free { joints, free } => e.free_joints(&joints, free),
-            BodyRequest::Capture { pose } => e.read_joints().and_then(|present| {
-                let joints: crate::body::Pose = e
-                    .config()
-                    .joints
-                    .iter()
-                    .zip(present)
-                    .filter_map(|(j, p)| p.map(|d| (j.name.clone(), d.clamp(j.min_deg, j.max_deg))))
-                    .collect();
-                e.install(
-                    &std::collections::BTreeMap::from([(pose, joints)]),
-                    &std::collections::BTreeMap::new(),
-                )
-            }),
+            BodyRequest::Capture { pose } => e.capture(&pose).map(|_| ()),
             BodyRequest::Install { poses, gestures } => e.install(&poses, &gestures),
             BodyRequest::Previewed { .. } | BodyRequest::Saved { .. } => Ok(()),
         };

@@ -95,20 +95,7 @@ impl Session {
         pose: String,
         notices: &mut Vec<Notice>,
     ) -> Result<(), RecordError> {
-        let read = self.editor_do(|e| {
-            let present = e.read_joints()?;
-            let joints: Vec<(String, f64)> = e
-                .config()
-                .joints
-                .iter()
-                .zip(present)
-                .filter_map(|(j, p)| p.map(|d| (j.name.clone(), d.clamp(j.min_deg, j.max_deg))))
-                .collect();
-            let mut poses = std::collections::BTreeMap::new();
-            poses.insert(pose.clone(), joints.iter().cloned().collect());
-            e.install(&poses, &std::collections::BTreeMap::new())?;
-            Ok(joints)
-        });
+        let read = self.editor_do(|e| e.capture(&pose));
         match read {
             Ok(joints) => self.record(now, EventKind::Body(BodyEdit::Captured { pose, joints })),
             Err(e) => self.body_result(now, format!("capture {pose}"), Err(e), notices),

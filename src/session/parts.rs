@@ -219,6 +219,25 @@ pub trait BodyEditor {
         poses: &std::collections::BTreeMap<String, crate::body::Pose>,
         gestures: &std::collections::BTreeMap<String, Vec<crate::body::GestureStep>>,
     ) -> Result<(), PartError>;
+
+    /// Reads every readable joint, each within its limits, into a pose named `pose` and puts it into the
+    /// body; returns the joints read.
+    fn capture(&mut self, pose: &str) -> Result<Vec<(String, f64)>, PartError> {
+        let present = self.read_joints()?;
+        let joints: Vec<(String, f64)> = self
+            .config()
+            .joints
+            .iter()
+            .zip(present)
+            .filter_map(|(j, p)| p.map(|d| (j.name.clone(), d.clamp(j.min_deg, j.max_deg))))
+            .collect();
+        let poses = std::collections::BTreeMap::from([(
+            pose.to_string(),
+            joints.iter().cloned().collect(),
+        )]);
+        self.install(&poses, &std::collections::BTreeMap::new())?;
+        Ok(joints)
+    }
 }
 
 /// One clip of a sentence: its key, the file it came from ("" when there was none and the text's estimate

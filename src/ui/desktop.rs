@@ -33,7 +33,9 @@ fn with_icon(viewport: egui::ViewportBuilder) -> egui::ViewportBuilder {
 impl super::ConsoleApp {
     /// The Help menu: the guide (opened in the desktop's browser), where the recordings go, and the version.
     pub(super) fn help_menu(&self, ui: &mut egui::Ui) {
-        let guide = crate::places::Places::of_this_program().guide;
+        // where the guide would be, found once (not at each frame the menu is open)
+        static GUIDE: std::sync::OnceLock<Option<std::path::PathBuf>> = std::sync::OnceLock::new();
+        let guide = GUIDE.get_or_init(|| crate::places::Places::of_this_program().guide);
         if let Some(page) = guide.as_deref().filter(|g| g.is_file()) {
             if ui
                 .button("User guide")
@@ -46,7 +48,7 @@ impl super::ConsoleApp {
             // where it is, for a desktop with no browser to open it in
             ui.weak(page.display().to_string());
         } else {
-            let why = match &guide {
+            let why = match guide {
                 Some(page) if page.ends_with("book/index.html") => format!(
                     "the guide is not built in this source tree: mdbook build docs/guide (it would be {})",
                     page.display()
