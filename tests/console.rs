@@ -25,22 +25,8 @@ use kaspar_teach::view::Snapshot;
 
 fn options(dir: &std::path::Path, robot: RobotOptions) -> LiveOptions {
     LiveOptions {
-        config: Config::default(),
-        seed: Some(7),
-        meta: Default::default(),
-        robot,
         out: Some(dir.join("console.ron")),
-        sessions_dir: dir.to_path_buf(),
-        // 40 times live pace: a sentence takes tens of milliseconds
-        speed: 40.0,
-        placement: None,
-        supervision: Default::default(),
-        button_box: None,
-        audio: Default::default(),
-        stop_switch: None,
-        iristk: None,
-        study: None,
-        media: None,
+        ..common::live_options(dir, robot)
     }
 }
 

@@ -681,30 +681,21 @@ fn a_remote_resume_after_a_stop_is_refused_and_the_consoles_resume_works() {
     let out = dir.path().join("live.ron");
     let live = LiveHandle::start(
         LiveOptions {
-            config: Config::default(),
-            seed: Some(7),
-            meta: Default::default(),
-            robot: RobotOptions {
-                choice: RobotChoice::Dynamixel1,
-                body: None,
-                port: Some(link.to_string_lossy().into_owned()),
-                baud: None,
-            },
             out: Some(out.clone()),
-            sessions_dir: dir.path().to_path_buf(),
-            speed: 40.0,
-            placement: None,
-            supervision: Default::default(),
-            button_box: None,
-            audio: Default::default(),
-            stop_switch: None,
             iristk: Some(kaspar_teach::iristk::IristkOptions {
                 address: address.clone(),
                 ticket: "kaspar".into(),
                 name: "kaspar-teach".into(),
             }),
-            study: None,
-            media: None,
+            ..common::live_options(
+                dir.path(),
+                RobotOptions {
+                    choice: RobotChoice::Dynamixel1,
+                    body: None,
+                    port: Some(link.to_string_lossy().into_owned()),
+                    baud: None,
+                },
+            )
         },
         Box::new(|| {}),
     )

@@ -11,7 +11,9 @@ use std::time::{Duration, Instant};
 use eframe::egui;
 use egui_kittest::Harness;
 use egui_kittest::kittest::{NodeT, Queryable};
-use kaspar_teach::config::{Config, Settings};
+use kaspar_teach::config::Settings;
+mod common;
+
 use kaspar_teach::game::Phase;
 use kaspar_teach::run::live::LiveOptions;
 use kaspar_teach::study::{Allocation, Arm, GroupState, Study, allocate};
@@ -21,22 +23,9 @@ use kaspar_teach::view::Snapshot;
 
 fn options(sessions: &std::path::Path) -> LiveOptions {
     LiveOptions {
-        config: Config::default(),
         seed: Some(11),
-        meta: Default::default(),
-        robot: Default::default(),
         out: None,
-        sessions_dir: sessions.to_path_buf(),
-        // 40 times live pace: a sentence takes tens of milliseconds
-        speed: 40.0,
-        placement: None,
-        supervision: Default::default(),
-        button_box: None,
-        audio: Default::default(),
-        stop_switch: None,
-        iristk: None,
-        study: None,
-        media: None,
+        ..common::live_options(sessions, Default::default())
     }
 }
 
