@@ -1,7 +1,10 @@
 //! A session as an ELAN document (EAF 3.0): the tiers of the tab-delimited export, each annotation on two
-//! time slots in milliseconds, and the session's media linked (`MEDIA_DESCRIPTOR` with the file's URL, its
-//! path relative to the document, its MIME type and `TIME_ORIGIN`, the media time of the session's start),
-//! so that ELAN opens the video with the annotations where they happened. Written with quick-xml, which
+//! time slots in milliseconds, and the session's video linked (`MEDIA_DESCRIPTOR` with the file's URL and
+//! its path relative to the document, both percent-encoded, its MIME type and `TIME_ORIGIN`), so that ELAN
+//! opens the video with the annotations where they happened. A video that started before the session is
+//! linked with the session's start as its time origin and the annotations on the session's clock; one that
+//! started after it (the program's own camera always does) with the annotations on the video's clock, since
+//! ELAN's origin is a point in the media and cannot be negative. Written with quick-xml, which
 //! escapes what XML must; characters XML 1.0 cannot hold are written as spaces.
 
 use std::collections::BTreeMap;
@@ -12,7 +15,6 @@ use quick_xml::Writer;
 use quick_xml::events::{BytesDecl, BytesEnd, BytesStart, BytesText, Event};
 
 use super::export::{Annotation, ExportError};
-use super::media::MediaLink;
 
 /// The linguistic type every tier of the document uses.
 pub const LINGUISTIC_TYPE: &str = "kaspar-teach";
@@ -20,36 +22,104 @@ pub const LINGUISTIC_TYPE: &str = "kaspar-teach";
 /// The media an ELAN document links, as its descriptor gives it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MediaDescriptor {
-    /// `file:` URL of the media's absolute path.
+    /// `file:` URL of the media's absolute path, percent-encoded.
     pub url: String,
-    /// The media's path relative to the document's folder (`./x.mkv`), when it can be given.
+    /// The media's path relative to the document's folder (`./x.mkv`), percent-encoded, when it can be given.
     pub relative: Option<String>,
     pub mime: &'static str,
-    /// Milliseconds into the media at which the session starts (never negative: ELAN's origin is a point
-    /// in the media).
+    /// Milliseconds into the media at which the document's time zero is (never negative: ELAN's origin is a
+    /// point in the media).
     pub time_origin_ms: u64,
+    /// The document's clock: the session's, or the media's.
+    pub clock: DocumentClock,
+}
+
+/// Which clock a document's times are on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum DocumentClock {
+    /// The session's: the media started first and runs at the session's pace, and the session's start is at
+    /// the descriptor's time origin in it.
+    Session,
+    /// The media's: it started after the session (which ELAN's origin cannot say), or runs at another pace.
+    /// A session time `t` (µs) is media time `(t - session_us_at_media_zero) / speed`; what comes before the
+    /// media's start is put at its start.
+    Media {
+        session_us_at_media_zero: f64,
+        speed: f64,
+    },
+}
+
+impl DocumentClock {
+    /// The document's time (µs) of session time `t_us`, and whether it was before the media's start.
+    pub fn at(self, t_us: u64) -> (u64, bool) {
+        match self {
+            Self::Session => (t_us, false),
+            Self::Media {
+                session_us_at_media_zero,
+                speed,
+            } => {
+                #[allow(clippy::cast_precision_loss)]
+                let media = (t_us as f64 - session_us_at_media_zero) / speed;
+                if media.is_finite() && media >= 0.0 {
+                    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+                    let us = media.round() as u64;
+                    (us, false)
+                } else {
+                    (0, true)
+                }
+            }
+        }
+    }
+}
+
+/// The characters a path keeps as they are in a `file:` URL (RFC 3986's unreserved ones and the separator);
+/// every other byte, a space, `#`, `%` and `?` among them, is percent-encoded.
+const URL_PATH: &percent_encoding::AsciiSet = &percent_encoding::NON_ALPHANUMERIC
+    .remove(b'-')
+    .remove(b'.')
+    .remove(b'_')
+    .remove(b'~')
+    .remove(b'/');
+
+/// A path as a URL's path, percent-encoded byte by byte.
+pub fn url_path(path: &str) -> String {
+    percent_encoding::utf8_percent_encode(path, URL_PATH).to_string()
 }
 
 impl MediaDescriptor {
-    /// The descriptor of a recording's media side file, for a document written into `out_dir`; `None`
-    /// when the media starts after the session (a negative offset, which ELAN cannot express).
-    pub fn of(link: &MediaLink, session: &Path, out_dir: &Path) -> Option<Self> {
-        if link.offset_s < 0.0 {
-            return None;
-        }
-        let media = link.media_path(session);
-        let absolute = std::fs::canonicalize(&media).unwrap_or_else(|_| {
+    /// The descriptor of a recording's video (`map`, from its media side file or its own camera), for a
+    /// document written into `out_dir`.
+    pub fn of(map: &super::media::VideoMap, out_dir: &Path) -> Self {
+        let media = &map.path;
+        let absolute = std::fs::canonicalize(media).unwrap_or_else(|_| {
             std::env::current_dir()
-                .map(|d| d.join(&media))
+                .map(|d| d.join(media))
                 .unwrap_or(media.clone())
         });
-        let relative = real_folder(out_dir).and_then(|d| relative_path(&d, &absolute));
-        Some(Self {
-            url: format!("file://{}", absolute.display()),
+        let relative = real_folder(out_dir)
+            .and_then(|d| relative_path(&d, &absolute))
+            .map(|r| url_path(&r));
+        #[allow(clippy::float_cmp)]
+        let (time_origin_ms, clock) = if map.speed == 1.0 && map.session_us_at_media_zero <= 0.0 {
+            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+            let origin = (-map.session_us_at_media_zero / 1000.0).round() as u64;
+            (origin, DocumentClock::Session)
+        } else {
+            (
+                0,
+                DocumentClock::Media {
+                    session_us_at_media_zero: map.session_us_at_media_zero,
+                    speed: map.speed,
+                },
+            )
+        };
+        Self {
+            url: format!("file://{}", url_path(&absolute.to_string_lossy())),
             relative,
-            mime: link.mime_type(),
-            time_origin_ms: (link.offset_s * 1000.0).round() as u64,
-        })
+            mime: super::media::mime_type(media),
+            time_origin_ms,
+            clock,
+        }
     }
 }
 
@@ -255,10 +325,74 @@ fn span(a: &Annotation) -> (u64, u64) {
     (b, ms(a.end_us).max(b + 1))
 }
 
+/// The tier that says how the document's clock meets the media's.
+pub const MEDIA_TIER: &str = "Media";
+
+/// The annotations on the media's clock when the document is on it: each time moved onto the media's,
+/// what falls before the media's start put at its start, and a note at the start on the `Media` tier
+/// saying so. The annotations as they are on the session's clock.
+fn on_clock(mut annotations: Vec<Annotation>, media: Option<&MediaDescriptor>) -> Vec<Annotation> {
+    let Some(MediaDescriptor {
+        clock:
+            clock @ DocumentClock::Media {
+                session_us_at_media_zero,
+                speed,
+            },
+        ..
+    }) = media
+    else {
+        return annotations;
+    };
+    let mut before = 0usize;
+    for a in &mut annotations {
+        let (begin, early) = clock.at(a.begin_us);
+        let (end, _) = clock.at(a.end_us);
+        before += usize::from(early);
+        a.begin_us = begin;
+        a.end_us = end.max(begin);
+    }
+    let start_s = session_us_at_media_zero / 1e6;
+    let mut text = if start_s >= 0.0 {
+        format!(
+            "Times are the video's: it starts {start_s:.3} s into the session (a session time t is at (t - {start_s:.3} s)"
+        )
+    } else {
+        format!(
+            "Times are the video's: the session starts {:.3} s into it (a session time t is at (t + {:.3} s)",
+            -start_s, -start_s
+        )
+    };
+    #[allow(clippy::float_cmp)]
+    if *speed == 1.0 {
+        text.push(')');
+    } else {
+        text.push_str(&format!(" / {speed}, the session's pace over the video's)"));
+    }
+    if before > 0 {
+        text.push_str(&format!(
+            "; {before} annotation{} began before the video's start and {} put at 0",
+            if before == 1 { "" } else { "s" },
+            if before == 1 { "is" } else { "are" }
+        ));
+    }
+    annotations.insert(
+        0,
+        Annotation {
+            tier: MEDIA_TIER,
+            begin_us: 0,
+            end_us: 1000,
+            text,
+        },
+    );
+    annotations
+}
+
 /// Writes a recording as an ELAN document for a file in `out_dir`: its annotations and its review notes
-/// (as [`super::export::write_elan_with_notes`]), and its media side file's media linked. Returns the
-/// warnings (notes' lines that could not be read, a media side file that could not, media that starts after
-/// the session).
+/// (as [`super::export::write_elan_with_notes`]), and its video linked: the media side file's (a camcorder
+/// aligned to it, or given by hand), else the room's video the session recorded. When the video starts
+/// after the session (its own camera always does, a camcorder switched on late does) or runs at another
+/// pace, the document's times are the video's, so that ELAN links it whichever started first. Returns the
+/// warnings (notes' lines that could not be read, a media side file that could not, a video not there).
 pub fn write_session_eaf<W: Write>(
     out: W,
     rec: &super::Recording,
@@ -266,55 +400,27 @@ pub fn write_session_eaf<W: Write>(
 ) -> Result<Vec<String>, ExportError> {
     let notes = super::notes::SideNotes::load(&super::notes::SideNotes::path_for(&rec.path))?;
     let mut warnings = notes.warnings.clone();
-    let media = match MediaLink::load(&rec.path) {
-        Ok(Some(link)) => {
-            let d = MediaDescriptor::of(&link, &rec.path, out_dir);
-            let media = link.media_path(&rec.path);
-            if d.is_some() && !media.is_file() {
+    let media = match super::media::VideoMap::of(&rec.path, &rec.events) {
+        Ok(Some(map)) => {
+            if !map.path.is_file() {
                 warnings.push(format!(
                     "{}: linked, but it is not there (ELAN will ask where it is)",
-                    media.display()
+                    map.path.display()
                 ));
             }
-            if d.is_none() {
-                warnings.push(format!(
-                    "{}: the media starts {:.3} s after the session, which ELAN's time origin cannot say: not \
-                     linked",
-                    MediaLink::path_for(&rec.path).display(),
-                    -link.offset_s
-                ));
-            }
-            d
+            Some(MediaDescriptor::of(&map, out_dir))
         }
-        Ok(None) => {
-            if let Some((file, zero_us)) = rec.events.iter().find_map(|e| match &e.kind {
-                super::EventKind::MediaStarted {
-                    file,
-                    session_us_at_media_zero,
-                    ..
-                } => Some((file, *session_us_at_media_zero)),
-                _ => None,
-            }) {
-                #[allow(clippy::cast_precision_loss)]
-                let after = zero_us as f64 / 1e6;
-                warnings.push(format!(
-                    "{file}: the room's video starts {after:.3} s after the session, which ELAN's time origin \
-                     cannot say: not linked"
-                ));
-            }
-            None
-        }
+        Ok(None) => None,
         Err(e) => {
             warnings.push(format!("{}: not linked", crate::files::chain(&e)));
             None
         }
     };
-    write_eaf(
-        out,
-        &super::export::annotations(rec, &notes.notes),
+    let annotations = on_clock(
+        super::export::annotations(rec, &notes.notes),
         media.as_ref(),
-        &rec.header.started_wall,
-    )?;
+    );
+    write_eaf(out, &annotations, media.as_ref(), &rec.header.started_wall)?;
     Ok(warnings)
 }
 

@@ -96,24 +96,29 @@ impl MediaLink {
 
     /// The MIME type of the media file, from its name (what ELAN's media descriptor wants).
     pub fn mime_type(&self) -> &'static str {
-        let ext = Path::new(&self.file)
-            .extension()
-            .map(|e| e.to_string_lossy().to_ascii_lowercase())
-            .unwrap_or_default();
-        match ext.as_str() {
-            "mkv" => "video/x-matroska",
-            "webm" => "video/webm",
-            "mp4" | "m4v" => "video/mp4",
-            "mov" => "video/quicktime",
-            "avi" => "video/x-msvideo",
-            "ogv" => "video/ogg",
-            "wav" => "audio/x-wav",
-            "ogg" | "oga" => "audio/ogg",
-            "opus" => "audio/opus",
-            "mp3" => "audio/mpeg",
-            "flac" => "audio/flac",
-            _ => "unknown",
-        }
+        mime_type(Path::new(&self.file))
+    }
+}
+
+/// The MIME type of a media file, from its name (what ELAN's media descriptor wants).
+pub fn mime_type(file: &Path) -> &'static str {
+    let ext = file
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default();
+    match ext.as_str() {
+        "mkv" => "video/x-matroska",
+        "webm" => "video/webm",
+        "mp4" | "m4v" => "video/mp4",
+        "mov" => "video/quicktime",
+        "avi" => "video/x-msvideo",
+        "ogv" => "video/ogg",
+        "wav" => "audio/x-wav",
+        "ogg" | "oga" => "audio/ogg",
+        "opus" => "audio/opus",
+        "mp3" => "audio/mpeg",
+        "flac" => "audio/flac",
+        _ => "unknown",
     }
 }
 
