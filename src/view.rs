@@ -108,9 +108,9 @@ pub struct Snapshot {
     pub p: Vec<f64>,
     pub entropy_bits: f64,
     pub max_entropy_bits: f64,
-    /// The phrase levels: (threshold, text), most uncertain first, and the one that will be said.
-    pub levels: Vec<(f64, String)>,
-    pub level_index: usize,
+    /// What Kaspar says before a guess: the phrase levels, the one that will be said, and whether the arm
+    /// says it at all.
+    pub speech: SpeechView,
     pub next: Option<NextView>,
     pub state: Phase,
     pub paused: bool,
@@ -149,13 +149,42 @@ impl Snapshot {
             locations: cfg.locations,
             timeline: timeline.to_string(),
             max_entropy_bits: (cfg.toys.len() as f64).log2(),
-            levels: cfg
-                .speech
-                .levels
-                .iter()
-                .map(|l| (l.min_entropy_bits, l.text.clone()))
-                .collect(),
+            speech: SpeechView {
+                levels: cfg
+                    .speech
+                    .levels
+                    .iter()
+                    .map(|l| (l.min_entropy_bits, l.text.clone()))
+                    .collect(),
+                level_index: 0,
+                says_uncertainty: cfg.speech.express_uncertainty,
+                question: cfg.speech.question.clone(),
+            },
             ..Snapshot::default()
+        }
+    }
+}
+
+/// What Kaspar says before each guess.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SpeechView {
+    /// The phrase levels: (threshold, text), most uncertain first.
+    pub levels: Vec<(f64, String)>,
+    /// The level the current entropy falls in.
+    pub level_index: usize,
+    /// Whether the phrase is said (an arm may keep Kaspar silent about it: the question alone).
+    pub says_uncertainty: bool,
+    /// The question, `{toy}` standing for the toy's name.
+    pub question: String,
+}
+
+impl SpeechView {
+    /// What Kaspar will say before its next guess, the toy's name when it is known.
+    pub fn will_say(&self, toy: Option<&str>) -> String {
+        let question = self.question.replace("{toy}", toy.unwrap_or("..."));
+        match self.levels.get(self.level_index) {
+            Some((_, phrase)) if self.says_uncertainty => format!("{phrase} {question}"),
+            _ => question,
         }
     }
 }
@@ -302,7 +331,10 @@ impl ViewState {
             last_update: session.last_update(),
             p,
             entropy_bits: entropy,
-            level_index: cfg.speech.level_index(entropy),
+            speech: SpeechView {
+                level_index: cfg.speech.level_index(entropy),
+                ..self.base.speech.clone()
+            },
             next,
             state: game.phase(),
             paused: game.is_paused(),

@@ -81,6 +81,30 @@ fn wait(
     }
 }
 
+/// Plays the game to its end with the window's buttons, against the true toys.
+fn play(h: &mut Harness<'_, ConsoleApp>, truth: &[usize]) {
+    for _ in 0..200 {
+        let s = wait(h, "a guess or the end", |s| {
+            s.finished || s.state == Phase::AwaitingFeedback
+        });
+        if s.finished {
+            break;
+        }
+        let next = s.next.clone().expect("the guess is shown");
+        let answer = if next.toy == truth[next.location] {
+            "Green"
+        } else {
+            "Red"
+        };
+        let before = s.total_trials;
+        h.get_by_label(answer).click();
+        h.step();
+        wait(h, "the press to count", |s| {
+            s.total_trials > before || s.finished
+        });
+    }
+}
+
 #[test]
 fn a_group_selected_in_the_study_panel_runs_its_arm_records_a_confirmed_change_and_the_panel_goes_on()
  {
@@ -157,26 +181,7 @@ fn a_group_selected_in_the_study_panel_runs_its_arm_records_a_confirmed_change_a
     h.run_steps(2);
     let timeline = h.state().live().unwrap().timeline().to_path_buf();
     assert_eq!(timeline.parent().unwrap(), dir.join("sessions"));
-    for _ in 0..200 {
-        let s = wait(&mut h, "a guess or the end", |s| {
-            s.finished || s.state == Phase::AwaitingFeedback
-        });
-        if s.finished {
-            break;
-        }
-        let next = s.next.clone().expect("the guess is shown");
-        let answer = if next.toy == truth[next.location] {
-            "Green"
-        } else {
-            "Red"
-        };
-        let before = s.total_trials;
-        h.get_by_label(answer).click();
-        h.step();
-        wait(&mut h, "the press to count", |s| {
-            s.total_trials > before || s.finished
-        });
-    }
+    play(&mut h, &truth);
     wait(&mut h, "the end of the game", |s| s.finished);
     h.run_steps(2);
 
@@ -225,4 +230,74 @@ fn a_name_as_the_group_id_is_refused_and_no_session_starts() {
     // said beside the form and in the central panel
     assert!(h.query_all_by_label_contains("never a name").count() >= 1);
     assert_eq!(std::fs::read_dir(root.path()).unwrap().count(), 0);
+}
+
+/// A group of an arm where Kaspar says no uncertainty (here the first group, G01): the gauge shows the
+/// question alone and says the arm is silent; at the end, the button names the group it goes to (G02, not
+/// the group just run), and clicking it goes there.
+#[test]
+fn a_silent_arms_gauge_shows_the_question_alone_and_the_end_names_the_group_it_goes_to() {
+    let root = tempfile::tempdir().unwrap();
+    let dir = root.path().join("study");
+    let arm = |name: &str, say: bool| Arm {
+        name: name.into(),
+        settings: Settings {
+            say_uncertainty: Some(say),
+            ..Settings::default()
+        },
+    };
+    let arms = vec![arm("silent", false), arm("spoken", true)];
+    let groups = allocate(&[("TD".into(), 2)], &arms, Allocation::Alternate, 1).unwrap();
+    assert_eq!(groups[0].arm, "silent");
+    Study {
+        name: "silent-first".into(),
+        seed: 1,
+        allocation: Allocation::Alternate,
+        arms,
+        groups,
+        excluded: Vec::new(),
+        questionnaire: None,
+    }
+    .save(&dir, false)
+    .unwrap();
+    let app = ConsoleApp::new(options(&root.path().join("elsewhere")));
+    let mut h = Harness::builder()
+        .with_size(egui::vec2(1400.0, 900.0))
+        .build_ui_state(|ui, app: &mut ConsoleApp| app.draw(ui), app);
+    h.run_steps(2);
+    h.get_by_label("File").click();
+    h.run_steps(2);
+    h.get_by_label("Open study...").click();
+    h.run_steps(2);
+    h.get_by_label("Study folder")
+        .set_text_value_accesskit(&dir.display().to_string());
+    h.run_steps(2);
+    h.get_by_label("Open study").click();
+    h.run_steps(2);
+    h.get_by_label("G01").click();
+    h.run_steps(2);
+    assert!(!h.state().form.express_uncertainty);
+    let truth = [2usize, 4, 0];
+    h.state_mut().form.true_toys = truth.iter().map(|t| Some(*t)).collect();
+    h.get_by_label("Start session").click();
+    h.run_steps(2);
+    let s = wait(&mut h, "the first guess", |s| s.next.is_some());
+    let toy = s.toys[s.next.as_ref().unwrap().toy].clone();
+    h.run_steps(2);
+    h.get_by_label(&format!("will say: \u{201c}Is that the {toy}?\u{201d}"));
+    h.get_by_label("this arm says no uncertainty: the question alone");
+    assert_eq!(
+        h.query_all_by_label_contains("I have no idea").count(),
+        0,
+        "no uncertainty phrase is shown in a silent arm"
+    );
+    play(&mut h, &truth);
+    wait(&mut h, "the end of the game", |s| s.finished);
+    h.run_steps(2);
+    assert!(h.query_by_label("Next group: G01").is_none());
+    h.get_by_label("Next group: G02").click();
+    h.run_steps(2);
+    assert!(h.state().live().is_none());
+    assert_eq!(h.state().study.state_of("G01"), Some(GroupState::Done));
+    assert_eq!(h.state().form.group_id, "G02");
 }

@@ -263,7 +263,7 @@ fn apply(r: &mut Replay, e: &Event, rec: &Recording) {
             }
             v.p.clone_from(&d.p);
             v.entropy_bits = d.entropy_bits;
-            v.level_index = cfg.speech.level_index(d.entropy_bits);
+            v.speech.level_index = cfg.speech.level_index(d.entropy_bits);
             let toy = toy_index(rec, &d.guess).unwrap_or(0);
             let sentence =
                 crate::config::sentence_text(&cfg.speech.guess_sentence(d.entropy_bits, &d.guess));
@@ -303,7 +303,7 @@ fn apply(r: &mut Replay, e: &Event, rec: &Recording) {
                 learner.set_q_row(0, &t.q_after);
                 v.p = learner.policy(0, learner.all_actions());
                 v.entropy_bits = learner.entropy_bits(0, learner.all_actions());
-                v.level_index = cfg.speech.level_index(v.entropy_bits);
+                v.speech.level_index = cfg.speech.level_index(v.entropy_bits);
             }
             v.total_trials += 1;
             v.state = Phase::Reacting;

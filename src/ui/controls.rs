@@ -47,7 +47,10 @@ impl ConsoleApp {
             ui.colored_label(egui::Color32::RED, m);
         }
         if s.finished
-            && let Some(next) = self.study.next_group().map(str::to_string)
+            && let Some(next) = self
+                .study
+                .group_after(self.form.group_id.trim())
+                .map(str::to_string)
             && ui.button(format!("Next group: {next}")).clicked()
         {
             self.end_session("the operator went on to the next group");

@@ -189,7 +189,7 @@ fn entropy_gauge(ui: &mut egui::Ui, s: &Snapshot) {
     let mut fill = bar;
     fill.set_right(x(s.entropy_bits));
     painter.rect_filled(fill, 3.0, Color32::from_rgb(210, 140, 40));
-    for (threshold, _) in &s.levels {
+    for (threshold, _) in &s.speech.levels {
         if *threshold > 0.0 {
             let tx = x(*threshold);
             painter.line_segment(
@@ -223,12 +223,15 @@ fn entropy_gauge(ui: &mut egui::Ui, s: &Snapshot) {
         ui.visuals().text_color(),
     );
     ui.label(RichText::new(format!("{:.3} bits", s.entropy_bits)).size(16.0));
-    if let Some((_, text)) = s.levels.get(s.level_index) {
-        ui.label(
-            RichText::new(format!("will say: \u{201c}{text}\u{201d}"))
-                .size(16.0)
-                .strong(),
-        );
+    let toy = s.next.as_ref().and_then(|n| s.toys.get(n.toy));
+    let text = s.speech.will_say(toy.map(String::as_str));
+    ui.label(
+        RichText::new(format!("will say: \u{201c}{text}\u{201d}"))
+            .size(16.0)
+            .strong(),
+    );
+    if !s.speech.says_uncertainty {
+        ui.label("this arm says no uncertainty: the question alone");
     }
 }
 
@@ -251,7 +254,7 @@ fn entropy_plot(ui: &mut egui::Ui, s: &Snapshot) {
         .x_axis_label("trial")
         .y_axis_label("bits")
         .show(ui, |plot| {
-            for (threshold, _) in &s.levels {
+            for (threshold, _) in &s.speech.levels {
                 if *threshold > 0.0 {
                     plot.hline(HLine::new("threshold", *threshold).color(Color32::GRAY));
                 }

@@ -156,6 +156,18 @@ impl StudyPanel {
         self.open.as_ref()?.status.next.as_deref()
     }
 
+    /// The group the console goes to after the session of group `just_run` (whose recording the last
+    /// reading still counts as to run or running): the first group still to run but that one.
+    pub fn group_after(&self, just_run: &str) -> Option<&str> {
+        self.open
+            .as_ref()?
+            .status
+            .groups
+            .iter()
+            .find(|g| g.state == GroupState::ToRun && g.id != just_run)
+            .map(|g| g.id.as_str())
+    }
+
     /// A group's state as the last reading found it.
     pub fn state_of(&self, id: &str) -> Option<GroupState> {
         let o = self.open.as_ref()?;
@@ -229,7 +241,9 @@ impl StudyPanel {
             Err(e) => self.error = Some(e),
         }
         self.selected = None;
-        if let Some(next) = self.next_group().map(str::to_string) {
+        // the group the end's button named: never the one just run, whatever its recording says
+        let ran = form.group_id.trim().to_string();
+        if let Some(next) = self.group_after(&ran).map(str::to_string) {
             self.select(&next, form, base);
         }
     }
