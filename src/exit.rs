@@ -7,7 +7,7 @@
 //! test never stops the robots of the others.
 
 use parking_lot::{Mutex, MutexGuard};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicU8, AtomicU64, Ordering};
 use std::time::Duration;
 
 use crate::robot::StopHandle;
@@ -47,6 +47,59 @@ fn remove_files() {
     }
 }
 static NEXT: AtomicU64 = AtomicU64::new(1);
+
+/// Who ends the sessions now: nobody, a run's own end ([`begin_normal_end`]), or the exit path of a signal.
+/// The two never run at once: a run's end and a signal that come together would each stop the robot and end
+/// the recording, one closing the buses under the other's stop.
+static ENDING: AtomicU8 = AtomicU8::new(RUNNING);
+const RUNNING: u8 = 0;
+const NORMAL_END: u8 = 1;
+const EXITING: u8 = 2;
+
+/// A run's own end under way: the exit path of a signal waits for it to finish (at most half the exit
+/// deadline) before it takes over; dropped when the run has ended its recording and closed its buses.
+#[must_use = "the run's end lasts as long as this is held"]
+pub struct NormalEnd(());
+
+impl Drop for NormalEnd {
+    fn drop(&mut self) {
+        let _ = ENDING.compare_exchange(NORMAL_END, RUNNING, Ordering::SeqCst, Ordering::SeqCst);
+    }
+}
+
+/// A run begins its own end (its robot's stop, its recording's `Ended`, its buses closed): hold the value
+/// until the buses are closed and the run's registration dropped. When the exit path of a signal has begun,
+/// it owns the end (its stop reaches the buses while they are open, its reason ends the recording) and this
+/// never returns: the calling thread waits for the process to go, which the exit path makes it do within
+/// [`EXIT_DEADLINE`].
+pub fn begin_normal_end() -> NormalEnd {
+    loop {
+        match ENDING.compare_exchange(RUNNING, NORMAL_END, Ordering::SeqCst, Ordering::SeqCst) {
+            Ok(_) => return NormalEnd(()),
+            Err(EXITING) => loop {
+                std::thread::park();
+            },
+            // another run's end (another thread's session) is under way
+            Err(_) => std::thread::sleep(Duration::from_millis(1)),
+        }
+    }
+}
+
+/// The exit path takes the end over: at once, or once a run's own end under way has finished (waiting at
+/// most `wait`, after which it goes on regardless).
+fn claim_exit(wait: Duration) {
+    let until = std::time::Instant::now() + wait;
+    loop {
+        match ENDING.compare_exchange(RUNNING, EXITING, Ordering::SeqCst, Ordering::SeqCst) {
+            Ok(_) | Err(EXITING) => return,
+            Err(_) if std::time::Instant::now() >= until => {
+                ENDING.store(EXITING, Ordering::SeqCst);
+                return;
+            }
+            Err(_) => std::thread::sleep(Duration::from_millis(1)),
+        }
+    }
+}
 
 /// Locks the registry, waiting at most 200 ms (a panic hook must never hang on it).
 fn active() -> Option<MutexGuard<'static, Vec<Active>>> {
@@ -265,6 +318,8 @@ pub fn install() {
                                 say(&format!("kaspar-teach: {late}: exiting by the deadline"));
                                 std::process::exit(128 + sig);
                             });
+                        // a run's own end under way finishes first; from here none begins
+                        claim_exit(EXIT_DEADLINE / 2);
                         let (sessions, stopped) = stop_all(reason, &name, true);
                         remove_files();
                         if sessions > 0 {

@@ -273,6 +273,44 @@ fn agent_for(opts: &HeadlessOptions) -> Result<Box<dyn Agent>, RunError> {
     })
 }
 
+/// `--wav` written when a signal ends the run (after its recording's end): what Kaspar played up to the
+/// signal, through the output guard as the normal end writes it; what became of it is said on stderr.
+fn wav_on_signal(
+    tape: std::sync::Arc<parking_lot::Mutex<crate::audio::Tape>>,
+    wav: &Path,
+    opts: &HeadlessOptions,
+    out: &Path,
+    recorder: &GuardedRecorder,
+) -> crate::exit::Leave {
+    use std::io::Write;
+    let wav = wav.to_path_buf();
+    let inputs: Vec<PathBuf> = wav_inputs(&opts.audio, Some(out))
+        .into_iter()
+        .map(Path::to_path_buf)
+        .collect();
+    let force = opts.audio.force;
+    let recorder = recorder.clone();
+    std::sync::Arc::new(move |_reason: &str| {
+        let length = recorder.now();
+        let inputs: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
+        let said = match tape.try_lock_for(std::time::Duration::from_millis(200)) {
+            Some(t) => match t.write_wav(&wav, length, &inputs, force) {
+                Ok(()) => format!(
+                    "kaspar-teach: {} written up to the signal ({:.1} s)",
+                    wav.display(),
+                    length.as_secs_f64()
+                ),
+                Err(e) => format!("kaspar-teach: {e}"),
+            },
+            None => format!(
+                "kaspar-teach: {} not written: the voice's recording was busy",
+                wav.display()
+            ),
+        };
+        let _ = writeln!(std::io::stderr(), "{said}");
+    })
+}
+
 /// Runs one session and returns the timeline's path.
 pub fn run(opts: &HeadlessOptions) -> Result<PathBuf, RunError> {
     let mut meta = opts.meta.clone();
@@ -330,6 +368,9 @@ pub fn run(opts: &HeadlessOptions) -> Result<PathBuf, RunError> {
     // the room's video is finished just before the session's end is recorded
     let recorder = crate::run::camera::ends_camera(recorder, camera, &guarded, &registration);
     let (voice, tape) = opts.audio.build(&opts.config);
+    if let (Some(tape), Some(wav)) = (&tape, &opts.audio.wav) {
+        registration.also_leave(wav_on_signal(tape.clone(), wav, opts, &path, &guarded));
+    }
     let mut session = Session::new(
         opts.config.clone(),
         opts.seed,
@@ -347,31 +388,38 @@ pub fn run(opts: &HeadlessOptions) -> Result<PathBuf, RunError> {
         source,
     };
     let outside = link.as_ref().map(|_| &inputs);
-    driver::run_with_inputs(&mut session, clock.as_mut(), agent.as_mut(), outside)
-        .map_err(recording)?;
-    if let Some(left) = agent.left_over() {
-        eprintln!("warning: {left}");
-    }
-    // the normal end: the robot in its stop behaviour before the process goes (the game's end did it
-    // already; a run whose agent fell silent ends here)
-    session
-        .exit(
-            clock.now(),
-            crate::timeline::EndReason::Normal,
-            "the run ended",
-        )
-        .map_err(recording)?;
-    if let (Some(tape), Some(wav)) = (tape, &opts.audio.wav) {
-        let tape = tape.lock();
-        tape.write_wav(
-            wav,
-            clock.now(),
-            &wav_inputs(&opts.audio, Some(&path)),
-            opts.audio.force,
-        )?;
-    }
+    let driven = driver::run_with_inputs(&mut session, clock.as_mut(), agent.as_mut(), outside);
+    // the run's own end from here, unless a signal's exit path has begun: then that path stops the robot
+    // while its buses are open and ends the recording with the signal's reason, and this thread waits for
+    // the process to go
+    let ending = crate::exit::begin_normal_end();
+    let ended = driven.map_err(recording).and_then(|()| {
+        if let Some(left) = agent.left_over() {
+            eprintln!("warning: {left}");
+        }
+        // the normal end: the robot in its stop behaviour before the process goes (the game's end did it
+        // already; a run whose agent fell silent ends here)
+        session
+            .exit(
+                clock.now(),
+                crate::timeline::EndReason::Normal,
+                "the run ended",
+            )
+            .map_err(recording)?;
+        if let (Some(tape), Some(wav)) = (&tape, &opts.audio.wav) {
+            tape.lock().write_wav(
+                wav,
+                clock.now(),
+                &wav_inputs(&opts.audio, Some(&path)),
+                opts.audio.force,
+            )?;
+        }
+        Ok(())
+    });
     drop(session);
     drop(link);
     drop(handle.sim);
-    Ok(path)
+    drop(registration);
+    drop(ending);
+    ended.map(|()| path)
 }

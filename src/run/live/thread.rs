@@ -159,6 +159,9 @@ impl SessionThread {
             tracing::error!("the session's recording failed: {e}");
         }
         let (reason, detail) = this.close.lock().clone();
+        // the session's own end, unless a signal's exit path has begun (it then ends the session with the
+        // signal's reason while the buses are open, and this thread waits for the process to go)
+        let ending = crate::exit::begin_normal_end();
         if let Err(e) = session.exit(clock.now(), reason, &detail) {
             tracing::error!("recording the end of the session failed: {e}");
         }
@@ -170,6 +173,7 @@ impl SessionThread {
         drop(this.parts.hid.take());
         drop(session);
         drop(sim);
+        drop(ending);
     }
 }
 
