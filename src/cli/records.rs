@@ -225,10 +225,7 @@ pub fn report(args: ReportArgs) -> anyhow::Result<()> {
         return report_study(folder, output, questionnaire.as_deref(), force);
     }
     let questionnaire = load_questionnaire(questionnaire.as_deref())?;
-    let recordings = read_all(&dir)?;
-    if recordings.is_empty() {
-        bail!("no sessions in {}", dir[0].display());
-    }
+    let (recordings, read_warnings) = read_quiet(&dir)?;
     let out = output.unwrap_or_else(|| {
         if dir[0].is_dir() {
             dir[0].join("report")
@@ -238,6 +235,7 @@ pub fn report(args: ReportArgs) -> anyhow::Result<()> {
     });
     let mut analysis = kaspar_teach::review::analysis::Analysis::new(recordings);
     analysis.questionnaire = questionnaire;
+    analysis.read_warnings = read_warnings;
     write_report(&analysis, &out, force)
 }
 
@@ -276,10 +274,10 @@ fn report_study(
     for w in study.status(&with_answers, &questionnaire).warnings {
         eprintln!("warning: {w}");
     }
-    let all = if folder.sessions().is_dir() {
-        read_all(&[folder.sessions()])?
+    let (all, read_warnings) = if folder.sessions().is_dir() {
+        read_quiet(&[folder.sessions()])?
     } else {
-        Vec::new()
+        (Vec::new(), Vec::new())
     };
     let excluded: Vec<Excluded> = study
         .excluded
@@ -321,6 +319,7 @@ fn report_study(
     }
     let mut analysis = kaspar_teach::review::analysis::Analysis::new(recordings);
     analysis.questionnaire = questionnaire;
+    analysis.read_warnings = read_warnings;
     let arms: Vec<String> = study.arms.iter().map(|a| a.name.clone()).collect();
     let analysis = analysis.by_arm(
         &study.name,
@@ -361,19 +360,35 @@ fn write_report(
 }
 
 fn read_all(paths: &[PathBuf]) -> anyhow::Result<Vec<kaspar_teach::timeline::Recording>> {
-    let (out, warnings) = kaspar_teach::timeline::read_sessions(paths).map_err(invalid)?;
+    let (out, warnings) = read_quiet(paths)?;
     for w in warnings {
         eprintln!("warning: {w}");
-    }
-    if out.is_empty() {
-        bail!("no timeline found");
     }
     Ok(out)
 }
 
+/// The recordings of `paths` and the reader's warnings, not yet said (an analysis says and counts them).
+fn read_quiet(
+    paths: &[PathBuf],
+) -> anyhow::Result<(Vec<kaspar_teach::timeline::Recording>, Vec<String>)> {
+    let (out, warnings) = kaspar_teach::timeline::read_sessions(paths).map_err(invalid)?;
+    if out.is_empty() {
+        return Err(invalid(anyhow::anyhow!(
+            "no timeline found in {}",
+            paths
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )));
+    }
+    Ok((out, warnings))
+}
+
 fn run_stats(files: &[PathBuf], json: bool) -> anyhow::Result<()> {
-    let recordings = read_all(files)?;
-    let analysis = kaspar_teach::review::analysis::Analysis::new(recordings);
+    let (recordings, read_warnings) = read_quiet(files)?;
+    let mut analysis = kaspar_teach::review::analysis::Analysis::new(recordings);
+    analysis.read_warnings = read_warnings;
     for w in analysis.warnings() {
         eprintln!("warning: {w}");
     }

@@ -100,6 +100,9 @@ pub struct Analysis {
     pub questionnaire: crate::questionnaire::Questionnaire,
     /// Side files of answers that could not be read.
     pub answer_warnings: Vec<String>,
+    /// What reading the recordings went past: files skipped, copies of one session counted once, lines that
+    /// could not be read, sessions that did not end normally (the reader's warnings, given by the caller).
+    pub read_warnings: Vec<String>,
     /// A study's sessions by arm ([`Analysis::by_arm`]).
     pub arms: Option<super::arms::ByArm>,
 }
@@ -207,6 +210,7 @@ impl Analysis {
             answers,
             questionnaire: Default::default(),
             answer_warnings,
+            read_warnings: Vec::new(),
             arms: None,
         }
     }

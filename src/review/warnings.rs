@@ -4,12 +4,14 @@
 use super::analysis::Analysis;
 
 impl Analysis {
-    /// Everything the analysis could not use, one line each, so that nothing is dropped without a word: side
+    /// Everything the analysis could not use, one line each, so that nothing is dropped without a word: what
+    /// the reader went past (files skipped, lines it could not read, sessions cut off), side
     /// files of answers that could not be read (and their lines), answers out of their item's range (counted
     /// as missing), answers to items the questionnaire does not have, notes lines that could not be read,
     /// trials with a toy their header does not have, and entropies that are not numbers.
     pub fn warnings(&self) -> Vec<String> {
-        let mut out = self.answer_warnings.clone();
+        let mut out = self.read_warnings.clone();
+        out.extend(self.answer_warnings.iter().cloned());
         for (rec, answers) in self.recordings.iter().zip(&self.answers) {
             let name = rec
                 .path

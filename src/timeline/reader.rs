@@ -105,6 +105,11 @@ pub enum ReadError {
         path.display()
     )]
     TooNew { path: PathBuf, version: u32 },
+    #[error(
+        "{}: its header's configuration names no toys (toys: []), which no session plays: not a whole recording",
+        path.display()
+    )]
+    NoToys { path: PathBuf },
 }
 
 /// Reads a timeline. A last line cut short (the program died while writing it) is dropped with a warning;
@@ -126,12 +131,16 @@ pub fn read_timeline(path: &Path) -> Result<Recording, ReadError> {
             bytes: meta.len(),
         });
     }
-    let lines = read_lines(BufReader::new(file), path)?;
+    let mut lines = Lines {
+        reader: BufReader::new(file),
+        path,
+        number: 0,
+    };
     // a file ends with '\n' after every complete line; split leaves no empty tail for it
-    let Some(first) = lines.first() else {
+    let Some(first) = lines.next_line()? else {
         return Err(ReadError::Empty { path: at() });
     };
-    let first = String::from_utf8_lossy(first);
+    let first = String::from_utf8_lossy(&first);
     // a byte-order mark (an editor's) is not part of the header
     let first = first.strip_prefix('\u{feff}').unwrap_or(&first);
     let header: Header = ron::from_str(first).map_err(|e| ReadError::BadHeader {
@@ -147,7 +156,10 @@ pub fn read_timeline(path: &Path) -> Result<Recording, ReadError> {
             version: header.version,
         });
     }
-    let (events, warnings) = parse_events(&lines);
+    if header.config.toys.is_empty() {
+        return Err(ReadError::NoToys { path: at() });
+    }
+    let (events, warnings) = parse_events(&mut lines)?;
     Ok(Recording {
         path: path.to_path_buf(),
         header,
@@ -156,63 +168,113 @@ pub fn read_timeline(path: &Path) -> Result<Recording, ReadError> {
     })
 }
 
-/// The file's lines (without their `\n`), each at most [`MAX_LINE_BYTES`]: a huge line is refused, not
-/// swallowed.
-fn read_lines(mut reader: BufReader<File>, path: &Path) -> Result<Vec<Vec<u8>>, ReadError> {
-    let at = || path.to_path_buf();
-    let mut lines = Vec::new();
-    loop {
-        // one line at a time and at most MAX_LINE_BYTES of it: a huge line is refused, not swallowed
+/// The file's lines (without their `\n`), one at a time, each at most [`MAX_LINE_BYTES`]: a huge line is
+/// refused, not swallowed, and no more than one line is held at once.
+struct Lines<'a> {
+    reader: BufReader<File>,
+    path: &'a Path,
+    /// The number of the last line read (from 1).
+    number: usize,
+}
+
+impl Lines<'_> {
+    fn next_line(&mut self) -> Result<Option<Vec<u8>>, ReadError> {
         let mut line = Vec::new();
-        let n = (&mut reader)
+        let n = (&mut self.reader)
             .take(MAX_LINE_BYTES as u64 + 1)
             .read_until(b'\n', &mut line)
             .map_err(|source| ReadError::Io {
                 what: "reading",
-                path: at(),
+                path: self.path.to_path_buf(),
                 source,
             })?;
         if n == 0 {
-            break;
+            return Ok(None);
         }
+        self.number += 1;
         if line.last() == Some(&b'\n') {
             line.pop();
         } else if line.len() > MAX_LINE_BYTES {
             return Err(ReadError::LineTooLong {
-                path: at(),
-                line: lines.len() + 1,
+                path: self.path.to_path_buf(),
+                line: self.number,
             });
         }
-        lines.push(line);
+        Ok(Some(line))
     }
-    Ok(lines)
 }
 
-/// The events of the lines after the header; what a writer never produces is said once each, a last
-/// line cut short is dropped and an unreadable line elsewhere skipped, each with a warning.
-fn parse_events(lines: &[Vec<u8>]) -> (Vec<Event>, Vec<String>) {
-    let mut events: Vec<Event> = Vec::with_capacity(lines.len());
-    let mut warnings = Vec::new();
+/// The most warnings of one kind listed for a file; past it they are counted in one last line.
+pub const MAX_WARNINGS: usize = 20;
+
+/// The reader's warnings: the first [`MAX_WARNINGS`] of each kind listed, the rest counted.
+#[derive(Default)]
+struct Said {
+    lines: Vec<String>,
+    unreadable: usize,
+    repeated: usize,
+}
+
+impl Said {
+    fn unreadable(&mut self, line: String) {
+        self.unreadable += 1;
+        if self.unreadable <= MAX_WARNINGS {
+            self.lines.push(line);
+        }
+    }
+
+    fn done(mut self) -> Vec<String> {
+        if self.unreadable > MAX_WARNINGS {
+            self.lines.push(format!(
+                "{} more unreadable lines skipped (the first {MAX_WARNINGS} are listed)",
+                self.unreadable - MAX_WARNINGS
+            ));
+        }
+        if self.repeated > 0 {
+            self.lines.push(format!(
+                "{} line{} repeated the line before {} exactly, which a recording never does (a copy's \
+                 damage): read once",
+                self.repeated,
+                if self.repeated == 1 { "" } else { "s" },
+                if self.repeated == 1 { "it" } else { "them" },
+            ));
+        }
+        self.lines
+    }
+}
+
+/// The events of the lines after the header; what a writer never produces is said once each (a line that
+/// repeats the one before it exactly is read once), a last line cut short is dropped and an unreadable line
+/// elsewhere skipped, each with a warning (the first [`MAX_WARNINGS`] listed, the rest counted).
+fn parse_events(lines: &mut Lines<'_>) -> Result<(Vec<Event>, Vec<String>), ReadError> {
+    let mut events: Vec<Event> = Vec::new();
+    let mut said = Said::default();
     let (mut backwards, mut bad_clip) = (false, false);
-    let n = lines.len();
-    for (i, raw) in lines.iter().enumerate().skip(1) {
-        let text = String::from_utf8_lossy(raw);
+    let mut previous: Vec<u8> = Vec::new();
+    let mut next = lines.next_line()?;
+    while let Some(raw) = next.take() {
+        let number = lines.number;
+        next = lines.next_line()?;
+        let last = next.is_none();
+        let text = String::from_utf8_lossy(&raw);
         if text.trim().is_empty() {
+            continue;
+        }
+        if raw == previous {
+            said.repeated += 1;
             continue;
         }
         match ron::from_str::<Event>(&text) {
             Ok(e) => {
                 // what a writer never produces: said once each, the events still read as they are
-                if let Some(last) = events.last()
-                    && e.t_us < last.t_us
+                if let Some(before) = events.last()
+                    && e.t_us < before.t_us
                     && !backwards
                 {
                     backwards = true;
-                    warnings.push(format!(
-                        "line {}: time goes backwards ({} us after {} us); the times after it are suspect",
-                        i + 1,
-                        e.t_us,
-                        last.t_us
+                    said.lines.push(format!(
+                        "line {number}: time goes backwards ({} us after {} us); the times after it are suspect",
+                        e.t_us, before.t_us
                     ));
                 }
                 if let EventKind::Clip {
@@ -225,25 +287,23 @@ fn parse_events(lines: &[Vec<u8>]) -> (Vec<Event>, Vec<String>) {
                     && !bad_clip
                 {
                     bad_clip = true;
-                    warnings.push(format!(
-                        "line {}: the clip {key} ends ({end_us} us) before it begins ({begin_us} us)",
-                        i + 1
+                    said.lines.push(format!(
+                        "line {number}: the clip {key} ends ({end_us} us) before it begins ({begin_us} us)"
                     ));
                 }
                 events.push(e);
             }
-            Err(e) if i + 1 == n => warnings.push(format!(
-                "line {}: the last line is incomplete (the session was cut off while writing it); dropped ({e})",
-                i + 1
+            Err(e) if last => said.lines.push(format!(
+                "line {number}: the last line is incomplete (the session was cut off while writing it); dropped ({e})"
             )),
-            Err(e) => warnings.push(format!(
-                "line {}: unreadable, skipped ({})",
-                i + 1,
+            Err(e) => said.unreadable(format!(
+                "line {number}: unreadable, skipped ({})",
                 crate::files::excerpt(&e.to_string(), 300)
             )),
         }
+        previous = raw;
     }
-    (events, warnings)
+    Ok((events, said.done()))
 }
 
 impl Recording {
