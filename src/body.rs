@@ -17,6 +17,7 @@ mod check;
 pub use check::MAX_NAME_BYTES;
 pub mod keyframes;
 pub mod save;
+mod unique;
 
 /// A serial bus protocol.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -224,8 +225,9 @@ pub struct BodyConfig {
     pub name: String,
     pub buses: Vec<BusConfig>,
     pub joints: Vec<JointConfig>,
+    #[serde(deserialize_with = "unique::poses")]
     pub poses: BTreeMap<String, Pose>,
-    #[serde(default)]
+    #[serde(default, deserialize_with = "unique::gestures")]
     pub gestures: BTreeMap<String, Vec<GestureStep>>,
     pub stop: StopMode,
     /// The joints whose torque goes off while the children show Kaspar where to point (step 2).

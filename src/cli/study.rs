@@ -127,7 +127,19 @@ fn conditions(text: &str) -> anyhow::Result<Vec<(String, usize)>> {
 fn arm(text: &str) -> anyhow::Result<study::Arm> {
     let (name, settings) = text.split_once(':').unwrap_or((text, ""));
     let mut s = Settings::default();
+    let mut given: Vec<&str> = Vec::new();
     for assignment in settings.split(',').filter(|a| !a.trim().is_empty()) {
+        let setting = assignment
+            .split_once('=')
+            .map_or(assignment, |(k, _)| k)
+            .trim();
+        if given.contains(&setting) {
+            return Err(invalid(anyhow::anyhow!(
+                "--arm {:?}: {setting} is given twice (each setting once: which one would the arm play?)",
+                kaspar_teach::files::excerpt(text, 200)
+            )));
+        }
+        given.push(setting);
         s.set(assignment)
             .with_context(|| format!("--arm {text:?}"))?;
     }
