@@ -1,10 +1,12 @@
 //! Where the program keeps things: the recordings, the learned button boxes, the shipped files and the guide.
 //!
-//! Two layouts, told apart by where the running program lies:
-//! - **a source tree** (the program built by cargo, under a `target/` folder beside a `Cargo.toml`): the
-//!   recordings go into `sessions/` and the learned boxes into `boxes.ron`, both in the current folder, as
-//!   they always have; the shipped files are the tree's `assets/` and the guide its `docs/guide/book/`;
-//! - **installed** (anywhere else, `/usr/bin` from the package among them): the recordings go into the
+//! Two layouts, told apart by what the program is, never by where cargo put it (a `CARGO_TARGET_DIR` outside
+//! the tree is common):
+//! - **a source build** (built by cargo from a source tree that is still there, with any target folder):
+//!   the recordings go into `sessions/` and the learned boxes into `boxes.ron`, both in the current folder,
+//!   as they always have; the shipped files are the tree's `assets/` and the guide its `docs/guide/book/`;
+//! - **installed** (the package's program, built with the `packaged` feature by `tools/package-deb.sh`, or a
+//!   source build whose tree is gone): the recordings go into the
 //!   user's data folder, `$XDG_DATA_HOME/kaspar-teach/sessions` (`~/.local/share/kaspar-teach/sessions`),
 //!   the learned boxes and the stop switch into the config folder, `$XDG_CONFIG_HOME/kaspar-teach/boxes.ron`;
 //!   the shipped files are `<prefix>/share/kaspar-teach/` and the guide `<prefix>/share/doc/kaspar-teach/guide/`.
@@ -55,14 +57,36 @@ impl UserFolders {
     }
 }
 
+/// What the program is, for its layout.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Build<'a> {
+    /// Built by cargo from this source tree (which holds a `Cargo.toml`).
+    Source(&'a Path),
+    /// The package's program (the `packaged` feature), or a build whose source tree is gone.
+    Installed,
+}
+
+impl Build<'static> {
+    /// This program's: installed when built with the `packaged` feature, else the source tree it was
+    /// compiled from while that tree is there.
+    pub fn of_this_program() -> Self {
+        let tree = Path::new(env!("CARGO_MANIFEST_DIR"));
+        if cfg!(feature = "packaged") || !tree.join("Cargo.toml").is_file() {
+            Self::Installed
+        } else {
+            Self::Source(tree)
+        }
+    }
+}
+
 impl Places {
-    /// This program's places: from where it runs and this user's folders.
+    /// This program's places: from what it is and this user's folders.
     pub fn of_this_program() -> Self {
         let exe = std::env::current_exe().ok();
         let mut places = Self::resolve(
             exe.as_deref(),
             UserFolders::of_this_user(),
-            Path::new(env!("CARGO_MANIFEST_DIR")),
+            Build::of_this_program(),
             Path::new("boxes.ron").is_file(),
         );
         // an installed program names the current folder's file whole, in its help and its messages
@@ -72,15 +96,16 @@ impl Places {
         places
     }
 
-    /// The places of a program at `exe`, for a user with these folders; `built_in` is the source tree the
-    /// program was compiled from and `local_boxes` whether the current folder holds a `boxes.ron`.
+    /// The places of a program at `exe` (whose folder gives an installed program's prefix), built as
+    /// `build`, for a user with these folders; `local_boxes` is whether the current folder holds a
+    /// `boxes.ron`.
     pub fn resolve(
         exe: Option<&Path>,
         user: Option<UserFolders>,
-        built_in: &Path,
+        build: Build<'_>,
         local_boxes: bool,
     ) -> Self {
-        if let Some(root) = exe.and_then(|e| source_tree_of(e, built_in)) {
+        if let Build::Source(root) = build {
             return Self {
                 source_tree: true,
                 sessions: PathBuf::from("sessions"),
@@ -126,19 +151,6 @@ impl Places {
     }
 }
 
-/// The source tree holding the program at `exe`: a folder with a `Cargo.toml` whose `target/` holds it
-/// (the program cargo built), or the tree it was compiled from when it lies inside it.
-fn source_tree_of(exe: &Path, built_in: &Path) -> Option<PathBuf> {
-    if exe.starts_with(built_in) && built_in.join("Cargo.toml").is_file() {
-        return Some(built_in.to_path_buf());
-    }
-    exe.ancestors()
-        .filter(|a| a.file_name().is_some_and(|n| n == "target"))
-        .filter_map(Path::parent)
-        .find(|root| root.join("Cargo.toml").is_file())
-        .map(Path::to_path_buf)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -151,14 +163,16 @@ mod tests {
     }
 
     #[test]
-    fn a_program_cargo_built_keeps_sessions_and_boxes_in_the_current_folder() {
+    fn a_source_build_keeps_sessions_and_boxes_in_the_current_folder_wherever_its_target_folder_is()
+    {
         let tree = tempfile::tempdir().unwrap();
         std::fs::write(tree.path().join("Cargo.toml"), "[package]\n").unwrap();
-        let exe = tree.path().join("target/release/kaspar-teach");
+        // a CARGO_TARGET_DIR outside the tree: the program lies elsewhere, and is still the tree's
+        let exe = Path::new("/var/cache/cargo-target/release/kaspar-teach");
         let p = Places::resolve(
-            Some(&exe),
+            Some(exe),
             Some(user(Path::new("/home/r"))),
-            Path::new("/elsewhere"),
+            Build::Source(tree.path()),
             false,
         );
         assert!(p.source_tree);
@@ -179,7 +193,7 @@ mod tests {
         let p = Places::resolve(
             Some(&exe),
             Some(user(Path::new("/home/r"))),
-            Path::new("/elsewhere"),
+            Build::Installed,
             false,
         );
         assert!(!p.source_tree);
@@ -203,12 +217,12 @@ mod tests {
     fn an_older_boxes_file_in_the_current_folder_is_read_until_the_config_folder_has_one() {
         let home = tempfile::tempdir().unwrap();
         let exe = Path::new("/usr/bin/kaspar-teach");
-        let old = Places::resolve(Some(exe), Some(user(home.path())), Path::new("/x"), true);
+        let old = Places::resolve(Some(exe), Some(user(home.path())), Build::Installed, true);
         assert_eq!(old.boxes, Path::new("boxes.ron"));
         let config = home.path().join(".config/kaspar-teach");
         std::fs::create_dir_all(&config).unwrap();
         std::fs::write(config.join("boxes.ron"), "[]").unwrap();
-        let new = Places::resolve(Some(exe), Some(user(home.path())), Path::new("/x"), true);
+        let new = Places::resolve(Some(exe), Some(user(home.path())), Build::Installed, true);
         assert_eq!(new.boxes, config.join("boxes.ron"));
     }
 
@@ -217,7 +231,7 @@ mod tests {
         let p = Places::resolve(
             Some(Path::new("/opt/k/kaspar-teach")),
             None,
-            Path::new("/x"),
+            Build::Installed,
             false,
         );
         assert!(!p.source_tree);
@@ -226,20 +240,26 @@ mod tests {
     }
 
     #[test]
-    fn a_folder_named_target_without_a_cargo_toml_is_not_a_source_tree() {
-        let dir = tempfile::tempdir().unwrap();
-        let exe = dir.path().join("target/kaspar-teach");
+    fn a_packaged_program_under_a_target_folder_beside_a_cargo_toml_is_installed() {
+        // the package's program, run where cargo built it (tools/check-deb.sh runs it so): installed
+        let tree = tempfile::tempdir().unwrap();
+        std::fs::write(tree.path().join("Cargo.toml"), "[package]\n").unwrap();
+        let exe = tree.path().join("target/release/kaspar-teach");
         let p = Places::resolve(
             Some(&exe),
             Some(user(Path::new("/home/r"))),
-            Path::new("/x"),
+            Build::Installed,
             false,
         );
         assert!(!p.source_tree);
     }
 
     #[test]
-    fn this_test_program_runs_from_its_source_tree() {
+    fn this_test_program_is_a_source_build_whatever_its_target_folder() {
+        assert_eq!(
+            Build::of_this_program(),
+            Build::Source(Path::new(env!("CARGO_MANIFEST_DIR")))
+        );
         let p = Places::of_this_program();
         assert!(p.source_tree);
         assert!(p.shipped(Path::new("robots/kaspar-3.ron")).is_some());

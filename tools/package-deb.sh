@@ -2,7 +2,8 @@
 # Builds the Debian package, target/debian/kaspar-teach_<version>-1_amd64.deb, and prints its path:
 # - cargo-deb 3 and mdBook, installed with `cargo install` when missing (into ~/.cargo/bin);
 # - the guide's HTML (mdbook build docs/guide), installed as /usr/share/doc/kaspar-teach/guide/;
-# - the program with the release profile, the one the guide's performance figures are measured with;
+# - the program with the release profile (the one the guide's performance figures are measured with) and the
+#   `packaged` feature, which gives it the installed layout wherever it runs (src/places.rs);
 # - the manual pages and the shells' completions, made by the program just built from its own command
 #   definitions (`kaspar-teach package-files`), so that they say what `--help` says;
 # - the package, from Cargo.toml's [package.metadata.deb], with `cargo deb --no-build`.
@@ -23,9 +24,9 @@ fi
 echo "== mdbook build docs/guide" >&2
 mdbook build docs/guide
 
-echo "== cargo build --release" >&2
+echo "== cargo build --release --features packaged" >&2
 start=$SECONDS
-cargo build --release --locked
+cargo build --release --locked --features packaged
 echo "built in $((SECONDS - start)) s" >&2
 
 target=${CARGO_TARGET_DIR:-target}
