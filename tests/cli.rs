@@ -788,9 +788,30 @@ fn a_report_that_cannot_be_made_writes_nothing() {
     );
 }
 
+/// The message each bad input must get: tests/data/bad-messages.tsv, file and text, one row per file.
+fn bad_messages() -> std::collections::BTreeMap<String, String> {
+    let table = std::fs::read_to_string(common::data("bad-messages.tsv")).unwrap();
+    let mut out = std::collections::BTreeMap::new();
+    for line in table
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+    {
+        let (file, says) = line
+            .split_once('\t')
+            .unwrap_or_else(|| panic!("bad-messages.tsv: no TAB in {line:?}"));
+        assert!(
+            !says.trim().is_empty(),
+            "bad-messages.tsv: {file} has no message"
+        );
+        let before = out.insert(file.to_owned(), says.to_owned());
+        assert!(before.is_none(), "bad-messages.tsv: {file} twice");
+    }
+    out
+}
+
 /// The corpus of bad inputs under tests/data/bad: each one, given to the command that reads it, exits with
-/// status 2 and a message naming the file (and the line and column where the file has them), never
-/// panics, and leaves every file as it was and none created.
+/// status 2 and the message its row of tests/data/bad-messages.tsv gives, naming the file (and the line and
+/// column where the file has them), never panics, and leaves every file as it was and none created.
 #[test]
 fn every_bad_input_is_refused_with_status_2_naming_the_file() {
     let bad = common::data("bad");
@@ -799,7 +820,14 @@ fn every_bad_input_is_refused_with_status_2_naming_the_file() {
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
     names.sort();
-    assert!(names.len() >= 23, "{names:?}");
+    assert!(names.len() >= 33, "{names:?}");
+    let expected = bad_messages();
+    for row in expected.keys() {
+        assert!(
+            names.iter().any(|n| n == row),
+            "bad-messages.tsv names {row}, which tests/data/bad does not have"
+        );
+    }
     for name in names {
         let file = bad.join(&name);
         let before = std::fs::read(&file).unwrap();
@@ -841,6 +869,7 @@ fn every_bad_input_is_refused_with_status_2_naming_the_file() {
             "speech-lead",
             "-id-",
             "channel-",
+            "twice",
         ]
         .iter()
         .any(|k| name.contains(k))
@@ -850,19 +879,9 @@ fn every_bad_input_is_refused_with_status_2_naming_the_file() {
                 .any(|i| b[i] == b':' && b[i - 1].is_ascii_digit() && b[i + 1].is_ascii_digit());
             assert!(at, "{name}: no line:column in {err}");
         }
-        // a number out of its range names its field, a reserved id its joint
-        let says = match name.as_str() {
-            "config-speech-lead-2-64.ron" => "pacing.speech_lead_s must be",
-            "config-alpha-7.ron" => "alpha must be",
-            "body-speed-1e-320.ron" => "joint HEAD_TLT: speed_limit_deg_s must be",
-            "body-speed-nan.ron" => "joint EYES_LR: speed_limit_deg_s must be",
-            "body-hold-inf.ron" => "gesture happy: hold_s of step 1",
-            "body-dynamixel1-id-254.ron" => "joint TORSO: id 254 is the broadcast id",
-            "body-dynamixel2-id-253.ron" => "joint TORSO: id 253 is reserved",
-            "body-herkulex-id-254.ron" => "joint HEAD_ROLL: id 254 is the broadcast id",
-            "body-maestro-channel-24.ron" => "joint EYEBROW_R: id 24 is a channel",
-            _ => "",
-        };
+        // the message it must get, from the table
+        let says = expected.get(name.as_str()).map_or("", String::as_str);
+        assert!(!says.is_empty(), "{name}: no row in bad-messages.tsv");
         assert!(err.contains(says), "{name}: {err}");
         assert_eq!(std::fs::read(&file).unwrap(), before, "{name} was changed");
         assert_eq!(
@@ -1093,4 +1112,128 @@ fn a_shipped_body_is_found_by_its_name_and_a_missing_one_is_named() {
         dir.path(),
         "nosuch",
     );
+}
+
+/// A headless session recorded in `dir` as `s.ron`, and its trial count as `stats --json` reads it.
+fn recorded_session(dir: &std::path::Path) -> (String, u64) {
+    let out = common::run(
+        &["headless", "--fast", "--seed", "4", "--out", "s.ron"],
+        dir,
+    );
+    assert!(out.status.success(), "{out:?}");
+    let text = std::fs::read_to_string(dir.join("s.ron")).unwrap();
+    let stats = common::json(&common::run(&["stats", "--json", "s.ron"], dir));
+    let trials = stats["trials"].as_u64().unwrap();
+    assert!(trials > 3, "{stats}");
+    assert_eq!(stats["warnings"], 0, "{stats}");
+    (text, trials)
+}
+
+/// A copy whose every line is written twice counts each trial once (it used to count 26 for 13) and says,
+/// in `stats --json`'s warnings and on stderr, that lines repeated.
+#[test]
+fn a_recording_with_every_line_written_twice_counts_each_trial_once_and_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let (text, trials) = recorded_session(dir.path());
+    let doubled: String = text.lines().flat_map(|l| [l, "\n", l, "\n"]).collect();
+    std::fs::write(dir.path().join("d.ron"), doubled).unwrap();
+    let out = common::run(&["stats", "--json", "d.ron"], dir.path());
+    assert!(out.status.success(), "{out:?}");
+    let stats = common::json(&out);
+    assert_eq!(stats["trials"].as_u64(), Some(trials), "{stats}");
+    let lines = stats["warning_lines"].as_array().unwrap();
+    assert_eq!(stats["warnings"].as_u64(), Some(lines.len() as u64));
+    assert!(
+        lines
+            .iter()
+            .any(|w| w.as_str().unwrap().contains("repeated the line before")),
+        "{stats}"
+    );
+    assert!(String::from_utf8_lossy(&out.stderr).contains("repeated the line before"));
+}
+
+/// 100 000 unreadable lines amid a recording: the trials are all read, the warnings list the first 20 and
+/// count the rest (not a hundred thousand lines of stderr), and the report's summary.json and summary.txt
+/// count them too (they used to say `warnings: 0`).
+#[test]
+fn a_recording_with_garbage_lines_gives_capped_warnings_that_the_report_counts() {
+    let dir = tempfile::tempdir().unwrap();
+    let (text, trials) = recorded_session(dir.path());
+    let (header, events) = text.split_once('\n').unwrap();
+    let mut damaged = format!("{header}\n");
+    for i in 0..100_000 {
+        damaged.push_str(&format!("garbage line {i}\n"));
+    }
+    damaged.push_str(events);
+    std::fs::write(dir.path().join("g.ron"), damaged).unwrap();
+    let out = common::run(&["stats", "--json", "g.ron"], dir.path());
+    assert!(out.status.success(), "{out:?}");
+    let stats = common::json(&out);
+    assert_eq!(stats["trials"].as_u64(), Some(trials), "{stats}");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.lines().count() <= 25,
+        "{} lines of stderr",
+        err.lines().count()
+    );
+    assert!(
+        err.contains("99980 more unreadable lines skipped (the first 20 are listed)"),
+        "{err}"
+    );
+    assert_eq!(stats["warnings"].as_u64(), Some(21), "{stats}");
+
+    let out = common::run(&["report", "g.ron", "-o", "rep"], dir.path());
+    assert!(out.status.success(), "{out:?}");
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("rep/summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(summary["warnings"].as_u64(), Some(21), "{summary}");
+    assert!(
+        summary["warning_lines"][20]
+            .as_str()
+            .unwrap()
+            .contains("99980 more unreadable lines"),
+        "{summary}"
+    );
+    let txt = std::fs::read_to_string(dir.path().join("rep/summary.txt")).unwrap();
+    assert!(
+        txt.lines()
+            .any(|l| l.starts_with("warnings") && l.contains("21")),
+        "{txt}"
+    );
+}
+
+/// A header with `toys: []`: `export --format trials-csv` (to a file and to stdout) and `report` refuse it
+/// with status 2 naming the file, and write nothing (export used to fail on an internal CSV error after a
+/// cut-off row).
+#[test]
+fn a_recording_whose_header_names_no_toys_is_refused_by_export_and_report_writing_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = common::data("bad/timeline-no-toys.ron");
+    std::fs::copy(&bad, dir.path().join("t.ron")).unwrap();
+    for args in [
+        vec!["export", "--format", "trials-csv", "-o", "x.csv", "t.ron"],
+        vec!["export", "--format", "trials-csv", "t.ron"],
+        vec!["export", "--format", "eaf", "-o", "x.eaf", "t.ron"],
+        vec!["report", "t.ron", "-o", "rep"],
+        vec!["report", "."],
+    ] {
+        let out = common::bin()
+            .args(&args)
+            .current_dir(dir.path())
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains("t.ron") && err.contains("names no toys"),
+            "{args:?}: {err}"
+        );
+        assert!(out.stdout.is_empty(), "{args:?} wrote to stdout");
+        let left: Vec<_> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(left, vec![std::ffi::OsString::from("t.ron")], "{args:?}");
+    }
 }

@@ -369,7 +369,8 @@ fn alternate_takes_the_arms_in_turn_and_random_is_reproducible_from_its_seed() {
 
 /// `study init` refuses with status 2 and writes nothing: over an existing study.ron without --force (the
 /// file unchanged byte for byte), with a misspelt setting (named), with fewer groups than arms, into a
-/// folder that is a file, with a block that does not fit the arms, with an arm named twice; `--force`
+/// folder that is a file, with a block that does not fit the arms, with an arm named twice, with a setting
+/// given twice in one arm; `--force`
 /// replaces a plan with no recordings, but not once the study's sessions hold one.
 #[test]
 fn init_refuses_without_writing_and_force_replaces_only_a_plan_never_run() {
@@ -406,6 +407,23 @@ fn init_refuses_without_writing_and_force_replaces_only_a_plan_never_run() {
             SILENT,
         ],
         "say_uncertanty",
+    );
+    assert!(!d.join("new").exists());
+    // a setting given twice in one arm: refused, not collapsed to the last one
+    refused_unchanged(
+        d,
+        &[
+            "study",
+            "init",
+            "new",
+            "--conditions",
+            "TD=4",
+            "--arm",
+            "spoken:say_uncertainty=true,alpha=0.5,say_uncertainty=false",
+            "--arm",
+            SILENT,
+        ],
+        "say_uncertainty is given twice",
     );
     assert!(!d.join("new").exists());
     refused_unchanged(

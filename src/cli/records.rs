@@ -373,8 +373,14 @@ fn read_quiet(
 ) -> anyhow::Result<(Vec<kaspar_teach::timeline::Recording>, Vec<String>)> {
     let (out, warnings) = kaspar_teach::timeline::read_sessions(paths).map_err(invalid)?;
     if out.is_empty() {
+        // what was skipped is why: said here, since nothing else will say it
+        let why: String = warnings.iter().take(5).flat_map(|w| ["\n  ", w]).collect();
+        let more = match warnings.len() {
+            0..=5 => String::new(),
+            n => format!("\n  and {} more", n - 5),
+        };
         return Err(invalid(anyhow::anyhow!(
-            "no timeline found in {}",
+            "no timeline found in {}{why}{more}",
             paths
                 .iter()
                 .map(|p| p.display().to_string())
