@@ -157,6 +157,32 @@ fn an_eaf_holds_the_tab_exports_annotations_in_the_schemas_order() {
     from_eaf.sort();
     from_tab.sort();
     assert_eq!(from_eaf, from_tab);
+    // and, not from the export's own functions: every press the recording's lines hold is on the Press
+    // tier at its time (to the millisecond) with its colour, and nothing else is
+    let recording = std::fs::read_to_string(d.join("TD-1.ron")).unwrap();
+    let mut presses: Vec<(u64, String)> = recording
+        .lines()
+        .filter(|l| l.contains(",kind:Feedback(value:") && l.contains("accepted:true"))
+        .map(|l| {
+            let us: u64 = l["(t_us:".len()..l.find(',').unwrap()].parse().unwrap();
+            let colour = if l.contains("value:Green") {
+                "green"
+            } else {
+                "red"
+            };
+            ((us + 500) / 1000, colour.to_string())
+        })
+        .collect();
+    let mut pressed: Vec<(u64, String)> = eaf
+        .annotations
+        .iter()
+        .filter(|a| a.0 == "Press")
+        .map(|a| (a.1, a.3.split(' ').nth(1).unwrap().to_string()))
+        .collect();
+    presses.sort();
+    pressed.sort();
+    assert_eq!(presses.len(), 9);
+    assert_eq!(pressed, presses);
     // never over a recording, and a second session is refused (one video per document)
     let out = bin()
         .args([

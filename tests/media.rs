@@ -480,20 +480,29 @@ fn threads_and_their_cores() -> Vec<(String, Vec<usize>)> {
     for task in std::fs::read_dir("/proc/self/task").unwrap().flatten() {
         let name = std::fs::read_to_string(task.path().join("comm")).unwrap_or_default();
         let status = std::fs::read_to_string(task.path().join("status")).unwrap_or_default();
-        let Some(list) = status
-            .lines()
-            .find_map(|l| l.strip_prefix("Cpus_allowed_list:"))
-        else {
-            continue;
-        };
-        let mut cores = Vec::new();
-        for part in list.trim().split(',') {
-            let (a, b) = part.split_once('-').unwrap_or((part, part));
-            cores.extend(a.parse::<usize>().unwrap()..=b.parse::<usize>().unwrap());
+        if let Some(cores) = allowed_cores(&status) {
+            all.push((name.trim().to_string(), cores));
         }
-        all.push((name.trim().to_string(), cores));
     }
     all
+}
+
+/// The cores of a `/proc/…/status`'s `Cpus_allowed_list`.
+fn allowed_cores(status: &str) -> Option<Vec<usize>> {
+    let list = status
+        .lines()
+        .find_map(|l| l.strip_prefix("Cpus_allowed_list:"))?;
+    let mut cores = Vec::new();
+    for part in list.trim().split(',') {
+        let (a, b) = part.split_once('-').unwrap_or((part, part));
+        cores.extend(a.parse::<usize>().unwrap()..=b.parse::<usize>().unwrap());
+    }
+    Some(cores)
+}
+
+/// The cores the calling thread may run on, read from its own `/proc/thread-self` (not found by a name).
+fn this_threads_cores() -> Vec<usize> {
+    allowed_cores(&std::fs::read_to_string("/proc/thread-self/status").unwrap()).unwrap()
 }
 
 /// The recording's threads (the test picture's, GStreamer's streaming threads and the encoders they start)
@@ -521,6 +530,7 @@ fn the_recordings_threads_keep_off_the_first_core_and_the_sessions_keep_every_co
     .unwrap();
     std::thread::sleep(std::time::Duration::from_millis(800));
     let during = threads_and_their_cores();
+    let this = this_threads_cores();
     rec.stop().unwrap();
     let new: Vec<&(String, Vec<usize>)> = during
         .iter()
@@ -551,10 +561,6 @@ fn the_recordings_threads_keep_off_the_first_core_and_the_sessions_keep_every_co
             "{name} may run on {cores:?} (the process on {mine:?})"
         );
     }
-    let this = during
-        .iter()
-        .find(|(n, _)| n.starts_with("the_recordings"))
-        .map_or_else(|| mine.clone(), |(_, c)| c.clone());
     assert_eq!(this, mine, "the test's own thread keeps every core");
 }
 

@@ -1260,9 +1260,20 @@ fn report_on_a_study_leaves_the_excluded_out_says_so_and_compares_the_arms() {
         assert_eq!(Some(problems), by["problems"].as_u64());
     }
     assert_eq!(summary["arms_comparison"]["arms"][0], "spoken");
-    assert!(
-        summary["arms_comparison"]["wilcoxon_mann_whitney"]["trials_per_problem"]["p"].is_number()
-    );
+    // the p value is scipy's for the two arms' trials per problem, worked out from the report's own
+    // trials.csv: the same rows, the two-sided exact or normal test as the report names it
+    let p = summary["arms_comparison"]["wilcoxon_mann_whitney"]["trials_per_problem"]["p"]
+        .as_f64()
+        .unwrap();
+    let arms: BTreeMap<String, String> = paths[1..]
+        .iter()
+        .map(|p| {
+            let rec = read_timeline(p).unwrap();
+            (rec.session_id().to_string(), rec.header.study.unwrap().arm)
+        })
+        .collect();
+    let expected = scipy_mann_whitney_p(&d.join("s/report/trials.csv"), &arms);
+    assert!((p - expected).abs() < 1e-9, "p {p}, scipy {expected}");
     assert!(
         text.contains("Wilcoxon-Mann-Whitney, arm spoken against arm silent"),
         "{text}"
@@ -1272,6 +1283,48 @@ fn report_on_a_study_leaves_the_excluded_out_says_so_and_compares_the_arms() {
     // the report is never written over without --force
     let again = bin().args(["report", "s"]).current_dir(d).output().unwrap();
     assert_eq!(again.status.code(), Some(2));
+}
+
+/// scipy's two-sided Wilcoxon-Mann-Whitney p (normal approximation with the tie correction, no continuity
+/// correction, as the guide says the report's is) of the trials per problem of arm "spoken" against arm
+/// "silent", each problem's trials counted from a report's trials.csv and its session's arm from `arms`.
+fn scipy_mann_whitney_p(csv: &Path, arms: &BTreeMap<String, String>) -> f64 {
+    let (header, rows) = csv_rows(&std::fs::read_to_string(csv).unwrap());
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let (session, round, problem) = (col("session"), col("round"), col("problem"));
+    let mut trials: BTreeMap<(String, String, String), u32> = BTreeMap::new();
+    for r in &rows {
+        *trials
+            .entry((r[session].clone(), r[round].clone(), r[problem].clone()))
+            .or_default() += 1;
+    }
+    let sample = |arm: &str| -> Vec<u32> {
+        trials
+            .iter()
+            .filter(|((s, _, _), _)| arms.get(s).unwrap_or_else(|| panic!("no arm for {s}")) == arm)
+            .map(|(_, n)| *n)
+            .collect()
+    };
+    let (x, y) = (sample("spoken"), sample("silent"));
+    assert!(!x.is_empty() && !y.is_empty(), "{x:?} {y:?}");
+    let python = Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv-sdk/bin/python");
+    let out = std::process::Command::new(&python)
+        .args([
+            "-c",
+            "import json, sys\nfrom scipy.stats import mannwhitneyu\n\
+             r = mannwhitneyu(json.loads(sys.argv[1]), json.loads(sys.argv[2]), use_continuity=False, \
+             alternative='two-sided', method='asymptotic')\nprint(repr(float(r.pvalue)))",
+        ])
+        .arg(format!("{x:?}"))
+        .arg(format!("{y:?}"))
+        .output()
+        .unwrap_or_else(|e| panic!("{}: {e}: run tools/setup-debian.sh", python.display()));
+    assert!(
+        out.status.success(),
+        "scipy: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    stdout(&out).trim().parse().unwrap()
 }
 
 /// The questionnaire ticks come from the answers beside the group's recording: before is complete when every
@@ -1558,6 +1611,38 @@ fn runs_started_at_once_never_record_one_group_twice() {
         "{codes:?}"
     );
     assert!(runs >= 1);
+}
+
+/// The refusal the race above may or may not meet, made certain: while a paced session records G01, a run
+/// asked for G01 is refused with status 2 naming the running session and records nothing, and a run asked
+/// for the next group takes G02, not G01.
+#[test]
+fn a_run_for_a_group_another_session_records_is_refused_and_the_next_run_takes_the_next_group() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    init(d, "s", &["--seed", "1"]);
+    let mut child = paced(d);
+    let running = first_trial(d, &mut child);
+    let running_id = read_timeline(&running).unwrap().session_id().to_string();
+    assert_eq!(read_timeline(&running).unwrap().header.meta.group_id, "G01");
+    let out = bin()
+        .args(["headless", "--study", "s", "--group", "G01", "--fast"])
+        .current_dir(d)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("group G01 is being run by another session now") && err.contains(&running_id),
+        "{err}"
+    );
+    assert_eq!(recordings(d, "s"), vec![running.clone()]);
+    let next = headless(d, "s", &["--seed", "2"]);
+    assert_eq!(read_timeline(&next).unwrap().header.meta.group_id, "G02");
+    assert!(
+        child.0.try_wait().unwrap().is_none(),
+        "the paced session ended"
+    );
 }
 
 /// Answers beside a study's recording that the questionnaire does not take (a value out of its scale, a

@@ -8,8 +8,9 @@
 #   the Vulkan loader with Mesa's software driver and EGL with Mesa's software GL (wgpu);
 # - the programs the tests run: Xvfb, xdotool and ImageMagick for the real-window test, Python with ROBOTIS's
 #   Dynamixel SDK (in .venv-sdk/) for the test that drives the simulated Kaspar with it (and for
-#   tools/paper-comparison.sh) and pympi for the tests that read the ELAN documents as ELAN's users do,
-#   and Debian's NumPy for the NumPy version of the Monte Carlo's game (tools/numpy_simulate.py). Signals are sent by the tests themselves, so procps is not needed;
+#   tools/paper-comparison.sh), pympi for the tests that read the ELAN documents as ELAN's users do, SciPy
+#   for the study tests' p values, and Debian's NumPy for the NumPy version of the Monte Carlo's game
+#   (tools/numpy_simulate.py). Signals are sent by the tests themselves, so procps is not needed;
 # - the package's build and inspection (tools/package-deb.sh, tools/check-deb.sh): dpkg-dev (the Depends of
 #   the linked libraries, dpkg-shlibdeps), desktop-file-utils (desktop-file-validate), man-db (man -l), and
 #   zsh and fish (their completions parsed and tried).
@@ -39,12 +40,13 @@ if [ "${#need[@]}" -gt 0 ]; then
   "${sudo[@]}" apt-get install -y -qq --no-install-recommends "${need[@]}"
 fi
 
-# ROBOTIS's own SDK and pympi (an ELAN document reader, for the EAF tests), in a folder of the project's
+# ROBOTIS's own SDK, pympi (an ELAN document reader, for the EAF tests) and SciPy (the p values the study
+# tests check the report's against), in a folder of the project's
 # (Debian's Python takes no packages of its own)
 cd "$(dirname "$0")/.."
-if [ ! -x .venv-sdk/bin/python ] || ! .venv-sdk/bin/python -c 'import dynamixel_sdk, pympi' 2>/dev/null; then
+if [ ! -x .venv-sdk/bin/python ] || ! .venv-sdk/bin/python -c 'import dynamixel_sdk, pympi, scipy' 2>/dev/null; then
   /usr/bin/python3 -m venv .venv-sdk
-  .venv-sdk/bin/pip install -q dynamixel-sdk==4.1.0 pympi-ling==1.71
+  .venv-sdk/bin/pip install -q dynamixel-sdk==4.1.0 pympi-ling==1.71 scipy==1.11.4
 fi
 
 if ! command -v cargo >/dev/null 2>&1; then
