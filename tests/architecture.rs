@@ -55,11 +55,22 @@ const IMPURE: &[&[&str]] = &[
     &["rustypot"],
     &["nix"],
     &["Instant", "now"],
+    // the wall clock's type under any name (`use std::time::Instant as Clock`)
+    &["time", "Instant"],
     &["SystemTime"],
     &["thread", "sleep"],
     &["rand", "rng"],
+    &["rand", "random"],
     &["thread_rng"],
+    // the network and other processes are hardware of their own
+    &["std", "net"],
+    &["std", "process"],
+    &["tokio"],
 ];
+
+/// What a pure layer may name although it matches [`IMPURE`]: the process's own id, which names a temporary
+/// file uniquely and reads neither clock nor hardware.
+const PURE_EXCEPTIONS: &[&[&str]] = &[&["std", "process", "id"]];
 
 /// What only the window layer may name.
 const WINDOW_ONLY: &[&[&str]] = &[&["egui"], &["eframe"]];
@@ -415,7 +426,11 @@ fn check_path(
     } else {
         (&[], "")
     };
-    for word in forbidden.iter().filter(|w| names(&n.segments, w)) {
+    let excepted = pure && PURE_EXCEPTIONS.iter().any(|w| n.segments == *w);
+    for word in forbidden
+        .iter()
+        .filter(|w| !excepted && names(&n.segments, w))
+    {
         out.push(format!(
             "{at}: `{top}` ({}) {why} but names `{}`",
             LAYERS[mine].0,
@@ -590,6 +605,14 @@ fn the_rule_catches_what_it_is_meant_to() {
         "use nix::sys::signal;\n",
         "use egui::Ui;\n",
         "fn f() { let _ = std::time::SystemTime::now(); }\n",
+        "use std::time::Instant as Clock;\nfn f() { let _ = Clock::now(); }\n",
+        "use std::time::{Duration, Instant as Clock};\n",
+        "fn f() -> u8 { rand::random() }\n",
+        "use rand::random;\n",
+        "use std::net::TcpStream;\n",
+        "fn f() { let _ = std::net::UdpSocket::bind(a); }\n",
+        "fn f() { std::process::exit(1); }\n",
+        "use std::process::Command;\n",
     ] {
         let v = found("src/session/parts.rs", text);
         let lines: BTreeSet<&str> = v
@@ -600,7 +623,15 @@ fn the_rule_catches_what_it_is_meant_to() {
             !v.is_empty() && v.iter().all(|l| l.contains("pure layer")),
             "{text}: {v:?}"
         );
-        assert_eq!(lines.len(), 1, "{text}: {v:?}");
+        assert!(lines.len() <= text.lines().count(), "{text}: {v:?}");
+    }
+    // and what it may: a span of time, the process's own id for a temporary file's name
+    for text in [
+        "use std::time::Duration;\nfn f() -> Duration { Duration::from_secs(1) }\n",
+        "fn f() -> u32 { std::process::id() }\n",
+    ] {
+        let v = found("src/session/parts.rs", text);
+        assert!(v.is_empty(), "{text}: {v:?}");
     }
     // a wall clock in the hardware layer is its business, a window is not (`eframe` and `egui` both)
     assert!(
@@ -702,9 +733,14 @@ fn code_outside_tests(text: &str) -> Vec<(usize, String)> {
 }
 
 /// The ways a source can write a file, create a folder or move one.
-const WRITERS: [&str; 9] = [
+const WRITERS: [&str; 14] = [
     "File::create(",
+    "File::create_new(",
+    "File::options(",
     "OpenOptions::new(",
+    "hard_link(",
+    "fs::symlink(",
+    "set_permissions(",
     "fs::write(",
     "fs::copy(",
     "fs::rename(",
@@ -714,47 +750,107 @@ const WRITERS: [&str; 9] = [
     "wav_to_file(",
 ];
 
-/// The few places that may write without the output guard, and why.
-const UNGUARDED: [(&str, &str); 7] = [
-    ("src/files.rs", "the output guard itself"),
+/// The few writes that may bypass the output guard, each by its file and a piece of its code, and why. Every
+/// other write in those files goes through the guard as everywhere else, and an entry that matches no write
+/// (the code moved or gone) fails too, so that no exemption outlives its reason.
+const UNGUARDED: [(&str, &str, &str); 14] = [
+    (
+        "src/files.rs",
+        "OpenOptions::new(",
+        "the output guard itself",
+    ),
+    (
+        "src/files.rs",
+        "fs::rename(",
+        "the output guard itself: complete or not at all",
+    ),
+    (
+        "src/files.rs",
+        "DirBuilder::new(",
+        "the output guard itself: its folders, 0700",
+    ),
+    (
+        "src/files.rs",
+        "create_dir(",
+        "the output guard itself: its folder maker",
+    ),
     (
         "src/timeline/writer.rs",
+        "OpenOptions::new(",
         "the recording: created new (never over a file), 0600, in a folder made 0700",
     ),
     (
+        "src/timeline/writer.rs",
+        "DirBuilder::new(",
+        "the recording's folder, made 0700",
+    ),
+    (
         "src/timeline/side.rs",
+        "OpenOptions::new(",
         "a recording's side files (notes, answers): appended, 0600",
     ),
     (
         "src/robot/bus.rs",
+        "fs::write(",
         "the USB adapter's latency knob in /sys, no file of the program's",
     ),
     (
+        "src/robot/sim/kaspar.rs",
+        "fs::symlink(",
+        "the simulated Kaspar's stable port name, a link to its pseudo-terminal",
+    ),
+    (
         "src/media/record.rs",
+        "OpenOptions::new(",
         "the session's video: created new (never over a file) and 0600 beside its recording, then written by GStreamer",
     ),
     (
         "src/study/exclude.rs",
+        "OpenOptions::new(",
         "a study's lock file: created empty and 0600 if missing, never written to",
     ),
     (
+        "src/study/exclude.rs",
+        "set_permissions(",
+        "study.ron written anew through the guard keeps the permissions it had (the researcher's)",
+    ),
+    (
+        "src/body/save.rs",
+        "set_permissions(",
+        "a body file saved through the guard keeps its own permissions, and its backup the same",
+    ),
+    (
         "src/ui/questionnaire.rs",
+        "fs::rename(",
         "moves the answers given before a start onto its recording's side-file name, never over one",
     ),
 ];
 
-/// Where a source writes outside the guard: (path:line, the code).
+/// Where a source writes outside the guard: (path:line, the code), and the exemptions that match nothing.
 fn unguarded_writes(sources: &[(String, String)]) -> Vec<String> {
     let mut out = Vec::new();
+    let mut used = vec![false; UNGUARDED.len()];
     for (path, text) in sources {
-        if UNGUARDED.iter().any(|(p, _)| p == path) {
-            continue;
-        }
         for (n, code) in code_outside_tests(text) {
             // `files::create_dir(` is the guard's own folder maker
             let code = code.replace("files::create_dir(", "files::guarded_dir(");
-            if WRITERS.iter().any(|w| code.contains(w)) {
-                out.push(format!("{path}:{n}: {}", code.trim()));
+            for w in WRITERS.iter().filter(|w| code.contains(*w)) {
+                let exempt = UNGUARDED
+                    .iter()
+                    .position(|(p, piece, _)| p == path && w.contains(piece.trim_end_matches('(')));
+                match exempt {
+                    Some(i) => used[i] = true,
+                    None => out.push(format!("{path}:{n}: {}", code.trim())),
+                }
+            }
+        }
+    }
+    if sources.iter().any(|(p, _)| p == "src/files.rs") {
+        for ((path, piece, _), used) in UNGUARDED.iter().zip(used) {
+            if !used {
+                out.push(format!(
+                    "{path}: the exemption for {piece} matches no write"
+                ));
             }
         }
     }
@@ -778,6 +874,23 @@ fn every_file_the_program_writes_goes_through_the_output_guard() {
         let line = format!("    let f = std::{w}path);\n");
         assert_eq!(unguarded_writes(&sample(&line)).len(), 1, "{w}");
     }
+    // an exempt file is exempt for its one way of writing, not for every other
+    let writer = |code: &str| vec![("src/timeline/writer.rs".to_string(), code.to_string())];
+    assert!(unguarded_writes(&writer("    let f = std::fs::OpenOptions::new();\n")).is_empty());
+    assert_eq!(
+        unguarded_writes(&writer("    std::fs::write(p, b)?;\n")).len(),
+        1
+    );
+    assert_eq!(
+        unguarded_writes(&writer("    std::fs::set_permissions(p, m)?;\n")).len(),
+        1
+    );
+    // and an exemption whose write is gone is said, once the guard's own file is among the sources
+    let stale = unguarded_writes(&[("src/files.rs".to_string(), String::new())]);
+    assert!(
+        stale.iter().any(|l| l.contains("matches no write")),
+        "{stale:?}"
+    );
     for fine in [
         "    crate::files::create_dir(dir)?;\n",
         "    // std::fs::write(path, bytes)\n",
