@@ -1,7 +1,9 @@
 //! A safe robot when the program does not end normally: every running session registers its stop path and
 //! its recorder here, and on any ending signal (SIGINT, SIGTERM, SIGHUP, SIGQUIT) or a panic the robot goes to
 //! its stop behaviour and the recording gets its one `Ended` with the reason, before the process goes. SIGPIPE
-//! never kills the program (the Rust runtime ignores it; a closed pipe is an error where it is written).
+//! never kills the program (the Rust runtime ignores it; a closed pipe is an error where it is written), nor
+//! does SIGXFSZ: a file that reaches the process's file-size limit (`ulimit -f`) is an error where it is
+//! written (`File too large`), which the recording meets as it meets a full disk and says so.
 //!
 //! Installed by the binary only ([`install`]): a test process keeps the default panic behaviour, so one failing
 //! test never stops the robots of the others.
@@ -234,7 +236,6 @@ fn other_signals() -> Vec<(i32, String)> {
         (SIGIO, "SIGIO"),
         (nix::libc::SIGPWR, "SIGPWR"),
         (SIGXCPU, "SIGXCPU"),
-        (SIGXFSZ, "SIGXFSZ"),
         (nix::libc::SIGSTKFLT, "SIGSTKFLT"),
         (SIGABRT, "SIGABRT"),
         (SIGTRAP, "SIGTRAP"),
@@ -297,6 +298,14 @@ pub fn install() {
         .map(|(n, _, _)| *n)
         .filter(|n| !signal_hook::consts::FORBIDDEN.contains(n))
         .collect();
+    // SIGXFSZ taken by a flag nobody reads: the write that passed the limit fails with EFBIG instead of
+    // killing the process mid-line, and its writer says why
+    if let Err(e) = signal_hook::flag::register(
+        signal_hook::consts::SIGXFSZ,
+        std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false)),
+    ) {
+        tracing::warn!("SIGXFSZ not taken (a file-size limit would end the program): {e}");
+    }
     match signal_hook::iterator::Signals::new(&numbers) {
         Ok(mut signals) => {
             let spawned = std::thread::Builder::new()

@@ -41,7 +41,9 @@ pub enum OutputError {
         "{0}: a recording's name must be UTF-8 text (its video and side files are named after it); rename it"
     )]
     NotUtf8(PathBuf),
-    #[error("cannot write {path}: {error}")]
+    #[error("{0} is not a folder: write the output elsewhere")]
+    NotAFolder(PathBuf),
+    #[error("cannot write {}: {}", path.display(), io_reason(error))]
     Io { path: PathBuf, error: io::Error },
 }
 
@@ -80,6 +82,9 @@ pub fn side_files_of(path: &Path) -> Vec<PathBuf> {
 pub fn check_new_recording(path: &Path) -> Result<(), OutputError> {
     if path.to_str().is_none() {
         return Err(OutputError::NotUtf8(path.to_path_buf()));
+    }
+    if let Some(file) = file_in_the_way(path) {
+        return Err(OutputError::NotAFolder(file));
     }
     match side_files_of(path)
         .into_iter()
@@ -124,6 +129,9 @@ fn is_input(path: &Path, inputs: &[&Path]) -> bool {
 
 /// Checks that `path` may be written (see the module) and opens its temporary file.
 pub fn create(path: &Path, inputs: &[&Path], force: bool) -> Result<Output, OutputError> {
+    if let Some(file) = file_in_the_way(path) {
+        return Err(OutputError::NotAFolder(file));
+    }
     let name = path
         .file_name()
         .map_or_else(|| "output".into(), |n| n.to_string_lossy().into_owned());
@@ -268,19 +276,29 @@ pub fn create_dir(dir: &Path) -> Result<(), OutputError> {
         return Err(OutputError::IsLink(dir.to_path_buf()));
     }
     if std::fs::metadata(dir).is_ok_and(|m| !m.is_dir()) {
-        return Err(OutputError::Io {
-            path: dir.to_path_buf(),
-            error: io::Error::new(io::ErrorKind::InvalidInput, "it is not a folder"),
-        });
+        return Err(OutputError::NotAFolder(dir.to_path_buf()));
     }
     std::fs::DirBuilder::new()
         .recursive(true)
         .mode(0o700)
         .create(dir)
-        .map_err(|error| OutputError::Io {
-            path: dir.to_path_buf(),
-            error,
+        .map_err(|error| match file_in_the_way(&dir.join("x")) {
+            // a file where a folder of the path should be: the path given is wrong, not the disk
+            Some(file) => OutputError::NotAFolder(file),
+            None => OutputError::Io {
+                path: dir.to_path_buf(),
+                error,
+            },
         })
+}
+
+/// The file that stands where a folder of `path`'s should be (`notes.txt/out.csv`), if one does.
+fn file_in_the_way(path: &Path) -> Option<PathBuf> {
+    path.parent()?
+        .ancestors()
+        .filter(|a| !a.as_os_str().is_empty())
+        .find(|a| std::fs::metadata(a).is_ok_and(|m| !m.is_dir()))
+        .map(Path::to_path_buf)
 }
 
 /// Writes a set of files into `dir` (created 0700 if needed, with the folders the names hold): every file is
@@ -292,12 +310,37 @@ pub fn create_all(
     inputs: &[&Path],
     force: bool,
 ) -> Result<Vec<PathBuf>, OutputError> {
+    // the folders this call makes, deepest last, so that a failure takes them away again
+    let mut made: Vec<PathBuf> = Vec::new();
+    let written = write_set(dir, files, inputs, force, &mut made);
+    if written.is_err() {
+        for folder in made.iter().rev() {
+            // only what is still empty: a folder that holds anything is never removed
+            let _ = std::fs::remove_dir(folder);
+        }
+    }
+    written
+}
+
+fn write_set(
+    dir: &Path,
+    files: &[(String, Vec<u8>)],
+    inputs: &[&Path],
+    force: bool,
+    made: &mut Vec<PathBuf>,
+) -> Result<Vec<PathBuf>, OutputError> {
     let mut outputs = Vec::with_capacity(files.len());
     // the folders first, then every file checked, before anything is written
     for (name, _) in files {
         let path = dir.join(name);
         if let Some(parent) = path.parent() {
+            let missing: Vec<PathBuf> = parent
+                .ancestors()
+                .take_while(|a| !a.as_os_str().is_empty() && !a.exists())
+                .map(Path::to_path_buf)
+                .collect();
             create_dir(parent)?;
+            made.extend(missing.into_iter().rev());
         }
     }
     for (name, _) in files {
@@ -409,6 +452,21 @@ pub fn chain(e: &dyn std::error::Error) -> String {
         cause = c.source();
     }
     out
+}
+
+/// An I/O error said so that the researcher knows what to do: a full disk, a used-up quota and a file-size
+/// limit named as such (with the system's own words after them), anything else as the system says it.
+pub fn io_reason(e: &std::io::Error) -> String {
+    use std::io::ErrorKind;
+    match e.kind() {
+        ErrorKind::StorageFull => format!("the disk is full ({e}): free some space"),
+        ErrorKind::QuotaExceeded => format!("the disk quota is used up ({e})"),
+        ErrorKind::FileTooLarge => format!(
+            "the file reached the largest size this program may write ({e}: a file-size limit, \
+             `ulimit -f`, is set for it)"
+        ),
+        _ => e.to_string(),
+    }
 }
 
 /// At most `max` characters of a message quoting outside input, so a huge line is never echoed whole.

@@ -1237,3 +1237,183 @@ fn a_recording_whose_header_names_no_toys_is_refused_by_export_and_report_writin
         assert_eq!(left, vec![std::ffi::OsString::from("t.ron")], "{args:?}");
     }
 }
+
+/// The binary run under a file-size limit of `blocks` of the shell's blocks (`ulimit -f`), in `dir`.
+fn under_file_size_limit(
+    blocks: u32,
+    args: &[&str],
+    dir: &std::path::Path,
+) -> std::process::Output {
+    std::process::Command::new("sh")
+        .arg("-c")
+        .arg(format!("ulimit -f {blocks} && exec \"$0\" \"$@\""))
+        .arg(env!("CARGO_BIN_EXE_kaspar-teach"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .unwrap()
+}
+
+/// Every command that writes to standard output, given a full one (`> /dev/full`), says that standard
+/// output could not be written and why, and exits 1 (a failure while running, not a wrong input).
+#[test]
+fn every_command_writing_to_a_full_standard_output_says_so_and_exits_1() {
+    let dir = tempfile::tempdir().unwrap();
+    recorded_session(dir.path());
+    for args in [
+        vec!["stats", "s.ron"],
+        vec!["stats", "--json", "s.ron"],
+        vec!["export", "--format", "trials-csv", "s.ron"],
+        vec!["export", "--format", "elan", "s.ron"],
+        vec!["export", "--format", "eaf", "s.ron"],
+        vec!["simulate", "--groups", "10", "--seed", "1"],
+        vec!["phrases"],
+    ] {
+        let full = std::fs::OpenOptions::new()
+            .write(true)
+            .open("/dev/full")
+            .unwrap();
+        let out = common::bin()
+            .args(&args)
+            .current_dir(dir.path())
+            .stdout(full)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+        assert!(
+            err.contains("writing to standard output: the disk is full (No space left on device"),
+            "{args:?}: {err}"
+        );
+        assert_eq!(
+            err.matches("No space left").count(),
+            1,
+            "{args:?}: the cause said more than once: {err}"
+        );
+    }
+}
+
+/// A recording that reaches the process's file-size limit (`ulimit -f`) ends with a message that says so
+/// and exit 1, as a full disk does, instead of dying silently of SIGXFSZ (exit 153); what it holds up to the
+/// limit is read back, the cut last line dropped with a warning.
+#[test]
+fn a_file_size_limit_ends_the_recording_with_a_message_not_a_silent_signal() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = under_file_size_limit(
+        16,
+        &["headless", "--fast", "--seed", "2", "--out", "x.ron"],
+        dir.path(),
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains(
+            "recording to x.ron: recording the session failed: the file reached the largest size"
+        ) && err.contains("`ulimit -f`"),
+        "{err}"
+    );
+    // the limit's blocks are the shell's (512 bytes in dash, 1024 in bash): the file stops at one of them
+    let len = std::fs::metadata(dir.path().join("x.ron")).unwrap().len();
+    assert!(len == 8 * 1024 || len == 16 * 1024, "{len} bytes");
+    let stats = common::run(&["stats", "--json", "x.ron"], dir.path());
+    let v = common::json(&stats);
+    assert!(v["trials"].as_u64().unwrap() > 0, "{v}");
+    assert!(
+        String::from_utf8_lossy(&stats.stderr).contains("the last line is incomplete"),
+        "{stats:?}"
+    );
+}
+
+/// A report that cannot be written leaves nothing behind: refused (a file of it there, no --force: exit 2),
+/// failed while writing (a file-size limit: exit 1), or given a file where its folder should be (exit 2);
+/// export and headless refuse the last the same way. The report's folders are never left empty.
+#[test]
+fn a_report_that_cannot_be_written_leaves_no_folder_behind_with_the_exit_code_of_its_cause() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    recorded_session(d);
+    std::fs::create_dir(d.join("old")).unwrap();
+    std::fs::write(d.join("old/summary.json"), "{}").unwrap();
+    let out = common::bin()
+        .args(["report", "s.ron", "-o", "old"])
+        .current_dir(d)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2), "{out:?}");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("add --force"));
+    assert!(
+        !d.join("old/elan").exists(),
+        "a refused report left old/elan"
+    );
+
+    let out = under_file_size_limit(1, &["report", "s.ron", "-o", "rep"], d);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("cannot write rep/") && err.contains("file-size limit"),
+        "{err}"
+    );
+    assert!(!d.join("rep").exists(), "a failed report left its folders");
+
+    let out = under_file_size_limit(
+        1,
+        &["export", "--format", "trials-csv", "-o", "t.csv", "s.ron"],
+        d,
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("writing t.csv: the file reached the largest size"),
+        "{err}"
+    );
+    assert!(!d.join("t.csv").exists());
+
+    std::fs::write(d.join("notes.txt"), "not a folder").unwrap();
+    for args in [
+        vec!["report", "s.ron", "-o", "notes.txt/rep"],
+        vec![
+            "export",
+            "--format",
+            "eaf",
+            "-o",
+            "notes.txt/s.eaf",
+            "s.ron",
+        ],
+        vec!["headless", "--fast", "--out", "notes.txt/x.ron"],
+        vec!["headless", "--fast", "--out", "notes.txt/a/x.ron"],
+    ] {
+        let out = common::bin().args(&args).current_dir(d).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains("notes.txt is not a folder"), "{args:?}: {err}");
+    }
+    assert_eq!(
+        std::fs::read_to_string(d.join("notes.txt")).unwrap(),
+        "not a folder"
+    );
+}
+
+/// A folder whose only file is not a timeline: stats, export and report all refuse it with exit 2 and say
+/// why the file was skipped (report used to exit 1).
+#[test]
+fn a_folder_with_nothing_readable_is_refused_alike_by_stats_export_and_report() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::create_dir(d.join("f")).unwrap();
+    std::fs::write(d.join("f/only.ron"), "not a timeline").unwrap();
+    for args in [
+        vec!["stats", "f"],
+        vec!["stats", "--json", "f"],
+        vec!["export", "--format", "trials-csv", "f"],
+        vec!["report", "f"],
+    ] {
+        let out = common::bin().args(&args).current_dir(d).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains("no timeline found in f") && err.contains("only.ron: skipped"),
+            "{args:?}: {err}"
+        );
+    }
+    assert!(!d.join("f/report").exists());
+}

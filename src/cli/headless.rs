@@ -176,7 +176,7 @@ pub fn run(
         media,
         inject_panic_after_trials,
     })?;
-    writeln!(std::io::stdout(), "{}", path.display())?;
+    writeln!(super::out::stdout(), "{}", path.display())?;
     Ok(())
 }
 

@@ -136,7 +136,7 @@ fn align(a: &AlignArgs) -> anyhow::Result<()> {
     out.write_all(text.as_bytes())?;
     out.write_all(b"\n")?;
     out.commit()?;
-    let mut stdout = std::io::stdout().lock();
+    let mut stdout = super::out::stdout();
     if a.json {
         writeln!(
             stdout,

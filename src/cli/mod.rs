@@ -6,6 +6,7 @@ mod choices;
 mod gui;
 mod headless;
 mod media;
+mod out;
 pub mod package;
 mod plan;
 mod records;
@@ -83,7 +84,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         .unwrap_or_else(|| Cmd::Gui(gui::GuiArgs::default()))
     {
         Cmd::Phrases => {
-            let mut out = std::io::stdout().lock();
+            let mut out = out::stdout();
             for u in config.voice_phrases() {
                 writeln!(out, "{}\t{}", u.key, u.text)?;
             }

@@ -2,6 +2,7 @@
 //! never disagree with `--help`: a manual page per command and the shells' completions. A hidden command,
 //! run by `tools/package-deb.sh` on the program it has just built.
 
+use std::io::Write as _;
 use std::path::PathBuf;
 
 use anyhow::Context;
@@ -54,7 +55,7 @@ fn run(args: &PackageFilesArgs) -> anyhow::Result<()> {
     let written = kaspar_teach::files::create_all(&args.out, &files, &[], true)
         .with_context(|| format!("cannot write into {}", args.out.display()))?;
     for path in written {
-        println!("{}", path.display());
+        writeln!(super::out::stdout(), "{}", path.display())?;
     }
     Ok(())
 }

@@ -207,7 +207,7 @@ pub fn sweep(config: &Config, args: &SweepArgs) -> anyhow::Result<()> {
         files.push((name, sweep::heatmap(&axes, &cells, x, y, m)));
     }
     for path in write_all(&args.output, &files, args.force)? {
-        println!("{}", path.display());
+        writeln!(super::out::stdout(), "{}", path.display())?;
     }
     Ok(())
 }
@@ -257,7 +257,7 @@ pub fn power(config: &Config, args: &PowerArgs) -> anyhow::Result<()> {
             "rows": rows,
             "smallest_groups_reaching_0_8": smallest,
         });
-        println!("{value}");
+        writeln!(super::out::stdout(), "{value}")?;
     } else {
         print_power(args, measure, seed, &rows, smallest)?;
     }
@@ -307,7 +307,7 @@ fn print_power(
     rows: &[kaspar_teach::planning::power::PowerRow],
     smallest: Option<u64>,
 ) -> std::io::Result<()> {
-    let mut out = std::io::stdout().lock();
+    let mut out = super::out::stdout();
     writeln!(
         out,
         "power of {} studies per group count to find a difference in {} at p < {} (seed {seed})",

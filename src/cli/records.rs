@@ -120,7 +120,7 @@ pub fn save_poses(args: SavePosesArgs) -> anyhow::Result<()> {
         .with_context(|| format!("writing {}", output.display()))?;
     out.commit()?;
     writeln!(
-        std::io::stdout(),
+        super::out::stdout(),
         "{n} pointing poses saved to {}",
         output.display()
     )?;
@@ -163,17 +163,20 @@ pub fn export(args: ExportArgs) -> anyhow::Result<()> {
     };
     let mut out: Box<dyn Write + '_> = match file.as_mut() {
         Some(f) => Box::new(std::io::BufWriter::new(f)),
-        None => Box::new(std::io::stdout().lock()),
+        None => Box::new(super::out::stdout()),
     };
     match format {
-        ExportFormat::TrialsCsv => export::write_trials_csv(&mut out, &recordings)?,
+        ExportFormat::TrialsCsv => export::write_trials_csv(&mut out, &recordings)
+            .map_err(|e| export_error(e, output.as_deref()))?,
         ExportFormat::Elan => {
             let [rec] = recordings.as_slice() else {
                 bail!(
                     "--format elan exports one session at a time (ELAN lines it up with one video)"
                 );
             };
-            for w in export::write_elan_with_notes(&mut out, rec)? {
+            let warnings = export::write_elan_with_notes(&mut out, rec)
+                .map_err(|e| export_error(e, output.as_deref()))?;
+            for w in warnings {
                 eprintln!("warning: {w}");
             }
         }
@@ -189,17 +192,46 @@ pub fn export(args: ExportArgs) -> anyhow::Result<()> {
                 .and_then(std::path::Path::parent)
                 .filter(|d| !d.as_os_str().is_empty())
                 .unwrap_or(std::path::Path::new("."));
-            for w in kaspar_teach::timeline::eaf::write_session_eaf(&mut out, rec, dir)? {
+            let warnings = kaspar_teach::timeline::eaf::write_session_eaf(&mut out, rec, dir)
+                .map_err(|e| export_error(e, output.as_deref()))?;
+            for w in warnings {
                 eprintln!("warning: {w}");
             }
         }
     }
-    out.flush()?;
+    out.flush()
+        .map_err(|e| export_error(export::ExportError::Io(e), output.as_deref()))?;
     drop(out);
     if let Some(f) = file {
         f.commit()?;
     }
     Ok(())
+}
+
+/// An export's failure as the researcher needs it: a failed write is the system's error itself (so that a
+/// reader gone away stays a broken pipe), said with the file it was writing (standard output names itself)
+/// and why in words (a full disk, a file-size limit).
+fn export_error(e: export::ExportError, output: Option<&std::path::Path>) -> anyhow::Error {
+    let io = match e {
+        export::ExportError::Io(io) => io,
+        export::ExportError::Csv(c) if c.is_io_error() => match c.into_kind() {
+            csv::ErrorKind::Io(io) => io,
+            other => return anyhow::anyhow!("writing the CSV failed: {other:?}"),
+        },
+        other => return other.into(),
+    };
+    match output {
+        Some(path) => std::io::Error::new(
+            io.kind(),
+            format!(
+                "writing {}: {}",
+                path.display(),
+                kaspar_teach::files::io_reason(&io)
+            ),
+        )
+        .into(),
+        None => io.into(),
+    }
 }
 
 /// `--questionnaire FILE`, checked (exit 2 naming the file), or the paper's items.
@@ -346,7 +378,8 @@ fn write_report(
     }
     let written = kaspar_teach::review::analysis::write_report(analysis, out, force).map_err(
         |e| match e {
-            kaspar_teach::review::analysis::ReportError::Output(o) => invalid(o),
+            // refused (exit 2) or failed while writing (exit 1): main tells them apart
+            kaspar_teach::review::analysis::ReportError::Output(o) => anyhow::Error::new(o),
             e => anyhow::Error::from(e),
         },
     )?;
@@ -354,7 +387,7 @@ fn write_report(
         eprintln!("warning: {w}");
     }
     for path in written.files {
-        writeln!(std::io::stdout(), "{}", path.display())?;
+        writeln!(super::out::stdout(), "{}", path.display())?;
     }
     Ok(())
 }
@@ -399,18 +432,18 @@ fn run_stats(files: &[PathBuf], json: bool) -> anyhow::Result<()> {
         eprintln!("warning: {w}");
     }
     if json {
-        writeln!(std::io::stdout(), "{}", analysis.to_json()?)?;
+        writeln!(super::out::stdout(), "{}", analysis.to_json()?)?;
     } else {
         let report = &analysis.all.report;
         writeln!(
-            std::io::stdout(),
+            super::out::stdout(),
             "sessions            {}",
             analysis.recordings.len()
         )?;
-        write!(std::io::stdout(), "{}", report.to_text())?;
+        write!(super::out::stdout(), "{}", report.to_text())?;
         if let Some(l) = kaspar_teach::timeline::stats::reaction_latency(&analysis.recordings) {
             writeln!(
-                std::io::stdout(),
+                super::out::stdout(),
                 "reaction latency    p50 {} us, p99 {} us, max {} us ({} trials)",
                 l.p50,
                 l.p99,

@@ -41,7 +41,7 @@ pub fn run(args: SimRobotArgs) -> anyhow::Result<()> {
     for l in sim.links() {
         kaspar_teach::exit::remove_on_exit(l);
     }
-    let mut out = std::io::stdout().lock();
+    let mut out = super::out::stdout();
     writeln!(out, "serving {}", link.display())?;
     for (i, p) in sim.ports.iter().enumerate().skip(1) {
         writeln!(out, "serving {} ({})", p.display(), body.buses[i].name)?;

@@ -94,9 +94,9 @@ fn run_simulate(
             obj.insert("elapsed_s".into(), elapsed.into());
             obj.insert("trials_per_second".into(), rate.into());
         }
-        writeln!(std::io::stdout(), "{value}")?;
+        writeln!(super::out::stdout(), "{value}")?;
     } else {
-        let mut out = std::io::stdout().lock();
+        let mut out = super::out::stdout();
         writeln!(
             out,
             "groups              {groups} (seed {seed}, alpha {}, beta {}, gamma {})",

@@ -236,7 +236,7 @@ fn init(a: InitArgs) -> anyhow::Result<()> {
         study::StudyError::Write(o) if o.is_refusal() => invalid(o),
         e => e.into(),
     })?;
-    let mut out = std::io::stdout().lock();
+    let mut out = super::out::stdout();
     writeln!(
         out,
         "{}: {} groups, seed {seed}",
@@ -264,7 +264,7 @@ fn status(a: &StatusArgs) -> anyhow::Result<()> {
     let (recordings, warnings) = study::status::recordings(&a.dir);
     let mut status = plan.status(&recordings, &questionnaire);
     status.warnings.splice(0..0, warnings);
-    let mut out = std::io::stdout().lock();
+    let mut out = super::out::stdout();
     if a.json {
         writeln!(out, "{}", serde_json::to_string_pretty(&status)?)?;
     } else {
@@ -291,7 +291,7 @@ fn exclude(a: &ExcludeArgs) -> anyhow::Result<()> {
             e => e.into(),
         })?;
     writeln!(
-        std::io::stdout(),
+        super::out::stdout(),
         "{} excluded from {} ({})",
         a.session,
         plan.name,
@@ -337,7 +337,7 @@ fn export(a: &StudyExportArgs) -> anyhow::Result<()> {
                 .with_context(|| format!("writing {}", path.display()))?;
             f.commit()?;
         }
-        None => std::io::stdout().lock().write_all(&table)?,
+        None => super::out::stdout().write_all(&table)?,
     }
     Ok(())
 }

@@ -181,7 +181,14 @@ pub enum Notice {
     },
 }
 
-/// The recorder failed: the session cannot go on without losing data.
+/// The recorder failed: the session cannot go on without losing data. Its message says the cause once, in
+/// words a researcher can act on (a full disk, a file-size limit), so it is not also given as a source.
 #[derive(Debug, thiserror::Error)]
-#[error("recording the session failed: {0}")]
-pub struct RecordError(#[from] pub std::io::Error);
+#[error("recording the session failed: {}", crate::files::io_reason(.0))]
+pub struct RecordError(pub std::io::Error);
+
+impl From<std::io::Error> for RecordError {
+    fn from(e: std::io::Error) -> Self {
+        RecordError(e)
+    }
+}
