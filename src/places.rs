@@ -5,7 +5,8 @@
 //! - **a source build** (built by cargo from a source tree that is still there, with any target folder):
 //!   the recordings go into `sessions/` and the learned boxes into `boxes.ron`, both in the current folder,
 //!   as they always have; the shipped files are the tree's `assets/` and the guide its `docs/guide/book/`;
-//! - **installed** (the package's program, built with the `packaged` feature by `tools/package-deb.sh`, or a
+//! - **installed** (the package's program, built with the `packaged` feature by `tools/package-deb.sh`, a
+//!   program placed beside its shipped files, `<prefix>/bin/` with `<prefix>/share/kaspar-teach/`, or a
 //!   source build whose tree is gone): the recordings go into the
 //!   user's data folder, `$XDG_DATA_HOME/kaspar-teach/sessions` (`~/.local/share/kaspar-teach/sessions`),
 //!   the learned boxes and the stop switch into the config folder, `$XDG_CONFIG_HOME/kaspar-teach/boxes.ron`;
@@ -67,11 +68,17 @@ pub enum Build<'a> {
 }
 
 impl Build<'static> {
-    /// This program's: installed when built with the `packaged` feature, else the source tree it was
-    /// compiled from while that tree is there.
-    pub fn of_this_program() -> Self {
+    /// This program's, run from `exe`: installed when built with the `packaged` feature or placed beside its
+    /// shipped files (`<prefix>/bin/kaspar-teach` with `<prefix>/share/kaspar-teach/`, as an install by hand
+    /// puts it), else the source tree it was compiled from while that tree is there. A target folder never
+    /// holds `../share/kaspar-teach`, wherever it is.
+    pub fn of_this_program(exe: Option<&Path>) -> Self {
         let tree = Path::new(env!("CARGO_MANIFEST_DIR"));
-        if cfg!(feature = "packaged") || !tree.join("Cargo.toml").is_file() {
+        let beside_its_files = exe
+            .and_then(Path::parent)
+            .and_then(Path::parent)
+            .is_some_and(|prefix| prefix.join("share").join(NAME).is_dir());
+        if cfg!(feature = "packaged") || beside_its_files || !tree.join("Cargo.toml").is_file() {
             Self::Installed
         } else {
             Self::Source(tree)
@@ -86,7 +93,7 @@ impl Places {
         let mut places = Self::resolve(
             exe.as_deref(),
             UserFolders::of_this_user(),
-            Build::of_this_program(),
+            Build::of_this_program(exe.as_deref()),
             Path::new("boxes.ron").is_file(),
         );
         // an installed program names the current folder's file whole, in its help and its messages
@@ -256,12 +263,32 @@ mod tests {
 
     #[test]
     fn this_test_program_is_a_source_build_whatever_its_target_folder() {
+        let exe = std::env::current_exe().ok();
         assert_eq!(
-            Build::of_this_program(),
+            Build::of_this_program(exe.as_deref()),
             Build::Source(Path::new(env!("CARGO_MANIFEST_DIR")))
         );
+        // a target folder anywhere, and no folder at all, hold no shipped files beside the program
+        for elsewhere in [
+            "/var/cache/cargo-target/debug/kaspar-teach",
+            "/kaspar-teach",
+        ] {
+            assert_eq!(
+                Build::of_this_program(Some(Path::new(elsewhere))),
+                Build::Source(Path::new(env!("CARGO_MANIFEST_DIR"))),
+                "{elsewhere}"
+            );
+        }
         let p = Places::of_this_program();
         assert!(p.source_tree);
         assert!(p.shipped(Path::new("robots/kaspar-3.ron")).is_some());
+    }
+
+    #[test]
+    fn a_program_placed_beside_its_shipped_files_is_installed() {
+        let prefix = tempfile::tempdir().unwrap();
+        std::fs::create_dir_all(prefix.path().join("share/kaspar-teach")).unwrap();
+        let exe = prefix.path().join("bin/kaspar-teach");
+        assert_eq!(Build::of_this_program(Some(&exe)), Build::Installed);
     }
 }
