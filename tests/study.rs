@@ -2,6 +2,8 @@
 //! alternate, random, reproducibly from the seed), its refusals, `headless --study` running the next group
 //! with its arm's settings and recording them, the deviations from the arm, `study exclude`, `study status`
 //! (including a session killed mid-way) and `study export` against `stats`, and a hostile study.ron.
+// a study's scenarios run from `study init` to the report in one test each, the steps in the order a
+// researcher takes them: longer than a function of the library may be, on purpose
 #![allow(clippy::too_many_lines, clippy::cognitive_complexity)]
 
 mod common;

@@ -256,7 +256,11 @@ impl BodyPanel {
             self.motions.dirty = true;
         }
         self.curves_ui(ui, &planned);
-        self.play_ui(ui, base, &g, &steps, seen, drives, out);
+        let gesture = super::play::Edited {
+            name: &g,
+            steps: &steps,
+        };
+        self.play_ui(ui, base, gesture, seen, drives, out);
     }
 
     fn gesture_list_buttons(&mut self, ui: &mut egui::Ui, game_gestures: &[String]) {

@@ -5,18 +5,24 @@
 use super::*;
 use crate::body::keyframes::plan;
 
+/// A gesture as the panel edits it: its name and its steps now.
+#[derive(Clone, Copy)]
+pub(super) struct Edited<'a> {
+    pub name: &'a str,
+    pub steps: &'a [GestureStep],
+}
+
 impl BodyPanel {
-    #[allow(clippy::too_many_arguments)]
     pub(super) fn play_ui(
         &mut self,
         ui: &mut egui::Ui,
         base: &BodyConfig,
-        g: &str,
-        steps: &[GestureStep],
+        gesture: Edited<'_>,
         seen: &Seen<'_>,
         drives: bool,
         out: &mut Vec<Command>,
     ) {
+        let Edited { name: g, steps } = gesture;
         let used: BTreeMap<String, Pose> = steps
             .iter()
             .filter_map(|s| {
@@ -57,7 +63,7 @@ impl BodyPanel {
                 )
                 .clicked()
             {
-                self.start_preview(ui.ctx(), base, g, steps, &used, seen, out);
+                self.start_preview(ui.ctx(), base, gesture, &used, seen, out);
             }
             if running && ui.button("Stop the preview").clicked() {
                 self.stop("the panel's Stop the preview");
@@ -102,17 +108,16 @@ impl BodyPanel {
     }
 
     /// Starts the preview of gesture `g` as it is now, on a simulator that stands where Kaspar is.
-    #[allow(clippy::too_many_arguments)]
     fn start_preview(
         &mut self,
         ctx: &egui::Context,
         base: &BodyConfig,
-        g: &str,
-        steps: &[GestureStep],
+        gesture: Edited<'_>,
         used: &BTreeMap<String, Pose>,
         seen: &Seen<'_>,
         out: &mut Vec<Command>,
     ) {
+        let Edited { name: g, steps } = gesture;
         // the simulator stands where Kaspar is, so the preview starts where a play would
         let stand: Vec<(String, f64)> = seen
             .snap
