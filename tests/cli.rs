@@ -1417,3 +1417,20 @@ fn a_folder_with_nothing_readable_is_refused_alike_by_stats_export_and_report() 
     }
     assert!(!d.join("f/report").exists());
 }
+
+/// The log's lines to a standard error that is not a terminal (a file, a pipe) are plain text, without the
+/// terminal's colour codes.
+#[test]
+fn the_log_to_a_file_or_pipe_has_no_colour_codes() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = common::bin()
+        .args(["headless", "--fast", "--seed", "1", "--out", "s.ron"])
+        .env("RUST_LOG", "info")
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("INFO"), "no log line to check: {err}");
+    assert!(!err.contains('\u{1b}'), "{err:?}");
+}

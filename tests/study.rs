@@ -718,6 +718,67 @@ fn a_supervised_arm_is_refused_by_a_headless_run() {
     assert_eq!(read_timeline(&path).unwrap().header.meta.group_id, "G02");
 }
 
+/// The refusals say why in words a researcher can act on: a reason with a TAB says so, one with a terminal's
+/// ESC names the character; a condition of 5000 characters is quoted in part and the limit named (by
+/// `study init` and `headless --condition` alike), a TAB in one refused the same way.
+#[test]
+fn refusals_name_the_character_and_the_limit_they_refuse() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    init(d, "s", &["--seed", "5"]);
+    let first = headless(d, "s", &["--seed", "1"]);
+    let id = read_timeline(&first).unwrap().header.session_id;
+    for (why, says) in [
+        (
+            "fire\talarm",
+            "the reason holds a TAB: write it with spaces",
+        ),
+        ("fire\u{1b}[31malarm", "control character (U+001B, ESC"),
+        ("fire\nalarm", "the reason is one line"),
+    ] {
+        refused_unchanged(d, &["study", "exclude", "s", &id, "--why", why], says);
+    }
+    let long = "x".repeat(5000);
+    for condition in [long.as_str(), "T\tD"] {
+        let conditions = format!("{condition}=4");
+        let arms = ["--arm", SPOKEN, "--arm", SILENT];
+        let mut args = vec!["study", "init", "new", "--conditions", &conditions];
+        args.extend(arms);
+        for args in [args, vec!["headless", "--fast", "--condition", condition]] {
+            let out = bin().args(&args).current_dir(d).output().unwrap();
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(2), "{err}");
+            assert!(err.contains("of 1 to 20 letters, digits"), "{err}");
+            assert!(err.len() < 400, "{} bytes of message", err.len());
+            if condition.len() > 40 {
+                assert!(err.contains("(5000 bytes in all)"), "{err}");
+            }
+        }
+    }
+    assert!(!d.join("new").exists() && !d.join("sessions").exists());
+}
+
+/// While a session records, `study status` shows it running and says it is being recorded, not that it
+/// "did not end normally".
+#[test]
+fn a_session_still_recording_is_said_to_be_running_not_broken() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    init(d, "s", &["--seed", "1"]);
+    let mut child = paced(d);
+    first_trial(d, &mut child);
+    let out = run(&["study", "status", "s"], d);
+    // the status's warnings are part of its text
+    let said = format!("{}{}", stdout(&out), String::from_utf8_lossy(&out.stderr));
+    assert!(!said.contains("did not end normally"), "{said}");
+    assert!(said.contains("is being recorded now"), "{said}");
+    assert!(said.contains("(running now)"), "{said}");
+    assert!(
+        child.0.try_wait().unwrap().is_none(),
+        "the paced session ended"
+    );
+}
+
 /// `study exclude` writes the exclusion with its reason into study.ron; the status shows the session
 /// excluded, and its group excluded when that was its only session (the counts too, and it is not next);
 /// excluding the same session again, or a session the study does not hold, is refused with status 2 and

@@ -204,6 +204,13 @@ fn study_or_flags(
             kaspar_teach::files::excerpt(&group_id, 40)
         )));
     }
+    if !condition.is_empty() && !kaspar_teach::study::is_condition(&condition) {
+        return Err(invalid(anyhow::anyhow!(
+            "--condition {:?}: {}",
+            kaspar_teach::files::excerpt(&condition, 40),
+            kaspar_teach::study::CONDITION_RULE
+        )));
+    }
     let Some(dir) = study else {
         learner.apply(config)?;
         return Ok((sessions, None, group_id, condition));
@@ -215,7 +222,8 @@ fn study_or_flags(
     ] {
         if !given.is_empty() && given != roster {
             return Err(invalid(anyhow::anyhow!(
-                "{flag} {given:?} is not the study's ({roster:?} for group {}): leave it out with --study",
+                "{flag} {:?} is not the study's ({roster:?} for group {}): leave it out with --study",
+                kaspar_teach::files::excerpt(given, 40),
                 run.group.id
             )));
         }

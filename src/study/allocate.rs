@@ -42,7 +42,7 @@ pub enum InitError {
     Block { block: u32, arms: usize },
     #[error("condition {0:?} is given twice")]
     ConditionTwice(String),
-    #[error("condition {0:?}: a condition is a short word (TD, ASD), letters, digits, '-' and '_'")]
+    #[error("condition {:?}: {CONDITION_RULE}", crate::files::excerpt(.0, 40))]
     BadCondition(String),
     #[error("at most 9999 groups")]
     TooMany,
@@ -61,10 +61,17 @@ fn plural(n: usize, word: &str) -> String {
 /// The most groups a study holds.
 pub const MAX_GROUPS: usize = 9999;
 
+/// The most characters of a condition's name.
+pub const MAX_CONDITION: usize = 20;
+
+/// What a condition's name is, as the refusals say it.
+pub const CONDITION_RULE: &str =
+    "a condition is a short word (TD, ASD) of 1 to 20 letters, digits, '-' and '_'";
+
 /// Whether `condition` can be a condition's name: a short word (TD, ASD), letters, digits, '-' and '_', at
-/// most 20.
+/// most [`MAX_CONDITION`].
 pub fn is_condition(condition: &str) -> bool {
-    is_word(condition, 20)
+    is_word(condition, MAX_CONDITION)
 }
 
 /// A short name of the plan (a condition, an arm): letters, digits, '-' and '_', 1 to `max` of them.

@@ -70,8 +70,20 @@ impl Study {
         if why.is_empty() {
             return Err(invalid("an exclusion needs a reason (--why)".into()));
         }
-        if why.chars().any(char::is_control) {
-            return Err(invalid("the reason is one line".into()));
+        if let Some(c) = why.chars().find(|c| c.is_control()) {
+            return Err(invalid(match c {
+                '\n' | '\r' => "--why: the reason is one line".into(),
+                '\t' => "--why: the reason holds a TAB: write it with spaces".into(),
+                c => format!(
+                    "--why: the reason holds a control character (U+{:04X}, {}): write it as plain text",
+                    u32::from(c),
+                    if c == '\u{1b}' {
+                        "ESC, a terminal's colour or key code"
+                    } else {
+                        "not a letter"
+                    }
+                ),
+            }));
         }
         let _lock = StudyDir(dir.to_path_buf()).lock()?;
         let meta = std::fs::symlink_metadata(&path).map_err(|source| StudyError::Read {

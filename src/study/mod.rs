@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::{Config, Settings, SupervisionSetting};
 
-pub use allocate::{Allocation, InitError, allocate};
+pub use allocate::{Allocation, CONDITION_RULE, InitError, MAX_CONDITION, allocate, is_condition};
 pub use status::{GroupState, GroupStatus, StudyStatus};
 
 /// The plan's file in a study folder.

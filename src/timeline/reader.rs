@@ -406,9 +406,14 @@ pub fn read_sessions(paths: &[PathBuf]) -> Result<(Vec<Recording>, Vec<String>),
             for w in &rec.warnings {
                 warnings.push(format!("{}: {w}", file.display()));
             }
-            if !rec.is_complete() {
+            if !rec.is_complete() && !super::writer::is_being_recorded(&file) {
                 warnings.push(format!(
                     "{}: the session did not end normally; reading what it holds",
+                    file.display()
+                ));
+            } else if !rec.is_complete() {
+                warnings.push(format!(
+                    "{}: the session is being recorded now; reading what it holds so far",
                     file.display()
                 ));
             }
