@@ -1434,3 +1434,134 @@ fn the_log_to_a_file_or_pipe_has_no_colour_codes() {
     assert!(err.contains("INFO"), "no log line to check: {err}");
     assert!(!err.contains('\u{1b}'), "{err:?}");
 }
+
+/// The exit statuses are one rule in every command (the guide's table): 2 for a wrong flag, a wrong file and
+/// a refused output (a failure while running, 1, is tested with a full standard output, above and below).
+#[test]
+fn every_command_exits_2_for_a_wrong_flag_a_wrong_file_and_a_refused_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    recorded_session(d);
+    std::fs::write(d.join("not.ron"), "not a timeline").unwrap();
+    std::fs::write(d.join("taken.csv"), "kept").unwrap();
+    let code = |args: &[&str]| {
+        let out = common::bin().args(args).current_dir(d).output().unwrap();
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    // a wrong flag, in every command
+    for command in [
+        "gui",
+        "simulate",
+        "headless",
+        "sim-robot",
+        "save-poses",
+        "stats",
+        "phrases",
+        "report",
+        "review",
+        "export",
+        "media",
+        "study",
+        "sweep",
+        "power",
+    ] {
+        let (status, err) = code(&[command, "--no-such-flag"]);
+        assert_eq!(status, Some(2), "{command}: {err}");
+    }
+    // a wrong file, and an output refused
+    for args in [
+        vec!["stats", "not.ron"],
+        vec!["report", "not.ron"],
+        vec!["export", "--format", "elan", "not.ron"],
+        vec!["review", "not.ron"],
+        vec!["media", "align", "not.ron", "s.ron"],
+        vec!["save-poses", "not.ron", "--body", "kaspar-3", "-o", "b.ron"],
+        vec!["--config", "not.ron", "headless", "--fast"],
+        vec!["study", "status", "not.ron"],
+        vec![
+            "export",
+            "--format",
+            "trials-csv",
+            "-o",
+            "taken.csv",
+            "s.ron",
+        ],
+        vec!["headless", "--fast", "--out", "s.ron"],
+        vec!["simulate", "--groups", "0"],
+    ] {
+        let (status, err) = code(&args);
+        assert_eq!(status, Some(2), "{args:?}: {err}");
+        assert!(
+            err.starts_with("kaspar-teach: ") || err.starts_with("error: "),
+            "{args:?}: {err}"
+        );
+    }
+    assert_eq!(
+        std::fs::read_to_string(d.join("taken.csv")).unwrap(),
+        "kept"
+    );
+}
+
+/// A command given `--json` says its error as one JSON object on standard error's last line, with the status
+/// and its meaning, whether the flags, a file or the machine failed.
+#[test]
+fn a_command_given_json_says_its_error_as_json_with_the_status_and_its_meaning() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    recorded_session(d);
+    std::fs::write(d.join("not.ron"), "not a timeline").unwrap();
+    let code = |args: &[&str]| {
+        let out = common::bin().args(args).current_dir(d).output().unwrap();
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    for (args, status) in [
+        (vec!["stats", "--json", "not.ron"], 2),
+        (vec!["stats", "--json", "--no-such-flag"], 2),
+        (vec!["simulate", "--json", "--groups", "0"], 2),
+        (vec!["study", "status", "--json", "nowhere"], 2),
+        (vec!["power", "--json", "--groups-range", "9:2"], 2),
+        (vec!["media", "align", "--json", "not.ron", "s.ron"], 2),
+    ] {
+        let (got, err) = code(&args);
+        assert_eq!(got, Some(status), "{args:?}: {err}");
+        let last = err.lines().last().unwrap_or_default();
+        let v: serde_json::Value = serde_json::from_str(last)
+            .unwrap_or_else(|e| panic!("{args:?}: the last line is not JSON ({e}): {err}"));
+        assert_eq!(v["exit_code"], status, "{args:?}: {v}");
+        assert!(v["error"].as_str().is_some_and(|e| !e.is_empty()), "{v}");
+        assert!(
+            v["meaning"]
+                .as_str()
+                .unwrap()
+                .contains("what was given is wrong"),
+            "{v}"
+        );
+    }
+    let full = std::fs::OpenOptions::new()
+        .write(true)
+        .open("/dev/full")
+        .unwrap();
+    let out = common::bin()
+        .args(["stats", "--json", "s.ron"])
+        .current_dir(d)
+        .stdout(full)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let v: serde_json::Value =
+        serde_json::from_str(String::from_utf8_lossy(&out.stderr).lines().last().unwrap()).unwrap();
+    assert_eq!(v["exit_code"], 1);
+    assert!(
+        v["meaning"]
+            .as_str()
+            .unwrap()
+            .contains("failed while running"),
+        "{v}"
+    );
+}
