@@ -33,18 +33,39 @@ struct Active {
 pub type BeforeEnd = std::sync::Arc<dyn Fn() + Send + Sync>;
 
 static ACTIVE: Mutex<Vec<Active>> = Mutex::new(Vec::new());
-/// Files to remove when the program is interrupted (a simulator's links).
-static REMOVE: Mutex<Vec<std::path::PathBuf>> = Mutex::new(Vec::new());
+/// Files to remove when the program is interrupted (a simulator's links), and whether only while empty.
+static REMOVE: Mutex<Vec<(std::path::PathBuf, bool)>> = Mutex::new(Vec::new());
 
 /// Removes `path` when the program is interrupted or panics (a normal end removes it itself).
 pub fn remove_on_exit(path: &std::path::Path) {
-    REMOVE.lock().push(path.to_path_buf());
+    REMOVE.lock().push((path.to_path_buf(), false));
+}
+
+/// Removes `path` when the program is interrupted or panics, unless [`keep_if`] keeps it first: a video
+/// created when a signal came before the timeline named its start plays nothing anyone can place (and may be
+/// empty), so it is removed, and said.
+pub fn remove_on_exit_unless_kept(path: &std::path::Path) {
+    REMOVE.lock().push((path.to_path_buf(), true));
+}
+
+/// Keeps `path` (registered with [`remove_on_exit_unless_kept`]) if `done` says what makes it worth keeping
+/// was done; the exit path waits for `done` to finish, so the two never cross.
+pub fn keep_if(path: &std::path::Path, done: impl FnOnce() -> bool) {
+    let mut paths = REMOVE.lock();
+    if done() {
+        paths.retain(|(p, said)| !(*said && p == path));
+    }
 }
 
 fn remove_files() {
-    if let Some(paths) = REMOVE.try_lock() {
-        for p in paths.iter() {
-            let _ = std::fs::remove_file(p);
+    if let Some(paths) = REMOVE.try_lock_for(Duration::from_millis(100)) {
+        for (p, said) in paths.iter() {
+            if std::fs::remove_file(p).is_ok() && *said {
+                say(&format!(
+                    "kaspar-teach: {} removed: the recording ended before the video's start was recorded",
+                    p.display()
+                ));
+            }
         }
     }
 }

@@ -998,3 +998,58 @@ fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
     ONE.lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
+
+/// SIGTERM at many moments of a `--camera test` session's first half second (the video being created, its
+/// pipeline starting): every run ends `terminated`, and leaves either no video at all or one that is not
+/// empty and whose `MediaStarted` the timeline holds; never an empty, unplayable `X.video.mkv`.
+#[test]
+fn a_signal_as_the_video_starts_leaves_no_empty_video() {
+    let _alone = one_at_a_time();
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let mut videos = 0;
+    for i in 0..16u64 {
+        let name = format!("s{i}.ron");
+        let mut child = bin()
+            .args([
+                "headless", "--speed", "20", "--camera", "test", "--out", &name,
+            ])
+            .current_dir(d)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(10 + i * 12));
+        common::signal(&child, nix::sys::signal::Signal::SIGTERM).unwrap();
+        let status = child.wait().unwrap();
+        let timeline = d.join(&name);
+        let video = d.join(format!("s{i}.video.mkv"));
+        if !timeline.exists() {
+            // ended before the recording was made: nothing of it anywhere
+            assert!(!video.exists(), "{name}: a video without a recording");
+            continue;
+        }
+        assert_eq!(status.code(), Some(143), "{name}");
+        let text = std::fs::read_to_string(&timeline).unwrap();
+        assert!(
+            text.lines()
+                .last()
+                .unwrap()
+                .contains("Ended(reason:\"terminated\""),
+            "{name}: {text}"
+        );
+        if video.exists() {
+            videos += 1;
+            assert!(
+                std::fs::metadata(&video).unwrap().len() > 0,
+                "{name}: an empty video"
+            );
+            assert!(
+                text.contains("kind:MediaStarted("),
+                "{name}: a video the timeline does not name"
+            );
+        }
+    }
+    // the later moments reach a started video
+    assert!(videos > 0, "no run reached its video");
+}

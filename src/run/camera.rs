@@ -149,6 +149,9 @@ pub fn start(
     };
     let watch = CameraWatch::new(CameraState::Recording);
     let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    // a signal while the recording starts (before the timeline names it) leaves no video behind that
+    // nothing places
+    crate::exit::remove_on_exit_unless_kept(&path);
     let started = room_for_video(&dir, KEEP_FREE_BYTES)
         .map_err(crate::media::MediaError::CannotRecord)
         .and_then(|()| MediaRecorder::start(&path, &opts, clock, &watch.watchers(clock, recorder)));
@@ -156,14 +159,17 @@ pub fn start(
         Ok(m) => {
             watch.0.started.store(true, Ordering::SeqCst);
             let file = file_name(&path);
-            let _ = rec.record(
-                clock(),
-                EventKind::MediaStarted {
-                    file: file.clone(),
-                    session_us_at_media_zero: m.session_us_at_media_zero(),
-                    speed,
-                },
-            );
+            crate::exit::keep_if(&path, || {
+                rec.record_if_open(
+                    clock(),
+                    EventKind::MediaStarted {
+                        file: file.clone(),
+                        session_us_at_media_zero: m.session_us_at_media_zero(),
+                        speed,
+                    },
+                )
+                .unwrap_or(false)
+            });
             let camera = Camera {
                 recorder: m,
                 file,

@@ -198,14 +198,16 @@ impl GuardedRecorder {
     }
 }
 
-impl Recorder for GuardedRecorder {
-    fn record(&mut self, t: Duration, kind: EventKind) -> io::Result<()> {
+impl GuardedRecorder {
+    /// Records `kind` unless the recording has ended, and says whether it was written (a part that must know
+    /// whether the timeline names what it did, as the room's video its start).
+    pub fn record_if_open(&mut self, t: Duration, kind: EventKind) -> io::Result<bool> {
         let mut g = self.inner.lock();
         // `Ended` is the last line: whatever a thread still records after it (a session thread that had not
         // yet heard of a signal's end) is not written
         if g.ended || self.ended_past.load(std::sync::atomic::Ordering::SeqCst) {
             g.ended = true;
-            return Ok(());
+            return Ok(false);
         }
         if matches!(kind, EventKind::Ended { .. }) {
             g.ended = true;
@@ -215,7 +217,13 @@ impl Recorder for GuardedRecorder {
             g.last_t.as_micros() as u64,
             std::sync::atomic::Ordering::SeqCst,
         );
-        g.out.record(t, kind)
+        g.out.record(t, kind).map(|()| true)
+    }
+}
+
+impl Recorder for GuardedRecorder {
+    fn record(&mut self, t: Duration, kind: EventKind) -> io::Result<()> {
+        self.record_if_open(t, kind).map(|_| ())
     }
 }
 
