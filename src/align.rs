@@ -5,9 +5,19 @@
 //! cross-correlation (by FFT) peaks at the offset, refined to a fraction of a millisecond. The confidence is
 //! the correlation coefficient of the two envelopes over their overlap at that offset: close to 1 for the
 //! same sound, near 0 for unrelated sound. Plain arithmetic on samples: no file, no clock.
+//!
+//! Both sounds stream in (a day's camcorder file is never held whole): the media's envelope is correlated
+//! block by block ([`correlate`]), so what is held grows with the session's length, not the media's.
 
-use rustfft::FftPlanner;
-use rustfft::num_complex::Complex;
+#[cfg(test)]
+mod batch;
+mod correlate;
+mod filter;
+
+pub use filter::Resampler;
+
+use correlate::{Correlator, Lag, Reference};
+use filter::Envelope;
 
 /// The sample rate both signals are given at.
 pub const RATE: u32 = 8000;
@@ -59,190 +69,160 @@ pub enum AlignError {
     TooWeak { confidence: f64, offset_s: f64 },
 }
 
-/// A second-order section (the RBJ cookbook's high- and low-pass filters), run in place.
-struct Biquad {
-    b: [f64; 3],
-    a: [f64; 2],
+/// The session's sound, streamed in at [`RATE`]: its envelope, made into the reference the media is lined
+/// up with.
+pub struct SessionSound {
+    envelope: Envelope,
+    values: Vec<f64>,
+    loud: bool,
 }
 
-impl Biquad {
-    fn new(kind: Pass, hz: f64, rate: f64) -> Self {
-        let w = std::f64::consts::TAU * hz / rate;
-        let (sin, cos) = w.sin_cos();
-        let alpha = sin / std::f64::consts::SQRT_2;
-        let a0 = 1.0 + alpha;
-        let b = match kind {
-            Pass::Low => [(1.0 - cos) / 2.0, 1.0 - cos, (1.0 - cos) / 2.0],
-            Pass::High => [
-                f64::midpoint(1.0, cos),
-                -(1.0 + cos),
-                f64::midpoint(1.0, cos),
-            ],
-        };
+impl Default for SessionSound {
+    fn default() -> Self {
         Self {
-            b: b.map(|x| x / a0),
-            a: [-2.0 * cos / a0, (1.0 - alpha) / a0],
-        }
-    }
-
-    fn run(&self, x: &mut [f64]) {
-        let (mut x1, mut x2, mut y1, mut y2) = (0.0, 0.0, 0.0, 0.0);
-        for v in x.iter_mut() {
-            let y =
-                self.b[0] * *v + self.b[1] * x1 + self.b[2] * x2 - self.a[0] * y1 - self.a[1] * y2;
-            (x2, x1, y2, y1) = (x1, *v, y1, y);
-            *v = y;
+            envelope: Envelope::new(),
+            values: Vec::new(),
+            loud: false,
         }
     }
 }
 
-#[derive(Clone, Copy)]
-enum Pass {
-    Low,
-    High,
+/// The sound is there at all (not only rounding).
+fn loud(x: &[f32]) -> bool {
+    x.iter().any(|s| s.abs() > 1e-4)
 }
 
-/// The loudness envelope of `signal` (at [`RATE`]) in the voice's band, at [`ENVELOPE_HZ`], without its
-/// mean and scaled to unit power.
-fn envelope(signal: &[f32]) -> Vec<f64> {
-    let rate = f64::from(RATE);
-    let mut x: Vec<f64> = signal.iter().map(|&s| f64::from(s)).collect();
-    for f in [
-        Biquad::new(Pass::High, 300.0, rate),
-        Biquad::new(Pass::High, 300.0, rate),
-        Biquad::new(Pass::Low, 3400.0, rate),
-    ] {
-        f.run(&mut x);
+impl SessionSound {
+    pub fn push(&mut self, samples: &[f32]) {
+        self.loud |= loud(samples);
+        let values = &mut self.values;
+        self.envelope.push(samples, |v| values.push(v));
     }
-    let frame = (RATE / ENVELOPE_HZ) as usize;
-    let mut env: Vec<f64> = x
-        .chunks(frame)
-        .map(|c| (c.iter().map(|v| v * v).sum::<f64>() / c.len() as f64).sqrt())
-        .collect();
-    // smoothed over 10 ms, so that a voice's syllables rather than its pitch are compared
-    Biquad::new(Pass::Low, 40.0, f64::from(ENVELOPE_HZ)).run(&mut env);
-    let mean = env.iter().sum::<f64>() / env.len().max(1) as f64;
-    for v in &mut env {
-        *v -= mean;
-    }
-    let power = (env.iter().map(|v| v * v).sum::<f64>() / env.len().max(1) as f64).sqrt();
-    if power > 0.0 {
+
+    /// The reference to line media up with: the envelope without its mean and scaled to unit power.
+    pub fn finish(mut self) -> Result<SessionReference, AlignError> {
+        if !self.loud {
+            return Err(AlignError::SilentSession);
+        }
+        let values = &mut self.values;
+        self.envelope.finish(|v| values.push(v));
+        let mut env = self.values;
+        let mean = env.iter().sum::<f64>() / env.len().max(1) as f64;
         for v in &mut env {
-            *v /= power;
+            *v -= mean;
+        }
+        let power = (env.iter().map(|v| v * v).sum::<f64>() / env.len().max(1) as f64).sqrt();
+        if power > 0.0 {
+            for v in &mut env {
+                *v /= power;
+            }
+        }
+        Ok(SessionReference(Reference::new(env)))
+    }
+}
+
+/// The session's sound as the media is lined up with it.
+pub struct SessionReference(Reference);
+
+/// The media's sound, streamed in at [`RATE`], lined up with a session's as it comes.
+pub struct MediaSound<'r> {
+    envelope: Envelope,
+    correlator: Correlator<'r>,
+    samples: u64,
+    loud: bool,
+}
+
+impl<'r> MediaSound<'r> {
+    pub fn new(reference: &'r SessionReference) -> Self {
+        Self::with_block(reference, 0)
+    }
+
+    /// With correlation blocks of at least `min_block` envelope values (the tests pass many small ones).
+    fn with_block(reference: &'r SessionReference, min_block: usize) -> Self {
+        Self {
+            envelope: Envelope::new(),
+            correlator: Correlator::new(&reference.0, min_block),
+            samples: 0,
+            loud: false,
         }
     }
-    env
+
+    pub fn push(&mut self, samples: &[f32]) {
+        self.loud |= loud(samples);
+        self.samples += samples.len() as u64;
+        let correlator = &mut self.correlator;
+        self.envelope.push(samples, |v| correlator.push(v));
+    }
+
+    /// Where the media lines up with the session, once all of it has come.
+    pub fn finish(mut self) -> Result<Alignment, AlignError> {
+        if !self.loud {
+            return Err(AlignError::SilentMedia);
+        }
+        let seconds = self.samples as f64 / f64::from(RATE);
+        if seconds < MIN_MEDIA_S {
+            return Err(AlignError::TooShort { seconds });
+        }
+        let correlator = &mut self.correlator;
+        self.envelope.finish(|v| correlator.push(v));
+        self.correlator.finish();
+        decide(&self.correlator)
+    }
 }
 
-/// The cross-correlation of `media` with `reference` for every lag `l` in `-(reference.len() - 1)
-/// ..media.len()`: `c[l] = sum_t media[t + l] * reference[t]`, index `l + reference.len() - 1`.
-fn cross_correlation(reference: &[f64], media: &[f64]) -> Vec<f64> {
-    let n = (reference.len() + media.len()).next_power_of_two();
-    let mut planner = FftPlanner::<f64>::new();
-    let (fwd, inv) = (planner.plan_fft_forward(n), planner.plan_fft_inverse(n));
-    let spectrum = |x: &[f64]| {
-        let mut v: Vec<Complex<f64>> = x.iter().map(|&r| Complex::new(r, 0.0)).collect();
-        v.resize(n, Complex::new(0.0, 0.0));
-        fwd.process(&mut v);
-        v
-    };
-    let (r, m) = (spectrum(reference), spectrum(media));
-    let mut prod: Vec<Complex<f64>> = m.iter().zip(&r).map(|(a, b)| a * b.conj()).collect();
-    inv.process(&mut prod);
-    // lag l >= 0 sits at index l, a negative one at n + l
-    let len_r = reference.len();
-    (0..len_r - 1 + media.len())
-        .map(|i| {
-            let lag = i as isize - (len_r as isize - 1);
-            let at = if lag >= 0 {
-                lag as usize
-            } else {
-                (n as isize + lag) as usize
-            };
-            prod[at].re / n as f64
+/// The best lag of all that were kept, its fraction, its confidence, and whether a second lag far from it
+/// matches almost as well.
+fn decide(c: &Correlator<'_>) -> Result<Alignment, AlignError> {
+    let mu = c.media_sum / c.media.max(1) as f64;
+    let first = -(c.head.len() as isize);
+    let head = c
+        .head
+        .iter()
+        .enumerate()
+        .map(|(i, l)| (first + i as isize, *l));
+    let tail = c
+        .tail
+        .iter()
+        .enumerate()
+        .map(|(i, l)| (c.tail_start + i as isize, *l));
+    // every kept lag in order: the first max wins, as in one pass over all of them
+    let kept: Vec<(isize, Lag)> = head
+        .clone()
+        .chain(c.middle.best)
+        .chain(tail.clone())
+        .collect();
+    let Some(&(best, top)) = kept
+        .iter()
+        .fold(None, |acc: Option<&(isize, Lag)>, x| match acc {
+            Some(b) if b.1.value(mu) >= x.1.value(mu) => acc,
+            _ => Some(x),
         })
-        .collect()
-}
-
-/// The correlation coefficient of the two envelopes where they overlap when the media is `lag` frames
-/// later than the session.
-fn coefficient(reference: &[f64], media: &[f64], lag: isize) -> f64 {
-    let (mut sxy, mut sxx, mut syy, mut sx, mut sy, mut n) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-    for (t, &x) in reference.iter().enumerate() {
-        let Some(&y) = usize::try_from(t as isize + lag)
-            .ok()
-            .and_then(|i| media.get(i))
-        else {
-            continue;
-        };
-        sxy += x * y;
-        sxx += x * x;
-        syy += y * y;
-        sx += x;
-        sy += y;
-        n += 1.0;
-    }
-    if n < 2.0 {
-        return 0.0;
-    }
-    let cov = sxy - sx * sy / n;
-    let var = (sxx - sx * sx / n) * (syy - sy * sy / n);
-    if var <= 0.0 {
-        0.0
-    } else {
-        (cov / var.sqrt()).max(0.0)
-    }
-}
-
-/// `signal` at `from` samples a second brought to [`RATE`], low-passed below the new half rate first (so
-/// that nothing above the voice's band folds into it).
-pub fn to_rate(signal: &[f32], from: u32) -> Vec<f32> {
-    if from == RATE {
-        return signal.to_vec();
-    }
-    let mut x: Vec<f64> = signal.iter().map(|&s| f64::from(s)).collect();
-    for _ in 0..2 {
-        Biquad::new(Pass::Low, 3500.0, f64::from(from)).run(&mut x);
-    }
-    let step = f64::from(from) / f64::from(RATE);
-    let n = (x.len() as f64 / step) as usize;
-    (0..n)
-        .map(|i| {
-            let at = i as f64 * step;
-            let j = at as usize;
-            let f = at - j as f64;
-            let a = x.get(j).copied().unwrap_or(0.0);
-            let b = x.get(j + 1).copied().unwrap_or(a);
-            (a + (b - a) * f) as f32
-        })
-        .collect()
-}
-
-/// Finds where `media` (its sound at [`RATE`]) lines up with `reference` (what Kaspar played in the session,
-/// at [`RATE`], from the session's start).
-pub fn align(reference: &[f32], media: &[f32]) -> Result<Alignment, AlignError> {
-    let loud = |x: &[f32]| x.iter().any(|s| s.abs() > 1e-4);
-    if !loud(reference) {
-        return Err(AlignError::SilentSession);
-    }
-    if !loud(media) {
+    else {
         return Err(AlignError::SilentMedia);
-    }
-    let seconds = media.len() as f64 / f64::from(RATE);
-    if seconds < MIN_MEDIA_S {
-        return Err(AlignError::TooShort { seconds });
-    }
-    let (r, m) = (envelope(reference), envelope(media));
-    let c = cross_correlation(&r, &m);
-    let (best, _) = c.iter().enumerate().fold(
-        (0, f64::MIN),
-        |acc, (i, &v)| if v > acc.1 { (i, v) } else { acc },
-    );
-    let lag = best as isize - (r.len() as isize - 1);
+    };
+    let at = |lag: isize| -> Option<Lag> {
+        if lag < 0 {
+            return c.head.get(usize::try_from(lag - first).ok()?).copied();
+        }
+        if lag >= c.tail_start {
+            return c
+                .tail
+                .get(usize::try_from(lag - c.tail_start).ok()?)
+                .copied();
+        }
+        let (b, _) = c.middle.best?;
+        match lag - b {
+            -1 => c.middle.before_best,
+            1 => c.middle.after_best,
+            _ => None,
+        }
+    };
     // a parabola through the peak and its neighbours: a fraction of a frame
-    let fraction = match (best.checked_sub(1).map(|i| c[i]), c.get(best + 1)) {
-        (Some(a), Some(&b)) => {
-            let d = a - 2.0 * c[best] + b;
+    let v = top.value(mu);
+    let fraction = match (at(best - 1), at(best + 1)) {
+        (Some(a), Some(b)) => {
+            let (a, b) = (a.value(mu), b.value(mu));
+            let d = a - 2.0 * v + b;
             if d < 0.0 {
                 (0.5 * (a - b) / d).clamp(-0.5, 0.5)
             } else {
@@ -251,8 +231,8 @@ pub fn align(reference: &[f32], media: &[f32]) -> Result<Alignment, AlignError> 
         }
         _ => 0.0,
     };
-    let offset_s = (lag as f64 + fraction) / f64::from(ENVELOPE_HZ);
-    let confidence = coefficient(&r, &m, lag);
+    let offset_s = (best as f64 + fraction) / f64::from(ENVELOPE_HZ);
+    let confidence = f64::from(top.coef);
     if confidence < MIN_CONFIDENCE {
         return Err(AlignError::TooWeak {
             confidence,
@@ -261,17 +241,16 @@ pub fn align(reference: &[f32], media: &[f32]) -> Result<Alignment, AlignError> 
     }
     // the best match elsewhere (more than 300 ms away): as good, and the answer cannot be told
     let away = 300usize;
-    let second = c
-        .iter()
-        .enumerate()
-        .filter(|(i, _)| i.abs_diff(best) > away)
-        .fold(None, |acc: Option<(usize, f64)>, (i, &v)| match acc {
-            Some((_, b)) if b >= v => acc,
-            _ => Some((i, v)),
+    let second = head
+        .chain(c.middle.buckets.iter().copied())
+        .chain(tail)
+        .filter(|(lag, _)| lag.abs_diff(best) > away)
+        .fold(None, |acc: Option<(isize, Lag)>, x| match acc {
+            Some(b) if b.1.value(mu) >= x.1.value(mu) => acc,
+            _ => Some(x),
         });
-    if let Some((i, _)) = second {
-        let lag2 = i as isize - (r.len() as isize - 1);
-        let c2 = coefficient(&r, &m, lag2);
+    if let Some((lag2, l2)) = second {
+        let c2 = f64::from(l2.coef);
         if c2 >= AMBIGUOUS * confidence {
             return Err(AlignError::Ambiguous {
                 first: offset_s,
@@ -285,6 +264,26 @@ pub fn align(reference: &[f32], media: &[f32]) -> Result<Alignment, AlignError> 
         offset_s,
         confidence,
     })
+}
+
+/// `signal` at `from` samples a second brought to [`RATE`] (the [`Resampler`] over the whole of it).
+pub fn to_rate(signal: &[f32], from: u32) -> Vec<f32> {
+    let mut r = Resampler::new(from);
+    let mut out = Vec::new();
+    r.push(signal, &mut out);
+    r.finish(&mut out);
+    out
+}
+
+/// Finds where `media` (its sound at [`RATE`]) lines up with `reference` (what Kaspar played in the session,
+/// at [`RATE`], from the session's start): [`SessionSound`] and [`MediaSound`] over whole signals.
+pub fn align(reference: &[f32], media: &[f32]) -> Result<Alignment, AlignError> {
+    let mut session = SessionSound::default();
+    session.push(reference);
+    let reference = session.finish()?;
+    let mut m = MediaSound::new(&reference);
+    m.push(media);
+    m.finish()
 }
 
 #[cfg(test)]
@@ -349,6 +348,97 @@ mod tests {
             align(&session, &session[..RATE as usize * 3]),
             Err(AlignError::TooShort { .. })
         ));
+    }
+
+    /// The media pushed in pieces of `piece` samples, with correlation blocks of at least `block` values.
+    fn streamed(
+        reference: &[f32],
+        media: &[f32],
+        piece: usize,
+        block: usize,
+    ) -> Result<Alignment, AlignError> {
+        let mut session = SessionSound::default();
+        for p in reference.chunks(piece) {
+            session.push(p);
+        }
+        let reference = session.finish()?;
+        let mut m = MediaSound::with_block(&reference, block);
+        for p in media.chunks(piece) {
+            m.push(p);
+        }
+        m.finish()
+    }
+
+    fn same(a: &Result<Alignment, AlignError>, b: &Result<Alignment, AlignError>) -> bool {
+        match (a, b) {
+            (Ok(a), Ok(b)) => {
+                (a.offset_s - b.offset_s).abs() < 1e-6 && (a.confidence - b.confidence).abs() < 1e-4
+            }
+            (Err(a), Err(b)) => std::mem::discriminant(a) == std::mem::discriminant(b),
+            _ => false,
+        }
+    }
+
+    /// Streamed in pieces and correlated in blocks (many of them, small), the alignment finds what the whole
+    /// signals in memory give: media longer and shorter than the session, starting before and after it,
+    /// among noise, unrelated, ambiguous.
+    #[test]
+    fn the_streamed_alignment_finds_what_the_whole_signals_give() {
+        use rand::SeedableRng;
+        let x = bursts(30.0, 1);
+        let mut rng = crate::rng::SessionRng::seed_from_u64(5);
+        let noise = |n: usize, rng: &mut crate::rng::SessionRng| -> Vec<f32> {
+            (0..n)
+                .map(|_| (crate::rng::uniform_f64(rng) - 0.5) as f32 * 0.05)
+                .collect()
+        };
+        let mut long = noise(RATE as usize * 47, &mut rng);
+        for (i, v) in x.iter().enumerate() {
+            long[RATE as usize * 11 + i] += v;
+        }
+        let cut = x[(2.5 * f64::from(RATE)) as usize..(20.0 * f64::from(RATE)) as usize].to_vec();
+        let repeated: Vec<f32> = [&x[..], &vec![0.0; 40_000], &x[..]].concat();
+        let cases: Vec<(&str, Vec<f32>, Vec<f32>)> = vec![
+            ("delayed", x.clone(), delayed(&x, 3.217)),
+            ("in noise, far longer", x.clone(), long),
+            ("cut, shorter", x.clone(), cut),
+            ("unrelated", x.clone(), bursts(40.0, 99)),
+            ("ambiguous", repeated, x[..RATE as usize * 12].to_vec()),
+        ];
+        for (name, r, m) in &cases {
+            let whole = batch::align(r, m);
+            for (piece, block) in [(7919, 0), (1 << 14, 4096), (333, 1 << 15)] {
+                let got = streamed(r, m, piece, block);
+                assert!(
+                    same(&whole, &got),
+                    "{name} ({piece}, {block}): {whole:?} whole, {got:?} streamed"
+                );
+            }
+        }
+    }
+
+    /// The rate conversion given in pieces gives what it gives whole, sample for sample.
+    #[test]
+    fn the_rate_conversion_in_pieces_is_the_conversion_whole() {
+        let x: Vec<f32> = (0..100_003).map(|i| ((i as f32) * 0.013).sin()).collect();
+        for from in [44_100, 48_000, 16_000, RATE, 7_000] {
+            let whole = batch::to_rate(&x, from);
+            for piece in [1, 97, 4096, 100_003] {
+                let mut r = Resampler::new(from);
+                let mut out = Vec::new();
+                for p in x.chunks(piece) {
+                    r.push(p, &mut out);
+                }
+                r.finish(&mut out);
+                assert_eq!(out.len(), whole.len(), "{from} {piece}");
+                let worst = out
+                    .iter()
+                    .zip(&whole)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f32::max);
+                assert!(worst < 1e-6, "{from} {piece}: {worst}");
+            }
+        }
     }
 
     #[test]

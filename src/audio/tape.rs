@@ -35,6 +35,29 @@ impl Tape {
     pub fn render(&self, length: Duration) -> Vec<f32> {
         let n = (length.as_secs_f64() * RATE as f64).round() as usize;
         let mut track = vec![0.0f32; n];
+        self.render_into(0, &mut track);
+        track
+    }
+
+    /// The samples of length `length` from sample `from` on, one piece of `piece` samples at a time, each
+    /// given to `out` (a long session's sound never held whole): the pieces together are [`Tape::render`]'s.
+    pub fn render_pieces(&self, length: Duration, piece: usize, mut out: impl FnMut(&[f32])) {
+        let n = (length.as_secs_f64() * RATE as f64).round() as usize;
+        let mut buf = vec![0.0f32; piece.max(1)];
+        let mut from = 0;
+        while from < n {
+            let len = buf.len().min(n - from);
+            let part = &mut buf[..len];
+            part.fill(0.0);
+            self.render_into(from, part);
+            out(part);
+            from += len;
+        }
+    }
+
+    /// Mixes into `track` (the samples from `from` on) what played there.
+    fn render_into(&self, from: usize, track: &mut [f32]) {
+        let end = from + track.len();
         for p in &self.played {
             let start = (p.at.as_secs_f64() * RATE as f64).round() as usize;
             let cut = self
@@ -43,16 +66,16 @@ impl Tape {
                 .filter(|s| **s >= p.at && p.key != "beep")
                 .map(|s| (s.as_secs_f64() * RATE as f64).round() as usize)
                 .min()
-                .unwrap_or(usize::MAX);
-            for (i, s) in p.samples.iter().enumerate() {
-                let at = start.saturating_add(i);
-                if at >= n || at >= cut {
-                    break;
-                }
-                track[at] += s * p.volume;
+                .unwrap_or(usize::MAX)
+                .min(end);
+            let first = from.max(start);
+            if first >= cut || start.saturating_add(p.samples.len()) <= first {
+                continue;
+            }
+            for at in first..cut.min(start.saturating_add(p.samples.len())) {
+                track[at - from] += p.samples[at - start] * p.volume;
             }
         }
-        track
     }
 
     /// Writes the rendered track as a 32-bit float mono WAV file, through the output guard: never over one of
@@ -172,4 +195,38 @@ pub fn write_float_wav(
 pub struct WavError {
     pub path: std::path::PathBuf,
     pub message: String,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The sound in pieces is the sound whole, sample for sample, whatever the pieces' size: clips that
+    /// overlap pieces, one cut off by a stop, one past the end.
+    #[test]
+    fn the_sound_in_pieces_is_the_sound_whole() {
+        let clip = |at_ms: u64, n: usize, key: &str| Played {
+            at: Duration::from_millis(at_ms),
+            key: key.into(),
+            silent: false,
+            volume: 0.5,
+            samples: (0..n).map(|i| (i as f32 * 0.01).sin()).collect::<Vec<f32>>().into(),
+        };
+        let tape = Tape {
+            played: vec![
+                clip(0, 5000, "a"),
+                clip(30, 20_000, "b"),
+                clip(500, 9000, "c"),
+                clip(990, 40_000, "beep"),
+            ],
+            silenced_at: vec![Duration::from_millis(700)],
+        };
+        let length = Duration::from_secs(1);
+        let whole = tape.render(length);
+        for piece in [1, 777, 4096, 44_100, 100_000] {
+            let mut pieces = Vec::new();
+            tape.render_pieces(length, piece, |p| pieces.extend_from_slice(p));
+            assert_eq!(pieces, whole, "{piece}");
+        }
+    }
 }

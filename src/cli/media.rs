@@ -218,19 +218,29 @@ fn by_sound(a: &AlignArgs, rec: &kaspar_teach::timeline::Recording) -> anyhow::R
         eprintln!("warning: {w}");
     }
     let length = kaspar_teach::audio::length_of(rec, &tape);
-    let reference = kaspar_teach::align::to_rate(&tape.render(length), kaspar_teach::audio::RATE);
+    // the session's sound and the media's streamed through, never held whole (a day's camcorder file)
+    let mut session = kaspar_teach::align::SessionSound::default();
+    let mut resampler = kaspar_teach::align::Resampler::new(kaspar_teach::audio::RATE);
+    let mut at_rate = Vec::new();
+    tape.render_pieces(length, 1 << 16, |piece| {
+        at_rate.clear();
+        resampler.push(piece, &mut at_rate);
+        session.push(&at_rate);
+    });
+    at_rate.clear();
+    resampler.finish(&mut at_rate);
+    session.push(&at_rate);
     // before anything is decoded: a session that played nothing has nothing to align by
-    if !reference.iter().any(|s| s.abs() > 1e-4) {
-        return Err(invalid(kaspar_teach::align::AlignError::SilentSession));
-    }
-    let media = kaspar_teach::media::decode_audio(&a.media, kaspar_teach::align::RATE).map_err(
-        |e| match e {
+    let reference = session.finish().map_err(invalid)?;
+    let mut media = kaspar_teach::align::MediaSound::new(&reference);
+    kaspar_teach::media::stream_audio(&a.media, kaspar_teach::align::RATE, |s| media.push(s))
+        .map_err(|e| match e {
             kaspar_teach::media::MediaError::Init(_)
             | kaspar_teach::media::MediaError::MissingPlugin { .. } => e.into(),
             e => invalid(e),
-        },
-    )?;
-    let found = kaspar_teach::align::align(&reference, &media)
+        })?;
+    let found = media
+        .finish()
         .with_context(|| {
             format!(
                 "aligning {} with {}",

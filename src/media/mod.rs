@@ -107,8 +107,9 @@ pub(crate) fn make(name: &str, path: &Path) -> Result<gst::Element, MediaError> 
         })
 }
 
-/// The sound of the media file at `path`, mono, at `rate` samples a second.
-pub fn decode_audio(path: &Path, rate: u32) -> Result<Vec<f32>, MediaError> {
+/// The sound of the media file at `path`, mono, at `rate` samples a second, given to `out` piece by piece as
+/// it is decoded (a day's file is never held whole); returns how many samples there were.
+pub fn stream_audio(path: &Path, rate: u32, out: impl FnMut(&[f32])) -> Result<u64, MediaError> {
     let (pipeline, source) = opened(path)?;
     let decode = |message: String| MediaError::Decode {
         path: path.to_path_buf(),
@@ -146,7 +147,7 @@ pub fn decode_audio(path: &Path, rate: u32) -> Result<Vec<f32>, MediaError> {
             flag.store(true, std::sync::atomic::Ordering::SeqCst);
         }
     });
-    let result = pull(&pipeline, &sink, path, rate, &no_sound);
+    let result = pull(&pipeline, &sink, path, rate, &no_sound, out);
     let _ = pipeline.set_state(gst::State::Null);
     result
 }
@@ -201,14 +202,15 @@ pub(crate) fn route_pads(
     });
 }
 
-/// Runs the pipeline and collects the sink's samples until the end of the stream.
+/// Runs the pipeline and gives the sink's samples to `out` until the end of the stream; returns how many.
 fn pull(
     pipeline: &gst::Pipeline,
     sink: &gst_app::AppSink,
     path: &Path,
     rate: u32,
     no_sound: &std::sync::atomic::AtomicBool,
-) -> Result<Vec<f32>, MediaError> {
+    mut out: impl FnMut(&[f32]),
+) -> Result<u64, MediaError> {
     let decode = |message: String| MediaError::Decode {
         path: path.to_path_buf(),
         message,
@@ -218,8 +220,9 @@ fn pull(
         .map_err(|e| decode(e.to_string()))?;
     let bus = pipeline.bus().ok_or_else(|| decode("no bus".into()))?;
     let started = std::time::Instant::now();
-    let most = MAX_HOURS as usize * 3600 * rate as usize;
-    let mut out: Vec<f32> = Vec::new();
+    let most = MAX_HOURS * 3600 * u64::from(rate);
+    let mut count: u64 = 0;
+    let mut piece: Vec<f32> = Vec::new();
     loop {
         if started.elapsed() > DECODE_LIMIT {
             return Err(MediaError::TooSlow {
@@ -231,16 +234,19 @@ fn pull(
             if let Some(buffer) = sample.buffer()
                 && let Ok(map) = buffer.map_readable()
             {
-                out.extend(
+                piece.clear();
+                piece.extend(
                     map.as_slice()
                         .chunks_exact(4)
                         .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])),
                 );
-                if out.len() > most {
+                count += piece.len() as u64;
+                if count > most {
                     return Err(MediaError::TooLong {
                         path: path.to_path_buf(),
                     });
                 }
+                out(&piece);
             }
             continue;
         }
@@ -261,17 +267,17 @@ fn pull(
                     return Err(decode(message));
                 }
                 gst::MessageView::Eos(_) => {
-                    if out.is_empty() {
+                    if count == 0 {
                         return Err(MediaError::NoSound(path.to_path_buf()));
                     }
-                    return Ok(out);
+                    return Ok(count);
                 }
                 _ => {}
             }
         }
     }
-    if out.is_empty() {
+    if count == 0 {
         return Err(MediaError::NoSound(path.to_path_buf()));
     }
-    Ok(out)
+    Ok(count)
 }
