@@ -210,7 +210,10 @@ mod tests {
             key: key.into(),
             silent: false,
             volume: 0.5,
-            samples: (0..n).map(|i| (i as f32 * 0.01).sin()).collect::<Vec<f32>>().into(),
+            samples: (0..n)
+                .map(|i| (i as f32 * 0.01).sin())
+                .collect::<Vec<f32>>()
+                .into(),
         };
         let tape = Tape {
             played: vec![

@@ -342,6 +342,9 @@ pub fn run(opts: &HeadlessOptions) -> Result<PathBuf, RunError> {
         opts.study.clone(),
     )?;
     let guarded = GuardedRecorder::for_file(writer);
+    // Ctrl-C, SIGTERM and a panic stop the robot and end the recording (when the binary installed them),
+    // from the moment the recording exists: a signal before the session's first event still ends it
+    let registration = crate::exit::register(handle.stop.clone(), guarded.clone());
     // another module's presses and commands come in here; its stop reaches the servos first
     let (inputs_tx, inputs) = std::sync::mpsc::channel();
     let link = opts.iristk.clone().map(|o| {
@@ -358,8 +361,6 @@ pub fn run(opts: &HeadlessOptions) -> Result<PathBuf, RunError> {
     });
     drop(inputs_tx);
     let recorder = recorder_for(opts, &guarded, link.as_ref());
-    // Ctrl-C, SIGTERM and a panic stop the robot and end the recording (when the binary installed them)
-    let registration = crate::exit::register(handle.stop.clone(), guarded.clone());
     if let Some(link) = &link {
         registration.also_leave(link.leaver());
     }

@@ -151,6 +151,9 @@ impl LiveHandle {
         // a signal's or a crash's end is stamped when it came (the session thread's clock starts with it)
         let real = crate::run::clock::RealClock::new(opts.speed);
         guarded.set_clock(Arc::new(move || crate::run::clock::Clock::now(&real)));
+        // the exit paths from the moment the recording exists: a signal while the broker's link starts
+        // still ends it
+        let registration = crate::exit::register(handle.stop.clone(), guarded.clone());
         let recorder = MirroringRecorder {
             inner: guarded.clone(),
             mirror: mirror.clone(),
@@ -171,7 +174,6 @@ impl LiveHandle {
             Some(b) => Box::new(b.recorder(recorder)),
             None => Box::new(recorder),
         };
-        let registration = crate::exit::register(stop.clone(), guarded.clone());
         if let Some(b) = &broker {
             registration.also_leave(b.leaver());
         }
