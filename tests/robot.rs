@@ -703,7 +703,8 @@ fn after_a_stop_and_resume_while_teaching_location_2_the_arm_is_free_and_the_mov
 /// one is started whose servos stand elsewhere (a new supply, limp joints moved by gravity or a hand). From the
 /// new simulator's log: no HerkuleX goal after the reconnect implies a speed above its joint's limit (the
 /// play times are planned from the positions read back, not from the last goals sent), and each RC channel's
-/// first pulse is a position it was sent before, every later one within its joint's limit.
+/// first pulse is on the way of the moves it was sent before (where its pulses stopped), every later one
+/// within its joint's limit.
 #[test]
 fn after_kaspar_3_is_killed_and_restarted_elsewhere_no_goal_is_faster_than_its_limit() {
     use kaspar_teach::robot::sim::ServoEvent;
@@ -807,8 +808,13 @@ fn after_kaspar_3_is_killed_and_restarted_elsewhere_no_goal_is_faster_than_its_l
                     .filter_map(|p| p.get(&j.name))
                     .map(|d| j.model.degrees_to_raw(*d)),
             );
+            // a position sent, or one on the way between two sent one after the other
+            let on_the_way = known.contains(&raw)
+                || known
+                    .windows(2)
+                    .any(|w| (w[0].min(w[1])..=w[0].max(w[1])).contains(&raw));
             assert!(
-                known.contains(&raw),
+                on_the_way,
                 "{}: first pulse {raw}, sent before {known:?}",
                 j.name
             );
@@ -822,6 +828,51 @@ fn after_kaspar_3_is_killed_and_restarted_elsewhere_no_goal_is_faster_than_its_l
     }
     assert!(goals > 50, "{goals} goals after the reconnect");
     assert!(log.out_of_range.is_empty(), "{:?}", log.out_of_range);
+}
+
+/// An RC servo stopped in the middle of a slow move stands where its pulses stopped, and the Maestro applies
+/// a channel's first pulse at once: after the stop is released, the eyes' first pulse goes where they stood
+/// when the stop came (what the Maestro reported just before it), not to the goal they were on their way to.
+#[test]
+fn after_a_stop_mid_move_an_rc_servos_first_pulse_is_where_it_stood_not_its_old_goal() {
+    use kaspar_teach::robot::sim::ServoEvent;
+
+    let body = BodyConfig::kaspar_3().unwrap();
+    let sim = SimKaspar::start(&body, None).unwrap();
+    let mut robot = Robot::connect(sim.body_on_ports(), serial_opener());
+    assert!(robot.is_connected(), "{:?}", robot.status());
+    let j = body.joint_index("EYES_LR").unwrap();
+    let joint = &body.joints[j];
+    let (bus, id) = (body.bus_of(joint), joint.id);
+    robot.command(&[(j, joint.min_deg)], 1.0).unwrap();
+    std::thread::sleep(Duration::from_millis(600));
+    // a slow look to the other side: 50 degrees at 7.5 deg/s
+    robot.command(&[(j, joint.max_deg)], 0.05).unwrap();
+    std::thread::sleep(Duration::from_secs(2));
+    let stood = robot.read_degrees(&[j]).unwrap()[0];
+    robot.stop().unwrap();
+    assert!(
+        stood > joint.min_deg + 5.0 && stood < joint.max_deg - 20.0,
+        "the eyes were on their way when stopped: {stood:.1}"
+    );
+    let from = sim.log().events.len();
+    assert!(robot.latch().release());
+    robot.resume_to_rest().unwrap();
+    std::thread::sleep(Duration::from_millis(100));
+    let first = sim.log().events[from..]
+        .iter()
+        .find_map(|e| match *e {
+            ServoEvent::Goal {
+                bus: b, id: i, raw, ..
+            } if b == bus && i == id => Some(joint.model.raw_to_degrees(raw)),
+            _ => None,
+        })
+        .expect("the eyes were driven again");
+    assert!(
+        (first - stood).abs() < 2.0,
+        "first pulse at {first:.1} deg, the eyes stood at {stood:.1} (their old goal {})",
+        joint.max_deg
+    );
 }
 
 /// A fault on the Maestro's line (a byte that is no command, as a loose wire or another program on the port

@@ -93,6 +93,16 @@ impl Robot {
                 "the robot is stopped",
             ));
         }
+        // where the drive stopped, each joint was where its last move had brought it: an RC servo, which
+        // cannot be read, stands there still
+        let cut = lock(&self.slots[i]).off_at.take();
+        if let Some(cut) = cut {
+            for j in self.joints_on(i) {
+                let there = self.moves[j].at(cut);
+                self.moves[j] = Move::still(there);
+                self.goal_deg[j] = there;
+            }
+        }
         let joints: Vec<usize> = self
             .joints_on(i)
             .into_iter()

@@ -45,11 +45,20 @@ pub fn position_known(raw: i32) -> bool {
 /// The motion-timing rule of an RC servo on a Maestro: Set Speed limits how fast the pulse changes from the
 /// pulse the channel sends now, so a move is at most its speed from wherever the controller is. But the first
 /// target of a channel without pulses (after power-up, a stop, a controller that came back) is applied at
-/// once: the servo goes there as fast as it can. The driver therefore sends a channel's first pulse at the
-/// position the servo was last sent to (its rest pose at the start), the nearest to where it stands that
-/// anyone knows, and moves on from there at the speed limit.
-pub fn first_pulse_deg(last_goal_deg: f64) -> f64 {
-    last_goal_deg
+/// once: the servo goes there as fast as it can. The driver therefore sends a channel's first pulse where the
+/// servo stood when its pulses stopped ([`along_move`] of its last move at that moment; its rest pose at the
+/// start), the nearest to where it stands that anyone knows, and moves on from there at the speed limit.
+pub fn first_pulse_deg(where_pulses_stopped_deg: f64) -> f64 {
+    where_pulses_stopped_deg
+}
+
+/// Where a pulse moving at a constant speed from `from_deg` to `to_deg` in `seconds` is after `moved_s`.
+pub fn along_move(from_deg: f64, to_deg: f64, moved_s: f64, seconds: f64) -> f64 {
+    if !(seconds.is_finite() && seconds > 0.0) || moved_s >= seconds {
+        return to_deg;
+    }
+    let share = (moved_s / seconds).clamp(0.0, 1.0);
+    from_deg + (to_deg - from_deg) * share
 }
 
 /// The names of the Get Errors bits that are set (the guide's "Errors" section), joined.

@@ -11,6 +11,7 @@ pub mod herkulex;
 pub mod maestro;
 mod motion;
 mod port;
+mod readback;
 pub mod sim;
 mod stop_path;
 
@@ -57,6 +58,9 @@ struct Slot {
     /// The servos' present positions were read since the bus (re)connected or the stop last freed them, and
     /// each was held there with its torque on: only an awake bus takes goals ([`Robot::wake`]).
     awake: bool,
+    /// When the bus's servos lost their drive (the stop's torque off, the bus lost), if they have not been
+    /// woken since: an RC servo stands where its pulses stopped, and its first pulse goes there.
+    off_at: Option<std::time::Instant>,
 }
 
 /// parking_lot's lock: a thread that panicked while holding a bus leaves it usable (no poisoning), it can be
@@ -115,6 +119,32 @@ fn span_now(
     span[j]
 }
 
+/// A joint's move as it was sent: from where, to where, when, and in how long.
+#[derive(Debug, Clone, Copy)]
+struct Move {
+    from_deg: f64,
+    to_deg: f64,
+    start: std::time::Instant,
+    seconds: f64,
+}
+
+impl Move {
+    fn still(deg: f64) -> Self {
+        Self {
+            from_deg: deg,
+            to_deg: deg,
+            start: std::time::Instant::now(),
+            seconds: 0.0,
+        }
+    }
+
+    /// Where the move had brought the joint at `t`.
+    fn at(&self, t: std::time::Instant) -> f64 {
+        let moved = t.saturating_duration_since(self.start).as_secs_f64();
+        maestro::along_move(self.from_deg, self.to_deg, moved, self.seconds)
+    }
+}
+
 /// The robot: a body and its buses. Every motion goes through [`Robot::command`], which clamps targets to each
 /// joint's range and speeds to its limit; the buses are private, so no caller can bypass it. Every goal and
 /// every torque-on passes the stop latch, checked under the bus's lock. No goal reaches a bus whose servos
@@ -130,6 +160,8 @@ pub struct Robot {
     /// when they are over: a servo moved by play time (HerkuleX) is given the time for the farthest point.
     span_deg: Vec<(f64, f64)>,
     settles: Vec<std::time::Instant>,
+    /// Each joint's last move as it was sent (an RC servo's pulse moves at its speed from where it was).
+    moves: Vec<Move>,
     /// Whether each joint's position is known (read back, or driven since): a joint that is not is not
     /// driven until it is read.
     known: Vec<bool>,
@@ -167,6 +199,7 @@ impl Robot {
         let span_deg = goal_deg.iter().map(|&d| (d, d)).collect();
         let n = goal_deg.len();
         let settles = vec![std::time::Instant::now(); n];
+        let moves = goal_deg.iter().map(|&d| Move::still(d)).collect();
         let slots: Vec<SharedSlot> = body
             .buses
             .iter()
@@ -175,6 +208,7 @@ impl Robot {
                     conn: None,
                     lost: Some("not connected yet".into()),
                     awake: false,
+                    off_at: None,
                 }))
             })
             .collect();
@@ -191,6 +225,7 @@ impl Robot {
             goal_deg,
             span_deg,
             settles,
+            moves,
             known: vec![false; n],
             held: vec![false; n],
             warnings: Vec::new(),
@@ -266,6 +301,7 @@ impl Robot {
         slot.conn = None;
         slot.lost = Some(why.clone());
         slot.awake = false;
+        slot.off_at.get_or_insert_with(std::time::Instant::now);
         PartError::new(self.bus_label(i), why)
     }
 
@@ -322,6 +358,7 @@ impl Robot {
         self.goal_deg[j] = deg;
         self.span_deg[j] = (deg, deg);
         self.settles[j] = std::time::Instant::now();
+        self.moves[j] = Move::still(deg);
         self.known[j] = true;
     }
 

@@ -201,6 +201,14 @@ impl Robot {
                     .checked_add(crate::bounds::seconds(seconds / scale))
                     .unwrap_or(now);
                 self.settles[j] = self.settles[j].max(until);
+                // an RC servo's pulse moves from where it is at its speed; others are read back anyway
+                let from = self.moves[j].at(now);
+                self.moves[j] = Move {
+                    from_deg: from,
+                    to_deg: p.deg,
+                    start: now,
+                    seconds: (p.deg - from).abs() / (self.body.joints[j].speed_limit_deg_s * scale),
+                };
                 self.goal_deg[j] = p.deg;
                 self.known[j] = true;
             }

@@ -5,9 +5,9 @@ use super::*;
 
 /// Kaspar's body for a session: pointing poses, reaction gestures, the stop.
 pub struct RobotBody {
+    /// The Body panel's readback on a thread of its own (ended before the robot's own drop stops it).
+    readback: readback::Readback,
     robot: Robot,
-    /// Each joint's position last read back for the Body panel (None: not read, or not readable).
-    present: Vec<Option<f64>>,
     /// The body as the Body panel shows it, renewed when poses or gestures are put into it.
     shared: Arc<BodyConfig>,
 }
@@ -16,7 +16,10 @@ impl RobotBody {
     pub fn new(robot: Robot) -> Self {
         let shared = Arc::new(robot.body.clone());
         Self {
-            present: vec![None; robot.body.joints.len()],
+            readback: readback::Readback::new(readback::PositionReader::new(
+                &robot.body,
+                robot.slots.clone(),
+            )),
             robot,
             shared,
         }
@@ -118,7 +121,7 @@ impl Body for RobotBody {
     }
 
     fn editing_view(&self) -> Option<(Arc<BodyConfig>, Vec<Option<f64>>)> {
-        Some((self.shared.clone(), self.present.clone()))
+        Some((self.shared.clone(), self.readback.present()))
     }
 
     fn stop(&mut self) -> Result<(), PartError> {
@@ -265,8 +268,14 @@ impl crate::session::parts::BodyEditor for RobotBody {
                 }
             }
         }
-        self.present.clone_from(&out);
+        self.readback.set_present(&out);
         Ok(out)
+    }
+
+    fn request_readback(&mut self) -> Result<(), PartError> {
+        self.readback
+            .want()
+            .map_err(|why| PartError::refused(Part::Robot, why))
     }
 
     fn free_joints(&mut self, joints: &[String], free: bool) -> Result<(), PartError> {

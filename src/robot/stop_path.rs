@@ -137,6 +137,9 @@ impl StopHandle {
             };
             // whatever reached the servos, they are read back before they are driven again
             slot.awake = false;
+            if self.plan.mode == StopMode::TorqueOff {
+                slot.off_at.get_or_insert_with(std::time::Instant::now);
+            }
             if let Err(e) = result {
                 failures.push((name(i), StopFailure::Bus(e)));
             }

@@ -32,7 +32,8 @@ impl Session {
                 self.body_result(now, format!("joint {joint}"), result, notices)
             }
             BodyRequest::ReadJoints => {
-                if let Err(e) = self.editor_do(|e| e.read_joints().map(|_| ())) {
+                // off this thread where the body can: a press never waits behind the readback
+                if let Err(e) = self.editor_do(|e| e.request_readback()) {
                     // a bus lost is the body's failure; a joint that did not answer is only not shown
                     if !e.is_refused() {
                         self.body_failed(now, &e, notices)?;

@@ -210,6 +210,11 @@ pub trait BodyEditor {
     fn move_joint(&mut self, joint: &str, deg: f64) -> Result<Duration, PartError>;
     /// Every joint's present position (None: not readable, such as an RC servo).
     fn read_joints(&mut self) -> Result<Vec<Option<f64>>, PartError>;
+    /// The Body panel's live readback wanted: where the body can, the positions are read off the caller's
+    /// thread and shown by [`Body::editing_view`]; this reads them at once where it cannot.
+    fn request_readback(&mut self) -> Result<(), PartError> {
+        self.read_joints().map(|_| ())
+    }
     /// Torque off for joints (free for the researcher's hand), or back on through the gentle path: read
     /// back, held where they are, torque on.
     fn free_joints(&mut self, joints: &[String], free: bool) -> Result<(), PartError>;
