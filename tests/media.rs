@@ -447,11 +447,16 @@ fn the_test_camera_records_the_session_clock_that_the_mapping_gives_and_a_cut_fi
 
 /// The time stamps of every picture in a recording, in order, as its container holds them.
 fn video_time_stamps(path: &Path) -> Vec<std::time::Duration> {
+    track_time_stamps(path, "video/x-vp8")
+}
+
+/// The time stamps of every packet of a recording's track of `caps`, in order.
+fn track_time_stamps(path: &Path, caps: &str) -> Vec<std::time::Duration> {
     use gstreamer as gst;
     use gstreamer::prelude::*;
     gst::init().unwrap();
     let pipeline = gst::parse::launch(&format!(
-        "filesrc location=\"{}\" ! matroskademux ! video/x-vp8 ! appsink name=sink sync=false",
+        "filesrc location=\"{}\" ! matroskademux ! {caps} ! appsink name=sink sync=false",
         path.display()
     ))
     .unwrap()
@@ -472,6 +477,56 @@ fn video_time_stamps(path: &Path) -> Vec<std::time::Duration> {
     pipeline.set_state(gst::State::Null).unwrap();
     all.sort();
     all
+}
+
+/// A microphone pulled out while the room is recorded ends the sound there, is told once (to the sound's
+/// watcher, not as the recording's loss), and the picture goes on to the end: the file's pictures run to the
+/// stop, its sound to the moment the microphone went.
+#[test]
+fn a_microphone_pulled_out_ends_the_sound_and_the_picture_goes_on_to_the_end() {
+    let _alone = one_at_a_time();
+    use kaspar_teach::media::record::{MediaRecorder, RecordOptions, Watchers};
+    use std::sync::Arc;
+    use std::sync::atomic::AtomicBool;
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("s.video.mkv");
+    let origin = std::time::Instant::now();
+    let clock: kaspar_teach::media::record::SessionClock = Arc::new(move || origin.elapsed());
+    let lost = Arc::new(parking_lot::Mutex::new(Vec::<String>::new()));
+    let failed = Arc::new(parking_lot::Mutex::new(Vec::<String>::new()));
+    let unplug = Arc::new(AtomicBool::new(false));
+    let watchers = Watchers {
+        sound_lost: Some({
+            let lost = lost.clone();
+            Arc::new(move |why: String| lost.lock().push(why))
+        }),
+        failed: Some({
+            let failed = failed.clone();
+            Arc::new(move |why: String| failed.lock().push(why))
+        }),
+        unplug_microphone: Some(unplug.clone()),
+        ..Default::default()
+    };
+    let rec = MediaRecorder::start(&path, &RecordOptions::default(), &clock, &watchers).unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    unplug.store(true, std::sync::atomic::Ordering::SeqCst);
+    std::thread::sleep(std::time::Duration::from_secs(3));
+    rec.stop().unwrap();
+    assert_eq!(lost.lock().len(), 1, "{:?}", lost.lock());
+    assert!(lost.lock()[0].contains("pulled out"), "{:?}", lost.lock());
+    assert!(failed.lock().is_empty(), "{:?}", failed.lock());
+    let pictures = video_time_stamps(&path);
+    let sound = track_time_stamps(&path, "audio/x-opus");
+    let last_picture = pictures.last().copied().unwrap_or_default().as_secs_f64();
+    let last_sound = sound.last().copied().unwrap_or_default().as_secs_f64();
+    assert!(
+        last_picture > 4.0,
+        "the pictures end at {last_picture:.2} s, the stop came at 4.5 s"
+    );
+    assert!(
+        last_sound > 1.0 && last_sound < 2.5,
+        "the sound ends at {last_sound:.2} s, the microphone went at 1.5 s"
+    );
 }
 
 /// The cores a thread of this process may run on, from `/proc`, by the thread's name.

@@ -63,6 +63,22 @@ pub struct Watchers {
     pub failed: Option<Arc<dyn Fn(String) + Send + Sync>>,
     /// Set to make the test picture fail as an unplugged camera does (its frames stop, an error is posted).
     pub unplug_test_camera: Option<Arc<AtomicBool>>,
+    /// The microphone failed while recording (unplugged, its device gone): why. Its sound ends there and the
+    /// picture goes on; `failed` is not told.
+    pub sound_lost: Option<Arc<dyn Fn(String) + Send + Sync>>,
+    /// Set to make the microphone fail as an unplugged one does (its sound stops, an error is posted).
+    pub unplug_microphone: Option<Arc<AtomicBool>>,
+}
+
+/// Who hears of a failure as it happens: why.
+pub type Told = Arc<dyn Fn(String) + Send + Sync>;
+
+/// The name of the microphone's element in the pipeline: its errors end the sound alone.
+const MICROPHONE: &str = "microphone";
+
+/// Whether a bus message came from the microphone (whose failure ends the sound, not the recording).
+fn from_microphone(msg: &gst::Message) -> bool {
+    msg.src().is_some_and(|s| s.name() == MICROPHONE)
 }
 
 mod watch;
@@ -196,10 +212,21 @@ impl MediaRecorder {
         if let Some(preview) = &watchers.preview {
             preview_branch(&pipeline, &tee, preview.clone(), path)?;
         }
-        if let Some(mic) = &opts.microphone {
-            audio_branch(&pipeline, &mux, mic, path)?;
-        }
-        watch_bus(&pipeline, watchers.failed.clone());
+        let sound = match &opts.microphone {
+            Some(mic) => Some(audio_branch(
+                &pipeline,
+                &mux,
+                mic,
+                path,
+                watchers.unplug_microphone.clone(),
+            )?),
+            None => None,
+        };
+        watch_bus(
+            &pipeline,
+            watchers.failed.clone(),
+            sound.map(|convert| (convert, watchers.sound_lost.clone())),
+        );
         pipeline
             .set_state(gst::State::Playing)
             .map_err(|e| fail(format!("{e} ({})", sources(opts))))?;
@@ -254,6 +281,10 @@ impl MediaRecorder {
     pub fn error(&self) -> Option<MediaError> {
         let bus = self.pipeline.bus()?;
         while let Some(msg) = bus.pop() {
+            // the microphone's failure ended its sound only, and was told when it came
+            if from_microphone(&msg) {
+                continue;
+            }
             if let gst::MessageView::Error(e) = msg.view() {
                 return Some(MediaError::Record {
                     path: self.path.clone(),
@@ -288,6 +319,7 @@ impl MediaRecorder {
             for msg in bus.iter_timed(wait) {
                 match msg.view() {
                     gst::MessageView::Eos(_) => break,
+                    gst::MessageView::Error(_) if from_microphone(&msg) => {}
                     gst::MessageView::Error(e) => {
                         result = Err(MediaError::Record {
                             path: self.path.clone(),
@@ -385,13 +417,17 @@ fn video_branch(
     Ok((appsrc, tee))
 }
 
-/// The sound's branch: the test tone or the microphone, Opus, into the muxer.
+/// The sound's branch: the test tone or the microphone, Opus, into the muxer. Returns the element after the
+/// source, where the sound's end is sent when the microphone fails (the muxer then goes on with the picture
+/// alone). With `unplug`, the source fails as an unplugged microphone does once it is set: its sound stops
+/// and an error is posted.
 fn audio_branch(
     pipeline: &gst::Pipeline,
     mux: &gst::Element,
     mic: &Source,
     path: &Path,
-) -> Result<(), MediaError> {
+    unplug: Option<Arc<AtomicBool>>,
+) -> Result<gst::Element, MediaError> {
     let fail = |message: String| MediaError::Record {
         path: path.to_path_buf(),
         message,
@@ -409,6 +445,28 @@ fn audio_branch(
             s
         }
     };
+    src.set_property("name", MICROPHONE);
+    if let (Some(unplug), Some(pad)) = (unplug, src.static_pad("src")) {
+        let told = AtomicBool::new(false);
+        pad.add_probe(gst::PadProbeType::BUFFER, move |pad, _| {
+            if !unplug.load(Ordering::SeqCst) {
+                return gst::PadProbeReturn::Ok;
+            }
+            if !told.swap(true, Ordering::SeqCst)
+                && let Some(src) = pad.parent_element()
+            {
+                let _ = src.post_message(
+                    gst::message::Error::builder(
+                        gst::ResourceError::Read,
+                        "the test microphone was pulled out",
+                    )
+                    .src(&src)
+                    .build(),
+                );
+            }
+            gst::PadProbeReturn::Drop
+        });
+    }
     let chain = [
         src,
         element("audioconvert", path)?,
@@ -419,7 +477,7 @@ fn audio_branch(
     pipeline.add_many(&chain).map_err(|e| fail(e.to_string()))?;
     gst::Element::link_many(&chain).map_err(|e| fail(e.to_string()))?;
     chain[4].link(mux).map_err(|e| fail(e.to_string()))?;
-    Ok(())
+    Ok(chain[1].clone())
 }
 
 /// The test picture's thread: a frame of the session's clock every period, until `stop`.

@@ -53,6 +53,7 @@ struct Watched {
     state: Mutex<CameraState>,
     preview: Mutex<Option<Preview>>,
     unplug: Arc<AtomicBool>,
+    unplug_microphone: Arc<AtomicBool>,
     /// Set once the recording has started: a failure before it is the start's own, said as "not recorded".
     started: AtomicBool,
     /// The disk's watch finds it full (the tests of a full disk).
@@ -65,6 +66,7 @@ impl CameraWatch {
             state: Mutex::new(state),
             preview: Mutex::new(None),
             unplug: Arc::default(),
+            unplug_microphone: Arc::default(),
             started: AtomicBool::new(false),
             fill_disk: AtomicBool::new(false),
         }))
@@ -83,6 +85,12 @@ impl CameraWatch {
     #[doc(hidden)]
     pub fn unplug_test_camera(&self) {
         self.0.unplug.store(true, Ordering::SeqCst);
+    }
+
+    /// Makes the microphone fail as one pulled out does (the tests of a lost microphone).
+    #[doc(hidden)]
+    pub fn unplug_microphone(&self) {
+        self.0.unplug_microphone.store(true, Ordering::SeqCst);
     }
 
     /// Makes the disk's watch find the disk full, as a recording that filled it would (the tests).
@@ -118,10 +126,22 @@ impl CameraWatch {
                 let _ = rec.record(clock(), EventKind::MediaWarning { message });
             })
         };
+        let sound_lost = {
+            let (clock, recorder) = (clock.clone(), recorder.clone());
+            Arc::new(move |why: String| {
+                let message =
+                    format!("the room's sound was lost: {why}; the picture goes on without sound");
+                tracing::warn!("{message}");
+                let mut rec = recorder.clone();
+                let _ = rec.record(clock(), EventKind::MediaWarning { message });
+            })
+        };
         Watchers {
             preview: Some(preview),
             failed: Some(failed),
             unplug_test_camera: Some(self.0.unplug.clone()),
+            sound_lost: Some(sound_lost),
+            unplug_microphone: Some(self.0.unplug_microphone.clone()),
         }
     }
 }

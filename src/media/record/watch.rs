@@ -85,16 +85,39 @@ pub(super) fn preview_branch(
 
 /// The pipeline's bus, as it is posted to: the first error told to `failed` (the message stays on the bus
 /// for [`super::MediaRecorder::error`]).
+///
+/// An error of the microphone (`sound`: the element after it, and who hears of it) ends the sound alone: its
+/// end is sent down the sound's branch, so that the muxer goes on with the picture, and `failed` is not told.
 pub(super) fn watch_bus(
     pipeline: &gst::Pipeline,
     failed: Option<Arc<dyn Fn(String) + Send + Sync>>,
+    sound: Option<(gst::Element, Option<super::Told>)>,
 ) {
     let Some(bus) = pipeline.bus() else {
         return;
     };
     let told = AtomicBool::new(false);
+    let sound_told = AtomicBool::new(false);
     bus.set_sync_handler(move |_, msg| {
         match msg.view() {
+            gst::MessageView::Error(e) if super::from_microphone(msg) => {
+                if let Some((after, lost)) = &sound
+                    && !sound_told.swap(true, Ordering::SeqCst)
+                {
+                    if let Some(lost) = lost {
+                        lost(e.error().to_string());
+                    }
+                    // from a thread of its own: the one posting may be the source's own streaming thread
+                    let after = after.clone();
+                    let _ = std::thread::Builder::new()
+                        .name("microphone-end".into())
+                        .spawn(move || {
+                            if let Some(pad) = after.static_pad("sink") {
+                                pad.send_event(gst::event::Eos::new());
+                            }
+                        });
+                }
+            }
             // posted by the new streaming thread itself, before it streams: the encoders' own threads, which
             // it starts, inherit where it may run
             gst::MessageView::StreamStatus(s) if s.type_() == gst::StreamStatusType::Enter => {
