@@ -288,9 +288,33 @@ pub const EXIT_DEADLINE: Duration = Duration::from_millis(900);
 pub fn install() {
     let previous = std::panic::take_hook();
     std::panic::set_hook(Box::new(move |info| {
-        previous(info);
         let message = panic_message(info.payload());
         let main = std::thread::current().name() == Some("main");
+        if main && in_window_library(info.location()) {
+            WINDOW_LOST.store(true, Ordering::SeqCst);
+            // the window destroyed from outside (a window manager's kill, `xdotool windowclose`) or its
+            // display gone: the windowing library gives up on the window it no longer has. Nobody watches
+            // the robot any more: it is stopped and the recording ended, as for a closed window, and the
+            // window's code returns the loss as an error ([`crate::ui::run`])
+            let (sessions, stopped) = stop_all(
+                EndReason::WindowClosed,
+                &format!(
+                    "the window was lost (destroyed from outside, or its display went away): {message}"
+                ),
+                true,
+            );
+            remove_files();
+            say(&format!(
+                "kaspar-teach: the window was lost (destroyed from outside, or its display went away){}",
+                match (sessions, stopped) {
+                    (0, _) => String::new(),
+                    (_, true) => ": the robot was stopped and the recording ended".into(),
+                    (_, false) => ": the stop did NOT reach every bus (see above; switch the servos' supply off); the recording ended".into(),
+                }
+            ));
+            return;
+        }
+        previous(info);
         stop_all(
             EndReason::Crashed,
             &format!(
@@ -371,6 +395,23 @@ pub fn install() {
         }
         Err(e) => tracing::warn!("no handler for the ending signals: {e}"),
     }
+}
+
+/// Set when the windowing library panicked on the main thread: the window is gone.
+static WINDOW_LOST: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Whether the window was lost ([`in_window_library`]): the panic under way is its loss.
+pub fn window_lost() -> bool {
+    WINDOW_LOST.load(Ordering::SeqCst)
+}
+
+/// Whether a panic was raised inside the windowing library (winit), which panics when the window it drives
+/// is gone from under it: that is the window's loss, not a fault of the program's.
+pub fn in_window_library(location: Option<&std::panic::Location<'_>>) -> bool {
+    location.is_some_and(|l| {
+        let file = l.file().replace('\\', "/");
+        file.contains("/winit-") && file.contains("/src/")
+    })
 }
 
 /// The text of a panic's payload.

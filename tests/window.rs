@@ -298,3 +298,83 @@ fn after_esc_the_keys_move_nothing_until_release_and_resume_in_the_real_window()
     assert!(text(&rec).contains("Operator(Resume)"));
     drop(gui);
 }
+
+/// A virtual X server on a display of its own choosing: the server (ended with the test) and its display.
+fn x_server() -> (Proc, String) {
+    let mut xvfb = tool("Xvfb")
+        .args([
+            "-displayfd",
+            "1",
+            "-screen",
+            "0",
+            "1400x900x24",
+            "-nolisten",
+            "tcp",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut number = String::new();
+    BufReader::new(xvfb.stdout.take().unwrap())
+        .read_line(&mut number)
+        .unwrap();
+    assert!(number.trim().parse::<u32>().is_ok(), "Xvfb said {number:?}");
+    (Proc(xvfb), format!(":{}", number.trim()))
+}
+
+/// The console's window destroyed from outside while Kaspar waits for a press (a window manager's kill,
+/// `xdotool windowclose`): the windowing library gives up on it, and the program says so in one line
+/// instead of a crash's trace, stops the robot, ends the recording as a closed window with the reason, and
+/// exits with 1.
+#[test]
+fn a_window_destroyed_from_outside_ends_the_session_as_closed_with_a_message_not_a_crash() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_xvfb, display) = x_server();
+    let said = dir.path().join("gui.stderr");
+    let mut gui = Proc(
+        common::bin()
+            .args(["gui", "--speed", "4", "--audio", "none", "--start"])
+            .current_dir(dir.path())
+            .env("DISPLAY", &display)
+            .env("XDG_RUNTIME_DIR", dir.path())
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(&said).unwrap())
+            .spawn()
+            .unwrap(),
+    );
+    until(
+        "a first guess in the window",
+        Duration::from_mins(1),
+        || {
+            assert!(
+                gui.0.try_wait().unwrap().is_none(),
+                "the console ended: {}",
+                text(&said)
+            );
+            timeline(dir.path()).is_some_and(|t| text(&t).contains("AwaitFeedback"))
+        },
+    );
+    let rec = timeline(dir.path()).unwrap();
+    let window = x(&display, &["search", "--sync", "--name", "kaspar-teach"]);
+    let window = window.lines().next().unwrap().to_string();
+    x(&display, &["windowclose", &window]);
+    let mut status = None;
+    until("the console to end", Duration::from_secs(20), || {
+        status = gui.0.try_wait().unwrap();
+        status.is_some()
+    });
+    let said = text(&said);
+    assert_eq!(status.unwrap().code(), Some(1), "{said}");
+    assert!(
+        said.contains("kaspar-teach: the window was lost (destroyed from outside, or its display went away): the robot was stopped and the recording ended"),
+        "{said}"
+    );
+    assert!(!said.contains("panicked at"), "{said}");
+    let last = text(&rec).lines().last().unwrap_or_default().to_string();
+    assert!(
+        last.contains("Ended(reason:\"window closed\",detail:\"the window was lost"),
+        "{last}"
+    );
+    drop(gui);
+}

@@ -455,12 +455,28 @@ impl eframe::App for ConsoleApp {
 pub enum WindowError {
     #[error("the window could not open")]
     Open(#[from] eframe::Error),
+    /// The window was destroyed from outside, or its display went away (the windowing library panicked).
+    #[error("the window was lost (destroyed from outside, or its display went away): {0}")]
+    Lost(String),
     #[error("no sessions in {}", .0.display())]
     NoSessions(std::path::PathBuf),
     #[error(transparent)]
     Read(#[from] crate::timeline::ReadError),
     #[error(transparent)]
     Review(#[from] crate::review::ReviewError),
+}
+
+/// Runs a window until it closes. The windowing library panics when its window is destroyed from outside
+/// (or its display goes away): that comes back as [`WindowError::Lost`], after the exit path stopped the
+/// robot and ended the recording ([`crate::exit::install`]). Any other panic goes on as the crash it is.
+pub fn run_window(f: impl FnOnce() -> Result<(), eframe::Error>) -> Result<(), WindowError> {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)) {
+        Ok(ran) => ran.map_err(WindowError::from),
+        Err(payload) if crate::exit::window_lost() => Err(WindowError::Lost(
+            crate::exit::panic_message(payload.as_ref()),
+        )),
+        Err(payload) => std::panic::resume_unwind(payload),
+    }
 }
 
 /// Opens the console window.
@@ -473,22 +489,23 @@ pub fn run(
     questionnaire: crate::questionnaire::Questionnaire,
     study: Option<std::path::PathBuf>,
 ) -> Result<(), WindowError> {
-    eframe::run_native(
-        "kaspar-teach",
-        desktop::window_options("kaspar-teach"),
-        Box::new(move |_cc| {
-            let mut app = ConsoleApp::new(defaults);
-            app.frames.report = report_frames;
-            app.wizard.keymap = keymap;
-            app.parts.boxes.path = boxes;
-            app.start.autostart = start;
-            app.questions.questionnaire = questionnaire;
-            if let Some(dir) = &study {
-                app.open_study(dir)
-                    .map_err(|e| format!("study {}: {e}", dir.display()))?;
-            }
-            Ok(Box::new(app))
-        }),
-    )?;
-    Ok(())
+    run_window(|| {
+        eframe::run_native(
+            "kaspar-teach",
+            desktop::window_options("kaspar-teach"),
+            Box::new(move |_cc| {
+                let mut app = ConsoleApp::new(defaults);
+                app.frames.report = report_frames;
+                app.wizard.keymap = keymap;
+                app.parts.boxes.path = boxes;
+                app.start.autostart = start;
+                app.questions.questionnaire = questionnaire;
+                if let Some(dir) = &study {
+                    app.open_study(dir)
+                        .map_err(|e| format!("study {}: {e}", dir.display()))?;
+                }
+                Ok(Box::new(app))
+            }),
+        )
+    })
 }

@@ -149,14 +149,15 @@ pub fn run(path: &Path, questionnaire: Questionnaire) -> Result<(), WindowError>
     let opened = open_with(path, &questionnaire)?;
     let options =
         super::desktop::window_options(&format!("kaspar-teach review: {}", path.display()));
-    eframe::run_native(
-        "kaspar-teach-review",
-        options,
-        Box::new(move |_cc| {
-            Ok(Box::new(
-                ReviewApp::new(opened).with_questionnaire(questionnaire),
-            ))
-        }),
-    )?;
-    Ok(())
+    super::run_window(|| {
+        eframe::run_native(
+            "kaspar-teach-review",
+            options,
+            Box::new(move |_cc| {
+                Ok(Box::new(
+                    ReviewApp::new(opened).with_questionnaire(questionnaire),
+                ))
+            }),
+        )
+    })
 }
