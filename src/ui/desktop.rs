@@ -90,6 +90,19 @@ fn file_url(path: &std::path::Path) -> String {
     url
 }
 
+/// Runs a window until it closes. The windowing library panics when its window is destroyed from outside
+/// (or its display goes away): that comes back as [`WindowError::Lost`], after the exit path stopped the
+/// robot and ended the recording ([`crate::exit::install`]). Any other panic goes on as the crash it is.
+pub fn run_window(f: impl FnOnce() -> Result<(), eframe::Error>) -> Result<(), super::WindowError> {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)) {
+        Ok(ran) => ran.map_err(super::WindowError::from),
+        Err(payload) if crate::exit::window_lost() => Err(super::WindowError::Lost(
+            crate::exit::panic_message(payload.as_ref()),
+        )),
+        Err(payload) => std::panic::resume_unwind(payload),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     #[test]

@@ -466,19 +466,6 @@ pub enum WindowError {
     Review(#[from] crate::review::ReviewError),
 }
 
-/// Runs a window until it closes. The windowing library panics when its window is destroyed from outside
-/// (or its display goes away): that comes back as [`WindowError::Lost`], after the exit path stopped the
-/// robot and ended the recording ([`crate::exit::install`]). Any other panic goes on as the crash it is.
-pub fn run_window(f: impl FnOnce() -> Result<(), eframe::Error>) -> Result<(), WindowError> {
-    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)) {
-        Ok(ran) => ran.map_err(WindowError::from),
-        Err(payload) if crate::exit::window_lost() => Err(WindowError::Lost(
-            crate::exit::panic_message(payload.as_ref()),
-        )),
-        Err(payload) => std::panic::resume_unwind(payload),
-    }
-}
-
 /// Opens the console window.
 pub fn run(
     defaults: LiveOptions,
@@ -489,7 +476,7 @@ pub fn run(
     questionnaire: crate::questionnaire::Questionnaire,
     study: Option<std::path::PathBuf>,
 ) -> Result<(), WindowError> {
-    run_window(|| {
+    desktop::run_window(|| {
         eframe::run_native(
             "kaspar-teach",
             desktop::window_options("kaspar-teach"),

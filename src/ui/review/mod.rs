@@ -149,7 +149,7 @@ pub fn run(path: &Path, questionnaire: Questionnaire) -> Result<(), WindowError>
     let opened = open_with(path, &questionnaire)?;
     let options =
         super::desktop::window_options(&format!("kaspar-teach review: {}", path.display()));
-    super::run_window(|| {
+    super::desktop::run_window(|| {
         eframe::run_native(
             "kaspar-teach-review",
             options,
