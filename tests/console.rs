@@ -183,9 +183,18 @@ fn override_changes_the_guess_that_is_said() {
     assert!(next.overridden || next.proposed == forced);
     assert!(next.sentence.ends_with(&format!("Is that the {name}?")));
     h.step();
+    // the phrase Kaspar says next, and the gauge's "will say" beside it
+    let shown: Vec<String> = h
+        .query_all_by_label_contains(&format!("Is that the {name}?"))
+        .filter_map(|n| n.accesskit_node().value())
+        .collect();
     assert!(
-        h.query_by_label_contains(&format!("Is that the {name}?"))
-            .is_some()
+        shown.iter().any(|v| v.starts_with('\u{201c}')),
+        "the next phrase: {shown:?}"
+    );
+    assert!(
+        shown.iter().any(|v| v.starts_with("will say: ")),
+        "the gauge: {shown:?}"
     );
     let path = h.state().live().unwrap().timeline().to_path_buf();
     let rec = read_timeline(&path).unwrap();

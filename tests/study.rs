@@ -1112,7 +1112,16 @@ fn a_hostile_study_file_is_refused_by_status_and_headless_naming_it() {
             vec!["headless", "--study", name, "--fast", "--group", "G01"],
         ] {
             let out = bin().args(&args).current_dir(d).output().unwrap();
-            let err = String::from_utf8_lossy(&out.stderr);
+            let raw = String::from_utf8_lossy(&out.stderr).into_owned();
+            // with --json the message is the "error" of one JSON object
+            let err = if args.contains(&"--json") {
+                let v: serde_json::Value = serde_json::from_str(raw.trim())
+                    .unwrap_or_else(|e| panic!("{name} {args:?}: not JSON ({e}): {raw}"));
+                assert_eq!(v["exit_code"], 2, "{name} {args:?}: {raw}");
+                v["error"].as_str().unwrap_or_default().to_string()
+            } else {
+                raw
+            };
             assert_eq!(out.status.code(), Some(2), "{name} {args:?}: {err}");
             assert!(err.contains("study.ron"), "{name} {args:?}: {err}");
             assert!(err.contains(says), "{name} {args:?}: {err}");
