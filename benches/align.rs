@@ -5,7 +5,9 @@
 //! `ru_maxrss` of that one process, from `wait4`) is printed for every run, with the offset it found.
 //!
 //! `KASPAR_ALIGN_HOURS=1` (or `8`, or `1,8`, the default) chooses the files; `KASPAR_ALIGN_BIN` runs another
-//! build of the program instead (an earlier commit's, to compare). The files are made once, faster than real
+//! build of the program instead (an earlier commit's, to compare). The session is one of about 2 minutes
+//! (`headless --fast --seed 3`); `KASPAR_ALIGN_SESSION=long` plays one of about 35 minutes instead
+//! (`benches/long-session.ron`), whose side of the alignment needs memory by its length. The files are made once, faster than real
 //! time, and kept in `target/bench-align/` (the 8-hour one is 2.8 GB). Run as a test
 //! (`cargo test --all-targets`) it aligns a 3-minute file once, with the test build, and checks the offset.
 
@@ -26,12 +28,23 @@ fn measuring() -> bool {
 }
 
 fn program() -> PathBuf {
-    std::env::var_os("KASPAR_ALIGN_BIN")
-        .map_or_else(|| PathBuf::from(env!("CARGO_BIN_EXE_kaspar-teach")), PathBuf::from)
+    std::env::var_os("KASPAR_ALIGN_BIN").map_or_else(
+        || PathBuf::from(env!("CARGO_BIN_EXE_kaspar-teach")),
+        PathBuf::from,
+    )
+}
+
+/// Whether the long session was asked for.
+fn long_session() -> bool {
+    std::env::var("KASPAR_ALIGN_SESSION").is_ok_and(|s| s == "long")
 }
 
 fn folder() -> PathBuf {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/bench-align");
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join(if long_session() {
+        "target/bench-align-long"
+    } else {
+        "target/bench-align"
+    });
     std::fs::create_dir_all(&dir).unwrap();
     dir
 }
@@ -42,7 +55,13 @@ fn session(dir: &Path) -> Vec<f32> {
     if !wav.exists() || !dir.join("s.ron").exists() {
         let _ = std::fs::remove_file(dir.join("s.ron"));
         let _ = std::fs::remove_file(&wav);
-        let out = Command::new(env!("CARGO_BIN_EXE_kaspar-teach"))
+        let mut headless = Command::new(env!("CARGO_BIN_EXE_kaspar-teach"));
+        if long_session() {
+            headless
+                .arg("--config")
+                .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("benches/long-session.ron"));
+        }
+        let out = headless
             .args([
                 "headless",
                 "--fast",
@@ -126,7 +145,10 @@ fn room(path: &Path, kaspar: &[f32], seconds: u64, at: f64) {
 }
 
 /// One `media align` run: its wall time, its peak resident memory in KiB, and the offset it printed.
-#[expect(clippy::zombie_processes, reason = "the child is waited for by wait4, for its resource usage")]
+#[expect(
+    clippy::zombie_processes,
+    reason = "the child is waited for by wait4, for its resource usage"
+)]
 fn align_once(dir: &Path, media: &str) -> (Duration, i64, f64) {
     let t = Instant::now();
     let child = Command::new(program())
@@ -155,12 +177,10 @@ fn align_once(dir: &Path, media: &str) -> (Duration, i64, f64) {
 }
 
 fn hours() -> Vec<u64> {
-    std::env::var("KASPAR_ALIGN_HOURS")
-        .ok()
-        .map_or_else(
-            || vec![1, 8],
-            |h| h.split(',').filter_map(|x| x.trim().parse().ok()).collect(),
-        )
+    std::env::var("KASPAR_ALIGN_HOURS").ok().map_or_else(
+        || vec![1, 8],
+        |h| h.split(',').filter_map(|x| x.trim().parse().ok()).collect(),
+    )
 }
 
 fn long_files(c: &mut Criterion) {
@@ -188,9 +208,10 @@ fn long_files(c: &mut Criterion) {
                     let (wall, rss, offset) = align_once(&dir, &name);
                     total += wall;
                     eprintln!(
-                        "{name}: {:.2} s, peak RSS {:.1} MB, offset {offset:.4} s (true {AT_S} s)",
+                        "{name}: {:.2} s, peak RSS {:.1} MB, offset {offset:.4} s (true {AT_S} s), session {:.0} s",
                         wall.as_secs_f64(),
-                        rss as f64 / 1024.0
+                        rss as f64 / 1024.0,
+                        kaspar.len() as f64 / f64::from(RATE)
                     );
                     assert!((offset - AT_S).abs() < 0.01, "offset {offset}");
                 }
