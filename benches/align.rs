@@ -194,12 +194,19 @@ fn long_files(c: &mut Criterion) {
         assert!((offset - 60.0).abs() < 0.01, "offset {offset}, not 60 s");
         return;
     }
+    let hours = hours();
+    for h in &hours {
+        room(&dir.join(format!("room-{h}h.wav")), &kaspar, h * 3600, AT_S);
+    }
+    // the session's sound let go before any run: a child's peak memory counts the pages it shares with
+    // this process between its fork and its exec
+    let session_s = kaspar.len() as f64 / f64::from(RATE);
+    drop(kaspar);
     let mut group = c.benchmark_group("media align");
     group.sampling_mode(SamplingMode::Flat);
     group.sample_size(10);
-    for h in hours() {
+    for h in hours {
         let name = format!("room-{h}h.wav");
-        room(&dir.join(&name), &kaspar, h * 3600, AT_S);
         group.measurement_time(Duration::from_secs(h * 60));
         group.bench_function(format!("{h} h, 48 kHz WAV"), |b| {
             b.iter_custom(|iters| {
@@ -208,10 +215,9 @@ fn long_files(c: &mut Criterion) {
                     let (wall, rss, offset) = align_once(&dir, &name);
                     total += wall;
                     eprintln!(
-                        "{name}: {:.2} s, peak RSS {:.1} MB, offset {offset:.4} s (true {AT_S} s), session {:.0} s",
+                        "{name}: {:.2} s, peak RSS {:.1} MB, offset {offset:.4} s (true {AT_S} s), session {session_s:.0} s",
                         wall.as_secs_f64(),
                         rss as f64 / 1024.0,
-                        kaspar.len() as f64 / f64::from(RATE)
                     );
                     assert!((offset - AT_S).abs() < 0.01, "offset {offset}");
                 }
