@@ -393,7 +393,8 @@ fn video_branch(
     let convert = element("videoconvert", path)?;
     let enc = element("vp8enc", path)?;
     // real time, and the encoder's fastest settings: one thread keeps 640x480 at 15 frames a second with a
-    // fifth of a core, on the cores the recording keeps to (`watch::off_the_first_core`)
+    // twenty-fifth of a core (41 ms of CPU a second: the guide's Performance chapter), on the cores the
+    // recording keeps to (`watch::off_the_first_core`)
     enc.set_property("deadline", 1i64);
     enc.set_property("cpu-used", 8i32);
     enc.set_property("threads", 1i32);
