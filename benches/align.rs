@@ -1,8 +1,8 @@
 //! `media align` on long files: a camcorder's sound of 1 hour and of 8 hours (48 kHz, 16-bit mono WAV, room
 //! noise as loud as Kaspar's sound throughout) with a recorded session's own sound 10 minutes in. Each run is
 //! the release binary as a user types it (`kaspar-teach media align s.ron room-1h.wav --json --force`), a
-//! process of its own: its wall time is what criterion measures, and its peak resident memory (the kernel's
-//! `ru_maxrss` of that one process, from `wait4`) is printed for every run, with the offset it found.
+//! process of its own: its wall time is what criterion measures, and its peak resident memory (its own
+//! high-water mark, `VmHWM`, read from `/proc` as it runs) is printed for every run, with the offset it found.
 //!
 //! `KASPAR_ALIGN_HOURS=1` (or `8`, or `1,8`, the default) chooses the files; `KASPAR_ALIGN_BIN` runs another
 //! build of the program instead (an earlier commit's, to compare). The session is one of about 2 minutes
@@ -144,36 +144,48 @@ fn room(path: &Path, kaspar: &[f32], seconds: u64, at: f64) {
     std::fs::rename(&part, path).unwrap();
 }
 
-/// One `media align` run: its wall time, its peak resident memory in KiB, and the offset it printed.
-#[expect(
-    clippy::zombie_processes,
-    reason = "the child is waited for by wait4, for its resource usage"
-)]
+/// The peak resident memory of process `pid` so far (`VmHWM`, KiB): its own, counted from its exec.
+fn high_water_kib(pid: u32) -> Option<i64> {
+    std::fs::read_to_string(format!("/proc/{pid}/status"))
+        .ok()?
+        .lines()
+        .find_map(|l| l.strip_prefix("VmHWM:"))?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
+}
+
+/// One `media align` run: its wall time, its peak resident memory in KiB, and the offset it printed. The
+/// peak is the process's own high-water mark, read from `/proc` every 2 ms while it runs (its value just
+/// before it exits): the kernel's `ru_maxrss` of a child, read here with `wait4`, gave twice what the same
+/// run gives under `/usr/bin/time` or Python's `os.wait4` for a long session.
 fn align_once(dir: &Path, media: &str) -> (Duration, i64, f64) {
     let t = Instant::now();
-    let child = Command::new(program())
+    let mut child = Command::new(program())
         .args(["media", "align", "s.ron", media, "--json", "--force"])
         .current_dir(dir)
         .stdout(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    let pid = i32::try_from(child.id()).unwrap();
-    let mut status = 0;
-    // SAFETY: a zeroed rusage is a valid value of that plain C struct, and wait4 is given pointers to two
-    // locals that outlive the call, for a child of this process that nothing else waits for.
-    let mut usage: nix::libc::rusage = unsafe { std::mem::zeroed() };
-    let waited = unsafe { nix::libc::wait4(pid, &raw mut status, 0, &raw mut usage) };
+    let mut peak = 0;
+    let status = loop {
+        // read before the exit is looked for: a process that ended has no memory left to show
+        if let Some(kib) = high_water_kib(child.id()) {
+            peak = peak.max(kib);
+        }
+        if let Some(status) = child.try_wait().unwrap() {
+            break status;
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    };
     let wall = t.elapsed();
-    assert_eq!(waited, pid, "wait4: {}", std::io::Error::last_os_error());
     let mut stdout = String::new();
-    std::io::Read::read_to_string(&mut child.stdout.unwrap(), &mut stdout).unwrap();
-    assert!(
-        nix::libc::WIFEXITED(status) && nix::libc::WEXITSTATUS(status) == 0,
-        "media align {media}: status {status}"
-    );
+    std::io::Read::read_to_string(&mut child.stdout.take().unwrap(), &mut stdout).unwrap();
+    assert!(status.success(), "media align {media}: {status}");
     let json: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
     let offset = json["offset_s"].as_f64().unwrap();
-    (wall, usage.ru_maxrss, offset)
+    (wall, peak, offset)
 }
 
 fn hours() -> Vec<u64> {

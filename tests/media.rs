@@ -1043,6 +1043,26 @@ fn a_new_recording_never_starts_over_an_earlier_ones_side_files_nor_an_export_ov
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("one of the inputs"));
     assert_eq!(std::fs::read(d.join("excerpt.wav")).unwrap(), before);
+    // the room's own video beside the session, reached through a link of another name: an input too
+    std::fs::write(d.join("t.video.mkv"), b"the room's video").unwrap();
+    std::os::unix::fs::symlink("t.video.mkv", d.join("room.eaf")).unwrap();
+    let out = bin()
+        .args([
+            "export", "t.ron", "--format", "eaf", "-o", "room.eaf", "--force",
+        ])
+        .current_dir(d)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("one of the inputs"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        std::fs::read(d.join("t.video.mkv")).unwrap(),
+        b"the room's video"
+    );
 }
 
 /// The tests of this file run one at a time: a recording starved by a sibling test's computation (aligning,

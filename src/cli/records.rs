@@ -150,12 +150,18 @@ pub fn export(args: ExportArgs) -> anyhow::Result<()> {
                 .map(|link| link.media_path(&r.path))
         })
         .collect();
+    // nor onto the room's own video beside a session (a link to it under another name is caught too)
+    let videos: Vec<PathBuf> = recordings
+        .iter()
+        .map(|r| kaspar_teach::media::record::video_path_for(&r.path))
+        .collect();
     let inputs: Vec<&std::path::Path> = recordings
         .iter()
         .map(|r| r.path.as_path())
         .chain(files.iter().map(std::path::PathBuf::as_path))
         .chain(notes.iter().map(std::path::PathBuf::as_path))
         .chain(media.iter().map(std::path::PathBuf::as_path))
+        .chain(videos.iter().map(std::path::PathBuf::as_path))
         .collect();
     let mut file = match &output {
         Some(path) => Some(kaspar_teach::files::create(path, &inputs, force)?),
