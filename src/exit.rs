@@ -108,6 +108,13 @@ pub fn begin_normal_end() -> NormalEnd {
     }
 }
 
+/// A recording being created (its file made, its header written, its exit paths registered): the exit path
+/// of a signal waits for it as for a run's own end, so that a signal in between still finds the recording and
+/// ends it. Hold the value until [`register`] has returned; the same rules as [`begin_normal_end`].
+pub fn begin_recording() -> NormalEnd {
+    begin_normal_end()
+}
+
 /// The exit path takes the end over: at once, or once a run's own end under way has finished (waiting at
 /// most `wait`, after which it goes on regardless).
 fn claim_exit(wait: Duration) {

@@ -222,6 +222,7 @@ impl Camera {
         let lost = matches!(self.watch.state(), CameraState::Lost(_));
         let warning = self.recorder.error();
         let file = self.file;
+        let path = self.recorder.path().to_path_buf();
         let ended = self.recorder.stop_within(wait);
         for e in warning.into_iter().chain(ended.err()).filter(|_| !lost) {
             let _ = rec.record(
@@ -230,6 +231,17 @@ impl Camera {
                     message: crate::files::chain(&e),
                 },
             );
+        }
+        // a video of which nothing reached the disk (a signal within its first moments on a busy machine)
+        // plays nothing: it is removed, and the recording says so
+        if std::fs::metadata(&path).is_ok_and(|m| m.len() == 0)
+            && std::fs::remove_file(&path).is_ok()
+        {
+            let message = format!(
+                "{file} removed: nothing of the room's video had been written when the recording ended"
+            );
+            tracing::warn!("{message}");
+            let _ = rec.record(now, EventKind::MediaWarning { message });
         }
         let _ = rec.record(now, EventKind::MediaEnded { file });
     }

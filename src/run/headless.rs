@@ -333,6 +333,9 @@ pub fn run(opts: &HeadlessOptions) -> Result<PathBuf, RunError> {
         // nobody is there to plug the adapter in: say so rather than wait for ever
         return Err(RunError::Unreachable(why.clone()));
     }
+    // a signal while the file is made (and the room's video started) waits until their exit paths are
+    // registered, and then ends them
+    let creating = crate::exit::begin_recording();
     let (path, writer) = create_timeline(
         opts.out.as_deref(),
         &opts.sessions_dir,
@@ -368,6 +371,8 @@ pub fn run(opts: &HeadlessOptions) -> Result<PathBuf, RunError> {
     let (clock, camera) = clock_and_camera(opts, &path, &guarded);
     // the room's video is finished just before the session's end is recorded
     let recorder = crate::run::camera::ends_camera(recorder, camera, &guarded, &registration);
+    // from here a signal's exit path finds the recording and the room's video to end
+    drop(creating);
     let (voice, tape) = opts.audio.build(&opts.config);
     if let (Some(tape), Some(wav)) = (&tape, &opts.audio.wav) {
         registration.also_leave(wav_on_signal(tape.clone(), wav, opts, &path, &guarded));

@@ -138,6 +138,9 @@ impl LiveHandle {
         let handle = build_body(&opts.config, &opts.robot)?;
         let mut meta = opts.meta.clone();
         meta.mode = "live".into();
+        // a signal while the file is made (and the room's video started) waits until their exit paths are
+        // registered, and then ends them
+        let creating = crate::exit::begin_recording();
         let (path, writer) = create_timeline(
             opts.out.as_deref(),
             &opts.sessions_dir,
@@ -187,6 +190,8 @@ impl LiveHandle {
             (camera, Some(watch))
         });
         let recorder = crate::run::camera::ends_camera(recorder, camera, &guarded, &registration);
+        // from here a signal's exit path finds the recording and the room's video to end
+        drop(creating);
         let died = Arc::new(Mutex::new(None));
         let close: CloseReason = Arc::new(Mutex::new((
             EndReason::WindowClosed,
