@@ -138,27 +138,7 @@ fn after_esc_the_keys_move_nothing_until_release_and_resume_in_the_real_window()
     // Xvfb picks a free display itself and says which once it accepts connections (a display number of
     // our own could meet the stale socket of an X server killed earlier, and the window would start before
     // the server did)
-    let mut xvfb = tool("Xvfb")
-        .args([
-            "-displayfd",
-            "1",
-            "-screen",
-            "0",
-            "1400x900x24",
-            "-nolisten",
-            "tcp",
-        ])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut number = String::new();
-    BufReader::new(xvfb.stdout.take().unwrap())
-        .read_line(&mut number)
-        .unwrap();
-    let _xvfb = Proc(xvfb);
-    assert!(number.trim().parse::<u32>().is_ok(), "Xvfb said {number:?}");
-    let display = format!(":{}", number.trim());
+    let (_xvfb, display) = x_server();
     let link = dir.path().join("kaspar");
     let log = dir.path().join("servo.log");
     let mut sim = common::bin()
